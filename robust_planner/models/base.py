@@ -1,0 +1,201 @@
+"""Symbolic plant model: the single definition every other module derives from.
+
+A model is written once, in sympy, as a first-order system
+
+.. math::  \\dot x = f(x, u, p), \\qquad x \\in \\mathbb R^n,\\ u \\in \\mathbb R^{n_u},\\ p \\in \\mathbb R^{n_p}
+
+together with the metadata the planner, the evaluation and the ROS layer need:
+state names and units, which states are joint positions and velocities, which
+input is the actuator effort, and the energy function used to measure
+residual vibration.
+
+The dynamics must be affine in the inputs (``f = a(x, p) + G(x, p) u``), which
+holds for every mechanical system driven by forces, torques or accelerations.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import sympy as sp
+
+from ..errors import ModelError
+
+__all__ = ["Joint", "Model"]
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A joint of the plant: the states holding its position and velocity.
+
+    Attributes
+    ----------
+    name : str
+        Default joint name (configs may rename joints).
+    position : str
+        Name of the state holding the joint position (rad or m).
+    velocity : str
+        Name of the state holding the joint velocity (rad/s or m/s).
+    actuated : bool
+        True for the joint the actuator drives directly (the motor side).
+    """
+
+    name: str
+    position: str
+    velocity: str
+    actuated: bool = False
+
+
+@dataclass(frozen=True)
+class Model:
+    """A plant model ``dx/dt = f(x, u, p)`` defined symbolically.
+
+    Attributes
+    ----------
+    name : str
+        Registry name, e.g. ``"flexible_joint"``.
+    states : tuple of sympy.Symbol, length n
+    state_units : tuple of str, length n
+    inputs : tuple of sympy.Symbol, length n_u
+    input_units : tuple of str, length n_u
+    params : tuple of sympy.Symbol, length n_p
+    nominal : tuple of float, length n_p
+        Nominal parameter values, in the units of ``param_units``.
+    param_units : tuple of str, length n_p
+    f : sympy.Matrix, shape (n, 1)
+        Right-hand side of the dynamics.
+    joints : tuple of Joint
+    effort_input : str
+        Name of the input that is the actuator effort (the one an effort
+        limit ``|u| <= gamma`` applies to).
+    energy : sympy.Expr
+        Energy of the plant in ``x``, ``p`` and, optionally, the effort input
+        (held constant after the move: this makes the energy conserved for a
+        holding force). The residual energy of a move is
+        ``energy(x(tf)) - energy(x_goal)``.
+    description : str
+    """
+
+    name: str
+    states: tuple[sp.Symbol, ...]
+    state_units: tuple[str, ...]
+    inputs: tuple[sp.Symbol, ...]
+    input_units: tuple[str, ...]
+    params: tuple[sp.Symbol, ...]
+    nominal: tuple[float, ...]
+    param_units: tuple[str, ...]
+    f: sp.Matrix
+    joints: tuple[Joint, ...]
+    effort_input: str
+    energy: sp.Expr
+    description: str = ""
+    _index: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        n, nu, npar = len(self.states), len(self.inputs), len(self.params)
+        if self.f.shape != (n, 1):
+            raise ModelError(
+                f"model {self.name!r}: f must have shape ({n}, 1), got {self.f.shape}"
+            )
+        for label, seq, size in (
+            ("state_units", self.state_units, n),
+            ("input_units", self.input_units, nu),
+            ("nominal", self.nominal, npar),
+            ("param_units", self.param_units, npar),
+        ):
+            if len(seq) != size:
+                raise ModelError(
+                    f"model {self.name!r}: {label} must have {size} entries, got {len(seq)}"
+                )
+        names = self.state_names + self.input_names + self.param_names
+        if len(set(names)) != len(names):
+            raise ModelError(f"model {self.name!r}: state, input and parameter names must be unique")
+        allowed = set(self.states) | set(self.inputs) | set(self.params)
+        extra = self.f.free_symbols - allowed
+        if extra:
+            raise ModelError(f"model {self.name!r}: f uses undeclared symbols {sorted(map(str, extra))}")
+        extra = self.energy.free_symbols - allowed
+        if extra:
+            raise ModelError(
+                f"model {self.name!r}: energy uses undeclared symbols {sorted(map(str, extra))}"
+            )
+        if self.effort_input not in self.input_names:
+            raise ModelError(
+                f"model {self.name!r}: effort_input {self.effort_input!r} is not an input "
+                f"(inputs: {', '.join(self.input_names)})"
+            )
+        for j in self.joints:
+            for s in (j.position, j.velocity):
+                if s not in self.state_names:
+                    raise ModelError(f"model {self.name!r}: joint {j.name!r} names unknown state {s!r}")
+        if not any(j.actuated for j in self.joints):
+            raise ModelError(f"model {self.name!r}: at least one joint must be actuated")
+        u = sp.Matrix(self.inputs)
+        if any(sp.simplify(e) != 0 for e in self.f.jacobian(u).jacobian(u)):
+            raise ModelError(f"model {self.name!r}: the dynamics must be affine in the inputs")
+
+    # --- name helpers -------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return len(self.states)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(str(s) for s in self.states)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(str(s) for s in self.inputs)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(str(s) for s in self.params)
+
+    @property
+    def effort_index(self) -> int:
+        return self.input_names.index(self.effort_input)
+
+    @property
+    def actuated_joints(self) -> tuple[Joint, ...]:
+        return tuple(j for j in self.joints if j.actuated)
+
+    def state_index(self, name: str) -> int:
+        return self.state_names.index(name)
+
+    def param(self, name: str) -> sp.Symbol:
+        """The parameter symbol called ``name``; :class:`ModelError` if unknown."""
+        try:
+            return self.params[self.param_names.index(name)]
+        except ValueError:
+            raise ModelError(
+                f"model {self.name!r} has no parameter {name!r} "
+                f"(parameters: {', '.join(self.param_names)})"
+            ) from None
+
+    def parameter_values(self, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
+        """Nominal parameter values with ``overrides`` applied (checked by name)."""
+        values = dict(zip(self.param_names, map(float, self.nominal)))
+        for key, val in (overrides or {}).items():
+            self.param(key)
+            values[key] = float(val)
+        return values
+
+    def rest_state(self, positions: Sequence[float]) -> list[float]:
+        """State vector at rest with the given joint positions (velocities 0).
+
+        ``positions`` has one entry per joint, or a single entry applied to
+        every joint. States that are neither joint position nor velocity are 0.
+        """
+        pos = list(positions)
+        if len(pos) == 1:
+            pos = pos * len(self.joints)
+        if len(pos) != len(self.joints):
+            raise ModelError(
+                f"model {self.name!r} has {len(self.joints)} joints "
+                f"({', '.join(j.name for j in self.joints)}), got {len(pos)} positions"
+            )
+        x = [0.0] * self.n
+        for j, q in zip(self.joints, pos):
+            x[self.state_index(j.position)] = float(q)
+        return x

@@ -1,0 +1,164 @@
+"""Pontryagin conditions of the robust minimum-effort problem.
+
+Problem (paper eq. 16, on the augmented state ``z = [x; S]`` of
+:mod:`robust_planner.sensitivity`):
+
+.. math::
+    \\min_u J = \\int_0^{t_f} \\tfrac12 u^T u \\, dt
+    \\quad\\text{s.t.}\\quad \\dot z = F(z, u, p),\\ z(0) = z_0,\\ z(t_f) = z_f,
+    \\ |u_e| \\le \\gamma,
+
+where ``u_e`` is the model's effort input. With costates ``lambda`` (same
+size as ``z``) the Hamiltonian is ``H = u^T u / 2 + lambda^T F``. Because
+``F`` is affine in ``u``, ``dH/du = 0`` has the unique solution
+``u_free = -(dF/du)^T lambda``; the effort limit replaces the effort component
+by the smooth saturation of eq. 29,
+
+.. math:: \\mathrm{SAT}(s, \\gamma, \\nu) = \\frac{\\gamma}{2}\\left(
+          \\sqrt{\\nu + (s/\\gamma + 1)^2} - \\sqrt{\\nu + (s/\\gamma - 1)^2}\\right),
+
+which tends to the exact minimiser of ``H`` over ``|u_e| <= gamma``
+(``sat(s)``) as ``nu -> 0``. The canonical system is
+
+.. math:: \\dot z = F(z, u^*, p), \\qquad
+          \\dot\\lambda = -\\left.\\frac{\\partial H}{\\partial z}\\right|_{u = u^*}
+
+(the partial derivative at fixed ``u`` equals the total derivative of the
+minimised Hamiltonian: envelope theorem). Everything, including the Jacobian
+of this right-hand side with the chain rule through ``u*``, is derived here
+symbolically and compiled with :func:`robust_planner.codegen.vectorize`.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import sympy as sp
+
+from .codegen import vectorize
+from .errors import ModelError
+from .models.base import Model
+from .sensitivity import AugmentedSystem, augment
+
+__all__ = ["PMPSystem", "derive", "sat_smooth", "GAMMA", "NU"]
+
+GAMMA, NU = sp.symbols("gamma nu", positive=True)
+
+ArrayFun = Callable[..., np.ndarray]
+
+
+def sat_smooth(s, gamma, nu):  # type: ignore[no-untyped-def]
+    """Smooth saturation of eq. 29 (works on sympy expressions and numpy arrays)."""
+    sqrt = sp.sqrt if isinstance(s, sp.Basic) else np.sqrt
+    return gamma / 2 * (sqrt(nu + (s / gamma + 1) ** 2) - sqrt(nu + (s / gamma - 1) ** 2))
+
+
+@dataclass(frozen=True)
+class PMPSystem:
+    """Compiled canonical system of one (model, robust set, constrained) triple.
+
+    All functions are vectorised over a mesh of ``M`` points. ``p`` is the
+    full parameter vector of the model (shape (n_p,)), ``c = [gamma, nu]``.
+
+    Attributes
+    ----------
+    aug : AugmentedSystem
+    constrained : bool
+        Whether the effort input is saturated.
+    hamiltonian : sympy.Expr
+        ``H(z, lambda, u)``.
+    u_star : sympy.Matrix, shape (n_u, 1)
+        Optimal control in ``(z, lambda, gamma, nu)``.
+    rhs : callable
+        ``rhs(y, p, c) -> dy/dt``, ``y`` of shape ``(2N, M)``.
+    jac : callable
+        ``jac(y, p, c) -> d(dy/dt)/dy``, shape ``(2N, 2N, M)``.
+    control : callable
+        ``control(y, p, c) -> u*``, shape ``(n_u, M)``.
+    control_free : callable
+        ``control_free(y, p, c) -> -(dF/du)^T lambda`` before saturation,
+        shape ``(n_u, M)`` (locates the switching times of the limit).
+    F : callable
+        ``F(z, u, p) -> dz/dt``, shape ``(N, M)``: augmented dynamics for a
+        given input (forward simulation of sensitivities).
+    F_z, F_u : callable
+        Jacobians of ``F``: shapes ``(N, N, M)`` and ``(N, n_u, M)``.
+    """
+
+    aug: AugmentedSystem
+    constrained: bool
+    hamiltonian: sp.Expr
+    u_star: sp.Matrix
+    rhs: ArrayFun
+    jac: ArrayFun
+    control: ArrayFun
+    control_free: ArrayFun
+    F: ArrayFun
+    F_z: ArrayFun
+    F_u: ArrayFun
+
+    @property
+    def N(self) -> int:
+        return self.aug.N
+
+
+_cache: dict[tuple[int, tuple[str, ...], bool], tuple[Model, PMPSystem]] = {}
+_lock = threading.Lock()
+
+
+def derive(model: Model, robust: Sequence[str] = (), constrained: bool = False) -> PMPSystem:
+    """Derive and compile the canonical system; cached per model and robust set.
+
+    A second call with the same model, robust parameters and ``constrained``
+    flag returns the cached :class:`PMPSystem` and does no symbolic work.
+    Parameter values, ``gamma`` and ``nu`` are runtime arguments, so they do
+    not invalidate the cache.
+    """
+    key = (id(model), tuple(robust), bool(constrained))
+    with _lock:
+        hit = _cache.get(key)
+        if hit is not None and hit[0] is model:
+            return hit[1]
+        system = _derive(model, tuple(robust), bool(constrained))
+        _cache[key] = (model, system)
+        return system
+
+
+def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSystem:
+    aug = augment(model, robust)
+    z = sp.Matrix(aug.z)
+    lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
+    u = sp.Matrix(model.inputs)
+    H = (u.T * u)[0] / 2 + (lam.T * aug.F)[0]
+    grad_u = [sp.diff(H, ui) for ui in model.inputs]
+    sols = sp.solve(grad_u, list(model.inputs), dict=True)
+    if len(sols) != 1 or set(sols[0]) != set(model.inputs):
+        raise ModelError(f"model {model.name!r}: dH/du = 0 has no unique solution for the inputs")
+    u_free = sp.Matrix([sols[0][ui] for ui in model.inputs])
+    u_star = u_free.copy()
+    if constrained:
+        e = model.effort_index
+        u_star[e] = sat_smooth(u_free[e], GAMMA, NU)
+    subs = dict(zip(model.inputs, u_star))
+    zdot = aug.F.subs(subs)
+    lamdot = (-sp.Matrix([H]).jacobian(z).T).subs(subs)
+    y = list(aug.z) + list(lam)
+    ydot = sp.Matrix.vstack(zdot, lamdot)
+    J = ydot.jacobian(sp.Matrix(y))
+    groups_y = (y, model.params, (GAMMA, NU))
+    groups_f = (aug.z, model.inputs, model.params)
+    return PMPSystem(
+        aug=aug,
+        constrained=constrained,
+        hamiltonian=H,
+        u_star=u_star,
+        rhs=vectorize(groups_y, ydot, "rhs"),
+        jac=vectorize(groups_y, J, "jac", matrix=True),
+        control=vectorize(groups_y, u_star, "control"),
+        control_free=vectorize(groups_y, u_free, "control_free"),
+        F=vectorize(groups_f, aug.F, "F"),
+        F_z=vectorize(groups_f, aug.F.jacobian(z), "F_z", matrix=True),
+        F_u=vectorize(groups_f, aug.F.jacobian(u), "F_u", matrix=True),
+    )

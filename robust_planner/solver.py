@@ -1,0 +1,561 @@
+"""Robust minimum-effort planner: the two-point boundary value problem and its solution.
+
+The canonical system of :mod:`robust_planner.pmp` is solved on the normalised
+time ``tau = t / tf`` in ``[0, 1]`` with :func:`scipy.integrate.solve_bvp` and
+analytic Jacobians:
+
+.. math::
+    \\frac{dy}{d\\tau} = t_f\\, g(y), \\quad y = [z; \\lambda], \\qquad
+    z(0) = [x_0; 0], \\quad z_i(t_f) = z_{f,i}\\ (i \\in K), \\quad
+    \\lambda_i(t_f) = 0\\ (i \\notin K),
+
+where ``K`` is the set of independent, reachable end conditions found by
+:mod:`robust_planner.boundary`. The initial guess is the exact solution of
+the linearised problem (:mod:`robust_planner.linear`); an effort limit is
+reached by continuation in ``nu`` from the unconstrained solution.
+
+Every plan is validated: its input is integrated on the nominal model with an
+independent integrator (DOP853, rtol 1e-11) and the end state is compared
+with the goal. A plan that misses the goal by more than ``goal_tol`` is not a
+success.
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+from scipy.integrate import solve_bvp, solve_ivp
+
+from .boundary import ConditionReport, analyse_conditions
+from .errors import InfeasibleError, PlanInputError
+from .linear import gramian, linearize, lq_solution
+from .models.base import Model
+from .pmp import PMPSystem, derive
+
+__all__ = ["PlanResult", "plan", "shortest_duration", "DEFAULT_TOL", "DEFAULT_NU"]
+
+DEFAULT_TOL = 1e-5
+"""solve_bvp tolerance on the relative collocation residual (see BENCHMARKS.md)."""
+DEFAULT_NU = 1e-9
+"""Smoothing of the effort saturation (paper: 1e-9)."""
+COARSE_TOL = 1e-3
+"""Tolerance of the first, loose solve that locates the switching times."""
+DEFAULT_GOAL_TOL = 1e-6
+"""Largest accepted end-state error of the re-simulated plan (state units)."""
+
+STATUS_SUCCESS = 0
+STATUS_NOT_CONVERGED = 1
+STATUS_VALIDATION_FAILED = 2
+
+
+@dataclass
+class PlanResult:
+    """Outcome of :func:`plan` (the pattern of scipy's ``BVPResult``).
+
+    Attributes
+    ----------
+    success : bool
+        Converged *and* validated.
+    status : int
+        0 success, 1 the boundary value problem did not converge, 2 the
+        re-simulated plan misses the goal.
+    message : str
+    model : Model
+    parameters : dict of str to float
+        Model parameter values the plan was computed with.
+    robust_parameters : tuple of str
+    duration : float
+        ``tf`` (s).
+    effort_limit : float or None
+        ``gamma`` (effort units) or None when unconstrained.
+    nu : float
+        Smoothing of the saturation.
+    cost : float
+        ``J = int_0^tf u^T u / 2 dt``.
+    peak_effort : float
+        ``max |u_e|`` on a grid of 20 001 points.
+    solve_time_s : float
+        Wall time of the whole call (derivation included when cold).
+    mesh_size : int
+        Nodes of the final collocation mesh.
+    max_bc_residual : float
+        Largest boundary-condition residual of the collocation solution.
+    max_rms_residual : float
+        Largest relative collocation residual (solve_bvp's ``rms_residuals``).
+    goal_error : float
+        ``max |x(tf) - goal|`` of the input re-integrated on the nominal model.
+    conditions : ConditionReport
+    continuation : list of float
+        The ``nu`` values solved in turn.
+    sol : callable or None
+        ``sol(t) -> y`` (augmented state and costates), shape (2N, len(t)).
+    """
+
+    success: bool
+    status: int
+    message: str
+    model: Model
+    parameters: dict[str, float]
+    robust_parameters: tuple[str, ...]
+    start: np.ndarray
+    goal: np.ndarray
+    duration: float
+    effort_limit: float | None
+    nu: float
+    cost: float = math.nan
+    peak_effort: float = math.nan
+    solve_time_s: float = 0.0
+    mesh_size: int = 0
+    max_bc_residual: float = math.nan
+    max_rms_residual: float = math.nan
+    goal_error: float = math.nan
+    conditions: ConditionReport | None = None
+    continuation: list[float] = field(default_factory=list)
+    sol: Callable[[np.ndarray], np.ndarray] | None = None
+    mesh: np.ndarray | None = None
+    system: PMPSystem | None = None
+
+    # --- evaluation of the plan --------------------------------------------
+    def _p(self) -> np.ndarray:
+        return np.array(list(self.parameters.values()))
+
+    def _c(self) -> np.ndarray:
+        return np.array([self.effort_limit or 1.0, self.nu])
+
+    def y(self, t: np.ndarray) -> np.ndarray:
+        """Augmented state and costates at times ``t`` (s), shape (2N, len(t))."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.sol is None:  # trivial plan: at rest
+            N = len(self.start) * (1 + len(self.robust_parameters))
+            y = np.zeros((2 * N, t.size))
+            y[: len(self.start)] = self.start[:, None]
+            return y
+        return self.sol(np.clip(t / self.duration, 0.0, 1.0))
+
+    def states(self, t: np.ndarray) -> np.ndarray:
+        """Model states at ``t``, shape (len(t), n)."""
+        return self.y(t)[: self.model.n].T
+
+    def inputs(self, t: np.ndarray) -> np.ndarray:
+        """Optimal inputs at ``t`` (zero outside ``[0, tf]``), shape (len(t), n_u)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.system is None:
+            return np.zeros((t.size, len(self.model.inputs)))
+        u = self.system.control(self.y(t), self._p(), self._c()).T
+        u[(t < 0) | (t > self.duration)] = 0.0
+        return u
+
+    def sensitivities(self, t: np.ndarray) -> np.ndarray:
+        """``S(t)``, shape (len(t), n, m), ``S[:, i, j] = dx_i/dp_j``."""
+        n, m = self.model.n, len(self.robust_parameters)
+        z = self.y(t)[n : n * (1 + m)]
+        return z.T.reshape(-1, m, n).transpose(0, 2, 1)
+
+    def summary(self) -> str:
+        """One line: duration, peak effort, cost, solve time (or the failure)."""
+        if not self.success:
+            return f"plan failed: {self.message}"
+        lim = "none" if self.effort_limit is None else f"{self.effort_limit:g}"
+        rob = ",".join(self.robust_parameters) or "none"
+        return (
+            f"{self.model.name}: robust to {rob}, tf={self.duration:.6g} s, "
+            f"peak effort={self.peak_effort:.6g} (limit {lim}), cost J={self.cost:.10g}, "
+            f"goal error={self.goal_error:.2e}, solve {self.solve_time_s * 1e3:.1f} ms, mesh {self.mesh_size}"
+        )
+
+
+def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1) if not np.isscalar(value) else np.array([float(value)])
+    if arr.shape != (size,):
+        raise PlanInputError(f"{name} must have shape ({size},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PlanInputError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def check_request(
+    model: Model,
+    start: Sequence[float],
+    goal: Sequence[float],
+    duration: float,
+    robust: Sequence[str],
+    effort_limit: float | None,
+    parameters: Mapping[str, float] | None,
+    nu: float,
+) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+    """Validate a request before any solving; returns (start, goal, parameters)."""
+    x0 = _as_vector("start state", start, model.n)
+    xf = _as_vector("goal state", goal, model.n)
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise PlanInputError(f"duration must be a finite number > 0 s, got {duration!r}")
+    if effort_limit is not None and not (math.isfinite(effort_limit) and effort_limit > 0):
+        raise PlanInputError(f"effort limit must be a finite number > 0 or none, got {effort_limit!r}")
+    if not (math.isfinite(nu) and 0 < nu <= 1):
+        raise PlanInputError(f"nu must be in (0, 1], got {nu!r}")
+    for name in robust:
+        model.param(name)
+    params = model.parameter_values(parameters)
+    for name, val in params.items():
+        if not math.isfinite(val):
+            raise PlanInputError(f"parameter {name} must be finite, got {val!r}")
+    return x0, xf, params
+
+
+def plan(
+    model: Model,
+    start: Sequence[float],
+    goal: Sequence[float],
+    duration: float,
+    robust: Sequence[str] = (),
+    effort_limit: float | None = None,
+    parameters: Mapping[str, float] | None = None,
+    nu: float = DEFAULT_NU,
+    tol: float = DEFAULT_TOL,
+    goal_tol: float = DEFAULT_GOAL_TOL,
+    max_nodes: int = 20000,
+    guess: PlanResult | None = None,
+) -> PlanResult:
+    """Plan the minimum-effort motion from ``start`` to ``goal`` in ``duration`` s.
+
+    .. math:: \\min \\int_0^{t_f} \\tfrac12 u^T u\\,dt,\\quad x(0)=x_0,\\ x(t_f)=x_f,
+              \\ S(0)=S(t_f)=0,\\ |u_e| \\le \\gamma
+
+    Parameters
+    ----------
+    model : Model
+    start, goal : array_like, shape (n,)
+        Start and goal states (model units).
+    duration : float
+        ``tf`` in s, > 0.
+    robust : sequence of str
+        Uncertain parameters; empty for the nominal plan.
+    effort_limit : float or None
+        ``gamma`` (effort units); None for no limit.
+    parameters : mapping, optional
+        Parameter overrides (by name) of the model's nominal values.
+    nu : float
+        Saturation smoothing (eq. 29), 1e-9 by default.
+    tol : float
+        solve_bvp tolerance.
+    goal_tol : float
+        Validation threshold on ``max |x(tf) - goal|``.
+    max_nodes : int
+    guess : PlanResult, optional
+        A previous plan of the same problem class to start from (its
+        solution is rescaled to this duration).
+
+    Returns
+    -------
+    PlanResult
+        Never raises for a numerical failure: ``success`` is False and
+        ``message`` says why. Raises :class:`PlanInputError` or
+        :class:`~robust_planner.errors.ModelError` for invalid input.
+    """
+    t_start = time.perf_counter()
+    robust = tuple(robust)
+    x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
+    p = np.array([params[nm] for nm in model.param_names])
+    n, m = model.n, len(robust)
+    N = n * (1 + m)
+    base = dict(
+        model=model, parameters=params, robust_parameters=robust, start=x0, goal=xf,
+        duration=float(duration), effort_limit=effort_limit, nu=nu,
+    )
+    free = derive(model, robust, constrained=False)
+    at_rest = np.allclose(free.F(np.concatenate([x0, np.zeros(n * m)]), np.zeros(len(model.inputs)), p), 0.0, atol=1e-14)
+    if np.array_equal(x0, xf) and at_rest:
+        res = PlanResult(True, STATUS_SUCCESS, "start equals goal: zero-effort plan", **base,
+                         cost=0.0, peak_effort=0.0, goal_error=0.0, max_bc_residual=0.0,
+                         max_rms_residual=0.0, conditions=ConditionReport(np.ones(N, bool)))
+        res.solve_time_s = time.perf_counter() - t_start
+        return res
+
+    z0 = np.concatenate([x0, np.zeros(n * m)])
+    zf = np.concatenate([xf, np.zeros(n * m)])
+    lin_goal = linearize(free, zf, p)
+    lin_start = linearize(free, z0, p)
+    z_free_end = _free_motion(free, z0, p, float(duration))
+    report = analyse_conditions(
+        [gramian(lin_goal, duration), gramian(lin_start, duration)], z_free_end, zf, free.aug.z_names
+    )
+    keep = report.keep
+
+    def bc(ya: np.ndarray, yb: np.ndarray) -> np.ndarray:
+        return np.concatenate([ya[:N] - z0, yb[:N][keep] - zf[keep], yb[N:][~keep]])
+
+    bc_a = np.zeros((2 * N, 2 * N))
+    bc_b = np.zeros((2 * N, 2 * N))
+    bc_a[np.arange(N), np.arange(N)] = 1.0
+    kept = np.flatnonzero(keep)
+    bc_b[N + np.arange(kept.size), kept] = 1.0
+    bc_b[N + kept.size + np.arange(N - kept.size), N + np.flatnonzero(~keep)] = 1.0
+
+    def bc_jac(ya: np.ndarray, yb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return bc_a, bc_b
+
+    tf = float(duration)
+    if guess is not None and guess.sol is not None and guess.system is not None and guess.system.N == N:
+        tau = guess.mesh if guess.mesh is not None else np.linspace(0.0, 1.0, 41)
+        y_guess = guess.sol(tau).copy()
+        y_guess[N:] *= (guess.duration / tf) ** 2  # costates scale like effort ~ 1/tf^2
+    else:
+        tau = np.linspace(0.0, 1.0, 41)
+        y_guess = lq_solution(lin_goal, z0, zf, keep, tf, tau.size)
+
+    def attempt(system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray,
+                tol_k: float = tol):  # type: ignore[no-untyped-def]
+        def fun(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+            return tf * system.rhs(y, p, c)
+
+        def jac(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+            return tf * system.jac(y, p, c)
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            try:
+                return solve_bvp(fun, bc, x_mesh, y_mesh, fun_jac=jac, bc_jac=bc_jac, tol=tol_k,
+                                 max_nodes=max_nodes, bc_tol=tol_k)
+            except (np.linalg.LinAlgError, ValueError, FloatingPointError, MemoryError) as exc:
+                return _Failure(str(exc))
+
+    def staged(system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray):  # type: ignore[no-untyped-def]
+        """Loose solve, then a mesh clustered at the limit's switching times, then ``tol``."""
+        coarse_tol = max(tol, COARSE_TOL)
+        first = attempt(system, c, x_mesh, y_mesh, coarse_tol)
+        if not first.success or coarse_tol == tol:
+            return first
+        # 4th-order collocation: the node count needed grows like (1/tol)^(1/4)
+        dense = int(np.ceil(first.x.size * (coarse_tol / tol) ** 0.25))
+        mesh = np.unique(np.concatenate([first.x, np.linspace(0.0, 1.0, dense)]))
+        if system.constrained:
+            mesh = _cluster_mesh(mesh, first.sol, system, p, c, model.effort_index)
+        fine = attempt(system, c, mesh, first.sol(mesh), tol)
+        if not fine.success:  # Newton on the prepared mesh failed: let solve_bvp refine itself
+            fine = attempt(system, c, first.x, first.y, tol)
+        return fine
+
+    continuation: list[float] = []
+    if effort_limit is None:
+        system = free
+        c = np.array([1.0, nu])
+        sol = staged(system, c, tau, y_guess)
+    else:
+        system = derive(model, robust, constrained=True)
+        c = np.array([effort_limit, nu])
+        sol = staged(system, c, tau, y_guess)
+        continuation.append(nu)
+        if not sol.success:
+            # continuation: unconstrained solution, then nu from 1e-1 down to the target
+            loose = max(tol, COARSE_TOL)
+            step = attempt(free, np.array([1.0, nu]), tau, y_guess, loose)
+            ladder = [v for v in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8) if v > nu]
+            continuation = []
+            for nu_k in ladder:
+                if not step.success:
+                    break
+                x_mesh, y_mesh = step.x, step.y
+                step = attempt(system, np.array([effort_limit, nu_k]), x_mesh, y_mesh, loose)
+                continuation.append(nu_k)
+            sol = step
+            if step.success:
+                continuation.append(nu)
+                sol = staged(system, c, step.x, step.y)
+
+    res = PlanResult(False, STATUS_NOT_CONVERGED, "", **base, conditions=report, continuation=continuation)
+    res.system = system
+    if not sol.success:
+        res.message = (
+            f"boundary value problem did not converge ({sol.message.rstrip('.')})"
+            + _hint(report, effort_limit)
+        )
+        res.solve_time_s = time.perf_counter() - t_start
+        return res
+    res.sol = sol.sol
+    res.mesh = sol.x
+    res.mesh_size = int(sol.x.size)
+    res.max_bc_residual = float(np.max(np.abs(bc(sol.y[:, 0], sol.y[:, -1]))))
+    res.max_rms_residual = float(np.max(sol.rms_residuals))
+    tt = np.linspace(0.0, tf, 20001)
+    u = res.inputs(tt)
+    res.cost = float(_trapezoid_fine(0.5 * np.sum(u**2, axis=1), tt))
+    res.peak_effort = float(np.max(np.abs(u[:, model.effort_index])))
+    res.goal_error = validate(res)
+    if res.goal_error <= goal_tol:
+        res.success, res.status = True, STATUS_SUCCESS
+        res.message = "converged and validated on the nominal model"
+        if report.dropped:
+            res.message += "; " + report.summary()
+    else:
+        res.status = STATUS_VALIDATION_FAILED
+        res.message = (
+            f"the plan misses the goal on the nominal model by {res.goal_error:.3g} "
+            f"(tolerance {goal_tol:g})" + _hint(report, effort_limit)
+        )
+    res.solve_time_s = time.perf_counter() - t_start
+    return res
+
+
+def _cluster_mesh(
+    mesh: np.ndarray,
+    sol: Callable[[np.ndarray], np.ndarray],
+    system: PMPSystem,
+    p: np.ndarray,
+    c: np.ndarray,
+    effort_index: int,
+) -> np.ndarray:
+    """Add nodes geometrically clustered where ``|u_free| = gamma`` (the saturation kinks).
+
+    With ``nu = 1e-9`` the saturated control turns a corner within about
+    ``gamma sqrt(nu)`` of effort; solve_bvp would otherwise find those
+    corners by halving intervals two nodes per iteration.
+    """
+    fine = np.linspace(0.0, 1.0, 4001)
+    s = system.control_free(sol(fine), p, c)[effort_index]
+    g = np.abs(s) - c[0]
+    idx = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
+    if idx.size == 0:
+        return mesh
+    # linear interpolation of the crossing
+    t_cross = fine[idx] - g[idx] * (fine[idx + 1] - fine[idx]) / (g[idx + 1] - g[idx])
+    offsets = np.geomspace(1e-7, 2e-2, 16)
+    extra = (t_cross[:, None] + np.concatenate([-offsets, [0.0], offsets])[None, :]).ravel()
+    new = np.unique(np.concatenate([mesh, extra[(extra > 0) & (extra < 1)]]))
+    return new[np.concatenate([[True], np.diff(new) > 1e-12])]
+
+
+class _Failure:
+    success = False
+
+    def __init__(self, message: str) -> None:
+        self.message = message
+
+
+def _hint(report: ConditionReport, effort_limit: float | None) -> str:
+    if effort_limit is not None:
+        return f"; the effort limit {effort_limit:g} may be too small for this duration"
+    return ""
+
+
+def _trapezoid_fine(values: np.ndarray, t: np.ndarray) -> float:
+    """Simpson's rule on a uniform odd-sized grid (exact for cubics)."""
+    h = t[1] - t[0]
+    return float(h / 3 * (values[0] + values[-1] + 4 * values[1:-1:2].sum() + 2 * values[2:-1:2].sum()))
+
+
+def _free_motion(system: PMPSystem, z0: np.ndarray, p: np.ndarray, tf: float) -> np.ndarray:
+    """``z(tf)`` of the augmented system with zero input from ``z0``."""
+    u0 = np.zeros(len(system.aug.model.inputs))
+    sol = solve_ivp(lambda _t, z: system.F(z, u0, p), (0.0, tf), z0, method="DOP853", rtol=1e-10, atol=1e-12)
+    return sol.y[:, -1]
+
+
+def simulate_input(
+    model_F: Callable[..., np.ndarray],
+    x0: np.ndarray,
+    u_of_t: Callable[[float], np.ndarray],
+    p: np.ndarray,
+    t_span: tuple[float, float],
+    t_eval: np.ndarray | None = None,
+    breakpoints: Sequence[float] = (),
+    rtol: float = 1e-11,
+    atol: float = 1e-13,
+) -> Any:
+    """Integrate ``dz/dt = F(z, u(t), p)`` (DOP853), restarting at ``breakpoints``."""
+    edges = sorted({t_span[0], t_span[1], *[b for b in breakpoints if t_span[0] < b < t_span[1]]})
+    z = np.asarray(x0, dtype=float)
+    ts, zs = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        te = None if t_eval is None else t_eval[(t_eval >= a) & (t_eval <= b)]
+        sol = solve_ivp(lambda t, zz: model_F(zz, u_of_t(t), p), (a, b), z, method="DOP853",
+                        rtol=rtol, atol=atol, t_eval=te)
+        if not sol.success:
+            raise RuntimeError(f"integration failed on [{a}, {b}]: {sol.message}")
+        z = sol.y[:, -1]
+        if te is not None:
+            ts.append(sol.t)
+            zs.append(sol.y)
+    return z, (np.concatenate(ts) if ts else None), (np.hstack(zs) if zs else None)
+
+
+def validate(res: PlanResult) -> float:
+    """Re-integrate the plan's input on the nominal model; ``max |x(tf) - goal|``.
+
+    The input ``u*(y(t))`` is evaluated from the collocation solution at each
+    integrator stage; the nominal model is integrated independently of the
+    collocation equations (DOP853, rtol 1e-11, atol 1e-13).
+    """
+    nominal = derive(res.model, (), constrained=False)
+    p, c = res._p(), res._c()
+    assert res.sol is not None and res.system is not None
+    sol, control, tf = res.sol, res.system.control, res.duration
+
+    def u_of_t(t: float) -> np.ndarray:
+        return control(sol(np.array([t / tf])), p, c)[:, 0]
+
+    z_end, _, _ = simulate_input(nominal.F, res.start, u_of_t, p, (0.0, tf))
+    return float(np.max(np.abs(z_end - res.goal)))
+
+
+def shortest_duration(
+    model: Model,
+    start: Sequence[float],
+    goal: Sequence[float],
+    effort_limit: float,
+    robust: Sequence[str] = (),
+    parameters: Mapping[str, float] | None = None,
+    resolution: float = 1e-3,
+    t_max: float = 60.0,
+    **kwargs: Any,
+) -> PlanResult:
+    """Shortest ``tf`` (to ``resolution`` s) whose plan meets the limit and the goal.
+
+    A bracket is grown geometrically from the duration at which the
+    unconstrained plan's peak equals the limit, then bisected; each probe is
+    warm-started from the nearest feasible plan.
+
+    Raises
+    ------
+    InfeasibleError
+        When no feasible plan exists below ``t_max``.
+    """
+    if effort_limit is None or not (math.isfinite(effort_limit) and effort_limit > 0):
+        raise PlanInputError("duration auto needs a finite effort limit > 0")
+    robust = tuple(robust)
+
+    def probe(tf: float, guess: PlanResult | None) -> PlanResult:
+        return plan(model, start, goal, tf, robust, effort_limit, parameters, guess=guess, **kwargs)
+
+    # Unconstrained peak scales roughly like 1/tf^2: start from that estimate.
+    ref = plan(model, start, goal, 1.0, robust, None, parameters, **{k: v for k, v in kwargs.items() if k != "nu"})
+    if not ref.success:
+        raise InfeasibleError(f"cannot plan even without the effort limit: {ref.message}")
+    if ref.peak_effort == 0.0:
+        return probe(1.0, None)
+    hi = max(resolution, math.sqrt(ref.peak_effort / effort_limit))
+    best = probe(hi, None)
+    while not best.success:
+        hi *= 1.5
+        if hi > t_max:
+            raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s")
+        best = probe(hi, None)
+    lo = hi / 2
+    while True:
+        trial = probe(lo, best)
+        if not trial.success:
+            break
+        best, hi = trial, lo
+        lo /= 2
+        if lo < resolution:
+            return best
+    while hi - lo > resolution:
+        mid = 0.5 * (lo + hi)
+        trial = probe(mid, best)
+        if trial.success:
+            best, hi = trial, mid
+        else:
+            lo = mid
+    return best
