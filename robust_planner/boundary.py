@@ -33,7 +33,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["DroppedCondition", "ConditionReport", "analyse_conditions"]
+__all__ = ["DroppedCondition", "ConditionReport", "analyse_conditions", "confirm_conditions"]
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,8 @@ class ConditionReport:
     def summary(self) -> str:
         if not self.dropped:
             return "all end conditions imposed"
-        parts = [f"{d.name}(tf)={0:g} {d.kind}" for d in self.dropped]
+        parts = [f"{d.name}(tf) {d.kind}" + (f" (ends at {d.fixed_value:+.3g})" if d.kind == "unreachable" else "")
+                 for d in self.dropped]
         return "dropped end conditions: " + "; ".join(parts)
 
 
@@ -143,27 +144,22 @@ def analyse_conditions(
     evals, evecs = evals[order], evecs[:, order]
     top = max(evals[0], 0.0) if N else 0.0
     r = int(np.sum(evals > rank_tol * top)) if top > 0 else 0
-    # Rows of a basis of range(W) in original coordinates: R = D Q
-    R = dscale[:, None] * evecs[:, :r]
+    # Rows of a square-root factor of Wn restricted to its range: Wn ~ R R^T,
+    # so row i has norm sqrt(Wn_ii) = 1 where z_i is reachable and ~0 where not.
+    R = evecs[:, :r] * np.sqrt(np.clip(evals[:r], 0, None))
     keep = np.zeros(N, dtype=bool)
     basis = np.zeros((0, r))
     dropped: list[DroppedCondition] = []
     for i in range(N):
         row = R[i]
-        if basis.shape[0] < r:
-            trial = np.vstack([basis, row])
-            sv = np.linalg.svd(trial / np.maximum(np.linalg.norm(trial, axis=1, keepdims=True), 1e-300),
-                               compute_uv=False)
-            if sv[-1] > 1e-6:
-                keep[i] = True
-                basis = trial
-                continue
-        # row = sum_j a_j basis_j  ->  c = e_i - sum_j a_j e_j
+        a = np.linalg.lstsq(basis.T, row, rcond=None)[0] if basis.shape[0] else np.zeros(0)
+        if np.linalg.norm(row - basis.T @ a) > 1e-6:
+            keep[i] = True
+            basis = np.vstack([basis, row])
+            continue
+        # scaled rows: Rn_i = sum_j a_j Rn_j  ->  original rows: R_i = sum_j (d_i/d_j) a_j R_j
         kept_idx = np.flatnonzero(keep)
-        if basis.shape[0]:
-            a = np.linalg.lstsq(basis.T, row, rcond=None)[0]
-        else:
-            a = np.zeros(0)
+        a = a * dscale[i] / dscale[kept_idx] if kept_idx.size else a
         c = np.zeros(N)
         c[i] = 1.0
         c[kept_idx] -= a
@@ -185,3 +181,28 @@ def analyse_conditions(
             )
         dropped.append(DroppedCondition(i, names[i], kind, comb, value if kind == "unreachable" else 0.0, reason))
     return ConditionReport(keep=keep, dropped=dropped, singular_values=evals)
+
+
+def confirm_conditions(report: ConditionReport, z_end: np.ndarray, z_target: np.ndarray,
+                       tol: float = 1e-6) -> ConditionReport:
+    """Re-classify the dropped conditions with the values the solved plan reached.
+
+    The prediction of :func:`analyse_conditions` is exact for the linearised
+    plant; on the nonlinear plant a dropped condition is reported redundant
+    only if the plan meets it to ``tol`` anyway, unreachable otherwise, with
+    the value it reached.
+    """
+    out = []
+    for d in report.dropped:
+        miss = float(z_end[d.index] - z_target[d.index])
+        expr = _format_combination(d.combination)
+        if abs(miss) <= tol:
+            kind = "redundant"
+            reason = (f"{d.name}(tf) = {z_target[d.index]:g} is implied by the other conditions "
+                      f"({expr} cannot be changed by the input); the plan meets it to {abs(miss):.1e}")
+        else:
+            kind = "unreachable"
+            reason = (f"{d.name}(tf) = {z_target[d.index]:g} is out of reach of the input "
+                      f"({expr} is fixed by the motion); the plan ends at {miss:+.6g}")
+        out.append(DroppedCondition(d.index, d.name, kind, d.combination, miss, reason))
+    return ConditionReport(report.keep, out, report.singular_values)

@@ -30,7 +30,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 
-from .boundary import ConditionReport, analyse_conditions
+from .boundary import ConditionReport, analyse_conditions, confirm_conditions
 from .errors import InfeasibleError, PlanInputError
 from .linear import gramian, linearize, lq_solution
 from .models.base import Model
@@ -154,6 +154,22 @@ class PlanResult:
         n, m = self.model.n, len(self.robust_parameters)
         z = self.y(t)[n : n * (1 + m)]
         return z.T.reshape(-1, m, n).transpose(0, 2, 1)
+
+    def profile(self, period: float = 1e-3) -> "Profile":
+        """The plan as a :class:`~robust_planner.profile.Profile` sampled every ``period`` s.
+
+        The profile keeps the exact input function of the collocation
+        solution, so in-process evaluation does not interpolate.
+        """
+        from .profile import Profile
+
+        count = max(2, int(math.ceil(self.duration / period)) + 1)
+        t = np.linspace(0.0, self.duration, count)
+        fn = None
+        if self.sol is not None:
+            fn = lambda tt: self.inputs(np.array([tt]))[0]  # noqa: E731
+        return Profile(self.model, dict(self.parameters), self.start, self.goal, self.duration,
+                       t, self.states(t), self.inputs(t), fn, self.states if self.sol is not None else None)
 
     def summary(self) -> str:
         """One line: duration, peak effort, cost, solve time (or the failure)."""
@@ -309,7 +325,10 @@ def plan(
     def attempt(system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray,
                 tol_k: float = tol):  # type: ignore[no-untyped-def]
         def fun(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
-            return tf * system.rhs(y, p, c)
+            out = tf * system.rhs(y, p, c)
+            if not np.all(np.isfinite(out)):
+                raise FloatingPointError("the iterate left the domain (non-finite right-hand side)")
+            return out
 
         def jac(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
             return tf * system.jac(y, p, c)
@@ -329,8 +348,10 @@ def plan(
         if not first.success or coarse_tol == tol:
             return first
         # 4th-order collocation: the node count needed grows like (1/tol)^(1/4)
-        dense = int(np.ceil(first.x.size * (coarse_tol / tol) ** 0.25))
-        mesh = np.unique(np.concatenate([first.x, np.linspace(0.0, 1.0, dense)]))
+        split = int(np.ceil((coarse_tol / tol) ** 0.25))
+        x = first.x
+        mesh = np.concatenate([x[:-1, None] + np.diff(x)[:, None] * np.arange(split)[None, :] / split,
+                               [[1.0]]], axis=None)
         if system.constrained:
             mesh = _cluster_mesh(mesh, first.sol, system, p, c, model.effort_index)
         fine = attempt(system, c, mesh, first.sol(mesh), tol)
@@ -375,6 +396,7 @@ def plan(
         res.solve_time_s = time.perf_counter() - t_start
         return res
     res.sol = sol.sol
+    res.conditions = report = confirm_conditions(report, sol.y[:N, -1], zf)
     res.mesh = sol.x
     res.mesh_size = int(sol.x.size)
     res.max_bc_residual = float(np.max(np.abs(bc(sol.y[:, 0], sol.y[:, -1]))))

@@ -1,0 +1,185 @@
+"""``robust-planner``: machine-readable command line.
+
+Subcommands::
+
+    robust-planner plan CONFIG.yaml [--set NAME=VALUE ...] [--start Q[,Q...]]
+        [--goal Q[,Q...]] [--robust NAME[,NAME...]] [--effort-limit X|none]
+        [--duration T|auto] --out PLAN.json [--csv PROFILE.csv --sample-period 0.004]
+        [--plot PLAN.png]
+    robust-planner evaluate PLAN.json --param NAME --range LO:HI:N
+        [--mode torque|position] [--settle S] --out EVAL.json [--plot EVAL.png]
+
+Exit codes: 0 success, 1 the plan failed (infeasible or not validated),
+2 invalid input (one-line error on stderr, nothing written).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Sequence
+
+from .config import load_config, parse_duration
+from .errors import PlannerError, PlanInputError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        self.exit(2, f"robust-planner: error: {message}\n")
+
+
+def _floats(text: str, what: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise PlanInputError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise PlanInputError(f"{what} must be finite, got {text!r}")
+    return vals
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="robust-planner", description="Robust minimum-effort motion planning.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("plan", help="plan a motion from a config file")
+    p.add_argument("config")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a model parameter (repeatable)")
+    p.add_argument("--start", help="joint start positions Q[,Q...] (one for all joints, or one each)")
+    p.add_argument("--goal", help="joint goal positions Q[,Q...]")
+    p.add_argument("--robust", help="uncertain parameters NAME[,NAME...]; omit for the nominal plan")
+    p.add_argument("--effort-limit", help="limit on |effort| (model units), or 'none'")
+    p.add_argument("--duration", help="tf in s, or 'auto' for the shortest feasible")
+    p.add_argument("--nu", type=float, help="saturation smoothing (default 1e-9)")
+    p.add_argument("--out", required=True, help="PLAN.json to write")
+    p.add_argument("--csv", help="CSV position profile to write")
+    p.add_argument("--sample-period", type=float, help="CSV sample period in s (default: config)")
+    p.add_argument("--plot", help="PNG of the plan")
+    e = sub.add_parser("evaluate", help="residual vibration of a plan over a parameter range")
+    e.add_argument("plan")
+    e.add_argument("--param", required=True)
+    e.add_argument("--range", required=True, metavar="LO:HI:N")
+    e.add_argument("--mode", choices=["torque", "position"], default="torque")
+    e.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
+    e.add_argument("--out", required=True, help="EVAL.json to write")
+    e.add_argument("--plot", help="PNG of residual energy against the parameter")
+    return ap
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from .planio import plan_to_dict, write_csv, write_json
+    from .plotting import plot_plan
+    from .profile import sample
+    from .solver import plan, shortest_duration
+
+    cfg = load_config(args.config)
+    changes: dict = {}
+    if args.set:
+        overrides = dict(cfg.parameters)
+        for item in args.set:
+            name, sep, value = item.partition("=")
+            if not sep:
+                raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
+            cfg.model.param(name.strip())
+            overrides[name.strip()] = _floats(value, f"--set {name}")[0]
+        changes["model_parameters"] = overrides
+    if args.start is not None:
+        changes["start_positions"] = _floats(args.start, "--start")
+    if args.goal is not None:
+        changes["goal_positions"] = _floats(args.goal, "--goal")
+    if args.robust is not None:
+        changes["robust_parameters"] = args.robust
+    if args.effort_limit is not None:
+        if args.effort_limit.strip().lower() == "none":
+            changes["effort_limit"] = 0.0
+        else:
+            lim = _floats(args.effort_limit, "--effort-limit")[0]
+            if lim <= 0:
+                raise PlanInputError(f"--effort-limit must be > 0 or 'none', got {args.effort_limit!r}")
+            changes["effort_limit"] = lim
+    if args.duration is not None:
+        changes["duration"] = "auto" if parse_duration(args.duration, "--duration") is None else float(args.duration)
+    if args.nu is not None:
+        changes["smoothing_nu"] = args.nu
+    if args.sample_period is not None:
+        changes["sample_period"] = args.sample_period
+    if changes:
+        cfg = cfg.with_(**changes)
+    kw = dict(robust=cfg.robust_parameters, parameters=cfg.parameters, nu=cfg.nu)
+    if cfg.duration is None:
+        if cfg.effort_limit is None:
+            raise PlanInputError("--duration auto needs an effort limit (set effort_limit or --effort-limit)")
+        res = shortest_duration(cfg.model, cfg.start_state, cfg.goal_state, cfg.effort_limit, **kw)
+    else:
+        res = plan(cfg.model, cfg.start_state, cfg.goal_state, cfg.duration, effort_limit=cfg.effort_limit, **kw)
+    data = plan_to_dict(res)
+    write_json(args.out, data)
+    if not res.success:
+        print(f"robust-planner: plan failed: {res.message}", file=sys.stderr)
+        return 1
+    prof = res.profile()
+    if args.csv:
+        samples = sample(prof, cfg.sample_period, list(cfg.joint_names))
+        write_csv(args.csv, samples, actuated=[j.actuated for j in cfg.model.joints])
+    if args.plot:
+        plot_plan(prof, args.plot)
+    print(res.summary())
+    for d in res.conditions.dropped if res.conditions else []:
+        print(f"  {d.kind}: {d.reason}")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluation import parse_range, sweep
+    from .planio import read_plan, write_json
+    from .plotting import plot_sweep
+
+    prof = read_plan(args.plan)
+    prof.model.param(args.param)
+    values = parse_range(args.range)
+    if not (math.isfinite(args.settle) and args.settle > 0):
+        raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
+    if args.param in ("k", "m", "J1", "J2") and (values <= 0).any():
+        raise PlanInputError(f"--range for {args.param} must be > 0, got {args.range!r}")
+    results = sweep(prof, (args.param, values), args.mode, args.settle)
+    out = {
+        "plan": args.plan,
+        "model": prof.model.name,
+        "param": args.param,
+        "mode": args.mode,
+        "settle_s": args.settle,
+        "values": values.tolist(),
+        "results": [
+            {"value": float(v), "residual_energy": r.residual_energy, "peak": r.peak,
+             "peak_to_peak": r.peak_to_peak, "end_error": r.end_error}
+            for v, r in zip(values, results)
+        ],
+    }
+    write_json(args.out, out)
+    if args.plot:
+        plot_sweep(args.param, values, {"plan": [r.residual_energy for r in results]}, args.plot)
+    worst = max(results, key=lambda r: r.residual_energy)
+    print(f"{len(results)} plants, {args.mode} mode: worst residual energy {worst.residual_energy:.4g} "
+          f"at {args.param}={worst.parameters[args.param]:g}; wrote {args.out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _build_parser().parse_args(argv)
+    try:
+        if args.command == "plan":
+            return _cmd_plan(args)
+        return _cmd_evaluate(args)
+    except PlannerError as exc:
+        print(f"robust-planner: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("robust-planner: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

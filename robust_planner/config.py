@@ -1,0 +1,238 @@
+"""Planner configuration: the ``ros__parameters`` YAML shared by the CLI and the ROS nodes.
+
+A config file is standard ROS 2 parameter YAML::
+
+    planner_node:            # or /**
+      ros__parameters:
+        model: flexible_joint
+        model_parameters: {J1: 1.0, J2: 1.0, k: 1.0}
+        joint_names: [motor, link]
+        start_positions: [0.1]     # one per joint, or one for all
+        goal_positions: [0.0]
+        duration: "2.0"            # seconds, or "auto"
+        robust_parameters: ""      # comma-separated, "" = nominal plan
+        effort_limit: 0.0          # 0 = no limit
+        smoothing_nu: 1.0e-9
+        sample_period: 0.004
+        publish_effort: false
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .errors import ConfigError, ModelError
+from .models import get_model
+from .models.base import Model
+
+__all__ = ["PlannerConfig", "load_config", "from_parameters", "parse_duration"]
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """A validated planning problem.
+
+    Attributes
+    ----------
+    model : Model
+    parameters : dict of str to float
+        All model parameters (nominal values with overrides applied).
+    joint_names : tuple of str
+    start_positions, goal_positions : tuple of float
+        One per joint (rad or m).
+    duration : float or None
+        ``tf`` (s); None means ``auto`` (shortest feasible).
+    robust_parameters : tuple of str
+    effort_limit : float or None
+    nu : float
+    sample_period : float
+        Output sample period (s).
+    publish_effort : bool
+    """
+
+    model: Model
+    parameters: dict[str, float]
+    joint_names: tuple[str, ...]
+    start_positions: tuple[float, ...]
+    goal_positions: tuple[float, ...]
+    duration: float | None
+    robust_parameters: tuple[str, ...] = ()
+    effort_limit: float | None = None
+    nu: float = 1e-9
+    sample_period: float = 0.004
+    publish_effort: bool = False
+    source: str = field(default="<parameters>", compare=False)
+
+    @property
+    def start_state(self) -> list[float]:
+        return self.model.rest_state(self.start_positions)
+
+    @property
+    def goal_state(self) -> list[float]:
+        return self.model.rest_state(self.goal_positions)
+
+    def with_(self, **changes: Any) -> "PlannerConfig":
+        """A copy with ``changes`` applied and validated again."""
+        merged = {**self.as_parameters(), **changes}
+        return from_parameters(merged, self.source)
+
+    def as_parameters(self) -> dict[str, Any]:
+        return {
+            "model": self.model.name,
+            "model_parameters": dict(self.parameters),
+            "joint_names": list(self.joint_names),
+            "start_positions": list(self.start_positions),
+            "goal_positions": list(self.goal_positions),
+            "duration": "auto" if self.duration is None else self.duration,
+            "robust_parameters": ",".join(self.robust_parameters),
+            "effort_limit": 0.0 if self.effort_limit is None else self.effort_limit,
+            "smoothing_nu": self.nu,
+            "sample_period": self.sample_period,
+            "publish_effort": self.publish_effort,
+        }
+
+
+def parse_duration(value: Any, where: str = "duration") -> float | None:
+    """A duration in s (> 0, finite) or ``"auto"`` (None)."""
+    if isinstance(value, str):
+        if value.strip().lower() == "auto":
+            return None
+        try:
+            value = float(value)
+        except ValueError:
+            raise ConfigError(f"{where} must be a number of seconds or 'auto', got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where} must be a number of seconds or 'auto', got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ConfigError(f"{where} must be finite and > 0 s, got {value!r}")
+    return float(value)
+
+
+def _number(value: Any, where: str, positive: bool = False, allow_zero: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, str):
+            try:
+                value = float(value)
+            except ValueError:
+                raise ConfigError(f"{where} must be a number, got {value!r}") from None
+        else:
+            raise ConfigError(f"{where} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{where} must be finite, got {value!r}")
+    if positive and (value < 0 or (value == 0 and not allow_zero)):
+        raise ConfigError(f"{where} must be {'> 0' if not allow_zero else '>= 0'}, got {value!r}")
+    return value
+
+
+def _numbers(value: Any, where: str) -> tuple[float, ...]:
+    if isinstance(value, (int, float, str)) and not isinstance(value, bool):
+        value = [value]
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ConfigError(f"{where} must be a non-empty list of numbers, got {value!r}")
+    return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+
+
+def _names(value: Any, where: str) -> tuple[str, ...]:
+    if value is None:
+        return ()
+    if isinstance(value, str):
+        return tuple(v.strip() for v in value.split(",") if v.strip())
+    if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        return tuple(v.strip() for v in value if v.strip())
+    raise ConfigError(f"{where} must be a comma-separated string or a list of names, got {value!r}")
+
+
+KNOWN_KEYS = {
+    "model", "model_parameters", "joint_names", "start_positions", "goal_positions", "duration",
+    "robust_parameters", "effort_limit", "smoothing_nu", "sample_period", "publish_effort",
+}
+
+
+def from_parameters(params: Mapping[str, Any], source: str = "<parameters>") -> PlannerConfig:
+    """Validate a ``ros__parameters`` mapping; :class:`ConfigError` names the key."""
+    pre = f"{source}: "
+    params = dict(params)
+    # ROS flattens nested maps to dotted names: model_parameters.k
+    nested = {k.split(".", 1)[1]: params.pop(k) for k in list(params) if k.startswith("model_parameters.")}
+    unknown = set(params) - KNOWN_KEYS
+    if unknown:
+        raise ConfigError(pre + f"unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(KNOWN_KEYS))}")
+    try:
+        model = get_model(params.get("model", ""))
+    except ModelError as exc:
+        raise ConfigError(pre + str(exc)) from None
+    overrides = dict(params.get("model_parameters") or {})
+    overrides.update(nested)
+    if not isinstance(overrides, dict):
+        raise ConfigError(pre + "model_parameters must be a mapping of name: value")
+    values = {}
+    for key, val in overrides.items():
+        if key not in model.param_names:
+            raise ConfigError(pre + f"model {model.name!r} has no parameter {key!r} "
+                              f"(parameters: {', '.join(model.param_names)})")
+        values[key] = _number(val, f"model_parameters.{key}")
+        if values[key] <= 0:
+            raise ConfigError(pre + f"model_parameters.{key} must be > 0, got {values[key]!r}")
+    try:
+        parameters = model.parameter_values(values)
+        joint_names = _names(params.get("joint_names", [j.name for j in model.joints]), "joint_names")
+        if len(joint_names) != len(model.joints) or len(set(joint_names)) != len(joint_names):
+            raise ConfigError(f"joint_names must be {len(model.joints)} distinct names, got {list(joint_names)}")
+        start = _numbers(params.get("start_positions", [0.0]), "start_positions")
+        goal = _numbers(params.get("goal_positions", [0.0]), "goal_positions")
+        for label, pos in (("start_positions", start), ("goal_positions", goal)):
+            if len(pos) not in (1, len(model.joints)):
+                raise ConfigError(f"{label} must have 1 or {len(model.joints)} entries, got {len(pos)}")
+        duration = parse_duration(params.get("duration", "auto"))
+        robust = _names(params.get("robust_parameters", ""), "robust_parameters")
+        for r in robust:
+            model.param(r)
+        if len(set(robust)) != len(robust):
+            raise ConfigError(f"robust_parameters repeats a name: {list(robust)}")
+        limit = _number(params.get("effort_limit", 0.0), "effort_limit", positive=True)
+        nu = _number(params.get("smoothing_nu", 1e-9), "smoothing_nu", positive=True, allow_zero=False)
+        if nu > 1:
+            raise ConfigError(f"smoothing_nu must be in (0, 1], got {nu!r}")
+        period = _number(params.get("sample_period", 0.004), "sample_period", positive=True, allow_zero=False)
+        effort = params.get("publish_effort", False)
+        if not isinstance(effort, bool):
+            raise ConfigError(f"publish_effort must be true or false, got {effort!r}")
+    except (ConfigError, ModelError) as exc:
+        raise ConfigError(pre + str(exc)) from None
+    return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,
+                         limit if limit > 0 else None, nu, period, effort, source)
+
+
+def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
+    """Read a ROS 2 parameter file and return the validated config of ``node``.
+
+    The section used is ``node``'s, else ``/**``, else the only one present.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config file: {exc.strerror or exc}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise ConfigError(f"{path}: malformed YAML{where}: {problem}") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a mapping of node names to ros__parameters")
+    sections = {k: v for k, v in doc.items() if isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict)}
+    for key in (node, f"/{node}", "/**"):
+        if key in sections:
+            return from_parameters(sections[key]["ros__parameters"], str(path))
+    if len(sections) == 1:
+        return from_parameters(next(iter(sections.values()))["ros__parameters"], str(path))
+    raise ConfigError(f"{path}: no ros__parameters section for {node!r} (found: {', '.join(map(str, doc)) or 'none'})")
+
+

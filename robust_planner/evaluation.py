@@ -1,0 +1,203 @@
+"""Apply a plan to perturbed plants and measure the residual vibration.
+
+Two ways of applying a plan:
+
+* ``torque``: the planned input is applied open loop (the paper's test);
+* ``position``: the actuated joints follow their planned positions exactly
+  (an ideal position drive): at each instant the input is whatever makes the
+  actuated joint's acceleration equal the planned one, ``f_v(x, u) = a(t)``.
+
+After ``tf`` the input holds the goal (zero for the flexible joint) and the
+simulation runs for a settle window. Metrics, per joint ``j``:
+
+* ``peak[j] = max |q_j(t) - q_j,goal|`` over ``[tf, tf + settle]``;
+* ``peak_to_peak[j] = max q_j - min q_j`` over the same window;
+* ``residual_energy = E(x(tf)) - E(x_goal)`` with the model's energy
+  (eqs. 30-32, eq. 32 corrected: ``U = k (dq^2/2 + dq^4/4)``), on the
+  perturbed parameters. It is conserved after ``tf``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping
+
+import numpy as np
+import sympy as sp
+
+from .codegen import vectorize
+from .errors import PlanInputError
+from .pmp import derive
+from .profile import Profile, hold_input
+from .solver import simulate_input
+
+__all__ = ["MODES", "Residual", "simulate", "residual", "sweep", "parse_range"]
+
+MODES = ("torque", "position")
+DEFAULT_SETTLE = 10.0
+
+
+@dataclass
+class Residual:
+    """Residual vibration of one plan on one plant.
+
+    Attributes
+    ----------
+    parameters : dict of str to float
+        The plant's parameters.
+    mode : str
+    residual_energy : float
+        (J, or the model's energy unit).
+    peak, peak_to_peak : dict of str to float
+        Per joint name (rad or m).
+    end_error : float
+        ``max |x(tf) - goal|``.
+    t : ndarray, shape (K,)
+        Sample times over ``[0, tf + settle]``.
+    states : ndarray, shape (K, n)
+    inputs : ndarray, shape (K, n_u)
+    """
+
+    parameters: dict[str, float]
+    mode: str
+    residual_energy: float
+    peak: dict[str, float]
+    peak_to_peak: dict[str, float]
+    end_error: float
+    t: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    states: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0)))
+    inputs: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0)))
+
+
+_energy_cache: dict[int, object] = {}
+
+
+def _energy_fn(model):  # type: ignore[no-untyped-def]
+    fn = _energy_cache.get(id(model))
+    if fn is None:
+        fn = vectorize((model.states, model.inputs, model.params), sp.Matrix([model.energy]), "energy")
+        _energy_cache[id(model)] = fn
+    return fn
+
+
+def simulate(
+    profile: Profile,
+    parameters: Mapping[str, float] | None = None,
+    mode: str = "torque",
+    settle: float = DEFAULT_SETTLE,
+    n_samples: int = 4001,
+) -> Residual:
+    """Apply ``profile`` to the plant with ``parameters`` and measure the residual.
+
+    Parameters
+    ----------
+    profile : Profile
+    parameters : mapping, optional
+        Plant parameters (overrides of the plan's); e.g. ``{"k": 1.3}``.
+    mode : {"torque", "position"}
+    settle : float
+        Settle window after ``tf`` (s), > 0.
+    n_samples : int
+        Samples of the returned trajectory over the settle window.
+    """
+    if mode not in MODES:
+        raise PlanInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if not (np.isfinite(settle) and settle > 0):
+        raise PlanInputError(f"settle window must be > 0 s, got {settle!r}")
+    model = profile.model
+    params = model.parameter_values({**profile.parameters, **(parameters or {})})
+    p = np.array([params[n] for n in model.param_names])
+    nominal = derive(model, (), False)
+    tf = profile.duration
+    u_hold = hold_input(model, profile.goal, params)
+
+    if mode == "torque":
+        def u_of_t(t: float) -> np.ndarray:
+            return profile.u(t) if t <= tf else u_hold
+
+        def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:
+            return nominal.F(x, u, pp)
+    else:
+        act = model.actuated_joints
+        vel_idx = [model.state_index(j.velocity) for j in act]
+        jidx = [model.joints.index(j) for j in act]
+        acc_fn = profile.acceleration_fn()
+
+        def u_of_t(t: float) -> np.ndarray:  # carries the planned accelerations
+            if t > tf:
+                return np.zeros(len(act))
+            return acc_fn(t)[jidx]
+
+        def position_input(x: np.ndarray, a: np.ndarray, pp: np.ndarray) -> np.ndarray:
+            u0 = np.zeros(len(model.inputs))
+            f0 = nominal.F(x, u0, pp)
+            G = nominal.F_u(x, u0, pp)[vel_idx]
+            if G.shape[0] == G.shape[1]:
+                return np.linalg.solve(G, a - f0[vel_idx])
+            return np.linalg.lstsq(G, a - f0[vel_idx], rcond=None)[0]
+
+        def rhs(x: np.ndarray, a: np.ndarray, pp: np.ndarray) -> np.ndarray:
+            return nominal.F(x, position_input(x, a, pp), pp)
+
+    x_tf, _, _ = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf))
+    if mode == "position":  # the drive holds the actuated joints at their final setpoint
+        for j in model.actuated_joints:
+            x_tf[model.state_index(j.position)] = profile.goal[model.state_index(j.position)]
+            x_tf[model.state_index(j.velocity)] = 0.0
+    t_win = np.linspace(tf, tf + settle, n_samples)
+    _, t_s, x_s = simulate_input(rhs, x_tf, u_of_t, p, (tf, tf + settle), t_eval=t_win)
+    peak, p2p = {}, {}
+    for j in model.joints:
+        q = x_s[model.state_index(j.position)]
+        qg = profile.goal[model.state_index(j.position)]
+        peak[j.name] = float(np.max(np.abs(q - qg)))
+        p2p[j.name] = float(np.max(q) - np.min(q))
+    energy = _energy_fn(model)
+    e_end = float(energy(x_tf, u_hold, p)[0])
+    e_goal = float(energy(profile.goal, u_hold, p)[0])
+    if mode == "position":
+        inputs = np.array([position_input(x, u_of_t(t), p) for t, x in zip(t_s, x_s.T)])
+    else:
+        inputs = np.tile(u_hold, (t_s.size, 1))
+    return Residual(params, mode, e_end - e_goal, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))),
+                    t_s, x_s.T, inputs)
+
+
+def residual(profile: Profile, parameters: Mapping[str, float] | None = None, mode: str = "torque",
+             settle: float = DEFAULT_SETTLE) -> Residual:
+    """Alias of :func:`simulate` returning only the metrics (no trajectory)."""
+    r = simulate(profile, parameters, mode, settle, n_samples=2001)
+    r.t, r.states, r.inputs = np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0))
+    return r
+
+
+def parse_range(text: str) -> np.ndarray:
+    """``"LO:HI:N"`` -> ``linspace(LO, HI, N)``; clear error otherwise."""
+    parts = text.split(":")
+    try:
+        lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
+        if len(parts) != 3:
+            raise ValueError
+    except (ValueError, IndexError):
+        raise PlanInputError(f"range must be LO:HI:N (e.g. 0.7:1.3:13), got {text!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi)) or count < 1:
+        raise PlanInputError(f"range must have finite bounds and N >= 1, got {text!r}")
+    return np.linspace(lo, hi, count)
+
+
+def sweep(profile: Profile, values: Mapping[str, Iterable[float]] | tuple[str, Iterable[float]],
+          mode: str = "torque", settle: float = DEFAULT_SETTLE) -> list[Residual]:
+    """Residuals over a grid of parameter values.
+
+    ``values`` maps parameter names to value lists; the full tensor grid is
+    swept (e.g. ``{"k": [0.7, 1, 1.3], "m": [0.8, 1, 1.2]}`` is 9 plants).
+    """
+    if isinstance(values, tuple):
+        values = {values[0]: values[1]}
+    names = list(values)
+    for nm in names:
+        profile.model.param(nm)
+    grids = np.meshgrid(*[np.asarray(list(values[n]), dtype=float) for n in names], indexing="ij")
+    out = []
+    for combo in zip(*[g.ravel() for g in grids]):
+        out.append(residual(profile, dict(zip(names, map(float, combo))), mode, settle))
+    return out

@@ -1,0 +1,163 @@
+"""Plan and evaluation files: PLAN.json, EVAL.json and the CSV position profile.
+
+Every file is written atomically (temporary file in the same folder, then
+``os.replace``), so a failed or interrupted write never leaves a half file.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ModelError, PlanFileError
+from .models import get_model
+from .profile import Profile, Samples
+from .solver import PlanResult
+
+__all__ = ["plan_to_dict", "write_json", "read_plan", "write_csv", "profile_from_dict"]
+
+PLAN_FORMAT = "robust_planner.plan/1"
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
+    """PLAN.json content. Arrays are on a uniform grid of step <= ``period`` s."""
+    model = res.model
+    d: dict[str, Any] = {
+        "format": PLAN_FORMAT,
+        "model": model.name,
+        "parameters": res.parameters,
+        "robust_parameters": list(res.robust_parameters),
+        "duration": res.duration,
+        "effort_limit": res.effort_limit,
+        "nu": res.nu,
+        "success": res.success,
+        "status": res.status,
+        "message": res.message,
+        "cost": _clean(res.cost),
+        "peak_effort": _clean(res.peak_effort),
+        "solve_time_s": res.solve_time_s,
+        "mesh_size": res.mesh_size,
+        "max_bc_residual": _clean(res.max_bc_residual),
+        "max_rms_residual": _clean(res.max_rms_residual),
+        "goal_error": _clean(res.goal_error),
+        "start": res.start.tolist(),
+        "goal": res.goal.tolist(),
+        "state_names": list(model.state_names),
+        "state_units": list(model.state_units),
+        "input_names": list(model.input_names),
+        "input_units": list(model.input_units),
+        "effort_input": model.effort_input,
+        "joints": [{"name": j.name, "position": j.position, "velocity": j.velocity, "actuated": j.actuated}
+                   for j in model.joints],
+        "dropped_conditions": [
+            {"condition": f"{c.name}(tf) = 0" if c.index >= model.n else f"{c.name}(tf) = goal",
+             "kind": c.kind, "reason": c.reason, "achieved": c.fixed_value}
+            for c in (res.conditions.dropped if res.conditions else [])
+        ],
+        "continuation_nu": res.continuation,
+        "t": [],
+        "states": [],
+        "inputs": [],
+    }
+    if res.success:
+        prof = res.profile(period)
+        d["t"] = prof.t.tolist()
+        d["states"] = prof.states.tolist()
+        d["inputs"] = prof.inputs.tolist()
+    return d
+
+
+def write_json(path: str | Path, data: dict[str, Any]) -> None:
+    """Write ``data`` as JSON atomically; :class:`PlanFileError` with the path on failure."""
+    _atomic_write(Path(path), json.dumps(data, indent=1, allow_nan=False))
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        if not folder.is_dir():
+            raise PlanFileError(f"{path}: folder {folder} does not exist")
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
+        try:
+            with os.fdopen(fd, "w", newline="") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except PlanFileError:
+        raise
+    except OSError as exc:
+        raise PlanFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
+
+
+def read_plan(path: str | Path) -> Profile:
+    """Load PLAN.json as a :class:`Profile`; clear errors for missing or bad files."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as exc:
+        raise PlanFileError(f"{path}: cannot read plan: {exc.strerror or exc}") from None
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(f"{path}: not a plan file (invalid JSON at line {exc.lineno})") from None
+    return profile_from_dict(data, str(path))
+
+
+def profile_from_dict(data: Any, where: str = "<plan>") -> Profile:
+    if not isinstance(data, dict) or data.get("format") != PLAN_FORMAT:
+        raise PlanFileError(f"{where}: not a robust_planner plan (missing format {PLAN_FORMAT!r})")
+    if not data.get("success"):
+        raise PlanFileError(f"{where}: the plan failed ({data.get('message', 'no message')}); nothing to evaluate")
+    try:
+        model = get_model(data["model"])
+        t = np.asarray(data["t"], dtype=float)
+        states = np.asarray(data["states"], dtype=float)
+        inputs = np.asarray(data["inputs"], dtype=float)
+        prof = Profile(model, {k: float(v) for k, v in data["parameters"].items()},
+                       np.asarray(data["start"], float), np.asarray(data["goal"], float),
+                       float(data["duration"]), t, states, inputs)
+    except ModelError as exc:
+        raise PlanFileError(f"{where}: {exc}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PlanFileError(f"{where}: malformed plan file ({exc})") from None
+    if states.shape != (t.size, model.n) or inputs.shape != (t.size, len(model.inputs)):
+        raise PlanFileError(f"{where}: arrays have inconsistent shapes {states.shape}, {inputs.shape}")
+    return prof
+
+
+def write_csv(path: str | Path, samples: Samples, actuated_only: bool = True,
+              actuated: list[bool] | None = None) -> None:
+    """CSV position profile: ``t`` then position, velocity, acceleration, effort per joint.
+
+    Only the actuated joints are written (``actuated`` marks them).
+    """
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    cols = [i for i, a in enumerate(actuated or [True] * len(samples.joint_names)) if a or not actuated_only]
+    header = ["t"]
+    for i in cols:
+        n = samples.joint_names[i]
+        header += [f"{n}_position", f"{n}_velocity", f"{n}_acceleration", f"{n}_effort"]
+    w.writerow(header)
+    for k, tk in enumerate(samples.t):
+        row = [f"{tk:.9f}"]
+        for i in cols:
+            row += [repr(float(samples.positions[k, i])), repr(float(samples.velocities[k, i])),
+                    repr(float(samples.accelerations[k, i])), repr(float(samples.effort[k]))]
+        w.writerow(row)
+    _atomic_write(Path(path), buf.getvalue())

@@ -1,0 +1,158 @@
+"""Time profile of a plan: what gets executed, saved, sampled and evaluated.
+
+A :class:`Profile` is the executable part of a plan, independent of how it
+was computed: the planned states and inputs on a time grid (and, in
+process, the exact input function of the collocation solution).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from .models.base import Model
+from .pmp import derive
+
+__all__ = ["Profile", "Samples", "sample", "hold_input"]
+
+
+@dataclass
+class Profile:
+    """Planned motion on ``[0, tf]``.
+
+    Attributes
+    ----------
+    model : Model
+    parameters : dict of str to float
+        Model parameters the plan assumed.
+    start, goal : ndarray, shape (n,)
+    duration : float
+        ``tf`` (s).
+    t : ndarray, shape (M,)
+        Sample times, ``t[0] = 0``, ``t[-1] = tf``.
+    states : ndarray, shape (M, n)
+    inputs : ndarray, shape (M, n_u)
+    input_fn : callable, optional
+        Exact input ``u(t)``, shape (n_u,), when the plan is in process;
+        otherwise inputs are interpolated monotonically (PCHIP) between samples.
+    state_fn : callable, optional
+        Exact states ``x(t)`` for an array of times, shape (len(t), n).
+    """
+
+    model: Model
+    parameters: dict[str, float]
+    start: np.ndarray
+    goal: np.ndarray
+    duration: float
+    t: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+    input_fn: Callable[[float], np.ndarray] | None = None
+    state_fn: Callable[[np.ndarray], np.ndarray] | None = None
+
+    def __post_init__(self) -> None:
+        self._interp = PchipInterpolator(self.t, self.inputs, axis=0, extrapolate=True)
+        self._xinterp = PchipInterpolator(self.t, self.states, axis=0, extrapolate=True)
+        self._ainterp: PchipInterpolator | None = None
+
+    def acceleration_fn(self) -> Callable[[float], np.ndarray]:
+        """``a(t)``: planned joint accelerations (zero outside ``[0, tf]``), shape (n_joints,)."""
+        if self.state_fn is not None and self.input_fn is not None:
+            return lambda t: self.accelerations(np.array([t]))[0]
+        if self._ainterp is None:
+            self._ainterp = PchipInterpolator(self.t, self.accelerations(self.t), axis=0)
+        interp, tf = self._ainterp, self.duration
+        return lambda t: interp(t) if 0.0 <= t <= tf else np.zeros(len(self.model.joints))
+
+    def u(self, t: float) -> np.ndarray:
+        """Planned input at ``t`` (s) inside ``[0, tf]``, shape (n_u,)."""
+        if self.input_fn is not None:
+            return self.input_fn(t)
+        return self._interp(min(max(t, 0.0), self.duration))
+
+    def x(self, t: np.ndarray) -> np.ndarray:
+        """Planned states at ``t`` (clamped to ``[0, tf]``), shape (len(t), n)."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        if self.state_fn is not None:
+            return self.state_fn(t)
+        return self._xinterp(t)
+
+    def accelerations(self, t: np.ndarray) -> np.ndarray:
+        """Planned accelerations of every joint, shape (len(t), n_joints)."""
+        nominal = derive(self.model, (), False)
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        x = self.x(t).T
+        u = np.array([self.u(ti) for ti in np.clip(t, 0, self.duration)]).T
+        p = np.array(list(self.parameters.values()))
+        xdot = nominal.F(x, u, p)
+        acc = np.array([xdot[self.model.state_index(j.velocity)] for j in self.model.joints]).T
+        acc[(t > self.duration) | (t < 0)] = 0.0
+        return acc
+
+    def velocities_at(self, t: np.ndarray) -> np.ndarray:
+        t = np.atleast_1d(t)
+        x = self.x(t)
+        return np.array([x[:, self.model.state_index(j.velocity)] for j in self.model.joints]).T
+
+
+def hold_input(model: Model, x: np.ndarray, parameters: dict[str, float]) -> np.ndarray:
+    """Constant input that keeps ``x`` at rest: least-squares solution of ``f(x, u) = 0``."""
+    nominal = derive(model, (), False)
+    p = np.array([parameters[n] for n in model.param_names])
+    u0 = np.zeros(len(model.inputs))
+    f0 = nominal.F(x, u0, p)
+    G = nominal.F_u(x, u0, p)
+    return np.linalg.lstsq(G, -f0, rcond=None)[0]
+
+
+@dataclass
+class Samples:
+    """A plan sampled at a fixed period for controllers and PLCs.
+
+    The duration is snapped up to a whole number of periods; samples past
+    ``tf`` hold the goal at rest (zero velocity and acceleration, holding
+    effort). The last velocity is exactly zero.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K,)
+        ``k * period``.
+    joint_names : list of str
+    positions, velocities, accelerations : ndarray, shape (K, n_joints)
+    effort : ndarray, shape (K,)
+        The effort input.
+    """
+
+    t: np.ndarray
+    joint_names: list[str]
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    effort: np.ndarray
+
+
+def sample(profile: Profile, period: float, joint_names: list[str] | None = None) -> Samples:
+    """Sample ``profile`` every ``period`` s (duration snapped to whole periods)."""
+    if not (math.isfinite(period) and period > 0):
+        raise ValueError(f"sample period must be > 0 s, got {period!r}")
+    model = profile.model
+    count = int(math.ceil(profile.duration / period - 1e-9))
+    t = np.arange(count + 1) * period
+    x = profile.x(t)
+    pos = np.array([x[:, model.state_index(j.position)] for j in model.joints]).T
+    vel = np.array([x[:, model.state_index(j.velocity)] for j in model.joints]).T
+    acc = profile.accelerations(t)
+    eff = np.array([profile.u(ti) for ti in np.minimum(t, profile.duration)])[:, model.effort_index]
+    after = t > profile.duration
+    u_hold = hold_input(model, profile.goal, profile.parameters)[model.effort_index]
+    eff[after] = u_hold
+    goal_pos = np.array([profile.goal[model.state_index(j.position)] for j in model.joints])
+    pos[after] = goal_pos
+    vel[after] = 0.0
+    acc[after] = 0.0
+    vel[-1] = 0.0
+    names = joint_names or [j.name for j in model.joints]
+    return Samples(t, list(names), pos, vel, acc, eff)

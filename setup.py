@@ -1,0 +1,31 @@
+"""ament_python / pip package of robust_planner. Versions are pinned in requirements.txt only."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "robust_planner"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "benchmarks"]),
+    package_data={package_name: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=["numpy", "scipy", "sympy", "PyYAML", "matplotlib"],
+    zip_safe=False,
+    maintainer="robust_planner developers",
+    maintainer_email="robust-planner@example.com",
+    description="Robust minimum-effort motion planning for flexible mechatronic systems",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "robust-planner = robust_planner.cli:main",
+        ],
+    },
+)

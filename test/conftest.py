@@ -1,0 +1,43 @@
+"""Shared fixtures. DDS isolation is set before anything can import rclpy."""
+import os
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+
+import pytest  # noqa: E402
+
+from robust_planner.models import get_model  # noqa: E402
+from robust_planner.solver import plan  # noqa: E402
+
+FJ_START = [0.1, 0.1, 0.0, 0.0]
+FJ_GOAL = [0.0, 0.0, 0.0, 0.0]
+
+
+@pytest.fixture(scope="session")
+def fj():
+    return get_model("flexible_joint")
+
+
+@pytest.fixture(scope="session")
+def ms():
+    return get_model("mass_spring")
+
+
+@pytest.fixture(scope="session")
+def paper_iv(fj):
+    """The four plans of paper section IV."""
+    return {
+        "nominal": plan(fj, FJ_START, FJ_GOAL, 2.0),
+        "nominal_constrained": plan(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=2.5),
+        "robust": plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",)),
+        "robust_constrained": plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",), effort_limit=2.5),
+    }
+
+
+@pytest.fixture(scope="session")
+def paper_iii(ms):
+    return {
+        "nominal": plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0),
+        "robust": plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k",)),
+    }

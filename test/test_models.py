@@ -1,0 +1,108 @@
+"""Model registry and model definitions."""
+from pathlib import Path
+
+import pytest
+import sympy as sp
+
+from robust_planner.errors import ModelError
+from robust_planner.models import builtin_models, get_model
+from robust_planner.models.base import Joint, Model
+
+HERE = Path(__file__).parent
+
+
+def test_builtin_models_are_listed():
+    assert builtin_models() == ["flexible_joint", "flexible_joint_position", "mass_spring"]
+
+
+@pytest.mark.parametrize(
+    "name, n, effort, joints",
+    [
+        ("mass_spring", 2, "u", ["mass"]),
+        ("flexible_joint", 4, "u", ["motor", "link"]),
+        ("flexible_joint_position", 4, "a", ["motor", "link"]),
+    ],
+)
+def test_builtin_model_metadata(name, n, effort, joints):
+    m = get_model(name)
+    assert m.n == n and m.effort_input == effort
+    assert [j.name for j in m.joints] == joints
+    assert m.actuated_joints[0].name == joints[0]
+
+
+def test_flexible_joint_dynamics_match_eq_23():
+    m = get_model("flexible_joint")
+    q1, q2, w1, w2 = m.states
+    u = m.inputs[0]
+    J1, J2, k = m.params
+    dq = q2 - q1
+    expected = sp.Matrix([w1, w2, (k * dq + k * dq**3 + u) / J1, (-k * dq - k * dq**3) / J2])
+    assert sp.simplify(m.f - expected) == sp.zeros(4, 1)
+
+
+def test_user_model_file_loads_without_touching_the_solver():
+    m = get_model(str(HERE / "linear_oscillator_model.py"))
+    assert m.name == "linear_oscillator"
+
+
+@pytest.mark.parametrize(
+    "name, match",
+    [
+        ("no_such_model", "unknown model 'no_such_model'"),
+        ("", "non-empty string"),
+        ("/nonexistent/model.py", "does not exist"),
+        ("json.decoder", "does not define MODEL"),
+        ("not_a_pkg.mod", "cannot import model module"),
+    ],
+)
+def test_bad_model_names(name, match):
+    with pytest.raises(ModelError, match=match):
+        get_model(name)
+
+
+def _model(**changes):
+    x, v, u, k = sp.symbols("x v u k")
+    base = dict(name="t", states=(x, v), state_units=("m", "m/s"), inputs=(u,), input_units=("N",),
+                params=(k,), nominal=(1.0,), param_units=("N/m",), f=sp.Matrix([v, -k * x + u]),
+                joints=(Joint("j", "x", "v", True),), effort_input="u", energy=v**2 / 2)
+    base.update(changes)
+    return base
+
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        (dict(f=sp.Matrix([sp.Symbol("v")])), "f must have shape"),
+        (dict(nominal=(1.0, 2.0)), "nominal must have 1 entries"),
+        (dict(effort_input="tau"), "effort_input 'tau' is not an input"),
+        (dict(f=sp.Matrix([sp.Symbol("v"), sp.Symbol("u") ** 2])), "affine in the inputs"),
+        (dict(f=sp.Matrix([sp.Symbol("v"), sp.Symbol("zz")])), "undeclared symbols"),
+        (dict(joints=(Joint("j", "x", "nope", True),)), "unknown state 'nope'"),
+        (dict(joints=(Joint("j", "x", "v", False),)), "at least one joint must be actuated"),
+    ],
+)
+def test_malformed_models_are_rejected(changes, match):
+    with pytest.raises(ModelError, match=match):
+        Model(**_model(**changes))
+
+
+@pytest.mark.parametrize(
+    "positions, expected, match",
+    [
+        ([0.1], [0.1, 0.1, 0.0, 0.0], None),
+        ([0.1, 0.2], [0.1, 0.2, 0.0, 0.0], None),
+        ([0.1, 0.2, 0.3], None, "has 2 joints"),
+    ],
+)
+def test_rest_state(positions, expected, match):
+    m = get_model("flexible_joint")
+    if match:
+        with pytest.raises(ModelError, match=match):
+            m.rest_state(positions)
+    else:
+        assert m.rest_state(positions) == expected
+
+
+def test_unknown_parameter():
+    with pytest.raises(ModelError, match="has no parameter 'c'"):
+        get_model("mass_spring").parameter_values({"c": 1.0})

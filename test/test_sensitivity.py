@@ -1,0 +1,62 @@
+"""Sensitivity augmentation against finite differences of simulated end states."""
+import numpy as np
+import pytest
+import sympy as sp
+
+from robust_planner.errors import ModelError
+from robust_planner.pmp import derive
+from robust_planner.sensitivity import augment
+from robust_planner.solver import simulate_input
+
+
+def test_flexible_joint_sensitivity_equations_derived_correctly(fj):
+    """Corrected eq. 33: the k-derivative of the spring torque is linear in S."""
+    aug = augment(fj, ["k"])
+    q1, q2, w1, w2 = fj.states
+    J1, J2, k = fj.params
+    Sq1, Sq2 = sp.Symbol("S_q1_k", real=True), sp.Symbol("S_q2_k", real=True)
+    dq, dS = q2 - q1, Sq2 - Sq1
+    expected = (dq + dq**3 + k * (1 + 3 * dq**2) * dS) / J1
+    assert sp.simplify(aug.F[6] - expected) == 0
+    assert aug.N == 8 and aug.z_names[4] == "d(q1)/d(k)"
+
+
+def test_repeated_robust_parameter_rejected(fj):
+    with pytest.raises(ModelError, match="must be distinct"):
+        augment(fj, ["k", "k"])
+
+
+def _u(t):
+    return np.array([2.0 * np.sin(2.0 * t) + 0.5 * np.cos(5.0 * t)])
+
+
+@pytest.mark.parametrize(
+    "model_name, x0, robust",
+    [
+        ("mass_spring", [1.0, 0.0], ["k", "m"]),
+        ("flexible_joint", [0.1, 0.1, 0.0, 0.0], ["k", "J1", "J2"]),
+        ("flexible_joint_position", [0.3, 0.2, 0.1, 0.0], ["k", "J2"]),
+    ],
+)
+def test_sensitivities_match_central_differences(model_name, x0, robust):
+    """S(tf) = dx(tf)/dp for an arbitrary input: rtol 1e-5 against finite differences."""
+    from robust_planner.models import get_model
+
+    model = get_model(model_name)
+    system = derive(model, robust)
+    nominal = derive(model, ())
+    p = np.array(model.nominal, dtype=float) * np.linspace(0.9, 1.2, len(model.nominal))
+    n, tf = model.n, 2.5
+    z0 = np.concatenate([x0, np.zeros(n * len(robust))])
+    z_end, _, _ = simulate_input(system.F, z0, _u, p, (0.0, tf))
+    for j, name in enumerate(robust):
+        i = model.param_names.index(name)
+        h = 1e-5 * p[i]
+        pp, pm = p.copy(), p.copy()
+        pp[i] += h
+        pm[i] -= h
+        xp, _, _ = simulate_input(nominal.F, np.array(x0), _u, pp, (0.0, tf))
+        xm, _, _ = simulate_input(nominal.F, np.array(x0), _u, pm, (0.0, tf))
+        fd = (xp - xm) / (2 * h)
+        S = z_end[n * (1 + j): n * (2 + j)]
+        np.testing.assert_allclose(S, fd, rtol=1e-5, atol=1e-8 * np.max(np.abs(fd)))
