@@ -26,6 +26,8 @@ setup(
     entry_points={
         "console_scripts": [
             "robust-planner = robust_planner.cli:main",
+            "planner_node = robust_planner.ros.planner_node:main",
+            "plant_node = robust_planner.ros.plant_node:main",
         ],
     },
 )

@@ -66,7 +66,50 @@ def _build_parser() -> argparse.ArgumentParser:
     e.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
     e.add_argument("--out", required=True, help="EVAL.json to write")
     e.add_argument("--plot", help="PNG of residual energy against the parameter")
+    dm = sub.add_parser("demo", help="ROS demo: planner + k = 1.3 plant, nominal then robust move")
+    dm.add_argument("--mode", choices=["torque", "position"], default="torque")
+    dm.add_argument("--true-k", type=float, default=1.3)
+    dm.add_argument("--settle", type=float, default=10.0)
+    dm.add_argument("--real-time", action="store_true", help="run the plant in real time (default: sim time)")
+    c = sub.add_parser("call", help="call the running planner node (no ros2 CLI needed)")
+    c.add_argument("what", choices=["plan"])
+    c.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="planner parameter to set atomically first (repeatable), e.g. robust_parameters=k")
+    c.add_argument("--timeout", type=float, default=120.0)
     return ap
+
+
+def _parse_value(text: str):  # type: ignore[no-untyped-def]
+    import yaml
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def _cmd_call(args: argparse.Namespace) -> int:
+    from .ros.client import call_plan
+
+    settings = {}
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
+        val = _parse_value(value)
+        settings[name.strip()] = value if name.strip() in ("duration", "robust_parameters") else val
+    try:
+        return call_plan(settings, args.timeout)
+    except TimeoutError as exc:
+        print(f"robust-planner: error: {exc} (is planner_node running on ROS_DOMAIN_ID "
+              f"{__import__('os').environ.get('ROS_DOMAIN_ID')}?)", file=sys.stderr)
+        return 2
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .ros.launcher import demo
+
+    return demo(args.mode, args.true_k, args.settle, not args.real_time)
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -172,6 +215,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "plan":
             return _cmd_plan(args)
+        if args.command == "demo":
+            return _cmd_demo(args)
+        if args.command == "call":
+            return _cmd_call(args)
         return _cmd_evaluate(args)
     except PlannerError as exc:
         print(f"robust-planner: error: {exc}", file=sys.stderr)

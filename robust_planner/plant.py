@@ -1,0 +1,183 @@
+"""Fixed-step plant simulator that executes sampled trajectories (no ROS here).
+
+The plant node wraps this class. It integrates the model with classical RK4
+at a fixed step (1 ms by default) with the input held over each step, and
+executes a sampled trajectory of the actuated joint in one of two modes:
+
+* ``torque``: the effort samples are applied open loop (linear interpolation);
+* ``position``: a motor position loop ``u = u_ff + kp (q_ref - q) + kd (v_ref - v)``
+  tracks the planned motor position and velocity, with the effort samples
+  as feedforward ``u_ff`` (zero when the trajectory carries none).
+
+After the last sample the reference holds (torque: the last effort; position:
+the last position with zero velocity) for a settle window, after which the
+residual vibration of the move is reported.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+import sympy as sp
+
+from .codegen import vectorize
+from .errors import PlanInputError
+from .models.base import Model
+from .pmp import derive
+
+__all__ = ["Move", "MoveReport", "PlantSimulator"]
+
+
+@dataclass
+class Move:
+    """A sampled trajectory of the actuated joint.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K,)
+        Times from the start of the move (s), strictly increasing.
+    position, velocity : ndarray, shape (K,)
+    effort : ndarray, shape (K,) or None
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray | None = None
+    label: str = ""
+
+
+@dataclass
+class MoveReport:
+    """Residual vibration of one executed move over the settle window."""
+
+    label: str
+    duration: float
+    peak_effort: float
+    peak_to_peak: dict[str, float]
+    residual_energy: float
+    mode: str
+
+
+@dataclass
+class PlantSimulator:
+    """Plant state and fixed-step integration.
+
+    Parameters
+    ----------
+    model : Model
+    parameters : mapping
+        True plant parameters (overrides of the nominal ones).
+    mode : {"torque", "position"}
+    kp, kd : float
+        Position-loop gains (effort per rad, effort per rad/s).
+    dt : float
+        Integration step (s), <= 1e-3 for 1 kHz or faster.
+    settle : float
+        Settle window after a move (s).
+    """
+
+    model: Model
+    parameters: Mapping[str, float]
+    mode: str = "torque"
+    kp: float = 400.0
+    kd: float = 40.0
+    dt: float = 1e-3
+    settle: float = 10.0
+    x: np.ndarray = field(default=None)  # type: ignore[assignment]
+    t: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("torque", "position"):
+            raise PlanInputError(f"mode must be torque or position, got {self.mode!r}")
+        self._p = np.array(list(self.model.parameter_values(dict(self.parameters)).values()))
+        self._sys = derive(self.model, (), False)
+        self._energy = vectorize((self.model.states, self.model.inputs, self.model.params),
+                                 sp.Matrix([self.model.energy]), "energy")
+        act = self.model.actuated_joints[0]
+        self._qi = self.model.state_index(act.position)
+        self._vi = self.model.state_index(act.velocity)
+        if self.x is None:
+            self.x = np.zeros(self.model.n)
+        self.x = np.asarray(self.x, dtype=float).copy()
+        self.u = np.zeros(len(self.model.inputs))
+        self._move: Move | None = None
+        self._t0 = 0.0
+        self._window: list[np.ndarray] = []
+        self._peak_effort = 0.0
+        self._e_end: float | None = None
+
+    def reset(self, x: list[float] | np.ndarray) -> None:
+        """Put the plant at rest in state ``x`` and abandon any move."""
+        self.x = np.asarray(x, dtype=float).copy()
+        self.u = np.zeros(len(self.model.inputs))
+        self._move = None
+
+    @property
+    def busy(self) -> bool:
+        return self._move is not None
+
+    def start(self, move: Move) -> None:
+        """Begin executing ``move`` now (replaces any move in progress)."""
+        if move.t.size < 2 or np.any(np.diff(move.t) <= 0):
+            raise PlanInputError("trajectory times must increase strictly and have at least 2 points")
+        if self.mode == "torque" and move.effort is None:
+            raise PlanInputError("torque mode needs effort in the trajectory (enable publish_effort)")
+        self._move, self._t0 = move, self.t
+        self._window, self._peak_effort, self._e_end = [], 0.0, None
+
+    def _reference(self, tm: float) -> tuple[float, float, float]:
+        m = self._move
+        assert m is not None
+        ff = 0.0 if m.effort is None else float(np.interp(tm, m.t, m.effort))
+        if tm >= m.t[-1]:
+            return float(m.position[-1]), 0.0, ff
+        return float(np.interp(tm, m.t, m.position)), float(np.interp(tm, m.t, m.velocity)), ff
+
+    def _control(self) -> np.ndarray:
+        u = np.zeros(len(self.model.inputs))
+        if self._move is None:
+            if self.mode == "position":  # hold the motor where it is
+                u[self.model.effort_index] = -self.kd * self.x[self._vi]
+            return u
+        tm = self.t - self._t0
+        q_ref, v_ref, ff = self._reference(tm)
+        if self.mode == "torque":
+            u[self.model.effort_index] = ff if tm <= self._move.t[-1] else 0.0
+        else:
+            fb = self.kp * (q_ref - self.x[self._qi]) + self.kd * (v_ref - self.x[self._vi])
+            u[self.model.effort_index] = (ff if tm <= self._move.t[-1] else 0.0) + fb
+        return u
+
+    def step(self) -> MoveReport | None:
+        """Advance one step ``dt``; returns a report when a move's settle window ends."""
+        self.u = u = self._control()
+        f, p, h, x = self._sys.F, self._p, self.dt, self.x
+        k1 = f(x, u, p)
+        k2 = f(x + h / 2 * k1, u, p)
+        k3 = f(x + h / 2 * k2, u, p)
+        k4 = f(x + h * k3, u, p)
+        self.x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.t += h
+        if self._move is None:
+            return None
+        tm = self.t - self._t0
+        end = float(self._move.t[-1])
+        self._peak_effort = max(self._peak_effort, abs(float(u[self.model.effort_index])))
+        if tm >= end:
+            if self._e_end is None:
+                self._e_end = float(self._energy(self.x, np.zeros_like(u), p)[0])
+            self._window.append(self.x.copy())
+        if tm >= end + self.settle:
+            w = np.array(self._window)
+            p2p = {j.name: float(np.ptp(w[:, self.model.state_index(j.position)])) for j in self.model.joints}
+            goal = np.zeros(self.model.n)
+            goal[self._qi] = self._move.position[-1]
+            for j in self.model.joints:
+                goal[self.model.state_index(j.position)] = self._move.position[-1]
+            e_goal = float(self._energy(goal, np.zeros_like(u), p)[0])
+            report = MoveReport(self._move.label, end, self._peak_effort, p2p, self._e_end - e_goal, self.mode)
+            self._move = None
+            return report
+        return None

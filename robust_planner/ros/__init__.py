@@ -1,0 +1,23 @@
+"""ROS 2 layer: thin nodes around the numerical core (messages in, arrays to the core, messages out).
+
+Import :func:`isolate_dds` (this module imports no rclpy) before anything loads
+rclpy: it keeps DDS discovery on the loopback interface.
+"""
+from __future__ import annotations
+
+import os
+
+__all__ = ["isolate_dds"]
+
+
+def isolate_dds(domain_id: int | None = None) -> None:
+    """Keep DDS on this machine: localhost discovery and a domain id.
+
+    Must run before rclpy is imported. ``domain_id`` overrides ``ROS_DOMAIN_ID``;
+    otherwise an existing value is kept and 0 is never used implicitly.
+    """
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if domain_id is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    else:
+        os.environ.setdefault("ROS_DOMAIN_ID", str(50 + os.getpid() % 100))

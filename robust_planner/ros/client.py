@@ -1,0 +1,119 @@
+"""Client of the planner node for use without the ros2 CLI.
+
+One node and one executor spinning in a background thread serve every call
+(no repeated ``spin_until_future_complete``, which leaks tasks).
+
+    robust-planner call plan [--set NAME=VALUE ...] [--timeout 60]
+"""
+from __future__ import annotations
+
+import threading
+from typing import Any, Callable
+
+from .. import ros as _ros
+
+_ros.isolate_dds()
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParametersAtomically  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+__all__ = ["PlannerClient", "parameter_msg"]
+
+
+def parameter_msg(name: str, value: Any) -> Parameter:
+    """An rcl_interfaces/Parameter for a Python value (bool, int, float, str, list)."""
+    v = ParameterValue()
+    if isinstance(value, bool):
+        v.type, v.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, int):
+        v.type, v.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
+        v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, str):
+        v.type, v.string_value = ParameterType.PARAMETER_STRING, value
+    elif isinstance(value, (list, tuple)) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                  for x in value):
+        v.type, v.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(x) for x in value]
+    elif isinstance(value, (list, tuple)) and all(isinstance(x, str) for x in value):
+        v.type, v.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, list(value)
+    else:
+        raise ValueError(f"unsupported parameter value for {name}: {value!r}")
+    return Parameter(name=name, value=v)
+
+
+class PlannerClient:
+    """Set planner parameters atomically, call ``~/plan``, collect ``/diagnostics``."""
+
+    def __init__(self, planner: str = "/planner_node") -> None:
+        self._own_context = not rclpy.ok()
+        if self._own_context:
+            rclpy.init()
+        self.node = Node("robust_planner_client")
+        self._plan = self.node.create_client(Trigger, f"{planner}/plan")
+        self._params = self.node.create_client(SetParametersAtomically, f"{planner}/set_parameters_atomically")
+        self.reports: list[dict[str, str]] = []
+        self._reports_cv = threading.Condition()
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "plant_node: residual vibration":
+                with self._reports_cv:
+                    self.reports.append({kv.key: kv.value for kv in st.values} | {"message": st.message})
+                    self._reports_cv.notify_all()
+
+    def _call(self, client: Any, request: Any, timeout: float) -> Any:
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {client.srv_name} not available after {timeout:g} s")
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout):
+            raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")
+        return future.result()
+
+    def set_parameters(self, values: dict[str, Any], timeout: float = 10.0) -> tuple[bool, str]:
+        req = SetParametersAtomically.Request(parameters=[parameter_msg(k, v) for k, v in values.items()])
+        res = self._call(self._params, req, timeout).result
+        return bool(res.successful), res.reason
+
+    def plan(self, timeout: float = 120.0) -> tuple[bool, str]:
+        res = self._call(self._plan, Trigger.Request(), timeout)
+        return bool(res.success), res.message
+
+    def wait_report(self, count: int, timeout: float) -> dict[str, str]:
+        """Block until ``count`` residual reports arrived; return the last."""
+        with self._reports_cv:
+            if not self._reports_cv.wait_for(lambda: len(self.reports) >= count, timeout):
+                raise TimeoutError(f"no residual report from the plant within {timeout:g} s")
+            return self.reports[count - 1]
+
+    def close(self) -> None:
+        self._executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self._own_context:
+            rclpy.try_shutdown()
+
+
+def call_plan(settings: dict[str, Any], timeout: float, out: Callable[[str], None] = print) -> int:
+    client = PlannerClient()
+    try:
+        if settings:
+            ok, reason = client.set_parameters(settings)
+            if not ok:
+                out(f"robust-planner: error: parameters rejected: {reason}")
+                return 2
+        ok, message = client.plan(timeout)
+        out(message if ok else f"robust-planner: plan failed: {message}")
+        return 0 if ok else 1
+    finally:
+        client.close()

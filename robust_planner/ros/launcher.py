@@ -1,0 +1,111 @@
+"""Start and stop the nodes as separate processes on an isolated DDS domain (no ``ros2 launch`` here).
+
+``robust-planner demo`` starts the planner and a plant whose stiffness is
+30 % above the planner's model, executes a nominal move and then a robust
+one, prints the residual vibration of each side by side and stops
+everything with SIGTERM.
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "config" / "flexible_joint.yaml"
+
+__all__ = ["ros_env", "start_node", "stop_all", "demo"]
+
+
+def ros_env(domain_id: int) -> dict[str, str]:
+    """Environment of a child process: loopback discovery, its own domain."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def start_node(module: str, ros_args: Sequence[str], domain_id: int, log: Path | None = None) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", f"robust_planner.ros.{module}", "--ros-args", *ros_args]
+    out = open(log, "w") if log else subprocess.DEVNULL  # noqa: SIM115 - closed with the process
+    return subprocess.Popen(cmd, env=ros_env(domain_id), stdout=out, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def stop_all(procs: Sequence[subprocess.Popen], timeout: float = 10.0) -> list[int | None]:
+    """SIGTERM every process, wait, SIGKILL what is left; return exit codes."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+    return [p.returncode for p in procs]
+
+
+def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
+         log_dir: Path | None = None, domain_id: int | None = None) -> int:
+    domain = domain_id if domain_id is not None else random.randint(120, 200)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    sim = "true" if sim_time else "false"
+    procs = [
+        start_node("planner_node", ["--params-file", str(CONFIG), "-p", "publish_effort:=true",
+                                    "-p", "effort_limit:=2.5"], domain, log_dir / "planner_node.log"),
+        start_node("plant_node", ["-p", f"model_parameters.k:={true_k}", "-p", f"mode:={mode}",
+                                  "-p", f"settle_time:={settle}", "-p", "start_positions:=[0.1]",
+                                  "-p", f"use_sim_time:={sim}"], domain, log_dir / "plant_node.log"),
+    ]
+    from .client import PlannerClient
+    from std_srvs.srv import Trigger
+
+    client = PlannerClient()
+    rows = []
+    try:
+        reset = client.node.create_client(Trigger, "/plant_node/reset")
+        moves = [("nominal", {"robust_parameters": "", "duration": "2.0"}),
+                 ("robust k", {"robust_parameters": "k", "duration": "3.75"})]
+        print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
+              f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
+        for i, (label, params) in enumerate(moves, start=1):
+            client._call(reset, Trigger.Request(), 30.0)
+            ok, reason = client.set_parameters(params, timeout=30.0)
+            if not ok:
+                raise RuntimeError(f"parameters rejected: {reason}")
+            ok, message = client.plan(timeout=120.0)
+            if not ok:
+                raise RuntimeError(f"{label} plan failed: {message}")
+            print(f"  {label}: {message}")
+            rep = client.wait_report(i, timeout=120.0 if sim_time else 60.0 + settle)
+            rows.append((label, rep))
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"robust-planner: demo failed: {exc} (see {log_dir})", file=sys.stderr)
+        return 1
+    finally:
+        client.close()
+        codes = stop_all(procs)
+    head = f"{'plan':<10} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
+    print()
+    print(f"residual vibration on the k = {true_k} plant, {settle:g} s after the move:")
+    print(head)
+    print("-" * len(head))
+    for label, r in rows:
+        print(f"{label:<10} {float(r['duration']):>7.3f} {float(r['peak_effort']):>9.4f} "
+              f"{float(r['peak_to_peak.motor']):>16.5f} {float(r['peak_to_peak.link']):>15.5f} "
+              f"{float(r['residual_energy']):>11.3e}")
+    if len(rows) == 2:
+        ratio = float(rows[0][1]["peak_to_peak.link"]) / max(float(rows[1][1]["peak_to_peak.link"]), 1e-300)
+        print(f"the robust plan leaves {ratio:.1f}x less link vibration; nodes stopped (exit codes {codes})")
+    return 0

@@ -1,0 +1,230 @@
+"""``planner_node``: plans on request and publishes the JointTrajectory.
+
+Interfaces (see ``msg_docs/planner_node.md``):
+
+* service ``~/plan`` (std_srvs/Trigger): plan with the current parameters;
+* topic ``~/goal`` (sensor_msgs/JointState): plan from the latest ``/joint_states`` to this goal;
+* topic ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient_local);
+* topic ``~/planned_states`` (trajectory_msgs/JointTrajectory): all joints, for monitoring.
+
+Solves run in a worker thread; the executor keeps answering parameter and
+other requests. One solve at a time: a request during a solve is rejected
+at once with ``success = false`` and the message ``busy: ...`` (not queued).
+"""
+from __future__ import annotations
+
+import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+from .. import ros as _ros
+
+_ros.isolate_dds()
+
+import rclpy  # noqa: E402
+from rcl_interfaces.msg import (  # noqa: E402
+    FloatingPointRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.task import Future  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
+from ..errors import PlannerError  # noqa: E402
+from ..profile import sample  # noqa: E402
+from ..solver import PlanResult, plan, shortest_duration  # noqa: E402
+from .messages import samples_to_trajectory  # noqa: E402
+
+__all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
+
+TRAJECTORY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _ours(name: str) -> bool:
+    return name in KNOWN_KEYS or name.startswith("model_parameters.")
+
+
+def _fp(lo: float, hi: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+class PlannerNode(Node):
+    """Turns parameters and messages into core calls, and results into messages."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("planner_node", **kwargs)
+        d = self.declare_parameter
+        d("model", "flexible_joint", ParameterDescriptor(
+            description="plant model (built-in name, module or .py file)", read_only=True))
+        model_name = self.get_parameter("model").value
+        try:
+            from ..models import get_model
+            model = get_model(model_name)
+        except PlannerError as exc:
+            raise SystemExit(f"planner_node: {exc}") from None
+        for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
+            d(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
+                description=f"model parameter {name} ({unit}) the plan assumes",
+                floating_point_range=_fp(1e-9, 1e9)))
+        d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
+            description="joint names, in the model's joint order", read_only=True))
+        d("start_positions", [0.0], ParameterDescriptor(
+            description="start joint positions for ~/plan (rad or m; one for all joints, or one each)"))
+        d("goal_positions", [0.0], ParameterDescriptor(
+            description="goal joint positions for ~/plan (rad or m; one for all joints, or one each)"))
+        d("duration", "auto", ParameterDescriptor(
+            description="move duration tf in s, or 'auto' for the shortest feasible"))
+        d("robust_parameters", "", ParameterDescriptor(
+            description="comma-separated uncertain parameters; empty = nominal plan"))
+        d("effort_limit", 0.0, ParameterDescriptor(
+            description="limit on |effort| (model units, e.g. N m); 0 = none",
+            floating_point_range=_fp(0.0, 1e9)))
+        d("smoothing_nu", 1e-9, ParameterDescriptor(
+            description="smoothing of the effort saturation (eq. 29)", floating_point_range=_fp(1e-12, 1.0)))
+        d("sample_period", 0.004, ParameterDescriptor(
+            description="output sample period in s", floating_point_range=_fp(1e-4, 1.0)))
+        d("publish_effort", False, ParameterDescriptor(
+            description="fill JointTrajectoryPoint.effort with the planned effort"))
+        try:
+            self._config: PlannerConfig = self._read_config()
+        except PlannerError as exc:
+            raise SystemExit(f"planner_node: invalid parameters: {exc}") from None
+        self.add_on_set_parameters_callback(self._on_set)
+
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="solve")
+        self._busy = threading.Lock()
+        self._measured: JointState | None = None
+        self._traj_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", TRAJECTORY_QOS)
+        self._states_pub = self.create_publisher(JointTrajectory, "~/planned_states", TRAJECTORY_QOS)
+        self.create_service(Trigger, "~/plan", self._on_plan)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
+        self.create_subscription(JointState, "~/goal", self._on_goal, 10)
+        self.get_logger().info(f"ready: model {model.name}, {self._config.robust_parameters or 'nominal'}")
+
+    # --- parameters ------------------------------------------------------------
+    def _current(self) -> dict[str, Any]:
+        return {name: p.value for name, p in self._parameters.items() if _ours(name)}
+
+    def _read_config(self, changes: dict[str, Any] | None = None) -> PlannerConfig:
+        values = {**self._current(), **(changes or {})}
+        return from_parameters(values, "planner_node parameters")
+
+    def _on_set(self, params: list) -> SetParametersResult:  # type: ignore[type-arg]
+        changes = {p.name: p.value for p in params if _ours(p.name)}
+        try:
+            cfg = self._read_config(changes)
+        except PlannerError as exc:
+            reason = str(exc).removeprefix("planner_node parameters: ")
+            return SetParametersResult(successful=False, reason=reason)
+        self._config = cfg
+        return SetParametersResult(successful=True)
+
+    # --- planning --------------------------------------------------------------
+    def _solve(self, cfg: PlannerConfig, start: list[float] | None = None) -> PlanResult:
+        x0 = start if start is not None else cfg.start_state
+        kw = dict(robust=cfg.robust_parameters, parameters=cfg.parameters, nu=cfg.nu)
+        if cfg.duration is None:
+            if cfg.effort_limit is None:
+                raise PlannerError("duration 'auto' needs effort_limit > 0")
+            return shortest_duration(cfg.model, x0, cfg.goal_state, cfg.effort_limit, **kw)
+        return plan(cfg.model, x0, cfg.goal_state, cfg.duration, effort_limit=cfg.effort_limit, **kw)
+
+    async def _plan_async(self, cfg: PlannerConfig, start: list[float] | None = None) -> tuple[bool, str]:
+        if not self._busy.acquire(blocking=False):
+            return False, "busy: a plan is being computed; this request was rejected (not queued), retry later"
+        try:
+            done: Future = Future()
+
+            def work() -> None:
+                try:
+                    value: Any = self._solve(cfg, start)
+                except Exception as exc:  # reported to the caller, never raised in the executor
+                    value = exc
+                self.executor.create_task(done.set_result, value)
+
+            self._pool.submit(work)
+            result = await done
+            if isinstance(result, Exception):
+                return False, f"plan failed: {result}"
+            if not result.success:
+                return False, result.message
+            self._publish(cfg, result)
+            return True, result.summary()
+        finally:
+            self._busy.release()
+
+    def _publish(self, cfg: PlannerConfig, result: PlanResult) -> None:
+        samples = sample(result.profile(), cfg.sample_period, list(cfg.joint_names))
+        model = cfg.model
+        actuated = [i for i, j in enumerate(model.joints) if j.actuated]
+        self._traj_pub.publish(samples_to_trajectory(samples, actuated, cfg.publish_effort))
+        self._states_pub.publish(samples_to_trajectory(samples, list(range(len(model.joints))), True))
+
+    async def _on_plan(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        ok, message = await self._plan_async(self._config)
+        response.success, response.message = ok, message
+        (self.get_logger().info if ok else self.get_logger().warning)(f"~/plan: {message}")
+        return response
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        self._measured = msg
+
+    async def _on_goal(self, msg: JointState) -> None:
+        cfg = self._config
+        names = list(cfg.joint_names)
+        unknown = [n for n in msg.name if n not in names]
+        if unknown or len(msg.name) != len(msg.position) or not msg.name:
+            self.get_logger().error(f"~/goal rejected: unknown joint names {unknown} (joints: {names})"
+                                    if unknown else "~/goal rejected: needs one position per named joint")
+            return
+        if self._measured is None:
+            self.get_logger().error("~/goal rejected: no measured state on /joint_states yet")
+            return
+        meas = dict(zip(self._measured.name, self._measured.position))
+        vel = dict(zip(self._measured.name, self._measured.velocity))
+        if any(n not in meas for n in names):
+            self.get_logger().error(f"~/goal rejected: /joint_states lacks joints {[n for n in names if n not in meas]}")
+            return
+        goal = dict(zip(msg.name, msg.position))
+        mean = sum(goal.values()) / len(goal)
+        try:
+            cfg = cfg.with_(goal_positions=[goal.get(n, mean) for n in names])
+        except PlannerError as exc:
+            self.get_logger().error(f"~/goal rejected: {exc}")
+            return
+        start = [0.0] * cfg.model.n
+        for j, n in zip(cfg.model.joints, names):
+            start[cfg.model.state_index(j.position)] = float(meas[n])
+            start[cfg.model.state_index(j.velocity)] = float(vel.get(n, 0.0))
+        ok, message = await self._plan_async(cfg, start)
+        (self.get_logger().info if ok else self.get_logger().warning)(f"~/goal: {message}")
+
+    def destroy_node(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> None:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

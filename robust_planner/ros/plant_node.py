@@ -1,0 +1,218 @@
+"""``plant_node``: a simulated flexible joint that executes JointTrajectory messages.
+
+It uses the same model code as the planner, with its own (true) parameter
+values, and integrates the dynamics with RK4 at ``integration_rate`` Hz
+(1 kHz or faster). See ``msg_docs/plant_node.md``.
+
+* subscribes ``/planner_node/joint_trajectory`` (remappable);
+* publishes ``/joint_states`` (position, velocity, effort of every joint);
+* after each move and its settle window, logs the residual vibration and
+  publishes it on ``/diagnostics``;
+* real time by default; with ``use_sim_time`` it publishes ``/clock`` and
+  runs a move as fast as it can.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from typing import Any
+
+from .. import ros as _ros
+
+_ros.isolate_dds()
+
+import rclpy  # noqa: E402
+from builtin_interfaces.msg import Time  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from rcl_interfaces.msg import (  # noqa: E402
+    FloatingPointRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from ..errors import PlannerError  # noqa: E402
+from ..models import get_model  # noqa: E402
+from ..plant import MoveReport, PlantSimulator  # noqa: E402
+from .messages import trajectory_to_move  # noqa: E402
+from .planner_node import TRAJECTORY_QOS  # noqa: E402
+
+__all__ = ["PlantNode", "main"]
+
+
+def _fp(lo: float, hi: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("plant_node", **kwargs)
+        d = self.declare_parameter
+        d("model", "flexible_joint", ParameterDescriptor(description="plant model", read_only=True))
+        try:
+            self._model = model = get_model(self.get_parameter("model").value)
+        except PlannerError as exc:
+            raise SystemExit(f"plant_node: {exc}") from None
+        for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
+            d(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
+                description=f"true plant parameter {name} ({unit})", read_only=True,
+                floating_point_range=_fp(1e-9, 1e9)))
+        d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
+            description="joint names in /joint_states", read_only=True))
+        d("start_positions", [0.1], ParameterDescriptor(
+            description="initial joint positions (rad; one for all joints, or one each)", read_only=True))
+        d("mode", "torque", ParameterDescriptor(
+            description="execution: 'torque' (effort open loop) or 'position' (motor position loop)"))
+        d("kp", 400.0, ParameterDescriptor(description="position loop gain (N m/rad)",
+                                           floating_point_range=_fp(0.0, 1e7)))
+        d("kd", 40.0, ParameterDescriptor(description="position loop damping (N m s/rad)",
+                                          floating_point_range=_fp(0.0, 1e6)))
+        d("integration_rate", 1000.0, ParameterDescriptor(
+            description="RK4 integration rate (Hz)", read_only=True, floating_point_range=_fp(1000.0, 1e6)))
+        d("publish_rate", 100.0, ParameterDescriptor(
+            description="/joint_states rate (Hz)", floating_point_range=_fp(1.0, 1000.0)))
+        d("settle_time", 10.0, ParameterDescriptor(
+            description="settle window after a move for the residual (s)", floating_point_range=_fp(0.01, 600.0)))
+        self.add_on_set_parameters_callback(self._on_set)
+        gp = self.get_parameter
+        params = {n: gp(f"model_parameters.{n}").value for n in model.param_names}
+        self._names = list(gp("joint_names").value)
+        if len(self._names) != len(model.joints):
+            raise SystemExit(f"plant_node: joint_names must have {len(model.joints)} entries")
+        try:
+            x0 = model.rest_state(list(gp("start_positions").value))
+        except PlannerError as exc:
+            raise SystemExit(f"plant_node: start_positions: {exc}") from None
+        self._sim = PlantSimulator(model, params, gp("mode").value, gp("kp").value, gp("kd").value,
+                                   1.0 / gp("integration_rate").value, gp("settle_time").value, x=x0)
+        self._sim_time = bool(gp("use_sim_time").value)
+        self._lock = threading.Lock()
+        self._count = 0
+        self._js_pub = self.create_publisher(JointState, "/joint_states", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self._sim_time else None
+        self.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", self._on_trajectory,
+                                 TRAJECTORY_QOS)
+        self._x0 = x0
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="plant", daemon=True)
+        self._thread.start()
+        self.get_logger().info(f"plant {model.name} {params} in {self._sim.mode} mode, "
+                               f"{'simulated' if self._sim_time else 'real'} time")
+
+    def _on_set(self, params: list) -> SetParametersResult:  # type: ignore[type-arg]
+        for p in params:
+            if p.name == "mode" and p.value not in ("torque", "position"):
+                return SetParametersResult(successful=False, reason="mode must be 'torque' or 'position'")
+        with getattr(self, "_lock", threading.Lock()):
+            if hasattr(self, "_sim"):
+                for p in params:
+                    if p.name in ("mode", "kp", "kd"):
+                        setattr(self._sim, p.name, p.value)
+                    if p.name == "settle_time":
+                        self._sim.settle = p.value
+        return SetParametersResult(successful=True)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        act = self._names[[j.actuated for j in self._model.joints].index(True)]
+        self._count += 1
+        try:
+            move = trajectory_to_move(msg, act, f"move {self._count}")
+            with self._lock:
+                self._sim.start(move)
+        except (ValueError, PlannerError) as exc:
+            self.get_logger().error(f"trajectory rejected: {exc}")
+            return
+        self.get_logger().info(f"executing {move.label}: {move.t.size} points, {move.t[-1]:.3f} s, "
+                               f"{self._sim.mode} mode")
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            self._sim.reset(self._x0)
+        response.success, response.message = True, f"plant at rest at its start state {self._x0}"
+        return response
+
+    def _stamp(self) -> Time:
+        if self._sim_time:
+            ns = int(round(self._sim.t * 1e9))
+            return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        return self.get_clock().now().to_msg()
+
+    def _loop(self) -> None:
+        sim = self._sim
+        wall0, t0 = time.monotonic(), sim.t
+        next_pub = 0.0
+        while not self._stop.is_set():
+            with self._lock:
+                busy = sim.busy
+                report = sim.step()
+                t = sim.t
+            if report is not None:
+                self._report(report)
+            if self._clock_pub is not None and round(t / sim.dt) % 10 == 0:
+                self._clock_pub.publish(Clock(clock=self._stamp()))
+            if t >= next_pub:
+                next_pub = t + 1.0 / self.get_parameter("publish_rate").value
+                self._publish_state()
+            if not (self._sim_time and busy):
+                ahead = (t - t0) - (time.monotonic() - wall0)
+                if ahead > 0.002:
+                    time.sleep(ahead)
+            else:
+                wall0, t0 = time.monotonic(), t
+
+    def _publish_state(self) -> None:
+        m, x, u = self._model, self._sim.x, self._sim.u
+        msg = JointState()
+        msg.header.stamp = self._stamp()
+        msg.name = list(self._names)
+        msg.position = [float(x[m.state_index(j.position)]) for j in m.joints]
+        msg.velocity = [float(x[m.state_index(j.velocity)]) for j in m.joints]
+        msg.effort = [float(u[m.effort_index]) if j.actuated else 0.0 for j in m.joints]
+        self._js_pub.publish(msg)
+
+    def _report(self, r: MoveReport) -> None:
+        p2p = ", ".join(f"{n} {v:.5f}" for n, v in zip(self._names, r.peak_to_peak.values()))
+        text = (f"{r.label} done ({r.mode} mode, {r.duration:.3f} s, peak effort {r.peak_effort:.4f}): "
+                f"residual peak-to-peak {p2p} rad; residual energy {r.residual_energy:.4e}")
+        self.get_logger().info(text)
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="plant_node: residual vibration",
+                              message=text, hardware_id="simulated_" + self._model.name)
+        st.values = [KeyValue(key="move", value=r.label), KeyValue(key="mode", value=r.mode),
+                     KeyValue(key="duration", value=f"{r.duration:.6f}"),
+                     KeyValue(key="peak_effort", value=f"{r.peak_effort:.6g}"),
+                     KeyValue(key="residual_energy", value=f"{r.residual_energy:.6e}")]
+        st.values += [KeyValue(key=f"peak_to_peak.{n}", value=f"{v:.6e}")
+                      for n, v in zip(self._names, r.peak_to_peak.values())]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self._stamp()
+        self._diag_pub.publish(arr)
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> None:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = PlantNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
