@@ -18,6 +18,7 @@ A config file is standard ROS 2 parameter YAML::
 """
 from __future__ import annotations
 
+import array
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,6 +133,8 @@ def _number(value: Any, where: str, positive: bool = False, allow_zero: bool = T
 def _numbers(value: Any, where: str) -> tuple[float, ...]:
     if isinstance(value, (int, float, str)) and not isinstance(value, bool):
         value = [value]
+    elif isinstance(value, array.array):  # ROS double arrays
+        value = value.tolist()
     if not isinstance(value, (list, tuple)) or not value:
         raise ConfigError(f"{where} must be a non-empty list of numbers, got {value!r}")
     return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))

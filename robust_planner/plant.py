@@ -4,7 +4,8 @@ The plant node wraps this class. It integrates the model with classical RK4
 at a fixed step (1 ms by default) with the input held over each step, and
 executes a sampled trajectory of the actuated joint in one of two modes:
 
-* ``torque``: the effort samples are applied open loop (linear interpolation);
+* ``torque``: the effort samples are applied open loop (linear interpolation,
+  evaluated at every RK4 stage);
 * ``position``: a motor position loop ``u = u_ff + kp (q_ref - q) + kd (v_ref - v)``
   tracks the planned motor position and velocity, with the effort samples
   as feedforward ``u_ff`` (zero when the trajectory carries none).
@@ -135,29 +136,33 @@ class PlantSimulator:
             return float(m.position[-1]), 0.0, ff
         return float(np.interp(tm, m.t, m.position)), float(np.interp(tm, m.t, m.velocity)), ff
 
-    def _control(self) -> np.ndarray:
+    def _control(self, t: float, x: np.ndarray) -> np.ndarray:
+        """Input at time ``t`` in state ``x`` (continuous-time controller model)."""
         u = np.zeros(len(self.model.inputs))
         if self._move is None:
             if self.mode == "position":  # hold the motor where it is
-                u[self.model.effort_index] = -self.kd * self.x[self._vi]
+                u[self.model.effort_index] = -self.kd * x[self._vi]
             return u
-        tm = self.t - self._t0
+        tm = t - self._t0
         q_ref, v_ref, ff = self._reference(tm)
         if self.mode == "torque":
             u[self.model.effort_index] = ff if tm <= self._move.t[-1] else 0.0
         else:
-            fb = self.kp * (q_ref - self.x[self._qi]) + self.kd * (v_ref - self.x[self._vi])
+            fb = self.kp * (q_ref - x[self._qi]) + self.kd * (v_ref - x[self._vi])
             u[self.model.effort_index] = (ff if tm <= self._move.t[-1] else 0.0) + fb
         return u
 
     def step(self) -> MoveReport | None:
         """Advance one step ``dt``; returns a report when a move's settle window ends."""
-        self.u = u = self._control()
-        f, p, h, x = self._sys.F, self._p, self.dt, self.x
+        f, p, h, x, t, c = self._sys.F, self._p, self.dt, self.x, self.t, self._control
+        self.u = u = c(t, x)
         k1 = f(x, u, p)
-        k2 = f(x + h / 2 * k1, u, p)
-        k3 = f(x + h / 2 * k2, u, p)
-        k4 = f(x + h * k3, u, p)
+        x2 = x + h / 2 * k1
+        k2 = f(x2, c(t + h / 2, x2), p)
+        x3 = x + h / 2 * k2
+        k3 = f(x3, c(t + h / 2, x3), p)
+        x4 = x + h * k3
+        k4 = f(x4, c(t + h, x4), p)
         self.x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         self.t += h
         if self._move is None:

@@ -46,6 +46,8 @@ COARSE_TOL = 1e-3
 """Tolerance of the first, loose solve that locates the switching times."""
 DEFAULT_GOAL_TOL = 1e-6
 """Largest accepted end-state error of the re-simulated plan (state units)."""
+SEARCH_TOL, SEARCH_GOAL_TOL, SEARCH_MAX_NODES = 1e-4, 1e-4, 3000
+"""Looser settings of the feasibility probes of :func:`shortest_duration`."""
 
 STATUS_SUCCESS = 0
 STATUS_NOT_CONVERGED = 1
@@ -537,7 +539,12 @@ def shortest_duration(
 
     A bracket is grown geometrically from the duration at which the
     unconstrained plan's peak equals the limit, then bisected; each probe is
-    warm-started from the nearest feasible plan.
+    warm-started from the nearest feasible plan and solved loosely
+    (``SEARCH_TOL``, at most ``SEARCH_MAX_NODES`` nodes): near the minimum
+    time the control is nearly bang-bang and a full-accuracy probe would need
+    tens of thousands of nodes. The shortest feasible duration is then solved
+    at full accuracy (stepping up by ``resolution`` if needed). The result is
+    the shortest duration at which the planner delivers a validated plan.
 
     Raises
     ------
@@ -548,16 +555,35 @@ def shortest_duration(
         raise PlanInputError("duration auto needs a finite effort limit > 0")
     robust = tuple(robust)
 
-    def probe(tf: float, guess: PlanResult | None) -> PlanResult:
-        return plan(model, start, goal, tf, robust, effort_limit, parameters, guess=guess, **kwargs)
+    search_kw = dict(kwargs)
+    search_kw.update(tol=max(kwargs.get("tol", DEFAULT_TOL), SEARCH_TOL), goal_tol=SEARCH_GOAL_TOL,
+                     max_nodes=min(kwargs.get("max_nodes", 20000), SEARCH_MAX_NODES))
 
-    # Unconstrained peak scales roughly like 1/tf^2: start from that estimate.
-    ref = plan(model, start, goal, 1.0, robust, None, parameters, **{k: v for k, v in kwargs.items() if k != "nu"})
-    if not ref.success:
+    def probe(tf: float, guess: PlanResult | None) -> PlanResult:
+        """Loose feasibility probe; the answer is re-solved at full accuracy at the end."""
+        return plan(model, start, goal, tf, robust, effort_limit, parameters, guess=guess, **search_kw)
+
+    def final(best: PlanResult) -> PlanResult:
+        tf = best.duration
+        for _ in range(20):
+            res = plan(model, start, goal, tf, robust, effort_limit, parameters, guess=best, **kwargs)
+            if res.success:
+                return res
+            tf = round(tf + resolution, 9)
+        return res
+
+    # Unconstrained peak scales roughly like 1/tf^2: start from that estimate,
+    # taken at the first reference duration the unconstrained problem solves at.
+    free_kw = {k: v for k, v in kwargs.items() if k != "nu"}
+    for tf_ref in (1.0, 2.0, 4.0, 8.0, 16.0):
+        ref = plan(model, start, goal, tf_ref, robust, None, parameters, **free_kw)
+        if ref.success:
+            break
+    else:
         raise InfeasibleError(f"cannot plan even without the effort limit: {ref.message}")
     if ref.peak_effort == 0.0:
-        return probe(1.0, None)
-    hi = max(resolution, math.sqrt(ref.peak_effort / effort_limit))
+        return probe(tf_ref, None)
+    hi = max(resolution, tf_ref * math.sqrt(ref.peak_effort / effort_limit))
     best = probe(hi, None)
     while not best.success:
         hi *= 1.5
@@ -572,7 +598,7 @@ def shortest_duration(
         best, hi = trial, lo
         lo /= 2
         if lo < resolution:
-            return best
+            return final(best)
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
         trial = probe(mid, best)
@@ -580,4 +606,4 @@ def shortest_duration(
             best, hi = trial, mid
         else:
             lo = mid
-    return best
+    return final(best)

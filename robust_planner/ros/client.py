@@ -98,7 +98,9 @@ class PlannerClient:
             return self.reports[count - 1]
 
     def close(self) -> None:
-        self._executor.shutdown(timeout_sec=1.0)
+        """Stop the spinning thread before the node and the context go away."""
+        self._executor.shutdown(timeout_sec=2.0)
+        self._thread.join(timeout=5.0)
         self.node.destroy_node()
         if self._own_context:
             rclpy.try_shutdown()

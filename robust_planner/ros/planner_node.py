@@ -29,6 +29,7 @@ from rcl_interfaces.msg import (  # noqa: E402
     ParameterType,
     SetParametersResult,
 )
+from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.task import Future  # noqa: E402
@@ -104,9 +105,12 @@ class PlannerNode(Node):
         self._measured: JointState | None = None
         self._traj_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", TRAJECTORY_QOS)
         self._states_pub = self.create_publisher(JointTrajectory, "~/planned_states", TRAJECTORY_QOS)
-        self.create_service(Trigger, "~/plan", self._on_plan)
+        # The solve awaits in a coroutine; a reentrant group keeps the default (mutually
+        # exclusive) group, which serves the parameter services, free meanwhile.
+        solving = ReentrantCallbackGroup()
+        self.create_service(Trigger, "~/plan", self._on_plan, callback_group=solving)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
-        self.create_subscription(JointState, "~/goal", self._on_goal, 10)
+        self.create_subscription(JointState, "~/goal", self._on_goal, 10, callback_group=solving)
         self.get_logger().info(f"ready: model {model.name}, {self._config.robust_parameters or 'nominal'}")
 
     # --- parameters ------------------------------------------------------------
@@ -158,6 +162,8 @@ class PlannerNode(Node):
                 return False, result.message
             self._publish(cfg, result)
             return True, result.summary()
+        except Exception as exc:  # never let one request take the node down
+            return False, f"plan failed: {type(exc).__name__}: {exc}"
         finally:
             self._busy.release()
 
@@ -171,8 +177,15 @@ class PlannerNode(Node):
     async def _on_plan(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         ok, message = await self._plan_async(self._config)
         response.success, response.message = ok, message
-        (self.get_logger().info if ok else self.get_logger().warning)(f"~/plan: {message}")
+        self._log(ok, f"~/plan: {message}")
         return response
+
+    def _log(self, ok: bool, text: str) -> None:
+        # rclpy forbids changing the severity of one call site, so two call sites
+        if ok:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
 
     def _on_joint_states(self, msg: JointState) -> None:
         self._measured = msg
@@ -205,7 +218,7 @@ class PlannerNode(Node):
             start[cfg.model.state_index(j.position)] = float(meas[n])
             start[cfg.model.state_index(j.velocity)] = float(vel.get(n, 0.0))
         ok, message = await self._plan_async(cfg, start)
-        (self.get_logger().info if ok else self.get_logger().warning)(f"~/goal: {message}")
+        self._log(ok, f"~/goal: {message}")
 
     def destroy_node(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)

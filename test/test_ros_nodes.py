@@ -1,0 +1,227 @@
+"""ROS 2 layer across processes: planner_node and plant_node over DDS (loopback, own domain)."""
+import os
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from robust_planner.ros import isolate_dds
+
+isolate_dds()  # before rclpy loads (conftest sets the same)
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from robust_planner.ros.client import PlannerClient  # noqa: E402
+from robust_planner.ros.launcher import CONFIG, start_node, stop_all  # noqa: E402
+
+QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    logs = tmp_path_factory.mktemp("ros")
+    procs = [
+        start_node("planner_node", ["--params-file", str(CONFIG), "-p", "publish_effort:=true",
+                                    "-p", "effort_limit:=2.5"], DOMAIN, logs / "planner.log"),
+        start_node("plant_node", ["-p", "model_parameters.k:=1.3", "-p", "settle_time:=4.0",
+                                  "-p", "use_sim_time:=true"], DOMAIN, logs / "plant.log"),
+    ]
+    client = PlannerClient()
+    received: list[JointTrajectory] = []
+    client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", received.append, QOS)
+    client.received = received
+    client.logs = logs
+    client.procs = procs
+    client.reset = client.node.create_client(Trigger, "/plant_node/reset")
+    from rcl_interfaces.srv import SetParametersAtomically
+    client.plant_params = client.node.create_client(SetParametersAtomically, "/plant_node/set_parameters_atomically")
+    assert client._params.wait_for_service(timeout_sec=30.0), (logs / "planner.log").read_text()
+    yield client
+    client.close()
+    codes = stop_all(procs)
+    assert codes == [0, 0], f"nodes did not stop cleanly on SIGTERM: {codes}"
+
+
+def _wait(pred, timeout=30.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _plan(graph, **params):
+    ok, reason = graph.set_parameters(params)
+    assert ok, reason
+    n = len(graph.received)
+    ok, message = graph.plan()
+    return ok, message, n
+
+
+def test_plan_publishes_a_contract_conforming_trajectory(graph):
+    ok, message, n = _plan(graph, robust_parameters="k", duration="3.75", publish_effort=True, sample_period=0.004)
+    assert ok, message
+    assert "tf=3.75 s" in message and "peak effort" in message and "cost J" in message and "solve" in message
+    assert _wait(lambda: len(graph.received) > n)
+    msg = graph.received[-1]
+    assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
+    assert list(msg.joint_names) == ["motor"]
+    t = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
+    assert all(b - a == pytest.approx(0.004, abs=1e-9) for a, b in zip(t, t[1:]))
+    assert t[-1] == pytest.approx(3.752)
+    for p in msg.points:
+        assert len(p.positions) == len(p.velocities) == len(p.accelerations) == len(p.effort) == 1
+        assert abs(p.effort[0]) <= 2.5 + 1e-3
+    assert msg.points[-1].velocities[0] == 0.0
+    assert msg.points[0].positions[0] == pytest.approx(0.1) and msg.points[-1].positions[0] == 0.0
+
+
+def test_effort_only_when_enabled(graph):
+    ok, message, n = _plan(graph, robust_parameters="", duration="2.0", publish_effort=False)
+    assert ok, message
+    assert _wait(lambda: len(graph.received) > n)
+    assert all(len(p.effort) == 0 for p in graph.received[-1].points)
+    graph.set_parameters({"publish_effort": True})
+
+
+@pytest.mark.parametrize(
+    "params, reason",
+    [
+        ({"duration": "-1"}, "duration must be finite and > 0"),
+        ({"duration": "soon"}, "number of seconds or 'auto'"),
+        ({"robust_parameters": "zeta"}, "has no parameter 'zeta'"),
+        ({"effort_limit": -1.0}, "effort_limit"),
+        ({"model_parameters.k": -2.0}, "model_parameters.k"),
+        ({"start_positions": [0.1, 0.2, 0.3]}, "1 or 2 entries"),
+        ({"sample_period": 0.0}, "sample_period"),
+    ],
+)
+def test_bad_parameters_rejected_with_reason(graph, params, reason):
+    ok, why = graph.set_parameters(params)
+    assert not ok and reason in why
+
+
+def test_infeasible_request_publishes_nothing(graph):
+    ok, message, n = _plan(graph, robust_parameters="", duration="2.0", effort_limit=0.05)
+    assert not ok and "effort limit 0.05" in message
+    time.sleep(0.5)
+    assert len(graph.received) == n
+    assert graph.set_parameters({"effort_limit": 2.5})[0]
+
+
+def test_parameters_answered_during_a_solve_and_second_plan_rejected(graph):
+    assert graph.set_parameters({"robust_parameters": "", "duration": "auto"})[0]
+    fut = graph._plan.call_async(Trigger.Request())  # shortest-duration search: several seconds
+    time.sleep(0.3)
+    t0 = time.monotonic()
+    ok, _ = graph.set_parameters({"sample_period": 0.004})
+    latency = time.monotonic() - t0
+    assert ok and latency < 0.1, f"parameter request took {latency * 1e3:.0f} ms during a solve"
+    busy_ok, busy_msg = graph.plan(timeout=5.0)
+    assert not busy_ok and busy_msg.startswith("busy:")
+    assert _wait(fut.done, 120.0)
+    assert fut.result().success, fut.result().message
+    assert graph.set_parameters({"duration": "2.0"})[0]
+
+
+def _residual(graph, mode, robust, duration):
+    req_ok = graph._call(graph.plant_params, __import__("rcl_interfaces.srv", fromlist=["x"])
+                         .SetParametersAtomically.Request(parameters=[
+                             __import__("robust_planner.ros.client", fromlist=["x"]).parameter_msg("mode", mode)]),
+                         10.0).result.successful
+    assert req_ok
+    graph._call(graph.reset, Trigger.Request(), 10.0)
+    count = len(graph.reports)
+    ok, message, _ = _plan(graph, robust_parameters=robust, duration=duration)
+    assert ok, message
+    return graph.wait_report(count + 1, timeout=60.0)
+
+
+@pytest.mark.parametrize("mode", ["torque", "position"])
+def test_robust_plan_leaves_less_vibration_on_a_k_1_3_plant(graph, mode):
+    nominal = _residual(graph, mode, "", "2.0")
+    robust = _residual(graph, mode, "k", "3.75")
+    assert robust["mode"] == mode
+    assert float(robust["peak_to_peak.link"]) < float(nominal["peak_to_peak.link"]) / 2
+    assert float(robust["residual_energy"]) < float(nominal["residual_energy"]) / 4
+
+
+def test_goal_topic_plans_from_measured_state(graph):
+    assert graph.set_parameters({"robust_parameters": "", "duration": "2.0"})[0]
+    graph._call(graph.reset, Trigger.Request(), 10.0)
+    pub = graph.node.create_publisher(JointState, "/planner_node/goal", 10)
+    n = len(graph.received)
+    assert _wait(lambda: pub.get_subscription_count() > 0)
+    pub.publish(JointState(name=["nope"], position=[0.0]))
+    time.sleep(0.5)
+    assert len(graph.received) == n  # rejected: unknown joint
+    pub.publish(JointState(name=["motor", "link"], position=[0.05, 0.05]))
+    assert _wait(lambda: len(graph.received) > n, 30.0)
+    last = graph.received[-1].points[-1]
+    assert last.positions[0] == pytest.approx(0.05)
+    log = (graph.logs / "planner.log").read_text()
+    assert "~/goal rejected: unknown joint names ['nope']" in log
+
+
+def _rss_kb(pid):
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def test_load_four_clients_fifty_requests(graph):
+    assert graph.set_parameters({"robust_parameters": "", "duration": "2.0", "effort_limit": 0.0})[0]
+    pid = graph.procs[0].pid
+    answers, lock = [], threading.Lock()
+    rss_start = _rss_kb(pid)
+
+    def worker(i):
+        for j in range(12 if i else 14):
+            if (i + j) % 3 == 0:
+                ok, msg = graph.set_parameters({"duration": "-5"})  # invalid
+            else:
+                ok, msg = graph.plan(timeout=60.0)
+            with lock:
+                answers.append((ok, msg))
+
+    threads = [threading.Thread(target=worker, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(180)
+    assert len(answers) == 50 and all(isinstance(m, str) and m for _, m in answers)
+    assert any(ok for ok, _ in answers)
+    assert graph.procs[0].poll() is None
+    rss_end = _rss_kb(pid)
+    assert rss_end - rss_start < 100_000, f"planner RSS grew by {(rss_end - rss_start) / 1024:.0f} MiB"
+    assert graph.set_parameters({"effort_limit": 2.5})[0]
+
+
+@pytest.mark.parametrize(
+    "sets, rc, text",
+    [
+        (["robust_parameters=k", "duration=3.75"], 0, "robust to k, tf=3.75 s"),
+        (["duration=-2"], 2, "parameters rejected: duration must be finite and > 0"),
+        (["effort_limit=0.05", "robust_parameters=", "duration=2.0"], 1, "plan failed"),
+    ],
+)
+def test_call_plan_client_command(graph, sets, rc, text):
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "robust_planner.cli", "call", "plan"]
+    for s in sets:
+        args += ["--set", s]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=120, env=dict(os.environ))
+    assert proc.returncode == rc, proc.stdout + proc.stderr
+    assert text in proc.stdout + proc.stderr
+    assert graph.set_parameters({"effort_limit": 2.5})[0]
