@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
-# The main job: plan the paper's robust, torque-limited flexible-joint move and show what it does.
+# The main job: the ROS demo (planner + simulated k = 1.3 flexible joint, nominal then robust move),
+# then the paper's robust, torque-limited plan through the command line, with its files.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup_venv.sh
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+.venv/bin/robust-planner demo
 mkdir -p out
+echo
 .venv/bin/robust-planner plan config/flexible_joint.yaml --robust k --duration 3.75 --effort-limit 2.5 \
   --out out/robust_plan.json --csv out/robust_plan.csv --plot out/robust_plan.png
 .venv/bin/robust-planner evaluate out/robust_plan.json --param k --range 0.7:1.3:13 \

@@ -225,3 +225,11 @@ def test_call_plan_client_command(graph, sets, rc, text):
     assert proc.returncode == rc, proc.stdout + proc.stderr
     assert text in proc.stdout + proc.stderr
     assert graph.set_parameters({"effort_limit": 2.5})[0]
+
+
+def test_duration_accepts_a_number_too(graph):
+    ok, reason = graph.set_parameters({"duration": 2.5})
+    assert ok, reason
+    ok, message = graph.plan()
+    assert ok and "tf=2.5 s" in message
+    assert graph.set_parameters({"duration": "2.0"})[0]

@@ -82,7 +82,8 @@ class PlannerNode(Node):
         d("goal_positions", [0.0], ParameterDescriptor(
             description="goal joint positions for ~/plan (rad or m; one for all joints, or one each)"))
         d("duration", "auto", ParameterDescriptor(
-            description="move duration tf in s, or 'auto' for the shortest feasible"))
+            description="move duration tf in s (number or string), or 'auto' for the shortest feasible",
+            dynamic_typing=True))
         d("robust_parameters", "", ParameterDescriptor(
             description="comma-separated uncertain parameters; empty = nominal plan"))
         d("effort_limit", 0.0, ParameterDescriptor(

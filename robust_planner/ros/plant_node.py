@@ -145,10 +145,17 @@ class PlantNode(Node):
         return self.get_clock().now().to_msg()
 
     def _loop(self) -> None:
+        try:
+            self._run()
+        except Exception as exc:  # context shut down under us (SIGTERM): stop quietly
+            if rclpy.ok(context=self.context):
+                self.get_logger().error(f"plant loop stopped: {exc}")
+
+    def _run(self) -> None:
         sim = self._sim
         wall0, t0 = time.monotonic(), sim.t
         next_pub = 0.0
-        while not self._stop.is_set():
+        while not self._stop.is_set() and rclpy.ok(context=self.context):
             with self._lock:
                 busy = sim.busy
                 report = sim.step()
