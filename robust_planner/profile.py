@@ -36,8 +36,9 @@ class Profile:
     states : ndarray, shape (M, n)
     inputs : ndarray, shape (M, n_u)
     input_fn : callable, optional
-        Exact input ``u(t)``, shape (n_u,), when the plan is in process;
-        otherwise inputs are interpolated monotonically (PCHIP) between samples.
+        Exact inputs ``u(t)`` for an array of times, shape (len(t), n_u), when
+        the plan is in process; otherwise inputs are interpolated monotonically
+        (PCHIP) between samples.
     state_fn : callable, optional
         Exact states ``x(t)`` for an array of times, shape (len(t), n).
     """
@@ -50,7 +51,7 @@ class Profile:
     t: np.ndarray
     states: np.ndarray
     inputs: np.ndarray
-    input_fn: Callable[[float], np.ndarray] | None = None
+    input_fn: Callable[[np.ndarray], np.ndarray] | None = None
     state_fn: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
@@ -69,9 +70,14 @@ class Profile:
 
     def u(self, t: float) -> np.ndarray:
         """Planned input at ``t`` (s) inside ``[0, tf]``, shape (n_u,)."""
+        return self.u_many(np.array([t]))[0]
+
+    def u_many(self, t: np.ndarray) -> np.ndarray:
+        """Planned inputs at the times ``t`` (clamped to ``[0, tf]``), shape (len(t), n_u)."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         if self.input_fn is not None:
             return self.input_fn(t)
-        return self._interp(min(max(t, 0.0), self.duration))
+        return self._interp(t)
 
     def x(self, t: np.ndarray) -> np.ndarray:
         """Planned states at ``t`` (clamped to ``[0, tf]``), shape (len(t), n)."""
@@ -85,7 +91,7 @@ class Profile:
         nominal = derive(self.model, (), False)
         t = np.atleast_1d(np.asarray(t, dtype=float))
         x = self.x(t).T
-        u = np.array([self.u(ti) for ti in np.clip(t, 0, self.duration)]).T
+        u = self.u_many(t).T
         p = np.array(list(self.parameters.values()))
         xdot = nominal.F(x, u, p)
         acc = np.array([xdot[self.model.state_index(j.velocity)] for j in self.model.joints]).T
@@ -145,7 +151,7 @@ def sample(profile: Profile, period: float, joint_names: list[str] | None = None
     pos = np.array([x[:, model.state_index(j.position)] for j in model.joints]).T
     vel = np.array([x[:, model.state_index(j.velocity)] for j in model.joints]).T
     acc = profile.accelerations(t)
-    eff = np.array([profile.u(ti) for ti in np.minimum(t, profile.duration)])[:, model.effort_index]
+    eff = profile.u_many(t)[:, model.effort_index]
     after = t > profile.duration
     u_hold = hold_input(model, profile.goal, profile.parameters)[model.effort_index]
     eff[after] = u_hold

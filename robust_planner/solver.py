@@ -167,11 +167,10 @@ class PlanResult:
 
         count = max(2, int(math.ceil(self.duration / period)) + 1)
         t = np.linspace(0.0, self.duration, count)
-        fn = None
-        if self.sol is not None:
-            fn = lambda tt: self.inputs(np.array([tt]))[0]  # noqa: E731
+        exact = self.sol is not None
         return Profile(self.model, dict(self.parameters), self.start, self.goal, self.duration,
-                       t, self.states(t), self.inputs(t), fn, self.states if self.sol is not None else None)
+                       t, self.states(t), self.inputs(t), self.inputs if exact else None,
+                       self.states if exact else None)
 
     def summary(self) -> str:
         """One line: duration, peak effort, cost, solve time (or the failure)."""

@@ -1,0 +1,67 @@
+"""ROS benchmark: ~/plan service round trip for a warm robust plan, written to BENCHMARKS.md.
+
+Run:  .venv/bin/python benchmarks/bench_ros.py [--calls 20]
+
+Starts planner_node as its own process (loopback discovery, a private domain),
+warms it with one plan, then times ``set_parameters_atomically`` and ``~/plan``
+round trips from a client process.
+"""
+from __future__ import annotations
+
+import argparse
+import random
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robust_planner.ros import isolate_dds  # noqa: E402
+
+DOMAIN = random.randint(201, 230)
+isolate_dds(DOMAIN)
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_core import write_section  # noqa: E402
+from robust_planner.ros.client import PlannerClient  # noqa: E402
+from robust_planner.ros.launcher import CONFIG, start_node, stop_all  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--calls", type=int, default=20)
+    args = ap.parse_args()
+    proc = start_node("planner_node", ["--params-file", str(CONFIG), "-p", "effort_limit:=2.5",
+                                       "-p", "robust_parameters:=k", "-p", "duration:=3.75"], DOMAIN)
+    client = PlannerClient()
+    try:
+        ok, msg = client.plan(timeout=60.0)  # cold: derivation
+        assert ok, msg
+        plan_rt, param_rt = [], []
+        for _ in range(args.calls):
+            t0 = time.perf_counter()
+            ok, msg = client.plan(timeout=60.0)
+            plan_rt.append(time.perf_counter() - t0)
+            assert ok, msg
+            t0 = time.perf_counter()
+            ok, _ = client.set_parameters({"sample_period": 0.004})
+            param_rt.append(time.perf_counter() - t0)
+    finally:
+        client.close()
+        codes = stop_all([proc])
+    body = [f"planner_node on a private domain (ROS_DOMAIN_ID={DOMAIN}, localhost), {args.calls} calls, "
+            f"robust to k, |u| <= 2.5, tf = 3.75 s; generated {time.strftime('%Y-%m-%d')}; node exit code {codes[0]}.",
+            "", "| round trip | median (ms) | min (ms) | max (ms) |", "|---|---|---|---|",
+            f"| `~/plan` (warm robust plan, includes publishing 939 points) | {statistics.median(plan_rt) * 1e3:.1f} | "
+            f"{min(plan_rt) * 1e3:.1f} | {max(plan_rt) * 1e3:.1f} |",
+            f"| `~/set_parameters_atomically` | {statistics.median(param_rt) * 1e3:.1f} | "
+            f"{min(param_rt) * 1e3:.1f} | {max(param_rt) * 1e3:.1f} |"]
+    write_section("ros", ["## ROS service round trip", "", *body])
+    print("\n".join(body))
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).parent))
+    main()
