@@ -15,7 +15,6 @@ Exit codes: 0 success, 1 the plan failed (infeasible or not validated),
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from typing import Sequence

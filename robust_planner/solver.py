@@ -25,7 +25,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
@@ -35,6 +35,9 @@ from .errors import InfeasibleError, PlanInputError
 from .linear import gramian, linearize, lq_solution
 from .models.base import Model
 from .pmp import PMPSystem, derive
+
+if TYPE_CHECKING:
+    from .profile import Profile
 
 __all__ = ["PlanResult", "plan", "shortest_duration", "DEFAULT_TOL", "DEFAULT_NU"]
 

@@ -13,7 +13,6 @@ at once with ``success = false`` and the message ``busy: ...`` (not queued).
 """
 from __future__ import annotations
 
-import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -22,11 +21,8 @@ from .. import ros as _ros
 
 _ros.isolate_dds()
 
-import rclpy  # noqa: E402
 from rcl_interfaces.msg import (  # noqa: E402
-    FloatingPointRange,
     ParameterDescriptor,
-    ParameterType,
     SetParametersResult,
 )
 from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
@@ -41,6 +37,7 @@ from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
 from ..errors import PlannerError  # noqa: E402
 from ..profile import sample  # noqa: E402
 from ..solver import PlanResult, plan, shortest_duration  # noqa: E402
+from .common import fp_range, run_node  # noqa: E402
 from .messages import samples_to_trajectory  # noqa: E402
 
 __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
@@ -51,10 +48,6 @@ TRAJECTORY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 def _ours(name: str) -> bool:
     return name in KNOWN_KEYS or name.startswith("model_parameters.")
-
-
-def _fp(lo: float, hi: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
 
 
 class PlannerNode(Node):
@@ -74,7 +67,7 @@ class PlannerNode(Node):
         for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
             d(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
                 description=f"model parameter {name} ({unit}) the plan assumes",
-                floating_point_range=_fp(1e-9, 1e9)))
+                floating_point_range=fp_range(1e-9, 1e9)))
         d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
             description="joint names, in the model's joint order", read_only=True))
         d("start_positions", [0.0], ParameterDescriptor(
@@ -88,11 +81,11 @@ class PlannerNode(Node):
             description="comma-separated uncertain parameters; empty = nominal plan"))
         d("effort_limit", 0.0, ParameterDescriptor(
             description="limit on |effort| (model units, e.g. N m); 0 = none",
-            floating_point_range=_fp(0.0, 1e9)))
+            floating_point_range=fp_range(0.0, 1e9)))
         d("smoothing_nu", 1e-9, ParameterDescriptor(
-            description="smoothing of the effort saturation (eq. 29)", floating_point_range=_fp(1e-12, 1.0)))
+            description="smoothing of the effort saturation (eq. 29)", floating_point_range=fp_range(1e-12, 1.0)))
         d("sample_period", 0.004, ParameterDescriptor(
-            description="output sample period in s", floating_point_range=_fp(1e-4, 1.0)))
+            description="output sample period in s", floating_point_range=fp_range(1e-4, 1.0)))
         d("publish_effort", False, ParameterDescriptor(
             description="fill JointTrajectoryPoint.effort with the planned effort"))
         try:
@@ -227,17 +220,7 @@ class PlannerNode(Node):
 
 
 def main(argv: list[str] | None = None) -> None:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlannerNode, argv)
 
 
 if __name__ == "__main__":

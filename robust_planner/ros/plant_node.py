@@ -13,7 +13,6 @@ values, and integrates the dynamics with RK4 at ``integration_rate`` Hz
 """
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from typing import Any
@@ -26,7 +25,6 @@ import rclpy  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rcl_interfaces.msg import (  # noqa: E402
-    FloatingPointRange,
     ParameterDescriptor,
     SetParametersResult,
 )
@@ -39,14 +37,11 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from ..errors import PlannerError  # noqa: E402
 from ..models import get_model  # noqa: E402
 from ..plant import MoveReport, PlantSimulator  # noqa: E402
+from .common import fp_range, run_node  # noqa: E402
 from .messages import trajectory_to_move  # noqa: E402
 from .planner_node import TRAJECTORY_QOS  # noqa: E402
 
 __all__ = ["PlantNode", "main"]
-
-
-def _fp(lo: float, hi: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
 
 
 class PlantNode(Node):
@@ -61,7 +56,7 @@ class PlantNode(Node):
         for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
             d(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
                 description=f"true plant parameter {name} ({unit})", read_only=True,
-                floating_point_range=_fp(1e-9, 1e9)))
+                floating_point_range=fp_range(1e-9, 1e9)))
         d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
             description="joint names in /joint_states", read_only=True))
         d("start_positions", [0.1], ParameterDescriptor(
@@ -69,15 +64,15 @@ class PlantNode(Node):
         d("mode", "torque", ParameterDescriptor(
             description="execution: 'torque' (effort open loop) or 'position' (motor position loop)"))
         d("kp", 400.0, ParameterDescriptor(description="position loop gain (N m/rad)",
-                                           floating_point_range=_fp(0.0, 1e7)))
+                                           floating_point_range=fp_range(0.0, 1e7)))
         d("kd", 40.0, ParameterDescriptor(description="position loop damping (N m s/rad)",
-                                          floating_point_range=_fp(0.0, 1e6)))
+                                          floating_point_range=fp_range(0.0, 1e6)))
         d("integration_rate", 1000.0, ParameterDescriptor(
-            description="RK4 integration rate (Hz)", read_only=True, floating_point_range=_fp(1000.0, 1e6)))
+            description="RK4 integration rate (Hz)", read_only=True, floating_point_range=fp_range(1000.0, 1e6)))
         d("publish_rate", 100.0, ParameterDescriptor(
-            description="/joint_states rate (Hz)", floating_point_range=_fp(1.0, 1000.0)))
+            description="/joint_states rate (Hz)", floating_point_range=fp_range(1.0, 1000.0)))
         d("settle_time", 10.0, ParameterDescriptor(
-            description="settle window after a move for the residual (s)", floating_point_range=_fp(0.01, 600.0)))
+            description="settle window after a move for the residual (s)", floating_point_range=fp_range(0.01, 600.0)))
         self.add_on_set_parameters_callback(self._on_set)
         gp = self.get_parameter
         params = {n: gp(f"model_parameters.{n}").value for n in model.param_names}
@@ -208,17 +203,7 @@ class PlantNode(Node):
 
 
 def main(argv: list[str] | None = None) -> None:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = PlantNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlantNode, argv)
 
 
 if __name__ == "__main__":
