@@ -164,7 +164,7 @@ def analyse_conditions(
         c[i] = 1.0
         c[kept_idx] -= a
         c[np.abs(c) < 1e-10] = 0.0
-        comb = {names[j]: float(c[j]) for j in np.flatnonzero(c)}
+        comb = {names[int(j)]: float(c[j]) for j in np.flatnonzero(c)}
         value = float(c @ (z_free_end - z_target))
         expr = _format_combination(comb)
         if abs(value) <= value_tol * max(1.0, np.abs(c).sum()):

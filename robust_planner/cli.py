@@ -115,7 +115,6 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .planio import plan_to_dict, write_csv, write_json
     from .plotting import plot_plan
     from .profile import sample
-    from .solver import plan, shortest_duration
 
     cfg = load_config(args.config)
     changes: dict = {}
@@ -150,13 +149,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         changes["sample_period"] = args.sample_period
     if changes:
         cfg = cfg.with_(**changes)
-    kw = dict(robust=cfg.robust_parameters, parameters=cfg.parameters, nu=cfg.nu)
-    if cfg.duration is None:
-        if cfg.effort_limit is None:
-            raise PlanInputError("--duration auto needs an effort limit (set effort_limit or --effort-limit)")
-        res = shortest_duration(cfg.model, cfg.start_state, cfg.goal_state, cfg.effort_limit, **kw)
-    else:
-        res = plan(cfg.model, cfg.start_state, cfg.goal_state, cfg.duration, effort_limit=cfg.effort_limit, **kw)
+    res = cfg.plan()
     data = plan_to_dict(res)
     write_json(args.out, data)
     if not res.success:

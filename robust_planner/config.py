@@ -22,13 +22,16 @@ import array
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import yaml
 
 from .errors import ConfigError, ModelError
 from .models import get_model
 from .models.base import Model
+
+if TYPE_CHECKING:
+    from .solver import PlanResult
 
 __all__ = ["PlannerConfig", "load_config", "from_parameters", "parse_duration"]
 
@@ -75,6 +78,23 @@ class PlannerConfig:
     @property
     def goal_state(self) -> list[float]:
         return self.model.rest_state(self.goal_positions)
+
+    def plan(self, start: list[float] | None = None) -> "PlanResult":
+        """Solve this problem: a fixed duration, or the shortest one when ``duration`` is auto.
+
+        ``start`` (shape (n,)) replaces the rest start state, e.g. a measured state.
+        Raises :class:`ConfigError` when auto is asked without an effort limit.
+        """
+        from .solver import plan, shortest_duration
+
+        x0 = start if start is not None else self.start_state
+        if self.duration is None:
+            if self.effort_limit is None:
+                raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit)")
+            return shortest_duration(self.model, x0, self.goal_state, self.effort_limit,
+                                     robust=self.robust_parameters, parameters=self.parameters, nu=self.nu)
+        return plan(self.model, x0, self.goal_state, self.duration, robust=self.robust_parameters,
+                    effort_limit=self.effort_limit, parameters=self.parameters, nu=self.nu)
 
     def with_(self, **changes: Any) -> "PlannerConfig":
         """A copy with ``changes`` applied and validated again."""

@@ -135,8 +135,8 @@ def simulate(
                 return np.linalg.solve(G, a - f0[vel_idx])
             return np.linalg.lstsq(G, a - f0[vel_idx], rcond=None)[0]
 
-        def rhs(x: np.ndarray, a: np.ndarray, pp: np.ndarray) -> np.ndarray:
-            return nominal.F(x, position_input(x, a, pp), pp)
+        def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:  # u: accelerations
+            return nominal.F(x, position_input(x, u, pp), pp)
 
     x_tf, _, _ = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf))
     if mode == "position":  # the drive holds the actuated joints at their final setpoint

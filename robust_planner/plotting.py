@@ -54,7 +54,7 @@ def plot_plan(profile, path: str | Path, title: str = "") -> None:  # type: igno
     plt.close(fig)
 
 
-def plot_sweep(param: str, values: Sequence[float], curves: dict[str, Sequence[float]],
+def plot_sweep(param: str, values: Sequence[float] | np.ndarray, curves: dict[str, Sequence[float]],
                path: str | Path, ylabel: str = "residual energy") -> None:
     """Residual metric against a parameter, log scale, one curve per plan."""
     plt = _plt()

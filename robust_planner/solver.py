@@ -281,7 +281,7 @@ def plan(
     p = np.array([params[nm] for nm in model.param_names])
     n, m = model.n, len(robust)
     N = n * (1 + m)
-    base = dict(
+    base: dict[str, Any] = dict(
         model=model, parameters=params, robust_parameters=robust, start=x0, goal=xf,
         duration=float(duration), effort_limit=effort_limit, nu=nu,
     )

@@ -36,7 +36,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
 from ..errors import PlannerError  # noqa: E402
 from ..profile import sample  # noqa: E402
-from ..solver import PlanResult, plan, shortest_duration  # noqa: E402
+from ..solver import PlanResult  # noqa: E402
 from .common import fp_range, run_node  # noqa: E402
 from .messages import samples_to_trajectory  # noqa: E402
 
@@ -104,7 +104,8 @@ class PlannerNode(Node):
         solving = ReentrantCallbackGroup()
         self.create_service(Trigger, "~/plan", self._on_plan, callback_group=solving)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
-        self.create_subscription(JointState, "~/goal", self._on_goal, 10, callback_group=solving)
+        self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
+                                 callback_group=solving)  # coroutine callbacks are awaited by the executor
         self.get_logger().info(f"ready: model {model.name}, {self._config.robust_parameters or 'nominal'}")
 
     # --- parameters ------------------------------------------------------------
@@ -126,15 +127,6 @@ class PlannerNode(Node):
         return SetParametersResult(successful=True)
 
     # --- planning --------------------------------------------------------------
-    def _solve(self, cfg: PlannerConfig, start: list[float] | None = None) -> PlanResult:
-        x0 = start if start is not None else cfg.start_state
-        kw = dict(robust=cfg.robust_parameters, parameters=cfg.parameters, nu=cfg.nu)
-        if cfg.duration is None:
-            if cfg.effort_limit is None:
-                raise PlannerError("duration 'auto' needs effort_limit > 0")
-            return shortest_duration(cfg.model, x0, cfg.goal_state, cfg.effort_limit, **kw)
-        return plan(cfg.model, x0, cfg.goal_state, cfg.duration, effort_limit=cfg.effort_limit, **kw)
-
     async def _plan_async(self, cfg: PlannerConfig, start: list[float] | None = None) -> tuple[bool, str]:
         if not self._busy.acquire(blocking=False):
             return False, "busy: a plan is being computed; this request was rejected (not queued), retry later"
@@ -143,7 +135,7 @@ class PlannerNode(Node):
 
             def work() -> None:
                 try:
-                    value: Any = self._solve(cfg, start)
+                    value: Any = cfg.plan(start)
                 except Exception as exc:  # reported to the caller, never raised in the executor
                     value = exc
                 self.executor.create_task(done.set_result, value)

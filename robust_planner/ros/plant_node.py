@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import threading
 import time
+
+import numpy as np
 from typing import Any
 
 from .. import ros as _ros
@@ -84,7 +86,8 @@ class PlantNode(Node):
         except PlannerError as exc:
             raise SystemExit(f"plant_node: start_positions: {exc}") from None
         self._sim = PlantSimulator(model, params, gp("mode").value, gp("kp").value, gp("kd").value,
-                                   1.0 / gp("integration_rate").value, gp("settle_time").value, x=x0)
+                                   1.0 / gp("integration_rate").value, gp("settle_time").value,
+                                   x=np.asarray(x0, dtype=float))
         self._sim_time = bool(gp("use_sim_time").value)
         self._lock = threading.Lock()
         self._count = 0
