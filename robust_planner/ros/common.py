@@ -32,6 +32,11 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
+    except Exception:
+        # SIGTERM shuts the context down from the signal handler; if that lands while the
+        # executor builds its wait set, rclpy raises RCLError instead of ExternalShutdownException.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
