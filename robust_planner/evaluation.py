@@ -52,7 +52,7 @@ class Residual:
     end_error : float
         ``max |x(tf) - goal|``.
     t : ndarray, shape (K,)
-        Sample times over ``[0, tf + settle]``.
+        Sample times over ``[0, tf + settle]`` (the move, then the settle window).
     states : ndarray, shape (K, n)
     inputs : ndarray, shape (K, n_u)
     """
@@ -138,7 +138,8 @@ def simulate(
         def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:  # u: accelerations
             return nominal.F(x, position_input(x, u, pp), pp)
 
-    x_tf, _, _ = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf))
+    t_move = np.linspace(0.0, tf, max(2, n_samples // 2))
+    x_tf, t_m, x_m = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf), t_eval=t_move)
     if mode == "position":  # the drive holds the actuated joints at their final setpoint
         for j in model.actuated_joints:
             x_tf[model.state_index(j.position)] = profile.goal[model.state_index(j.position)]
@@ -154,12 +155,14 @@ def simulate(
     energy = _energy_fn(model)
     e_end = float(energy(x_tf, u_hold, p)[0])
     e_goal = float(energy(profile.goal, u_hold, p)[0])
+    t_all = np.concatenate([t_m, t_s[1:]])
+    x_all = np.hstack([x_m, x_s[:, 1:]])
     if mode == "position":
-        inputs = np.array([position_input(x, u_of_t(t), p) for t, x in zip(t_s, x_s.T)])
+        inputs = np.array([position_input(x, u_of_t(t), p) for t, x in zip(t_all, x_all.T)])
     else:
-        inputs = np.tile(u_hold, (t_s.size, 1))
+        inputs = np.array([u_of_t(t) for t in t_all])
     return Residual(params, mode, e_end - e_goal, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))),
-                    t_s, x_s.T, inputs)
+                    t_all, x_all.T, inputs)
 
 
 def residual(profile: Profile, parameters: Mapping[str, float] | None = None, mode: str = "torque",

@@ -41,6 +41,9 @@ class Profile:
         (PCHIP) between samples.
     state_fn : callable, optional
         Exact states ``x(t)`` for an array of times, shape (len(t), n).
+    accel_fn : callable, optional
+        Joint accelerations ``a(t)`` for an array of times, shape (len(t), n_joints),
+        overriding those derived from states and inputs (shaped position commands).
     """
 
     model: Model
@@ -53,6 +56,7 @@ class Profile:
     inputs: np.ndarray
     input_fn: Callable[[np.ndarray], np.ndarray] | None = None
     state_fn: Callable[[np.ndarray], np.ndarray] | None = None
+    accel_fn: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         self._interp = PchipInterpolator(self.t, self.inputs, axis=0, extrapolate=True)
@@ -61,6 +65,9 @@ class Profile:
 
     def acceleration_fn(self) -> Callable[[float], np.ndarray]:
         """``a(t)``: planned joint accelerations (zero outside ``[0, tf]``), shape (n_joints,)."""
+        if self.accel_fn is not None:
+            fn = self.accel_fn
+            return lambda t: fn(np.array([t]))[0]
         if self.state_fn is not None and self.input_fn is not None:
             return lambda t: self.accelerations(np.array([t]))[0]
         if self._ainterp is None:

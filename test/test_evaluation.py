@@ -19,7 +19,7 @@ def test_residual_energy_is_conserved_after_tf(paper_iv):
     """E = T + U with U = k (dq^2/2 + dq^4/4): constant over the settle window."""
     fj = get_model("flexible_joint")
     r = simulate(paper_iv["nominal"].profile(), {"k": 1.3}, "torque", settle=8.0)
-    q1, q2, w1, w2 = r.states.T
+    q1, q2, w1, w2 = r.states[r.t >= 2.0].T
     dq = q2 - q1
     E = 0.5 * (w1**2 + w2**2) + 1.3 * (dq**2 / 2 + dq**4 / 4)
     np.testing.assert_allclose(E, r.residual_energy, rtol=1e-7)
