@@ -8,6 +8,9 @@ Subcommands::
         [--plot PLAN.png]
     robust-planner evaluate PLAN.json --param NAME --range LO:HI:N
         [--mode torque|position] [--settle S] --out EVAL.json [--plot EVAL.png]
+    robust-planner compare CONFIG.yaml --param NAME --range LO:HI:N
+        [--mode torque|position|both] [--robust NAME[,NAME...]] [--duration T]
+        [--effort-limit X] [--set NAME=VALUE ...] [--settle S] --out DIR
 
 Exit codes: 0 success, 1 the plan failed (infeasible or not validated),
 2 invalid input (one-line error on stderr, nothing written).
@@ -65,6 +68,20 @@ def _build_parser() -> argparse.ArgumentParser:
     e.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
     e.add_argument("--out", required=True, help="EVAL.json to write")
     e.add_argument("--plot", help="PNG of residual energy against the parameter")
+    cp = sub.add_parser("compare", help="robust plan against the nominal plan and ZV / ZVD / EI shapers")
+    cp.add_argument("config")
+    cp.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
+    cp.add_argument("--range", required=True, metavar="LO:HI:N")
+    cp.add_argument("--mode", choices=["torque", "position", "both"], default="torque")
+    cp.add_argument("--robust", help="uncertain parameters of the robust plan (default: config, else --param)")
+    cp.add_argument("--duration", help="common duration in s of the equal-duration comparison "
+                                       "(default: the config's; 'none' skips it)")
+    cp.add_argument("--effort-limit", help="effort limit, and common peak of the equal-peak comparison "
+                                           "(default: the config's; 'none' skips it)")
+    cp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a model parameter (repeatable)")
+    cp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
+    cp.add_argument("--out", required=True, help="folder for compare.md, compare.json and the PNGs")
     dm = sub.add_parser("demo", help="ROS demo: planner + k = 1.3 plant, nominal then robust move")
     dm.add_argument("--mode", choices=["torque", "position"], default="torque")
     dm.add_argument("--true-k", type=float, default=1.3)
@@ -111,6 +128,87 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return demo(args.mode, args.true_k, args.settle, not args.real_time)
 
 
+def _overrides(cfg, items: list[str]) -> dict:  # type: ignore[no-untyped-def]
+    """``--set NAME=VALUE`` items applied to the config's model parameters."""
+    overrides = dict(cfg.parameters)
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
+        cfg.model.param(name.strip())
+        overrides[name.strip()] = _floats(value, f"--set {name}")[0]
+    return overrides
+
+
+def _optional_number(text: str | None, default: float | None, what: str) -> float | None:
+    """A positive number, 'none' (None) or, when not given, ``default``."""
+    if text is None:
+        return default
+    if text.strip().lower() == "none":
+        return None
+    val = _floats(text, what)[0]
+    if val <= 0:
+        raise PlanInputError(f"{what} must be > 0 or 'none', got {text!r}")
+    return val
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .compare import BAND, run_comparison, statements, to_markdown, effort_trace
+    from .evaluation import parse_range
+    from .planio import write_json, write_text
+    from .plotting import plot_efforts, plot_residuals
+
+    cfg = load_config(args.config)
+    if args.set:
+        cfg = cfg.with_(model_parameters=_overrides(cfg, args.set))
+    model = cfg.model
+    model.param(args.param)
+    values = parse_range(args.range)
+    if not (math.isfinite(args.settle) and args.settle > 0):
+        raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
+    robust = tuple(n.strip() for n in args.robust.split(",") if n.strip()) if args.robust else (
+        cfg.robust_parameters or (args.param,))
+    duration = _optional_number(args.duration, cfg.duration, "--duration")
+    limit = _optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit")
+    modes = ("torque", "position") if args.mode == "both" else (args.mode,)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise PlanInputError(f"--out {out} exists and is not a folder")
+    if not out.parent.is_dir():
+        raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
+    comps = run_comparison(model, cfg.start_state, cfg.goal_state, cfg.parameters, args.param, values, modes,
+                           robust, duration, limit, args.settle)
+    findings = statements(comps)
+    out.mkdir(exist_ok=True)
+    title = f"{model.name}: robust {','.join(robust)} against nominal and ZV / ZVD / EI over {args.param}"
+    write_json(out / "compare.json", {"config": args.config, "model": model.name, "param": args.param,
+                                      "robust_parameters": list(robust), "settle_s": args.settle,
+                                      "values": values.tolist(), "findings": findings,
+                                      "comparisons": [c.to_dict() for c in comps]})
+    write_text(out / "compare.md", to_markdown(comps, findings, title))
+    unit = model.input_units[model.effort_index]
+    for c in comps:
+        slug = f"{c.basis.replace(' ', '-')}_{c.mode}"
+        ok = [m for m in c.metrics if m.duration == m.duration]
+        nv = c.nominal_value
+        plot_residuals(args.param, values, {m.name: m.residual_energy for m in ok},
+                       {m.name: m.peak_to_peak for m in ok}, out / f"residual_{slug}.png",
+                       f"{model.name}, {c.mode} mode, {c.basis}", ((1 - BAND) * nv, (1 + BAND) * nv))
+        plot_efforts({cmd.name: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile},
+                     out / f"effort_{slug}.png", f"{model.effort_input} [{unit}]",
+                     f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant")
+    for c in comps:
+        best = min((m for m in c.metrics if m.duration == m.duration), key=lambda m: m.worst_energy)
+        print(f"{c.mode} mode, {c.basis}: lowest worst-case residual energy {best.worst_energy:.3g} "
+              f"({best.name}, {best.duration:.3f} s)")
+    for f in findings:
+        print(f"  {f}")
+    print(f"wrote {out}/compare.md, compare.json and {2 * len(comps)} PNGs")
+    return 0
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from .planio import plan_to_dict, write_csv, write_json
     from .plotting import plot_plan
@@ -119,14 +217,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     changes: dict = {}
     if args.set:
-        overrides = dict(cfg.parameters)
-        for item in args.set:
-            name, sep, value = item.partition("=")
-            if not sep:
-                raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
-            cfg.model.param(name.strip())
-            overrides[name.strip()] = _floats(value, f"--set {name}")[0]
-        changes["model_parameters"] = overrides
+        changes["model_parameters"] = _overrides(cfg, args.set)
     if args.start is not None:
         changes["start_positions"] = _floats(args.start, "--start")
     if args.goal is not None:
@@ -134,13 +225,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.robust is not None:
         changes["robust_parameters"] = args.robust
     if args.effort_limit is not None:
-        if args.effort_limit.strip().lower() == "none":
-            changes["effort_limit"] = 0.0
-        else:
-            lim = _floats(args.effort_limit, "--effort-limit")[0]
-            if lim <= 0:
-                raise PlanInputError(f"--effort-limit must be > 0 or 'none', got {args.effort_limit!r}")
-            changes["effort_limit"] = lim
+        lim = _optional_number(args.effort_limit, None, "--effort-limit")
+        changes["effort_limit"] = 0.0 if lim is None else lim
     if args.duration is not None:
         changes["duration"] = "auto" if parse_duration(args.duration, "--duration") is None else float(args.duration)
     if args.nu is not None:
@@ -211,6 +297,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_demo(args)
         if args.command == "call":
             return _cmd_call(args)
+        if args.command == "compare":
+            return _cmd_compare(args)
         return _cmd_evaluate(args)
     except PlannerError as exc:
         print(f"robust-planner: error: {exc}", file=sys.stderr)

@@ -85,6 +85,7 @@ def simulate(
     mode: str = "torque",
     settle: float = DEFAULT_SETTLE,
     n_samples: int = 4001,
+    trajectory: bool = True,
 ) -> Residual:
     """Apply ``profile`` to the plant with ``parameters`` and measure the residual.
 
@@ -98,6 +99,9 @@ def simulate(
         Settle window after ``tf`` (s), > 0.
     n_samples : int
         Samples of the returned trajectory over the settle window.
+    trajectory : bool
+        Return the trajectory (``t``, ``states``, ``inputs``); False keeps
+        only the metrics.
     """
     if mode not in MODES:
         raise PlanInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -131,6 +135,8 @@ def simulate(
             u0 = np.zeros(len(model.inputs))
             f0 = nominal.F(x, u0, pp)
             G = nominal.F_u(x, u0, pp)[vel_idx]
+            if G.shape == (1, 1):
+                return (a - f0[vel_idx]) / G[0, 0]
             if G.shape[0] == G.shape[1]:
                 return np.linalg.solve(G, a - f0[vel_idx])
             return np.linalg.lstsq(G, a - f0[vel_idx], rcond=None)[0]
@@ -155,6 +161,8 @@ def simulate(
     energy = _energy_fn(model)
     e_end = float(energy(x_tf, u_hold, p)[0])
     e_goal = float(energy(profile.goal, u_hold, p)[0])
+    if not trajectory:
+        return Residual(params, mode, e_end - e_goal, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))))
     t_all = np.concatenate([t_m, t_s[1:]])
     x_all = np.hstack([x_m, x_s[:, 1:]])
     if mode == "position":
@@ -168,9 +176,7 @@ def simulate(
 def residual(profile: Profile, parameters: Mapping[str, float] | None = None, mode: str = "torque",
              settle: float = DEFAULT_SETTLE) -> Residual:
     """Alias of :func:`simulate` returning only the metrics (no trajectory)."""
-    r = simulate(profile, parameters, mode, settle, n_samples=2001)
-    r.t, r.states, r.inputs = np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0))
-    return r
+    return simulate(profile, parameters, mode, settle, n_samples=2001, trajectory=False)
 
 
 def parse_range(text: str) -> np.ndarray:

@@ -27,8 +27,13 @@ PLAN_FORMAT = "robust_planner.plan/1"
 
 
 def _clean(v: Any) -> Any:
+    """Non-finite floats (anywhere in dicts and lists) become None, JSON's null."""
     if isinstance(v, float) and not math.isfinite(v):
         return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
     return v
 
 
@@ -82,7 +87,12 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
 
 def write_json(path: str | Path, data: dict[str, Any]) -> None:
     """Write ``data`` as JSON atomically; :class:`PlanFileError` with the path on failure."""
-    _atomic_write(Path(path), json.dumps(data, indent=1, allow_nan=False))
+    _atomic_write(Path(path), json.dumps(_clean(data), indent=1, allow_nan=False))
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` atomically; :class:`PlanFileError` with the path on failure."""
+    _atomic_write(Path(path), text)
 
 
 def _atomic_write(path: Path, text: str) -> None:

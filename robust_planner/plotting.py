@@ -8,7 +8,7 @@ import numpy as np
 
 from .errors import PlanFileError
 
-__all__ = ["plot_plan", "plot_sweep"]
+__all__ = ["plot_plan", "plot_sweep", "plot_residuals", "plot_efforts"]
 
 
 def _plt():  # type: ignore[no-untyped-def]
@@ -65,6 +65,46 @@ def plot_sweep(param: str, values: Sequence[float] | np.ndarray, curves: dict[st
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_residuals(param: str, values: Sequence[float] | np.ndarray, energy: dict[str, Sequence[float]],
+                   p2p: dict[str, Sequence[float]], path: str | Path, title: str = "",
+                   band: tuple[float, float] | None = None) -> None:
+    """Residual energy and peak-to-peak vibration against a parameter, log scale, one curve per command."""
+    plt = _plt()
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7.5, 7))
+    for i, label in enumerate(energy):
+        style = dict(marker=".", label=label, color=f"C{i}")
+        ax1.semilogy(values, np.maximum(np.asarray(energy[label], dtype=float), 1e-300), **style)
+        ax2.semilogy(values, np.maximum(np.asarray(p2p[label], dtype=float), 1e-300), **style)
+    for ax, lab in ((ax1, "residual energy"), (ax2, "peak-to-peak residual")):
+        if band:
+            ax.axvspan(*band, color="0.9", zorder=0)
+        ax.set_ylabel(lab)
+        ax.grid(True, which="both", alpha=0.3)
+    ax2.set_xlabel(param)
+    ax1.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_efforts(traces: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path, ylabel: str = "effort",
+                 title: str = "") -> None:
+    """Effort against time, one curve per command."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 4))
+    for label, (t, u) in traces.items():
+        ax.plot(t, u, label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

@@ -94,9 +94,13 @@ class Profile:
         return self._xinterp(t)
 
     def accelerations(self, t: np.ndarray) -> np.ndarray:
-        """Planned accelerations of every joint, shape (len(t), n_joints)."""
-        nominal = derive(self.model, (), False)
+        """Planned accelerations of every joint, shape (len(t), n_joints); zero outside ``[0, tf]``."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.accel_fn is not None:
+            acc = np.array(self.accel_fn(t), dtype=float)
+            acc[(t > self.duration) | (t < 0)] = 0.0
+            return acc
+        nominal = derive(self.model, (), False)
         x = self.x(t).T
         u = self.u_many(t).T
         p = np.array(list(self.parameters.values()))

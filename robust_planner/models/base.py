@@ -15,13 +15,17 @@ holds for every mechanical system driven by forces, torques or accelerations.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Mapping, Sequence
 
 import sympy as sp
 
 from ..errors import ModelError
 
-__all__ = ["Joint", "Model"]
+__all__ = ["Joint", "Model", "Q_REF", "A_REF"]
+
+#: Symbols of :attr:`Model.rigid_effort`: position and acceleration of a rigid move.
+Q_REF, A_REF = sp.symbols("q_ref a_ref", real=True)
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,16 @@ class Model:
         holding force). The residual energy of a move is
         ``energy(x(tf)) - energy(x_goal)``.
     description : str
+    rigid_effort : sympy.Expr or None
+        Effort that moves the plant as a rigid body along a reference with
+        actuated-joint position ``Q_REF`` and acceleration ``A_REF`` (its
+        flexibility ignored), in the parameters: the smooth command an input
+        shaper is convolved with, e.g. ``(J1 + J2) a_ref``. None: the
+        nominal minimum-effort plan serves as the shaper's base command.
+    position_variant : str
+        Name of the model of the same plant behind a position drive (the
+        actuated joints' accelerations as inputs), if there is one; ``compare``
+        plans with it for position-mode execution.
     """
 
     name: str
@@ -89,6 +103,8 @@ class Model:
     effort_input: str
     energy: sp.Expr
     description: str = ""
+    rigid_effort: sp.Expr | None = None
+    position_variant: str = ""
     _index: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -119,6 +135,11 @@ class Model:
             raise ModelError(
                 f"model {self.name!r}: energy uses undeclared symbols {sorted(map(str, extra))}"
             )
+        if self.rigid_effort is not None:
+            extra = sp.sympify(self.rigid_effort).free_symbols - set(self.params) - {Q_REF, A_REF}
+            if extra:
+                raise ModelError(f"model {self.name!r}: rigid_effort may use parameters, q_ref and a_ref only, "
+                                 f"not {sorted(map(str, extra))}")
         if self.effort_input not in self.input_names:
             raise ModelError(
                 f"model {self.name!r}: effort_input {self.effort_input!r} is not an input "
@@ -140,15 +161,15 @@ class Model:
         """Number of states."""
         return len(self.states)
 
-    @property
+    @cached_property
     def state_names(self) -> tuple[str, ...]:
         return tuple(str(s) for s in self.states)
 
-    @property
+    @cached_property
     def input_names(self) -> tuple[str, ...]:
         return tuple(str(s) for s in self.inputs)
 
-    @property
+    @cached_property
     def param_names(self) -> tuple[str, ...]:
         return tuple(str(s) for s in self.params)
 
@@ -161,7 +182,11 @@ class Model:
         return tuple(j for j in self.joints if j.actuated)
 
     def state_index(self, name: str) -> int:
-        return self.state_names.index(name)
+        index = self._index.get(name)
+        if index is None:
+            index = self.state_names.index(name)
+            self._index[name] = index  # type: ignore[index]
+        return index
 
     def param(self, name: str) -> sp.Symbol:
         """The parameter symbol called ``name``; :class:`ModelError` if unknown."""

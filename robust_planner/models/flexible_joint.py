@@ -11,7 +11,7 @@ speed. Input ``u``: motor torque (N m). Parameters ``J1``, ``J2`` (kg m^2) and
 """
 import sympy as sp
 
-from .base import Joint, Model
+from .base import A_REF, Q_REF, Joint, Model
 
 q1, q2, w1, w2, u = sp.symbols("q1 q2 w1 w2 u", real=True)
 J1, J2, k = sp.symbols("J1 J2 k", positive=True)
@@ -31,5 +31,7 @@ MODEL = Model(
     joints=(Joint("motor", "q1", "w1", actuated=True), Joint("link", "q2", "w2")),
     effort_input="u",
     energy=(J1 * w1**2 + J2 * w2**2) / 2 + k * (dq**2 / 2 + dq**4 / 4),
+    rigid_effort=(J1 + J2) * A_REF,
     description="two inertias coupled by a hardening torsional spring, motor torque input",
+    position_variant="flexible_joint_position",
 )

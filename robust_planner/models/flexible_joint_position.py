@@ -11,7 +11,7 @@ supply, ``J1 a - k (dq + dq^3)``, can be reported.
 """
 import sympy as sp
 
-from .base import Joint, Model
+from .base import A_REF, Q_REF, Joint, Model
 
 q1, q2, w1, w2, a = sp.symbols("q1 q2 w1 w2 a", real=True)
 J1, J2, k = sp.symbols("J1 J2 k", positive=True)
@@ -31,5 +31,6 @@ MODEL = Model(
     joints=(Joint("motor", "q1", "w1", actuated=True), Joint("link", "q2", "w2")),
     effort_input="a",
     energy=(J1 * w1**2 + J2 * w2**2) / 2 + k * (dq**2 / 2 + dq**4 / 4),
+    rigid_effort=A_REF,
     description="flexible joint whose motor angle is imposed by a position drive",
 )

@@ -7,9 +7,10 @@ States ``x = [q, v]`` (m, m/s), input ``u`` (N), parameters ``m`` (kg) and
 """
 import sympy as sp
 
-from .base import Joint, Model
+from .base import A_REF, Q_REF, Joint, Model
 
-q, v, u, m, k = sp.symbols("q v u m k", real=True)
+q, v, u = sp.symbols("q v u", real=True)
+m, k = sp.symbols("m k", positive=True)
 spring = k * (q + q**3)
 
 MODEL = Model(
@@ -26,5 +27,6 @@ MODEL = Model(
     effort_input="u",
     # kinetic + elastic (k(q^2/2 + q^4/4)) minus the work of a constant holding force u
     energy=m * v**2 / 2 + k * (q**2 / 2 + q**4 / 4) - u * q,
+    rigid_effort=m * A_REF + k * (Q_REF + Q_REF**3),
     description="mass on a hardening spring, force input (paper section III)",
 )
