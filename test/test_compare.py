@@ -1,0 +1,237 @@
+"""Comparison with input shapers: shapers, base commands, equal-peak stretching, findings, CLI."""
+import json
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from conftest import FJ_GOAL, FJ_START
+from robust_planner import compare as C
+from robust_planner.cli import main
+from robust_planner.errors import PlanInputError, PlannerError
+from robust_planner.evaluation import residual, simulate
+from robust_planner.models import get_model
+from robust_planner.models.base import A_REF, Joint, Model
+from robust_planner.solver import plan
+
+START, GOAL = np.array(FJ_START), np.array(FJ_GOAL)
+P = {"J1": 1.0, "J2": 1.0, "k": 1.0}
+
+
+def _linear_two_mass() -> Model:
+    """Two unit inertias and a linear spring: one mode at sqrt(2) rad/s, closed-form shaper oracle."""
+    q1, q2, w1, w2, u = sp.symbols("q1 q2 w1 w2 u", real=True)
+    J1, J2, k = sp.symbols("J1 J2 k", positive=True)
+    dq = q2 - q1
+    return Model("linear_two_mass", (q1, q2, w1, w2), ("rad",) * 2 + ("rad/s",) * 2, (u,), ("N m",),
+                 (J1, J2, k), (1.0, 1.0, 1.0), ("kg m^2", "kg m^2", "N m/rad"),
+                 sp.Matrix([w1, w2, (u + k * dq) / J1, -k * dq / J2]),
+                 (Joint("motor", "q1", "w1", actuated=True), Joint("link", "q2", "w2")), "u",
+                 (J1 * w1**2 + J2 * w2**2) / 2 + k * dq**2 / 2, rigid_effort=(J1 + J2) * A_REF)
+
+
+@pytest.mark.parametrize("kind, amplitudes, halves", [
+    ("ZV", [0.5, 0.5], [0, 1]),
+    ("ZVD", [0.25, 0.5, 0.25], [0, 1, 2]),
+    ("EI", [1.05 / 4, 0.95 / 2, 1.05 / 4], [0, 1, 2]),
+])
+def test_shaper_tables(kind, amplitudes, halves):
+    A, t = C.shaper(kind, 2.0)
+    np.testing.assert_allclose(A, amplitudes, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(t, np.array(halves) * math.pi / 2.0, rtol=1e-15, atol=0)
+    assert A.sum() == pytest.approx(1.0, abs=1e-15)
+
+
+@pytest.mark.parametrize("kind, omega, match", [
+    ("ZVDD", 1.0, "shaper must be one of ZV, ZVD, EI"),
+    ("ZV", 0.0, "frequency must be > 0"),
+    ("ZV", float("nan"), "frequency must be > 0"),
+])
+def test_shaper_errors(kind, omega, match):
+    with pytest.raises(PlanInputError, match=match):
+        C.shaper(kind, omega)
+
+
+@pytest.mark.parametrize("model, goal, mode, omega", [
+    ("flexible_joint", FJ_GOAL, "torque", math.sqrt(2.0)),   # sqrt(k (1/J1 + 1/J2))
+    ("flexible_joint", FJ_GOAL, "position", 1.0),            # motor imposed: sqrt(k / J2)
+    ("mass_spring", [0.0, 0.0], "torque", 1.0),              # sqrt(k / m) at q = 0
+])
+def test_natural_frequency(model, goal, mode, omega):
+    m = get_model(model)
+    assert C.natural_frequency(m, goal, m.parameter_values(), mode) == pytest.approx(omega, rel=1e-12)
+
+
+def test_no_mode_when_the_only_joint_is_imposed():
+    m = get_model("mass_spring")
+    with pytest.raises(PlanInputError, match="no oscillatory mode in position mode"):
+        C.natural_frequency(m, [0.0, 0.0], m.parameter_values(), "position")
+
+
+def test_rigid_profile_is_the_cubic_rest_to_rest_move(fj):
+    prof = C.rigid_profile(fj, START, GOAL, P, 0.8)
+    t = np.array([0.0, 0.2, 0.4, 0.8])
+    s = t / 0.8
+    q = 0.1 - 0.1 * (3 * s**2 - 2 * s**3)
+    np.testing.assert_allclose(prof.x(t)[:, :2], np.c_[q, q], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(prof.u_many(t)[:, 0], 2.0 * (-0.1) * (6 - 12 * s) / 0.64, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(prof.x(np.array([0.0, 0.8]))[:, 2:], 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("kind", C.SHAPERS)
+def test_shapers_cancel_the_mode_of_a_linear_plant(kind):
+    """Oracle: on a linear plant a ZV/ZVD shaper at the exact frequency leaves no vibration (EI: its 5 %)."""
+    m = _linear_two_mass()
+    p = m.parameter_values()
+    base = C.rigid_profile(m, START, GOAL, p, 0.6)
+    A, ts = C.shaper(kind, C.natural_frequency(m, GOAL, p, "torque"))
+    unshaped = residual(base, None, "torque").residual_energy
+    shaped = residual(C.shaped_profile(base, A, ts), None, "torque").residual_energy
+    assert unshaped > 1e-3
+    if kind == "EI":  # EI leaves V = 5 % of the unshaped vibration amplitude at the design frequency
+        assert shaped == pytest.approx(0.05**2 * unshaped, rel=1e-6)
+    else:
+        assert shaped < 1e-12 * unshaped
+
+
+def test_zvd_is_insensitive_to_second_order():
+    m = _linear_two_mass()
+    p = m.parameter_values()
+    base = C.rigid_profile(m, START, GOAL, p, 0.6)
+    om = C.natural_frequency(m, GOAL, p, "torque")
+    e = {kind: residual(C.shaped_profile(base, *C.shaper(kind, om)), {"k": 1.1}, "torque").residual_energy
+         for kind in ("ZV", "ZVD")}
+    assert e["ZVD"] < 0.1 * e["ZV"]
+
+
+def test_equal_peak_zvd_duration_matches_closed_form(fj):
+    """Base pulses do not overlap, so the peak is A_1 (J1+J2) 6 d / T0^2: T0 = sqrt(0.5 * 1.2 / 2.5)."""
+    A, ts = C.shaper("ZVD", math.sqrt(2.0))
+    prof = C._stretch(lambda T0: C.shaped_profile(C.rigid_profile(fj, START, GOAL, P, T0), A, ts),
+                      "torque", 2.5, 0.01)
+    expected = 2 * math.pi / math.sqrt(2.0) + math.sqrt(0.5 * 1.2 / 2.5)
+    assert prof.duration == pytest.approx(expected, abs=1.5e-3)
+    peak, _ = C._peak(prof, "torque")
+    assert 2.5 * (1 - 2 * 1e-3 / 0.49) < peak <= 2.5 * (1 + 1e-9)  # T0 to 1 ms
+
+
+def test_retarget_position_plan_to_torque_model(fj):
+    pm = get_model("flexible_joint_position")
+    res = plan(pm, FJ_START, FJ_GOAL, 4.0, ("k",))
+    assert res.success, res.message
+    prof = C.retarget(res.profile(), fj)
+    assert prof.model is fj
+    # u = J1 a1 - k (dq + dq^3): Newton's law of the motor, from the planned states
+    t = np.linspace(0, 4.0, 9)
+    x = prof.x(t)
+    dq = x[:, 1] - x[:, 0]
+    a1 = res.inputs(t)[:, 0]
+    np.testing.assert_allclose(prof.u_many(t)[:, 0], a1 - (dq + dq**3), rtol=1e-10, atol=1e-12)
+    for mode in ("torque", "position"):
+        r = simulate(prof, None, mode, settle=1.0)
+        assert r.end_error < 1e-6 and r.residual_energy < 1e-10
+
+
+def test_retarget_rejects_other_states(fj, ms):
+    prof = plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0).profile()
+    with pytest.raises(PlanInputError, match="cannot express a mass_spring plan as a flexible_joint plan"):
+        C.retarget(prof, fj)
+
+
+@pytest.mark.parametrize("level, expected", [
+    ([9, 1, 1, 1, 9], (0.5, 3.5)),                          # crossings interpolated half way
+    ([1, 1, 1, 1, 1], (0.0, 4.0)),                          # whole range
+    ([9, 9, 9, 1, 1], None),                                # centre not below the threshold
+])
+def test_insensitivity_range(level, expected):
+    got = C._insensitive(np.arange(5.0), np.array(level, dtype=float), 5.0, 2.0)
+    assert got == (pytest.approx(expected) if expected else None)
+
+
+def _metric(name, ins, energy=1e-4):
+    return C.CommandMetrics(name, "torque", 3.0, 2.5, 1.0, [1.0], [energy], [0.0], [0.0], energy, 1.3, 0.01, ins)
+
+
+@pytest.mark.parametrize("ins_torque, ins_position, verdict", [
+    ((0.7, 1.3), (0.9, 1.1), "robust in torque mode but NOT in position mode"),
+    ((0.9, 1.1), (0.75, 1.25), "robust in position mode but NOT in torque mode"),
+    ((0.8, 1.2), (0.5, 1.5), "robust in both modes"),
+    (None, (0.9, 1.1), "robust in neither mode"),
+])
+def test_findings_say_plainly_where_a_plan_is_robust(ins_torque, ins_position, verdict):
+    comps = [C.Comparison("fj", "k", 1.0, mode, "equal peak", 2.5,
+                          [_metric("nominal", None, 1e-2), _metric("robust k", ins), _metric("ZVD", ins, 5e-5)])
+             for mode, ins in (("torque", ins_torque), ("position", ins_position))]
+    found = C.statements(comps)
+    assert any(f.startswith(f"equal peak: robust k (3.000 s) is {verdict}:") for f in found), found
+    assert any("robust k loses to ZVD by 2.00x" in f for f in found), found
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(param="c"), "has no parameter 'c'"),
+    (dict(values=np.array([0.0, 1.0])), "values of k must be > 0"),
+    (dict(values=np.array([1.0])), ">= 2 finite numbers"),
+    (dict(modes=("velocity",)), "mode must be one of torque, position"),
+    (dict(duration=None, effort_limit=None), "needs a duration .* or an effort limit"),
+    (dict(robust=()), "at least one robust parameter"),
+    (dict(robust=("q",)), "has no parameter 'q'"),
+])
+def test_run_comparison_rejects_bad_input(fj, kwargs, match):
+    args = dict(param="k", values=np.array([0.7, 1.3]), modes=("torque",), robust=("k",), duration=5.0,
+                effort_limit=None)
+    args.update(kwargs)
+    with pytest.raises(PlannerError, match=match):
+        C.run_comparison(fj, FJ_START, FJ_GOAL, P, **args)
+
+
+def test_equal_duration_comparison_flexible_joint(fj):
+    """All commands last 5 s; the robust plan beats the nominal plan over +-30 %; ZVD/EI fit in torque mode."""
+    comps = C.run_comparison(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",), ("k",),
+                             5.0, None, settle=6.0)
+    (c,) = comps
+    names = [m.name for m in c.metrics]
+    assert names == ["nominal", "robust k (torque plan)", "robust k (position plan)", "ZV", "ZVD", "EI"]
+    for m in c.metrics:
+        assert m.duration == pytest.approx(5.0, abs=1e-9)
+        # plans are vibration free on the nominal plant; ZV / ZVD leave the cubic spring term's share;
+        # EI leaves its tolerable 5 % by design
+        bound = {"EI": 1e-4, "ZV": 1e-7, "ZVD": 1e-7}.get(m.name, 1e-11)
+        assert m.residual_energy[1] < bound, m.name
+    assert c.metric("robust k (torque plan)").worst_energy < 0.2 * c.metric("nominal").worst_energy
+
+
+def test_compare_cli_writes_tables_and_plots(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    rc = main(["compare", "config/mass_spring.yaml", "--param", "k", "--range", "0.7:1.3:3", "--mode", "both",
+               "--duration", "7", "--settle", "4", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    data = json.loads((out / "compare.json").read_text())
+    assert [(c["basis"], c["mode"]) for c in data["comparisons"]] == [("equal duration", "torque"),
+                                                                       ("equal duration", "position")]
+    torque = {m["name"]: m for m in data["comparisons"][0]["commands"]}
+    assert set(torque) == {"nominal", "robust k", "ZV", "ZVD", "EI"}
+    assert all(torque[n]["duration"] == pytest.approx(7.0) for n in torque)
+    assert len(torque["ZVD"]["residual"]) == 3
+    md = (out / "compare.md").read_text()
+    assert "| ZVD | 7.000 |" in md and "## Findings" in md
+    for f in ("residual_equal-duration_torque.png", "effort_equal-duration_position.png"):
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--range", "0.7:1.3"], "range must be LO:HI:N"),
+    (["--range", "0:1.3:3"], "values of k must be > 0"),
+    (["--param", "c"], "has no parameter 'c'"),
+    (["--duration", "-1"], "--duration must be > 0 or 'none'"),
+    (["--duration", "none"], "needs a duration"),
+    (["--settle", "0"], "--settle must be > 0"),
+])
+def test_compare_cli_errors_are_one_line(tmp_path, capsys, extra, match):
+    args = ["compare", "config/mass_spring.yaml", "--param", "k", "--range", "0.7:1.3:3", "--out",
+            str(tmp_path / "x")]
+    rc = main(args + extra)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and err.startswith("robust-planner: error:")
+    assert __import__("re").search(match, err), err
+    assert not (tmp_path / "x").exists()
