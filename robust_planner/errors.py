@@ -13,6 +13,7 @@ __all__ = [
     "PlanInputError",
     "InfeasibleError",
     "PlanFileError",
+    "BagError",
 ]
 
 
@@ -41,3 +42,7 @@ class InfeasibleError(PlannerError, RuntimeError):
 
 class PlanFileError(PlannerError, OSError):
     """A plan or evaluation file cannot be read or written; names the path."""
+
+
+class BagError(PlannerError, OSError):
+    """A bag cannot be read, written or recovered (the message names the path)."""

@@ -1,0 +1,290 @@
+"""rosbag2-layout MCAP writer: what rosbag2's MCAP storage plugin writes on Jazzy, without ROS.
+
+A bag is a folder ``NAME/`` holding ``NAME_0.mcap`` (``NAME_1.mcap``, ... after
+a split) and ``metadata.yaml``. Each MCAP file has
+
+* profile ``ros2``; one schema per type, encoding ``ros2msg``, with the full
+  dependency text (:func:`~robust_planner.bag.msgdef.full_text`);
+* one channel per topic, message encoding ``cdr``, with the channel
+  metadata ``offered_qos_profiles`` (YAML) and ``topic_type_hash``;
+* messages with their exact CDR bytes, log time = receive time (ns since
+  the epoch), publish time = the publisher's source time where known;
+* zstd chunks (bounded memory: a chunk is flushed to disk when it reaches
+  ``chunk_size``), message indexes, a summary with statistics, and the
+  ``rosbag2`` metadata record (``serialized_metadata``).
+
+``metadata.yaml`` (version 9) is written when the bag is closed, and again
+at each split, atomically.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO, Sequence
+
+import yaml
+from mcap.writer import CompressionType, IndexType, Writer
+
+from .. import __version__
+from ..errors import BagError
+from .msgdef import full_text, normalize
+
+__all__ = ["INDEXES", "BagWriter", "TopicInfo", "default_qos", "metadata_dict", "write_metadata"]
+
+METADATA_VERSION = 9
+DEFAULT_CHUNK = 256 * 1024
+#: Chunk, message and metadata indexes; no attachment index group (we write no attachments, and an
+#: empty group's summary offset is flagged by MCAP validators).
+INDEXES = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
+
+
+def default_qos(reliability: str = "reliable", durability: str = "volatile", depth: int = 10) -> dict[str, Any]:
+    """A QoS profile in rosbag2's version-9 YAML form."""
+    inf = {"sec": 2147483647, "nsec": 4294967295}
+    return {"history": "keep_last", "depth": depth, "reliability": reliability, "durability": durability,
+            "deadline": dict(inf), "lifespan": dict(inf), "liveliness": "automatic",
+            "liveliness_lease_duration": dict(inf), "avoid_ros_namespace_conventions": False}
+
+
+@dataclass
+class TopicInfo:
+    """A recorded topic.
+
+    Attributes
+    ----------
+    name, type : str
+        Topic name and ``pkg/msg/Type``.
+    qos : list of dict
+        Offered QoS profiles (rosbag2 version-9 form, see :func:`default_qos`).
+    type_hash : str
+        ``RIHS01_...`` type description hash, "" if unknown.
+    count : int
+        Messages written.
+    """
+
+    name: str
+    type: str
+    qos: list[dict[str, Any]] = field(default_factory=list)
+    type_hash: str = ""
+    count: int = 0
+
+
+class _Flushing:
+    """A file whose every write (a finished chunk, or a summary record) is flushed to the OS at once.
+
+    Messages collect in the writer's in-memory chunk; only complete records
+    reach the file, so a recorder killed at any instant leaves a file that
+    is readable up to its last complete chunk.
+    """
+
+    def __init__(self, fh: BinaryIO) -> None:
+        self._fh = fh
+
+    def write(self, data: bytes) -> int:
+        n = self._fh.write(data)
+        self._fh.flush()
+        return n
+
+    def tell(self) -> int:
+        return self._fh.tell()
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+@dataclass
+class _File:
+    path: Path
+    stream: _Flushing
+    writer: Writer
+    channels: dict[str, int]
+    start: int | None = None
+    end: int = 0
+    count: int = 0
+
+
+def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` mapping of metadata.yaml.
+
+    ``files``: ``{"path", "start", "end", "count"}`` per MCAP file, times in ns.
+    """
+    starts = [f["start"] for f in files if f["start"] is not None]
+    start = min(starts) if starts else 0
+    end = max([f["end"] for f in files] + [start])
+    return {
+        "version": METADATA_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": end - start},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(f["count"] for f in files),
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
+                                "offered_qos_profiles": t.qos, "type_description_hash": t.type_hash},
+             "message_count": t.count}
+            for t in topics],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f["path"] for f in files],
+        "files": [{"path": f["path"],
+                   "starting_time": {"nanoseconds_since_epoch": f["start"] or 0},
+                   "duration": {"nanoseconds": max(0, f["end"] - (f["start"] or 0))},
+                   "message_count": f["count"]} for f in files],
+        "custom_data": {"recorded_by": f"robust_planner {__version__}"},
+        "ros_distro": "jazzy",
+    }
+
+
+def write_metadata(folder: Path, info: dict[str, Any]) -> None:
+    """Write ``folder/metadata.yaml`` atomically."""
+    text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+    tmp = folder / ".metadata.yaml.tmp"
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, folder / "metadata.yaml")
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise BagError(f"{folder}/metadata.yaml: cannot write: {exc.strerror or exc}") from None
+
+
+class BagWriter:
+    """Write a rosbag2 MCAP bag.
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag folder; its parent must exist. An existing bag is refused
+        unless ``overwrite`` (then its bag files are removed first).
+    max_bytes : int, optional
+        Split to a new file once the current one holds at least this many bytes.
+    max_duration : float, optional
+        Split once the current file spans this many seconds of log time.
+    chunk_size : int
+        Bytes of messages per zstd chunk.
+
+    Thread safe: :meth:`write` may be called from several threads.
+    """
+
+    def __init__(self, path: str | Path, overwrite: bool = False, max_bytes: int | None = None,
+                 max_duration: float | None = None, chunk_size: int = DEFAULT_CHUNK) -> None:
+        self.folder = Path(path)
+        if max_bytes is not None and max_bytes < 1024:
+            raise BagError(f"split size must be >= 1024 bytes, got {max_bytes}")
+        if max_duration is not None and not max_duration > 0:
+            raise BagError(f"split duration must be > 0 s, got {max_duration}")
+        if not self.folder.parent.is_dir():
+            raise BagError(f"{self.folder}: folder {self.folder.parent} does not exist")
+        if self.folder.exists():
+            if not self.folder.is_dir():
+                raise BagError(f"{self.folder} exists and is not a bag folder")
+            if any(self.folder.iterdir()):
+                if not overwrite:
+                    raise BagError(f"{self.folder} already exists; refusing to overwrite it (use --overwrite)")
+                shutil.rmtree(self.folder)
+        try:
+            self.folder.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise BagError(f"{self.folder}: cannot create the bag folder: {exc.strerror}") from None
+        self.max_bytes, self.max_duration = max_bytes, max_duration
+        self.chunk_size = chunk_size
+        self.topics: dict[str, TopicInfo] = {}
+        self._done: list[dict[str, Any]] = []
+        self._file: _File | None = None
+        self._lock = threading.Lock()
+        self._closed = False
+        self._open_file()
+
+    # --- files ---------------------------------------------------------------
+    def _open_file(self) -> None:
+        index = len(self._done)
+        path = self.folder / f"{self.folder.name}_{index}.mcap"
+        try:
+            stream = _Flushing(open(path, "xb"))
+        except OSError as exc:
+            raise BagError(f"{path}: cannot create: {exc.strerror}") from None
+        writer = Writer(stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD,
+                   index_types=INDEXES)
+        writer.start(profile="ros2", library=f"robust_planner {__version__}")
+        self._file = _File(path, stream, writer, {})
+        for t in self.topics.values():
+            self._register(t)
+
+    def _register(self, t: TopicInfo) -> None:
+        assert self._file is not None
+        w = self._file.writer
+        schema = w.register_schema(name=t.type, encoding="ros2msg", data=full_text(t.type).encode())
+        self._file.channels[t.name] = w.register_channel(
+            topic=t.name, message_encoding="cdr", schema_id=schema,
+            metadata={"offered_qos_profiles": yaml.safe_dump(t.qos, sort_keys=False) if t.qos else "",
+                      "topic_type_hash": t.type_hash})
+
+    def _close_file(self) -> None:
+        f = self._file
+        assert f is not None
+        entry = {"path": f.path.name, "start": f.start, "end": f.end, "count": f.count}
+        self._done.append(entry)
+        info = metadata_dict(list(self.topics.values()), self._done)
+        f.writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
+        f.writer.finish()
+        f.stream.close()
+        self._file = None
+        write_metadata(self.folder, info)
+
+    # --- public --------------------------------------------------------------
+    def add_topic(self, name: str, typename: str, qos: Sequence[dict[str, Any]] = (), type_hash: str = "") -> None:
+        """Declare a topic (once); its schema is checked to be installed."""
+        with self._lock:
+            if name in self.topics:
+                return
+            t = TopicInfo(name, normalize(typename), list(qos), type_hash)
+            full_text(t.type)
+            self.topics[name] = t
+            self._register(t)
+
+    def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None,
+              sequence: int = 0) -> None:
+        """Append one message (exact CDR bytes; times in ns since the epoch)."""
+        with self._lock:
+            if self._closed:
+                raise BagError(f"{self.folder}: the bag is closed")
+            if topic not in self.topics:
+                raise BagError(f"topic {topic!r} was not added to {self.folder}")
+            f = self._file
+            assert f is not None
+            if f.count and ((self.max_bytes and f.stream.tell() >= self.max_bytes) or
+                            (self.max_duration and f.start is not None and
+                             log_time - f.start >= self.max_duration * 1e9)):
+                self._close_file()
+                self._open_file()
+                f = self._file
+                assert f is not None
+            f.writer.add_message(f.channels[topic], log_time, data,
+                                 log_time if publish_time is None else publish_time, sequence)
+            f.start = log_time if f.start is None else min(f.start, log_time)
+            f.end = max(f.end, log_time)
+            f.count += 1
+            self.topics[topic].count += 1
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self.topics.values())
+
+    @property
+    def files(self) -> list[Path]:
+        return [self.folder / d["path"] for d in self._done] + ([self._file.path] if self._file else [])
+
+    def close(self) -> None:
+        """Finish the current file (chunk, indexes, summary) and write metadata.yaml. Idempotent."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._close_file()
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
