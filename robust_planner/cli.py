@@ -193,10 +193,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         slug = f"{c.basis.replace(' ', '-')}_{c.mode}"
         ok = [m for m in c.metrics if m.duration == m.duration]
         nv = c.nominal_value
-        plot_residuals(args.param, values, {m.name: m.residual_energy for m in ok},
-                       {m.name: m.peak_to_peak for m in ok}, out / f"residual_{slug}.png",
+        label = {m.name: f"{m.name}, {m.duration:.3f} s" for m in ok}
+        plot_residuals(args.param, values, {label[m.name]: m.residual_energy for m in ok},
+                       {label[m.name]: m.peak_to_peak for m in ok}, out / f"residual_{slug}.png",
                        f"{model.name}, {c.mode} mode, {c.basis}", ((1 - BAND) * nv, (1 + BAND) * nv))
-        plot_efforts({cmd.name: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile},
+        plot_efforts({label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile},
                      out / f"effort_{slug}.png", f"{model.effort_input} [{unit}]",
                      f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant")
     for c in comps:

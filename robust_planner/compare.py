@@ -619,8 +619,8 @@ def to_markdown(comparisons: Sequence[Comparison], findings: Sequence[str], titl
     """The comparison as markdown: a summary table per basis and mode, the findings, the sweeps."""
     lines = [f"# {title or 'Robustness comparison'}", ""]
     for c in comparisons:
-        unit = "s" if c.basis == "equal duration" else "(effort limit)"
-        lines += [f"## {c.model}, {c.mode} mode, {c.basis} ({c.target:g} {unit})", "",
+        what = f"{c.target:g} s" if c.basis == "equal duration" else f"peak effort {c.target:g}"
+        lines += [f"## {c.model}, {c.mode} mode, {c.basis} ({what})", "",
                   f"Worst case over {c.param} in [{(1 - BAND) * c.nominal_value:g}, {(1 + BAND) * c.nominal_value:g}]; "
                   f"insensitivity: {c.param} range where the peak residual stays below "
                   f"{INSENSITIVE * 100:g} % of the move amplitude.", "",
