@@ -11,6 +11,10 @@ Subcommands::
     robust-planner compare CONFIG.yaml --param NAME --range LO:HI:N
         [--mode torque|position|both] [--robust NAME[,NAME...]] [--duration T]
         [--effort-limit X] [--set NAME=VALUE ...] [--settle S] --out DIR
+    robust-planner report BAG [--out DIR] [--settle S]
+    robust-planner replay BAG [--rate R] [--start-offset S] [--loop] [--topics T,...]
+        [--remap FROM:=TO ...] [--clock [HZ]] [--delay S]
+    robust-planner bag info|recover BAG
 
 Exit codes: 0 success, 1 the plan failed (infeasible or not validated),
 2 invalid input (one-line error on stderr, nothing written).
@@ -82,11 +86,30 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="override a model parameter (repeatable)")
     cp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
     cp.add_argument("--out", required=True, help="folder for compare.md, compare.json and the PNGs")
+    rp = sub.add_parser("report", help="offline report of a bag: every move, its residual vibration, plots")
+    rp.add_argument("bag")
+    rp.add_argument("--out", help="folder for report.json and one PNG per move")
+    rp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
+    rl = sub.add_parser("replay", help="republish a bag onto the ROS graph with its timing and QoS")
+    rl.add_argument("bag")
+    rl.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
+    rl.add_argument("--start-offset", type=float, default=0.0, help="start this many seconds into the bag")
+    rl.add_argument("--loop", action="store_true", help="start over at the end until stopped")
+    rl.add_argument("--topics", help="comma-separated recorded topics to replay (default: all)")
+    rl.add_argument("--remap", action="append", default=[], metavar="FROM:=TO", help="publish FROM on TO")
+    rl.add_argument("--clock", type=float, nargs="?", const=100.0, default=0.0, metavar="HZ",
+                    help="publish /clock with the bag time (default 100 Hz when given)")
+    rl.add_argument("--delay", type=float, default=1.0, help="seconds for discovery before the first message")
+    bg = sub.add_parser("bag", help="bag tools: info, recover")
+    bg.add_argument("what", choices=["info", "recover"])
+    bg.add_argument("bag")
     dm = sub.add_parser("demo", help="ROS demo: planner + k = 1.3 plant, nominal then robust move")
     dm.add_argument("--mode", choices=["torque", "position"], default="torque")
     dm.add_argument("--true-k", type=float, default=1.3)
     dm.add_argument("--settle", type=float, default=10.0)
     dm.add_argument("--real-time", action="store_true", help="run the plant in real time (default: sim time)")
+    dm.add_argument("--bag", help="record the session into this bag folder "
+                                  "(default: out/demo_<date>_<time>; 'none' records nothing)")
     c = sub.add_parser("call", help="call the running planner node (no ros2 CLI needed)")
     c.add_argument("what", choices=["plan"])
     c.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -125,7 +148,16 @@ def _cmd_call(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .ros.launcher import demo
 
-    return demo(args.mode, args.true_k, args.settle, not args.real_time)
+    import time
+    from pathlib import Path
+
+    if args.bag and args.bag.strip().lower() == "none":
+        bag = None
+    else:
+        bag = Path(args.bag or time.strftime("out/demo_%Y%m%d_%H%M%S")).absolute()
+        if args.bag is not None and not bag.parent.is_dir():
+            raise PlanInputError(f"--bag {args.bag}: folder {bag.parent} does not exist")
+    return demo(args.mode, args.true_k, args.settle, not args.real_time, bag=bag)
 
 
 def _overrides(cfg, items: list[str]) -> dict:  # type: ignore[no-untyped-def]
@@ -207,6 +239,64 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     for f in findings:
         print(f"  {f}")
     print(f"wrote {out}/compare.md, compare.json and {2 * len(comps)} PNGs")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .planio import write_json
+    from .report import analyse, find_moves, format_table, plot_move
+
+    if not (math.isfinite(args.settle) and args.settle > 0):
+        raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
+    out = Path(args.out) if args.out else None
+    if out is not None and not out.parent.is_dir():
+        raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
+    moves = analyse(find_moves(args.bag), args.settle)
+    if not moves:
+        raise PlanInputError(f"{args.bag}: the bag holds no move (no message on the planner's joint_trajectory)")
+    print(format_table(moves))
+    if out is not None:
+        out.mkdir(exist_ok=True)
+        write_json(out / "report.json", {"bag": args.bag, "settle_s": args.settle, "moves": [
+            {"index": mv.index, "params": mv.params, "start": mv.start, **mv.result} for mv in moves]})
+        for mv in moves:
+            if mv.measured:
+                plot_move(mv, out / f"move_{mv.index}.png", args.settle)
+        print(f"wrote {out}/report.json and {sum(1 for mv in moves if mv.measured)} PNGs")
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .ros.replay import ReplayOptions, parse_remaps, replay
+
+    topics = [t.strip() for t in args.topics.split(",") if t.strip()] if args.topics else None
+    for name, v in (("--rate", args.rate), ("--start-offset", args.start_offset), ("--clock", args.clock),
+                    ("--delay", args.delay)):
+        if not math.isfinite(v):
+            raise PlanInputError(f"{name} must be finite, got {v!r}")
+    replay(args.bag, ReplayOptions(args.rate, args.start_offset, args.loop, topics, parse_remaps(args.remap),
+                                   args.clock, max(args.delay, 0.0)))
+    return 0
+
+
+def _cmd_bag(args: argparse.Namespace) -> int:
+    from .bag.reader import BagReader
+    from .bag.recover import recover
+
+    if args.what == "recover":
+        rep = recover(args.bag)
+        state = "was complete" if rep.complete else "was cut short"
+        print(f"recovered {rep.messages} messages into {', '.join(rep.files)} ({state}): " +
+              ", ".join(f"{t} {n}" for t, n in sorted(rep.per_topic.items())))
+        return 0
+    r = BagReader(args.bag)
+    print(f"{r.path}: {len(r.files)} file(s), {r.message_count} messages, "
+          f"{(r.end_time - r.start_time) / 1e9:.3f} s")
+    for t in sorted(r.topics.values(), key=lambda t: t.name):
+        q = t.qos[0] if t.qos else {}
+        print(f"  {t.name:<34} {t.type:<40} {t.count:>7}  {q.get('reliability', '?')}/{q.get('durability', '?')}")
     return 0
 
 
@@ -300,6 +390,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_call(args)
         if args.command == "compare":
             return _cmd_compare(args)
+        if args.command == "report":
+            return _cmd_report(args)
+        if args.command == "replay":
+            return _cmd_replay(args)
+        if args.command == "bag":
+            return _cmd_bag(args)
         return _cmd_evaluate(args)
     except PlannerError as exc:
         print(f"robust-planner: error: {exc}", file=sys.stderr)

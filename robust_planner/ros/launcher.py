@@ -1,9 +1,10 @@
 """Start and stop the nodes as separate processes on an isolated DDS domain (no ``ros2 launch`` here).
 
-``robust-planner demo`` starts the planner and a plant whose stiffness is
-30 % above the planner's model, executes a nominal move and then a robust
-one, prints the residual vibration of each side by side and stops
-everything with SIGTERM.
+``robust-planner demo`` starts the recorder, the planner and a plant whose
+stiffness is 30 % above the planner's model, executes a nominal move and
+then a robust one, prints the residual vibration of each side by side and
+stops everything with SIGTERM (the recorder last, so the bag holds the whole
+session and is finalised).
 """
 from __future__ import annotations
 
@@ -53,14 +54,37 @@ def stop_all(procs: Sequence[subprocess.Popen], timeout: float = 10.0) -> list[i
     return [p.returncode for p in procs]
 
 
+def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0) -> None:  # type: ignore[no-untyped-def]
+    """Block until ``recorder_node`` subscribes to every topic of ``topics`` (nothing of the session is lost)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        missing = [t for t in topics if not any(i.node_name == "recorder_node"
+                                                for i in node.get_subscriptions_info_by_topic(t))]
+        if not missing:
+            return
+        time.sleep(0.05)
+    raise TimeoutError(f"recorder_node did not subscribe to {', '.join(missing)} within {timeout:g} s")
+
+
 def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
-         log_dir: Path | None = None, domain_id: int | None = None) -> int:
+         log_dir: Path | None = None, domain_id: int | None = None, bag: Path | None = None) -> int:
+    """Run the demo; ``bag`` is the recording's folder (None: no recorder)."""
     domain = domain_id if domain_id is not None else random.randint(120, 200)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
     log_dir.mkdir(parents=True, exist_ok=True)
     sim = "true" if sim_time else "false"
+    recorder = []
+    if bag is not None:
+        from ..bag.writer import BagWriter  # noqa: F401 - fail early on a bad path, before any node starts
+
+        if bag.exists():
+            print(f"robust-planner: error: {bag} already exists; refusing to overwrite it", file=sys.stderr)
+            return 2
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        recorder = [start_node("recorder_node", ["-p", f"output:={bag}"], domain, log_dir / "recorder_node.log")]
+        time.sleep(1.0)  # subscribed to /parameter_events before the other nodes declare theirs
     procs = [
         start_node("planner_node", ["--params-file", str(CONFIG), "-p", "publish_effort:=true",
                                     "-p", "effort_limit:=2.5"], domain, log_dir / "planner_node.log"),
@@ -74,6 +98,9 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
     client = PlannerClient()
     rows = []
     try:
+        if recorder:
+            _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
+                                             "/planner_node/planned_states", "/parameter_events"])
         reset = client.node.create_client(Trigger, "/plant_node/reset")
         moves = [("nominal", {"robust_parameters": "", "duration": "2.0"}),
                  ("robust k", {"robust_parameters": "k", "duration": "3.75"})]
@@ -96,6 +123,8 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
     finally:
         client.close()
         codes = stop_all(procs)
+        time.sleep(0.5)  # the last /joint_states and /diagnostics reach the recorder
+        codes += stop_all(recorder)
     head = f"{'plan':<10} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
     print()
     print(f"residual vibration on the k = {true_k} plant, {settle:g} s after the move:")
@@ -108,4 +137,6 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
     if len(rows) == 2:
         ratio = float(rows[0][1]["peak_to_peak.link"]) / max(float(rows[1][1]["peak_to_peak.link"]), 1e-300)
         print(f"the robust plan leaves {ratio:.1f}x less link vibration; nodes stopped (exit codes {codes})")
+    if bag is not None:
+        print(f"session recorded in {bag} (offline report: robust-planner report {bag} --out DIR)")
     return 0

@@ -124,6 +124,7 @@ class PlantNode(Node):
             move = trajectory_to_move(msg, act, f"move {self._count}")
             with self._lock:
                 self._sim.start(move)
+                self._started_at = self._sim.t
         except (ValueError, PlannerError) as exc:
             self.get_logger().error(f"trajectory rejected: {exc}")
             return
@@ -195,6 +196,10 @@ class PlantNode(Node):
                      KeyValue(key="residual_energy", value=f"{r.residual_energy:.6e}")]
         st.values += [KeyValue(key=f"peak_to_peak.{n}", value=f"{v:.6e}")
                       for n, v in zip(self._names, r.peak_to_peak.values())]
+        # for offline analysis: when the move started (plant clock, s) and the true parameters
+        st.values.append(KeyValue(key="started_at", value=f"{getattr(self, '_started_at', 0.0):.9f}"))
+        st.values += [KeyValue(key=f"model_parameters.{n}", value=repr(float(v)))
+                      for n, v in self._model.parameter_values(dict(self._sim.parameters)).items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self._stamp()
         self._diag_pub.publish(arr)

@@ -1,0 +1,283 @@
+"""Offline report of a recorded session: every move found in a bag, its residual vibration recomputed.
+
+Reads the bag with no ROS graph (:class:`~robust_planner.bag.reader.BagReader`
+and the CDR decoder). A *move* is a message on the planner's
+``joint_trajectory`` topic; the plan type and model come from the
+planner's ``/parameter_events`` (``robust_parameters``, ``model``), the
+plant's true parameters and the move's start on the plant clock from the
+plant's ``/diagnostics`` report (else from its ``/parameter_events``, and
+the first ``/joint_states`` after the plan).
+
+For each move, over the settle window ``[start + tf, start + tf + settle]``
+of ``/joint_states`` (plant clock):
+
+* ``peak_to_peak[j] = max q_j - min q_j`` for every joint;
+* ``residual_energy``: the model's energy ``E(q, w)`` (eqs. 30-32,
+  ``U = k (dq^2/2 + dq^4/4)``) with the plant's parameters, minus its value
+  at the goal; the median over the window (E is conserved after ``tf``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .bag.reader import BagReader
+from .errors import BagError, PlannerError
+from .evaluation import _energy_fn
+from .models import get_model
+from .profile import hold_input
+
+__all__ = ["Move", "find_moves", "analyse", "format_table", "plot_move"]
+
+
+@dataclass
+class Move:
+    """One planned move and what the plant did.
+
+    Attributes
+    ----------
+    index : int
+        1-based, in the order of the bag.
+    plan_type : str
+        ``nominal`` or ``robust <names>``.
+    log_time : int
+        When the plan was recorded (ns since the epoch).
+    joint_names : list of str
+        Joints of the trajectory (the actuated ones).
+    t, positions, effort : ndarray
+        Planned trajectory: times (s), shape (K,); positions, shape (K, n_act); effort, shape (K,) or empty.
+    planned : dict
+        Full planned state (``planned_states``): ``{"t", "names", "positions"}`` or empty.
+    measured : dict
+        ``{"t", "names", "positions", "velocities", "effort"}`` of ``/joint_states`` from the start.
+    start : float
+        Start on the plant clock (s).
+    params : dict of str to float
+        Plant parameters.
+    model : str
+    plant_report : dict of str to str
+        The plant's own ``/diagnostics`` values, if recorded.
+    """
+
+    index: int
+    plan_type: str
+    log_time: int
+    joint_names: list[str]
+    t: np.ndarray
+    positions: np.ndarray
+    effort: np.ndarray
+    model: str = "flexible_joint"
+    planned: dict[str, Any] = field(default_factory=dict)
+    measured: dict[str, Any] = field(default_factory=dict)
+    start: float = math.nan
+    params: dict[str, float] = field(default_factory=dict)
+    plant_report: dict[str, str] = field(default_factory=dict)
+    result: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if self.t.size else 0.0
+
+
+def _stamp(h: dict[str, Any]) -> float:
+    return h["stamp"]["sec"] + h["stamp"]["nanosec"] * 1e-9
+
+
+def _dur(d: dict[str, Any]) -> float:
+    return d["sec"] + d["nanosec"] * 1e-9
+
+
+def _param_value(v: dict[str, Any]) -> Any:
+    return {1: v["bool_value"], 2: v["integer_value"], 3: v["double_value"], 4: v["string_value"]}.get(v["type"])
+
+
+def find_moves(bag: str | Path) -> list[Move]:
+    """Every move in ``bag`` with its plan, measurements and plant data (see the module doc)."""
+    reader = BagReader(bag)
+    by_type = {}
+    for name, info in reader.topics.items():
+        by_type.setdefault(info.type, []).append(name)
+    trajs = [t for t in by_type.get("trajectory_msgs/msg/JointTrajectory", []) if t.endswith("joint_trajectory")]
+    planned = [t for t in by_type.get("trajectory_msgs/msg/JointTrajectory", []) if t.endswith("planned_states")]
+    states = [t for t in by_type.get("sensor_msgs/msg/JointState", []) if t.endswith("joint_states")]
+    if not trajs:
+        raise BagError(f"{reader.path}: no joint_trajectory topic in the bag, so no moves "
+                       f"(topics: {', '.join(sorted(reader.topics))})")
+    if not states:
+        raise BagError(f"{reader.path}: no /joint_states in the bag: nothing measured")
+    wanted = trajs[:1] + planned[:1] + states[:1] + [t for t in ("/diagnostics", "/parameter_events")
+                                                     if t in reader.topics]
+    planner: dict[str, Any] = {}
+    plant: dict[str, Any] = {}
+    moves: list[Move] = []
+    js: list[tuple[int, float, list[str], list[float], list[float], list[float]]] = []
+    reports: list[dict[str, str]] = []
+    pending: tuple[int, dict[str, Any]] | None = None
+    for m in reader.messages(wanted):
+        d = m.decode()
+        if m.topic == "/parameter_events":
+            target = planner if d["node"].endswith("planner_node") else plant if d["node"].endswith("plant_node") \
+                else None
+            if target is not None:
+                for p in d["new_parameters"] + d["changed_parameters"]:
+                    target[p["name"]] = _param_value(p["value"])
+        elif m.topic == "/diagnostics":
+            for st in d["status"]:
+                if "residual vibration" in st["name"]:
+                    reports.append({kv["key"]: kv["value"] for kv in st["values"]})
+        elif m.topic in trajs:
+            pts = d["points"]
+            t = np.array([_dur(p["time_from_start"]) for p in pts])
+            pos = np.array([p["positions"] for p in pts], dtype=float)
+            eff = np.array([p["effort"][0] if p["effort"] else np.nan for p in pts], dtype=float)
+            rob = str(planner.get("robust_parameters", "") or "")
+            moves.append(Move(len(moves) + 1, f"robust {rob}" if rob else "nominal", m.log_time,
+                              list(d["joint_names"]), t, pos, eff if np.isfinite(eff).all() else np.zeros(0),
+                              str(planner.get("model", "flexible_joint"))))
+            params = {k.split(".", 1)[1]: float(v) for k, v in plant.items() if k.startswith("model_parameters.")}
+            moves[-1].params = params
+            if pending is not None and abs(m.log_time - pending[0]) < 1e9:  # published together
+                moves[-1].planned, pending = pending[1], None
+        elif m.topic in planned:
+            pts = d["points"]
+            pending = (m.log_time, {"t": np.array([_dur(p["time_from_start"]) for p in pts]),
+                                    "names": list(d["joint_names"]),
+                                    "positions": np.array([p["positions"] for p in pts], dtype=float)})
+            if moves and not moves[-1].planned and abs(m.log_time - moves[-1].log_time) < 1e9:
+                moves[-1].planned, pending = pending[1], None
+        elif m.topic in states:
+            js.append((m.log_time, _stamp(d["header"]), d["name"], d["position"], d["velocity"], d["effort"]))
+    log_times = np.array([j[0] for j in js])
+    for i, mv in enumerate(moves):
+        if i < len(reports):
+            mv.plant_report = reports[i]
+            mv.params.update({k.split(".", 1)[1]: float(v) for k, v in reports[i].items()
+                              if k.startswith("model_parameters.")})
+        end = moves[i + 1].log_time if i + 1 < len(moves) else None
+        sel = (log_times >= mv.log_time) & ((log_times < end) if end is not None else True)
+        rows = [js[k] for k in np.flatnonzero(sel)]
+        if not rows:
+            continue
+        names = rows[0][2]
+        mv.measured = {"t": np.array([r[1] for r in rows]), "names": names,
+                       "positions": np.array([r[3] for r in rows], dtype=float),
+                       "velocities": np.array([r[4] for r in rows], dtype=float),
+                       "effort": np.array([r[5] if r[5] else [0.0] * len(names) for r in rows], dtype=float)}
+        started = mv.plant_report.get("started_at")
+        mv.start = float(started) if started else float(mv.measured["t"][0])
+    return moves
+
+
+def analyse(moves: list[Move], settle: float = 10.0) -> list[Move]:
+    """Fill ``move.result``: peak effort, peak-to-peak per joint and residual energy."""
+    for mv in moves:
+        res: dict[str, Any] = {"plan": mv.plan_type, "duration": mv.duration}
+        meas = mv.measured
+        if not meas:
+            res["error"] = "no /joint_states during the move"
+            mv.result = res
+            continue
+        t = meas["t"]
+        win = (t >= mv.start + mv.duration) & (t <= mv.start + mv.duration + settle)
+        during = (t >= mv.start) & (t <= mv.start + mv.duration)
+        res["peak_effort"] = float(np.max(np.abs(mv.effort))) if mv.effort.size else (
+            float(np.max(np.abs(meas["effort"][during]))) if during.any() else math.nan)
+        res["window_s"] = float(t[win][-1] - t[win][0]) if win.sum() > 1 else 0.0
+        res["peak_to_peak"] = {n: float(np.ptp(meas["positions"][win, k])) if win.any() else math.nan
+                               for k, n in enumerate(meas["names"])}
+        res["residual_energy"] = _energy(mv, win)
+        if mv.plant_report:
+            res["plant_reported"] = {k: mv.plant_report[k] for k in mv.plant_report
+                                     if k == "residual_energy" or k.startswith("peak_to_peak")}
+        mv.result = res
+    return moves
+
+
+def _energy(mv: Move, win: np.ndarray) -> float:
+    """Median over the window of ``E(x) - E(goal)`` with the plant's parameters."""
+    try:
+        model = get_model(mv.model)
+    except PlannerError:
+        return math.nan
+    if not win.any() or len(mv.measured["names"]) != len(model.joints):
+        return math.nan
+    params = model.parameter_values({k: v for k, v in mv.params.items() if k in model.param_names})
+    p = np.array([params[n] for n in model.param_names])
+    x = np.zeros((model.n, int(win.sum())))
+    names = mv.measured["names"]
+    goal = np.zeros(model.n)
+    act_goal = dict(zip(mv.joint_names, mv.positions[-1]))
+    for j in model.joints:
+        k = names.index(j.name) if j.name in names else model.joints.index(j)
+        x[model.state_index(j.position)] = mv.measured["positions"][win, k]
+        x[model.state_index(j.velocity)] = mv.measured["velocities"][win, k]
+        goal[model.state_index(j.position)] = act_goal.get(j.name, next(iter(act_goal.values())))
+    u_hold = hold_input(model, goal, params)
+    energy = _energy_fn(model)
+    e = energy(x, np.repeat(u_hold[:, None], x.shape[1], axis=1), p)
+    e_goal = float(energy(goal, u_hold, p)[0])
+    return float(np.median(np.asarray(e).ravel()) - e_goal)
+
+
+def format_table(moves: list[Move]) -> str:
+    """One row per move: plan type, duration, peak effort, p2p residual per joint, residual energy."""
+    joints = sorted({n for mv in moves for n in mv.result.get("peak_to_peak", {})},
+                    key=lambda n: [n for mv in moves for n in mv.measured.get("names", [])].index(n))
+    head = f"{'move':>4}  {'plan':<14} {'tf (s)':>7} {'peak |u|':>9} " + " ".join(
+        f"{'p2p ' + n + ' (rad)':>17}" for n in joints) + f" {'energy (J)':>11}"
+    lines = [head, "-" * len(head)]
+    for mv in moves:
+        r = mv.result
+        if "error" in r:
+            lines.append(f"{mv.index:>4}  {mv.plan_type:<14} {mv.duration:>7.3f}  {r['error']}")
+            continue
+        lines.append(f"{mv.index:>4}  {mv.plan_type:<14} {mv.duration:>7.3f} {r['peak_effort']:>9.4f} " + " ".join(
+            f"{r['peak_to_peak'].get(n, math.nan):>17.5f}" for n in joints) + f" {r['residual_energy']:>11.3e}")
+    return "\n".join(lines)
+
+
+def plot_move(mv: Move, path: str | Path, settle: float = 10.0) -> None:
+    """Planned against measured positions, effort, and the residual window of one move."""
+    from .plotting import _plt, _save
+
+    plt = _plt()
+    meas = mv.measured
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(8, 8))
+    t = meas["t"] - mv.start
+    for k, n in enumerate(meas["names"]):
+        ax1.plot(t, meas["positions"][:, k], label=f"{n} measured", color=f"C{k}")
+    if mv.planned:
+        for k, n in enumerate(mv.planned["names"]):
+            ax1.plot(mv.planned["t"], mv.planned["positions"][:, k], "--", color=f"C{k}", label=f"{n} planned")
+    else:
+        for k, n in enumerate(mv.joint_names):
+            ax1.plot(mv.t, mv.positions[:, k], "--", color=f"C{k}", label=f"{n} planned")
+    ax1.axvline(mv.duration, color="0.5", lw=0.8)
+    ax1.set_ylabel("position [rad]")
+    ax1.legend(fontsize=8)
+    ax1.set_title(f"move {mv.index}: {mv.plan_type}, tf = {mv.duration:.3f} s, plant "
+                  + ", ".join(f"{k} = {v:g}" for k, v in mv.params.items()))
+    act = [meas["names"].index(n) for n in mv.joint_names if n in meas["names"]]
+    if act:
+        ax2.plot(t, meas["effort"][:, act[0]], label="measured", color="C3")
+    if mv.effort.size:
+        ax2.plot(mv.t, mv.effort, "--", label="planned", color="k", lw=0.8)
+    ax2.set_ylabel("effort")
+    ax2.legend(fontsize=8)
+    win = (t >= mv.duration) & (t <= mv.duration + settle)
+    goal = dict(zip(mv.joint_names, mv.positions[-1]))
+    g = next(iter(goal.values()))
+    for k, n in enumerate(meas["names"]):
+        ax3.plot(t[win], meas["positions"][win, k] - goal.get(n, g), label=n, color=f"C{k}")
+    ax3.set_ylabel("residual [rad]")
+    ax3.set_xlabel("t since the move started [s]")
+    ax3.legend(fontsize=8)
+    for ax in (ax1, ax2, ax3):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)

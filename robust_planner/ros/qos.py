@@ -1,0 +1,75 @@
+"""rclpy QoS profiles <-> rosbag2's version-9 QoS dicts (the form stored in bags)."""
+from __future__ import annotations
+
+from typing import Any
+
+from . import isolate_dds
+
+isolate_dds()
+
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.qos import (  # noqa: E402
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+__all__ = ["qos_to_dict", "qos_from_dict", "subscription_qos"]
+
+_INF = {"sec": 2147483647, "nsec": 4294967295}
+
+
+def _time(d: Duration) -> dict[str, int]:
+    ns = d.nanoseconds
+    if ns <= 0 or ns >= 2**63 - 1:
+        return dict(_INF)
+    return {"sec": ns // 10**9, "nsec": ns % 10**9}
+
+
+def _duration(t: Any) -> Duration:
+    if not isinstance(t, dict) or t == _INF or (t.get("sec", 0) == 0 and t.get("nsec", 0) == 0):
+        return Duration()
+    return Duration(seconds=int(t.get("sec", 0)), nanoseconds=int(t.get("nsec", 0)))
+
+
+def qos_to_dict(q: QoSProfile) -> dict[str, Any]:
+    """A publisher's offered QoS as stored in metadata.yaml and the MCAP channel metadata."""
+    return {"history": q.history.name.lower(), "depth": int(q.depth),
+            "reliability": q.reliability.name.lower(), "durability": q.durability.name.lower(),
+            "deadline": _time(q.deadline), "lifespan": _time(q.lifespan),
+            "liveliness": q.liveliness.name.lower(),
+            "liveliness_lease_duration": _time(q.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
+
+
+def qos_from_dict(d: dict[str, Any] | None, depth: int = 10) -> QoSProfile:
+    """The QoS to publish a replayed topic with: the recorded offered profile (reliability,
+    durability, history depth, deadline, lifespan, liveliness)."""
+    d = d or {}
+
+    def enum(cls, key: str, default):  # type: ignore[no-untyped-def]
+        name = str(d.get(key, "")).upper()
+        return cls[name] if name in cls.__members__ and name not in ("SYSTEM_DEFAULT", "UNKNOWN") else default
+
+    history = enum(HistoryPolicy, "history", HistoryPolicy.KEEP_LAST)
+    return QoSProfile(history=history, depth=max(int(d.get("depth", depth) or depth), 1),
+                      reliability=enum(ReliabilityPolicy, "reliability", ReliabilityPolicy.RELIABLE),
+                      durability=enum(DurabilityPolicy, "durability", DurabilityPolicy.VOLATILE),
+                      deadline=_duration(d.get("deadline")), lifespan=_duration(d.get("lifespan")),
+                      liveliness=enum(LivelinessPolicy, "liveliness", LivelinessPolicy.AUTOMATIC),
+                      liveliness_lease_duration=_duration(d.get("liveliness_lease_duration")))
+
+
+def subscription_qos(offered: list[QoSProfile], depth: int = 1000) -> QoSProfile:
+    """A subscription compatible with every offered profile that loses nothing it can keep.
+
+    Reliable when every publisher is reliable, transient local when every one is
+    (so latched plans published before the recorder started are still recorded).
+    """
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)

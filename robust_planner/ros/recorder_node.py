@@ -1,0 +1,121 @@
+"""``recorder_node``: record topics into a rosbag2-layout MCAP bag. See ``msg_docs/recorder_node.md``.
+
+Subscribes, as their publishers appear, to the topics of ``topics`` (with a
+QoS compatible with every offered profile: reliable and transient local
+where the publishers are), and writes every message it receives, with its
+exact CDR bytes, its receive time as log time and the publisher's source
+time as publish time, through :class:`robust_planner.bag.writer.BagWriter`.
+SIGINT or SIGTERM finalise the bag (summary, indexes, metadata.yaml).
+"""
+from __future__ import annotations
+
+import importlib
+import time
+from pathlib import Path
+from typing import Any
+
+from . import isolate_dds
+
+isolate_dds()
+
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+
+from ..bag.cdr import exact  # noqa: E402
+from ..bag.writer import BagWriter  # noqa: E402
+from ..errors import PlannerError  # noqa: E402
+from .common import fp_range, run_node  # noqa: E402
+from .qos import qos_to_dict, subscription_qos  # noqa: E402
+
+__all__ = ["RecorderNode", "DEFAULT_TOPICS", "main", "message_class"]
+
+DEFAULT_TOPICS = ["/joint_states", "/planner_node/joint_trajectory", "/planner_node/planned_states",
+                  "/diagnostics", "/parameter_events", "/clock"]
+
+
+def message_class(typename: str) -> Any:
+    """The rclpy message class of ``pkg/msg/Type``."""
+    pkg, _, name = typename.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder_node", **kwargs)
+        d = self.declare_parameter
+        d("output", "", ParameterDescriptor(
+            description="bag folder to write ('' = bags/robust_planner_<date>_<time>)", read_only=True))
+        d("topics", DEFAULT_TOPICS, ParameterDescriptor(description="topics to record", read_only=True))
+        d("overwrite", False, ParameterDescriptor(description="replace an existing bag at output", read_only=True))
+        d("max_bag_size", 0, ParameterDescriptor(
+            description="split to a new .mcap file after this many bytes (0 = never)", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2**62, step=0)]))
+        d("max_bag_duration", 0.0, ParameterDescriptor(
+            description="split to a new .mcap file after this many seconds (0 = never)", read_only=True,
+            floating_point_range=fp_range(0.0, 1e7)))
+        d("discovery_period", 0.1, ParameterDescriptor(
+            description="how often to look for publishers of topics not yet subscribed (s)", read_only=True,
+            floating_point_range=fp_range(0.01, 10.0)))
+        gp = self.get_parameter
+        out = gp("output").value or time.strftime("bags/robust_planner_%Y%m%d_%H%M%S")
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.writer = BagWriter(out, overwrite=gp("overwrite").value,
+                                    max_bytes=gp("max_bag_size").value or None,
+                                    max_duration=gp("max_bag_duration").value or None)
+        except PlannerError as exc:
+            raise SystemExit(f"recorder_node: {exc}") from None
+        self.wanted = list(dict.fromkeys(gp("topics").value))
+        self.received: dict[str, int] = {}
+        self._subs: dict[str, Any] = {}
+        self._timer = self.create_timer(gp("discovery_period").value, self._discover)
+        self._discover()
+        self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.folder}")
+
+    def _discover(self) -> None:
+        for topic in self.wanted:
+            if topic in self._subs:
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue
+            typename = pubs[0].topic_type
+            try:
+                cls = message_class(typename)
+                self.writer.add_topic(topic, typename, [qos_to_dict(p.qos_profile) for p in pubs],
+                                      str(getattr(pubs[0], "topic_type_hash", "") or ""))
+            except (PlannerError, ImportError, AttributeError) as exc:
+                self.get_logger().error(f"cannot record {topic} ({typename}): {exc}")
+                self._subs[topic] = None
+                continue
+            self.received[topic] = 0
+
+            def callback(data: bytes, info: dict, topic: str = topic, typename: str = typename) -> None:
+                now = time.time_ns()
+                self.received[topic] += 1
+                src = info.get("source_timestamp") if isinstance(info, dict) else None
+                self.writer.write(topic, exact(data, typename), now, int(src) if src else now,
+                                  int(info.get("publication_sequence_number", 0) or 0) % 2**32
+                                  if isinstance(info, dict) else 0)
+
+            self._subs[topic] = self.create_subscription(
+                cls, topic, callback, subscription_qos([p.qos_profile for p in pubs]), raw=True)
+            self.get_logger().info(f"subscribed {topic} [{typename}]")
+
+    def destroy_node(self) -> None:
+        """Finalise the bag first: whatever stops the node, the file is complete."""
+        self._timer.cancel()
+        self.writer.close()
+        total = sum(self.received.values())
+        # the context may already be shut down (SIGTERM): print, rosout is gone
+        print(f"[recorder_node] recorded {total} messages in {self.writer.folder}: " + ", ".join(
+            f"{t} {n}" for t, n in self.received.items()), flush=True)
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> None:
+    run_node(RecorderNode, argv)
+
+
+if __name__ == "__main__":
+    main()
