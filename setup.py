@@ -17,7 +17,7 @@ setup(
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     python_requires=">=3.10",
-    install_requires=["numpy", "scipy", "sympy", "PyYAML", "matplotlib"],
+    install_requires=["numpy", "scipy", "sympy", "PyYAML", "matplotlib", "mcap"],
     zip_safe=False,
     maintainer="robust_planner developers",
     maintainer_email="robust-planner@example.com",

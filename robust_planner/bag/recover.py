@@ -51,7 +51,7 @@ def scan(path: Path) -> tuple[Header | None, list[object], bool]:
     header = None
     try:
         with open(path, "rb") as fh:
-            for rec in StreamReader(fh, skip_magic=False):
+            for rec in StreamReader(fh, skip_magic=False).records:
                 if isinstance(rec, Header):
                     header = rec
                 records.append(rec)

@@ -1,0 +1,308 @@
+"""Bags without a ROS graph: message definitions, exact CDR, writer/reader, split, recovery, bad input.
+
+Every bag written here is read back by two independent readers (rosbags'
+AnyReader and mcap_ros2) and checked by an MCAP validator (pymcap-cli doctor).
+"""
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robust_planner.bag import cdr, msgdef
+from robust_planner.bag.reader import BagReader
+from robust_planner.bag.recover import recover, scan
+from robust_planner.bag.writer import BagWriter, default_qos
+from robust_planner.cli import main
+from robust_planner.errors import BagError
+
+rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
+from mcap.reader import make_reader  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+DOCTOR = Path(sys.executable).with_name("pymcap-cli")
+JS = "sensor_msgs/msg/JointState"
+
+
+def doctor(path: Path) -> dict:
+    """pymcap-cli doctor's summary of ``path`` (an independent MCAP validator)."""
+    out = subprocess.run([str(DOCTOR), "doctor", "--format", "jsonl", str(path)], capture_output=True, text=True,
+                         timeout=120)
+    lines = [json.loads(x) for x in out.stdout.splitlines() if x.startswith("{")]
+    summary = next(x for x in lines if x["type"] == "summary")
+    assert out.returncode == 0 and summary["errors"] == 0 and summary["warnings"] == 0, out.stdout
+    return summary
+
+
+def mcap_ros2_read(path: Path, topics=None) -> list:
+    """(channel, message record, decoded ROS message) by the mcap_ros2 decoder."""
+    with open(path, "rb") as fh:
+        return [(c, m, d) for _, c, m, d in make_reader(fh, decoder_factories=[DecoderFactory()])
+                .iter_decoded_messages(topics=topics)]
+
+
+def rosbags_read(folder: Path) -> list[tuple[str, int, object]]:
+    with rosbags_highlevel.AnyReader([folder]) as r:
+        return [(c.topic, t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages()]
+
+
+def js_bytes(i: int, stale: bool = True) -> bytes:
+    """A JointState serialized by rosbags, with 7 stale bytes appended as rclpy does when ``stale``."""
+    Msg = TS.types[JS]
+    H, T = TS.types["std_msgs/msg/Header"], TS.types["builtin_interfaces/msg/Time"]
+    m = Msg(header=H(stamp=T(sec=i, nanosec=7), frame_id="f" * (i % 3)), name=["motor", "link"],
+            position=np.array([float(i), 0.5]), velocity=np.array([0.0, -1.0]), effort=np.array([], float))
+    return bytes(TS.serialize_cdr(m, JS)) + (b"\xaa" * 7 if stale else b"")
+
+
+# --- message definitions and CDR ----------------------------------------------------------------
+@pytest.mark.parametrize("typename, deps", [
+    ("sensor_msgs/msg/JointState", ["std_msgs/Header", "builtin_interfaces/Time"]),
+    ("trajectory_msgs/msg/JointTrajectory", ["std_msgs/Header", "builtin_interfaces/Time",
+                                             "trajectory_msgs/JointTrajectoryPoint", "builtin_interfaces/Duration"]),
+    ("rosgraph_msgs/msg/Clock", ["builtin_interfaces/Time"]),
+    ("diagnostic_msgs/msg/DiagnosticArray", ["diagnostic_msgs/DiagnosticStatus", "diagnostic_msgs/KeyValue",
+                                             "std_msgs/Header", "builtin_interfaces/Time"]),
+])
+def test_full_text_lists_dependencies_like_rosbag2(typename, deps):
+    text = msgdef.full_text(typename)
+    assert [ln[5:] for ln in text.splitlines() if ln.startswith("MSG: ")] == deps
+    assert text.count("=" * 80 + "\nMSG: ") == len(deps)
+    assert text.startswith(msgdef.definition(typename))
+
+
+@pytest.mark.parametrize("name, match", [
+    ("no_slash", "must be pkg/msg/Type"),
+    ("nonexistent_pkg/msg/Thing", "no message definition for nonexistent_pkg/msg/Thing"),
+])
+def test_msgdef_errors(name, match):
+    with pytest.raises(BagError, match=match):
+        msgdef.full_text(name)
+
+
+@pytest.mark.parametrize("typename, build", [
+    (JS, lambda: TS.deserialize_cdr(js_bytes(4, stale=False), JS)),
+    ("rosgraph_msgs/msg/Clock", lambda: TS.types["rosgraph_msgs/msg/Clock"](
+        clock=TS.types["builtin_interfaces/msg/Time"](sec=3, nanosec=5))),
+    ("rcl_interfaces/msg/ParameterEvent", lambda: TS.types["rcl_interfaces/msg/ParameterEvent"](
+        stamp=TS.types["builtin_interfaces/msg/Time"](sec=1, nanosec=2), node="/planner_node",
+        new_parameters=[], deleted_parameters=[], changed_parameters=[TS.types["rcl_interfaces/msg/Parameter"](
+            name="robust_parameters", value=TS.types["rcl_interfaces/msg/ParameterValue"](
+                type=4, bool_value=False, integer_value=0, double_value=0.0, string_value="k",
+                byte_array_value=np.array([], np.uint8), bool_array_value=np.array([], bool), integer_array_value=np.array([], np.int64),
+                double_array_value=np.array([], float), string_array_value=[]))])),
+])
+def test_exact_cdr_matches_an_independent_serializer(typename, build):
+    """exact() drops stale bytes and zeroes padding: byte for byte rosbags' encoding; decode() agrees."""
+    ref = bytes(TS.serialize_cdr(build(), typename))
+    padded = bytearray(ref + b"\x55" * 9)
+    assert cdr.cdr_size(padded, typename) == len(ref)
+    assert cdr.exact(padded, typename) == ref
+    d = cdr.decode(ref, typename)
+    again = TS.deserialize_cdr(ref, typename)
+    first = next(iter(d))
+    assert first in again.__dataclass_fields__
+
+
+def test_decode_values():
+    d = cdr.decode(js_bytes(5), JS)
+    assert d["name"] == ["motor", "link"] and d["position"] == [5.0, 0.5] and d["effort"] == []
+    assert d["header"]["stamp"] == {"sec": 5, "nanosec": 7} and d["header"]["frame_id"] == "ff"
+
+
+@pytest.mark.parametrize("data, match", [
+    (b"\x00\x01\x00\x00\x08\x00", "truncated"),
+    (b"\x07\x07\x00\x00" + bytes(40), "bad encapsulation header"),
+    (b"\x00", "bad encapsulation header"),
+])
+def test_cdr_errors(data, match):
+    with pytest.raises(BagError, match=match):
+        cdr.cdr_size(data, JS)
+
+
+# --- writer and readers ---------------------------------------------------------------------------
+def write_bag(folder: Path, n: int = 200, **kw) -> BagWriter:
+    w = BagWriter(folder, **kw)
+    w.add_topic("/joint_states", JS, [default_qos()])
+    w.add_topic("/clock", "rosgraph_msgs/msg/Clock", [default_qos("best_effort")])
+    clock = TS.types["rosgraph_msgs/msg/Clock"](clock=TS.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0))
+    for i in range(n):
+        t = 1_700_000_000_000_000_000 + i * 10_000_000
+        w.write("/joint_states", cdr.exact(js_bytes(i), JS), t, t - 1000, i)
+        if i % 10 == 0:
+            clock.clock.sec = i
+            w.write("/clock", bytes(TS.serialize_cdr(clock, "rosgraph_msgs/msg/Clock")), t + 1)
+    w.close()
+    return w
+
+
+def test_round_trip_through_two_independent_readers(tmp_path):
+    folder = tmp_path / "rt"
+    write_bag(folder)
+    ours = list(BagReader(folder).messages())
+    theirs = rosbags_read(folder)
+    assert len(ours) == len(theirs) == 220
+    for m, (topic, t, msg) in zip(ours, theirs):
+        assert (m.topic, m.log_time) == (topic, t)
+    js = [x for x in theirs if x[0] == "/joint_states"]
+    assert [float(m.position[0]) for _, _, m in js] == [float(i) for i in range(200)]
+    other = mcap_ros2_read(folder / "rt_0.mcap", ["/joint_states"])
+    assert [d.position[0] for _, _, d in other] == [float(i) for i in range(200)]
+    assert other[3][2].header.frame_id == "" and other[5][2].header.frame_id == "ff"
+    assert other[0][1].publish_time == other[0][1].log_time - 1000 and other[7][1].sequence == 7
+    doctor(folder / "rt_0.mcap")
+
+
+def test_layout_matches_rosbag2(tmp_path):
+    folder = tmp_path / "lay"
+    write_bag(folder, 30)
+    with open(folder / "lay_0.mcap", "rb") as fh:
+        r = make_reader(fh)
+        header, summary = r.get_header(), r.get_summary()
+        meta = list(r.iter_metadata())
+    assert header.profile == "ros2"
+    assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+    assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+    for c in summary.channels.values():
+        assert "offered_qos_profiles" in c.metadata and "topic_type_hash" in c.metadata
+    assert summary.statistics.message_count == 33 and summary.chunk_indexes
+    assert [m.name for m in meta] == ["rosbag2"] and "serialized_metadata" in meta[0].metadata
+    import yaml
+
+    info = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap" and info["message_count"] == 33
+    assert info["relative_file_paths"] == ["lay_0.mcap"]
+    qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]
+           for t in info["topics_with_message_count"]}
+    assert qos["/clock"]["reliability"] == "best_effort" and qos["/joint_states"]["durability"] == "volatile"
+
+
+@pytest.mark.parametrize("kw, min_files", [
+    (dict(max_bytes=4096, chunk_size=1024), 3),
+    (dict(max_duration=0.5, chunk_size=1024), 4),
+])
+def test_split_by_size_or_duration(tmp_path, kw, min_files):
+    folder = tmp_path / "split"
+    w = write_bag(folder, 200, **kw)
+    assert len(w.files) >= min_files
+    info = __import__("yaml").safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == [p.name for p in w.files]
+    assert sum(f["message_count"] for f in info["files"]) == 220
+    theirs = rosbags_read(folder)
+    assert len(theirs) == 220 and [t for _, t, _ in theirs] == sorted(t for _, t, _ in theirs)
+    for p in w.files:
+        doctor(p)
+
+
+def test_refuses_to_overwrite(tmp_path):
+    folder = tmp_path / "keep"
+    write_bag(folder, 5)
+    with pytest.raises(BagError, match="already exists; refusing to overwrite"):
+        BagWriter(folder)
+    assert BagReader(folder).message_count == 6  # untouched
+    write_bag(folder, 3, overwrite=True)
+    assert BagReader(folder).message_count == 4
+
+
+def _truncate(src: Path, dst: Path, fraction: float) -> None:
+    data = src.read_bytes()
+    dst.write_bytes(data[: int(len(data) * fraction)])
+
+
+def test_recover_keeps_every_complete_chunk(tmp_path):
+    full = tmp_path / "full"
+    write_bag(full, 2000, chunk_size=4096)
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    _truncate(full / "full_0.mcap", cut / "cut_0.mcap", 0.6)
+    with pytest.raises(BagError, match="bag recover"):
+        BagReader(cut)
+    # independent count: messages inside the chunks that are whole in the cut file
+    from backports import zstd
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    whole = 0
+    try:
+        with open(cut / "cut_0.mcap", "rb") as fh:
+            for rec in StreamReader(fh, emit_chunks=True).records:
+                if isinstance(rec, Chunk):
+                    inner = zstd.decompress(rec.data) if rec.compression == "zstd" else rec.data
+                    pos = 0  # chunk content: records of opcode (1 byte), length (uint64 LE), body
+                    while pos < len(inner):
+                        whole += inner[pos] == 0x05  # Message
+                        pos += 9 + int.from_bytes(inner[pos + 1:pos + 9], "little")
+    except Exception:  # noqa: BLE001 - the cut chunk ends the scan
+        pass
+    rep = recover(cut)
+    assert not rep.complete and rep.messages == whole > 0
+    assert (cut / "cut_0.mcap.truncated").exists()
+    doctor(cut / "cut_0.mcap")
+    theirs = rosbags_read(cut)
+    assert len(theirs) == whole
+    js = [float(m.position[0]) for topic, _, m in theirs if topic == "/joint_states"]
+    assert js == [float(i) for i in range(len(js))]  # a prefix: nothing skipped
+
+
+def test_recover_a_complete_bag_changes_nothing(tmp_path):
+    folder = tmp_path / "ok"
+    write_bag(folder, 50)
+    rep = recover(folder)
+    assert rep.complete and rep.messages == 55
+    assert len(rosbags_read(folder)) == 55
+
+
+@pytest.mark.parametrize("setup, match", [
+    (lambda p: None, "no such bag"),
+    (lambda p: p.mkdir(), r"not a bag folder \(no .mcap file in it\)"),
+    (lambda p: (p.mkdir(), (p / "x_0.mcap").write_bytes(b"hello world, not mcap")), "not an MCAP file"),
+    (lambda p: (p.mkdir(), _truncate(_full(p.parent), p / "x_0.mcap", 0.5)), "truncated or damaged"),
+])
+def test_reader_bad_input(tmp_path, setup, match):
+    p = tmp_path / "x"
+    setup(p)
+    with pytest.raises(BagError, match=match):
+        BagReader(p)
+
+
+def _full(parent: Path) -> Path:
+    folder = parent / "src_bag"
+    if not folder.exists():
+        write_bag(folder, 300, chunk_size=2048)
+    return folder / "src_bag_0.mcap"
+
+
+def test_unknown_topic(tmp_path):
+    write_bag(tmp_path / "u", 5)
+    with pytest.raises(BagError, match="unknown topic '/nope'"):
+        list(BagReader(tmp_path / "u").messages(["/nope"]))
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["bag", "info", "{tmp}/missing"], "no such bag"),
+    (["bag", "recover", "{tmp}"], "not a bag folder"),
+    (["report", "{tmp}/missing"], "no such bag"),
+    (["report", "{bag}"], "no joint_trajectory topic"),
+    (["report", "{bag}", "--settle", "-1"], "--settle must be > 0"),
+])
+def test_bag_cli_errors_are_one_line(tmp_path, capsys, argv, match):
+    bag = tmp_path / "b"
+    write_bag(bag, 3)
+    (tmp_path / "empty").mkdir()
+    args = [a.format(tmp=tmp_path / "empty", bag=bag) for a in argv]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("robust-planner: error:") and __import__("re").search(match, err)
+
+
+def test_bag_info_cli(tmp_path, capsys):
+    write_bag(tmp_path / "i", 10)
+    assert main(["bag", "info", str(tmp_path / "i")]) == 0
+    out = capsys.readouterr().out
+    assert "11 messages" in out and "/joint_states" in out and "reliable/volatile" in out
+    shutil.rmtree(tmp_path / "i")
