@@ -22,7 +22,7 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
 from ..bag.cdr import exact  # noqa: E402
-from ..bag.writer import BagWriter  # noqa: E402
+from ..bag.writer import DEFAULT_CHUNK, BagWriter  # noqa: E402
 from ..errors import PlannerError  # noqa: E402
 from .common import fp_range, run_node  # noqa: E402
 from .qos import qos_to_dict, subscription_qos  # noqa: E402
@@ -53,6 +53,9 @@ class RecorderNode(Node):
         d("max_bag_duration", 0.0, ParameterDescriptor(
             description="split to a new .mcap file after this many seconds (0 = never)", read_only=True,
             floating_point_range=fp_range(0.0, 1e7)))
+        d("chunk_size", DEFAULT_CHUNK, ParameterDescriptor(
+            description="bytes of messages per zstd chunk: memory held, and what a SIGKILL can lose",
+            read_only=True, integer_range=[IntegerRange(from_value=1024, to_value=64 * 2**20, step=0)]))
         d("discovery_period", 0.1, ParameterDescriptor(
             description="how often to look for publishers of topics not yet subscribed (s)", read_only=True,
             floating_point_range=fp_range(0.01, 10.0)))
@@ -62,7 +65,8 @@ class RecorderNode(Node):
         try:
             self.writer = BagWriter(out, overwrite=gp("overwrite").value,
                                     max_bytes=gp("max_bag_size").value or None,
-                                    max_duration=gp("max_bag_duration").value or None)
+                                    max_duration=gp("max_bag_duration").value or None,
+                                    chunk_size=gp("chunk_size").value)
         except PlannerError as exc:
             raise SystemExit(f"recorder_node: {exc}") from None
         self.wanted = list(dict.fromkeys(gp("topics").value))

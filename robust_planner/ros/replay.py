@@ -9,6 +9,7 @@ and ``/clock`` (bag time) for sim-time consumers.
 """
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import time
@@ -112,10 +113,15 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
             info = reader.topics[t]
             qos = qos_from_dict(info.qos[0] if info.qos else None)
             pubs[t] = node.create_publisher(message_class(info.type), opts.remap.get(t, t), qos)
+        # reliable: matches rclpy's best-effort TimeSource subscription and reliable ones alike
         clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)) \
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)) \
             if opts.clock_hz else None
         _sleep_until(time.monotonic() + opts.delay, stop)
+        # a full garbage collection of this process's heap takes tens of ms: keep it out of the timed loop
+        gc.collect()
+        gc.freeze()
+        gc.disable()
         first = reader.start_time + int(opts.start_offset * 1e9)
         while not stop[0]:
             wall0 = time.monotonic()
@@ -140,6 +146,7 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
                 break
         time.sleep(0.2)  # let reliable writers hand the last samples over
     finally:
+        gc.enable()
         node.destroy_node()
         rclpy.try_shutdown()
     print(f"replayed {published} messages from {reader.path} at rate {opts.rate:g}", file=sys.stderr)

@@ -1,0 +1,326 @@
+"""Recording and replay across processes over DDS (loopback, own domain): nothing lost, faults, timing."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robust_planner.ros import isolate_dds
+
+isolate_dds()
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from robust_planner.bag.cdr import exact  # noqa: E402
+from robust_planner.bag.reader import BagReader  # noqa: E402
+from robust_planner.bag.writer import BagWriter, default_qos  # noqa: E402
+from robust_planner.errors import BagError  # noqa: E402
+from robust_planner.ros.launcher import ros_env, start_node, stop_all  # noqa: E402
+from test_bag import JS, TS, doctor, mcap_ros2_read, rosbags_read  # noqa: E402
+
+DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+CLI = [sys.executable, "-m", "robust_planner.cli"]
+
+
+@pytest.fixture(scope="module")
+def node():
+    own = not rclpy.ok()
+    if own:
+        rclpy.init()
+    n = rclpy.create_node("bag_test")
+    ex = SingleThreadedExecutor()
+    ex.add_node(n)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    yield n
+    ex.shutdown(timeout_sec=2.0)
+    th.join(5.0)
+    n.destroy_node()
+    if own:
+        rclpy.try_shutdown()
+
+
+def _wait(pred, timeout=20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _recorder(tmp_path, topic, **params):
+    out = tmp_path / "bag"
+    args = ["-p", f"output:={out}", "-p", f"topics:=[{topic}]"] + sum(
+        (["-p", f"{k}:={v}"] for k, v in params.items()), [])
+    log = tmp_path / "recorder.log"
+    return start_node("recorder_node", args, DOMAIN, log), out, log
+
+
+def _js(i):
+    m = JointState()
+    m.header.stamp.sec = i
+    m.name = ["motor", "link"]
+    m.position = [float(i), 0.25]
+    m.velocity = [0.0, -1.0]
+    return m
+
+
+def _recorded(log: Path) -> int:
+    line = next(x for x in log.read_text().splitlines() if "recorded" in x and "messages in" in x)
+    return int(line.split("recorded ")[1].split()[0])
+
+
+def test_every_received_message_is_in_the_bag(node, tmp_path):
+    topic = "/bagtest/a/joint_states"
+    proc, out, log = _recorder(tmp_path, topic)
+    pub = node.create_publisher(JointState, topic, RELIABLE)
+    assert _wait(lambda: pub.get_subscription_count() > 0), log.read_text()
+    sent = [_js(i) for i in range(400)]
+    for m in sent:
+        pub.publish(m)
+        time.sleep(0.0005)
+    time.sleep(1.0)
+    assert stop_all([proc]) == [0]
+    assert _recorded(log) == 400
+    r = BagReader(out)
+    assert r.topics[topic].count == 400 and r.topics[topic].qos[0]["reliability"] == "reliable"
+    theirs = rosbags_read(out)
+    assert [list(m.position) for _, _, m in theirs] == [list(m.position) for m in sent]
+    assert [m.header.stamp.sec for _, _, m in theirs] == list(range(400))
+    other = mcap_ros2_read(out / "bag_0.mcap")
+    assert [list(d.position) for _, _, d in other] == [list(m.position) for m in sent]
+    for _, rec, _ in other:
+        assert 0 <= rec.log_time - rec.publish_time < 2e9  # receive time after the publisher's time
+    doctor(out / "bag_0.mcap")
+    node.destroy_publisher(pub)
+
+
+def _flood(pub, stop, counter):
+    i = 0
+    while not stop.is_set():
+        pub.publish(_js(i))
+        i += 1
+        counter[0] = i
+        time.sleep(0.001)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_mid_run_finalises_the_bag(node, tmp_path, sig):
+    topic = f"/bagtest/{sig.name.lower()}/joint_states"
+    proc, out, log = _recorder(tmp_path, topic)
+    pub = node.create_publisher(JointState, topic, RELIABLE)
+    assert _wait(lambda: pub.get_subscription_count() > 0), log.read_text()
+    stop, counter = threading.Event(), [0]
+    th = threading.Thread(target=_flood, args=(pub, stop, counter))
+    th.start()
+    time.sleep(1.5)
+    proc.send_signal(sig)  # while messages keep coming
+    proc.wait(15)
+    stop.set()
+    th.join()
+    assert proc.returncode == 0, log.read_text()
+    n = _recorded(log)
+    assert 100 < n <= counter[0]
+    assert (out / "metadata.yaml").exists()
+    assert BagReader(out).message_count == n == len(rosbags_read(out))
+    doctor(out / "bag_0.mcap")
+    node.destroy_publisher(pub)
+
+
+def test_sigkill_then_recover_every_complete_chunk(node, tmp_path):
+    topic = "/bagtest/kill/joint_states"
+    proc, out, log = _recorder(tmp_path, topic, chunk_size=8192)
+    pub = node.create_publisher(JointState, topic, RELIABLE)
+    assert _wait(lambda: pub.get_subscription_count() > 0), log.read_text()
+    stop, counter = threading.Event(), [0]
+    th = threading.Thread(target=_flood, args=(pub, stop, counter))
+    th.start()
+    time.sleep(1.5)
+    proc.kill()
+    proc.wait(10)
+    stop.set()
+    th.join()
+    assert not (out / "metadata.yaml").exists()
+    with pytest.raises(BagError, match="recover"):
+        BagReader(out)
+    res = subprocess.run(CLI + ["bag", "recover", str(out)], capture_output=True, text=True, env=ros_env(DOMAIN),
+                         timeout=60)
+    assert res.returncode == 0, res.stderr
+    recovered = int(res.stdout.split("recovered ")[1].split()[0])
+    assert "was cut short" in res.stdout
+    per_chunk = 8192 // 96  # ~85 JointStates per chunk: at most one chunk (and the unflushed tail) is lost
+    assert counter[0] - 2 * per_chunk - 50 < recovered <= counter[0]
+    theirs = rosbags_read(out)
+    assert [int(m.position[0]) for _, _, m in theirs] == list(range(recovered))  # a prefix, nothing skipped
+    assert BagReader(out).message_count == recovered
+    doctor(out / "bag_0.mcap")
+    node.destroy_publisher(pub)
+
+
+# --- replay -----------------------------------------------------------------------------------------
+GAPS_MS = [20, 35, 10, 50, 25, 15, 40, 30] * 3
+
+
+@pytest.fixture(scope="module")
+def timing_bag(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("replay") / "timing"
+    w = BagWriter(folder)
+    w.add_topic("/replaytest/joint_states", JS, [default_qos()])
+    w.add_topic("/replaytest/joint_trajectory", "trajectory_msgs/msg/JointTrajectory",
+                [default_qos(durability="transient_local", depth=1)])
+    t = 1_800_000_000_000_000_000
+    from rclpy.serialization import serialize_message
+
+    for i, gap in enumerate([0] + GAPS_MS):
+        t += gap * 1_000_000
+        w.write("/replaytest/joint_states", exact(serialize_message(_js(i)), JS), t)
+    traj = JointTrajectory()
+    traj.joint_names = ["motor"]
+    w.write("/replaytest/joint_trajectory", exact(serialize_message(traj), "trajectory_msgs/msg/JointTrajectory"),
+            t + 1_000_000)
+    w.close()
+    return folder
+
+
+def _replay(bag, *extra, timeout=60):
+    return subprocess.run(CLI + ["replay", str(bag), "--delay", "1.5", *extra], capture_output=True, text=True,
+                          env=ros_env(DOMAIN), timeout=timeout)
+
+
+def _replay_gaps(node, bag, rate):
+    got: list[tuple[float, bytes]] = []
+    # the middleware's receive time of each sample (not when this process's executor got round to it)
+    sub = node.create_subscription(JointState, "/replaytest/joint_states",
+                                   lambda data, info: got.append((info["received_timestamp"] * 1e-9, data)),
+                                   RELIABLE, raw=True)
+    try:
+        res = _replay(bag, "--rate", str(rate), "--topics", "/replaytest/joint_states")
+        assert res.returncode == 0, res.stderr
+        assert _wait(lambda: len(got) == len(GAPS_MS) + 1, 5.0), len(got)
+    finally:
+        node.destroy_subscription(sub)
+    return np.diff([t for t, _ in got]) * 1e3, [d for _, d in got]
+
+
+@pytest.mark.parametrize("rate", [1.0, 2.0])
+def test_replay_keeps_the_original_timing(node, timing_bag, rate):
+    """Gaps within 5 ms of the originals (divided by the rate).
+
+    This VM's scheduler alone stalls a sleeping Python process by up to ~50 ms
+    now and then (a bare sleep loop: p99 lateness 2.5 ms, max 53 ms), so a run
+    hit by a stall is repeated, up to three runs; every run must keep the
+    schedule (messages are timed on absolute targets: a stall never drifts).
+    """
+    want = np.array(GAPS_MS) / rate
+    originals = [m.data for m in BagReader(timing_bag).messages(["/replaytest/joint_states"])]
+    errors = []
+    for _ in range(3):
+        gaps, data = _replay_gaps(node, timing_bag, rate)
+        assert [exact(d, JS) for d in data] == originals  # the same messages as live, byte for byte
+        err = np.abs(gaps - want)
+        assert np.median(err) < 1.0 and abs(gaps.sum() - want.sum()) < 5.0, gaps
+        errors.append(float(err.max()))
+        if err.max() <= 5.0:
+            break
+    assert min(errors) <= 5.0, f"largest gap error per run (ms): {errors}"
+
+
+def test_replay_remap_offset_and_clock(node, timing_bag):
+    got, clocks, traj = [], [], []
+    from rosgraph_msgs.msg import Clock
+
+    subs = [node.create_subscription(JointState, "/replaytest/remapped", got.append, RELIABLE),
+            node.create_subscription(Clock, "/clock", clocks.append, 10),
+            node.create_subscription(JointTrajectory, "/replaytest/controller/joint_trajectory", traj.append,
+                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                                durability=DurabilityPolicy.TRANSIENT_LOCAL))]
+    skip_ms = sum(GAPS_MS[:8]) + 1  # past the first 9 messages
+    res = _replay(timing_bag, "--remap", "/replaytest/joint_states:=/replaytest/remapped",
+                  "--remap", "/replaytest/joint_trajectory:=/replaytest/controller/joint_trajectory",
+                  "--start-offset", str(skip_ms / 1e3), "--clock", "200")
+    assert res.returncode == 0, res.stderr
+    assert _wait(lambda: len(got) == len(GAPS_MS) + 1 - 9 and traj, 5.0), (len(got), len(traj))
+    assert [m.header.stamp.sec for m in got] == list(range(9, len(GAPS_MS) + 1))
+    assert list(traj[0].joint_names) == ["motor"]
+    stamps = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks]
+    assert len(stamps) > 20 and stamps == sorted(stamps)
+    assert stamps[0] >= 1_800_000_000 + skip_ms / 1e3 - 1e-6
+    for s in subs:
+        node.destroy_subscription(s)
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--topics", "/nope"], "unknown topic '/nope'"),
+    (["--rate", "0"], "--rate must be > 0"),
+    (["--remap", "/a"], "--remap expects FROM:=TO"),
+])
+def test_replay_bad_input(timing_bag, extra, match):
+    res = _replay(timing_bag, *extra)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and match in res.stderr, res.stderr
+
+
+def test_replay_missing_bag(tmp_path):
+    res = _replay(tmp_path / "missing")
+    assert res.returncode == 2 and "no such bag" in res.stderr and res.stderr.count("\n") == 1
+
+
+# --- the demo's own bag -----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def demo_bag(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("demo") / "session"
+    env = ros_env(DOMAIN)
+    res = subprocess.run(CLI + ["demo", "--bag", str(folder), "--settle", "4"], capture_output=True, text=True,
+                         env=env, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return folder, res.stdout
+
+
+def test_demo_bag_is_valid_and_read_by_both_readers(demo_bag):
+    folder, _ = demo_bag
+    summary = doctor(folder / "session_0.mcap")
+    ours = BagReader(folder)
+    theirs = rosbags_read(folder)
+    other = mcap_ros2_read(folder / "session_0.mcap")
+    assert summary["messages"] == ours.message_count == len(theirs) == len(other)
+    assert {t for t, _, _ in theirs} >= {"/joint_states", "/planner_node/joint_trajectory",
+                                         "/planner_node/planned_states", "/diagnostics", "/parameter_events",
+                                         "/clock"}
+    for (topic, t, a), (ch, rec, b) in zip(theirs, other):
+        assert (topic, t) == (ch.topic, rec.log_time)
+        if topic == "/joint_states":
+            assert list(a.position) == list(b.position) and list(a.name) == list(b.name)
+        if topic == "/planner_node/joint_trajectory":
+            assert [list(p.positions) for p in a.points] == [list(p.positions) for p in b.points]
+
+
+def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
+    folder, stdout = demo_bag
+    out = tmp_path / "report"
+    res = subprocess.run(CLI + ["report", str(folder), "--out", str(out), "--settle", "4"], capture_output=True,
+                         text=True, env=ros_env(DOMAIN), timeout=120)
+    assert res.returncode == 0, res.stderr
+    data = json.loads((out / "report.json").read_text())
+    moves = data["moves"]
+    assert [m["plan"] for m in moves] == ["nominal", "robust k"]
+    assert [m["params"]["k"] for m in moves] == [1.3, 1.3]
+    for m in moves:
+        reported = m["plant_reported"]
+        assert m["peak_to_peak"]["link"] == pytest.approx(float(reported["peak_to_peak.link"]), rel=2e-2)
+        assert m["residual_energy"] == pytest.approx(float(reported["residual_energy"]), rel=2e-2)
+        assert m["peak_effort"] == pytest.approx(2.5, abs=1e-3)
+    assert moves[1]["peak_to_peak"]["link"] < moves[0]["peak_to_peak"]["link"] / 3
+    for i in (1, 2):
+        assert (out / f"move_{i}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
