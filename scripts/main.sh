@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# The main job: the ROS demo (planner + simulated k = 1.3 flexible joint, nominal then robust move),
+# The main job: the ROS demo (recorder + planner + simulated k = 1.3 flexible joint, nominal then robust
+# move), the offline report of its bag,
 # then the paper's robust, torque-limited plan through the command line, with its files.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup_venv.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-.venv/bin/robust-planner demo
 mkdir -p out
+bag="out/demo_$(date +%Y%m%d_%H%M%S)"
+.venv/bin/robust-planner demo --bag "$bag"
+echo
+.venv/bin/robust-planner report "$bag" --out out/demo_report
 echo
 .venv/bin/robust-planner plan config/flexible_joint.yaml --robust k --duration 3.75 --effort-limit 2.5 \
   --out out/robust_plan.json --csv out/robust_plan.csv --plot out/robust_plan.png
