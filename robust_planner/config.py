@@ -28,6 +28,7 @@ import yaml
 
 from .errors import ConfigError, ModelError
 from .models import get_model
+from .sensitivity import parse_terms
 from .models.base import Model
 
 if TYPE_CHECKING:
@@ -213,10 +214,7 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>") -> 
                 raise ConfigError(f"{label} must have 1 or {len(model.joints)} entries, got {len(pos)}")
         duration = parse_duration(params.get("duration", "auto"))
         robust = _names(params.get("robust_parameters", ""), "robust_parameters")
-        for r in robust:
-            model.param(r)
-        if len(set(robust)) != len(robust):
-            raise ConfigError(f"robust_parameters repeats a name: {list(robust)}")
+        parse_terms(model, robust)  # NAME (first order), NAME^2 (second order), NAME@VALUE (plant copy)
         limit = _number(params.get("effort_limit", 0.0), "effort_limit", positive=True)
         nu = _number(params.get("smoothing_nu", 1e-9), "smoothing_nu", positive=True, allow_zero=False)
         if nu > 1:

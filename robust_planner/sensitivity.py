@@ -1,49 +1,127 @@
-"""Sensitivity augmentation (paper eqs. 12-15, derived symbolically).
+"""Augmentation of the plant for robustness (paper eqs. 12-15, derived symbolically, and extensions).
 
-For uncertain parameters ``eta = (p_1 .. p_m)`` the sensitivities
-``S_j = dx/dp_j`` (shape (n,) each) obey, with the input held fixed,
+A robust plan is asked for with a tuple of *terms*, each a string:
 
-.. math::  \\dot S_j = \\frac{\\partial f}{\\partial x} S_j + \\frac{\\partial f}{\\partial p_j},
-           \\qquad S_j(0) = 0,
+* ``"p"``: first-order sensitivity ``S = dx/dp`` (the paper's method), with
 
-(the printed eq. 11 differentiates the wrong quantity; this is the correct
-variational equation). The augmented state is
+  .. math::  \\dot S = f_x S + f_p, \\qquad S(0) = 0,\\ S(t_f) = 0
 
-.. math::  z = [x;\\ S_1;\\ \\dots;\\ S_m] \\in \\mathbb R^{N},\\quad N = n (1 + m).
+  (the printed eq. 11 differentiates the wrong quantity; this is the correct
+  variational equation);
+* ``"p^2"``: second-order sensitivity ``S2 = d^2x/dp^2`` (implies ``"p"``).
+  Differentiating ``dS/dt = G(x, S, p) = f_x S + f_p`` once more along the
+  solution (``dx/dp = S``, ``dS/dp = S2``),
+
+  .. math::  \\dot S_2 = G_x S + f_x S_2 + G_p, \\qquad S_2(0) = 0,\\ S_2(t_f) = 0;
+
+* ``"p@v"``: a copy of the plant whose parameter ``p`` is ``v`` (the others
+  as planned), driven by the same input: ``x_c' = f(x_c, u, p=v)``,
+  ``x_c(0) = x_0``, ``x_c(t_f) = x_f`` (multi-model robustness). Conditions
+  the input cannot change (e.g. the copy's centre of mass, identical to the
+  nominal one's) are found redundant by :mod:`robust_planner.boundary`.
+
+The augmented state is ``z = [x; blocks...]``: the first-order blocks in the
+order asked (implied ones included), then the second-order blocks, then the
+copies, ``n`` states each.
 """
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass
 from typing import Sequence
 
+import numpy as np
 import sympy as sp
 
 from .errors import ModelError
 from .models.base import Model
 
-__all__ = ["AugmentedSystem", "augment"]
+__all__ = ["Term", "Block", "AugmentedSystem", "augment", "parse_terms"]
+
+_TERM = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:(\^\s*2)|@\s*([^\s]+))?\s*$")
+
+
+@dataclass(frozen=True)
+class Term:
+    """One robustness term: ``kind`` in ``first``, ``second``, ``copy``; ``value`` for a copy."""
+
+    kind: str
+    param: str
+    value: float | None = None
+
+    @property
+    def label(self) -> str:
+        if self.kind == "copy":
+            return f"{self.param}@{self.value:g}"
+        return self.param if self.kind == "first" else f"{self.param}^2"
+
+
+def parse_terms(model: Model, robust: Sequence[str]) -> tuple[Term, ...]:
+    """Robustness terms of ``robust`` in augmentation order; :class:`ModelError` for a bad one."""
+    firsts: list[Term] = []
+    seconds: list[Term] = []
+    copies: list[Term] = []
+    seen: set[str] = set()
+    for raw in robust:
+        m = _TERM.match(str(raw))
+        if not m:
+            raise ModelError(f"robust term must be NAME, NAME^2 or NAME@VALUE (e.g. k, k^2, k@0.7), got {raw!r}")
+        name = m.group(1)
+        model.param(name)
+        if m.group(3) is not None:
+            try:
+                value = float(m.group(3))
+            except ValueError:
+                raise ModelError(f"robust term {raw!r}: {m.group(3)!r} is not a number") from None
+            if not (math.isfinite(value) and value > 0):
+                raise ModelError(f"robust term {raw!r}: the copy's {name} must be finite and > 0")
+            term = Term("copy", name, value)
+        else:
+            term = Term("second" if m.group(2) else "first", name)
+        if term.label in seen:
+            raise ModelError(f"robust terms repeat {term.label!r}: {list(robust)}")
+        seen.add(term.label)
+        {"first": firsts, "second": seconds, "copy": copies}[term.kind].append(term)
+    for s in seconds:  # a second-order term needs the first-order one
+        if s.param not in [f.param for f in firsts]:
+            firsts.append(Term("first", s.param))
+    return tuple(firsts + seconds + copies)
+
+
+@dataclass(frozen=True)
+class Block:
+    """``n`` consecutive augmented states ``z[start:start + n]`` belonging to one term."""
+
+    term: Term
+    start: int
 
 
 @dataclass(frozen=True)
 class AugmentedSystem:
-    """The plant augmented with its first-order parameter sensitivities.
+    """The plant augmented for robustness.
 
     Attributes
     ----------
     model : Model
-    robust : tuple of str, length m
-        Names of the uncertain parameters.
-    z : tuple of sympy.Symbol, length N = n (1 + m)
-        ``x`` followed by ``S_1 .. S_m``; the symbol of ``d x_i / d p_j`` is
-        called ``S_<x_i>_<p_j>``.
+    robust : tuple of str
+        The terms as asked.
+    terms : tuple of Term
+        In augmentation order (implied first-order terms included).
+    blocks : tuple of Block
+    z : tuple of sympy.Symbol, length N = n (1 + len(terms))
+        ``x`` then the blocks; ``d x_i / d p`` is ``S_<x_i>_<p>``, ``d^2 x_i / d p^2``
+        is ``S2_<x_i>_<p>``, a copy's state ``C<j>_<x_i>``.
     z_names : tuple of str, length N
-        Readable names: ``q1`` ... then ``d(q1)/d(k)`` ...
+        ``q1`` ..., ``d(q1)/d(k)``, ``d2(q1)/d(k)2``, ``q1[k=0.7]``.
     F : sympy.Matrix, shape (N, 1)
         Augmented right-hand side in ``z``, the model inputs and parameters.
     """
 
     model: Model
     robust: tuple[str, ...]
+    terms: tuple[Term, ...]
+    blocks: tuple[Block, ...]
     z: tuple[sp.Symbol, ...]
     z_names: tuple[str, ...]
     F: sp.Matrix
@@ -52,27 +130,67 @@ class AugmentedSystem:
     def N(self) -> int:
         return len(self.z)
 
+    def initial(self, x0: np.ndarray) -> np.ndarray:
+        """``z(0)``: ``x0``, zero sensitivities, copies at ``x0``; shape (N,)."""
+        return self._fill(np.asarray(x0, dtype=float))
+
+    def target(self, xf: np.ndarray) -> np.ndarray:
+        """``z(tf)`` asked for: ``xf``, zero sensitivities, copies at ``xf``; shape (N,)."""
+        return self._fill(np.asarray(xf, dtype=float))
+
+    def _fill(self, x: np.ndarray) -> np.ndarray:
+        n = self.model.n
+        z = np.zeros(self.N)
+        z[:n] = x
+        for b in self.blocks:
+            if b.term.kind == "copy":
+                z[b.start:b.start + n] = x
+        return z
+
+    def first_order(self) -> list[Block]:
+        return [b for b in self.blocks if b.term.kind == "first"]
+
 
 def augment(model: Model, robust: Sequence[str]) -> AugmentedSystem:
-    """Augment ``model`` with the sensitivities to the parameters ``robust``.
+    """Augment ``model`` for the robustness terms ``robust`` (see the module doc).
 
     Raises
     ------
     ModelError
-        If a name is not a parameter of the model, or is repeated.
+        For an unknown parameter, a malformed or repeated term.
     """
     robust = tuple(robust)
-    if len(set(robust)) != len(robust):
-        raise ModelError(f"robust parameters must be distinct, got {list(robust)}")
+    terms = parse_terms(model, robust)
     x = sp.Matrix(model.states)
+    n = model.n
     A = model.f.jacobian(x)
     z = list(model.states)
     names = list(model.state_names)
-    blocks = [model.f]
-    for pname in robust:
-        p = model.param(pname)
-        S = sp.Matrix([sp.Symbol(f"S_{s}_{pname}", real=True) for s in model.state_names])
-        z.extend(S)
-        names.extend(f"d({s})/d({pname})" for s in model.state_names)
-        blocks.append(A * S + model.f.diff(p))
-    return AugmentedSystem(model, robust, tuple(z), tuple(names), sp.Matrix.vstack(*blocks))
+    rhs = [model.f]
+    blocks = []
+    S_of: dict[str, sp.Matrix] = {}
+    copies = 0
+    for term in terms:
+        blocks.append(Block(term, len(z)))
+        p = model.param(term.param)
+        if term.kind == "first":
+            S = sp.Matrix([sp.Symbol(f"S_{s}_{term.param}", real=True) for s in model.state_names])
+            S_of[term.param] = S
+            z.extend(S)
+            names.extend(f"d({s})/d({term.param})" for s in model.state_names)
+            rhs.append(A * S + model.f.diff(p))
+        elif term.kind == "second":
+            S = S_of[term.param]
+            S2 = sp.Matrix([sp.Symbol(f"S2_{s}_{term.param}", real=True) for s in model.state_names])
+            G = A * S + model.f.diff(p)
+            z.extend(S2)
+            names.extend(f"d2({s})/d({term.param})2" for s in model.state_names)
+            rhs.append(G.jacobian(x) * S + A * S2 + G.diff(p))
+        else:
+            copies += 1
+            xc = sp.Matrix([sp.Symbol(f"C{copies}_{s}", real=True) for s in model.state_names])
+            z.extend(xc)
+            names.extend(f"{s}[{term.param}={term.value:g}]" for s in model.state_names)
+            rhs.append(model.f.subs({p: sp.Float(term.value)}).subs(dict(zip(model.states, xc)), simultaneous=True))
+    assert len(z) == n * (1 + len(terms))
+    return AugmentedSystem(model, robust, terms, tuple(blocks), tuple(z), tuple(names), sp.Matrix.vstack(*rhs))

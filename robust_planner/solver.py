@@ -34,6 +34,7 @@ from .boundary import ConditionReport, analyse_conditions, confirm_conditions
 from .errors import InfeasibleError, PlanInputError
 from .linear import gramian, linearize, lq_solution
 from .models.base import Model
+from .sensitivity import parse_terms
 from .pmp import PMPSystem, derive
 
 if TYPE_CHECKING:
@@ -135,10 +136,9 @@ class PlanResult:
         """Augmented state and costates at times ``t`` (s), shape (2N, len(t))."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if self.sol is None:  # trivial plan: at rest
-            N = len(self.start) * (1 + len(self.robust_parameters))
-            y = np.zeros((2 * N, t.size))
-            y[: len(self.start)] = self.start[:, None]
-            return y
+            aug = derive(self.model, self.robust_parameters, False).aug
+            z = aug.initial(self.start)
+            return np.concatenate([np.repeat(z[:, None], t.size, axis=1), np.zeros((z.size, t.size))])
         return self.sol(np.clip(t / self.duration, 0.0, 1.0))
 
     def states(self, t: np.ndarray) -> np.ndarray:
@@ -155,10 +155,12 @@ class PlanResult:
         return u
 
     def sensitivities(self, t: np.ndarray) -> np.ndarray:
-        """``S(t)``, shape (len(t), n, m), ``S[:, i, j] = dx_i/dp_j``."""
-        n, m = self.model.n, len(self.robust_parameters)
-        z = self.y(t)[n : n * (1 + m)]
-        return z.T.reshape(-1, m, n).transpose(0, 2, 1)
+        """First-order ``S(t)``, shape (len(t), n, m), ``S[:, i, j] = dx_i/dp_j`` (p_j: the first-order terms)."""
+        n = self.model.n
+        blocks = derive(self.model, self.robust_parameters, False).aug.first_order()
+        y = self.y(t)
+        return np.stack([y[b.start:b.start + n].T for b in blocks], axis=2) if blocks else \
+            np.zeros((np.atleast_1d(t).size, n, 0))
 
     def profile(self, period: float = 1e-3) -> "Profile":
         """The plan as a :class:`~robust_planner.profile.Profile` sampled every ``period`` s.
@@ -216,8 +218,7 @@ def check_request(
         raise PlanInputError(f"effort limit must be a finite number > 0 or none, got {effort_limit!r}")
     if not (math.isfinite(nu) and 0 < nu <= 1):
         raise PlanInputError(f"nu must be in (0, 1], got {nu!r}")
-    for name in robust:
-        model.param(name)
+    parse_terms(model, robust)
     params = model.parameter_values(parameters)
     for name, val in params.items():
         if not math.isfinite(val):
@@ -279,14 +280,15 @@ def plan(
     robust = tuple(robust)
     x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
     p = np.array([params[nm] for nm in model.param_names])
-    n, m = model.n, len(robust)
-    N = n * (1 + m)
     base: dict[str, Any] = dict(
         model=model, parameters=params, robust_parameters=robust, start=x0, goal=xf,
         duration=float(duration), effort_limit=effort_limit, nu=nu,
     )
     free = derive(model, robust, constrained=False)
-    at_rest = np.allclose(free.F(np.concatenate([x0, np.zeros(n * m)]), np.zeros(len(model.inputs)), p), 0.0, atol=1e-14)
+    N = free.N
+    z0 = free.aug.initial(x0)
+    zf = free.aug.target(xf)
+    at_rest = np.allclose(free.F(z0, np.zeros(len(model.inputs)), p), 0.0, atol=1e-14)
     if np.array_equal(x0, xf) and at_rest:
         res = PlanResult(True, STATUS_SUCCESS, "start equals goal: zero-effort plan", **base,
                          cost=0.0, peak_effort=0.0, goal_error=0.0, max_bc_residual=0.0,
@@ -294,8 +296,6 @@ def plan(
         res.solve_time_s = time.perf_counter() - t_start
         return res
 
-    z0 = np.concatenate([x0, np.zeros(n * m)])
-    zf = np.concatenate([xf, np.zeros(n * m)])
     lin_goal = linearize(free, zf, p)
     lin_start = linearize(free, z0, p)
     z_free_end = _free_motion(free, z0, p, float(duration))

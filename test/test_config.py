@@ -39,7 +39,7 @@ BASE = {"model": "flexible_joint", "duration": "2.0"}
         ({"model_parameters": {"k": -1.0}}, "must be > 0"),
         ({"duration": 0}, "finite and > 0"),
         ({"duration": "soon"}, "number of seconds or 'auto'"),
-        ({"robust_parameters": "k,k"}, "repeats a name"),
+        ({"robust_parameters": "k,k"}, "repeat"),
         ({"robust_parameters": "zeta"}, "has no parameter 'zeta'"),
         ({"effort_limit": -2.0}, "effort_limit must be >= 0"),
         ({"smoothing_nu": 0.0}, "smoothing_nu must be > 0"),

@@ -22,7 +22,7 @@ def test_flexible_joint_sensitivity_equations_derived_correctly(fj):
 
 
 def test_repeated_robust_parameter_rejected(fj):
-    with pytest.raises(ModelError, match="must be distinct"):
+    with pytest.raises(ModelError, match="robust terms repeat 'k'"):
         augment(fj, ["k", "k"])
 
 
@@ -60,3 +60,61 @@ def test_sensitivities_match_central_differences(model_name, x0, robust):
         fd = (xp - xm) / (2 * h)
         S = z_end[n * (1 + j): n * (2 + j)]
         np.testing.assert_allclose(S, fd, rtol=1e-5, atol=1e-8 * np.max(np.abs(fd)))
+
+
+@pytest.mark.parametrize("model_name, x0, name", [
+    ("mass_spring", [1.0, 0.0], "k"),
+    ("flexible_joint", [0.1, 0.1, 0.0, 0.0], "k"),
+    ("flexible_joint", [0.1, 0.1, 0.0, 0.0], "J2"),
+    ("flexible_joint_position", [0.3, 0.2, 0.1, 0.0], "k"),
+])
+def test_second_order_sensitivities_match_second_differences(model_name, x0, name):
+    """S2(tf) = d2x(tf)/dp2: rtol 1e-4 against (x(p+h) - 2 x(p) + x(p-h)) / h^2 of simulated end states."""
+    from robust_planner.models import get_model
+
+    model = get_model(model_name)
+    system = derive(model, [f"{name}^2"])
+    nominal = derive(model, ())
+    assert [b.term.label for b in system.aug.blocks] == [name, f"{name}^2"]
+    p = np.array(model.nominal, dtype=float) * np.linspace(0.9, 1.2, len(model.nominal))
+    n, tf = model.n, 2.5
+    z_end, _, _ = simulate_input(system.F, system.aug.initial(np.array(x0)), _u, p, (0.0, tf))
+    i = model.param_names.index(name)
+    h = 2e-3 * p[i]
+    ends = []
+    for dp in (h, 0.0, -h):
+        pp = p.copy()
+        pp[i] += dp
+        ends.append(simulate_input(nominal.F, np.array(x0), _u, pp, (0.0, tf))[0])
+    fd2 = (ends[0] - 2 * ends[1] + ends[2]) / h**2
+    S2 = z_end[2 * n:3 * n]
+    np.testing.assert_allclose(S2, fd2, rtol=1e-4, atol=1e-4 * np.max(np.abs(fd2)))
+
+
+def test_plant_copy_follows_the_plant_with_its_parameter(fj):
+    """A term k@0.7 adds a copy of the plant with k = 0.7 driven by the same input."""
+    system = derive(fj, ["k@0.7"])
+    nominal = derive(fj, ())
+    x0 = np.array([0.1, 0.1, 0.0, 0.0])
+    z_end, _, _ = simulate_input(system.F, system.aug.initial(x0), _u, np.array([1.0, 1.0, 1.0]), (0.0, 2.5))
+    copy_end, _, _ = simulate_input(nominal.F, x0, _u, np.array([1.0, 1.0, 0.7]), (0.0, 2.5))
+    np.testing.assert_allclose(z_end[4:], copy_end, rtol=1e-9, atol=1e-12)
+    assert system.aug.z_names[4] == "q1[k=0.7]"
+
+
+@pytest.mark.parametrize("terms, match", [
+    (["k^3"], "must be NAME, NAME\\^2 or NAME@VALUE"),
+    (["k@"], "must be NAME, NAME\\^2 or NAME@VALUE"),
+    (["k@abc"], "'abc' is not a number"),
+    (["k@-1"], "finite and > 0"),
+    (["c^2"], "has no parameter 'c'"),
+    (["k^2", "k^2"], "repeat 'k\\^2'"),
+])
+def test_bad_terms(fj, terms, match):
+    with pytest.raises(ModelError, match=match):
+        augment(fj, terms)
+
+
+def test_second_order_implies_first_order(fj):
+    aug = augment(fj, ["k^2", "k@1.3"])
+    assert [b.term.label for b in aug.blocks] == ["k", "k^2", "k@1.3"] and aug.N == 16
