@@ -56,7 +56,17 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="override a model parameter (repeatable)")
     p.add_argument("--start", help="joint start positions Q[,Q...] (one for all joints, or one each)")
     p.add_argument("--goal", help="joint goal positions Q[,Q...]")
-    p.add_argument("--robust", help="uncertain parameters NAME[,NAME...]; omit for the nominal plan")
+    p.add_argument("--robust", help="robustness terms TERM[,TERM...]: NAME (first order), NAME^2 (second "
+                                    "order), NAME@VALUE (plant copy); omit for the nominal plan")
+    p.add_argument("--spec-param", help="spec mode: the uncertain parameter (e.g. k)")
+    p.add_argument("--spec-range", metavar="LO:HI", help="spec mode: its range on the plant, e.g. 0.7:1.3")
+    p.add_argument("--spec-max-energy", type=float, help="spec mode: residual energy allowed over the range")
+    p.add_argument("--spec-mode", choices=["torque", "position"], default="torque",
+                   help="spec mode: execution mode of the evaluation")
+    p.add_argument("--spec-grid", type=int, default=31, help="spec mode: plants evaluated over the range")
+    p.add_argument("--spec-max-duration", type=float, default=20.0, help="spec mode: longest move considered (s)")
+    p.add_argument("--spec-methods", help="spec mode: comma-separated methods to try (default all: "
+                                          "multi-model, second, first, nominal)")
     p.add_argument("--effort-limit", help="limit on |effort| (model units), or 'none'")
     p.add_argument("--duration", help="tf in s, or 'auto' for the shortest feasible")
     p.add_argument("--nu", type=float, help="saturation smoothing (default 1e-9)")
@@ -77,7 +87,9 @@ def _build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
     cp.add_argument("--range", required=True, metavar="LO:HI:N")
     cp.add_argument("--mode", choices=["torque", "position", "both"], default="torque")
-    cp.add_argument("--robust", help="uncertain parameters of the robust plan (default: config, else --param)")
+    cp.add_argument("--robust", action="append", metavar="TERM[,TERM...]",
+                    help="robustness terms of a robust plan, e.g. k, k^2 or k@0.7,k@1.3; repeat for several "
+                         "robust plans (default: the config's, else --param)")
     cp.add_argument("--duration", help="common duration in s of the equal-duration comparison "
                                        "(default: the config's; 'none' skips it)")
     cp.add_argument("--effort-limit", help="effort limit, and common peak of the equal-peak comparison "
@@ -200,8 +212,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     values = parse_range(args.range)
     if not (math.isfinite(args.settle) and args.settle > 0):
         raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
-    robust = tuple(n.strip() for n in args.robust.split(",") if n.strip()) if args.robust else (
-        cfg.robust_parameters or (args.param,))
+    robust = [tuple(n.strip() for n in r.split(",") if n.strip()) for r in args.robust] if args.robust else [
+        cfg.robust_parameters or (args.param,)]
+    if any(not r for r in robust):
+        raise PlanInputError("--robust needs at least one term, e.g. --robust k")
     duration = _optional_number(args.duration, cfg.duration, "--duration")
     limit = _optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit")
     modes = ("torque", "position") if args.mode == "both" else (args.mode,)
@@ -214,9 +228,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                            robust, duration, limit, args.settle)
     findings = statements(comps)
     out.mkdir(exist_ok=True)
-    title = f"{model.name}: robust {','.join(robust)} against nominal and ZV / ZVD / EI over {args.param}"
+    title = (f"{model.name}: robust {' / '.join(','.join(r) for r in robust)} against nominal and ZV / ZVD / EI "
+             f"over {args.param}")
     write_json(out / "compare.json", {"config": args.config, "model": model.name, "param": args.param,
-                                      "robust_parameters": list(robust), "settle_s": args.settle,
+                                      "robust_parameters": [list(r) for r in robust], "settle_s": args.settle,
                                       "values": values.tolist(), "findings": findings,
                                       "comparisons": [c.to_dict() for c in comps]})
     write_text(out / "compare.md", to_markdown(comps, findings, title))
@@ -300,6 +315,65 @@ def _cmd_bag(args: argparse.Namespace) -> int:
     return 0
 
 
+def _method_dict(r) -> dict:  # type: ignore[no-untyped-def]
+    return {"method": r.name, "robust_parameters": list(r.terms), "met": r.met, "duration": r.duration,
+            "worst_energy": r.worst_energy, "worst_at": r.worst_at, "peak_effort": r.peak_effort,
+            "probes": r.probes, "message": r.message}
+
+
+def _plan_spec(args: argparse.Namespace, cfg) -> int:  # type: ignore[no-untyped-def]
+    """``plan --spec-...``: the shortest plan whose worst case over the range meets the spec."""
+    from .planio import plan_to_dict, write_csv, write_json
+    from .plotting import plot_plan
+    from .profile import sample
+    from .spec import Spec, search
+
+    if args.spec_param is None or args.spec_range is None or args.spec_max_energy is None:
+        raise PlanInputError("spec mode needs --spec-param, --spec-range LO:HI and --spec-max-energy together")
+    if args.robust is not None:
+        raise PlanInputError("--robust and spec mode exclude each other: the spec mode chooses the method")
+    if cfg.duration is not None:
+        raise PlanInputError(f"spec mode finds the duration: give --duration auto, not {cfg.duration:g}")
+    if cfg.effort_limit is None:
+        raise PlanInputError("spec mode needs an effort limit (--effort-limit X)")
+    lo_hi = args.spec_range.split(":")
+    if len(lo_hi) != 2:
+        raise PlanInputError(f"--spec-range must be LO:HI (e.g. 0.7:1.3), got {args.spec_range!r}")
+    lo, hi = _floats(lo_hi[0], "--spec-range")[0], _floats(lo_hi[1], "--spec-range")[0]
+    only = [m.strip() for m in args.spec_methods.split(",")] if args.spec_methods else None
+    spec = Spec(args.spec_param, lo, hi, float(args.spec_max_energy), cfg.effort_limit, args.spec_mode,
+                args.spec_grid, float(args.spec_max_duration))
+    result = search(cfg.model, cfg.start_state, cfg.goal_state, cfg.parameters, spec, only)
+    report = {"param": spec.param, "range": [spec.lo, spec.hi], "max_energy": spec.max_energy,
+              "effort_limit": spec.effort_limit, "mode": spec.mode, "grid": spec.grid, "max_duration": spec.t_max,
+              "success": result.success, "message": result.message, "solve_time_s": result.solve_time_s,
+              "chosen": _method_dict(result.method) if result.method else None,
+              "runners_up": [_method_dict(r) for r in result.runners_up]}
+    for r in ([result.method] if result.method else []) + result.runners_up:
+        state = f"{r.duration:.3f} s" if r.met else "not met"
+        worst = f"worst {r.worst_energy:.3g} at {spec.param}={r.worst_at:g}" if math.isfinite(r.worst_energy) else ""
+        print(f"  {r.name:<28} {state:>10}  {worst}  ({r.message})")
+    if not result.success:
+        write_json(args.out, {"success": False, "message": result.message, "spec": report})
+        print(f"robust-planner: spec not met: {result.message}", file=sys.stderr)
+        return 1
+    res = result.plan
+    assert res is not None
+    data = plan_to_dict(res)
+    data["spec"] = report
+    write_json(args.out, data)
+    prof = res.profile()
+    if args.csv:
+        write_csv(args.csv, sample(prof, cfg.sample_period, list(cfg.joint_names)),
+                  actuated=[j.actuated for j in cfg.model.joints])
+    if args.plot:
+        plot_plan(prof, args.plot)
+    print(f"chosen: {result.message} (spec: residual energy <= {spec.max_energy:g} for {spec.param} in "
+          f"[{spec.lo:g}, {spec.hi:g}], |u| <= {spec.effort_limit:g}; searched in {result.solve_time_s:.1f} s)")
+    print(res.summary())
+    return 0
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from .planio import plan_to_dict, write_csv, write_json
     from .plotting import plot_plan
@@ -326,6 +400,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         changes["sample_period"] = args.sample_period
     if changes:
         cfg = cfg.with_(**changes)
+    spec_args = (args.spec_param, args.spec_range, args.spec_max_energy)
+    if any(a is not None for a in spec_args):
+        return _plan_spec(args, cfg)
     res = cfg.plan()
     data = plan_to_dict(res)
     write_json(args.out, data)

@@ -31,6 +31,7 @@ from .models import get_model
 from .models.base import A_REF, Q_REF, Model
 from .pmp import derive
 from .profile import Profile, hold_input
+from .sensitivity import parse_terms
 from .solver import PlanResult, plan, shortest_duration
 
 __all__ = ["SHAPERS", "BASES", "shaper", "natural_frequency", "shaped_profile", "retarget", "Command",
@@ -361,8 +362,8 @@ class _Plans:
         return self.memo[key]
 
 
-def build_commands(plans: _Plans, robust: tuple[str, ...], mode: str, duration: float | None = None,
-                   effort_limit: float | None = None) -> list[Command]:
+def build_commands(plans: _Plans, robust: tuple[str, ...] | Sequence[tuple[str, ...]], mode: str,
+                   duration: float | None = None, effort_limit: float | None = None) -> list[Command]:
     """The commands compared in ``mode``: at equal ``duration``, or (``duration=None``) at equal peak effort.
 
     At equal duration the plans respect ``effort_limit`` (if any) and the
@@ -372,15 +373,19 @@ def build_commands(plans: _Plans, robust: tuple[str, ...], mode: str, duration: 
     duration search, the shapers by stretching their base command.
     """
     model, start, goal, params = plans.model, plans.start, plans.goal, plans.params
-    rname = ",".join(robust)
     cmds = [Command("nominal", mode, plans.torque_plan((), duration, effort_limit), "minimum effort")]
-    if model.position_variant:
-        cmds.append(Command(f"robust {rname} (torque plan)", mode, plans.torque_plan(robust, duration, effort_limit),
-                            f"S(tf) = 0 with {model.name}: motor torque is the input"))
-        cmds.append(Command(f"robust {rname} (position plan)", mode, plans.position_plan(robust, duration, effort_limit),
-                            f"S(tf) = 0 with {model.position_variant}: motor angle is imposed"))
-    else:
-        cmds.append(Command(f"robust {rname}", mode, plans.torque_plan(robust, duration, effort_limit), "S(tf) = 0"))
+    for terms in _sets(robust):
+        rname = ",".join(terms)
+        if model.position_variant:
+            cmds.append(Command(f"robust {rname} (torque plan)", mode,
+                                plans.torque_plan(terms, duration, effort_limit),
+                                f"robust terms {rname} with {model.name}: motor torque is the input"))
+            cmds.append(Command(f"robust {rname} (position plan)", mode,
+                                plans.position_plan(terms, duration, effort_limit),
+                                f"robust terms {rname} with {model.position_variant}: motor angle is imposed"))
+        else:
+            cmds.append(Command(f"robust {rname}", mode, plans.torque_plan(terms, duration, effort_limit),
+                                f"robust terms {rname}"))
     try:
         omega = natural_frequency(model, goal, params, mode)
     except PlanInputError as exc:
@@ -402,6 +407,13 @@ def build_commands(plans: _Plans, robust: tuple[str, ...], mode: str, duration: 
                             mode, effort_limit, 0.01)
             cmds.append(Command(kind, mode, prof, f"{design}, base {prof.duration - ts[-1]:.3f} s"))
     return cmds
+
+
+def _sets(robust: tuple[str, ...] | Sequence[tuple[str, ...]]) -> list[tuple[str, ...]]:
+    """One robust method (a tuple of terms) or several."""
+    if robust and isinstance(robust[0], str):
+        return [tuple(robust)]  # type: ignore[arg-type]
+    return [tuple(r) for r in robust]
 
 
 def _band(values: np.ndarray, nominal_value: float) -> np.ndarray:
@@ -556,7 +568,8 @@ def statements(comparisons: Sequence[Comparison]) -> list[str]:
 
 
 def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], params: dict[str, float],
-                   param: str, values: np.ndarray, modes: Sequence[str], robust: Sequence[str],
+                   param: str, values: np.ndarray, modes: Sequence[str],
+                   robust: Sequence[str] | Sequence[tuple[str, ...]],
                    duration: float | None, effort_limit: float | None,
                    settle: float = 10.0) -> list[Comparison]:
     """Every command in every mode, at equal ``duration`` and (with ``effort_limit``) at equal peak effort.
@@ -572,8 +585,9 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
         Parameter swept on the plant.
     values : ndarray, shape (N,)
     modes : sequence of {"torque", "position"}
-    robust : sequence of str
-        Uncertain parameters of the robust plans.
+    robust : sequence of str, or of tuples of str
+        Robustness terms of the robust plan (e.g. ``("k",)``), or of several
+        robust plans (e.g. ``[("k",), ("k^2",), ("k@0.7", "k@1.3")]``).
     duration : float or None
         Common duration (s) of the equal-duration comparison; None skips it.
     effort_limit : float or None
@@ -581,8 +595,10 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
         comparison; None skips that comparison.
     """
     model.param(param)
-    for r in robust:
-        model.param(r)
+    if not robust:
+        raise PlanInputError("compare needs at least one robust parameter")
+    for terms in _sets(robust):
+        parse_terms(model, terms)
     for mode in modes:
         if mode not in MODES:
             raise PlanInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -593,8 +609,6 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
         raise PlanInputError(f"values of {param} must be > 0, got min {values.min():g}")
     if duration is None and effort_limit is None:
         raise PlanInputError("compare needs a duration (equal duration) or an effort limit (equal peak), got neither")
-    if not robust:
-        raise PlanInputError("compare needs at least one robust parameter")
     start_a, goal_a = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
     amplitude = max(abs(goal_a[model.state_index(j.position)] - start_a[model.state_index(j.position)])
                     for j in model.joints)
@@ -604,7 +618,7 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
         if (basis == "equal duration" and duration is None) or (basis == "equal peak" and effort_limit is None):
             continue
         for mode in modes:
-            cmds = build_commands(plans, tuple(robust), mode, dur, effort_limit)
+            cmds = build_commands(plans, robust, mode, dur, effort_limit)
             metrics = compare_commands(cmds, param, values, amplitude, settle)
             target = float(duration) if dur is not None else float(effort_limit)  # type: ignore[arg-type]
             out.append(Comparison(model.name, param, params[param], mode, basis, target, metrics, cmds))

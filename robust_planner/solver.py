@@ -586,11 +586,12 @@ def shortest_duration(
     if ref.peak_effort == 0.0:
         return probe(tf_ref, None)
     hi = max(resolution, tf_ref * math.sqrt(ref.peak_effort / effort_limit))
+    hi = min(hi, t_max)
     best = probe(hi, None)
     while not best.success:
-        hi *= 1.5
-        if hi > t_max:
+        if hi >= t_max:
             raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s")
+        hi = min(hi * 1.5, t_max)  # t_max itself is always tried
         best = probe(hi, None)
     lo = hi / 2
     while True:

@@ -78,7 +78,9 @@ class PlannerNode(Node):
             description="move duration tf in s (number or string), or 'auto' for the shortest feasible",
             dynamic_typing=True))
         d("robust_parameters", "", ParameterDescriptor(
-            description="comma-separated uncertain parameters; empty = nominal plan"))
+            description="comma-separated robustness terms: NAME (first-order S(tf) = 0), NAME^2 (second "
+                        "order too), NAME@VALUE (a plant copy with NAME = VALUE brought to rest); "
+                        "empty = nominal plan"))
         d("effort_limit", 0.0, ParameterDescriptor(
             description="limit on |effort| (model units, e.g. N m); 0 = none",
             floating_point_range=fp_range(0.0, 1e9)))

@@ -1,0 +1,324 @@
+"""Robustness by specification: the shortest move whose worst case over a parameter range meets a spec.
+
+A specification is: parameter ``p`` anywhere in ``[lo, hi]`` (plant values),
+residual energy at most ``E_max`` on every plant of that range, effort within
+``gamma``. For each method
+
+* ``multi-model``: plant copies at the ends of the range (``p@lo, p@hi``), and
+  at the ends of its inner 80 % (``p@lo', p@hi'``);
+* ``second order``: ``p^2`` (``S(tf) = S2(tf) = 0``);
+* ``first order``: ``p`` (the paper's ``S(tf) = 0``);
+* ``nominal``;
+
+the search finds the shortest duration at which the planner delivers a
+validated plan within the effort limit (:func:`~robust_planner.solver.shortest_duration`),
+evaluates its worst-case residual energy on a fine grid of the nonlinear
+plant (``grid`` values of ``p`` evenly over ``[lo, hi]``), and, while the spec is
+missed, lengthens the move (steps of 5 %, then bisection to ``resolution``).
+A method is abandoned as soon as it cannot beat the best duration found so
+far. The shortest passing plan wins; the others are reported as runners-up.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InfeasibleError, PlanInputError
+from .evaluation import MODES, residual
+from .models.base import Model
+from .solver import PlanResult, plan, shortest_duration
+
+__all__ = ["Spec", "MethodResult", "SpecResult", "methods", "worst_case", "search"]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What the move must achieve.
+
+    Attributes
+    ----------
+    param : str
+        The uncertain parameter.
+    lo, hi : float
+        Its range on the plant (model units), ``0 < lo <= hi``.
+    max_energy : float
+        Residual energy allowed on every plant of the range (model energy unit), > 0.
+    effort_limit : float
+        ``|u_e| <= effort_limit``, > 0.
+    mode : {"torque", "position"}
+        How the plan is executed when it is evaluated.
+    grid : int
+        Plants evaluated over ``[lo, hi]`` (>= 3).
+    t_max : float
+        Longest duration considered (s).
+    resolution : float
+        Duration resolution of the search (s); 5 ms by default (each probe near the
+        minimum time is a hard, nearly bang-bang solve).
+    settle : float
+        Settle window of the evaluation (s).
+    """
+
+    param: str
+    lo: float
+    hi: float
+    max_energy: float
+    effort_limit: float
+    mode: str = "torque"
+    grid: int = 31
+    t_max: float = 20.0
+    resolution: float = 5e-3
+    settle: float = 10.0
+
+    def check(self, model: Model) -> None:
+        model.param(self.param)
+        if not (math.isfinite(self.lo) and math.isfinite(self.hi) and 0 < self.lo <= self.hi):
+            raise PlanInputError(f"spec range must be 0 < LO <= HI, got {self.lo!r}:{self.hi!r}")
+        if not (math.isfinite(self.max_energy) and self.max_energy > 0):
+            raise PlanInputError(f"spec max energy must be > 0, got {self.max_energy!r}")
+        if not (math.isfinite(self.effort_limit) and self.effort_limit > 0):
+            raise PlanInputError(f"the spec needs an effort limit > 0, got {self.effort_limit!r}")
+        if self.mode not in MODES:
+            raise PlanInputError(f"spec mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.grid < 3:
+            raise PlanInputError(f"spec grid must have >= 3 values, got {self.grid}")
+        if not (math.isfinite(self.t_max) and self.t_max > 0):
+            raise PlanInputError(f"spec max duration must be > 0 s, got {self.t_max!r}")
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.linspace(self.lo, self.hi, self.grid)
+
+
+@dataclass
+class MethodResult:
+    """Outcome of one method.
+
+    Attributes
+    ----------
+    name : str
+    terms : tuple of str
+        Robustness terms of the plans (see :mod:`robust_planner.sensitivity`).
+    duration : float
+        Shortest duration meeting the spec (s), NaN if none within ``t_max``.
+    worst_energy, worst_at : float
+        Worst residual energy on the grid and where, at ``duration`` (or at the
+        last duration tried).
+    peak_effort : float
+    plan : PlanResult or None
+    probes : int
+        Plans solved.
+    message : str
+    """
+
+    name: str
+    terms: tuple[str, ...]
+    duration: float = math.nan
+    worst_energy: float = math.nan
+    worst_at: float = math.nan
+    peak_effort: float = math.nan
+    plan: PlanResult | None = field(default=None, repr=False)
+    probes: int = 0
+    message: str = ""
+
+    @property
+    def met(self) -> bool:
+        return math.isfinite(self.duration)
+
+
+@dataclass
+class SpecResult:
+    """Result of :func:`search`, in the manner of scipy's result objects.
+
+    Attributes
+    ----------
+    success : bool
+    status : int
+        0 met, 1 no method meets the spec within ``t_max``.
+    message : str
+    method : MethodResult or None
+        The chosen (shortest) method.
+    runners_up : list of MethodResult
+        The other methods, shortest first (unmet last).
+    solve_time_s : float
+    """
+
+    success: bool
+    status: int
+    message: str
+    spec: Spec
+    method: MethodResult | None
+    runners_up: list[MethodResult]
+    solve_time_s: float
+
+    @property
+    def plan(self) -> PlanResult | None:
+        return self.method.plan if self.method else None
+
+
+def methods(spec: Spec) -> list[tuple[str, tuple[str, ...]]]:
+    """Methods tried, most robust first (name, robustness terms)."""
+    p, lo, hi = spec.param, spec.lo, spec.hi
+    inner = (lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
+    return [
+        (f"multi-model {p}={lo:g},{hi:g}", (f"{p}@{lo:g}", f"{p}@{hi:g}")),
+        (f"multi-model {p}={inner[0]:g},{inner[1]:g}", (f"{p}@{inner[0]:g}", f"{p}@{inner[1]:g}")),
+        ("second order", (f"{p}^2",)),
+        ("first order", (p,)),
+        ("nominal", ()),
+    ]
+
+
+def worst_case(res: PlanResult, spec: Spec) -> tuple[float, float]:
+    """Worst residual energy of ``res`` over the spec's grid of plants, and the parameter value there."""
+    prof = res.profile()
+    energies = [residual(prof, {spec.param: float(v)}, spec.mode, spec.settle).residual_energy for v in spec.values]
+    i = int(np.argmax(energies))
+    return float(energies[i]), float(spec.values[i])
+
+
+#: Loose solves inside the search (like :func:`~robust_planner.solver.shortest_duration`'s probes):
+#: near the minimum time the control is nearly bang-bang and full-accuracy solves need tens of thousands of nodes.
+SEARCH_KW = dict(tol=1e-4, max_nodes=3000)
+
+
+def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tuple[str, ...],  # type: ignore[no-untyped-def]
+            limit_t: float, check_first: bool = False) -> MethodResult:
+    """Shortest duration of one method meeting ``spec``, below ``limit_t`` (loose solves; no plan kept).
+
+    With ``check_first``, the method is first tried at ``limit_t``: if it misses the spec there it cannot
+    beat ``limit_t`` (the worst case falls as the move lengthens) and is abandoned after one plan.
+    """
+    out = MethodResult(name, terms)
+
+    def judge(res: PlanResult) -> bool:
+        out.worst_energy, out.worst_at = worst_case(res, spec)
+        out.peak_effort = res.peak_effort
+        return out.worst_energy <= spec.max_energy
+
+    if check_first:
+        res = plan(model, start, goal, limit_t, terms, spec.effort_limit, params, **SEARCH_KW)
+        out.probes += 1
+        if res.success and not judge(res):
+            out.message = (f"cannot beat {limit_t:.3f} s: worst residual energy {out.worst_energy:.3g} at "
+                           f"{spec.param}={out.worst_at:g} there")
+            return out
+    try:
+        first = shortest_duration(model, start, goal, spec.effort_limit, terms, params, resolution=spec.resolution,
+                                  t_max=limit_t, **SEARCH_KW)
+    except InfeasibleError as exc:
+        out.message = f"no plan within the effort limit below {limit_t:.3f} s ({exc})"
+        return out
+    out.probes += 1
+    if not first.success or first.duration >= limit_t:
+        out.message = f"shortest feasible plan {first.duration:.3f} s is not shorter than {limit_t:.3f} s"
+        return out
+    if judge(first):
+        out.duration = first.duration
+        out.message = f"met at its shortest duration within the effort limit, {first.duration:.3f} s"
+        return out
+    lo, lo_res, hi, best = first.duration, first, None, None
+    T = lo
+    while True:  # lengthen until the spec is met
+        T = round(T * 1.05, 6)
+        if T >= limit_t:
+            out.message = (f"worst residual energy {out.worst_energy:.3g} at {spec.param}={out.worst_at:g} "
+                           f"still above {spec.max_energy:g} at {lo:.3f} s; stopped at {limit_t:.3f} s")
+            return out
+        res = plan(model, start, goal, T, terms, spec.effort_limit, params, guess=lo_res, **SEARCH_KW)
+        out.probes += 1
+        if res.success and judge(res):
+            hi, best = T, res
+            break
+        if res.success:
+            lo, lo_res = T, res
+    while hi - lo > spec.resolution:  # bisect between a miss and a pass
+        mid = round(0.5 * (lo + hi), 6)
+        res = plan(model, start, goal, mid, terms, spec.effort_limit, params, guess=best, **SEARCH_KW)
+        out.probes += 1
+        if res.success and judge(res):
+            hi, best = mid, res
+        else:
+            lo = mid
+    assert best is not None
+    judge(best)
+    out.duration = best.duration
+    out.message = f"met at {best.duration:.3f} s"
+    return out
+
+
+def _run(args: tuple) -> MethodResult:  # type: ignore[type-arg]
+    return _method(*args)
+
+
+def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:  # type: ignore[no-untyped-def]
+    """The chosen method's plan at its duration (stepping up by the resolution if needed), re-checked."""
+    T = r.duration
+    for _ in range(20):
+        res = plan(model, start, goal, T, r.terms, spec.effort_limit, params, tol=SEARCH_KW["tol"])
+        r.probes += 1
+        if res.success:
+            r.worst_energy, r.worst_at = worst_case(res, spec)
+            r.peak_effort = res.peak_effort
+            if r.worst_energy <= spec.max_energy:
+                r.duration, r.plan = res.duration, res
+                return r
+        T = round(T + spec.resolution, 9)
+    r.message += f"; no validated plan meeting the spec between {r.duration:.3f} and {T:.3f} s"
+    r.duration = math.nan
+    return r
+
+
+def search(model: Model, start: Sequence[float], goal: Sequence[float], params: dict[str, float], spec: Spec,
+           only: Sequence[str] | None = None, workers: int = 2) -> SpecResult:
+    """Shortest plan meeting ``spec`` over the methods of :func:`methods` (or those named in ``only``).
+
+    The two most robust methods are searched first, in parallel (``workers``
+    processes); the others are then first tried at the best duration found
+    and abandoned when they miss the spec there. The chosen plan is solved
+    again in this process (``tol = 1e-4``; validated by re-simulation) and its
+    worst case evaluated again.
+    """
+    t0 = time.perf_counter()
+    spec.check(model)
+    todo = [m for m in methods(spec) if only is None or m[0] in only or m[0].split(" ")[0] in only]
+    if not todo:
+        raise PlanInputError(f"no method named {list(only or [])}; methods: {[m[0] for m in methods(spec)]}")
+    start_a, goal_a = list(map(float, start)), list(map(float, goal))
+    base = (model, start_a, goal_a, dict(params), spec)
+    results: list[MethodResult] = []
+
+    def run_all(batch: list[tuple[str, tuple[str, ...]]], limit_t: float, check: bool) -> list[MethodResult]:
+        args = [base + (name, terms, limit_t, check) for name, terms in batch]
+        if workers > 1 and len(args) > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(min(workers, len(args)), mp_context=mp.get_context("fork")) as pool:
+                return list(pool.map(_run, args))
+        return [_run(a) for a in args]
+
+    results += run_all(todo[:2], spec.t_max, False)
+    best_t = min([r.duration for r in results if r.met], default=spec.t_max)
+    if todo[2:]:
+        results += run_all(todo[2:], best_t, best_t < spec.t_max)
+    met = sorted((r for r in results if r.met), key=lambda r: r.duration)
+    chosen = None
+    for r in met:  # the shortest one that survives the final solve
+        chosen = _final(model, start_a, goal_a, params, spec, r)
+        if chosen.met:
+            break
+        chosen = None
+    dt = time.perf_counter() - t0
+    if chosen is None:
+        return SpecResult(False, 1, f"no method keeps the residual energy <= {spec.max_energy:g} for "
+                                    f"{spec.param} in [{spec.lo:g}, {spec.hi:g}] within {spec.t_max:g} s at "
+                                    f"|u| <= {spec.effort_limit:g}", spec, None, results, dt)
+    others = [r for r in results if r is not chosen]
+    others.sort(key=lambda r: (not r.met, r.duration if r.met else math.inf))
+    return SpecResult(True, 0, f"{chosen.name}: {chosen.duration:.3f} s, worst residual energy "
+                               f"{chosen.worst_energy:.3g} at {spec.param}={chosen.worst_at:g}", spec, chosen,
+                      others, dt)

@@ -1,0 +1,94 @@
+"""Spec mode: the shortest plan whose worst case over a parameter range meets a residual-energy spec."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import FJ_GOAL, FJ_START
+from robust_planner.cli import main
+from robust_planner.errors import PlanInputError, PlannerError
+from robust_planner.evaluation import residual
+from robust_planner.spec import Spec, methods, search
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(param="c"), "has no parameter 'c'"),
+    (dict(lo=1.3, hi=0.7), "0 < LO <= HI"),
+    (dict(lo=0.0), "0 < LO <= HI"),
+    (dict(max_energy=0.0), "max energy must be > 0"),
+    (dict(effort_limit=float("inf")), "effort limit > 0"),
+    (dict(mode="speed"), "spec mode must be one of torque, position"),
+    (dict(grid=2), ">= 3 values"),
+])
+def test_spec_rejects_bad_input(fj, kw, match):
+    args = dict(param="k", lo=0.7, hi=1.3, max_energy=1e-5, effort_limit=2.5)
+    args.update(kw)
+    with pytest.raises(PlannerError, match=match):
+        Spec(**args).check(fj)
+
+
+def test_methods_cover_multi_model_second_first_nominal():
+    names = [m[0] for m in methods(Spec("k", 0.7, 1.3, 1e-5, 2.5))]
+    terms = [m[1] for m in methods(Spec("k", 0.7, 1.3, 1e-5, 2.5))]
+    assert names[2:] == ["second order", "first order", "nominal"]
+    assert terms[0] == ("k@0.7", "k@1.3") and terms[1] == ("k@0.76", "k@1.24") and terms[2] == ("k^2",)
+
+
+def test_search_finds_the_shortest_method_meeting_a_loose_spec(fj):
+    """Narrow range, loose spec, two methods: first order wins, nominal cannot beat it."""
+    spec = Spec("k", 0.9, 1.1, 2e-4, 2.5, grid=5, resolution=0.02)
+    res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, only=["first", "nominal"])
+    assert res.success and res.status == 0, res.message
+    assert res.method.name == "first order" and res.method.terms == ("k",)
+    assert res.method.worst_energy <= 2e-4
+    # independent check of the worst case on a finer grid of the nonlinear plant
+    prof = res.plan.profile()
+    worst = max(residual(prof, {"k": k}, "torque").residual_energy for k in np.linspace(0.9, 1.1, 9))
+    assert worst <= 2.2e-4
+    assert res.plan.peak_effort <= 2.5 + 1e-3
+    (nominal,) = res.runners_up
+    assert nominal.name == "nominal" and not nominal.met and "cannot beat" in nominal.message
+
+
+def test_search_fails_clearly_when_no_method_reaches_the_spec(fj):
+    spec = Spec("k", 0.7, 1.3, 1e-12, 2.5, grid=3, t_max=2.5)
+    res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, only=["nominal"], workers=1)
+    assert not res.success and res.status == 1 and res.plan is None
+    assert "no method keeps the residual energy <= 1e-12 for k in [0.7, 1.3] within 2.5 s" in res.message
+
+
+def test_search_rejects_unknown_methods(fj):
+    with pytest.raises(PlanInputError, match="no method named"):
+        search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), Spec("k", 0.7, 1.3, 1e-5, 2.5), only=["magic"])
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--spec-param", "k"], "needs --spec-param, --spec-range LO:HI and --spec-max-energy together"),
+    (["--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--robust", "k"],
+     "exclude each other"),
+    (["--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--duration", "5"],
+     "give --duration auto"),
+    (["--spec-param", "k", "--spec-range", "0.7", "--spec-max-energy", "1e-5", "--duration", "auto",
+      "--effort-limit", "2.5"], "--spec-range must be LO:HI"),
+    (["--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--duration", "auto"],
+     "needs an effort limit"),
+])
+def test_spec_cli_errors_are_one_line(tmp_path, capsys, extra, match):
+    out = tmp_path / "p.json"
+    rc = main(["plan", "config/flexible_joint.yaml", "--out", str(out)] + extra)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and match in err, err
+    assert not out.exists()
+
+
+def test_spec_cli_writes_the_chosen_plan(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    rc = main(["plan", "config/flexible_joint.yaml", "--spec-param", "k", "--spec-range", "0.9:1.1",
+               "--spec-max-energy", "2e-4", "--spec-grid", "5", "--spec-methods", "first,nominal",
+               "--effort-limit", "2.5", "--duration", "auto", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    data = json.loads(out.read_text())
+    assert data["success"] and data["robust_parameters"] == ["k"]
+    assert data["spec"]["chosen"]["method"] == "first order" and data["spec"]["chosen"]["met"]
+    assert data["spec"]["runners_up"][0]["method"] == "nominal"
+    assert "chosen: first order" in capsys.readouterr().out
