@@ -32,7 +32,7 @@ from .evaluation import MODES, residual
 from .models.base import Model
 from .solver import PlanResult, plan, shortest_duration
 
-__all__ = ["Spec", "MethodResult", "SpecResult", "methods", "worst_case", "search"]
+__all__ = ["Spec", "MethodResult", "SpecResult", "methods", "worst_case", "search", "lengthen", "SEARCH_KW"]
 
 
 @dataclass(frozen=True)
@@ -193,16 +193,13 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
     beat ``limit_t`` (the worst case falls as the move lengthens) and is abandoned after one plan.
     """
     out = MethodResult(name, terms)
-
-    def judge(res: PlanResult) -> bool:
-        out.worst_energy, out.worst_at = worst_case(res, spec)
-        out.peak_effort = res.peak_effort
-        return out.worst_energy <= spec.max_energy
-
     if check_first:
         res = plan(model, start, goal, limit_t, terms, spec.effort_limit, params, **SEARCH_KW)
         out.probes += 1
-        if res.success and not judge(res):
+        if res.success:
+            out.worst_energy, out.worst_at = worst_case(res, spec)
+            out.peak_effort = res.peak_effort
+        if res.success and out.worst_energy > spec.max_energy:
             out.message = (f"cannot beat {limit_t:.3f} s: worst residual energy {out.worst_energy:.3g} at "
                            f"{spec.param}={out.worst_at:g} there")
             return out
@@ -216,6 +213,21 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
     if not first.success or first.duration >= limit_t:
         out.message = f"shortest feasible plan {first.duration:.3f} s is not shorter than {limit_t:.3f} s"
         return out
+    return lengthen(model, start, goal, params, spec, out, first, limit_t)
+
+
+def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,  # type: ignore[no-untyped-def]
+             first: PlanResult, limit_t: float) -> MethodResult:
+    """From ``first`` (the shortest plan within the effort limit), the shortest duration meeting ``spec``.
+
+    The move is lengthened by 5 % steps until the worst case meets the spec, then
+    bisected to ``spec.resolution``; fills and returns ``out``.
+    """
+    def judge(res: PlanResult) -> bool:
+        out.worst_energy, out.worst_at = worst_case(res, spec)
+        out.peak_effort = res.peak_effort
+        return out.worst_energy <= spec.max_energy
+
     if judge(first):
         out.duration = first.duration
         out.message = f"met at its shortest duration within the effort limit, {first.duration:.3f} s"
@@ -228,7 +240,7 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
             out.message = (f"worst residual energy {out.worst_energy:.3g} at {spec.param}={out.worst_at:g} "
                            f"still above {spec.max_energy:g} at {lo:.3f} s; stopped at {limit_t:.3f} s")
             return out
-        res = plan(model, start, goal, T, terms, spec.effort_limit, params, guess=lo_res, **SEARCH_KW)
+        res = plan(model, start, goal, T, out.terms, spec.effort_limit, params, guess=lo_res, **SEARCH_KW)
         out.probes += 1
         if res.success and judge(res):
             hi, best = T, res
@@ -237,7 +249,7 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
             lo, lo_res = T, res
     while hi - lo > spec.resolution:  # bisect between a miss and a pass
         mid = round(0.5 * (lo + hi), 6)
-        res = plan(model, start, goal, mid, terms, spec.effort_limit, params, guess=best, **SEARCH_KW)
+        res = plan(model, start, goal, mid, out.terms, spec.effort_limit, params, guess=best, **SEARCH_KW)
         out.probes += 1
         if res.success and judge(res):
             hi, best = mid, res

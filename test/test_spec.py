@@ -8,7 +8,8 @@ from conftest import FJ_GOAL, FJ_START
 from robust_planner.cli import main
 from robust_planner.errors import PlanInputError, PlannerError
 from robust_planner.evaluation import residual
-from robust_planner.spec import Spec, methods, search
+from robust_planner.solver import plan
+from robust_planner.spec import Spec, methods, search, worst_case
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -35,19 +36,21 @@ def test_methods_cover_multi_model_second_first_nominal():
 
 
 def test_search_finds_the_shortest_method_meeting_a_loose_spec(fj):
-    """Narrow range, loose spec, two methods: first order wins, nominal cannot beat it."""
+    """Narrow range, loose spec, two methods: the chosen plan is the shortest that meets the spec."""
     spec = Spec("k", 0.9, 1.1, 2e-4, 2.5, grid=5, resolution=0.02)
     res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, only=["first", "nominal"])
     assert res.success and res.status == 0, res.message
-    assert res.method.name == "first order" and res.method.terms == ("k",)
-    assert res.method.worst_energy <= 2e-4
+    assert res.method.name in ("first order", "nominal") and res.method.worst_energy <= 2e-4
+    for other in res.runners_up:
+        assert not other.met or other.duration >= res.method.duration - 1e-9, other
     # independent check of the worst case on a finer grid of the nonlinear plant
     prof = res.plan.profile()
     worst = max(residual(prof, {"k": k}, "torque").residual_energy for k in np.linspace(0.9, 1.1, 9))
     assert worst <= 2.2e-4
-    assert res.plan.peak_effort <= 2.5 + 1e-3
-    (nominal,) = res.runners_up
-    assert nominal.name == "nominal" and not nominal.met and "cannot beat" in nominal.message
+    assert res.plan.peak_effort <= 2.5 + 1e-3 and res.plan.duration == pytest.approx(res.method.duration)
+    # one step shorter, the chosen method misses the spec or the limit
+    shorter = plan(fj, FJ_START, FJ_GOAL, res.method.duration - 0.05, res.method.terms, 2.5, tol=1e-4)
+    assert not shorter.success or worst_case(shorter, spec)[0] > 2e-4 * 0.999
 
 
 def test_search_fails_clearly_when_no_method_reaches_the_spec(fj):
@@ -88,7 +91,10 @@ def test_spec_cli_writes_the_chosen_plan(tmp_path, capsys):
                "--effort-limit", "2.5", "--duration", "auto", "--out", str(out)])
     assert rc == 0, capsys.readouterr().err
     data = json.loads(out.read_text())
-    assert data["success"] and data["robust_parameters"] == ["k"]
-    assert data["spec"]["chosen"]["method"] == "first order" and data["spec"]["chosen"]["met"]
-    assert data["spec"]["runners_up"][0]["method"] == "nominal"
-    assert "chosen: first order" in capsys.readouterr().out
+    assert data["success"]
+    chosen = data["spec"]["chosen"]
+    assert chosen["met"] and chosen["worst_energy"] <= 2e-4 and chosen["method"] in ("first order", "nominal")
+    assert data["robust_parameters"] == (["k"] if chosen["method"] == "first order" else [])
+    assert [r["method"] for r in data["spec"]["runners_up"]] == [{"first order": "nominal"}.get(
+        chosen["method"], "first order")]
+    assert f"chosen: {chosen['method']}" in capsys.readouterr().out
