@@ -374,18 +374,21 @@ def build_commands(plans: _Plans, robust: tuple[str, ...] | Sequence[tuple[str, 
     """
     model, start, goal, params = plans.model, plans.start, plans.goal, plans.params
     cmds = [Command("nominal", mode, plans.torque_plan((), duration, effort_limit), "minimum effort")]
+    def add(name: str, make, note: str) -> None:  # type: ignore[no-untyped-def]
+        try:
+            cmds.append(Command(name, mode, make(), note))
+        except InfeasibleError as exc:  # reported as a row without numbers, the others still compared
+            cmds.append(Command(name, mode, None, f"no plan: {exc}"))
+
     for terms in _sets(robust):
         rname = ",".join(terms)
         if model.position_variant:
-            cmds.append(Command(f"robust {rname} (torque plan)", mode,
-                                plans.torque_plan(terms, duration, effort_limit),
-                                f"robust terms {rname} with {model.name}: motor torque is the input"))
-            cmds.append(Command(f"robust {rname} (position plan)", mode,
-                                plans.position_plan(terms, duration, effort_limit),
-                                f"robust terms {rname} with {model.position_variant}: motor angle is imposed"))
+            add(f"robust {rname} (torque plan)", lambda: plans.torque_plan(terms, duration, effort_limit),
+                f"robust terms {rname} with {model.name}: motor torque is the input")
+            add(f"robust {rname} (position plan)", lambda: plans.position_plan(terms, duration, effort_limit),
+                f"robust terms {rname} with {model.position_variant}: motor angle is imposed")
         else:
-            cmds.append(Command(f"robust {rname}", mode, plans.torque_plan(terms, duration, effort_limit),
-                                f"robust terms {rname}"))
+            add(f"robust {rname}", lambda: plans.torque_plan(terms, duration, effort_limit), f"robust terms {rname}")
     try:
         omega = natural_frequency(model, goal, params, mode)
     except PlanInputError as exc:
@@ -540,7 +543,7 @@ def statements(comparisons: Sequence[Comparison]) -> list[str]:
     by = {(c.basis, c.mode): c for c in comparisons}
     for (basis, mode), c in by.items():
         for m in c.metrics:
-            if not m.name.startswith("robust"):
+            if not m.name.startswith("robust") or not math.isfinite(m.worst_energy):
                 continue
             for s in c.metrics:
                 if s.name in SHAPERS and math.isfinite(s.worst_energy):
@@ -554,9 +557,9 @@ def statements(comparisons: Sequence[Comparison]) -> list[str]:
             continue
         ct, cp = by[(basis, "torque")], by[(basis, "position")]
         for m in ct.metrics:
-            if m.name in SHAPERS:
-                continue
             mp = cp.metric(m.name)
+            if m.name in SHAPERS or not (math.isfinite(m.worst_energy) and math.isfinite(mp.worst_energy)):
+                continue
             rt, rp = _robust(m, ct.nominal_value), _robust(mp, cp.nominal_value)
             how = {(True, True): "robust in both modes", (False, False): "robust in neither mode",
                    (True, False): "robust in torque mode but NOT in position mode",

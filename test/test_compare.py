@@ -235,3 +235,16 @@ def test_compare_cli_errors_are_one_line(tmp_path, capsys, extra, match):
     assert rc == 2 and err.count("\n") == 1 and err.startswith("robust-planner: error:")
     assert __import__("re").search(match, err), err
     assert not (tmp_path / "x").exists()
+
+
+def test_several_robust_methods_compared(fj):
+    """compare takes several robust methods (first order, second order, plant copies) side by side."""
+    comps = C.run_comparison(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",),
+                             [("k",), ("k^2",), ("k@0.7", "k@1.3")], 6.0, None, settle=4.0)
+    names = [m.name for m in comps[0].metrics]
+    for label in ("k", "k^2", "k@0.7,k@1.3"):
+        assert f"robust {label} (torque plan)" in names
+    e = {m.name: m.residual_energy for m in comps[0].metrics}
+    # the copies bring the k = 0.7 and k = 1.3 plants to rest exactly
+    assert e["robust k@0.7,k@1.3 (torque plan)"][0] < 1e-10 and e["robust k@0.7,k@1.3 (torque plan)"][2] < 1e-10
+    assert max(e["robust k^2 (torque plan)"]) < max(e["robust k (torque plan)"])

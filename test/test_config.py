@@ -41,6 +41,8 @@ BASE = {"model": "flexible_joint", "duration": "2.0"}
         ({"duration": "soon"}, "number of seconds or 'auto'"),
         ({"robust_parameters": "k,k"}, "repeat"),
         ({"robust_parameters": "zeta"}, "has no parameter 'zeta'"),
+        ({"robust_parameters": "k^3"}, r"must be NAME, NAME\^2 or NAME@VALUE"),
+        ({"robust_parameters": "k@0"}, "finite and > 0"),
         ({"effort_limit": -2.0}, "effort_limit must be >= 0"),
         ({"smoothing_nu": 0.0}, "smoothing_nu must be > 0"),
         ({"sample_period": 0.0}, "sample_period must be > 0"),
@@ -51,7 +53,7 @@ BASE = {"model": "flexible_joint", "duration": "2.0"}
         ({"colour": "red"}, "unknown key"),
     ],
 )
-def test_bad_parameters(changes, match):
+def test_bad_parameters(changes, match):  # noqa: D103
     with pytest.raises(ConfigError, match=match):
         from_parameters({**BASE, **changes}, "cfg.yaml")
 
@@ -80,3 +82,13 @@ def test_missing_file(tmp_path):
 @pytest.mark.parametrize("value, expected", [("auto", None), ("AUTO", None), (3, 3.0), ("1.5", 1.5)])
 def test_parse_duration(value, expected):
     assert parse_duration(value) == expected
+
+
+@pytest.mark.parametrize("terms, expected", [
+    ("k^2", ("k^2",)),
+    ("k@0.7, k@1.3", ("k@0.7", "k@1.3")),
+    ("k,J2", ("k", "J2")),
+])
+def test_robustness_terms_accepted(terms, expected):
+    cfg = from_parameters({**BASE, "robust_parameters": terms}, "cfg.yaml")
+    assert cfg.robust_parameters == expected
