@@ -98,6 +98,7 @@ def test_effort_only_when_enabled(graph):
         ({"duration": "-1"}, "duration must be finite and > 0"),
         ({"duration": "soon"}, "number of seconds or 'auto'"),
         ({"robust_parameters": "zeta"}, "has no parameter 'zeta'"),
+        ({"robust_parameters": "k^3"}, "must be NAME, NAME^2 or NAME@VALUE"),
         ({"effort_limit": -1.0}, "effort_limit"),
         ({"model_parameters.k": -2.0}, "model_parameters.k"),
         ({"start_positions": [0.1, 0.2, 0.3]}, "1 or 2 entries"),
@@ -210,6 +211,8 @@ def test_load_four_clients_fifty_requests(graph):
     "sets, rc, text",
     [
         (["robust_parameters=k", "duration=3.75"], 0, "robust to k, tf=3.75 s"),
+        (["robust_parameters=k@0.7,k@1.3", "duration=6.0"], 0, "robust to k@0.7,k@1.3, tf=6 s"),
+        (["robust_parameters=k^2", "duration=6.0"], 0, "robust to k^2, tf=6 s"),
         (["duration=-2"], 2, "parameters rejected: duration must be finite and > 0"),
         (["effort_limit=0.05", "robust_parameters=", "duration=2.0"], 1, "plan failed"),
     ],
