@@ -33,7 +33,7 @@ from robust_planner.spec import SEARCH_KW, MethodResult, Spec, lengthen, methods
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 SPECS = (1e-4, 3e-5, 1e-5, 3e-6)
-T_MAX = 12.0
+T_MAX = 10.0
 
 
 def spec_of(level: float) -> Spec:
@@ -46,10 +46,15 @@ def method_row(args: tuple[str, tuple[str, ...]]) -> tuple[str, list[float], lis
     p = m.parameter_values()
     first = shortest_duration(m, START, GOAL, 2.5, terms, p, resolution=5e-3, t_max=T_MAX, **SEARCH_KW)
     durations, worsts = [], []
-    for level in SPECS:
+    for level in SPECS:  # loosest first: each search starts from the previous level's plan
         r = lengthen(m, START, GOAL, p, spec_of(level), MethodResult(name, terms), first, T_MAX)
         durations.append(r.duration)
         worsts.append(r.worst_energy)
+        if not r.met:  # a tighter spec cannot be met either
+            durations += [math.nan] * (len(SPECS) - len(durations))
+            worsts += [r.worst_energy] * (len(SPECS) - len(worsts))
+            break
+        first = r.plan
     return name, durations, worsts
 
 
@@ -71,16 +76,16 @@ def shaper_row(kind: str) -> tuple[str, list[float], list[float]]:
     while _peak(make(lo), "torque")[0] > 2.5:  # shortest base within the limit
         lo = round(lo + 0.005, 6)
     durations, worsts = [], []
-    for level in SPECS:
+    for level in SPECS:  # loosest first: each search starts from the previous level's base
         T0 = lo
         w = worst(T0)
         while w > level and T0 + ts[-1] < T_MAX:
-            T0 = round(T0 * 1.1 + 0.01, 6)
+            lo, T0 = T0, round(T0 * 1.1 + 0.01, 6)
             w = worst(T0)
         if w > level:
-            durations.append(math.nan)
-            worsts.append(w)
-            continue
+            durations += [math.nan] * (len(SPECS) - len(durations))
+            worsts += [w] * (len(SPECS) - len(worsts))
+            break
         a, b = (lo, T0) if T0 != lo else (T0, T0)
         while b - a > 5e-3:
             mid = round((a + b) / 2, 6)
@@ -90,6 +95,7 @@ def shaper_row(kind: str) -> tuple[str, list[float], list[float]]:
                 a = mid
         durations.append(b + float(ts[-1]))
         worsts.append(worst(b))
+        lo = a
     return kind, durations, worsts
 
 

@@ -229,7 +229,7 @@ def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,  
         return out.worst_energy <= spec.max_energy
 
     if judge(first):
-        out.duration = first.duration
+        out.duration, out.plan = first.duration, first
         out.message = f"met at its shortest duration within the effort limit, {first.duration:.3f} s"
         return out
     lo, lo_res, hi, best = first.duration, first, None, None
@@ -257,7 +257,7 @@ def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,  
             lo = mid
     assert best is not None
     judge(best)
-    out.duration = best.duration
+    out.duration, out.plan = best.duration, best
     out.message = f"met at {best.duration:.3f} s"
     return out
 

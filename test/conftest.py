@@ -5,6 +5,8 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 
+import time  # noqa: E402
+
 import pytest  # noqa: E402
 
 from robust_planner.models import get_model  # noqa: E402
@@ -41,3 +43,13 @@ def paper_iii(ms):
         "nominal": plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0),
         "robust": plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k",)),
     }
+
+
+def wait_for(pred, timeout=30.0):
+    """Poll ``pred`` every 20 ms until it is true (True) or ``timeout`` s pass (False)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False

@@ -223,7 +223,7 @@ def test_recover_keeps_every_complete_chunk(tmp_path):
     with pytest.raises(BagError, match="bag recover"):
         BagReader(cut)
     # independent count: messages inside the chunks that are whole in the cut file
-    from backports import zstd
+    import zstandard
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
 
@@ -232,7 +232,8 @@ def test_recover_keeps_every_complete_chunk(tmp_path):
         with open(cut / "cut_0.mcap", "rb") as fh:
             for rec in StreamReader(fh, emit_chunks=True).records:
                 if isinstance(rec, Chunk):
-                    inner = zstd.decompress(rec.data) if rec.compression == "zstd" else rec.data
+                    inner = (zstandard.ZstdDecompressor().decompress(rec.data, max_output_size=rec.uncompressed_size)
+                             if rec.compression == "zstd" else rec.data)
                     pos = 0  # chunk content: records of opcode (1 byte), length (uint64 LE), body
                     while pos < len(inner):
                         whole += inner[pos] == 0x05  # Message

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import wait_for
 from robust_planner.ros import isolate_dds
 
 isolate_dds()
@@ -52,13 +53,6 @@ def node():
         rclpy.try_shutdown()
 
 
-def _wait(pred, timeout=20.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def _recorder(tmp_path, topic, **params):
@@ -87,7 +81,7 @@ def test_every_received_message_is_in_the_bag(node, tmp_path):
     topic = "/bagtest/a/joint_states"
     proc, out, log = _recorder(tmp_path, topic)
     pub = node.create_publisher(JointState, topic, RELIABLE)
-    assert _wait(lambda: pub.get_subscription_count() > 0), log.read_text()
+    assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
     sent = [_js(i) for i in range(400)]
     for m in sent:
         pub.publish(m)
@@ -117,42 +111,38 @@ def _flood(pub, stop, counter):
         time.sleep(0.001)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_mid_run_finalises_the_bag(node, tmp_path, sig):
-    topic = f"/bagtest/{sig.name.lower()}/joint_states"
-    proc, out, log = _recorder(tmp_path, topic)
+def _record_flood(node, tmp_path, topic, stop_recorder, **params):
+    """Record ``topic`` while a thread publishes on it at ~1 kHz; stop the recorder mid-flow after 1.5 s."""
+    proc, out, log = _recorder(tmp_path, topic, **params)
     pub = node.create_publisher(JointState, topic, RELIABLE)
-    assert _wait(lambda: pub.get_subscription_count() > 0), log.read_text()
+    assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
     stop, counter = threading.Event(), [0]
     th = threading.Thread(target=_flood, args=(pub, stop, counter))
     th.start()
     time.sleep(1.5)
-    proc.send_signal(sig)  # while messages keep coming
+    stop_recorder(proc)  # while messages keep coming
     proc.wait(15)
     stop.set()
     th.join()
+    node.destroy_publisher(pub)
+    return proc, out, log, counter
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_mid_run_finalises_the_bag(node, tmp_path, sig):
+    topic = f"/bagtest/{sig.name.lower()}/joint_states"
+    proc, out, log, counter = _record_flood(node, tmp_path, topic, lambda p: p.send_signal(sig))
     assert proc.returncode == 0, log.read_text()
     n = _recorded(log)
     assert 100 < n <= counter[0]
     assert (out / "metadata.yaml").exists()
     assert BagReader(out).message_count == n == len(rosbags_read(out))
     doctor(out / "bag_0.mcap")
-    node.destroy_publisher(pub)
 
 
 def test_sigkill_then_recover_every_complete_chunk(node, tmp_path):
     topic = "/bagtest/kill/joint_states"
-    proc, out, log = _recorder(tmp_path, topic, chunk_size=8192)
-    pub = node.create_publisher(JointState, topic, RELIABLE)
-    assert _wait(lambda: pub.get_subscription_count() > 0), log.read_text()
-    stop, counter = threading.Event(), [0]
-    th = threading.Thread(target=_flood, args=(pub, stop, counter))
-    th.start()
-    time.sleep(1.5)
-    proc.kill()
-    proc.wait(10)
-    stop.set()
-    th.join()
+    proc, out, log, counter = _record_flood(node, tmp_path, topic, lambda p: p.kill(), chunk_size=8192)
     assert not (out / "metadata.yaml").exists()
     with pytest.raises(BagError, match="recover"):
         BagReader(out)
@@ -167,7 +157,6 @@ def test_sigkill_then_recover_every_complete_chunk(node, tmp_path):
     assert [int(m.position[0]) for _, _, m in theirs] == list(range(recovered))  # a prefix, nothing skipped
     assert BagReader(out).message_count == recovered
     doctor(out / "bag_0.mcap")
-    node.destroy_publisher(pub)
 
 
 # --- replay -----------------------------------------------------------------------------------------
@@ -209,7 +198,7 @@ def _replay_gaps(node, bag, rate):
     try:
         res = _replay(bag, "--rate", str(rate), "--topics", "/replaytest/joint_states")
         assert res.returncode == 0, res.stderr
-        assert _wait(lambda: len(got) == len(GAPS_MS) + 1, 5.0), len(got)
+        assert wait_for(lambda: len(got) == len(GAPS_MS) + 1, 5.0), len(got)
     finally:
         node.destroy_subscription(sub)
     return np.diff([t for t, _ in got]) * 1e3, [d for _, d in got]
@@ -252,7 +241,7 @@ def test_replay_remap_offset_and_clock(node, timing_bag):
                   "--remap", "/replaytest/joint_trajectory:=/replaytest/controller/joint_trajectory",
                   "--start-offset", str(skip_ms / 1e3), "--clock", "200")
     assert res.returncode == 0, res.stderr
-    assert _wait(lambda: len(got) == len(GAPS_MS) + 1 - 9 and traj, 5.0), (len(got), len(traj))
+    assert wait_for(lambda: len(got) == len(GAPS_MS) + 1 - 9 and traj, 5.0), (len(got), len(traj))
     assert [m.header.stamp.sec for m in got] == list(range(9, len(GAPS_MS) + 1))
     assert list(traj[0].joint_names) == ["motor"]
     stamps = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks]

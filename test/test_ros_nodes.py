@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import wait_for
 from robust_planner.ros import isolate_dds
 
 isolate_dds()  # before rclpy loads (conftest sets the same)
@@ -49,13 +50,6 @@ def graph(tmp_path_factory):
     assert codes == [0, 0], f"nodes did not stop cleanly on SIGTERM: {codes}"
 
 
-def _wait(pred, timeout=30.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def _plan(graph, **params):
@@ -70,7 +64,7 @@ def test_plan_publishes_a_contract_conforming_trajectory(graph):
     ok, message, n = _plan(graph, robust_parameters="k", duration="3.75", publish_effort=True, sample_period=0.004)
     assert ok, message
     assert "tf=3.75 s" in message and "peak effort" in message and "cost J" in message and "solve" in message
-    assert _wait(lambda: len(graph.received) > n)
+    assert wait_for(lambda: len(graph.received) > n)
     msg = graph.received[-1]
     assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
     assert list(msg.joint_names) == ["motor"]
@@ -87,7 +81,7 @@ def test_plan_publishes_a_contract_conforming_trajectory(graph):
 def test_effort_only_when_enabled(graph):
     ok, message, n = _plan(graph, robust_parameters="", duration="2.0", publish_effort=False)
     assert ok, message
-    assert _wait(lambda: len(graph.received) > n)
+    assert wait_for(lambda: len(graph.received) > n)
     assert all(len(p.effort) == 0 for p in graph.received[-1].points)
     graph.set_parameters({"publish_effort": True})
 
@@ -128,7 +122,7 @@ def test_parameters_answered_during_a_solve_and_second_plan_rejected(graph):
     assert ok and latency < 0.1, f"parameter request took {latency * 1e3:.0f} ms during a solve"
     busy_ok, busy_msg = graph.plan(timeout=5.0)
     assert not busy_ok and busy_msg.startswith("busy:")
-    assert _wait(fut.done, 120.0)
+    assert wait_for(fut.done, 120.0)
     assert fut.result().success, fut.result().message
     assert graph.set_parameters({"duration": "2.0"})[0]
 
@@ -160,12 +154,12 @@ def test_goal_topic_plans_from_measured_state(graph):
     graph._call(graph.reset, Trigger.Request(), 10.0)
     pub = graph.node.create_publisher(JointState, "/planner_node/goal", 10)
     n = len(graph.received)
-    assert _wait(lambda: pub.get_subscription_count() > 0)
+    assert wait_for(lambda: pub.get_subscription_count() > 0)
     pub.publish(JointState(name=["nope"], position=[0.0]))
     time.sleep(0.5)
     assert len(graph.received) == n  # rejected: unknown joint
     pub.publish(JointState(name=["motor", "link"], position=[0.05, 0.05]))
-    assert _wait(lambda: len(graph.received) > n, 30.0)
+    assert wait_for(lambda: len(graph.received) > n, 30.0)
     last = graph.received[-1].points[-1]
     assert last.positions[0] == pytest.approx(0.05)
     log = (graph.logs / "planner.log").read_text()
