@@ -114,6 +114,7 @@ def main() -> None:
         cells = [f"{d:.3f}" if math.isfinite(d) else f"— ({w:.2g})" for d, w in zip(durations, worsts)]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", f"Table computed in {table_s:.0f} s (2 processes).", ""]
+    print("\n".join(lines), flush=True)
 
     m = get_model("flexible_joint")
     t1 = time.perf_counter()

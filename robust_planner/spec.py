@@ -263,7 +263,9 @@ def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,  
 
 
 def _run(args: tuple) -> MethodResult:  # type: ignore[type-arg]
-    return _method(*args)
+    r = _method(*args)
+    r.plan = None  # compiled functions do not cross processes; the chosen plan is solved again (_final)
+    return r
 
 
 def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:  # type: ignore[no-untyped-def]
