@@ -185,7 +185,7 @@ def timing_bag(tmp_path_factory):
 
 
 def _replay(bag, *extra, timeout=60):
-    return subprocess.run(CLI + ["replay", str(bag), "--delay", "1.5", *extra], capture_output=True, text=True,
+    return subprocess.run(CLI + ["replay", str(bag), "--delay", "3.0", *extra], capture_output=True, text=True,
                           env=ros_env(DOMAIN), timeout=timeout)
 
 
