@@ -91,7 +91,9 @@ class PlantNode(Node):
         self._sim_time = bool(gp("use_sim_time").value)
         self._lock = threading.Lock()
         self._count = 0
-        self._js_pub = self.create_publisher(JointState, "/joint_states", 10)
+        # deep history: on simulated time the plant outruns its subscribers, and a reliable writer
+        # with a short history would overwrite samples a recorder has not acknowledged yet
+        self._js_pub = self.create_publisher(JointState, "/joint_states", 1000)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self._sim_time else None
         self.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", self._on_trajectory,
