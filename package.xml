@@ -8,7 +8,12 @@
   <maintainer email="robust-planner@example.com">robust_planner developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every import of robust_planner/ and launch/ is declared here (test/unit/test_packaging.py checks). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
@@ -20,6 +25,7 @@
   <exec_depend>python3-sympy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-mcap</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -15,6 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/msg_docs", glob("msg_docs/*.md")),
     ],
     python_requires=">=3.10",
     install_requires=["numpy", "scipy", "sympy", "PyYAML", "matplotlib", "mcap"],

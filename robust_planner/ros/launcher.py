@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-ROOT = Path(__file__).resolve().parents[2]
-CONFIG = ROOT / "config" / "flexible_joint.yaml"
+from ..resources import config_file
+
 
 __all__ = ["ros_env", "start_node", "stop_all", "demo"]
 
@@ -86,7 +86,7 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
         recorder = [start_node("recorder_node", ["-p", f"output:={bag}"], domain, log_dir / "recorder_node.log")]
         time.sleep(1.0)  # subscribed to /parameter_events before the other nodes declare theirs
     procs = [
-        start_node("planner_node", ["--params-file", str(CONFIG), "-p", "publish_effort:=true",
+        start_node("planner_node", ["--params-file", str(config_file("flexible_joint.yaml")), "-p", "publish_effort:=true",
                                     "-p", "effort_limit:=2.5"], domain, log_dir / "planner_node.log"),
         start_node("plant_node", ["-p", f"model_parameters.k:={true_k}", "-p", f"mode:={mode}",
                                   "-p", f"settle_time:={settle}", "-p", "start_positions:=[0.1]",

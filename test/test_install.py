@@ -1,0 +1,103 @@
+"""Real installs, as a user makes them: ``colcon build`` in a workspace and ``pip install .`` into a
+fresh venv, each run from a directory outside the clone (no editable install, no source tree).
+
+These tests are slow (a venv install, a demo over DDS): marked ``integration``.
+"""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import wait_for
+
+pytestmark = pytest.mark.integration
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV_BIN = Path(sys.executable).parent
+
+
+def _clean_copy(dest: Path) -> Path:
+    """The tracked files of the clone (what a user checks out), without build artefacts."""
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True,
+                           text=True, check=True).stdout.split()
+    for f in files:
+        src = ROOT / f
+        if src.is_file():
+            (dest / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / f)
+    return dest
+
+
+def _env(**extra: str) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
+    env["PATH"] = f"{VENV_BIN}:{env.get('PATH', '')}"
+    env.update(extra)
+    return env
+
+
+@pytest.mark.parametrize("symlink", [False, True], ids=["copy", "symlink-install"])
+def test_colcon_build_installs_a_complete_ros2_package(tmp_path, symlink):
+    ws = tmp_path / "ws"
+    _clean_copy(ws / "src" / "robust_planner")
+    cmd = ["colcon", "build"] + (["--symlink-install"] if symlink else [])
+    out = subprocess.run(cmd, cwd=ws, env=_env(), capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    prefix = ws / "install" / "robust_planner"
+    for exe in ("planner_node", "plant_node", "recorder_node", "robust-planner"):
+        assert os.access(prefix / "lib" / "robust_planner" / exe, os.X_OK), exe
+    share = prefix / "share" / "robust_planner"
+    for f in ("package.xml", "config/flexible_joint.yaml", "launch/robust_planner.launch.py", "msg_docs/README.md"):
+        assert (share / f).is_file(), f
+    # Sourced workspace (the user's `source install/setup.bash; ros2 run robust_planner planner_node`),
+    # started from a folder outside the clone and the workspace.
+    run = tmp_path / "elsewhere"
+    run.mkdir()
+    where = subprocess.run(["bash", "-c", f". {ws}/install/setup.sh && python -c "
+                            "'import robust_planner.bag.reader, robust_planner.resources as r, robust_planner as p;"
+                            "print(p.__file__); print(r.share_dir())'"],
+                           cwd=run, env=_env(), capture_output=True, text=True, timeout=60)
+    assert where.returncode == 0, where.stderr
+    module_file, share_found = where.stdout.split()
+    assert str(ws) in module_file and Path(share_found).resolve() == share.resolve()
+    log = run / "planner_node.log"
+    with open(log, "w") as fh:
+        node = subprocess.Popen(["bash", "-c", f". {ws}/install/setup.sh && exec "
+                                 f"{prefix}/lib/robust_planner/planner_node --ros-args -p model:=flexible_joint"],
+                                cwd=run, env=_env(), stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        assert wait_for(lambda: "ready: model flexible_joint" in log.read_text(), 60), log.read_text()
+    finally:
+        node.send_signal(signal.SIGTERM)
+        rc = node.wait(30)
+    assert rc == 0, log.read_text()
+
+
+def test_pip_install_into_a_fresh_venv_runs_the_demo_outside_the_clone(tmp_path):
+    src = _clean_copy(tmp_path / "src")
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
+    runtime = (ROOT / "requirements.txt").read_text().split("# Tests")[0]
+    (tmp_path / "runtime.txt").write_text(runtime)
+    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
+    for args in (["-r", str(tmp_path / "runtime.txt")], [str(src)]):
+        out = subprocess.run(pip + args, env=_env(), capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr
+    run = tmp_path / "elsewhere"
+    run.mkdir()
+    exe = str(venv / "bin" / "robust-planner")
+    env = _env(PATH=f"{venv / 'bin'}:{os.environ.get('PATH', '')}")
+    demo = subprocess.run([exe, "demo", "--bag", "demo_bag"], cwd=run, env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert demo.returncode == 0, demo.stdout + demo.stderr
+    assert "robust k" in demo.stdout
+    info = subprocess.run([exe, "bag", "info", "demo_bag"], cwd=run, env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert info.returncode == 0, info.stderr
+    assert "/joint_states" in info.stdout and "/planner_node/joint_trajectory" in info.stdout
+    site = subprocess.run([str(venv / "bin" / "python"), "-c", "import robust_planner; print(robust_planner.__file__)"],
+                          cwd=run, env=env, capture_output=True, text=True, timeout=60).stdout
+    assert str(venv) in site  # the installed copy, not the clone
