@@ -79,6 +79,8 @@ def _build_parser() -> argparse.ArgumentParser:
     e.add_argument("--param", required=True)
     e.add_argument("--range", required=True, metavar="LO:HI:N")
     e.add_argument("--mode", choices=["torque", "position"], default="torque")
+    e.add_argument("--model", metavar="FILE", help="the model file the plan was made with (a plan file never "
+                                                  "loads code by itself; built-in models need no --model)")
     e.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
     e.add_argument("--out", required=True, help="EVAL.json to write")
     e.add_argument("--plot", help="PNG of residual energy against the parameter")
@@ -102,6 +104,7 @@ def _build_parser() -> argparse.ArgumentParser:
     rp.add_argument("bag")
     rp.add_argument("--out", help="folder for report.json and one PNG per move")
     rp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
+    rp.add_argument("--model", metavar="FILE", help="the user model file of the recorded session (for its energy)")
     rl = sub.add_parser("replay", help="republish a bag onto the ROS graph with its timing and QoS")
     rl.add_argument("bag")
     rl.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
@@ -184,6 +187,12 @@ def _overrides(cfg, items: list[str]) -> dict:  # type: ignore[no-untyped-def]
     return overrides
 
 
+def _check_values(model, name: str, values, flag: str) -> None:  # type: ignore[no-untyped-def]
+    """Every value of a swept parameter lies in the domain the model declares for it."""
+    for v in values:
+        model.check_parameter(name, float(v), f"{flag} value of {name}")
+
+
 def _optional_number(text: str | None, default: float | None, what: str) -> float | None:
     """A positive number, 'none' (None) or, when not given, ``default``."""
     if text is None:
@@ -210,6 +219,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     model = cfg.model
     model.param(args.param)
     values = parse_range(args.range)
+    _check_values(model, args.param, values, "--range")
     if not (math.isfinite(args.settle) and args.settle > 0):
         raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
     robust = [tuple(n.strip() for n in r.split(",") if n.strip()) for r in args.robust] if args.robust else [
@@ -268,7 +278,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     if out is not None and not out.parent.is_dir():
         raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
-    moves = analyse(find_moves(args.bag), args.settle)
+    moves = analyse(find_moves(args.bag), args.settle, args.model)
     if not moves:
         raise PlanInputError(f"{args.bag}: the bag holds no move (no message on the planner's joint_trajectory)")
     print(format_table(moves))
@@ -340,6 +350,7 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:  # type: ignore[no-untyped
     if len(lo_hi) != 2:
         raise PlanInputError(f"--spec-range must be LO:HI (e.g. 0.7:1.3), got {args.spec_range!r}")
     lo, hi = _floats(lo_hi[0], "--spec-range")[0], _floats(lo_hi[1], "--spec-range")[0]
+    _check_values(cfg.model, args.spec_param, (lo, hi), "--spec-range")
     only = [m.strip() for m in args.spec_methods.split(",")] if args.spec_methods else None
     spec = Spec(args.spec_param, lo, hi, float(args.spec_max_energy), cfg.effort_limit, args.spec_mode,
                 args.spec_grid, float(args.spec_max_duration))
@@ -426,13 +437,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .planio import read_plan, write_json
     from .plotting import plot_sweep
 
-    prof = read_plan(args.plan)
+    prof = read_plan(args.plan, args.model)
     prof.model.param(args.param)
     values = parse_range(args.range)
     if not (math.isfinite(args.settle) and args.settle > 0):
         raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
-    if args.param in ("k", "m", "J1", "J2") and (values <= 0).any():
-        raise PlanInputError(f"--range for {args.param} must be > 0, got {args.range!r}")
+    _check_values(prof.model, args.param, values, "--range")
     results = sweep(prof, (args.param, values), args.mode, args.settle)
     out = {
         "plan": args.plan,

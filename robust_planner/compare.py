@@ -608,8 +608,8 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
     values = np.asarray(values, dtype=float)
     if values.ndim != 1 or values.size < 2 or not np.isfinite(values).all():
         raise PlanInputError(f"parameter values must be >= 2 finite numbers, got {values!r}")
-    if model.param(param).is_positive and (values <= 0).any():
-        raise PlanInputError(f"values of {param} must be > 0, got min {values.min():g}")
+    for v in values:
+        model.check_parameter(param, float(v), f"swept value of {param}")
     if duration is None and effort_limit is None:
         raise PlanInputError("compare needs a duration (equal duration) or an effort limit (equal peak), got neither")
     start_a, goal_a = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)

@@ -28,13 +28,14 @@ import yaml
 
 from .errors import ConfigError, ModelError
 from .models import get_model
+from .rest import rest_violation
 from .sensitivity import parse_terms
 from .models.base import Model
 
 if TYPE_CHECKING:
     from .solver import PlanResult
 
-__all__ = ["PlannerConfig", "load_config", "from_parameters", "parse_duration"]
+__all__ = ["PlannerConfig", "load_config", "from_parameters", "parse_duration", "model_ref"]
 
 
 @dataclass(frozen=True)
@@ -92,10 +93,16 @@ class PlannerConfig:
         if self.duration is None:
             if self.effort_limit is None:
                 raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit)")
-            return shortest_duration(self.model, x0, self.goal_state, self.effort_limit,
-                                     robust=self.robust_parameters, parameters=self.parameters, nu=self.nu)
-        return plan(self.model, x0, self.goal_state, self.duration, robust=self.robust_parameters,
-                    effort_limit=self.effort_limit, parameters=self.parameters, nu=self.nu)
+            res = shortest_duration(self.model, x0, self.goal_state, self.effort_limit,
+                                    robust=self.robust_parameters, parameters=self.parameters, nu=self.nu)
+        else:
+            res = plan(self.model, x0, self.goal_state, self.duration, robust=self.robust_parameters,
+                       effort_limit=self.effort_limit, parameters=self.parameters, nu=self.nu)
+        why = None if start is not None else rest_violation(self.model, x0, self.parameters)
+        if why:
+            res.warnings.append(f"the start ({_joint_text(self.model, self.joint_names, self.start_positions)}) "
+                                f"is not a rest state: {why}; the plan starts from it as given")
+        return res
 
     def with_(self, **changes: Any) -> "PlannerConfig":
         """A copy with ``changes`` applied and validated again."""
@@ -104,7 +111,7 @@ class PlannerConfig:
 
     def as_parameters(self) -> dict[str, Any]:
         return {
-            "model": self.model.name,
+            "model": model_ref(self.model),
             "model_parameters": dict(self.parameters),
             "joint_names": list(self.joint_names),
             "start_positions": list(self.start_positions),
@@ -177,8 +184,24 @@ KNOWN_KEYS = {
 }
 
 
-def from_parameters(params: Mapping[str, Any], source: str = "<parameters>") -> PlannerConfig:
-    """Validate a ``ros__parameters`` mapping; :class:`ConfigError` names the key."""
+def _joint_text(model: Model, names: tuple[str, ...], positions: tuple[float, ...]) -> str:
+    """``cart = 1 m, rope = 1 rad`` for error messages."""
+    pos = positions * len(names) if len(positions) == 1 else positions
+    return ", ".join(f"{n} = {q:g} {model.state_units[model.state_index(j.position)]}"
+                     for n, j, q in zip(names, model.joints, pos))
+
+
+def model_ref(model: Model) -> str:
+    """The reference that loads ``model`` again: built-in name, module, or absolute file path."""
+    return model.source.ref if model.source is not None else model.name
+
+
+def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
+                    base_dir: str | Path | None = None) -> PlannerConfig:
+    """Validate a ``ros__parameters`` mapping; :class:`ConfigError` names the key.
+
+    A relative model file path is taken relative to ``base_dir`` (the config file's folder).
+    """
     pre = f"{source}: "
     params = dict(params)
     # ROS flattens nested maps to dotted names: model_parameters.k
@@ -187,21 +210,23 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>") -> 
     if unknown:
         raise ConfigError(pre + f"unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(KNOWN_KEYS))}")
     try:
-        model = get_model(params.get("model", ""))
+        model = get_model(params.get("model", ""), base_dir)
     except ModelError as exc:
         raise ConfigError(pre + str(exc)) from None
-    overrides = dict(params.get("model_parameters") or {})
-    overrides.update(nested)
-    if not isinstance(overrides, dict):
-        raise ConfigError(pre + "model_parameters must be a mapping of name: value")
+    raw_overrides = params.get("model_parameters") or {}
+    if not isinstance(raw_overrides, dict):
+        raise ConfigError(pre + f"model_parameters must be a mapping of name: value, got {str(raw_overrides)[:60]!r}")
+    overrides = {**raw_overrides, **nested}
     values = {}
     for key, val in overrides.items():
         if key not in model.param_names:
             raise ConfigError(pre + f"model {model.name!r} has no parameter {key!r} "
                               f"(parameters: {', '.join(model.param_names)})")
         values[key] = _number(val, f"model_parameters.{key}")
-        if values[key] <= 0:
-            raise ConfigError(pre + f"model_parameters.{key} must be > 0, got {values[key]!r}")
+        try:
+            model.check_parameter(key, values[key], f"model_parameters.{key}")
+        except ModelError as exc:
+            raise ConfigError(pre + str(exc)) from None
     try:
         parameters = model.parameter_values(values)
         joint_names = _names(params.get("joint_names", [j.name for j in model.joints]), "joint_names")
@@ -212,6 +237,8 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>") -> 
         for label, pos in (("start_positions", start), ("goal_positions", goal)):
             if len(pos) not in (1, len(model.joints)):
                 raise ConfigError(f"{label} must have 1 or {len(model.joints)} entries, got {len(pos)}")
+        goal_state = model.rest_state(goal)
+        model.rest_state(start)
         duration = parse_duration(params.get("duration", "auto"))
         robust = _names(params.get("robust_parameters", ""), "robust_parameters")
         parse_terms(model, robust)  # NAME (first order), NAME^2 (second order), NAME@VALUE (plant copy)
@@ -223,6 +250,10 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>") -> 
         effort = params.get("publish_effort", False)
         if not isinstance(effort, bool):
             raise ConfigError(f"publish_effort must be true or false, got {effort!r}")
+        why = rest_violation(model, goal_state, parameters, limit if limit > 0 else None)
+        if why:
+            raise ConfigError(f"goal_positions {_joint_text(model, joint_names, goal)} is not a rest state of "
+                              f"model {model.name!r}: {why}")
     except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
     return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,
@@ -251,9 +282,9 @@ def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     sections = {k: v for k, v in doc.items() if isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict)}
     for key in (node, f"/{node}", "/**"):
         if key in sections:
-            return from_parameters(sections[key]["ros__parameters"], str(path))
+            return from_parameters(sections[key]["ros__parameters"], str(path), path.parent)
     if len(sections) == 1:
-        return from_parameters(next(iter(sections.values()))["ros__parameters"], str(path))
+        return from_parameters(next(iter(sections.values()))["ros__parameters"], str(path), path.parent)
     raise ConfigError(f"{path}: no ros__parameters section for {node!r} (found: {', '.join(map(str, doc)) or 'none'})")
 
 

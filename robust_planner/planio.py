@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ModelError, PlanFileError
-from .models import get_model
+from .models import model_for_record
 from .profile import Profile, Samples
 from .solver import PlanResult
 
@@ -43,6 +43,7 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
     d: dict[str, Any] = {
         "format": PLAN_FORMAT,
         "model": model.name,
+        "model_source": model.source.to_dict() if model.source is not None else None,
         "parameters": res.parameters,
         "robust_parameters": list(res.robust_parameters),
         "duration": res.duration,
@@ -73,6 +74,7 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
             for c in (res.conditions.dropped if res.conditions else [])
         ],
         "continuation_nu": res.continuation,
+        "warnings": list(res.warnings),
         "t": [],
         "states": [],
         "inputs": [],
@@ -116,8 +118,12 @@ def _atomic_write(path: Path, text: str) -> None:
         raise PlanFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
 
 
-def read_plan(path: str | Path) -> Profile:
-    """Load PLAN.json as a :class:`Profile`; clear errors for missing or bad files."""
+def read_plan(path: str | Path, model_file: str | None = None) -> Profile:
+    """Load PLAN.json as a :class:`Profile`; clear errors for missing or bad files.
+
+    A plan made with a built-in model loads it; one made with a user's model file loads it
+    only when ``model_file`` names it (and its content hash matches the plan's record).
+    """
     path = Path(path)
     try:
         data = json.loads(path.read_text())
@@ -125,16 +131,16 @@ def read_plan(path: str | Path) -> Profile:
         raise PlanFileError(f"{path}: cannot read plan: {exc.strerror or exc}") from None
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: not a plan file (invalid JSON at line {exc.lineno})") from None
-    return profile_from_dict(data, str(path))
+    return profile_from_dict(data, str(path), model_file)
 
 
-def profile_from_dict(data: Any, where: str = "<plan>") -> Profile:
+def profile_from_dict(data: Any, where: str = "<plan>", model_file: str | None = None) -> Profile:
     if not isinstance(data, dict) or data.get("format") != PLAN_FORMAT:
         raise PlanFileError(f"{where}: not a robust_planner plan (missing format {PLAN_FORMAT!r})")
     if not data.get("success"):
         raise PlanFileError(f"{where}: the plan failed ({data.get('message', 'no message')}); nothing to evaluate")
     try:
-        model = get_model(data["model"])
+        model = model_for_record(data.get("model"), data.get("model_source"), model_file)
         t = np.asarray(data["t"], dtype=float)
         states = np.asarray(data["states"], dtype=float)
         inputs = np.asarray(data["inputs"], dtype=float)

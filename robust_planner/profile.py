@@ -116,13 +116,10 @@ class Profile:
 
 
 def hold_input(model: Model, x: np.ndarray, parameters: dict[str, float]) -> np.ndarray:
-    """Constant input that keeps ``x`` at rest: least-squares solution of ``f(x, u) = 0``."""
-    nominal = derive(model, (), False)
-    p = np.array([parameters[n] for n in model.param_names])
-    u0 = np.zeros(len(model.inputs))
-    f0 = nominal.F(x, u0, p)
-    G = nominal.F_u(x, u0, p)
-    return np.linalg.lstsq(G, -f0, rcond=None)[0]
+    """Constant input that keeps ``x`` at rest: least-squares solution of ``f(x, u) = 0``, shape (n_u,)."""
+    from .rest import holding_input
+
+    return holding_input(model, x, parameters)[0]
 
 
 @dataclass

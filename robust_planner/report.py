@@ -28,7 +28,7 @@ import numpy as np
 from .bag.reader import BagReader
 from .errors import BagError, PlannerError
 from .evaluation import _energy_fn
-from .models import get_model
+from .models import model_for_record
 from .profile import hold_input
 
 __all__ = ["Move", "find_moves", "analyse", "format_table", "plot_move"]
@@ -172,7 +172,7 @@ def find_moves(bag: str | Path) -> list[Move]:
     return moves
 
 
-def analyse(moves: list[Move], settle: float = 10.0) -> list[Move]:
+def analyse(moves: list[Move], settle: float = 10.0, model_file: str | None = None) -> list[Move]:
     """Fill ``move.result``: peak effort, peak-to-peak per joint and residual energy."""
     for mv in moves:
         res: dict[str, Any] = {"plan": mv.plan_type, "duration": mv.duration}
@@ -189,7 +189,7 @@ def analyse(moves: list[Move], settle: float = 10.0) -> list[Move]:
         res["window_s"] = float(t[win][-1] - t[win][0]) if win.sum() > 1 else 0.0
         res["peak_to_peak"] = {n: float(np.ptp(meas["positions"][win, k])) if win.any() else math.nan
                                for k, n in enumerate(meas["names"])}
-        res["residual_energy"] = _energy(mv, win)
+        res["residual_energy"] = _energy(mv, win, model_file)
         if mv.plant_report:
             res["plant_reported"] = {k: mv.plant_report[k] for k in mv.plant_report
                                      if k == "residual_energy" or k.startswith("peak_to_peak")}
@@ -197,10 +197,10 @@ def analyse(moves: list[Move], settle: float = 10.0) -> list[Move]:
     return moves
 
 
-def _energy(mv: Move, win: np.ndarray) -> float:
+def _energy(mv: Move, win: np.ndarray, model_file: str | None = None) -> float:
     """Median over the window of ``E(x) - E(goal)`` with the plant's parameters."""
     try:
-        model = get_model(mv.model)
+        model = model_for_record(mv.model, None, model_file)  # a bag never makes us import a .py file
     except PlannerError:
         return math.nan
     if not win.any() or len(mv.measured["names"]) != len(model.joints):

@@ -74,8 +74,7 @@ def parse_terms(model: Model, robust: Sequence[str]) -> tuple[Term, ...]:
                 value = float(m.group(3))
             except ValueError:
                 raise ModelError(f"robust term {raw!r}: {m.group(3)!r} is not a number") from None
-            if not (math.isfinite(value) and value > 0):
-                raise ModelError(f"robust term {raw!r}: the copy's {name} must be finite and > 0")
+            model.check_parameter(name, value, f"robust term {raw!r}: the copy's {name}")
             term = Term("copy", name, value)
         else:
             term = Term("second" if m.group(2) else "first", name)

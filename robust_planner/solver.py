@@ -31,7 +31,7 @@ import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 
 from .boundary import ConditionReport, analyse_conditions, confirm_conditions
-from .errors import InfeasibleError, PlanInputError
+from .errors import InfeasibleError, ModelError, PlanInputError
 from .linear import gramian, linearize, lq_solution
 from .models.base import Model
 from .sensitivity import parse_terms
@@ -97,6 +97,9 @@ class PlanResult:
     conditions : ConditionReport
     continuation : list of float
         The ``nu`` values solved in turn.
+    warnings : list of str
+        What the user should know of a successful plan: a start that is not a rest state, a
+        robustness parameter none of whose conditions could be imposed.
     sol : callable or None
         ``sol(t) -> y`` (augmented state and costates), shape (2N, len(t)).
     """
@@ -121,6 +124,7 @@ class PlanResult:
     goal_error: float = math.nan
     conditions: ConditionReport | None = None
     continuation: list[float] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
     sol: Callable[[np.ndarray], np.ndarray] | None = None
     mesh: np.ndarray | None = None
     system: PMPSystem | None = None
@@ -187,7 +191,7 @@ class PlanResult:
             f"{self.model.name}: robust to {rob}, tf={self.duration:.6g} s, "
             f"peak effort={self.peak_effort:.6g} (limit {lim}), cost J={self.cost:.10g}, "
             f"goal error={self.goal_error:.2e}, solve {self.solve_time_s * 1e3:.1f} ms, mesh {self.mesh_size}"
-        )
+        ) + "".join(f"; warning: {w}" for w in self.warnings)
 
 
 def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
@@ -219,7 +223,10 @@ def check_request(
     if not (math.isfinite(nu) and 0 < nu <= 1):
         raise PlanInputError(f"nu must be in (0, 1], got {nu!r}")
     parse_terms(model, robust)
-    params = model.parameter_values(parameters)
+    try:
+        params = model.parameter_values(parameters)
+    except ModelError as exc:
+        raise PlanInputError(str(exc)) from None
     for name, val in params.items():
         if not math.isfinite(val):
             raise PlanInputError(f"parameter {name} must be finite, got {val!r}")

@@ -75,8 +75,10 @@ class Spec:
 
     def check(self, model: Model) -> None:
         model.param(self.param)
-        if not (math.isfinite(self.lo) and math.isfinite(self.hi) and 0 < self.lo <= self.hi):
-            raise PlanInputError(f"spec range must be 0 < LO <= HI, got {self.lo!r}:{self.hi!r}")
+        if not (math.isfinite(self.lo) and math.isfinite(self.hi) and self.lo <= self.hi):
+            raise PlanInputError(f"spec range must be finite with LO <= HI, got {self.lo!r}:{self.hi!r}")
+        for v in (self.lo, self.hi):
+            model.check_parameter(self.param, v, f"spec range value of {self.param}")
         if not (math.isfinite(self.max_energy) and self.max_energy > 0):
             raise PlanInputError(f"spec max energy must be > 0, got {self.max_energy!r}")
         if not (math.isfinite(self.effort_limit) and self.effort_limit > 0):

@@ -170,7 +170,7 @@ def test_findings_say_plainly_where_a_plan_is_robust(ins_torque, ins_position, v
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(param="c"), "has no parameter 'c'"),
-    (dict(values=np.array([0.0, 1.0])), "values of k must be > 0"),
+    (dict(values=np.array([0.0, 1.0])), "value of k must be finite and > 0"),
     (dict(values=np.array([1.0])), ">= 2 finite numbers"),
     (dict(modes=("velocity",)), "mode must be one of torque, position"),
     (dict(duration=None, effort_limit=None), "needs a duration .* or an effort limit"),
@@ -221,7 +221,7 @@ def test_compare_cli_writes_tables_and_plots(tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, match", [
     (["--range", "0.7:1.3"], "range must be LO:HI:N"),
-    (["--range", "0:1.3:3"], "values of k must be > 0"),
+    (["--range", "0:1.3:3"], "value of k must be finite and > 0"),
     (["--param", "c"], "has no parameter 'c'"),
     (["--duration", "-1"], "--duration must be > 0 or 'none'"),
     (["--duration", "none"], "needs a duration"),

@@ -36,7 +36,7 @@ BASE = {"model": "flexible_joint", "duration": "2.0"}
         ({"model": "nope"}, "unknown model 'nope'"),
         ({"model_parameters": {"c": 1.0}}, "has no parameter 'c'"),
         ({"model_parameters": {"k": float("nan")}}, "must be finite"),
-        ({"model_parameters": {"k": -1.0}}, "must be > 0"),
+        ({"model_parameters": {"k": -1.0}}, "k must be finite and > 0"),
         ({"duration": 0}, "finite and > 0"),
         ({"duration": "soon"}, "number of seconds or 'auto'"),
         ({"robust_parameters": "k,k"}, "repeat"),

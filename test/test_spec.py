@@ -14,8 +14,8 @@ from robust_planner.spec import Spec, methods, search, worst_case
 
 @pytest.mark.parametrize("kw, match", [
     (dict(param="c"), "has no parameter 'c'"),
-    (dict(lo=1.3, hi=0.7), "0 < LO <= HI"),
-    (dict(lo=0.0), "0 < LO <= HI"),
+    (dict(lo=1.3, hi=0.7), "LO <= HI"),
+    (dict(lo=0.0), r"value of k must be finite and > 0 \(declared so in model"),
     (dict(max_energy=0.0), "max energy must be > 0"),
     (dict(effort_limit=float("inf")), "effort limit > 0"),
     (dict(mode="speed"), "spec mode must be one of torque, position"),

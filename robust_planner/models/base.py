@@ -14,9 +14,10 @@ holds for every mechanical system driven by forces, torques or accelerations.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import sympy as sp
 
@@ -105,6 +106,8 @@ class Model:
     description: str = ""
     rigid_effort: sp.Expr | None = None
     position_variant: str = ""
+    source: Any = field(default=None, compare=False, repr=False)
+    """:class:`~robust_planner.models.ModelSource`, set by the registry when the model is loaded."""
     _index: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -198,22 +201,51 @@ class Model:
                 f"(parameters: {', '.join(self.param_names)})"
             ) from None
 
+    def domain(self, name: str) -> str:
+        """The domain of parameter ``name`` from its sympy assumptions: ``"> 0"``, ``">= 0"``,
+        ``"< 0"``, ``"<= 0"`` or ``"real"`` (any finite value)."""
+        sym = self.param(name)
+        for attr, text in (("is_positive", "> 0"), ("is_negative", "< 0"), ("is_nonnegative", ">= 0"),
+                           ("is_nonpositive", "<= 0")):
+            if getattr(sym, attr):
+                return text
+        return "real"
+
+    def check_parameter(self, name: str, value: float, where: str | None = None) -> float:
+        """``value`` if it is a finite number in the declared domain of ``name``, else :class:`ModelError`."""
+        label = where or name
+        dom = self.domain(name)
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ModelError(f"{label} must be a number, got {str(value)[:60]!r}") from None
+        ok = math.isfinite(v) and {"> 0": v > 0, "< 0": v < 0, ">= 0": v >= 0, "<= 0": v <= 0}.get(dom, True)
+        if not ok:
+            want = "finite" if dom == "real" else f"finite and {dom} (declared so in model {self.name!r})"
+            raise ModelError(f"{label} must be {want}, got {v!r}")
+        return v
+
     def parameter_values(self, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
         """Nominal parameter values with ``overrides`` applied (checked by name)."""
         values = dict(zip(self.param_names, map(float, self.nominal)))
         for key, val in (overrides or {}).items():
-            self.param(key)
-            values[key] = float(val)
+            values[key] = self.check_parameter(key, val, f"parameter {key}")
         return values
 
     def rest_state(self, positions: Sequence[float]) -> list[float]:
         """State vector at rest with the given joint positions (velocities 0).
 
         ``positions`` has one entry per joint, or a single entry applied to
-        every joint. States that are neither joint position nor velocity are 0.
+        every joint (only when all joint positions share one unit). States that are neither joint position nor velocity are 0.
         """
         pos = list(positions)
-        if len(pos) == 1:
+        if len(pos) == 1 and len(self.joints) > 1:
+            units = {self.state_units[self.state_index(j.position)] for j in self.joints}
+            if len(units) > 1:
+                raise ModelError(
+                    f"one position for the {len(self.joints)} joints of model {self.name!r} is ambiguous (their "
+                    f"units differ); give one per joint: " + ", ".join(
+                        f"{j.name} [{self.state_units[self.state_index(j.position)]}]" for j in self.joints))
             pos = pos * len(self.joints)
         if len(pos) != len(self.joints):
             raise ModelError(

@@ -1,0 +1,75 @@
+"""Rest states of a model: the holding input, and whether a state can be held still.
+
+A state ``x`` is a rest state when every joint velocity is zero and some
+constant input holds it there:
+
+.. math:: f(x, u_h, p) = a(x, p) + G(x, p)\\, u_h = 0,
+
+with ``u_h`` the least-squares solution of ``G u = -a`` (shape (n_u,)). A goal
+must be a rest state, and its holding effort must lie within the effort
+limit; a start need not be (a deflected spring is physically possible).
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .models.base import Model
+from .pmp import derive
+
+__all__ = ["holding_input", "rest_violation"]
+
+REST_TOL = 1e-9
+"""Relative tolerance on ``|f(x, u_h)|`` (scaled by ``1 + |a(x)|``)."""
+
+
+def _rate(unit: str) -> str:
+    """Unit of the time derivative: ``m/s`` -> ``m/s^2``."""
+    return unit[:-2] + "/s^2" if unit.endswith("/s") else f"{unit}/s"
+
+
+def _affine_parts(model: Model, x: np.ndarray, parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """``a(x, p)`` (shape (n,)) and ``G(x, p)`` (shape (n, n_u)) of ``f = a + G u``."""
+    nominal = derive(model, (), False)
+    p = np.array([parameters[n] for n in model.param_names])
+    u0 = np.zeros(len(model.inputs))
+    with np.errstate(all="ignore"):
+        a = np.asarray(nominal.F(x, u0, p), dtype=float).reshape(-1)
+        G = np.asarray(nominal.F_u(x, u0, p), dtype=float).reshape(model.n, len(model.inputs))
+    return a, G
+
+
+def holding_input(model: Model, x: Sequence[float], parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """``(u_h, r)``: the input that best holds ``x`` still (shape (n_u,)) and ``r = f(x, u_h)`` (shape (n,)).
+
+    Both are NaN where the dynamics are not finite at ``x``.
+    """
+    a, G = _affine_parts(model, np.asarray(x, dtype=float), parameters)
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(G))):
+        return np.full(len(model.inputs), np.nan), np.full(model.n, np.nan)
+    u = np.linalg.lstsq(G, -a, rcond=None)[0]
+    return u, a + G @ u
+
+
+def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, float],
+                   effort_limit: float | None = None) -> str | None:
+    """None when ``x`` is a rest state held within ``effort_limit``; otherwise the reason, naming joints."""
+    xx = np.asarray(x, dtype=float)
+    moving = [j.name for j in model.joints if xx[model.state_index(j.velocity)] != 0.0]
+    if moving:
+        return f"joint(s) {', '.join(moving)} not at rest (velocity is not 0)"
+    a, _ = _affine_parts(model, xx, parameters)
+    u, r = holding_input(model, xx, parameters)
+    if not np.all(np.isfinite(r)):
+        return "the dynamics are not finite there"
+    bad = np.flatnonzero(np.abs(r) > REST_TOL * (1.0 + float(np.max(np.abs(a)))))
+    if bad.size:
+        names = {model.state_index(j.velocity): j.name for j in model.joints}
+        parts = [f"{names.get(int(i), model.state_names[int(i)])} would accelerate "
+                 f"(d{model.state_names[int(i)]}/dt = {r[i]:.3g} {_rate(model.state_units[int(i)])})" for i in bad]
+        return f"no {model.effort_input} holds it still: {', '.join(parts)}"
+    e = float(u[model.effort_index])
+    if effort_limit is not None and abs(e) > effort_limit:
+        return f"holding it needs {model.effort_input} = {e:.4g}, beyond the effort limit {effort_limit:g}"
+    return None
