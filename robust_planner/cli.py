@@ -208,7 +208,7 @@ def _optional_number(text: str | None, default: float | None, what: str) -> floa
 def _cmd_compare(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .compare import BAND, run_comparison, statements, to_markdown, effort_trace
+    from .compare import run_comparison, statements, to_markdown, effort_trace
     from .evaluation import parse_range
     from .planio import write_json, write_text
     from .plotting import plot_efforts, plot_residuals
@@ -249,11 +249,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     for c in comps:
         slug = f"{c.basis.replace(' ', '-')}_{c.mode}"
         ok = [m for m in c.metrics if m.duration == m.duration]
-        nv = c.nominal_value
         label = {m.name: f"{m.name}, {m.duration:.3f} s" for m in ok}
         plot_residuals(args.param, values, {label[m.name]: m.residual_energy for m in ok},
                        {label[m.name]: m.peak_to_peak for m in ok}, out / f"residual_{slug}.png",
-                       f"{model.name}, {c.mode} mode, {c.basis}", ((1 - BAND) * nv, (1 + BAND) * nv))
+                       f"{model.name}, {c.mode} mode, {c.basis}", (c.lo, c.hi))
         plot_efforts({label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile},
                      out / f"effort_{slug}.png", f"{model.effort_input} [{unit}]",
                      f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant")

@@ -40,9 +40,7 @@ __all__ = ["SHAPERS", "BASES", "shaper", "natural_frequency", "shaped_profile", 
 
 SHAPERS = ("ZV", "ZVD", "EI")
 BASES = ("equal duration", "equal peak")
-BAND = 0.3          # worst case over +-30 % of the nominal parameter value
-INSENSITIVE = 0.05  # insensitivity: residual peak below 5 % of the move amplitude
-ROBUST_BAND = 0.2  # "robust in a mode": the insensitivity range covers +-20 %
+INSENSITIVE = 0.05  # insensitivity: every joint's residual peak below 5 % of its excursion during the move
 
 
 def shaper(kind: str, omega: float, vtol: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
@@ -237,11 +235,12 @@ class CommandMetrics:
         Per parameter value: residual energy, and the largest peak-to-peak
         and peak residual over the joints.
     worst_energy, worst_at, worst_peak_to_peak : float
-        Worst case over ``[0.7, 1.3] x`` the nominal value (grid points in
-        the band plus both ends).
+        Worst case over the requested values (the whole ``--range``).
     insensitivity : (float, float) or None
         Contiguous parameter range around the nominal value where the peak
-        residual stays below 5 % of the move amplitude (edges interpolated).
+        residual of every joint stays below 5 % of that joint's largest
+        excursion from the goal during the planned move, each joint in its
+        own unit (edges interpolated).
     """
 
     name: str
@@ -419,13 +418,15 @@ def _sets(robust: tuple[str, ...] | Sequence[tuple[str, ...]]) -> list[tuple[str
     return [tuple(r) for r in robust]
 
 
-def _band(values: np.ndarray, nominal_value: float) -> np.ndarray:
-    lo, hi = (1 - BAND) * nominal_value, (1 + BAND) * nominal_value
-    inner = values[(values >= lo - 1e-12) & (values <= hi + 1e-12)]
-    return np.unique(np.concatenate([[lo, hi], inner]))
+def _excursions(prof: Profile) -> dict[str, float]:
+    """Per joint: the largest ``|q_j(t) - q_j(goal)|`` of the planned move (the joint's own unit)."""
+    model = prof.model
+    x = prof.x(np.linspace(0.0, prof.duration, 2001))
+    return {j.name: float(np.max(np.abs(x[:, model.state_index(j.position)] - prof.goal[model.state_index(j.position)])))
+            for j in model.joints}
 
 
-def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray, amplitude: float,
+def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray,
                      settle: float = 10.0) -> list[CommandMetrics]:
     """Residual energy and vibration of every command over ``values`` of ``param``.
 
@@ -435,8 +436,6 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
     param : str
     values : ndarray, shape (N,)
         Plant values of ``param``.
-    amplitude : float
-        Move amplitude (largest joint displacement), for the insensitivity threshold.
     settle : float
         Settle window after ``tf`` (s).
     """
@@ -458,16 +457,17 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
             return cache[key]
 
         runs = [run(v) for v in values]
-        band = {float(v): run(v) for v in _band(values, nominal_value)}
-        worst = max(band.values(), key=lambda r: r.residual_energy)
+        worst = max(runs, key=lambda r: r.residual_energy)
         peak, cost = _peak(prof, cmd.mode)
         peaks = np.array([max(r.peak.values()) for r in runs])
+        scale = {j: e for j, e in _excursions(prof).items() if e > 0}
+        relative = np.array([max(r.peak[j] / e for j, e in scale.items()) for r in runs]) if scale else peaks
         out.append(CommandMetrics(
             cmd.name, cmd.mode, prof.duration, peak, cost, list(map(float, values)),
             [r.residual_energy for r in runs], [max(r.peak_to_peak.values()) for r in runs], peaks.tolist(),
             worst.residual_energy, worst.parameters[param],
-            max(max(r.peak_to_peak.values()) for r in band.values()),
-            _insensitive(values, peaks, INSENSITIVE * amplitude, nominal_value), cmd.note))
+            max(max(r.peak_to_peak.values()) for r in runs),
+            _insensitive(values, relative, INSENSITIVE, nominal_value), cmd.note))
     return out
 
 
@@ -516,17 +516,33 @@ class Comparison:
     metrics: list[CommandMetrics]
     commands: list[Command] = field(repr=False, default_factory=list)
 
+    @property
+    def lo(self) -> float:
+        """Lowest plant value of the requested range."""
+        return float(min(self.metrics[0].values))
+
+    @property
+    def hi(self) -> float:
+        """Highest plant value of the requested range."""
+        return float(max(self.metrics[0].values))
+
+    @property
+    def range_text(self) -> str:
+        """``k in [0.7, 1.3]``: the requested range, as every finding states it."""
+        return f"{self.param} in [{self.lo:g}, {self.hi:g}]"
+
     def metric(self, name: str) -> CommandMetrics:
         return next(m for m in self.metrics if m.name == name)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"model": self.model, "param": self.param, "nominal_value": self.nominal_value, "mode": self.mode,
+        return {"model": self.model, "param": self.param, "nominal_value": self.nominal_value,
+                "range": [self.lo, self.hi], "mode": self.mode,
                 "basis": self.basis, "target": self.target, "commands": [m.to_dict() for m in self.metrics]}
 
 
-def _robust(m: CommandMetrics, nominal_value: float) -> bool:
-    lo, hi = (1 - ROBUST_BAND) * nominal_value, (1 + ROBUST_BAND) * nominal_value
-    return m.insensitivity is not None and m.insensitivity[0] <= lo and m.insensitivity[1] >= hi
+def _robust(m: CommandMetrics, c: Comparison) -> bool:
+    """Robust in a mode: the insensitivity range covers the whole requested range."""
+    return m.insensitivity is not None and m.insensitivity[0] <= c.lo + 1e-12 and m.insensitivity[1] >= c.hi - 1e-12
 
 
 def _ins(m: CommandMetrics) -> str:
@@ -536,8 +552,10 @@ def _ins(m: CommandMetrics) -> str:
 def statements(comparisons: Sequence[Comparison]) -> list[str]:
     """Plain findings: which plans are robust in which execution mode, and how they stand against the shapers.
 
-    A command is called robust in a mode when its 5 % insensitivity range
-    covers +-20 % of the nominal parameter value.
+    Every finding is about the requested range (``Comparison.range_text``), with the numbers of the
+    tables. A command is called robust in a mode when its 5 % insensitivity range (per joint, in its
+    own unit) covers the whole requested range; every command that could be built gets that verdict in
+    every mode compared.
     """
     out: list[str] = []
     by = {(c.basis, c.mode): c for c in comparisons}
@@ -547,11 +565,21 @@ def statements(comparisons: Sequence[Comparison]) -> list[str]:
                 continue
             for s in c.metrics:
                 if s.name in SHAPERS and math.isfinite(s.worst_energy):
-                    better = s.worst_energy / m.worst_energy
+                    better = s.worst_energy / m.worst_energy if m.worst_energy > 0 else math.inf
                     verdict = "beats" if better > 1 else "loses to"
-                    out.append(f"{basis}, {mode} mode: {m.name} {verdict} {s.name} by {max(better, 1 / better):.2f}x "
-                               f"in worst-case residual energy over +-30 % {c.param} ({m.worst_energy:.3g} vs "
+                    factor = max(better, 1 / better) if better > 0 else math.inf
+                    out.append(f"{basis}, {mode} mode: {m.name} {verdict} {s.name} by {factor:.2f}x "
+                               f"in worst-case residual energy over {c.range_text} ({m.worst_energy:.3g} vs "
                                f"{s.worst_energy:.3g}; {m.duration:.3f} s vs {s.duration:.3f} s)")
+    for (basis, mode), c in by.items():
+        for m in c.metrics:
+            if not math.isfinite(m.worst_energy):
+                out.append(f"{basis}, {mode} mode: {m.name} has no verdict: it could not be built ({m.note})")
+                continue
+            verdict = "robust" if _robust(m, c) else "NOT robust"
+            out.append(f"{basis}, {mode} mode: {m.name} ({m.duration:.3f} s) is {verdict} over {c.range_text}: "
+                       f"5 % insensitivity {_ins(m)}, worst-case residual energy {m.worst_energy:.3g} "
+                       f"at {c.param} = {m.worst_at:g}")
     for basis in BASES:
         if (basis, "torque") not in by or (basis, "position") not in by:
             continue
@@ -560,13 +588,13 @@ def statements(comparisons: Sequence[Comparison]) -> list[str]:
             mp = cp.metric(m.name)
             if m.name in SHAPERS or not (math.isfinite(m.worst_energy) and math.isfinite(mp.worst_energy)):
                 continue
-            rt, rp = _robust(m, ct.nominal_value), _robust(mp, cp.nominal_value)
+            rt, rp = _robust(m, ct), _robust(mp, cp)
             how = {(True, True): "robust in both modes", (False, False): "robust in neither mode",
                    (True, False): "robust in torque mode but NOT in position mode",
                    (False, True): "robust in position mode but NOT in torque mode"}[(rt, rp)]
-            out.append(f"{basis}: {m.name} ({m.duration:.3f} s) is {how}: 5 % insensitivity {ct.param} "
+            out.append(f"{basis}: {m.name} ({m.duration:.3f} s) is {how} over {ct.range_text}: 5 % insensitivity "
                        f"{_ins(m)} in torque mode, {_ins(mp)} in position mode; worst-case residual energy "
-                       f"over +-30 % {m.worst_energy:.3g} and {mp.worst_energy:.3g}")
+                       f"{m.worst_energy:.3g} and {mp.worst_energy:.3g}")
     return out
 
 
@@ -613,8 +641,6 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
     if duration is None and effort_limit is None:
         raise PlanInputError("compare needs a duration (equal duration) or an effort limit (equal peak), got neither")
     start_a, goal_a = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    amplitude = max(abs(goal_a[model.state_index(j.position)] - start_a[model.state_index(j.position)])
-                    for j in model.joints)
     plans = _Plans(model, start_a, goal_a, params)
     out = []
     for basis, dur in (("equal duration", duration), ("equal peak", None)):
@@ -622,7 +648,7 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
             continue
         for mode in modes:
             cmds = build_commands(plans, robust, mode, dur, effort_limit)
-            metrics = compare_commands(cmds, param, values, amplitude, settle)
+            metrics = compare_commands(cmds, param, values, settle)
             target = float(duration) if dur is not None else float(effort_limit)  # type: ignore[arg-type]
             out.append(Comparison(model.name, param, params[param], mode, basis, target, metrics, cmds))
     return out
@@ -638,9 +664,9 @@ def to_markdown(comparisons: Sequence[Comparison], findings: Sequence[str], titl
     for c in comparisons:
         what = f"{c.target:g} s" if c.basis == "equal duration" else f"peak effort {c.target:g}"
         lines += [f"## {c.model}, {c.mode} mode, {c.basis} ({what})", "",
-                  f"Worst case over {c.param} in [{(1 - BAND) * c.nominal_value:g}, {(1 + BAND) * c.nominal_value:g}]; "
-                  f"insensitivity: {c.param} range where the peak residual stays below "
-                  f"{INSENSITIVE * 100:g} % of the move amplitude.", "",
+                  f"Worst case over the requested range, {c.range_text}; "
+                  f"insensitivity: {c.param} range where every joint's peak residual stays below "
+                  f"{INSENSITIVE * 100:g} % of its largest excursion during the move (each in its own unit).", "",
                   "| command | duration [s] | peak effort | cost ∫u²/2 dt | worst residual energy | at "
                   f"{c.param} | worst p2p | insensitivity | width | note |",
                   "|---|---|---|---|---|---|---|---|---|---|"]

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Callable
 
 from . import isolate_dds
@@ -12,12 +13,52 @@ import rclpy  # noqa: E402
 from rcl_interfaces.msg import FloatingPointRange  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-__all__ = ["fp_range", "run_node"]
+__all__ = ["fp_range", "run_node", "declare_model_parameters", "model_base_dir"]
 
 
 def fp_range(lo: float, hi: float) -> list[FloatingPointRange]:
     """``floating_point_range`` of a ParameterDescriptor: ``[lo, hi]``, any step."""
     return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+def model_base_dir(node_name: str, model: str, argv: list[str] | None = None) -> str | None:
+    """The folder a relative model file path is relative to: that of the ``--params-file`` that sets it.
+
+    A node's parameters do not say which file they came from, so the ``--params-file`` arguments
+    of the command line are read again; None (the working directory) when none of them sets ``model``.
+    """
+    import yaml
+
+    args = list(sys.argv if argv is None else argv)
+    files = [args[i + 1] for i, a in enumerate(args[:-1]) if a == "--params-file"]
+    for f in reversed(files):  # the last file wins, as for the parameters themselves
+        try:
+            doc = yaml.safe_load(Path(f).read_text())
+        except (OSError, UnicodeDecodeError, yaml.YAMLError):
+            continue
+        if not isinstance(doc, dict):
+            continue
+        for key in (node_name, f"/{node_name}", "/**"):
+            section = doc.get(key)
+            params = section.get("ros__parameters") if isinstance(section, dict) else None
+            if isinstance(params, dict) and params.get("model") == model:
+                return str(Path(f).absolute().parent)
+    return None
+
+
+def declare_model_parameters(node: Node, model, role: str) -> None:  # type: ignore[no-untyped-def]
+    """Declare ``model_parameters.NAME`` for every parameter of ``model`` (nominal value as default).
+
+    The domain comes from the model's declaration (sympy ``positive=True`` and so on) and is checked
+    by the node's config validation, which gives the reason on a rejected set.
+    """
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
+        dom = model.domain(name)
+        node.declare_parameter(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
+            description=f"{role} {name} ({unit})", read_only=role.startswith("true"),
+            additional_constraints="any finite value" if dom == "real" else f"finite and {dom} (model {model.name})"))
 
 
 def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None:

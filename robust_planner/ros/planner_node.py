@@ -37,7 +37,7 @@ from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
 from ..errors import PlannerError  # noqa: E402
 from ..profile import sample  # noqa: E402
 from ..solver import PlanResult  # noqa: E402
-from .common import fp_range, run_node  # noqa: E402
+from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
 from .messages import samples_to_trajectory  # noqa: E402
 
 __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
@@ -60,14 +60,12 @@ class PlannerNode(Node):
             description="plant model (built-in name, module or .py file)", read_only=True))
         model_name = self.get_parameter("model").value
         try:
-            from ..models import get_model
-            model = get_model(model_name)
+            from ..models import get_model, resolve_model_ref
+            self._model_ref = resolve_model_ref(model_name, model_base_dir("planner_node", model_name))
+            model = get_model(self._model_ref)
         except PlannerError as exc:
             raise SystemExit(f"planner_node: {exc}") from None
-        for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
-            d(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
-                description=f"model parameter {name} ({unit}) the plan assumes",
-                floating_point_range=fp_range(1e-9, 1e9)))
+        declare_model_parameters(self, model, "model parameter the plan assumes:")
         d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
             description="joint names, in the model's joint order", read_only=True))
         d("start_positions", [0.0], ParameterDescriptor(
@@ -112,7 +110,9 @@ class PlannerNode(Node):
 
     # --- parameters ------------------------------------------------------------
     def _current(self) -> dict[str, Any]:
-        return {name: p.value for name, p in self._parameters.items() if _ours(name)}
+        values = {name: p.value for name, p in self._parameters.items() if _ours(name)}
+        values["model"] = self._model_ref  # read-only; a relative file path resolved once at start
+        return values
 
     def _read_config(self, changes: dict[str, Any] | None = None) -> PlannerConfig:
         values = {**self._current(), **(changes or {})}

@@ -39,7 +39,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from ..errors import PlannerError  # noqa: E402
 from ..models import get_model  # noqa: E402
 from ..plant import MoveReport, PlantSimulator  # noqa: E402
-from .common import fp_range, run_node  # noqa: E402
+from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
 from .messages import trajectory_to_move  # noqa: E402
 from .planner_node import TRAJECTORY_QOS  # noqa: E402
 
@@ -52,13 +52,11 @@ class PlantNode(Node):
         d = self.declare_parameter
         d("model", "flexible_joint", ParameterDescriptor(description="plant model", read_only=True))
         try:
-            self._model = model = get_model(self.get_parameter("model").value)
+            name = self.get_parameter("model").value
+            self._model = model = get_model(name, model_base_dir("plant_node", name))
         except PlannerError as exc:
             raise SystemExit(f"plant_node: {exc}") from None
-        for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
-            d(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
-                description=f"true plant parameter {name} ({unit})", read_only=True,
-                floating_point_range=fp_range(1e-9, 1e9)))
+        declare_model_parameters(self, model, "true plant parameter")
         d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
             description="joint names in /joint_states", read_only=True))
         d("start_positions", [0.1], ParameterDescriptor(
@@ -77,7 +75,10 @@ class PlantNode(Node):
             description="settle window after a move for the residual (s)", floating_point_range=fp_range(0.01, 600.0)))
         self.add_on_set_parameters_callback(self._on_set)
         gp = self.get_parameter
-        params = {n: gp(f"model_parameters.{n}").value for n in model.param_names}
+        try:
+            params = model.parameter_values({n: gp(f"model_parameters.{n}").value for n in model.param_names})
+        except PlannerError as exc:
+            raise SystemExit(f"plant_node: model_parameters: {exc}") from None
         self._names = list(gp("joint_names").value)
         if len(self._names) != len(model.joints):
             raise SystemExit(f"plant_node: joint_names must have {len(model.joints)} entries")
