@@ -184,19 +184,24 @@ def analyse_conditions(
 
 
 def confirm_conditions(report: ConditionReport, z_end: np.ndarray, z_target: np.ndarray,
-                       tol: float = 1e-6) -> ConditionReport:
+                       tol: float = 1e-6, z_scale: np.ndarray | None = None,
+                       rel_tol: float = 1e-3) -> ConditionReport:
     """Re-classify the dropped conditions with the values the solved plan reached.
 
     The prediction of :func:`analyse_conditions` is exact for the linearised
     plant; on the nonlinear plant a dropped condition is reported redundant
-    only if the plan meets it to ``tol`` anyway, unreachable otherwise, with
-    the value it reached.
+    when the plan meets it anyway: to ``tol``, or to ``rel_tol`` times
+    ``z_scale[i]``, the largest ``|z_i(t)|`` during the move (shape (N,)), since
+    a sensitivity that swings to 0.1 and ends at 1e-5 is met for every
+    practical purpose. Only a condition missed beyond that is unreachable,
+    with the value it reached.
     """
     out = []
     for d in report.dropped:
         miss = float(z_end[d.index] - z_target[d.index])
         expr = _format_combination(d.combination)
-        if abs(miss) <= tol:
+        limit = max(tol, rel_tol * float(z_scale[d.index])) if z_scale is not None else tol
+        if abs(miss) <= limit:
             kind = "redundant"
             reason = (f"{d.name}(tf) = {z_target[d.index]:g} is implied by the other conditions "
                       f"({expr} cannot be changed by the input); the plan meets it to {abs(miss):.1e}")

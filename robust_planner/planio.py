@@ -75,6 +75,7 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
         ],
         "continuation_nu": res.continuation,
         "warnings": list(res.warnings),
+        "robustness_not_imposed": list(res.not_imposed),
         "t": [],
         "states": [],
         "inputs": [],

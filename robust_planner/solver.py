@@ -100,6 +100,8 @@ class PlanResult:
     warnings : list of str
         What the user should know of a successful plan: a start that is not a rest state, a
         robustness parameter none of whose conditions could be imposed.
+    not_imposed : list of str
+        The robustness terms none of whose end conditions could be imposed (they add nothing).
     sol : callable or None
         ``sol(t) -> y`` (augmented state and costates), shape (2N, len(t)).
     """
@@ -125,6 +127,7 @@ class PlanResult:
     conditions: ConditionReport | None = None
     continuation: list[float] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    not_imposed: list[str] = field(default_factory=list)
     sol: Callable[[np.ndarray], np.ndarray] | None = None
     mesh: np.ndarray | None = None
     system: PMPSystem | None = None
@@ -407,7 +410,10 @@ def plan(
         res.solve_time_s = time.perf_counter() - t_start
         return res
     res.sol = sol.sol
-    res.conditions = report = confirm_conditions(report, sol.y[:N, -1], zf)
+    res.conditions = report = confirm_conditions(report, sol.y[:N, -1], zf, z_scale=_block_scale(free, sol.y[:N]))
+    res.not_imposed = _not_imposed(free, report.keep)
+    res.warnings += [f"robustness to {label} was not added: none of its end conditions could be imposed "
+                     "(each is implied by the others or out of reach of the input)" for label in res.not_imposed]
     res.mesh = sol.x
     res.mesh_size = int(sol.x.size)
     res.max_bc_residual = float(np.max(np.abs(bc(sol.y[:, 0], sol.y[:, -1]))))
@@ -430,6 +436,25 @@ def plan(
         )
     res.solve_time_s = time.perf_counter() - t_start
     return res
+
+
+def _block_scale(system: PMPSystem, z: np.ndarray) -> np.ndarray:
+    """Per augmented state (shape (N,)): the largest ``|z_j(t)|`` of its robustness term's block
+    during the move (of the state itself for the model's states), from ``z`` of shape (N, K)."""
+    peak = np.max(np.abs(z), axis=1)
+    scale = peak.copy()
+    blocks = sorted(system.aug.blocks, key=lambda b: b.start)
+    ends = [b.start for b in blocks[1:]] + [system.N]
+    for b, end in zip(blocks, ends):
+        scale[b.start:end] = peak[b.start:end].max()
+    return scale
+
+
+def _not_imposed(system: PMPSystem, keep: np.ndarray) -> list[str]:
+    """Labels of the robustness terms none of whose end conditions is imposed."""
+    blocks = sorted(system.aug.blocks, key=lambda b: b.start)
+    ends = [b.start for b in blocks[1:]] + [system.N]
+    return [b.term.label for b, end in zip(blocks, ends) if not keep[b.start:end].any()]
 
 
 def _cluster_mesh(
