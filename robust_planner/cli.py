@@ -465,8 +465,31 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: options whose value may start with "-" (a negative number, range or list): "--range -1:1:3"
+_SIGNED_VALUES = {"--range", "--spec-range", "--start", "--goal", "--set", "--effort-limit", "--duration",
+                  "--start-offset", "--rate"}
+
+
+def _join_signed_values(argv: Sequence[str]) -> list[str]:
+    """``--range -1:1:3`` -> ``--range=-1:1:3``, which argparse would otherwise read as an unknown option."""
+    out: list[str] = []
+    it = iter(argv)
+    for a in it:
+        if a in _SIGNED_VALUES:
+            nxt = next(it, None)
+            if nxt is None:
+                out.append(a)
+            elif nxt.startswith("-") and not nxt.startswith("--"):
+                out.append(f"{a}={nxt}")
+            else:
+                out += [a, nxt]
+        else:
+            out.append(a)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _build_parser().parse_args(argv)
+    args = _build_parser().parse_args(_join_signed_values(sys.argv[1:] if argv is None else argv))
     try:
         if args.command == "plan":
             return _cmd_plan(args)
