@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.integration  # separate processes over DDS
+
 from conftest import wait_for
 from robust_planner.ros import isolate_dds
 

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.integration  # separate processes over DDS
+
 from conftest import wait_for
 from robust_planner.ros import isolate_dds
 
