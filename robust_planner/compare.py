@@ -18,6 +18,7 @@ actuated joint is imposed, ``M - G M_v / G_v``.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -239,8 +240,9 @@ class CommandMetrics:
     insensitivity : (float, float) or None
         Contiguous parameter range around the nominal value where the peak
         residual of every joint stays below 5 % of that joint's largest
-        excursion from the goal during the planned move, each joint in its
-        own unit (edges interpolated).
+        excursion from the goal during the nominal plan's move (the same
+        yardstick for every command), each joint in its own unit (edges
+        interpolated).
     """
 
     name: str
@@ -343,7 +345,9 @@ class _Plans:
         """Robust plan of the position-drive variant, as a plan of the torque model."""
         key = ("position", robust, duration, limit)
         if key not in self.memo:
-            pm = get_model(self.model.position_variant)
+            src = self.model.source
+            here = Path(src.ref).parent if src is not None and src.kind == "file" else None
+            pm = get_model(self.model.position_variant, here)  # a variant file sits beside its model
             pp = {n: self.params[n] for n in pm.param_names if n in self.params}
 
             def make(T: float) -> Profile:
@@ -440,6 +444,10 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
         Settle window after ``tf`` (s).
     """
     out = []
+    # one yardstick per joint for every command: the excursions of the nominal plan (or the first command)
+    built = [c for c in commands if c.profile is not None]
+    reference = next((c for c in built if c.name == "nominal"), built[0] if built else None)
+    scale = {j: e for j, e in _excursions(reference.profile).items() if e > 0} if reference else {}
     for cmd in commands:
         nan = [math.nan] * len(values)
         if cmd.profile is None:
@@ -460,7 +468,6 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
         worst = max(runs, key=lambda r: r.residual_energy)
         peak, cost = _peak(prof, cmd.mode)
         peaks = np.array([max(r.peak.values()) for r in runs])
-        scale = {j: e for j, e in _excursions(prof).items() if e > 0}
         relative = np.array([max(r.peak[j] / e for j, e in scale.items()) for r in runs]) if scale else peaks
         out.append(CommandMetrics(
             cmd.name, cmd.mode, prof.duration, peak, cost, list(map(float, values)),

@@ -12,7 +12,7 @@ its frequency set by the rope length ``L`` (the usual uncertain parameter).
 """
 import sympy as sp
 
-from robust_planner.models.base import Joint, Model
+from robust_planner.models.base import A_REF, Joint, Model
 
 x, th, v, w, F = sp.symbols("x theta v omega F", real=True)
 M, m, L, g = sp.symbols("M m L g", positive=True)
@@ -35,4 +35,5 @@ MODEL = Model(
     effort_input="F",
     energy=(M + m) * v**2 / 2 + m * L * v * w * sp.cos(th) + m * L**2 * w**2 / 2 + m * g * L * (1 - sp.cos(th)),
     description="gantry crane: cart force F, load on a rope of length L",
+    rigid_effort=(M + m) * A_REF,  # cart and load moved as one body: the command input shapers convolve
 )
