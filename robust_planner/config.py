@@ -15,6 +15,10 @@ A config file is standard ROS 2 parameter YAML::
         smoothing_nu: 1.0e-9
         sample_period: 0.004
         publish_effort: false
+        start_from: measured       # planner node: start at the measured /joint_states, or "parameter"
+        joint_states_topic: /joint_states
+        max_state_age: 0.5         # s: an older measurement is refused
+        start_delay: 0.0           # s: plan for a start this long after the measurement (stamped)
 """
 from __future__ import annotations
 
@@ -58,6 +62,15 @@ class PlannerConfig:
     sample_period : float
         Output sample period (s).
     publish_effort : bool
+    start_from : {"measured", "parameter"}
+        Planner node: start ``~/plan`` at the latest measured state (positions and velocities), or at
+        ``start_positions`` at rest. The command line always plans from ``start_positions``.
+    joint_states_topic : str
+    max_state_age : float
+        (s) Oldest accepted measurement.
+    start_delay : float
+        (s) The plan starts this long after the measurement's stamp: the measured state is
+        predicted forward on the model (holding effort) and the trajectory's ``header.stamp`` says when.
     """
 
     model: Model
@@ -71,6 +84,10 @@ class PlannerConfig:
     nu: float = 1e-9
     sample_period: float = 0.004
     publish_effort: bool = False
+    start_from: str = "measured"
+    joint_states_topic: str = "/joint_states"
+    max_state_age: float = 0.5
+    start_delay: float = 0.0
     source: str = field(default="<parameters>", compare=False)
 
     @property
@@ -122,6 +139,10 @@ class PlannerConfig:
             "smoothing_nu": self.nu,
             "sample_period": self.sample_period,
             "publish_effort": self.publish_effort,
+            "start_from": self.start_from,
+            "joint_states_topic": self.joint_states_topic,
+            "max_state_age": self.max_state_age,
+            "start_delay": self.start_delay,
         }
 
 
@@ -181,6 +202,7 @@ def _names(value: Any, where: str) -> tuple[str, ...]:
 KNOWN_KEYS = {
     "model", "model_parameters", "joint_names", "start_positions", "goal_positions", "duration",
     "robust_parameters", "effort_limit", "smoothing_nu", "sample_period", "publish_effort",
+    "start_from", "joint_states_topic", "max_state_age", "start_delay",
 }
 
 
@@ -250,6 +272,16 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         effort = params.get("publish_effort", False)
         if not isinstance(effort, bool):
             raise ConfigError(f"publish_effort must be true or false, got {effort!r}")
+        start_from = params.get("start_from", "measured")
+        if start_from not in ("measured", "parameter"):
+            raise ConfigError(f"start_from must be 'measured' or 'parameter', got {str(start_from)[:60]!r}")
+        topic = params.get("joint_states_topic", "/joint_states")
+        if not (isinstance(topic, str) and topic.startswith("/") and len(topic) > 1):
+            raise ConfigError(f"joint_states_topic must be an absolute topic name, got {str(topic)[:60]!r}")
+        age = _number(params.get("max_state_age", 0.5), "max_state_age", positive=True, allow_zero=False)
+        delay = _number(params.get("start_delay", 0.0), "start_delay", positive=True)
+        if age > 60 or delay > 60:
+            raise ConfigError(f"max_state_age and start_delay must be <= 60 s, got {age:g} and {delay:g}")
         why = rest_violation(model, goal_state, parameters, limit if limit > 0 else None)
         if why:
             raise ConfigError(f"goal_positions {_joint_text(model, joint_names, goal)} is not a rest state of "
@@ -257,7 +289,7 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
     except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
     return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,
-                         limit if limit > 0 else None, nu, period, effort, source)
+                         limit if limit > 0 else None, nu, period, effort, start_from, topic, age, delay, source)
 
 
 def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:

@@ -127,8 +127,11 @@ class Samples:
     """A plan sampled at a fixed period for controllers and PLCs.
 
     The duration is snapped up to a whole number of periods; samples past
-    ``tf`` hold the goal at rest (zero velocity and acceleration, holding
-    effort). The last velocity is exactly zero.
+    ``tf``, and always the last one (also when ``tf`` is a whole number of
+    periods), hold the goal at rest: goal position, zero velocity and
+    acceleration, and the model's holding effort at the goal (0 for the
+    built-in models). A controller that holds the last point after the end
+    (ros2_control's JTC does) then applies exactly what the joint needs.
 
     Attributes
     ----------
@@ -161,12 +164,12 @@ def sample(profile: Profile, period: float, joint_names: list[str] | None = None
     acc = profile.accelerations(t)
     eff = profile.u_many(t)[:, model.effort_index]
     after = t > profile.duration
+    after[-1] = True  # the last point is the rest state a controller holds, whatever tf is against the period
     u_hold = hold_input(model, profile.goal, profile.parameters)[model.effort_index]
     eff[after] = u_hold
     goal_pos = np.array([profile.goal[model.state_index(j.position)] for j in model.joints])
     pos[after] = goal_pos
     vel[after] = 0.0
     acc[after] = 0.0
-    vel[-1] = 0.0
     names = joint_names or [j.name for j in model.joints]
     return Samples(t, list(names), pos, vel, acc, eff)

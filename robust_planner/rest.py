@@ -18,7 +18,7 @@ import numpy as np
 from .models.base import Model
 from .pmp import derive
 
-__all__ = ["holding_input", "rest_violation"]
+__all__ = ["holding_input", "rest_violation", "coast"]
 
 REST_TOL = 1e-9
 """Relative tolerance on ``|f(x, u_h)|`` (scaled by ``1 + |a(x)|``)."""
@@ -73,3 +73,26 @@ def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, fl
     if effort_limit is not None and abs(e) > effort_limit:
         return f"holding it needs {model.effort_input} = {e:.4g}, beyond the effort limit {effort_limit:g}"
     return None
+
+
+def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], duration: float) -> np.ndarray:
+    """``x(duration)`` from ``x0`` (shape (n,)) under the constant effort that would hold ``x0``'s joint
+    positions at rest: what a controller holding its last point does while the next plan is computed.
+
+    Used to predict a measured state forward to the planned start time.
+    """
+    from scipy.integrate import solve_ivp
+
+    xx = np.asarray(x0, dtype=float)
+    if duration <= 0:
+        return xx.copy()
+    rest = xx.copy()
+    for j in model.joints:
+        rest[model.state_index(j.velocity)] = 0.0
+    u, _ = holding_input(model, rest, parameters)
+    u = np.nan_to_num(u)
+    nominal = derive(model, (), False)
+    p = np.array([parameters[n] for n in model.param_names])
+    sol = solve_ivp(lambda _t, x: nominal.F(x, u, p), (0.0, float(duration)), xx, method="DOP853",
+                    rtol=1e-10, atol=1e-12)
+    return sol.y[:, -1]

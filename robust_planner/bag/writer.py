@@ -36,6 +36,9 @@ __all__ = ["INDEXES", "BagWriter", "TopicInfo", "default_qos", "metadata_dict", 
 
 METADATA_VERSION = 9
 DEFAULT_CHUNK = 256 * 1024
+_SUMMARY_MARGIN = 4096  # statistics, chunk indexes and the rosbag2 metadata record of a file's summary
+_MESSAGE_OVERHEAD = 31 + 16  # MCAP message record (opcode, length, channel, sequence, two times) + its index entry
+
 #: Chunk, message and metadata indexes; no attachment index group (we write no attachments, and an
 #: empty group's summary offset is flagged by MCAP validators).
 INDEXES = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
@@ -104,6 +107,8 @@ class _File:
     start: int | None = None
     end: int = 0
     count: int = 0
+    pending: int = 0  # bytes of messages in the open (unwritten) chunk, uncompressed: a bound on its size
+    head: int = 0  # bytes before the first chunk (header, schemas, channels): the summary repeats them
 
 
 def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -158,7 +163,10 @@ class BagWriter:
         The bag folder; its parent must exist. An existing bag is refused
         unless ``overwrite`` (then its bag files are removed first).
     max_bytes : int, optional
-        Split to a new file once the current one holds at least this many bytes.
+        Split to a new file before the current one could exceed this many bytes: what is on disk,
+        the open chunk counted uncompressed, the next message and an estimate of the summary. A file
+        stays within ``max_bytes`` plus at most one chunk (``chunk_size``), the bound rosbag2
+        documents; a single message larger than that gets a file of its own.
     max_duration : float, optional
         Split once the current file spans this many seconds of log time.
     chunk_size : int
@@ -253,15 +261,22 @@ class BagWriter:
                 raise BagError(f"topic {topic!r} was not added to {self.folder}")
             f = self._file
             assert f is not None
-            if f.count and ((self.max_bytes and f.stream.tell() >= self.max_bytes) or
+            size = len(data) + _MESSAGE_OVERHEAD
+            # split before the file could pass max_bytes: what is on disk, plus the open chunk, plus this message
+            if not f.count:
+                f.head = f.stream.tell()
+            summary = f.head + _SUMMARY_MARGIN
+            if f.count and ((self.max_bytes and f.stream.tell() + f.pending + size + summary > self.max_bytes) or
                             (self.max_duration and f.start is not None and
                              log_time - f.start >= self.max_duration * 1e9)):
                 self._close_file()
                 self._open_file()
                 f = self._file
                 assert f is not None
+            before = f.stream.tell()
             f.writer.add_message(f.channels[topic], log_time, data,
                                  log_time if publish_time is None else publish_time, sequence)
+            f.pending = 0 if f.stream.tell() != before else f.pending + size
             f.start = log_time if f.start is None else min(f.start, log_time)
             f.end = max(f.end, log_time)
             f.count += 1

@@ -8,7 +8,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ..plant import Move
 from ..profile import Samples
 
-__all__ = ["samples_to_trajectory", "trajectory_to_move", "duration_msg"]
+__all__ = ["samples_to_trajectory", "trajectory_to_move", "duration_msg", "plan_id_of", "PLAN_ID_PREFIX"]
 
 
 def duration_msg(seconds: float) -> Duration:
@@ -16,14 +16,29 @@ def duration_msg(seconds: float) -> Duration:
     return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def samples_to_trajectory(samples: Samples, joints: list[int], effort: bool) -> JointTrajectory:
+PLAN_ID_PREFIX = "plan:"
+"""``header.frame_id`` of a planned trajectory is ``plan:<id>``; the plant's report carries the same id."""
+
+
+def plan_id_of(msg: JointTrajectory) -> str:
+    """The plan id a trajectory carries in ``header.frame_id`` ("" if none)."""
+    fid = msg.header.frame_id
+    return fid[len(PLAN_ID_PREFIX):] if fid.startswith(PLAN_ID_PREFIX) else ""
+
+
+def samples_to_trajectory(samples: Samples, joints: list[int], effort: bool, stamp_ns: int = 0,
+                          plan_id: str = "") -> JointTrajectory:
     """JointTrajectory of the joints ``joints`` (indices into ``samples.joint_names``).
 
-    ``header.stamp`` stays zero ("start on receipt"); ``time_from_start`` is
-    ``k * period``; ``effort`` is filled only when ``effort`` is true (the
-    effort input belongs to the actuated joint; other joints get 0).
+    ``header.stamp`` is ``stamp_ns`` (0: "start on receipt", JTC's rule; else the time the first point
+    applies, on the controller's clock); ``header.frame_id`` is ``plan:<plan_id>``; ``time_from_start``
+    is ``k * period``; ``effort`` is filled only when ``effort`` is true (the effort input belongs to
+    the actuated joint; other joints get 0).
     """
     msg = JointTrajectory()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp_ns) // 1_000_000_000, int(stamp_ns) % 1_000_000_000
+    if plan_id:
+        msg.header.frame_id = PLAN_ID_PREFIX + plan_id
     msg.joint_names = [samples.joint_names[i] for i in joints]
     pos, vel, acc = samples.positions[:, joints], samples.velocities[:, joints], samples.accelerations[:, joints]
     points = []

@@ -13,7 +13,10 @@ at once with ``success = false`` and the message ``busy: ...`` (not queued).
 """
 from __future__ import annotations
 
+import math
 import threading
+import time
+import uuid
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -21,6 +24,7 @@ from .. import ros as _ros
 
 _ros.isolate_dds()
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rcl_interfaces.msg import (  # noqa: E402
     ParameterDescriptor,
     SetParametersResult,
@@ -34,11 +38,13 @@ from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
-from ..errors import PlannerError  # noqa: E402
+from ..errors import PlanInputError, PlannerError  # noqa: E402
+from ..rest import coast  # noqa: E402
 from ..profile import sample  # noqa: E402
 from ..solver import PlanResult  # noqa: E402
 from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
 from .messages import samples_to_trajectory  # noqa: E402
+from .keys import KEY_PLAN_ID, PLAN_STATUS  # noqa: E402
 
 __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
 
@@ -87,7 +93,20 @@ class PlannerNode(Node):
         d("sample_period", 0.004, ParameterDescriptor(
             description="output sample period in s", floating_point_range=fp_range(1e-4, 1.0)))
         d("publish_effort", False, ParameterDescriptor(
-            description="fill JointTrajectoryPoint.effort with the planned effort"))
+            description="fill JointTrajectoryPoint.effort with the planned effort (only for a controller with an "
+                        "effort command interface: a position-interface JTC rejects trajectories with effort)"))
+        d("start_from", "measured", ParameterDescriptor(
+            description="start of ~/plan: 'measured' (latest joint_states_topic sample, positions and velocities) "
+                        "or 'parameter' (start_positions, at rest)", additional_constraints="measured | parameter"))
+        d("joint_states_topic", "/joint_states", ParameterDescriptor(
+            description="measured joint states (sensor_msgs/JointState)", read_only=True))
+        d("max_state_age", 0.5, ParameterDescriptor(
+            description="oldest measurement a plan may start from (s, receive time)",
+            floating_point_range=fp_range(0.001, 60.0)))
+        d("start_delay", 0.0, ParameterDescriptor(
+            description="plan for a start this long after the measurement (s): the state is predicted forward on "
+                        "the model and header.stamp = measurement stamp + delay; 0 = start on receipt",
+            floating_point_range=fp_range(0.0, 60.0)))
         try:
             self._config: PlannerConfig = self._read_config()
         except PlannerError as exc:
@@ -96,14 +115,17 @@ class PlannerNode(Node):
 
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="solve")
         self._busy = threading.Lock()
-        self._measured: JointState | None = None
+        self._measured: tuple[JointState, float] | None = None
+        self._session = uuid.uuid4().hex[:8]
+        self._plans = 0
         self._traj_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", TRAJECTORY_QOS)
         self._states_pub = self.create_publisher(JointTrajectory, "~/planned_states", TRAJECTORY_QOS)
         # The solve awaits in a coroutine; a reentrant group keeps the default (mutually
         # exclusive) group, which serves the parameter services, free meanwhile.
         solving = ReentrantCallbackGroup()
         self.create_service(Trigger, "~/plan", self._on_plan, callback_group=solving)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, self._config.joint_states_topic, self._on_joint_states, 10)
         self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
                                  callback_group=solving)  # coroutine callbacks are awaited by the executor
         self.get_logger().info(f"ready: model {model.name}, {self._config.robust_parameters or 'nominal'}")
@@ -129,7 +151,40 @@ class PlannerNode(Node):
         return SetParametersResult(successful=True)
 
     # --- planning --------------------------------------------------------------
-    async def _plan_async(self, cfg: PlannerConfig, start: list[float] | None = None) -> tuple[bool, str]:
+    def _measured_start(self, cfg: PlannerConfig) -> tuple[list[float], int]:
+        """Start state from the latest measurement (shape (n,)) and the trajectory stamp (ns; 0 = on receipt).
+
+        Raises :class:`PlanInputError` with the reason when the measurement is missing, stale or incomplete.
+        """
+        topic = cfg.joint_states_topic
+        if self._measured is None:
+            raise PlanInputError(f"no {topic} received yet to start from (start_from is 'measured'; "
+                                 "set start_from:=parameter to plan from start_positions)")
+        msg, at = self._measured
+        age = time.monotonic() - at
+        if age > cfg.max_state_age:
+            raise PlanInputError(f"the latest {topic} is {age:.2f} s old (max_state_age {cfg.max_state_age:g} s)")
+        names = list(msg.name)
+        missing = [n for n in cfg.joint_names if n not in names]
+        if missing:
+            raise PlanInputError(f"{topic} lacks joint(s) {', '.join(missing)} (it has {', '.join(names) or 'none'})")
+        if len(msg.position) != len(names) or len(msg.velocity) != len(names):
+            raise PlanInputError(f"{topic} is incomplete: a plan needs the position and velocity of every joint")
+        model = cfg.model
+        x = [0.0] * model.n
+        for j, n in zip(model.joints, cfg.joint_names):
+            k = names.index(n)
+            x[model.state_index(j.position)] = float(msg.position[k])
+            x[model.state_index(j.velocity)] = float(msg.velocity[k])
+        if not all(math.isfinite(v) for v in x):
+            raise PlanInputError(f"{topic} holds non-finite positions or velocities: {x}")
+        if cfg.start_delay <= 0:
+            return x, 0
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        return list(coast(model, x, cfg.parameters, cfg.start_delay)), stamp + int(round(cfg.start_delay * 1e9))
+
+    async def _plan_async(self, cfg: PlannerConfig, start: list[float] | None = None,
+                          stamp_ns: int = 0) -> tuple[bool, str]:
         if not self._busy.acquire(blocking=False):
             return False, "busy: a plan is being computed; this request was rejected (not queued), retry later"
         try:
@@ -148,22 +203,43 @@ class PlannerNode(Node):
                 return False, f"plan failed: {result}"
             if not result.success:
                 return False, result.message
-            self._publish(cfg, result)
-            return True, result.summary()
+            self._plans += 1
+            plan_id = f"{self._session}-{self._plans}"
+            self._publish(cfg, result, stamp_ns, plan_id)
+            origin = "measured state" if start is not None else "start_positions"
+            return True, f"plan {plan_id} from the {origin}: {result.summary()}"
         except Exception as exc:  # never let one request take the node down
             return False, f"plan failed: {type(exc).__name__}: {exc}"
         finally:
             self._busy.release()
 
-    def _publish(self, cfg: PlannerConfig, result: PlanResult) -> None:
+    def _publish(self, cfg: PlannerConfig, result: PlanResult, stamp_ns: int, plan_id: str) -> None:
         samples = sample(result.profile(), cfg.sample_period, list(cfg.joint_names))
         model = cfg.model
         actuated = [i for i, j in enumerate(model.joints) if j.actuated]
-        self._traj_pub.publish(samples_to_trajectory(samples, actuated, cfg.publish_effort))
-        self._states_pub.publish(samples_to_trajectory(samples, list(range(len(model.joints))), True))
+        # the plan's description first, so that a recorder has it before the trajectory
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=PLAN_STATUS, message=result.summary(),
+                              hardware_id=model.name)
+        st.values = [KeyValue(key=k, value=v) for k, v in (
+            (KEY_PLAN_ID, plan_id), ("model", model.name), ("robust_parameters", ",".join(result.robust_parameters)),
+            ("duration", f"{result.duration:.6f}"), ("effort_limit", f"{result.effort_limit or 0.0:g}"),
+            ("stamp_ns", str(stamp_ns)))]
+        self._diag_pub.publish(DiagnosticArray(status=[st]))
+        self._traj_pub.publish(samples_to_trajectory(samples, actuated, cfg.publish_effort, stamp_ns, plan_id))
+        self._states_pub.publish(samples_to_trajectory(samples, list(range(len(model.joints))), True, stamp_ns,
+                                                       plan_id))
 
     async def _on_plan(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        ok, message = await self._plan_async(self._config)
+        cfg = self._config
+        start, stamp = None, 0
+        if cfg.start_from == "measured":
+            try:
+                start, stamp = self._measured_start(cfg)
+            except PlannerError as exc:
+                response.success, response.message = False, f"plan refused: {exc}"
+                self._log(False, f"~/plan: {response.message}")
+                return response
+        ok, message = await self._plan_async(cfg, start, stamp)
         response.success, response.message = ok, message
         self._log(ok, f"~/plan: {message}")
         return response
@@ -176,7 +252,7 @@ class PlannerNode(Node):
             self.get_logger().warning(text)
 
     def _on_joint_states(self, msg: JointState) -> None:
-        self._measured = msg
+        self._measured = (msg, time.monotonic())
 
     async def _on_goal(self, msg: JointState) -> None:
         cfg = self._config
@@ -186,26 +262,15 @@ class PlannerNode(Node):
             self.get_logger().error(f"~/goal rejected: unknown joint names {unknown} (joints: {names})"
                                     if unknown else "~/goal rejected: needs one position per named joint")
             return
-        if self._measured is None:
-            self.get_logger().error("~/goal rejected: no measured state on /joint_states yet")
-            return
-        meas = dict(zip(self._measured.name, self._measured.position))
-        vel = dict(zip(self._measured.name, self._measured.velocity))
-        if any(n not in meas for n in names):
-            self.get_logger().error(f"~/goal rejected: /joint_states lacks joints {[n for n in names if n not in meas]}")
-            return
         goal = dict(zip(msg.name, msg.position))
         mean = sum(goal.values()) / len(goal)
         try:
             cfg = cfg.with_(goal_positions=[goal.get(n, mean) for n in names])
+            start, stamp = self._measured_start(cfg)
         except PlannerError as exc:
             self.get_logger().error(f"~/goal rejected: {exc}")
             return
-        start = [0.0] * cfg.model.n
-        for j, n in zip(cfg.model.joints, names):
-            start[cfg.model.state_index(j.position)] = float(meas[n])
-            start[cfg.model.state_index(j.velocity)] = float(vel.get(n, 0.0))
-        ok, message = await self._plan_async(cfg, start)
+        ok, message = await self._plan_async(cfg, start, stamp)
         self._log(ok, f"~/goal: {message}")
 
     def destroy_node(self) -> None:

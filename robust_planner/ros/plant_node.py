@@ -40,7 +40,8 @@ from ..errors import PlannerError  # noqa: E402
 from ..models import get_model  # noqa: E402
 from ..plant import MoveReport, PlantSimulator  # noqa: E402
 from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
-from .messages import trajectory_to_move  # noqa: E402
+from .keys import KEY_PLAN_ID, KEY_STARTED_AT, RESIDUAL_STATUS  # noqa: E402
+from .messages import plan_id_of, trajectory_to_move  # noqa: E402
 from .planner_node import TRAJECTORY_QOS  # noqa: E402
 
 __all__ = ["PlantNode", "main"]
@@ -92,6 +93,8 @@ class PlantNode(Node):
         self._sim_time = bool(gp("use_sim_time").value)
         self._lock = threading.Lock()
         self._count = 0
+        self._pending: tuple[int, Any, str] | None = None
+        self._plan_id = ""
         # deep history: on simulated time the plant outruns its subscribers, and a reliable writer
         # with a short history would overwrite samples a recorder has not acknowledged yet
         self._js_pub = self.create_publisher(JointState, "/joint_states", 1000)
@@ -125,14 +128,32 @@ class PlantNode(Node):
         self._count += 1
         try:
             move = trajectory_to_move(msg, act, f"move {self._count}")
-            with self._lock:
-                self._sim.start(move)
-                self._started_at = self._sim.t
         except (ValueError, PlannerError) as exc:
             self.get_logger().error(f"trajectory rejected: {exc}")
             return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self._lock:
+            # JTC's rule: a zero stamp starts on receipt, a later one waits for that time on the plant's clock
+            self._pending = (stamp, move, plan_id_of(msg))
         self.get_logger().info(f"executing {move.label}: {move.t.size} points, {move.t[-1]:.3f} s, "
-                               f"{self._sim.mode} mode")
+                               f"{self._sim.mode} mode" + (f", from t = {stamp * 1e-9:.3f} s" if stamp else ""))
+
+    def _start_pending(self) -> None:
+        """Start the received trajectory once the plant clock reaches its stamp (caller holds the lock)."""
+        if self._pending is None:
+            return
+        stamp, move, plan_id = self._pending
+        if stamp and self._now_ns() < stamp:
+            return
+        self._pending = None
+        self._sim.start(move)
+        self._started_at = self._sim.t
+        self._plan_id = plan_id
+
+    def _now_ns(self) -> int:
+        if self._sim_time:
+            return int(round(self._sim.t * 1e9))
+        return self.get_clock().now().nanoseconds
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
@@ -156,18 +177,27 @@ class PlantNode(Node):
     def _run(self) -> None:
         sim = self._sim
         wall0, t0 = time.monotonic(), sim.t
-        next_pub = 0.0
+        # absolute schedules (sample k at t0 + k / rate): lateness never accumulates into the rate
+        rate = self.get_parameter("publish_rate").value
+        pub_t0, pub_k = sim.t, 0
+        clock_every = max(1, int(round(1e-2 / sim.dt)))  # /clock at 100 Hz
+        step = 0
         while not self._stop.is_set() and rclpy.ok(context=self.context):
             with self._lock:
-                busy = sim.busy
+                self._start_pending()
+                busy = sim.busy or self._pending is not None
                 report = sim.step()
                 t = sim.t
+            step += 1
             if report is not None:
                 self._report(report)
-            if self._clock_pub is not None and round(t / sim.dt) % 10 == 0:
+            if self._clock_pub is not None and step % clock_every == 0:
                 self._clock_pub.publish(Clock(clock=self._stamp()))
-            if t >= next_pub:
-                next_pub = t + 1.0 / self.get_parameter("publish_rate").value
+            new_rate = self.get_parameter("publish_rate").value
+            if new_rate != rate:
+                rate, pub_t0, pub_k = new_rate, t, 0
+            if t >= pub_t0 + pub_k / rate - 1e-9:
+                pub_k += 1
                 self._publish_state()
             if not (self._sim_time and busy):
                 ahead = (t - t0) - (time.monotonic() - wall0)
@@ -191,7 +221,7 @@ class PlantNode(Node):
         text = (f"{r.label} done ({r.mode} mode, {r.duration:.3f} s, peak effort {r.peak_effort:.4f}): "
                 f"residual peak-to-peak {p2p} rad; residual energy {r.residual_energy:.4e}")
         self.get_logger().info(text)
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="plant_node: residual vibration",
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=RESIDUAL_STATUS,
                               message=text, hardware_id="simulated_" + self._model.name)
         st.values = [KeyValue(key="move", value=r.label), KeyValue(key="mode", value=r.mode),
                      KeyValue(key="duration", value=f"{r.duration:.6f}"),
@@ -200,7 +230,8 @@ class PlantNode(Node):
         st.values += [KeyValue(key=f"peak_to_peak.{n}", value=f"{v:.6e}")
                       for n, v in zip(self._names, r.peak_to_peak.values())]
         # for offline analysis: when the move started (plant clock, s) and the true parameters
-        st.values.append(KeyValue(key="started_at", value=f"{getattr(self, '_started_at', 0.0):.9f}"))
+        st.values.append(KeyValue(key=KEY_STARTED_AT, value=f"{getattr(self, '_started_at', 0.0):.9f}"))
+        st.values.append(KeyValue(key=KEY_PLAN_ID, value=self._plan_id))
         st.values += [KeyValue(key=f"model_parameters.{n}", value=repr(float(v)))
                       for n, v in self._model.parameter_values(dict(self._sim.parameters)).items()]
         arr = DiagnosticArray(status=[st])

@@ -3,8 +3,9 @@
 Subscribes, as their publishers appear, to the topics of ``topics`` (with a
 QoS compatible with every offered profile: reliable and transient local
 where the publishers are), and writes every message it receives, with its
-exact CDR bytes, its receive time as log time and the publisher's source
-time as publish time, through :class:`robust_planner.bag.writer.BagWriter`.
+exact CDR bytes, its receive time as log time (on the node's clock: wall
+time, or with ``use_sim_time`` the ``/clock`` time, as ``ros2 bag record
+--use-sim-time`` does) and the publisher's source time as publish time, through :class:`robust_planner.bag.writer.BagWriter`.
 SIGINT or SIGTERM finalise the bag (summary, indexes, metadata.yaml).
 """
 from __future__ import annotations
@@ -70,6 +71,7 @@ class RecorderNode(Node):
         except PlannerError as exc:
             raise SystemExit(f"recorder_node: {exc}") from None
         self.wanted = list(dict.fromkeys(gp("topics").value))
+        self._sim_time = bool(gp("use_sim_time").value)
         self.received: dict[str, int] = {}
         self._subs: dict[str, Any] = {}
         self._timer = self.create_timer(gp("discovery_period").value, self._discover)
@@ -95,7 +97,7 @@ class RecorderNode(Node):
             self.received[topic] = 0
 
             def callback(data: bytes, info: dict, topic: str = topic, typename: str = typename) -> None:
-                now = time.time_ns()
+                now = self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
                 self.received[topic] += 1
                 src = info.get("source_timestamp") if isinstance(info, dict) else None
                 self.writer.write(topic, exact(data, typename), now, int(src) if src else now,

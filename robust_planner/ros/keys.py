@@ -1,0 +1,10 @@
+"""Names shared by the nodes, the report and the tests: diagnostic statuses and their keys."""
+
+PLAN_STATUS = "planner_node: plan"
+"""DiagnosticStatus.name of the planner's description of each published plan."""
+RESIDUAL_STATUS = "plant_node: residual vibration"
+"""DiagnosticStatus.name of the plant's report after each executed move."""
+KEY_PLAN_ID = "plan_id"
+"""Key of the plan id in both statuses; the trajectory carries it as ``header.frame_id = plan:<id>``."""
+KEY_STARTED_AT = "started_at"
+"""Key of the plant-clock time (s) at which a move started."""
