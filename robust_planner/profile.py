@@ -151,13 +151,29 @@ class Samples:
     effort: np.ndarray
 
 
-def sample(profile: Profile, period: float, joint_names: list[str] | None = None) -> Samples:
-    """Sample ``profile`` every ``period`` s (duration snapped to whole periods)."""
+END_STEP = 1e-6
+"""(s) With ``exact_end``, the rest point follows the point at ``tf`` by this much."""
+
+
+def sample(profile: Profile, period: float, joint_names: list[str] | None = None,
+           exact_end: bool = False) -> Samples:
+    """Sample ``profile`` every ``period`` s.
+
+    Without ``exact_end`` the grid is uniform (``k * period``), the duration snapped up to whole
+    periods: for a PLC that holds each sample (zero-order hold). With ``exact_end`` (for a controller
+    that interpolates linearly between points, as JTC does its effort): the grid points before ``tf``,
+    a point at ``tf`` with the plan's end values (the effort just before the end, ``u(tf-)``), and the
+    rest point ``END_STEP`` later, so that interpolation keeps the plan's impulse to the very end.
+    """
     if not (math.isfinite(period) and period > 0):
         raise ValueError(f"sample period must be > 0 s, got {period!r}")
     model = profile.model
-    count = int(math.ceil(profile.duration / period - 1e-9))
-    t = np.arange(count + 1) * period
+    if exact_end:
+        inner = np.arange(int(math.ceil(profile.duration / period - 1e-9))) * period
+        t = np.concatenate([inner[inner < profile.duration - 1e-9], [profile.duration, profile.duration + END_STEP]])
+    else:
+        count = int(math.ceil(profile.duration / period - 1e-9))
+        t = np.arange(count + 1) * period
     x = profile.x(t)
     pos = np.array([x[:, model.state_index(j.position)] for j in model.joints]).T
     vel = np.array([x[:, model.state_index(j.velocity)] for j in model.joints]).T

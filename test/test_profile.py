@@ -58,3 +58,19 @@ def test_bad_period(fj, period, match):
     res = plan(fj, FJ_START, FJ_GOAL, 2.0)
     with pytest.raises(ValueError, match=match):
         sample(res.profile(), period)
+
+
+@pytest.mark.parametrize("tf", [2.0, 2.0013, 3.75])
+def test_exact_end_keeps_the_final_impulse_and_ends_at_rest(fj, tf):
+    res = plan(fj, FJ_START, FJ_GOAL, tf, effort_limit=2.5)
+    prof = res.profile()
+    s = sample(prof, 0.004, exact_end=True)
+    assert np.all(np.diff(s.t) > 0)                                      # JTC: strictly increasing
+    assert s.t[-2] == tf and s.t[-1] == pytest.approx(tf + 1e-6, abs=1e-12)
+    assert s.effort[-2] == pytest.approx(prof.u(tf)[0], abs=1e-12)       # u(tf-), not the rest effort
+    assert s.effort[-1] == 0.0 and s.velocities[-1].tolist() == [0.0, 0.0] and s.accelerations[-1].tolist() == [0, 0]
+    # linear interpolation of the sampled effort keeps the plan's impulse (oracle: fine quadrature of the plan)
+    tt = np.linspace(0.0, tf, 200001)
+    exact = np.trapezoid(prof.u_many(tt)[:, 0], tt)
+    # within 1e-4 N m s (linear interpolation at the saturation corners); a ramp over the last period lost 5e-3
+    assert np.trapezoid(s.effort, s.t) == pytest.approx(exact, abs=1e-4)

@@ -22,6 +22,8 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
+from .keys import RESIDUAL_STATUS  # noqa: E402
+
 __all__ = ["PlannerClient", "parameter_msg"]
 
 
@@ -66,7 +68,7 @@ class PlannerClient:
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
-            if st.name == "plant_node: residual vibration":
+            if st.name == RESIDUAL_STATUS:
                 with self._reports_cv:
                     self.reports.append({kv.key: kv.value for kv in st.values} | {"message": st.message})
                     self._reports_cv.notify_all()

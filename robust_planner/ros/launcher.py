@@ -69,7 +69,18 @@ def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0) -> No
 def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
          log_dir: Path | None = None, domain_id: int | None = None, bag: Path | None = None) -> int:
     """Run the demo; ``bag`` is the recording's folder (None: no recorder)."""
-    domain = domain_id if domain_id is not None else random.randint(120, 200)
+    env_domain = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if domain_id is not None:
+        domain = domain_id
+    elif env_domain:
+        if not env_domain.isdigit() or not 0 <= int(env_domain) <= 232:
+            print(f"robust-planner: error: ROS_DOMAIN_ID must be a number in 0..232, got {env_domain!r}",
+                  file=sys.stderr)
+            return 2
+        domain = int(env_domain)  # the user's choice, still localhost-only
+    else:
+        domain = random.randint(120, 200)
+        print(f"ROS_DOMAIN_ID is not set: using a private domain, {domain}")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
@@ -83,11 +94,18 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
             print(f"robust-planner: error: {bag} already exists; refusing to overwrite it", file=sys.stderr)
             return 2
         bag.parent.mkdir(parents=True, exist_ok=True)
-        recorder = [start_node("recorder_node", ["-p", f"output:={bag}"], domain, log_dir / "recorder_node.log")]
+        # on simulated time the bag's log times are /clock times, as with `ros2 bag record --use-sim-time`
+        recorder = [start_node("recorder_node", ["-p", f"output:={bag}", "-p", f"use_sim_time:={sim}"], domain,
+                               log_dir / "recorder_node.log")]
         time.sleep(1.0)  # subscribed to /parameter_events before the other nodes declare theirs
     procs = [
-        start_node("planner_node", ["--params-file", str(config_file("flexible_joint.yaml")), "-p", "publish_effort:=true",
-                                    "-p", "effort_limit:=2.5"], domain, log_dir / "planner_node.log"),
+        # effort only for the torque-mode plant (an effort-interface controller); a position-interface
+        # controller rejects trajectories that carry effort. Plans start from the measured state, for a
+        # start 1 s after the measurement (predicted forward, stamped).
+        start_node("planner_node", ["--params-file", str(config_file("flexible_joint.yaml")),
+                                    "-p", f"publish_effort:={'true' if mode == 'torque' else 'false'}",
+                                    "-p", "effort_limit:=2.5", "-p", "start_from:=measured",
+                                    "-p", "start_delay:=1.0"], domain, log_dir / "planner_node.log"),
         start_node("plant_node", ["-p", f"model_parameters.k:={true_k}", "-p", f"mode:={mode}",
                                   "-p", f"settle_time:={settle}", "-p", "start_positions:=[0.1]",
                                   "-p", f"use_sim_time:={sim}"], domain, log_dir / "plant_node.log"),
@@ -102,12 +120,14 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
             _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
                                              "/planner_node/planned_states", "/parameter_events"])
         reset = client.node.create_client(Trigger, "/plant_node/reset")
-        moves = [("nominal", {"robust_parameters": "", "duration": "2.0"}),
-                 ("robust k", {"robust_parameters": "k", "duration": "3.75"})]
+        # the second move starts where the first one ended (no reset): from the measured, still vibrating
+        # state back to the first move's start, so both moves have the same amplitude
+        moves = [("nominal", {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
+                 ("robust k", {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
         print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
               f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
+        client._call(reset, Trigger.Request(), 30.0)  # once: at rest at 0.1 rad
         for i, (label, params) in enumerate(moves, start=1):
-            client._call(reset, Trigger.Request(), 30.0)
             ok, reason = client.set_parameters(params, timeout=30.0)
             if not ok:
                 raise RuntimeError(f"parameters rejected: {reason}")

@@ -214,7 +214,7 @@ class PlannerNode(Node):
             self._busy.release()
 
     def _publish(self, cfg: PlannerConfig, result: PlanResult, stamp_ns: int, plan_id: str) -> None:
-        samples = sample(result.profile(), cfg.sample_period, list(cfg.joint_names))
+        samples = sample(result.profile(), cfg.sample_period, list(cfg.joint_names), exact_end=True)
         model = cfg.model
         actuated = [i for i, j in enumerate(model.joints) if j.actuated]
         # the plan's description first, so that a recorder has it before the trajectory
