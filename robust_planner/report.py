@@ -29,6 +29,7 @@ from .bag.reader import BagReader
 from .errors import BagError, PlannerError
 from .evaluation import _energy_fn
 from .models import model_for_record
+from .ros.keys import KEY_PLAN_ID, KEY_STARTED_AT, PLAN_ID_PREFIX, PLAN_STATUS, RESIDUAL_STATUS
 from .profile import hold_input
 
 __all__ = ["Move", "find_moves", "analyse", "format_table", "plot_move"]
@@ -71,6 +72,7 @@ class Move:
     positions: np.ndarray
     effort: np.ndarray
     model: str = "flexible_joint"
+    plan_id: str = ""
     planned: dict[str, Any] = field(default_factory=dict)
     measured: dict[str, Any] = field(default_factory=dict)
     start: float = math.nan
@@ -116,6 +118,7 @@ def find_moves(bag: str | Path) -> list[Move]:
     moves: list[Move] = []
     js: list[tuple[int, float, list[str], list[float], list[float], list[float]]] = []
     reports: list[dict[str, str]] = []
+    described: dict[str, dict[str, str]] = {}  # the planner's own description of each plan, by id
     pending: tuple[int, dict[str, Any]] | None = None
     for m in reader.messages(wanted):
         d = m.decode()
@@ -127,17 +130,29 @@ def find_moves(bag: str | Path) -> list[Move]:
                     target[p["name"]] = _param_value(p["value"])
         elif m.topic == "/diagnostics":
             for st in d["status"]:
-                if "residual vibration" in st["name"]:
-                    reports.append({kv["key"]: kv["value"] for kv in st["values"]})
+                values = {kv["key"]: kv["value"] for kv in st["values"]}
+                if st["name"] == RESIDUAL_STATUS:
+                    reports.append(values)
+                elif st["name"] == PLAN_STATUS and values.get(KEY_PLAN_ID):
+                    described[values[KEY_PLAN_ID]] = values
         elif m.topic in trajs:
             pts = d["points"]
             t = np.array([_dur(p["time_from_start"]) for p in pts])
             pos = np.array([p["positions"] for p in pts], dtype=float)
             eff = np.array([p["effort"][0] if p["effort"] else np.nan for p in pts], dtype=float)
-            rob = str(planner.get("robust_parameters", "") or "")
-            moves.append(Move(len(moves) + 1, f"robust {rob}" if rob else "nominal", m.log_time,
+            fid = str(d["header"]["frame_id"])
+            pid = fid[len(PLAN_ID_PREFIX):] if fid.startswith(PLAN_ID_PREFIX) else ""
+            desc = described.get(pid)
+            if desc is not None:  # the plan says what it is: right even when the recorder started late
+                rob, model = desc.get("robust_parameters", ""), desc.get("model", "flexible_joint")
+            elif pid:
+                rob, model = None, str(planner.get("model", "flexible_joint"))
+            else:  # bags of older versions: the planner's parameters at the time
+                rob, model = str(planner.get("robust_parameters", "") or ""), str(planner.get("model", "flexible_joint"))
+            label = "unknown plan" if rob is None else (f"robust {rob}" if rob else "nominal")
+            moves.append(Move(len(moves) + 1, label, m.log_time,
                               list(d["joint_names"]), t, pos, eff if np.isfinite(eff).all() else np.zeros(0),
-                              str(planner.get("model", "flexible_joint"))))
+                              model, pid))
             params = {k.split(".", 1)[1]: float(v) for k, v in plant.items() if k.startswith("model_parameters.")}
             moves[-1].params = params
             if pending is not None and abs(m.log_time - pending[0]) < 1e9:  # published together
@@ -152,10 +167,13 @@ def find_moves(bag: str | Path) -> list[Move]:
         elif m.topic in states:
             js.append((m.log_time, _stamp(d["header"]), d["name"], d["position"], d["velocity"], d["effort"]))
     log_times = np.array([j[0] for j in js])
+    by_id = {r[KEY_PLAN_ID]: r for r in reports if r.get(KEY_PLAN_ID)}
     for i, mv in enumerate(moves):
-        if i < len(reports):
-            mv.plant_report = reports[i]
-            mv.params.update({k.split(".", 1)[1]: float(v) for k, v in reports[i].items()
+        # pair by plan id; only bags without ids fall back to the order of arrival
+        report = by_id.get(mv.plan_id) if mv.plan_id else (reports[i] if i < len(reports) and not by_id else None)
+        if report is not None:
+            mv.plant_report = report
+            mv.params.update({k.split(".", 1)[1]: float(v) for k, v in report.items()
                               if k.startswith("model_parameters.")})
         end = moves[i + 1].log_time if i + 1 < len(moves) else None
         sel = (log_times >= mv.log_time) & ((log_times < end) if end is not None else True)
@@ -167,7 +185,7 @@ def find_moves(bag: str | Path) -> list[Move]:
                        "positions": np.array([r[3] for r in rows], dtype=float),
                        "velocities": np.array([r[4] for r in rows], dtype=float),
                        "effort": np.array([r[5] if r[5] else [0.0] * len(names) for r in rows], dtype=float)}
-        started = mv.plant_report.get("started_at")
+        started = mv.plant_report.get(KEY_STARTED_AT)
         mv.start = float(started) if started else float(mv.measured["t"][0])
     return moves
 

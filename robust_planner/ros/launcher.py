@@ -66,6 +66,33 @@ def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0) -> No
     raise TimeoutError(f"recorder_node did not subscribe to {', '.join(missing)} within {timeout:g} s")
 
 
+class _RestWatch:
+    """Counts /joint_states samples at rest at ``q`` since :meth:`arm` (a measured start after a reset)."""
+
+    def __init__(self, node, q: float, samples: int = 3) -> None:  # type: ignore[no-untyped-def]
+        from sensor_msgs.msg import JointState
+        import threading
+
+        self._q, self._need, self._count = q, samples, 0
+        self._cv = threading.Condition()
+        node.create_subscription(JointState, "/joint_states", self._on, 100)
+
+    def _on(self, msg) -> None:  # type: ignore[no-untyped-def]
+        rest = all(abs(p - self._q) < 1e-12 for p in msg.position) and all(v == 0.0 for v in msg.velocity)
+        with self._cv:
+            self._count = self._count + 1 if rest else 0
+            self._cv.notify_all()
+
+    def arm(self) -> None:
+        with self._cv:
+            self._count = 0
+
+    def wait(self, timeout: float) -> None:
+        with self._cv:
+            if not self._cv.wait_for(lambda: self._count >= self._need, timeout):
+                raise TimeoutError(f"the plant did not report rest at {self._q:g} within {timeout:g} s of its reset")
+
+
 def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
          log_dir: Path | None = None, domain_id: int | None = None, bag: Path | None = None) -> int:
     """Run the demo; ``bag`` is the recording's folder (None: no recorder)."""
@@ -108,7 +135,10 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
                                     "-p", "start_delay:=1.0"], domain, log_dir / "planner_node.log"),
         start_node("plant_node", ["-p", f"model_parameters.k:={true_k}", "-p", f"mode:={mode}",
                                   "-p", f"settle_time:={settle}", "-p", "start_positions:=[0.1]",
-                                  "-p", f"use_sim_time:={sim}"], domain, log_dir / "plant_node.log"),
+                                  "-p", f"use_sim_time:={sim}",
+                                  # a recorder on sim time logs receive times: keep the plant within its pace
+                                  "-p", f"max_real_time_factor:={3.0 if recorder else 0.0}"],
+                   domain, log_dir / "plant_node.log"),
     ]
     from .client import PlannerClient
     from std_srvs.srv import Trigger
@@ -120,14 +150,20 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
             _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
                                              "/planner_node/planned_states", "/parameter_events"])
         reset = client.node.create_client(Trigger, "/plant_node/reset")
-        # the second move starts where the first one ended (no reset): from the measured, still vibrating
-        # state back to the first move's start, so both moves have the same amplitude
-        moves = [("nominal", {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
-                 ("robust k", {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
+        # Every plan starts from the measured state. The first two start at rest (after a reset), for a fair
+        # nominal-against-robust comparison; the third starts where the second ended, still vibrating, with
+        # no reset, and goes back up to 0.1 rad.
+        moves = [("nominal", True, {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
+                 ("robust k", True, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.0]}),
+                 ("robust k*", False, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
         print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
               f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
-        client._call(reset, Trigger.Request(), 30.0)  # once: at rest at 0.1 rad
-        for i, (label, params) in enumerate(moves, start=1):
+        at_rest = _RestWatch(client.node, 0.1)
+        for i, (label, from_rest, params) in enumerate(moves, start=1):
+            if from_rest:
+                at_rest.arm()
+                client._call(reset, Trigger.Request(), 30.0)  # at rest at 0.1 rad
+                at_rest.wait(30.0)  # the planner plans from a measurement taken after the reset
             ok, reason = client.set_parameters(params, timeout=30.0)
             if not ok:
                 raise RuntimeError(f"parameters rejected: {reason}")
@@ -154,9 +190,12 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
         print(f"{label:<10} {float(r['duration']):>7.3f} {float(r['peak_effort']):>9.4f} "
               f"{float(r['peak_to_peak.motor']):>16.5f} {float(r['peak_to_peak.link']):>15.5f} "
               f"{float(r['residual_energy']):>11.3e}")
-    if len(rows) == 2:
+    if len(rows) >= 2:
         ratio = float(rows[0][1]["peak_to_peak.link"]) / max(float(rows[1][1]["peak_to_peak.link"]), 1e-300)
-        print(f"the robust plan leaves {ratio:.1f}x less link vibration; nodes stopped (exit codes {codes})")
+        print(f"from rest, the robust plan leaves {ratio:.1f}x less link vibration than the nominal one; "
+              f"nodes stopped (exit codes {codes})")
+    if len(rows) == 3:
+        print("robust k*: planned from the measured state the previous move left (no reset), back to 0.1 rad")
     if bag is not None:
         print(f"session recorded in {bag} (offline report: robust-planner report {bag} --out DIR)")
     return 0

@@ -7,6 +7,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..plant import Move
 from ..profile import Samples
+from .keys import PLAN_ID_PREFIX
 
 __all__ = ["samples_to_trajectory", "trajectory_to_move", "duration_msg", "plan_id_of", "PLAN_ID_PREFIX"]
 
@@ -16,8 +17,6 @@ def duration_msg(seconds: float) -> Duration:
     return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-PLAN_ID_PREFIX = "plan:"
-"""``header.frame_id`` of a planned trajectory is ``plan:<id>``; the plant's report carries the same id."""
 
 
 def plan_id_of(msg: JointTrajectory) -> str:

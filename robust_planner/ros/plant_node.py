@@ -72,6 +72,10 @@ class PlantNode(Node):
             description="RK4 integration rate (Hz)", read_only=True, floating_point_range=fp_range(1000.0, 1e6)))
         d("publish_rate", 100.0, ParameterDescriptor(
             description="/joint_states rate (Hz)", floating_point_range=fp_range(1.0, 1000.0)))
+        d("max_real_time_factor", 0.0, ParameterDescriptor(
+            description="on simulated time, how much faster than real time a move may run (0 = as fast as the "
+                        "CPU allows); a recorder on sim time keeps up when this is moderate",
+            floating_point_range=fp_range(0.0, 1000.0)))
         d("settle_time", 10.0, ParameterDescriptor(
             description="settle window after a move for the residual (s)", floating_point_range=fp_range(0.01, 600.0)))
         self.add_on_set_parameters_callback(self._on_set)
@@ -91,6 +95,7 @@ class PlantNode(Node):
                                    1.0 / gp("integration_rate").value, gp("settle_time").value,
                                    x=np.asarray(x0, dtype=float))
         self._sim_time = bool(gp("use_sim_time").value)
+        self._max_rtf = float(gp("max_real_time_factor").value)
         self._lock = threading.Lock()
         self._count = 0
         self._pending: tuple[int, Any, str] | None = None
@@ -119,6 +124,8 @@ class PlantNode(Node):
                 for p in params:
                     if p.name in ("mode", "kp", "kd"):
                         setattr(self._sim, p.name, p.value)
+                    if p.name == "max_real_time_factor":
+                        self._max_rtf = float(p.value)
                     if p.name == "settle_time":
                         self._sim.settle = p.value
         return SetParametersResult(successful=True)
@@ -176,7 +183,7 @@ class PlantNode(Node):
 
     def _run(self) -> None:
         sim = self._sim
-        wall0, t0 = time.monotonic(), sim.t
+        wall0, t0, seg_factor = time.monotonic(), sim.t, 1.0
         # absolute schedules (sample k at t0 + k / rate): lateness never accumulates into the rate
         rate = self.get_parameter("publish_rate").value
         pub_t0, pub_k = sim.t, 0
@@ -199,12 +206,14 @@ class PlantNode(Node):
             if t >= pub_t0 + pub_k / rate - 1e-9:
                 pub_k += 1
                 self._publish_state()
-            if not (self._sim_time and busy):
-                ahead = (t - t0) - (time.monotonic() - wall0)
+            # pace: real time when idle; during a move on simulated time, as fast as allowed
+            factor = self._max_rtf if (self._sim_time and busy) else 1.0
+            if factor != seg_factor:
+                wall0, t0, seg_factor = time.monotonic(), t, factor
+            if factor > 0:
+                ahead = (t - t0) / factor - (time.monotonic() - wall0)
                 if ahead > 0.002:
                     time.sleep(ahead)
-            else:
-                wall0, t0 = time.monotonic(), t
 
     def _publish_state(self) -> None:
         m, x, u = self._model, self._sim.x, self._sim.u
