@@ -75,9 +75,10 @@ def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, fl
     return None
 
 
-def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], duration: float) -> np.ndarray:
-    """``x(duration)`` from ``x0`` (shape (n,)) under the constant effort that would hold ``x0``'s joint
-    positions at rest: what a controller holding its last point does while the next plan is computed.
+def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], duration: float,
+          u: Sequence[float] | None = None) -> np.ndarray:
+    """``x(duration)`` from ``x0`` (shape (n,)) under the constant input ``u`` (shape (n_u,); default 0):
+    what the plant does while a controller holds its last command and the next plan is computed.
 
     Used to predict a measured state forward to the planned start time.
     """
@@ -86,13 +87,9 @@ def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], du
     xx = np.asarray(x0, dtype=float)
     if duration <= 0:
         return xx.copy()
-    rest = xx.copy()
-    for j in model.joints:
-        rest[model.state_index(j.velocity)] = 0.0
-    u, _ = holding_input(model, rest, parameters)
-    u = np.nan_to_num(u)
+    uu = np.zeros(len(model.inputs)) if u is None else np.asarray(u, dtype=float)
     nominal = derive(model, (), False)
     p = np.array([parameters[n] for n in model.param_names])
-    sol = solve_ivp(lambda _t, x: nominal.F(x, u, p), (0.0, float(duration)), xx, method="DOP853",
+    sol = solve_ivp(lambda _t, x: nominal.F(x, uu, p), (0.0, float(duration)), xx, method="DOP853",
                     rtol=1e-10, atol=1e-12)
     return sol.y[:, -1]

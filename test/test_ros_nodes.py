@@ -34,8 +34,10 @@ DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
 def graph(tmp_path_factory):
     logs = tmp_path_factory.mktemp("ros")
     procs = [
+        # these tests plan from start_positions (a reset plant is there); measured starts have their own test
         start_node("planner_node", ["--params-file", str(CONFIG), "-p", "publish_effort:=true",
-                                    "-p", "effort_limit:=2.5"], DOMAIN, logs / "planner.log"),
+                                    "-p", "effort_limit:=2.5", "-p", "start_from:=parameter"], DOMAIN,
+                   logs / "planner.log"),
         start_node("plant_node", ["-p", "model_parameters.k:=1.3", "-p", "settle_time:=4.0",
                                   "-p", "use_sim_time:=true"], DOMAIN, logs / "plant.log"),
     ]
@@ -74,8 +76,9 @@ def test_plan_publishes_a_contract_conforming_trajectory(graph):
     assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
     assert list(msg.joint_names) == ["motor"]
     t = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
-    assert all(b - a == pytest.approx(0.004, abs=1e-9) for a, b in zip(t, t[1:]))
-    assert t[-1] == pytest.approx(3.752)
+    assert all(b - a == pytest.approx(0.004, abs=1e-9) for a, b in zip(t[:-2], t[1:-2]))  # the period up to tf
+    assert t[-2] == pytest.approx(3.75, abs=1e-9) and t[-1] == pytest.approx(3.75 + 1e-6, abs=1e-9)  # tf, then rest
+    assert msg.points[-1].accelerations[0] == 0.0 and msg.points[-1].effort[0] == 0.0
     for p in msg.points:
         assert len(p.positions) == len(p.velocities) == len(p.accelerations) == len(p.effort) == 1
         assert abs(p.effort[0]) <= 2.5 + 1e-3
@@ -235,3 +238,32 @@ def test_duration_accepts_a_number_too(graph):
     ok, message = graph.plan()
     assert ok and "tf=2.5 s" in message
     assert graph.set_parameters({"duration": "2.0"})[0]
+
+
+def test_plans_start_from_the_measured_state(graph):
+    """start_from=measured: the plan's first point is the plant's measured (vibrating) state, with no reset."""
+    states: list = []
+    graph.node.create_subscription(JointState, "/joint_states", states.append, 100)
+    ok, reason = graph.set_parameters({"start_from": "measured", "robust_parameters": "", "duration": "2.0",
+                                       "goal_positions": [0.0], "max_state_age": 0.5})
+    assert ok, reason
+    graph._call(graph.reset, Trigger.Request(), 10.0)
+    n0 = len(states)
+    assert wait_for(lambda: len(states) > n0 + 3 and all(
+        abs(p - 0.1) < 1e-12 for m in states[-3:] for p in m.position))  # the planner sees the reset too
+    count = len(graph.reports)
+    ok, message = graph.plan()
+    assert ok and "from the measured state" in message, message
+    graph.wait_report(count + 1, timeout=60.0)  # the k = 1.3 plant now vibrates around 0
+    ok, reason = graph.set_parameters({"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})
+    assert ok, reason
+    n = len(graph.received)
+    ok, message = graph.plan()
+    assert ok and "from the measured state" in message, message
+    assert wait_for(lambda: len(graph.received) > n)
+    first = graph.received[-1].points[0]
+    assert abs(first.positions[0]) < 0.05 and abs(first.velocities[0]) > 1e-4  # where the plant was, moving
+    assert graph.received[-1].points[-1].positions[0] == pytest.approx(0.1)
+    ok, reason = graph.set_parameters({"start_from": "sideways"})
+    assert not ok and "start_from must be 'measured' or 'parameter'" in reason
+    assert graph.set_parameters({"start_from": "parameter", "max_state_age": 0.5, "goal_positions": [0.0]})[0]

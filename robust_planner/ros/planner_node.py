@@ -13,11 +13,9 @@ at once with ``success = false`` and the message ``busy: ...`` (not queued).
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 import uuid
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from .. import ros as _ros
@@ -39,7 +37,8 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
 from ..errors import PlanInputError, PlannerError  # noqa: E402
-from ..rest import coast  # noqa: E402
+from ..measured import measured_start  # noqa: E402
+from ..rest import holding_input  # noqa: E402
 from ..profile import sample  # noqa: E402
 from ..solver import PlanResult  # noqa: E402
 from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
@@ -113,10 +112,10 @@ class PlannerNode(Node):
             raise SystemExit(f"planner_node: invalid parameters: {exc}") from None
         self.add_on_set_parameters_callback(self._on_set)
 
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="solve")
         self._busy = threading.Lock()
         self._measured: tuple[JointState, float] | None = None
         self._session = uuid.uuid4().hex[:8]
+        self._held: list[float] | None = None  # holding input of the last published plan's goal
         self._plans = 0
         self._traj_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", TRAJECTORY_QOS)
         self._states_pub = self.create_publisher(JointTrajectory, "~/planned_states", TRAJECTORY_QOS)
@@ -161,33 +160,24 @@ class PlannerNode(Node):
             raise PlanInputError(f"no {topic} received yet to start from (start_from is 'measured'; "
                                  "set start_from:=parameter to plan from start_positions)")
         msg, at = self._measured
-        age = time.monotonic() - at
-        if age > cfg.max_state_age:
-            raise PlanInputError(f"the latest {topic} is {age:.2f} s old (max_state_age {cfg.max_state_age:g} s)")
-        names = list(msg.name)
-        missing = [n for n in cfg.joint_names if n not in names]
-        if missing:
-            raise PlanInputError(f"{topic} lacks joint(s) {', '.join(missing)} (it has {', '.join(names) or 'none'})")
-        if len(msg.position) != len(names) or len(msg.velocity) != len(names):
-            raise PlanInputError(f"{topic} is incomplete: a plan needs the position and velocity of every joint")
-        model = cfg.model
-        x = [0.0] * model.n
-        for j, n in zip(model.joints, cfg.joint_names):
-            k = names.index(n)
-            x[model.state_index(j.position)] = float(msg.position[k])
-            x[model.state_index(j.velocity)] = float(msg.velocity[k])
-        if not all(math.isfinite(v) for v in x):
-            raise PlanInputError(f"{topic} holds non-finite positions or velocities: {x}")
+        x = measured_start(cfg.model, cfg.joint_names, msg.name, msg.position, msg.velocity,
+                           time.monotonic() - at, cfg.max_state_age, cfg.parameters, cfg.start_delay, topic,
+                           self._held)
         if cfg.start_delay <= 0:
             return x, 0
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        return list(coast(model, x, cfg.parameters, cfg.start_delay)), stamp + int(round(cfg.start_delay * 1e9))
+        return x, stamp + int(round(cfg.start_delay * 1e9))
 
-    async def _plan_async(self, cfg: PlannerConfig, start: list[float] | None = None,
-                          stamp_ns: int = 0) -> tuple[bool, str]:
+    async def _plan_async(self, cfg: PlannerConfig, measured: bool) -> tuple[bool, str]:
         if not self._busy.acquire(blocking=False):
             return False, "busy: a plan is being computed; this request was rejected (not queued), retry later"
         try:
+            start, stamp_ns = None, 0
+            if measured:  # the measurement is taken once the request is accepted, right before the solve
+                try:
+                    start, stamp_ns = self._measured_start(cfg)
+                except PlannerError as exc:
+                    return False, f"plan refused: {exc}"
             done: Future = Future()
 
             def work() -> None:
@@ -197,7 +187,9 @@ class PlannerNode(Node):
                     value = exc
                 self.executor.create_task(done.set_result, value)
 
-            self._pool.submit(work)
+            # a daemon thread: SIGTERM ends the node at once, even mid-solve (a pool's worker would be joined
+            # at exit, holding the process until the solve ends)
+            threading.Thread(target=work, name="solve", daemon=True).start()
             result = await done
             if isinstance(result, Exception):
                 return False, f"plan failed: {result}"
@@ -206,6 +198,7 @@ class PlannerNode(Node):
             self._plans += 1
             plan_id = f"{self._session}-{self._plans}"
             self._publish(cfg, result, stamp_ns, plan_id)
+            self._held = holding_input(cfg.model, result.goal, cfg.parameters)[0].tolist()
             origin = "measured state" if start is not None else "start_positions"
             return True, f"plan {plan_id} from the {origin}: {result.summary()}"
         except Exception as exc:  # never let one request take the node down
@@ -231,15 +224,7 @@ class PlannerNode(Node):
 
     async def _on_plan(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         cfg = self._config
-        start, stamp = None, 0
-        if cfg.start_from == "measured":
-            try:
-                start, stamp = self._measured_start(cfg)
-            except PlannerError as exc:
-                response.success, response.message = False, f"plan refused: {exc}"
-                self._log(False, f"~/plan: {response.message}")
-                return response
-        ok, message = await self._plan_async(cfg, start, stamp)
+        ok, message = await self._plan_async(cfg, cfg.start_from == "measured")
         response.success, response.message = ok, message
         self._log(ok, f"~/plan: {message}")
         return response
@@ -266,15 +251,13 @@ class PlannerNode(Node):
         mean = sum(goal.values()) / len(goal)
         try:
             cfg = cfg.with_(goal_positions=[goal.get(n, mean) for n in names])
-            start, stamp = self._measured_start(cfg)
         except PlannerError as exc:
             self.get_logger().error(f"~/goal rejected: {exc}")
             return
-        ok, message = await self._plan_async(cfg, start, stamp)
+        ok, message = await self._plan_async(cfg, True)
         self._log(ok, f"~/goal: {message}")
 
     def destroy_node(self) -> None:
-        self._pool.shutdown(wait=False, cancel_futures=True)
         super().destroy_node()
 
 

@@ -153,7 +153,11 @@ class PlantNode(Node):
         if stamp and self._now_ns() < stamp:
             return
         self._pending = None
-        self._sim.start(move)
+        try:
+            self._sim.start(move)
+        except PlannerError as exc:  # e.g. a trajectory without effort in torque mode: keep the state
+            self.get_logger().error(f"trajectory rejected: {exc}")
+            return
         self._started_at = self._sim.t
         self._plan_id = plan_id
 
