@@ -305,13 +305,71 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
     assert res.returncode == 0, res.stderr
     data = json.loads((out / "report.json").read_text())
     moves = data["moves"]
-    assert [m["plan"] for m in moves] == ["nominal", "robust k"]
-    assert [m["params"]["k"] for m in moves] == [1.3, 1.3]
+    assert [m["plan"] for m in moves] == ["nominal", "robust k", "robust k"]  # the third: no reset before it
+    assert [m["params"]["k"] for m in moves] == [1.3, 1.3, 1.3]
     for m in moves:
         reported = m["plant_reported"]
         assert m["peak_to_peak"]["link"] == pytest.approx(float(reported["peak_to_peak.link"]), rel=2e-2)
         assert m["residual_energy"] == pytest.approx(float(reported["residual_energy"]), rel=2e-2)
         assert m["peak_effort"] == pytest.approx(2.5, abs=1e-3)
     assert moves[1]["peak_to_peak"]["link"] < moves[0]["peak_to_peak"]["link"] / 3
-    for i in (1, 2):
+    for i in (1, 2, 3):
         assert (out / f"move_{i}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_demo_bag_is_on_the_simulated_timeline(demo_bag):
+    """/joint_states at exactly 100 Hz of plant time, and log times (recorded on /clock) on the stamps' timeline."""
+    folder, _ = demo_bag
+    stamps, logs = [], []
+    for m in BagReader(folder).messages(["/joint_states"]):
+        h = m.decode()["header"]["stamp"]
+        stamps.append(h["sec"] + h["nanosec"] * 1e-9)
+        logs.append(m.log_time * 1e-9)
+    stamps, logs = np.array(stamps), np.array(logs)
+    np.testing.assert_allclose(np.diff(stamps), 0.01, rtol=0, atol=1e-9)
+    lag = logs - stamps
+    assert np.median(np.abs(lag)) <= 0.010
+    assert (logs[-1] - logs[0]) == pytest.approx(stamps[-1] - stamps[0], rel=0.01)
+
+
+def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
+    """The recorder joins after a plan was published and executed: moves are paired with their own reports."""
+    from robust_planner.resources import config_file
+    from robust_planner.ros.client import PlannerClient
+    from robust_planner.ros.launcher import _wait_for_recorder
+
+    procs = [start_node("planner_node", ["--params-file", str(config_file("flexible_joint.yaml")),
+                                         "-p", "publish_effort:=true", "-p", "effort_limit:=2.5",
+                                         "-p", "start_from:=parameter"], DOMAIN, tmp_path / "planner.log"),
+             start_node("plant_node", ["-p", "model_parameters.k:=1.3", "-p", "settle_time:=3.0",
+                                       "-p", "use_sim_time:=true", "-p", "start_positions:=[0.1]"], DOMAIN,
+                        tmp_path / "plant.log")]
+    client = PlannerClient()
+    recorder = []
+    try:
+        assert client._params.wait_for_service(timeout_sec=60.0)
+        assert client.set_parameters({"robust_parameters": "", "duration": "2.0"})[0]
+        ok, first = client.plan()
+        assert ok, first
+        client.wait_report(1, timeout=60.0)
+        out = tmp_path / "late"
+        recorder = [start_node("recorder_node", ["-p", f"output:={out}", "-p", "use_sim_time:=true"], DOMAIN,
+                               tmp_path / "recorder.log")]
+        _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory"])
+        assert client.set_parameters({"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})[0]
+        ok, second = client.plan()
+        assert ok, second
+        rep2 = client.wait_report(2, timeout=60.0)
+    finally:
+        client.close()
+        stop_all(procs)
+        stop_all(recorder)
+    res = subprocess.run(CLI + ["report", str(out), "--out", str(tmp_path / "rep"), "--settle", "3"],
+                         capture_output=True, text=True, env=ros_env(DOMAIN), timeout=120)
+    assert res.returncode == 0, res.stderr
+    moves = json.loads((tmp_path / "rep" / "report.json").read_text())["moves"]
+    # the latched first plan arrives first, but nothing in the bag says what it was: it is not called "nominal"
+    assert [m["plan"] for m in moves] == ["unknown plan", "robust k"]
+    assert "plant_reported" not in moves[0]  # its report came before the recording
+    robust = moves[1]
+    assert robust["peak_to_peak"]["link"] == pytest.approx(float(rep2["peak_to_peak.link"]), rel=2e-2)

@@ -100,7 +100,10 @@ class RecorderNode(Node):
                 now = self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
                 self.received[topic] += 1
                 src = info.get("source_timestamp") if isinstance(info, dict) else None
-                self.writer.write(topic, exact(data, typename), now, int(src) if src else now,
+                # publish time: the publisher's source time, on the wall clock; on sim time that clock differs
+                # from the log times', so the receive time stands in (MCAP wants publish_time <= log_time)
+                publish = now if (self._sim_time or not src) else int(src)
+                self.writer.write(topic, exact(data, typename), now, publish,
                                   int(info.get("publication_sequence_number", 0) or 0) % 2**32
                                   if isinstance(info, dict) else 0)
 
