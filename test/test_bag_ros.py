@@ -348,6 +348,8 @@ def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
     recorder = []
     try:
         assert client._params.wait_for_service(timeout_sec=60.0)
+        # the plant's report is volatile: be matched to its /diagnostics before the (fast, sim-time) move
+        assert wait_for(lambda: client.node.count_publishers("/diagnostics") >= 2, 60.0)
         assert client.set_parameters({"robust_parameters": "", "duration": "2.0"})[0]
         ok, first = client.plan()
         assert ok, first

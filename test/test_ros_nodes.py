@@ -244,6 +244,10 @@ def test_plans_start_from_the_measured_state(graph):
     """start_from=measured: the plan's first point is the plant's measured (vibrating) state, with no reset."""
     states: list = []
     graph.node.create_subscription(JointState, "/joint_states", states.append, 100)
+    from rcl_interfaces.srv import SetParametersAtomically
+    from robust_planner.ros.client import parameter_msg
+    assert graph._call(graph.plant_params, SetParametersAtomically.Request(parameters=[
+        parameter_msg("mode", "torque")]), 10.0).result.successful  # undamped: it keeps vibrating after a move
     ok, reason = graph.set_parameters({"start_from": "measured", "robust_parameters": "", "duration": "2.0",
                                        "goal_positions": [0.0], "max_state_age": 0.5})
     assert ok, reason

@@ -181,7 +181,8 @@ def test_planner_node_plans_with_a_model_file_named_relative_to_its_params_file(
     from robust_planner.ros.launcher import start_node, stop_all
 
     monkeypatch.chdir(tmp_path)
-    node = start_node("planner_node", ["--params-file", str(CRANE_YAML)], int(os.environ["ROS_DOMAIN_ID"]),
+    node = start_node("planner_node", ["--params-file", str(CRANE_YAML), "-p", "start_from:=parameter"],
+                      int(os.environ["ROS_DOMAIN_ID"]),
                       tmp_path / "planner.log")
     client = PlannerClient()
     try:
