@@ -11,7 +11,7 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 
@@ -24,7 +24,11 @@ def generate_launch_description():
         DeclareLaunchArgument("plant_k", default_value="1.3", description="true stiffness of the simulated plant"),
         DeclareLaunchArgument("mode", default_value="torque", description="plant execution: torque or position"),
         Node(package="robust_planner", executable="planner_node", name="planner_node",
-             parameters=[LaunchConfiguration("config"), {"publish_effort": True, "effort_limit": 2.5}]),
+             # effort only for the torque-mode plant (an effort-interface controller): a position-interface
+             # controller rejects trajectories that carry effort
+             parameters=[LaunchConfiguration("config"), {
+                 "publish_effort": PythonExpression(["'", LaunchConfiguration("mode"), "' == 'torque'"]),
+                 "effort_limit": 2.5}]),
         Node(package="robust_planner", executable="plant_node", name="plant_node",
              parameters=[{"model": LaunchConfiguration("model"),
                           "model_parameters.k": LaunchConfiguration("plant_k"),
