@@ -32,14 +32,9 @@ def _timeline(bag: Path) -> list[str]:
     """/joint_states rate from the stamps, and the log times (sim time, /clock) against the stamps."""
     import numpy as np
 
-    from robust_planner.bag.reader import BagReader
+    from robust_planner.bag.reader import header_timeline
 
-    stamps, logs = [], []
-    for m in BagReader(bag).messages(["/joint_states"]):
-        h = m.decode()["header"]["stamp"]
-        stamps.append(h["sec"] + h["nanosec"] * 1e-9)
-        logs.append(m.log_time * 1e-9)
-    st, lt = np.array(stamps), np.array(logs)
+    st, lt = header_timeline(bag, "/joint_states")
     dt, lag = np.diff(st), (lt - st) * 1e3
     return [f"* /joint_states from its stamps: {st.size} samples over {st[-1] - st[0]:.2f} s of plant time, "
             f"{(st.size - 1) / (st[-1] - st[0]):.3f} Hz, every interval {dt.min() * 1e3:.3f}..{dt.max() * 1e3:.3f} ms",

@@ -26,7 +26,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from robust_planner.bag.cdr import exact  # noqa: E402
-from robust_planner.bag.reader import BagReader  # noqa: E402
+from robust_planner.bag.reader import BagReader, header_timeline  # noqa: E402
 from robust_planner.bag.writer import BagWriter, default_qos  # noqa: E402
 from robust_planner.errors import BagError  # noqa: E402
 from robust_planner.ros.launcher import ros_env, start_node, stop_all  # noqa: E402
@@ -320,12 +320,7 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
 def test_demo_bag_is_on_the_simulated_timeline(demo_bag):
     """/joint_states at exactly 100 Hz of plant time, and log times (recorded on /clock) on the stamps' timeline."""
     folder, _ = demo_bag
-    stamps, logs = [], []
-    for m in BagReader(folder).messages(["/joint_states"]):
-        h = m.decode()["header"]["stamp"]
-        stamps.append(h["sec"] + h["nanosec"] * 1e-9)
-        logs.append(m.log_time * 1e-9)
-    stamps, logs = np.array(stamps), np.array(logs)
+    stamps, logs = header_timeline(folder, "/joint_states")
     np.testing.assert_allclose(np.diff(stamps), 0.01, rtol=0, atol=1e-9)
     lag = logs - stamps
     assert np.median(np.abs(lag)) <= 0.010

@@ -18,7 +18,7 @@ from ..errors import BagError
 from .cdr import decode
 from .writer import TopicInfo
 
-__all__ = ["BagReader", "BagMessage"]
+__all__ = ["header_timeline", "BagReader", "BagMessage"]
 
 
 @dataclass
@@ -151,3 +151,18 @@ class BagReader:
                 raise BagError(f"{f}: damaged MCAP file ({exc}); run `robust-planner bag recover`") from None
             except OSError as exc:
                 raise BagError(f"{f}: cannot read: {exc.strerror or exc}") from None
+
+
+def header_timeline(bag: str | Path, topic: str) -> tuple["np.ndarray", "np.ndarray"]:
+    """``(stamps, log_times)`` of every message of ``topic`` (one with a ``header``), both in s, shape (K,).
+
+    For a bag recorded on simulated time both are plant time, and their difference is the recorder's lag.
+    """
+    import numpy as np
+
+    stamps, logs = [], []
+    for m in BagReader(bag).messages([topic]):
+        h = m.decode()["header"]["stamp"]
+        stamps.append(h["sec"] + h["nanosec"] * 1e-9)
+        logs.append(m.log_time * 1e-9)
+    return np.array(stamps), np.array(logs)
