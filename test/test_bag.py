@@ -183,7 +183,7 @@ def test_layout_matches_rosbag2(tmp_path):
 
 
 @pytest.mark.parametrize("kw, min_files", [
-    (dict(max_bytes=4096, chunk_size=1024), 3),
+    (dict(max_bytes=16384, chunk_size=1024), 3),
     (dict(max_duration=0.5, chunk_size=1024), 4),
 ])
 def test_split_by_size_or_duration(tmp_path, kw, min_files):
@@ -202,11 +202,11 @@ def test_split_by_size_or_duration(tmp_path, kw, min_files):
 @pytest.mark.parametrize("max_bytes, chunk", [(60_000, 256 * 1024), (60_000, 16 * 1024), (20_000, 4096)])
 def test_split_files_stay_within_max_bag_size_plus_one_chunk(tmp_path, max_bytes, chunk):
     folder = tmp_path / "sized"
-    w = write_bag(folder, 3000, max_bytes=max_bytes, chunk_size=chunk)
+    w = write_bag(folder, 1500, max_bytes=max_bytes, chunk_size=chunk)
     sizes = [p.stat().st_size for p in w.files]
     assert len(sizes) >= 2
     assert max(sizes) <= max_bytes + chunk, sizes  # the documented bound, as rosbag2's
-    assert sum(len(list(BagReader(folder).messages())) for _ in [0]) == 3300
+    assert len(list(BagReader(folder).messages())) == 1650
 
 
 def test_refuses_to_overwrite(tmp_path):

@@ -36,7 +36,7 @@ __all__ = ["INDEXES", "BagWriter", "TopicInfo", "default_qos", "metadata_dict", 
 
 METADATA_VERSION = 9
 DEFAULT_CHUNK = 256 * 1024
-_SUMMARY_MARGIN = 4096  # statistics, chunk indexes and the rosbag2 metadata record of a file's summary
+_SUMMARY_MARGIN = 4096  # statistics, offsets and the rosbag2 metadata record of a first file's summary
 _MESSAGE_OVERHEAD = 31 + 16  # MCAP message record (opcode, length, channel, sequence, two times) + its index entry
 
 #: Chunk, message and metadata indexes; no attachment index group (we write no attachments, and an
@@ -108,7 +108,7 @@ class _File:
     end: int = 0
     count: int = 0
     pending: int = 0  # bytes of messages in the open (unwritten) chunk, uncompressed: a bound on its size
-    head: int = 0  # bytes before the first chunk (header, schemas, channels): the summary repeats them
+    chunks: int = 0  # chunks written so far (each adds a chunk index to the summary)
 
 
 def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -202,6 +202,8 @@ class BagWriter:
         self._file: _File | None = None
         self._lock = threading.Lock()
         self._closed = False
+        self._summary_bytes = 0  # the last finished file's summary, less its chunk indexes, plus a margin
+        self._schema_bytes = 0  # schema and channel records, which every file's summary repeats
         self._open_file()
 
     # --- files ---------------------------------------------------------------
@@ -234,8 +236,11 @@ class BagWriter:
         entry = {"path": f.path.name, "start": f.start, "end": f.end, "count": f.count}
         self._done.append(entry)
         info = metadata_dict(list(self.topics.values()), self._done)
+        data_end = f.stream.tell()
         f.writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
         f.writer.finish()
+        chunks = f.chunks + (1 if f.pending else 0)
+        self._summary_bytes = f.stream.tell() - data_end - (64 + 10 * len(self.topics)) * chunks + 1024
         f.stream.close()
         self._file = None
         write_metadata(self.folder, info)
@@ -247,7 +252,7 @@ class BagWriter:
             if name in self.topics:
                 return
             t = TopicInfo(name, normalize(typename), list(qos), type_hash)
-            full_text(t.type)
+            self._schema_bytes += len(full_text(t.type)) + 2 * len(t.type) + 3 * len(name) + 512
             self.topics[name] = t
             self._register(t)
 
@@ -263,9 +268,11 @@ class BagWriter:
             assert f is not None
             size = len(data) + _MESSAGE_OVERHEAD
             # split before the file could pass max_bytes: what is on disk, plus the open chunk, plus this message
-            if not f.count:
-                f.head = f.stream.tell()
-            summary = f.head + _SUMMARY_MARGIN
+            # the summary repeats the schemas and channels and adds statistics, metadata and one index per
+            # chunk: the last file's (measured at its close) or, for the first file, an estimate
+            per_chunk = 64 + 10 * len(self.topics)
+            base = self._summary_bytes if self._summary_bytes else self._schema_bytes + _SUMMARY_MARGIN
+            summary = base + per_chunk * (f.chunks + 1)
             if f.count and ((self.max_bytes and f.stream.tell() + f.pending + size + summary > self.max_bytes) or
                             (self.max_duration and f.start is not None and
                              log_time - f.start >= self.max_duration * 1e9)):
@@ -276,7 +283,10 @@ class BagWriter:
             before = f.stream.tell()
             f.writer.add_message(f.channels[topic], log_time, data,
                                  log_time if publish_time is None else publish_time, sequence)
-            f.pending = 0 if f.stream.tell() != before else f.pending + size
+            if f.stream.tell() != before:  # the open chunk was written
+                f.pending, f.chunks = 0, f.chunks + 1
+            else:
+                f.pending += size
             f.start = log_time if f.start is None else min(f.start, log_time)
             f.end = max(f.end, log_time)
             f.count += 1
