@@ -210,7 +210,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     from .compare import run_comparison, statements, to_markdown, effort_trace
     from .evaluation import parse_range
-    from .planio import write_json, write_text
+    from .outputs import Outputs
     from .plotting import plot_efforts, plot_residuals
 
     cfg = load_config(args.config)
@@ -232,30 +232,32 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise PlanInputError(f"--out {out} exists and is not a folder")
-    if not out.parent.is_dir():
-        raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
+    Outputs.precheck(out / "compare.json", folder=out)
     comps = run_comparison(model, cfg.start_state, cfg.goal_state, cfg.parameters, args.param, values, modes,
                            robust, duration, limit, args.settle)
     findings = statements(comps)
-    out.mkdir(exist_ok=True)
+    files = Outputs(out)
     title = (f"{model.name}: robust {' / '.join(','.join(r) for r in robust)} against nominal and ZV / ZVD / EI "
              f"over {args.param}")
-    write_json(out / "compare.json", {"config": args.config, "model": model.name, "param": args.param,
+    files.json(out / "compare.json", {"config": args.config, "model": model.name, "param": args.param,
                                       "robust_parameters": [list(r) for r in robust], "settle_s": args.settle,
                                       "values": values.tolist(), "findings": findings,
                                       "comparisons": [c.to_dict() for c in comps]})
-    write_text(out / "compare.md", to_markdown(comps, findings, title))
+    files.text(out / "compare.md", to_markdown(comps, findings, title))
     unit = model.input_units[model.effort_index]
     for c in comps:
         slug = f"{c.basis.replace(' ', '-')}_{c.mode}"
         ok = [m for m in c.metrics if m.duration == m.duration]
         label = {m.name: f"{m.name}, {m.duration:.3f} s" for m in ok}
-        plot_residuals(args.param, values, {label[m.name]: m.residual_energy for m in ok},
-                       {label[m.name]: m.peak_to_peak for m in ok}, out / f"residual_{slug}.png",
-                       f"{model.name}, {c.mode} mode, {c.basis}", (c.lo, c.hi))
-        plot_efforts({label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile},
-                     out / f"effort_{slug}.png", f"{model.effort_input} [{unit}]",
-                     f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant")
+        files.add(out / f"residual_{slug}.png", lambda tmp, c=c, ok=ok, label=label: plot_residuals(
+            args.param, values, {label[m.name]: m.residual_energy for m in ok},
+            {label[m.name]: m.peak_to_peak for m in ok}, tmp, f"{model.name}, {c.mode} mode, {c.basis}",
+            (c.lo, c.hi)))
+        traces = {label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile}
+        files.add(out / f"effort_{slug}.png", lambda tmp, c=c, traces=traces: plot_efforts(
+            traces, tmp, f"{model.effort_input} [{unit}]",
+            f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant"))
+    files.commit()
     for c in comps:
         best = min((m for m in c.metrics if m.duration == m.duration), key=lambda m: m.worst_energy)
         print(f"{c.mode} mode, {c.basis}: lowest worst-case residual energy {best.worst_energy:.3g} "
@@ -269,25 +271,28 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .planio import write_json
+    from .outputs import Outputs
     from .report import analyse, find_moves, format_table, plot_move
 
     if not (math.isfinite(args.settle) and args.settle > 0):
         raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
     out = Path(args.out) if args.out else None
-    if out is not None and not out.parent.is_dir():
-        raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise PlanInputError(f"--out {out} exists and is not a folder")
+        Outputs.precheck(out / "report.json", folder=out)
     moves = analyse(find_moves(args.bag), args.settle, args.model)
     if not moves:
         raise PlanInputError(f"{args.bag}: the bag holds no move (no message on the planner's joint_trajectory)")
     print(format_table(moves))
     if out is not None:
-        out.mkdir(exist_ok=True)
-        write_json(out / "report.json", {"bag": args.bag, "settle_s": args.settle, "moves": [
+        files = Outputs(out)
+        files.json(out / "report.json", {"bag": args.bag, "settle_s": args.settle, "moves": [
             {"index": mv.index, "params": mv.params, "start": mv.start, **mv.result} for mv in moves]})
         for mv in moves:
             if mv.measured:
-                plot_move(mv, out / f"move_{mv.index}.png", args.settle)
+                files.add(out / f"move_{mv.index}.png", lambda tmp, mv=mv: plot_move(mv, tmp, args.settle))
+        files.commit()
         print(f"wrote {out}/report.json and {sum(1 for mv in moves if mv.measured)} PNGs")
     return 0
 
@@ -332,9 +337,7 @@ def _method_dict(r) -> dict:  # type: ignore[no-untyped-def]
 
 def _plan_spec(args: argparse.Namespace, cfg) -> int:  # type: ignore[no-untyped-def]
     """``plan --spec-...``: the shortest plan whose worst case over the range meets the spec."""
-    from .planio import plan_to_dict, write_csv, write_json
-    from .plotting import plot_plan
-    from .profile import sample
+    from .planio import plan_to_dict
     from .spec import Spec, search
 
     if args.spec_param is None or args.spec_range is None or args.spec_max_energy is None:
@@ -364,31 +367,44 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:  # type: ignore[no-untyped
         worst = f"worst {r.worst_energy:.3g} at {spec.param}={r.worst_at:g}" if math.isfinite(r.worst_energy) else ""
         print(f"  {r.name:<28} {state:>10}  {worst}  ({r.message})")
     if not result.success:
-        write_json(args.out, {"success": False, "message": result.message, "spec": report})
+        _plan_files(args, cfg, {"success": False, "message": result.message, "spec": report}, None)
         print(f"robust-planner: spec not met: {result.message}", file=sys.stderr)
         return 1
     res = result.plan
     assert res is not None
     data = plan_to_dict(res)
     data["spec"] = report
-    write_json(args.out, data)
-    prof = res.profile()
-    if args.csv:
-        write_csv(args.csv, sample(prof, cfg.sample_period, list(cfg.joint_names)),
-                  actuated=[j.actuated for j in cfg.model.joints])
-    if args.plot:
-        plot_plan(prof, args.plot)
+    _plan_files(args, cfg, data, res)
     print(f"chosen: {result.message} (spec: residual energy <= {spec.max_energy:g} for {spec.param} in "
           f"[{spec.lo:g}, {spec.hi:g}], |u| <= {spec.effort_limit:g}; searched in {result.solve_time_s:.1f} s)")
     print(res.summary())
     return 0
 
 
-def _cmd_plan(args: argparse.Namespace) -> int:
-    from .planio import plan_to_dict, write_csv, write_json
+def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:  # type: ignore[no-untyped-def]
+    """PLAN.json, and for a successful plan the CSV and the PNG, all or nothing."""
+    from .outputs import Outputs
+    from .planio import csv_text
     from .plotting import plot_plan
     from .profile import sample
 
+    out = Outputs()
+    out.json(args.out, data)
+    if res is not None and res.success:
+        prof = res.profile()
+        if args.csv:
+            out.text(args.csv, csv_text(sample(prof, cfg.sample_period, list(cfg.joint_names)),
+                                        actuated=[j.actuated for j in cfg.model.joints]))
+        if args.plot:
+            out.add(args.plot, lambda tmp: plot_plan(prof, tmp))
+    out.commit()
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from .outputs import Outputs
+    from .planio import plan_to_dict
+
+    Outputs.precheck(args.out, args.csv, args.plot)
     cfg = load_config(args.config)
     changes: dict = {}
     if args.set:
@@ -414,17 +430,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if any(a is not None for a in spec_args):
         return _plan_spec(args, cfg)
     res = cfg.plan()
-    data = plan_to_dict(res)
-    write_json(args.out, data)
+    _plan_files(args, cfg, plan_to_dict(res), res)
     if not res.success:
         print(f"robust-planner: plan failed: {res.message}", file=sys.stderr)
         return 1
-    prof = res.profile()
-    if args.csv:
-        samples = sample(prof, cfg.sample_period, list(cfg.joint_names))
-        write_csv(args.csv, samples, actuated=[j.actuated for j in cfg.model.joints])
-    if args.plot:
-        plot_plan(prof, args.plot)
     print(res.summary())
     for d in res.conditions.dropped if res.conditions else []:
         print(f"  {d.kind}: {d.reason}")
@@ -433,9 +442,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluation import parse_range, sweep
-    from .planio import read_plan, write_json
+    from .outputs import Outputs
+    from .planio import read_plan
     from .plotting import plot_sweep
 
+    Outputs.precheck(args.out, args.plot)
     prof = read_plan(args.plan, args.model)
     prof.model.param(args.param)
     values = parse_range(args.range)
@@ -456,9 +467,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             for v, r in zip(values, results)
         ],
     }
-    write_json(args.out, out)
+    files = Outputs()
+    files.json(args.out, out)
     if args.plot:
-        plot_sweep(args.param, values, {"plan": [r.residual_energy for r in results]}, args.plot)
+        files.add(args.plot, lambda tmp: plot_sweep(args.param, values,
+                                                    {"plan": [r.residual_energy for r in results]}, tmp))
+    files.commit()
     worst = max(results, key=lambda r: r.residual_energy)
     print(f"{len(results)} plants, {args.mode} mode: worst residual energy {worst.residual_energy:.4g} "
           f"at {args.param}={worst.parameters[args.param]:g}; wrote {args.out}")

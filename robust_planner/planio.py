@@ -1,7 +1,8 @@
 """Plan and evaluation files: PLAN.json, EVAL.json and the CSV position profile.
 
-Every file is written atomically (temporary file in the same folder, then
-``os.replace``), so a failed or interrupted write never leaves a half file.
+Every file is written atomically through :class:`robust_planner.outputs.Outputs`
+(temporary files beside the targets, then ``os.replace``), so a failed or
+interrupted write never leaves a half file.
 """
 from __future__ import annotations
 
@@ -17,24 +18,14 @@ from typing import Any
 import numpy as np
 
 from .errors import ModelError, PlanFileError
+from .outputs import Outputs, clean_json
 from .models import model_for_record
 from .profile import Profile, Samples
 from .solver import PlanResult
 
-__all__ = ["plan_to_dict", "write_json", "read_plan", "write_csv", "profile_from_dict"]
+__all__ = ["plan_to_dict", "write_json", "write_text", "read_plan", "write_csv", "csv_text", "profile_from_dict"]
 
 PLAN_FORMAT = "robust_planner.plan/1"
-
-
-def _clean(v: Any) -> Any:
-    """Non-finite floats (anywhere in dicts and lists) become None, JSON's null."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    return v
 
 
 def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
@@ -52,13 +43,13 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
         "success": res.success,
         "status": res.status,
         "message": res.message,
-        "cost": _clean(res.cost),
-        "peak_effort": _clean(res.peak_effort),
+        "cost": clean_json(res.cost),
+        "peak_effort": clean_json(res.peak_effort),
         "solve_time_s": res.solve_time_s,
         "mesh_size": res.mesh_size,
-        "max_bc_residual": _clean(res.max_bc_residual),
-        "max_rms_residual": _clean(res.max_rms_residual),
-        "goal_error": _clean(res.goal_error),
+        "max_bc_residual": clean_json(res.max_bc_residual),
+        "max_rms_residual": clean_json(res.max_rms_residual),
+        "goal_error": clean_json(res.goal_error),
         "start": res.start.tolist(),
         "goal": res.goal.tolist(),
         "state_names": list(model.state_names),
@@ -90,33 +81,16 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
 
 def write_json(path: str | Path, data: dict[str, Any]) -> None:
     """Write ``data`` as JSON atomically; :class:`PlanFileError` with the path on failure."""
-    _atomic_write(Path(path), json.dumps(_clean(data), indent=1, allow_nan=False))
+    out = Outputs()
+    out.json(path, data)
+    out.commit()
 
 
 def write_text(path: str | Path, text: str) -> None:
     """Write ``text`` atomically; :class:`PlanFileError` with the path on failure."""
-    _atomic_write(Path(path), text)
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        if not folder.is_dir():
-            raise PlanFileError(f"{path}: folder {folder} does not exist")
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
-        try:
-            with os.fdopen(fd, "w", newline="") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-    except PlanFileError:
-        raise
-    except OSError as exc:
-        raise PlanFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    out = Outputs()
+    out.text(path, text)
+    out.commit()
 
 
 def read_plan(path: str | Path, model_file: str | None = None) -> Profile:
@@ -157,8 +131,7 @@ def profile_from_dict(data: Any, where: str = "<plan>", model_file: str | None =
     return prof
 
 
-def write_csv(path: str | Path, samples: Samples, actuated_only: bool = True,
-              actuated: list[bool] | None = None) -> None:
+def csv_text(samples: Samples, actuated_only: bool = True, actuated: list[bool] | None = None) -> str:
     """CSV position profile: ``t`` then position, velocity, acceleration, effort per joint.
 
     Only the actuated joints are written (``actuated`` marks them).
@@ -177,4 +150,10 @@ def write_csv(path: str | Path, samples: Samples, actuated_only: bool = True,
             row += [repr(float(samples.positions[k, i])), repr(float(samples.velocities[k, i])),
                     repr(float(samples.accelerations[k, i])), repr(float(samples.effort[k]))]
         w.writerow(row)
-    _atomic_write(Path(path), buf.getvalue())
+    return buf.getvalue()
+
+
+def write_csv(path: str | Path, samples: Samples, actuated_only: bool = True,
+              actuated: list[bool] | None = None) -> None:
+    """Write :func:`csv_text` atomically."""
+    write_text(path, csv_text(samples, actuated_only, actuated))
