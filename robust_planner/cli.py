@@ -26,8 +26,9 @@ import math
 import sys
 from typing import Sequence
 
-from .config import load_config, parse_duration
-from .errors import PlannerError, PlanInputError
+from .config import MAX_DURATION, MAX_SAMPLES, load_config, parse_duration
+from ._text import MAX_MESSAGE
+from .errors import InfeasibleError, PlannerError, PlanInputError
 
 __all__ = ["main"]
 
@@ -134,8 +135,15 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _parse_value(text: str):  # type: ignore[no-untyped-def]
+    """A ``--set`` value: a number (``1e-9`` too, which YAML 1.1 reads as text), else YAML (bool, list), else text."""
     import yaml
 
+    try:
+        v = float(text)
+        if math.isfinite(v):
+            return int(text) if text.strip().lstrip("+-").isdigit() else v
+    except ValueError:
+        pass
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError:
@@ -145,12 +153,18 @@ def _parse_value(text: str):  # type: ignore[no-untyped-def]
 def _cmd_call(args: argparse.Namespace) -> int:
     from .ros.client import call_plan
 
+    if not (math.isfinite(args.timeout) and 0 < args.timeout <= 3600):
+        raise PlanInputError(f"--timeout must be in (0, 3600] s, got {args.timeout!r}")
     settings = {}
     for item in args.set:
         name, sep, value = item.partition("=")
         if not sep:
             raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
         val = _parse_value(value)
+        if not isinstance(val, (bool, int, float, str, list)) or (isinstance(val, list) and not all(
+                isinstance(x, (int, float, str)) and not isinstance(x, bool) for x in val)):
+            raise PlanInputError(f"--set {name.strip()}: a value must be a number, bool, text or list of numbers, "
+                                 f"got {value[:60]!r}")
         settings[name.strip()] = value if name.strip() in ("duration", "robust_parameters") else val
     try:
         return call_plan(settings, args.timeout)
@@ -187,6 +201,17 @@ def _overrides(cfg, items: list[str]) -> dict:  # type: ignore[no-untyped-def]
     return overrides
 
 
+MAX_SETTLE = 1e4
+"""(s) Longest settle window."""
+MAX_SPEC_GRID = 1000
+"""Most plants in a spec-mode grid."""
+
+
+def _check_settle(settle: float) -> None:
+    if not (math.isfinite(settle) and 0 < settle <= MAX_SETTLE):
+        raise PlanInputError(f"--settle must be in (0, {MAX_SETTLE:g}] s (MAX_SETTLE), got {settle!r}")
+
+
 def _check_values(model, name: str, values, flag: str) -> None:  # type: ignore[no-untyped-def]
     """Every value of a swept parameter lies in the domain the model declares for it."""
     for v in values:
@@ -220,8 +245,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     model.param(args.param)
     values = parse_range(args.range)
     _check_values(model, args.param, values, "--range")
-    if not (math.isfinite(args.settle) and args.settle > 0):
-        raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
+    _check_settle(args.settle)
     robust = [tuple(n.strip() for n in r.split(",") if n.strip()) for r in args.robust] if args.robust else [
         cfg.robust_parameters or (args.param,)]
     if any(not r for r in robust):
@@ -274,8 +298,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from .outputs import Outputs
     from .report import analyse, find_moves, format_table, plot_move
 
-    if not (math.isfinite(args.settle) and args.settle > 0):
-        raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
+    _check_settle(args.settle)
     out = Path(args.out) if args.out else None
     if out is not None:
         if out.exists() and not out.is_dir():
@@ -301,10 +324,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from .ros.replay import ReplayOptions, parse_remaps, replay
 
     topics = [t.strip() for t in args.topics.split(",") if t.strip()] if args.topics else None
-    for name, v in (("--rate", args.rate), ("--start-offset", args.start_offset), ("--clock", args.clock),
-                    ("--delay", args.delay)):
-        if not math.isfinite(v):
-            raise PlanInputError(f"{name} must be finite, got {v!r}")
+    for name, v, lo, hi in (("--rate", args.rate, 1e-3, 1e3), ("--start-offset", args.start_offset, 0.0, 1e9),
+                            ("--clock", args.clock, 0.0, 1e3), ("--delay", args.delay, 0.0, 600.0)):
+        if not (math.isfinite(v) and lo <= v <= hi) or (name == "--rate" and v <= 0):
+            raise PlanInputError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}")
     replay(args.bag, ReplayOptions(args.rate, args.start_offset, args.loop, topics, parse_remaps(args.remap),
                                    args.clock, max(args.delay, 0.0)))
     return 0
@@ -353,6 +376,13 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:  # type: ignore[no-untyped
         raise PlanInputError(f"--spec-range must be LO:HI (e.g. 0.7:1.3), got {args.spec_range!r}")
     lo, hi = _floats(lo_hi[0], "--spec-range")[0], _floats(lo_hi[1], "--spec-range")[0]
     _check_values(cfg.model, args.spec_param, (lo, hi), "--spec-range")
+    if not 3 <= args.spec_grid <= MAX_SPEC_GRID:
+        raise PlanInputError(f"--spec-grid must be in [3, {MAX_SPEC_GRID}] (MAX_SPEC_GRID), got {args.spec_grid}")
+    if not (math.isfinite(args.spec_max_duration) and 0 < args.spec_max_duration <= MAX_DURATION):
+        raise PlanInputError(f"--spec-max-duration must be in (0, {MAX_DURATION:g}] s (MAX_DURATION), "
+                             f"got {args.spec_max_duration!r}")
+    if not (math.isfinite(args.spec_max_energy) and args.spec_max_energy > 0):
+        raise PlanInputError(f"--spec-max-energy must be finite and > 0, got {args.spec_max_energy!r}")
     only = [m.strip() for m in args.spec_methods.split(",")] if args.spec_methods else None
     spec = Spec(args.spec_param, lo, hi, float(args.spec_max_energy), cfg.effort_limit, args.spec_mode,
                 args.spec_grid, float(args.spec_max_duration))
@@ -392,6 +422,9 @@ def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:  # type
     out.json(args.out, data)
     if res is not None and res.success:
         prof = res.profile()
+        if args.csv and res.duration / cfg.sample_period > MAX_SAMPLES:
+            raise PlanInputError(f"--csv: {res.duration:g} s at {cfg.sample_period:g} s is more than {MAX_SAMPLES} "
+                                 "samples (MAX_SAMPLES); give a longer --sample-period")
         if args.csv:
             out.text(args.csv, csv_text(sample(prof, cfg.sample_period, list(cfg.joint_names)),
                                         actuated=[j.actuated for j in cfg.model.joints]))
@@ -429,7 +462,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     spec_args = (args.spec_param, args.spec_range, args.spec_max_energy)
     if any(a is not None for a in spec_args):
         return _plan_spec(args, cfg)
-    res = cfg.plan()
+    try:
+        res = cfg.plan()
+    except InfeasibleError as exc:  # no duration meets the limit: a failed plan, said in PLAN.json
+        _plan_files(args, cfg, {"format": "robust_planner.plan/1", "success": False, "status": 1,
+                                "message": str(exc), "model": cfg.model.name}, None)
+        print(f"robust-planner: plan failed: {exc}", file=sys.stderr)
+        return 1
     _plan_files(args, cfg, plan_to_dict(res), res)
     if not res.success:
         print(f"robust-planner: plan failed: {res.message}", file=sys.stderr)
@@ -450,8 +489,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     prof = read_plan(args.plan, args.model)
     prof.model.param(args.param)
     values = parse_range(args.range)
-    if not (math.isfinite(args.settle) and args.settle > 0):
-        raise PlanInputError(f"--settle must be > 0 s, got {args.settle!r}")
+    _check_settle(args.settle)
     _check_values(prof.model, args.param, values, "--range")
     results = sweep(prof, (args.param, values), args.mode, args.settle)
     out = {
@@ -482,6 +520,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 #: options whose value may start with "-" (a negative number, range or list): "--range -1:1:3"
 _SIGNED_VALUES = {"--range", "--spec-range", "--start", "--goal", "--set", "--effort-limit", "--duration",
                   "--start-offset", "--rate"}
+
+
+def _one_line(text: str) -> str:
+    """An error as one line of at most MAX_MESSAGE characters."""
+    text = " ".join(text.split())
+    return text if len(text) <= MAX_MESSAGE else text[: MAX_MESSAGE - 3] + "..."
 
 
 def _join_signed_values(argv: Sequence[str]) -> list[str]:
@@ -521,7 +565,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_bag(args)
         return _cmd_evaluate(args)
     except PlannerError as exc:
-        print(f"robust-planner: error: {exc}", file=sys.stderr)
+        print(f"robust-planner: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except (OSError, UnicodeError) as exc:  # the filesystem said no: the user's path, one line
+        where = getattr(exc, "filename", None)
+        reason = getattr(exc, "strerror", None) or str(exc)
+        print(f"robust-planner: error: {_one_line(f'{where}: {reason}' if where else reason)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("robust-planner: interrupted", file=sys.stderr)

@@ -33,7 +33,7 @@ from .models.base import A_REF, Q_REF, Model
 from .pmp import derive
 from .profile import Profile, hold_input
 from .sensitivity import parse_terms
-from .solver import PlanResult, plan, shortest_duration
+from .solver import plan, shortest_duration
 
 __all__ = ["SHAPERS", "BASES", "shaper", "natural_frequency", "shaped_profile", "retarget", "Command",
            "CommandMetrics", "Comparison", "build_commands", "compare_commands", "run_comparison",

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import yaml
 
+from ._text import short as _short
 from .errors import ConfigError, ModelError
 from .models import get_model
 from .rest import rest_violation
@@ -146,6 +147,14 @@ class PlannerConfig:
         }
 
 
+MAX_DURATION = 1e4
+"""(s) Longest move accepted (a cap: beyond it a plan or an evaluation would not end in useful time)."""
+MIN_SAMPLE_PERIOD = 1e-5
+"""(s) Shortest output sample period."""
+MAX_SAMPLES = 1_000_000
+"""Most samples in one trajectory or CSV (duration / sample_period)."""
+
+
 def parse_duration(value: Any, where: str = "duration") -> float | None:
     """A duration in s (> 0, finite) or ``"auto"`` (None)."""
     if isinstance(value, str):
@@ -154,11 +163,13 @@ def parse_duration(value: Any, where: str = "duration") -> float | None:
         try:
             value = float(value)
         except ValueError:
-            raise ConfigError(f"{where} must be a number of seconds or 'auto', got {value!r}") from None
+            raise ConfigError(f"{where} must be a number of seconds or 'auto', got {_short(value)}") from None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where} must be a number of seconds or 'auto', got {value!r}")
+        raise ConfigError(f"{where} must be a number of seconds or 'auto', got {_short(value)}")
     if not math.isfinite(value) or value <= 0:
-        raise ConfigError(f"{where} must be finite and > 0 s, got {value!r}")
+        raise ConfigError(f"{where} must be finite and > 0 s, got {_short(value)}")
+    if value > MAX_DURATION:
+        raise ConfigError(f"{where} must be <= {MAX_DURATION:g} s (MAX_DURATION), got {value:g}")
     return float(value)
 
 
@@ -168,14 +179,14 @@ def _number(value: Any, where: str, positive: bool = False, allow_zero: bool = T
             try:
                 value = float(value)
             except ValueError:
-                raise ConfigError(f"{where} must be a number, got {value!r}") from None
+                raise ConfigError(f"{where} must be a number, got {_short(value)}") from None
         else:
-            raise ConfigError(f"{where} must be a number, got {value!r}")
+            raise ConfigError(f"{where} must be a number, got {_short(value)}")
     value = float(value)
     if not math.isfinite(value):
-        raise ConfigError(f"{where} must be finite, got {value!r}")
+        raise ConfigError(f"{where} must be finite, got {_short(value)}")
     if positive and (value < 0 or (value == 0 and not allow_zero)):
-        raise ConfigError(f"{where} must be {'> 0' if not allow_zero else '>= 0'}, got {value!r}")
+        raise ConfigError(f"{where} must be {'> 0' if not allow_zero else '>= 0'}, got {_short(value)}")
     return value
 
 
@@ -185,7 +196,7 @@ def _numbers(value: Any, where: str) -> tuple[float, ...]:
     elif isinstance(value, array.array):  # ROS double arrays
         value = value.tolist()
     if not isinstance(value, (list, tuple)) or not value:
-        raise ConfigError(f"{where} must be a non-empty list of numbers, got {value!r}")
+        raise ConfigError(f"{where} must be a non-empty list of numbers, got {_short(value)}")
     return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
 
 
@@ -196,7 +207,7 @@ def _names(value: Any, where: str) -> tuple[str, ...]:
         return tuple(v.strip() for v in value.split(",") if v.strip())
     if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
         return tuple(v.strip() for v in value if v.strip())
-    raise ConfigError(f"{where} must be a comma-separated string or a list of names, got {value!r}")
+    raise ConfigError(f"{where} must be a comma-separated string or a list of names, got {_short(value)}")
 
 
 KNOWN_KEYS = {
@@ -237,7 +248,7 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         raise ConfigError(pre + str(exc)) from None
     raw_overrides = params.get("model_parameters") or {}
     if not isinstance(raw_overrides, dict):
-        raise ConfigError(pre + f"model_parameters must be a mapping of name: value, got {str(raw_overrides)[:60]!r}")
+        raise ConfigError(pre + f"model_parameters must be a mapping of name: value, got {_short(raw_overrides)}")
     overrides = {**raw_overrides, **nested}
     values = {}
     for key, val in overrides.items():
@@ -269,15 +280,17 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         if nu > 1:
             raise ConfigError(f"smoothing_nu must be in (0, 1], got {nu!r}")
         period = _number(params.get("sample_period", 0.004), "sample_period", positive=True, allow_zero=False)
+        if period < MIN_SAMPLE_PERIOD:
+            raise ConfigError(f"sample_period must be >= {MIN_SAMPLE_PERIOD:g} s (MIN_SAMPLE_PERIOD), got {period:g}")
         effort = params.get("publish_effort", False)
         if not isinstance(effort, bool):
             raise ConfigError(f"publish_effort must be true or false, got {effort!r}")
         start_from = params.get("start_from", "measured")
         if start_from not in ("measured", "parameter"):
-            raise ConfigError(f"start_from must be 'measured' or 'parameter', got {str(start_from)[:60]!r}")
+            raise ConfigError(f"start_from must be 'measured' or 'parameter', got {_short(start_from)}")
         topic = params.get("joint_states_topic", "/joint_states")
         if not (isinstance(topic, str) and topic.startswith("/") and len(topic) > 1):
-            raise ConfigError(f"joint_states_topic must be an absolute topic name, got {str(topic)[:60]!r}")
+            raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
         age = _number(params.get("max_state_age", 0.5), "max_state_age", positive=True, allow_zero=False)
         delay = _number(params.get("start_delay", 0.0), "start_delay", positive=True)
         if age > 60 or delay > 60:
@@ -299,9 +312,11 @@ def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start})") from None
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:

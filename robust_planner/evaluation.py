@@ -179,6 +179,10 @@ def residual(profile: Profile, parameters: Mapping[str, float] | None = None, mo
     return simulate(profile, parameters, mode, settle, n_samples=2001, trajectory=False)
 
 
+MAX_RANGE_POINTS = 10_000
+"""Most plant values in one sweep (each is a simulation)."""
+
+
 def parse_range(text: str) -> np.ndarray:
     """``"LO:HI:N"`` -> ``linspace(LO, HI, N)``; clear error otherwise."""
     parts = text.split(":")
@@ -190,6 +194,8 @@ def parse_range(text: str) -> np.ndarray:
         raise PlanInputError(f"range must be LO:HI:N (e.g. 0.7:1.3:13), got {text!r}") from None
     if not (np.isfinite(lo) and np.isfinite(hi)) or count < 1:
         raise PlanInputError(f"range must have finite bounds and N >= 1, got {text!r}")
+    if count > MAX_RANGE_POINTS:
+        raise PlanInputError(f"range must have N <= {MAX_RANGE_POINTS} (MAX_RANGE_POINTS), got {count}")
     return np.linspace(lo, hi, count)
 
 

@@ -9,23 +9,23 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ._text import short
 from .errors import ModelError, PlanFileError
-from .outputs import Outputs, clean_json
 from .models import model_for_record
+from .outputs import Outputs, clean_json
 from .profile import Profile, Samples
-from .solver import PlanResult
+from .solver import MAX_DURATION, PlanResult
 
 __all__ = ["plan_to_dict", "write_json", "write_text", "read_plan", "write_csv", "csv_text", "profile_from_dict"]
 
 PLAN_FORMAT = "robust_planner.plan/1"
+MAX_PLAN_POINTS = 10_000_001
+"""Most points a PLAN.json may hold (a plan is written on a 1 ms grid: MAX_DURATION s)."""
 
 
 def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
@@ -101,9 +101,11 @@ def read_plan(path: str | Path, model_file: str | None = None) -> Profile:
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise PlanFileError(f"{path}: cannot read plan: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise PlanFileError(f"{path}: not a plan file (not UTF-8 text, byte {exc.start})") from None
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: not a plan file (invalid JSON at line {exc.lineno})") from None
     return profile_from_dict(data, str(path), model_file)
@@ -124,8 +126,13 @@ def profile_from_dict(data: Any, where: str = "<plan>", model_file: str | None =
                        float(data["duration"]), t, states, inputs)
     except ModelError as exc:
         raise PlanFileError(f"{where}: {exc}") from None
-    except (KeyError, TypeError, ValueError) as exc:
-        raise PlanFileError(f"{where}: malformed plan file ({exc})") from None
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise PlanFileError(f"{where}: malformed plan file ({type(exc).__name__}: {short(str(exc))})") from None
+    if not (0 < prof.duration <= MAX_DURATION) or t.size > MAX_PLAN_POINTS:
+        raise PlanFileError(f"{where}: a plan of {prof.duration:g} s and {t.size} points is beyond the caps "
+                            f"(MAX_DURATION {MAX_DURATION:g} s, {MAX_PLAN_POINTS} points)")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(states)) and np.all(np.isfinite(inputs))):
+        raise PlanFileError(f"{where}: the plan's arrays hold non-finite values")
     if states.shape != (t.size, model.n) or inputs.shape != (t.size, len(model.inputs)):
         raise PlanFileError(f"{where}: arrays have inconsistent shapes {states.shape}, {inputs.shape}")
     return prof

@@ -26,7 +26,6 @@ copies, ``n`` states each.
 """
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 from typing import Sequence

@@ -42,6 +42,8 @@ if TYPE_CHECKING:
 
 __all__ = ["PlanResult", "plan", "shortest_duration", "DEFAULT_TOL", "DEFAULT_NU"]
 
+MAX_DURATION = 1e4
+"""(s) Longest move a plan may have."""
 DEFAULT_TOL = 1e-5
 """solve_bvp tolerance on the relative collocation residual (see BENCHMARKS.md)."""
 DEFAULT_NU = 1e-9
@@ -219,8 +221,8 @@ def check_request(
     """Validate a request before any solving; returns (start, goal, parameters)."""
     x0 = _as_vector("start state", start, model.n)
     xf = _as_vector("goal state", goal, model.n)
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise PlanInputError(f"duration must be a finite number > 0 s, got {duration!r}")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
+        raise PlanInputError(f"duration must be a number in (0, {MAX_DURATION:g}] s (MAX_DURATION), got {duration!r}")
     if effort_limit is not None and not (math.isfinite(effort_limit) and effort_limit > 0):
         raise PlanInputError(f"effort limit must be a finite number > 0 or none, got {effort_limit!r}")
     if not (math.isfinite(nu) and 0 < nu <= 1):
@@ -289,6 +291,21 @@ def plan(
     t_start = time.perf_counter()
     robust = tuple(robust)
     x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
+    try:
+        return _plan(model, x0, xf, float(duration), robust, effort_limit, params, nu, tol, goal_tol, max_nodes,
+                     guess, t_start)
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as exc:
+        # the request passed its checks, yet the numbers broke down (extreme parameters): a failed plan
+        res = PlanResult(False, STATUS_NOT_CONVERGED, f"numerical failure: {type(exc).__name__}: {exc}",
+                         model, params, robust, x0, xf, float(duration), effort_limit, nu)
+        res.solve_time_s = time.perf_counter() - t_start
+        return res
+
+
+def _plan(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust: tuple[str, ...],
+          effort_limit: float | None, params: dict[str, float], nu: float, tol: float, goal_tol: float,
+          max_nodes: int, guess: PlanResult | None, t_start: float) -> PlanResult:
+    """The solve of :func:`plan` after its checks."""
     p = np.array([params[nm] for nm in model.param_names])
     base: dict[str, Any] = dict(
         model=model, parameters=params, robust_parameters=robust, start=x0, goal=xf,

@@ -14,7 +14,7 @@ import pytest
 
 from robust_planner.bag import cdr, msgdef
 from robust_planner.bag.reader import BagReader
-from robust_planner.bag.recover import recover, scan
+from robust_planner.bag.recover import recover
 from robust_planner.bag.writer import BagWriter, default_qos
 from robust_planner.cli import main
 from robust_planner.errors import BagError
@@ -299,7 +299,7 @@ def test_unknown_topic(tmp_path):
     (["bag", "recover", "{tmp}"], "not a bag folder"),
     (["report", "{tmp}/missing"], "no such bag"),
     (["report", "{bag}"], "no joint_trajectory topic"),
-    (["report", "{bag}", "--settle", "-1"], "--settle must be > 0"),
+    (["report", "{bag}", "--settle", "-1"], "--settle must be in \\(0, 10000\\] s"),
 ])
 def test_bag_cli_errors_are_one_line(tmp_path, capsys, argv, match):
     bag = tmp_path / "b"

@@ -243,7 +243,7 @@ def test_compare_cli_writes_tables_and_plots(tmp_path, capsys):
     (["--param", "c"], "has no parameter 'c'"),
     (["--duration", "-1"], "--duration must be > 0 or 'none'"),
     (["--duration", "none"], "needs a duration"),
-    (["--settle", "0"], "--settle must be > 0"),
+    (["--settle", "0"], "--settle must be in \\(0, 10000\\] s"),
 ])
 def test_compare_cli_errors_are_one_line(tmp_path, capsys, extra, match):
     args = ["compare", "config/mass_spring.yaml", "--param", "k", "--range", "0.7:1.3:3", "--out",

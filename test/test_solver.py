@@ -101,9 +101,9 @@ def test_effort_limit_too_small_fails_clearly(fj):
 @pytest.mark.parametrize(
     "kwargs, exc, match",
     [
-        (dict(duration=0.0), PlanInputError, "duration must be a finite number > 0"),
-        (dict(duration=-1.0), PlanInputError, "duration must be a finite number > 0"),
-        (dict(duration=float("nan")), PlanInputError, "duration must be a finite number > 0"),
+        (dict(duration=0.0), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
+        (dict(duration=-1.0), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
+        (dict(duration=float("nan")), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
         (dict(start=[0.1, 0.1, 0.0]), PlanInputError, r"start state must have shape \(4,\)"),
         (dict(goal=[0.0, float("inf"), 0.0, 0.0]), PlanInputError, "goal state must be finite"),
         (dict(robust=("c",)), ModelError, "has no parameter 'c'"),

@@ -172,7 +172,7 @@ def test_planner_node_plans_with_a_model_file_named_relative_to_its_params_file(
     from robust_planner.ros import isolate_dds
 
     isolate_dds()
-    rclpy = pytest.importorskip("rclpy")
+    pytest.importorskip("rclpy")
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory
 

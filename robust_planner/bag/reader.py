@@ -153,7 +153,7 @@ class BagReader:
                 raise BagError(f"{f}: cannot read: {exc.strerror or exc}") from None
 
 
-def header_timeline(bag: str | Path, topic: str) -> tuple["np.ndarray", "np.ndarray"]:
+def header_timeline(bag: str | Path, topic: str) -> tuple[Any, Any]:
     """``(stamps, log_times)`` of every message of ``topic`` (one with a ``header``), both in s, shape (K,).
 
     For a bag recorded on simulated time both are plant time, and their difference is the recorder's lag.

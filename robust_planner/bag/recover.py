@@ -16,7 +16,7 @@ from pathlib import Path
 import yaml
 from mcap.records import Channel, Header, Message, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, IndexType, Writer
+from mcap.writer import CompressionType, Writer
 
 from ..errors import BagError
 from .writer import DEFAULT_CHUNK, INDEXES, TopicInfo, metadata_dict, write_metadata

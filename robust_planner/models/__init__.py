@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ModelError
+from .._text import short as _short
 from .base import Joint, Model
 
 __all__ = ["Joint", "Model", "ModelSource", "get_model", "builtin_models", "model_for_record", "resolve_model_ref"]
@@ -142,11 +143,11 @@ def model_for_record(name: Any, source: Any, model_file: str | None = None) -> M
         When the record names a user model the user did not name, or the named one differs.
     """
     if not isinstance(name, str) or not name:
-        raise ModelError(f"'model' must be a model name, got {str(name)[:80]!r}")
+        raise ModelError(f"'model' must be a model name, got {_short(name)}")
     if source is not None and not (isinstance(source, dict) and isinstance(source.get("kind"), str)
                                    and isinstance(source.get("ref", ""), str)
                                    and isinstance(source.get("sha256", ""), str)):
-        raise ModelError(f"'model_source' must be {{kind, ref, sha256}}, got {str(source)[:80]!r}")
+        raise ModelError(f"'model_source' must be {{kind, ref, sha256}}, got {_short(source)}")
     kind = source["kind"] if source else "builtin"
     if model_file is not None:
         model = get_model(model_file)

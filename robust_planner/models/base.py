@@ -22,8 +22,12 @@ from typing import Any, Mapping, Sequence
 import sympy as sp
 
 from ..errors import ModelError
+from .._text import short as _short
 
 __all__ = ["Joint", "Model", "Q_REF", "A_REF"]
+
+#: Magnitudes a parameter value may have (a cap: beyond it the dynamics overflow or become singular).
+PARAMETER_CAP = (1e-9, 1e9)
 
 #: Symbols of :attr:`Model.rigid_effort`: position and acceleration of a rigid move.
 Q_REF, A_REF = sp.symbols("q_ref a_ref", real=True)
@@ -218,11 +222,15 @@ class Model:
         try:
             v = float(value)
         except (TypeError, ValueError):
-            raise ModelError(f"{label} must be a number, got {str(value)[:60]!r}") from None
+            raise ModelError(f"{label} must be a number, got {_short(value)}") from None
         ok = math.isfinite(v) and {"> 0": v > 0, "< 0": v < 0, ">= 0": v >= 0, "<= 0": v <= 0}.get(dom, True)
         if not ok:
             want = "finite" if dom == "real" else f"finite and {dom} (declared so in model {self.name!r})"
             raise ModelError(f"{label} must be {want}, got {v!r}")
+        lo = PARAMETER_CAP[0] if dom in ("> 0", "< 0") else 0.0
+        if abs(v) > PARAMETER_CAP[1] or (v != 0 and abs(v) < lo):
+            raise ModelError(f"{label} must have a magnitude within [{PARAMETER_CAP[0]:g}, {PARAMETER_CAP[1]:g}] "
+                             f"(PARAMETER_CAP), got {v!r}")
         return v
 
     def parameter_values(self, overrides: Mapping[str, float] | None = None) -> dict[str, float]:

@@ -11,7 +11,7 @@ speed. Input ``u``: motor torque (N m). Parameters ``J1``, ``J2`` (kg m^2) and
 """
 import sympy as sp
 
-from .base import A_REF, Q_REF, Joint, Model
+from .base import A_REF, Joint, Model
 
 q1, q2, w1, w2, u = sp.symbols("q1 q2 w1 w2 u", real=True)
 J1, J2, k = sp.symbols("J1 J2 k", positive=True)

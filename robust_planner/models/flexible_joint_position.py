@@ -11,7 +11,7 @@ supply, ``J1 a - k (dq + dq^3)``, can be reported.
 """
 import sympy as sp
 
-from .base import A_REF, Q_REF, Joint, Model
+from .base import A_REF, Joint, Model
 
 q1, q2, w1, w2, a = sp.symbols("q1 q2 w1 w2 a", real=True)
 J1, J2, k = sp.symbols("J1 J2 k", positive=True)

@@ -108,16 +108,24 @@ class PlannerClient:
             rclpy.try_shutdown()
 
 
-def call_plan(settings: dict[str, Any], timeout: float, out: Callable[[str], None] = print) -> int:
+def call_plan(settings: dict[str, Any], timeout: float, out: Callable[[str], None] = print,
+              err: Callable[[str], None] | None = None) -> int:
+    """Set ``settings`` atomically, call ``~/plan``; the summary goes to ``out``, errors to ``err`` (stderr)."""
+    import sys
+
+    err = err or (lambda text: print(text, file=sys.stderr))
     client = PlannerClient()
     try:
         if settings:
             ok, reason = client.set_parameters(settings)
             if not ok:
-                out(f"robust-planner: error: parameters rejected: {reason}")
+                err(f"robust-planner: error: parameters rejected: {reason}")
                 return 2
         ok, message = client.plan(timeout)
-        out(message if ok else f"robust-planner: plan failed: {message}")
+        if ok:
+            out(message)
+        else:
+            err(f"robust-planner: plan failed: {message}")
         return 0 if ok else 1
     finally:
         client.close()

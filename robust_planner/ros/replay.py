@@ -63,6 +63,9 @@ class ReplayOptions:
     delay: float = 1.0
 
 
+_TOPIC = __import__("re").compile(r"/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
+
+
 def parse_remaps(items: list[str]) -> dict[str, str]:
     """``["/a:=/b", ...]`` -> ``{"/a": "/b"}``; :class:`BagError` for a malformed item."""
     out = {}
@@ -70,6 +73,9 @@ def parse_remaps(items: list[str]) -> dict[str, str]:
         src, sep, dst = item.partition(":=")
         if not sep or not src or not dst:
             raise BagError(f"--remap expects FROM:=TO, got {item!r}")
+        for name in (src, dst):
+            if not _TOPIC.fullmatch(name):
+                raise BagError(f"--remap {item!r}: {name!r} is not a valid ROS topic name")
         out[src] = dst
     return out
 

@@ -1,0 +1,215 @@
+"""Hostile input through the command line: every case is one line on stderr, the expected exit code, no
+traceback, no hang, and nothing written (or, for a failed plan, only the PLAN.json that says why)."""
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from robust_planner.cli import main
+from test_bag import write_bag
+
+ROOT = Path(__file__).resolve().parents[1]
+FJ = str(ROOT / "config" / "flexible_joint.yaml")
+CRANE_PY = str(ROOT / "test" / "models" / "gantry_crane.py")
+
+BOMB = "\n".join(["l0: &l0 [x, x, x, x, x, x, x, x, x]"] + [
+    f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]" for i in range(1, 9)] + [
+    "planner_node:", "  ros__parameters:", "    model: flexible_joint", "    joint_names: *l8"])
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("inputs")
+    (d / "latin1.yaml").write_bytes("planner_node:\n  ros__parameters:\n    model: caf\xe9\n".encode("latin-1"))
+    (d / "broken.yaml").write_text("planner_node: [\n")
+    (d / "list.yaml").write_text("- 1\n- 2\n")
+    base = "planner_node:\n  ros__parameters:\n    model: flexible_joint\n"
+    (d / "params_text.yaml").write_text(base + "    model_parameters: abc\n")
+    (d / "params_list.yaml").write_text(base + "    model_parameters: [1, 2]\n")
+    (d / "unknown_key.yaml").write_text(base + "    colour: blue\n")
+    (d / "unknown_model.yaml").write_text("planner_node:\n  ros__parameters:\n    model: teapot\n")
+    (d / "raises.py").write_text("raise RuntimeError('boom')\n")
+    (d / "raises.yaml").write_text("planner_node:\n  ros__parameters:\n    model: raises.py\n")
+    (d / "nomodel.py").write_text("X = 1\n")
+    (d / "nomodel.yaml").write_text("planner_node:\n  ros__parameters:\n    model: nomodel.py\n")
+    (d / "bomb.yaml").write_text(BOMB)
+    (d / "a_file").write_text("not a folder")
+    (d / "existing.txt").write_text("keep me")
+    plan = d / "good.json"
+    assert main(["plan", FJ, "--duration", "2.0", "--out", str(plan)]) == 0
+    good = json.loads(plan.read_text())
+    (d / "latin1.json").write_bytes(b'{"format": "caf\xe9"}')
+    (d / "notjson.json").write_text("{nope")
+    (d / "notplan.json").write_text('{"hello": 1}')
+    (d / "params.json").write_text(json.dumps({**good, "parameters": [1, 2]}))
+    (d / "long.json").write_text(json.dumps({**good, "duration": 1e6}))
+    (d / "nan.json").write_text(json.dumps({**good, "t": [0.0, None]}).replace("null", "NaN"))
+    (d / "nobag").mkdir()
+    write_bag(d / "bag", 20)
+    return d
+
+
+# (argv with {d} for the inputs folder and {o} for an empty output folder, expected exit code, error text)
+CASES = [
+    # plan: the config file
+    (["plan", "{d}/missing.yaml", "--out", "{o}/p.json"], 2, "cannot read config file"),
+    (["plan", "{d}/latin1.yaml", "--out", "{o}/p.json"], 2, "not a UTF-8 text file"),
+    (["plan", "{d}/broken.yaml", "--out", "{o}/p.json"], 2, "malformed YAML"),
+    (["plan", "{d}/list.yaml", "--out", "{o}/p.json"], 2, "expected a mapping"),
+    (["plan", "{d}/params_text.yaml", "--out", "{o}/p.json"], 2, "model_parameters must be a mapping"),
+    (["plan", "{d}/params_list.yaml", "--out", "{o}/p.json"], 2, "model_parameters must be a mapping"),
+    (["plan", "{d}/unknown_key.yaml", "--out", "{o}/p.json"], 2, "unknown key\\(s\\) colour"),
+    (["plan", "{d}/unknown_model.yaml", "--out", "{o}/p.json"], 2, "unknown model 'teapot'"),
+    (["plan", "{d}/raises.yaml", "--out", "{o}/p.json"], 2, "failed to load: RuntimeError: boom"),
+    (["plan", "{d}/nomodel.yaml", "--out", "{o}/p.json"], 2, "does not define MODEL"),
+    (["plan", "{d}/bomb.yaml", "--out", "{o}/p.json"], 2, "joint_names must be"),
+    # plan: overrides
+    (["plan", FJ, "--set", "k=abc", "--out", "{o}/p.json"], 2, "must be comma-separated numbers"),
+    (["plan", FJ, "--set", "k=1e308", "--out", "{o}/p.json"], 2, "PARAMETER_CAP"),
+    (["plan", FJ, "--set", "J1=1e-300", "--out", "{o}/p.json"], 2, "PARAMETER_CAP"),
+    (["plan", FJ, "--set", "k=-1", "--out", "{o}/p.json"], 2, "must be finite and > 0"),
+    (["plan", FJ, "--set", "k=nan", "--out", "{o}/p.json"], 2, "must be finite"),
+    (["plan", FJ, "--set", "nope=1", "--out", "{o}/p.json"], 2, "has no parameter 'nope'"),
+    (["plan", FJ, "--set", "k", "--out", "{o}/p.json"], 2, "--set expects NAME=VALUE"),
+    (["plan", FJ, "--duration", "0", "--out", "{o}/p.json"], 2, "must be finite and > 0 s"),
+    (["plan", FJ, "--duration", "1e308", "--out", "{o}/p.json"], 2, "MAX_DURATION"),
+    (["plan", FJ, "--duration", "nan", "--out", "{o}/p.json"], 2, "must be finite and > 0 s"),
+    (["plan", FJ, "--duration", "soon", "--out", "{o}/p.json"], 2, "a number of seconds or 'auto'"),
+    (["plan", FJ, "--effort-limit", "-1", "--out", "{o}/p.json"], 2, "must be > 0 or 'none'"),
+    (["plan", FJ, "--effort-limit", "lots", "--out", "{o}/p.json"], 2, "comma-separated numbers"),
+    (["plan", FJ, "--start", "1,2,3", "--out", "{o}/p.json"], 2, "must have 1 or 2 entries"),
+    (["plan", FJ, "--goal", "nan", "--out", "{o}/p.json"], 2, "must be finite"),
+    (["plan", FJ, "--goal", "1e400", "--out", "{o}/p.json"], 2, "must be finite"),
+    (["plan", FJ, "--robust", "zzz", "--out", "{o}/p.json"], 2, "has no parameter 'zzz'"),
+    (["plan", FJ, "--robust", "k@-1", "--out", "{o}/p.json"], 2, "the copy's k must be finite and > 0"),
+    (["plan", FJ, "--robust", "k,k", "--out", "{o}/p.json"], 2, "repeat"),
+    (["plan", FJ, "--robust", "k#", "--out", "{o}/p.json"], 2, "NAME, NAME\\^2 or NAME@VALUE"),
+    (["plan", FJ, "--nu", "0", "--out", "{o}/p.json"], 2, "smoothing_nu must be > 0"),
+    (["plan", FJ, "--nu", "2", "--out", "{o}/p.json"], 2, "smoothing_nu must be in \\(0, 1\\]"),
+    (["plan", FJ, "--sample-period", "1e-8", "--out", "{o}/p.json"], 2, "MIN_SAMPLE_PERIOD"),
+    # plan: the outputs
+    (["plan", FJ, "--out", ""], 2, "an output path is empty"),
+    (["plan", FJ, "--out", "{o}/missing/p.json"], 2, "does not exist"),
+    (["plan", FJ, "--out", "{o}"], 2, "is a folder, not a file"),
+    (["plan", FJ, "--out", "{d}/a_file/p.json"], 2, "is not a folder"),
+    (["plan", FJ, "--out", "{o}/p.json", "--csv", "{o}/p.json"], 2, "given for two outputs"),
+    (["plan", FJ, "--out", "{o}/p.json", "--csv", "{o}/missing/p.csv"], 2, "does not exist"),
+    (["plan", FJ, "--out", "{o}/p.json", "--plot", "{d}/a_file/p.png"], 2, "is not a folder"),
+    (["plan", FJ, "--out", "{o}/p.json", "--plot", "{o}"], 2, "is a folder, not a file"),
+    # plan: spec mode
+    (["plan", FJ, "--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--effort-limit",
+      "2.5", "--duration", "auto", "--spec-grid", "10000000", "--out", "{o}/p.json"], 2, "MAX_SPEC_GRID"),
+    (["plan", FJ, "--spec-param", "k", "--spec-range", "0.7", "--spec-max-energy", "1e-5", "--effort-limit",
+      "2.5", "--duration", "auto", "--out", "{o}/p.json"], 2, "must be LO:HI"),
+    (["plan", FJ, "--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "-1", "--effort-limit",
+      "2.5", "--duration", "auto", "--out", "{o}/p.json"], 2, "--spec-max-energy must be finite and > 0"),
+    (["plan", FJ, "--spec-param", "k", "--spec-range", "0:1.3", "--spec-max-energy", "1e-5", "--effort-limit",
+      "2.5", "--duration", "auto", "--out", "{o}/p.json"], 2, "must be finite and > 0"),
+    (["plan", FJ, "--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--effort-limit",
+      "2.5", "--duration", "auto", "--robust", "k", "--out", "{o}/p.json"], 2, "exclude each other"),
+    (["plan", FJ, "--spec-param", "k", "--out", "{o}/p.json"], 2, "needs --spec-param, --spec-range"),
+    # evaluate
+    (["evaluate", "{d}/missing.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "cannot read plan"),
+    (["evaluate", "{d}/latin1.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "not UTF-8"),
+    (["evaluate", "{d}/notjson.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "invalid JSON"),
+    (["evaluate", "{d}/notplan.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "not a robust_planner plan"),
+    (["evaluate", "{d}/params.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "malformed plan file"),
+    (["evaluate", "{d}/long.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "beyond the caps"),
+    (["evaluate", "{d}/nan.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "non-finite|inconsistent shapes|malformed plan file"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "0.7:1.3:10000000", "--out", "{o}/e.json"], 2,
+     "MAX_RANGE_POINTS"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "1e308:1e308:2", "--out", "{o}/e.json"], 2,
+     "PARAMETER_CAP"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "-1:1:3", "--out", "{o}/e.json"], 2,
+     "must be finite and > 0"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "abc", "--out", "{o}/e.json"], 2, "LO:HI:N"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "0.7:1.3:3", "--settle", "1e308", "--out",
+      "{o}/e.json"], 2, "MAX_SETTLE"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "0.7:1.3:3", "--settle", "0", "--out",
+      "{o}/e.json"], 2, "--settle must be in"),
+    (["evaluate", "{d}/good.json", "--param", "nope", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "has no parameter 'nope'"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json", "--plot",
+      "{o}/missing/e.png"], 2, "does not exist"),
+    (["evaluate", "{d}/good.json", "--model", CRANE_PY, "--param", "k", "--range", "0.7:1.3:3", "--out",
+      "{o}/e.json"], 2, "but --model .* defines 'gantry_crane'"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json", "--plot",
+      "{o}/e.json"], 2, "given for two outputs"),
+    # compare
+    (["compare", FJ, "--param", "k", "--range", "0.7:1.3:3", "--out", "{d}/a_file/cmp"], 2, "is not a folder"),
+    (["compare", FJ, "--param", "k", "--range", "0:1.3:3", "--out", "{o}/cmp"], 2, "must be finite and > 0"),
+    (["compare", FJ, "--param", "k", "--range", "0.7:1.3:3", "--settle", "-1", "--out", "{o}/cmp"], 2,
+     "--settle must be in"),
+    (["compare", FJ, "--param", "k", "--range", "0.7:1.3:3", "--out", "{d}/existing.txt"], 2,
+     "exists and is not a folder"),
+    # report, bag
+    (["report", "{d}/bag", "--out", "{d}/existing.txt"], 2, "exists and is not a folder"),
+    (["report", "{d}/missing_bag"], 2, "missing_bag"),
+    (["bag", "info", "{d}/missing_bag"], 2, "missing_bag"),
+    (["bag", "info", "{d}/nobag"], 2, "nobag"),
+    # replay, call: refused before any ROS work
+    (["replay", "{d}/bag", "--start-offset", "1e308"], 2, "--start-offset must be in"),
+    (["replay", "{d}/bag", "--rate", "1e-300"], 2, "--rate must be in"),
+    (["replay", "{d}/bag", "--clock", "1e9"], 2, "--clock must be in"),
+    (["replay", "{d}/bag", "--remap", "/joint_states:=bad name!"], 2, "not a valid ROS topic name"),
+    (["call", "plan", "--set", "x={a: 1}"], 2, "a value must be a number, bool, text or list"),
+    (["call", "plan", "--timeout", "inf"], 2, "--timeout must be in"),
+    (["call", "plan", "--timeout", "-1"], 2, "--timeout must be in"),
+]
+
+
+def _files(folder: Path) -> set:
+    return {p.relative_to(folder) for p in folder.rglob("*")}
+
+
+@pytest.mark.parametrize("argv, code, match", CASES, ids=[f"{i:02d}-{c[0][0]}" for i, c in enumerate(CASES)])
+def test_hostile_input_is_one_line_and_writes_nothing(inputs, tmp_path, capsys, argv, code, match):
+    out = tmp_path / "out"
+    out.mkdir()
+    before_inputs = _files(inputs)
+    args = [a.replace("{d}", str(inputs)).replace("{o}", str(out)) for a in argv]
+    rc = main(args)
+    captured = capsys.readouterr()
+    err = captured.err
+    assert rc == code, (rc, err, captured.out)
+    assert err.count("\n") == 1 and err.startswith("robust-planner: error:"), err
+    assert "Traceback" not in err and len(err) <= len("robust-planner: error: ") + 400 + 1, err  # MAX_MESSAGE
+    assert __import__("re").search(match, err), err
+    assert _files(out) == set(), "something was written"
+    assert _files(inputs) == before_inputs, "an input folder changed"
+
+
+def test_the_table_is_large_enough():
+    assert len(CASES) >= 60
+
+
+def test_an_infeasible_limit_is_a_failed_plan_said_in_its_json(tmp_path, capsys):
+    rc = main(["plan", FJ, "--effort-limit", "1e-9", "--duration", "auto", "--out", str(tmp_path / "p.json"),
+               "--csv", str(tmp_path / "p.csv")])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1 and "plan failed" in err, err
+    data = json.loads((tmp_path / "p.json").read_text())
+    assert data["success"] is False and "effort limit" in data["message"]
+    assert not (tmp_path / "p.csv").exists()
+
+
+def test_outputs_keep_an_existing_mode_and_respect_the_umask(tmp_path):
+    old = os.umask(0o027)
+    try:
+        assert main(["plan", FJ, "--duration", "2.0", "--out", str(tmp_path / "new.json")]) == 0
+        kept = tmp_path / "kept.json"
+        kept.write_text("{}")
+        kept.chmod(0o644)
+        assert main(["plan", FJ, "--duration", "2.0", "--out", str(kept)]) == 0
+    finally:
+        os.umask(old)
+    assert (tmp_path / "new.json").stat().st_mode & 0o777 == 0o640
+    assert kept.stat().st_mode & 0o777 == 0o644
