@@ -56,6 +56,10 @@ class Term:
         return self.param if self.kind == "first" else f"{self.param}^2"
 
 
+MAX_AUGMENTED_STATES = 40
+"""Largest augmented state (states x (1 + terms)); the canonical system has twice as many equations."""
+
+
 def parse_terms(model: Model, robust: Sequence[str]) -> tuple[Term, ...]:
     """Robustness terms of ``robust`` in augmentation order; :class:`ModelError` for a bad one."""
     firsts: list[Term] = []
@@ -84,7 +88,13 @@ def parse_terms(model: Model, robust: Sequence[str]) -> tuple[Term, ...]:
     for s in seconds:  # a second-order term needs the first-order one
         if s.param not in [f.param for f in firsts]:
             firsts.append(Term("first", s.param))
-    return tuple(firsts + seconds + copies)
+    terms = tuple(firsts + seconds + copies)
+    size = model.n * (1 + len(terms))
+    if size > MAX_AUGMENTED_STATES:
+        raise ModelError(f"{len(terms)} robustness terms on {model.n} states make {size} augmented states, more "
+                         f"than {MAX_AUGMENTED_STATES} (MAX_AUGMENTED_STATES): the solve would not end in useful "
+                         "time or memory; use fewer terms")
+    return terms
 
 
 @dataclass(frozen=True)

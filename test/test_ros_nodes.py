@@ -4,6 +4,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.integration  # separate processes over DDS
@@ -271,3 +272,50 @@ def test_plans_start_from_the_measured_state(graph):
     ok, reason = graph.set_parameters({"start_from": "sideways"})
     assert not ok and "start_from must be 'measured' or 'parameter'" in reason
     assert graph.set_parameters({"start_from": "parameter", "max_state_age": 0.5, "goal_positions": [0.0]})[0]
+
+
+def _bad_trajectory(kind):
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    msg = JointTrajectory(joint_names=["motor"])
+    for k in range(3):
+        msg.points.append(JointTrajectoryPoint(positions=[0.1], velocities=[0.0], effort=[0.5],
+                                               time_from_start=Duration(sec=k)))
+    if kind == "empty positions":
+        msg.points[1].positions = []
+    elif kind == "nan effort":
+        msg.points[1].effort = [float("nan")]
+    elif kind == "huge effort":
+        msg.points[1].effort = [1e308]
+    elif kind == "times":
+        msg.points[2].time_from_start = Duration(sec=1)
+    elif kind == "one point":
+        msg.points = msg.points[:1]
+    return msg
+
+
+@pytest.mark.parametrize("kind, reason", [
+    ("empty positions", "one entry per joint"),
+    ("nan effort", "non-finite"),
+    ("huge effort", "exceeds the plant's max_effort"),
+    ("times", "increase strictly"),
+    ("one point", "2 to 100000 points"),
+])
+def test_plant_rejects_a_rogue_trajectory_with_a_reason_and_keeps_its_state(graph, kind, reason):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    rejected: list = []
+    states: list = []
+    graph.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: rejected.extend(
+        s.message for s in m.status if s.name == "plant_node: trajectory rejected"), 10)
+    graph.node.create_subscription(JointState, "/joint_states", states.append, 100)
+    pub = graph.node.create_publisher(JointTrajectory, "/planner_node/joint_trajectory", QOS)
+    assert wait_for(lambda: pub.get_subscription_count() > 0 and graph.node.count_publishers("/diagnostics") >= 2)
+    assert wait_for(lambda: len(states) > 0)
+    pub.publish(_bad_trajectory(kind))
+    assert wait_for(lambda: any(reason in r for r in rejected), 30.0), rejected
+    n = len(states)
+    assert wait_for(lambda: len(states) > n + 2)
+    assert all(np.isfinite(states[-1].position)) and all(np.isfinite(states[-1].velocity))
+    graph.node.destroy_publisher(pub)

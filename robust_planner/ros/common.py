@@ -1,7 +1,9 @@
 """Pieces shared by the nodes: the Jazzy spin idiom and descriptor ranges."""
 from __future__ import annotations
 
+import os
 import sys
+import threading
 from pathlib import Path
 from typing import Callable
 
@@ -79,6 +81,21 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
         if rclpy.ok():
             raise
     finally:
+        # a watchdog: whatever the middleware does at teardown, the process ends within CLEANUP_TIMEOUT
+        # (the node's own cleanup, e.g. finalising a bag, comes first and normally takes milliseconds)
+        watchdog = threading.Timer(CLEANUP_TIMEOUT, _exit_after_cleanup_timeout)
+        watchdog.daemon = True
+        watchdog.start()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
+
+
+CLEANUP_TIMEOUT = 5.0
+"""(s) Longest a node's teardown may take after SIGINT/SIGTERM before the process exits anyway."""
+
+
+def _exit_after_cleanup_timeout() -> None:
+    print(f"[robust_planner] teardown took over {CLEANUP_TIMEOUT:g} s; exiting", file=sys.stderr, flush=True)
+    os._exit(0)

@@ -54,15 +54,39 @@ def samples_to_trajectory(samples: Samples, joints: list[int], effort: bool, sta
     return msg
 
 
-def trajectory_to_move(msg: JointTrajectory, joint: str, label: str = "") -> Move:
-    """The samples of ``joint`` in ``msg`` as a :class:`~robust_planner.plant.Move`."""
-    if joint not in msg.joint_names:
-        raise ValueError(f"trajectory has no joint {joint!r} (joints: {list(msg.joint_names)})")
-    i = list(msg.joint_names).index(joint)
+MAX_TRAJECTORY_POINTS = 100_000
+"""Most points a trajectory may have to be executed (JTC has no cap; a plant must not stall on one)."""
+
+
+def trajectory_to_move(msg: JointTrajectory, joint: str, label: str = "",
+                       max_effort: float = float("inf")) -> Move:
+    """The samples of ``joint`` in ``msg`` as a :class:`~robust_planner.plant.Move`.
+
+    Checks what JTC checks (points, sizes, strictly increasing times) plus finiteness, a point cap and
+    ``|effort| <= max_effort``; raises ``ValueError`` with the reason.
+    """
+    names = list(msg.joint_names)
+    if joint not in names:
+        raise ValueError(f"trajectory has no joint {joint!r} (joints: {names[:8]})")
+    if not 2 <= len(msg.points) <= MAX_TRAJECTORY_POINTS:
+        raise ValueError(f"trajectory must have 2 to {MAX_TRAJECTORY_POINTS} points, got {len(msg.points)}")
+    for k, p in enumerate(msg.points):
+        if len(p.positions) != len(names) or len(p.velocities) not in (0, len(names)) or \
+                len(p.effort) not in (0, len(names)):
+            raise ValueError(f"point {k}: positions, velocities and effort must have one entry per joint "
+                             f"({len(names)}), got {len(p.positions)}, {len(p.velocities)}, {len(p.effort)}")
+    i = names.index(joint)
     t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
     pos = np.array([p.positions[i] for p in msg.points])
     vel = np.array([p.velocities[i] if len(p.velocities) > i else 0.0 for p in msg.points])
     eff = None
     if msg.points and all(len(p.effort) > i for p in msg.points):
         eff = np.array([p.effort[i] for p in msg.points])
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
+            and (eff is None or np.all(np.isfinite(eff)))):
+        raise ValueError("trajectory holds non-finite times, positions, velocities or efforts")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("time_from_start must increase strictly")
+    if eff is not None and np.max(np.abs(eff)) > max_effort:
+        raise ValueError(f"effort {np.max(np.abs(eff)):.4g} exceeds the plant's max_effort {max_effort:g}")
     return Move(t, pos, vel, eff, label)

@@ -40,7 +40,7 @@ from ..errors import PlannerError  # noqa: E402
 from ..models import get_model  # noqa: E402
 from ..plant import MoveReport, PlantSimulator  # noqa: E402
 from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
-from .keys import KEY_PLAN_ID, KEY_STARTED_AT, RESIDUAL_STATUS  # noqa: E402
+from .keys import KEY_PLAN_ID, KEY_STARTED_AT, REJECTED_STATUS, RESIDUAL_STATUS  # noqa: E402
 from .messages import plan_id_of, trajectory_to_move  # noqa: E402
 from .planner_node import TRAJECTORY_QOS  # noqa: E402
 
@@ -62,6 +62,9 @@ class PlantNode(Node):
             description="joint names in /joint_states", read_only=True))
         d("start_positions", [0.1], ParameterDescriptor(
             description="initial joint positions (rad; one for all joints, or one each)", read_only=True))
+        d("max_effort", 1e6, ParameterDescriptor(
+            description="largest |effort| a trajectory may command (model units); beyond it the trajectory is "
+                        "rejected", floating_point_range=fp_range(0.0, 1e9)))
         d("mode", "torque", ParameterDescriptor(
             description="execution: 'torque' (effort open loop) or 'position' (motor position loop)"))
         d("kp", 400.0, ParameterDescriptor(description="position loop gain (N m/rad)",
@@ -91,6 +94,10 @@ class PlantNode(Node):
             x0 = model.rest_state(list(gp("start_positions").value))
         except PlannerError as exc:
             raise SystemExit(f"plant_node: start_positions: {exc}") from None
+        if not all(np.isfinite(x0)):
+            raise SystemExit(f"plant_node: start_positions must be finite, got {list(gp('start_positions').value)}")
+        if gp("mode").value not in ("torque", "position"):
+            raise SystemExit(f"plant_node: mode must be 'torque' or 'position', got {str(gp('mode').value)[:40]!r}")
         self._sim = PlantSimulator(model, params, gp("mode").value, gp("kp").value, gp("kd").value,
                                    1.0 / gp("integration_rate").value, gp("settle_time").value,
                                    x=np.asarray(x0, dtype=float))
@@ -134,9 +141,9 @@ class PlantNode(Node):
         act = self._names[[j.actuated for j in self._model.joints].index(True)]
         self._count += 1
         try:
-            move = trajectory_to_move(msg, act, f"move {self._count}")
+            move = trajectory_to_move(msg, act, f"move {self._count}", self.get_parameter("max_effort").value)
         except (ValueError, PlannerError) as exc:
-            self.get_logger().error(f"trajectory rejected: {exc}")
+            self._reject(str(exc))
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         with self._lock:
@@ -156,10 +163,19 @@ class PlantNode(Node):
         try:
             self._sim.start(move)
         except PlannerError as exc:  # e.g. a trajectory without effort in torque mode: keep the state
-            self.get_logger().error(f"trajectory rejected: {exc}")
+            self._reject(str(exc))
             return
         self._started_at = self._sim.t
         self._plan_id = plan_id
+
+    def _reject(self, reason: str) -> None:
+        """A trajectory that is not executed: logged and said on /diagnostics; the plant keeps its state."""
+        self.get_logger().error(f"trajectory rejected: {reason}")
+        st = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=REJECTED_STATUS, message=reason,
+                              hardware_id="simulated_" + self._model.name)
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self._stamp()
+        self._diag_pub.publish(arr)
 
     def _now_ns(self) -> int:
         if self._sim_time:
