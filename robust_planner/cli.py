@@ -160,12 +160,17 @@ def _cmd_call(args: argparse.Namespace) -> int:
         name, sep, value = item.partition("=")
         if not sep:
             raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
+        if name.strip() in ("duration", "robust_parameters"):  # text parameters, even when they look numeric
+            settings[name.strip()] = value
+            continue
         val = _parse_value(value)
+        if val is None:
+            val = value  # empty text
         if not isinstance(val, (bool, int, float, str, list)) or (isinstance(val, list) and not all(
                 isinstance(x, (int, float, str)) and not isinstance(x, bool) for x in val)):
             raise PlanInputError(f"--set {name.strip()}: a value must be a number, bool, text or list of numbers, "
                                  f"got {value[:60]!r}")
-        settings[name.strip()] = value if name.strip() in ("duration", "robust_parameters") else val
+        settings[name.strip()] = val
     try:
         return call_plan(settings, args.timeout)
     except TimeoutError as exc:

@@ -255,7 +255,7 @@ def test_replay_remap_offset_and_clock(node, timing_bag):
 
 @pytest.mark.parametrize("extra, match", [
     (["--topics", "/nope"], "unknown topic '/nope'"),
-    (["--rate", "0"], "--rate must be > 0"),
+    (["--rate", "0"], "--rate must be in [0.001, 1000]"),
     (["--remap", "/a"], "--remap expects FROM:=TO"),
 ])
 def test_replay_bad_input(timing_bag, extra, match):

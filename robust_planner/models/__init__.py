@@ -94,13 +94,19 @@ def _load(ref: str) -> Model:
         if spec is None or spec.loader is None:
             raise ModelError(f"model file {ref} cannot be loaded as a Python module")
         module = importlib.util.module_from_spec(spec)
+        import sys
+
+        keep = sys.dont_write_bytecode
         try:
             source = ModelSource("file", ref, _sha256(path))
+            sys.dont_write_bytecode = True  # no __pycache__ left in the user's folder
             spec.loader.exec_module(module)
         except ModelError:
             raise
         except Exception as exc:  # the user's code: any error, reported in one line
             raise ModelError(f"model file {ref} failed to load: {type(exc).__name__}: {exc}") from None
+        finally:
+            sys.dont_write_bytecode = keep
     elif ref in builtin_models():
         module = importlib.import_module(f"{__name__}.{ref}")
         source = ModelSource("builtin", ref)

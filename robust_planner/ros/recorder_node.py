@@ -98,7 +98,6 @@ class RecorderNode(Node):
 
             def callback(data: bytes, info: dict, topic: str = topic, typename: str = typename) -> None:
                 now = self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
-                self.received[topic] += 1
                 src = info.get("source_timestamp") if isinstance(info, dict) else None
                 # publish time: the publisher's source time, on the wall clock; on sim time that clock differs
                 # from the log times', so the receive time stands in (MCAP wants publish_time <= log_time)
@@ -106,6 +105,7 @@ class RecorderNode(Node):
                 self.writer.write(topic, exact(data, typename), now, publish,
                                   int(info.get("publication_sequence_number", 0) or 0) % 2**32
                                   if isinstance(info, dict) else 0)
+                self.received[topic] += 1  # counted once written: a signal mid-callback cannot skew the count
 
             self._subs[topic] = self.create_subscription(
                 cls, topic, callback, subscription_qos([p.qos_profile for p in pubs]), raw=True)
