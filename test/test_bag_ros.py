@@ -353,7 +353,8 @@ def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
         recorder = [start_node("recorder_node", ["-p", f"output:={out}", "-p", "use_sim_time:=true"], DOMAIN,
                                tmp_path / "recorder.log")]
         _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory"])
-        assert client.set_parameters({"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})[0]
+        assert client.set_parameters({"robust_parameters": "k", "duration": "3.75", "start_positions": [0.0],
+                                      "goal_positions": [0.1]})[0]
         ok, second = client.plan()
         assert ok, second
         rep2 = client.wait_report(2, timeout=60.0)
@@ -364,6 +365,7 @@ def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
     res = subprocess.run(CLI + ["report", str(out), "--out", str(tmp_path / "rep"), "--settle", "3"],
                          capture_output=True, text=True, env=ros_env(DOMAIN), timeout=120)
     assert res.returncode == 0, res.stderr
+    print(res.stdout)  # the report table, for the record
     moves = json.loads((tmp_path / "rep" / "report.json").read_text())["moves"]
     # the latched first plan arrives first, but nothing in the bag says what it was: it is not called "nominal"
     assert [m["plan"] for m in moves] == ["unknown plan", "robust k"]
