@@ -2,12 +2,13 @@
 
 Interfaces (see ``msg_docs/planner_node.md``):
 
-* service ``~/plan`` (std_srvs/Trigger): plan with the current parameters;
+* service ``~/plan`` (std_srvs/Trigger): plan with the current parameters, from the measured state
+  (``start_from: measured``, the default) or from ``start_positions``;
 * topic ``~/goal`` (sensor_msgs/JointState): plan from the latest ``/joint_states`` to this goal;
 * topic ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient_local);
 * topic ``~/planned_states`` (trajectory_msgs/JointTrajectory): all joints, for monitoring.
 
-Solves run in a worker thread; the executor keeps answering parameter and
+Solves run in a (daemon) worker thread; the executor keeps answering parameter and
 other requests. One solve at a time: a request during a solve is rejected
 at once with ``success = false`` and the message ``busy: ...`` (not queued).
 """
@@ -256,9 +257,6 @@ class PlannerNode(Node):
             return
         ok, message = await self._plan_async(cfg, True)
         self._log(ok, f"~/goal: {message}")
-
-    def destroy_node(self) -> None:
-        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> None:
