@@ -317,3 +317,30 @@ def test_bag_info_cli(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "11 messages" in out and "/joint_states" in out and "reliable/volatile" in out
     shutil.rmtree(tmp_path / "i")
+
+
+@pytest.mark.parametrize("final_flush, at_least", [(False, 40), (True, 50)])
+def test_flush_by_time_makes_a_killed_recording_lose_at_most_the_flush_period(tmp_path, final_flush, at_least):
+    """Chunks older than flush_period are written though far from full: a copy of the unfinished file (what a
+    SIGKILL leaves) recovers everything but the last second (oracle: recovery of the copy)."""
+    import shutil
+
+    from robust_planner.bag.recover import recover
+
+    now = [0.0]
+    w = BagWriter(tmp_path / "slow", chunk_size=1 << 20, flush_period=1.0, clock=lambda: now[0])
+    w.add_topic("/joint_states", JS, [default_qos()])
+    for i in range(50):  # 4.9 s at 10 Hz: one 1 MiB chunk would hold all of them
+        now[0] = i * 0.1
+        t = 1_700_000_000_000_000_000 + i * 100_000_000
+        w.write("/joint_states", cdr.exact(js_bytes(i), JS), t, t, i)
+    if final_flush:
+        now[0] = 6.0
+        w.flush_due()  # the recorder's timer, once the open chunk is a second old
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    shutil.copy(w.files[0], killed / "killed_0.mcap")
+    w.close()
+    rep = recover(killed)
+    assert at_least <= rep.messages <= 50
+    assert len(list(BagReader(killed).messages())) == rep.messages

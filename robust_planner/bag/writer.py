@@ -18,12 +18,14 @@ at each split, atomically.
 """
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO, Sequence
+from typing import Any, BinaryIO, Callable, Sequence
 
 import yaml
 from mcap.writer import CompressionType, IndexType, Writer
@@ -94,6 +96,9 @@ class _Flushing:
     def tell(self) -> int:
         return self._fh.tell()
 
+    def flush(self) -> None:
+        self._fh.flush()
+
     def close(self) -> None:
         self._fh.close()
 
@@ -108,6 +113,7 @@ class _File:
     end: int = 0
     count: int = 0
     pending: int = 0  # bytes of messages in the open (unwritten) chunk, uncompressed: a bound on its size
+    opened: float = 0.0  # clock time of the open chunk's first message
     chunks: int = 0  # chunks written so far (each adds a chunk index to the summary)
 
 
@@ -171,12 +177,21 @@ class BagWriter:
         Split once the current file spans this many seconds of log time.
     chunk_size : int
         Bytes of messages per zstd chunk.
+    flush_period : float, optional
+        (s) Write the open chunk once it is this old (:meth:`flush_due`, and at each write), so that a
+        killed recorder loses at most about this much; None: chunks are written by size only.
+    clock : callable
+        Monotonic time in s (replaceable in tests).
 
     Thread safe: :meth:`write` may be called from several threads.
     """
 
     def __init__(self, path: str | Path, overwrite: bool = False, max_bytes: int | None = None,
-                 max_duration: float | None = None, chunk_size: int = DEFAULT_CHUNK) -> None:
+                 max_duration: float | None = None, chunk_size: int = DEFAULT_CHUNK,
+                 flush_period: float | None = None, clock: Callable[[], float] = time.monotonic) -> None:
+        if flush_period is not None and not (math.isfinite(flush_period) and flush_period > 0):
+            raise BagError(f"flush period must be > 0 s, got {flush_period!r}")
+        self.flush_period, self._clock = flush_period, clock
         self.folder = Path(path)
         if max_bytes is not None and max_bytes < 1024:
             raise BagError(f"split size must be >= 1024 bytes, got {max_bytes}")
@@ -286,11 +301,25 @@ class BagWriter:
             if f.stream.tell() != before:  # the open chunk was written
                 f.pending, f.chunks = 0, f.chunks + 1
             else:
+                if not f.pending:
+                    f.opened = self._clock()
                 f.pending += size
+            self._flush_if_due(f)
             f.start = log_time if f.start is None else min(f.start, log_time)
             f.end = max(f.end, log_time)
             f.count += 1
             self.topics[topic].count += 1
+
+    def _flush_if_due(self, f: _File) -> None:
+        if self.flush_period is not None and f.pending and self._clock() - f.opened >= self.flush_period:
+            f.writer.flush()  # the open chunk, compressed, with its message index: readable after a SIGKILL
+            f.pending, f.chunks = 0, f.chunks + 1
+
+    def flush_due(self) -> None:
+        """Write the open chunk if it is older than ``flush_period`` (call it from a timer)."""
+        with self._lock:
+            if not self._closed and self._file is not None:
+                self._flush_if_due(self._file)
 
     @property
     def message_count(self) -> int:

@@ -57,6 +57,9 @@ class RecorderNode(Node):
         d("chunk_size", DEFAULT_CHUNK, ParameterDescriptor(
             description="bytes of messages per zstd chunk: memory held, and what a SIGKILL can lose",
             read_only=True, integer_range=[IntegerRange(from_value=1024, to_value=64 * 2**20, step=0)]))
+        d("flush_period", 1.0, ParameterDescriptor(
+            description="write the open chunk once it is this old (s): the most a SIGKILL can lose; 0 = by size only",
+            read_only=True, floating_point_range=fp_range(0.0, 3600.0)))
         d("discovery_period", 0.1, ParameterDescriptor(
             description="how often to look for publishers of topics not yet subscribed (s)", read_only=True,
             floating_point_range=fp_range(0.01, 10.0)))
@@ -67,7 +70,8 @@ class RecorderNode(Node):
             self.writer = BagWriter(out, overwrite=gp("overwrite").value,
                                     max_bytes=gp("max_bag_size").value or None,
                                     max_duration=gp("max_bag_duration").value or None,
-                                    chunk_size=gp("chunk_size").value)
+                                    chunk_size=gp("chunk_size").value,
+                                    flush_period=gp("flush_period").value or None)
         except PlannerError as exc:
             raise SystemExit(f"recorder_node: {exc}") from None
         self.wanted = list(dict.fromkeys(gp("topics").value))
@@ -75,6 +79,8 @@ class RecorderNode(Node):
         self.received: dict[str, int] = {}
         self._subs: dict[str, Any] = {}
         self._timer = self.create_timer(gp("discovery_period").value, self._discover)
+        flush = gp("flush_period").value
+        self._flush_timer = self.create_timer(min(0.25, flush / 4), self.writer.flush_due) if flush else None
         self._discover()
         self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.folder}")
 
@@ -114,6 +120,8 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         """Finalise the bag first: whatever stops the node, the file is complete."""
         self._timer.cancel()
+        if self._flush_timer is not None:
+            self._flush_timer.cancel()
         self.writer.close()
         total = sum(self.received.values())
         # the context may already be shut down (SIGTERM): print, rosout is gone
