@@ -319,3 +319,39 @@ def test_plant_rejects_a_rogue_trajectory_with_a_reason_and_keeps_its_state(grap
     assert wait_for(lambda: len(states) > n + 2)
     assert all(np.isfinite(states[-1].position)) and all(np.isfinite(states[-1].velocity))
     graph.node.destroy_publisher(pub)
+
+
+STUCK_NODE = """
+import time
+from robust_planner.ros import isolate_dds
+isolate_dds()
+from rclpy.node import Node
+from robust_planner.ros.common import run_node
+class Stuck(Node):
+    def __init__(self):
+        super().__init__("stuck_teardown")
+        print("ready", flush=True)
+    def destroy_node(self):
+        time.sleep(60)  # a teardown that never ends
+run_node(Stuck)
+"""
+
+
+def test_a_stuck_teardown_still_ends_the_process_after_sigterm(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    from robust_planner.ros.common import CLEANUP_TIMEOUT
+    from robust_planner.ros.launcher import ros_env
+
+    log = tmp_path / "stuck.log"
+    with open(log, "w") as fh:
+        proc = subprocess.Popen([sys.executable, "-c", STUCK_NODE], env=ros_env(DOMAIN), stdout=fh,
+                                stderr=subprocess.STDOUT)
+    assert wait_for(lambda: "ready" in log.read_text(), 60.0)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(CLEANUP_TIMEOUT + 10.0) == 0
+    assert time.monotonic() - t0 < CLEANUP_TIMEOUT + 5.0
+    assert "teardown took over" in log.read_text()

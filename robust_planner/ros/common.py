@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -69,6 +70,9 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
     SIGINT and SIGTERM end the spin; the node is destroyed before the context.
     """
     rclpy.init(args=argv if argv is not None else sys.argv)
+    # rclpy's signal handling shuts the context down from a thread of its own; this one then gives the
+    # teardown CLEANUP_TIMEOUT s, whatever the main thread is doing, and ends the process
+    threading.Thread(target=_watch_shutdown, name="teardown-watchdog", daemon=True).start()
     node = None
     try:
         node = factory()
@@ -81,19 +85,20 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
         if rclpy.ok():
             raise
     finally:
-        # a watchdog: whatever the middleware does at teardown, the process ends within CLEANUP_TIMEOUT
-        # (the node's own cleanup, e.g. finalising a bag, comes first and normally takes milliseconds)
-        watchdog = threading.Timer(CLEANUP_TIMEOUT, _exit_after_cleanup_timeout)
-        watchdog.daemon = True
-        watchdog.start()
         if node is not None:
-            node.destroy_node()
+            node.destroy_node()  # the node's own cleanup (e.g. finalising a bag) first
         rclpy.try_shutdown()
-        watchdog.cancel()
 
 
 CLEANUP_TIMEOUT = 5.0
 """(s) Longest a node's teardown may take after SIGINT/SIGTERM before the process exits anyway."""
+
+
+def _watch_shutdown() -> None:
+    while rclpy.ok():
+        time.sleep(0.2)
+    time.sleep(CLEANUP_TIMEOUT)
+    _exit_after_cleanup_timeout()
 
 
 def _exit_after_cleanup_timeout() -> None:
