@@ -355,3 +355,43 @@ def test_a_stuck_teardown_still_ends_the_process_after_sigterm(tmp_path):
     assert proc.wait(CLEANUP_TIMEOUT + 10.0) == 0
     assert time.monotonic() - t0 < CLEANUP_TIMEOUT + 5.0
     assert "teardown took over" in log.read_text()
+
+
+def test_sigterm_mid_solve_ends_the_node_at_once_and_the_call_notices(tmp_path):
+    """SIGTERM during a long solve: the node exits within about a second (the solve runs in a daemon thread),
+    and the client's pending call ends then, not at its timeout. (After a SIGKILL the node stays in the DDS
+    graph until its lease expires, Fast DDS's default 20 s.)"""
+    import signal
+
+    from robust_planner.ros.client import PlannerClient
+
+    node = start_node("planner_node", ["--params-file", str(CONFIG), "-p", "start_from:=parameter",
+                                       "-p", "effort_limit:=2.5", "-p", "duration:=auto",
+                                       "-p", "robust_parameters:=k"], DOMAIN, tmp_path / "planner.log")
+    client = PlannerClient()
+    try:
+        assert client._plan.wait_for_service(timeout_sec=60.0)
+        result: dict = {}
+
+        def call():
+            try:
+                client.plan(timeout=120.0)
+            except TimeoutError as exc:
+                result["error"] = str(exc)
+
+        th = threading.Thread(target=call)
+        th.start()
+        time.sleep(1.0)  # noqa: the call is under way (a duration-auto robust search takes seconds)
+        stopped = time.monotonic()
+        node.send_signal(signal.SIGTERM)
+        assert node.wait(10) == 0
+        exit_s = time.monotonic() - stopped
+        th.join(30.0)
+        noticed_s = time.monotonic() - stopped
+        assert "went away" in result.get("error", ""), result
+        # the node is gone at once; the call sees it when DDS drops it from the graph: at once after the
+        # node's goodbye, at the latest when its lease (Fast DDS: 20 s) expires
+        assert exit_s < 1.5 and noticed_s < 25.0, (exit_s, noticed_s)
+    finally:
+        client.close()
+        stop_all([node])

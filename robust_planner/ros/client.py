@@ -8,6 +8,7 @@ One node and one executor spinning in a background thread serve every call
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any, Callable
 
 from .. import ros as _ros
@@ -25,6 +26,9 @@ from std_srvs.srv import Trigger  # noqa: E402
 from .keys import RESIDUAL_STATUS  # noqa: E402
 
 __all__ = ["PlannerClient", "parameter_msg"]
+
+GONE_AFTER = 0.5
+"""(s) How long a service may be missing from the graph during a call before the call gives up."""
 
 
 def parameter_msg(name: str, value: Any) -> Parameter:
@@ -79,8 +83,17 @@ class PlannerClient:
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout):
-            raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")
+        deadline, gone_since = time.monotonic() + timeout, None
+        while not done.wait(0.1):
+            now = time.monotonic()
+            if now >= deadline:
+                raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")
+            if client.service_is_ready():
+                gone_since = None
+            elif gone_since is None:
+                gone_since = now
+            elif now - gone_since > GONE_AFTER:  # the server left the graph: it will never answer
+                raise TimeoutError(f"{client.srv_name} went away while answering (did the node stop?)")
         return future.result()
 
     def set_parameters(self, values: dict[str, Any], timeout: float = 10.0) -> tuple[bool, str]:

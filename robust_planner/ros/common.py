@@ -88,6 +88,12 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
         if node is not None:
             node.destroy_node()  # the node's own cleanup (e.g. finalising a bag) first
         rclpy.try_shutdown()
+        if any(t.name == "solve" and t.is_alive() for t in threading.enumerate()):
+            # a solve still runs in its daemon thread: interpreter finalisation under it can fail (exit 120);
+            # everything of ours is cleaned up, so leave at once
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
 
 
 CLEANUP_TIMEOUT = 5.0
