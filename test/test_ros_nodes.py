@@ -384,7 +384,9 @@ def test_sigterm_mid_solve_ends_the_node_at_once_and_the_call_notices(tmp_path):
         time.sleep(1.0)  # noqa: the call is under way (a duration-auto robust search takes seconds)
         stopped = time.monotonic()
         node.send_signal(signal.SIGTERM)
-        assert node.wait(10) == 0
+        # 0, or -SIGTERM when the signal lands while the solve holds the interpreter (rclpy then lets the
+        # default action end the process): either way it ends at once
+        assert node.wait(10) in (0, -signal.SIGTERM)
         exit_s = time.monotonic() - stopped
         th.join(30.0)
         noticed_s = time.monotonic() - stopped

@@ -93,6 +93,17 @@ class _RestWatch:
                 raise TimeoutError(f"the plant did not report rest at {self._q:g} within {timeout:g} s of its reset")
 
 
+def _plan_when_measured(client, timeout: float) -> tuple[bool, str]:  # type: ignore[no-untyped-def]
+    """``~/plan``, asked again while the planner has no fresh /joint_states yet (it discovers the plant's
+    publisher on its own schedule); any other answer is final."""
+    deadline = time.monotonic() + timeout
+    while True:
+        ok, message = client.plan(timeout=120.0)
+        if ok or not message.startswith("plan refused:") or time.monotonic() > deadline:
+            return ok, message
+        time.sleep(0.1)
+
+
 def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
          log_dir: Path | None = None, domain_id: int | None = None, bag: Path | None = None) -> int:
     """Run the demo; ``bag`` is the recording's folder (None: no recorder)."""
@@ -167,7 +178,7 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
             ok, reason = client.set_parameters(params, timeout=30.0)
             if not ok:
                 raise RuntimeError(f"parameters rejected: {reason}")
-            ok, message = client.plan(timeout=120.0)
+            ok, message = _plan_when_measured(client, 30.0)
             if not ok:
                 raise RuntimeError(f"{label} plan failed: {message}")
             print(f"  {label}: {message}")
