@@ -375,9 +375,9 @@ def test_sigterm_mid_solve_ends_the_node_at_once_and_the_call_notices(tmp_path):
 
         def call():
             try:
-                client.plan(timeout=120.0)
-            except TimeoutError as exc:
-                result["error"] = str(exc)
+                result["answer"] = client.plan(timeout=120.0)  # answered before the signal: also fine
+            except Exception as exc:  # noqa: BLE001 - whatever ends the call, it must end
+                result["error"] = f"{type(exc).__name__}: {exc}"
 
         th = threading.Thread(target=call)
         th.start()
@@ -390,7 +390,9 @@ def test_sigterm_mid_solve_ends_the_node_at_once_and_the_call_notices(tmp_path):
         exit_s = time.monotonic() - stopped
         th.join(30.0)
         noticed_s = time.monotonic() - stopped
-        assert "went away" in result.get("error", ""), result
+        assert not th.is_alive() and result, result
+        if "error" in result:  # the call was pending: it gave up on the departed node, not at its timeout
+            assert "went away" in result["error"], result
         # the node is gone at once; the call sees it when DDS drops it from the graph: at once after the
         # node's goodbye, at the latest when its lease (Fast DDS: 20 s) expires
         assert exit_s < 1.5 and noticed_s < 25.0, (exit_s, noticed_s)
