@@ -6,7 +6,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import PlanFileError
+from .outputs import Outputs
 
 __all__ = ["plot_plan", "plot_sweep", "plot_residuals", "plot_efforts"]
 
@@ -21,16 +21,10 @@ def _plt():  # type: ignore[no-untyped-def]
 
 
 def _save(fig, path: str | Path) -> None:  # type: ignore[no-untyped-def]
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise PlanFileError(f"{path}: folder {path.parent} does not exist")
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    try:
-        fig.savefig(tmp, dpi=110)
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise PlanFileError(f"{path}: cannot write plot: {exc.strerror or exc}") from None
+    """Write ``fig`` as PNG atomically, through the one output writer (:class:`~robust_planner.outputs.Outputs`)."""
+    out = Outputs()
+    out.add(path, lambda tmp: fig.savefig(tmp, dpi=110))
+    out.commit()
 
 
 def plot_plan(profile, path: str | Path, title: str = "") -> None:  # type: ignore[no-untyped-def]

@@ -168,11 +168,11 @@ def sample(profile: Profile, period: float, joint_names: list[str] | None = None
     if not (math.isfinite(period) and period > 0):
         raise ValueError(f"sample period must be > 0 s, got {period!r}")
     model = profile.model
+    count = int(math.ceil(profile.duration / period - 1e-9))
     if exact_end:
-        inner = np.arange(int(math.ceil(profile.duration / period - 1e-9))) * period
+        inner = np.arange(count) * period
         t = np.concatenate([inner[inner < profile.duration - 1e-9], [profile.duration, profile.duration + END_STEP]])
     else:
-        count = int(math.ceil(profile.duration / period - 1e-9))
         t = np.arange(count + 1) * period
     x = profile.x(t)
     pos = np.array([x[:, model.state_index(j.position)] for j in model.joints]).T

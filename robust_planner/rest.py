@@ -45,9 +45,13 @@ def holding_input(model: Model, x: Sequence[float], parameters: Mapping[str, flo
 
     Both are NaN where the dynamics are not finite at ``x``.
     """
-    a, G = _affine_parts(model, np.asarray(x, dtype=float), parameters)
+    return _hold(*_affine_parts(model, np.asarray(x, dtype=float), parameters))
+
+
+def _hold(a: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares ``u`` of ``G u = -a`` and the residual ``a + G u`` (NaN where not finite)."""
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(G))):
-        return np.full(len(model.inputs), np.nan), np.full(model.n, np.nan)
+        return np.full(G.shape[1], np.nan), np.full(a.shape, np.nan)
     u = np.linalg.lstsq(G, -a, rcond=None)[0]
     return u, a + G @ u
 
@@ -59,8 +63,8 @@ def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, fl
     moving = [j.name for j in model.joints if xx[model.state_index(j.velocity)] != 0.0]
     if moving:
         return f"joint(s) {', '.join(moving)} not at rest (velocity is not 0)"
-    a, _ = _affine_parts(model, xx, parameters)
-    u, r = holding_input(model, xx, parameters)
+    a, G = _affine_parts(model, xx, parameters)
+    u, r = _hold(a, G)
     if not np.all(np.isfinite(r)):
         return "the dynamics are not finite there"
     bad = np.flatnonzero(np.abs(r) > REST_TOL * (1.0 + float(np.max(np.abs(a)))))
