@@ -115,10 +115,19 @@ def _build_parser() -> argparse.ArgumentParser:
     rl.add_argument("--remap", action="append", default=[], metavar="FROM:=TO", help="publish FROM on TO")
     rl.add_argument("--clock", type=float, nargs="?", const=100.0, default=0.0, metavar="HZ",
                     help="publish /clock with the bag time (default 100 Hz when given)")
-    rl.add_argument("--delay", type=float, default=1.0, help="seconds for discovery before the first message")
+    rl.add_argument("--delay", type=float, default=None,
+                    help="seconds to wait before the first message (default 1, or 0 with --wait-for)")
+    rl.add_argument("--wait-for", action="append", default=[], metavar="TOPIC[=N]",
+                    help="before the first message, wait for N (default 1) subscribers on TOPIC")
+    rl.add_argument("--wait-timeout", type=float, default=10.0, help="seconds --wait-for may take (then exit 2)")
+    rl.add_argument("--ack-timeout", type=float, default=5.0,
+                    help="seconds to wait at the end until every reliable sample is acknowledged")
     bg = sub.add_parser("bag", help="bag tools: info, recover")
     bg.add_argument("what", choices=["info", "recover"])
     bg.add_argument("bag")
+    bg.add_argument("--out", help="recover: the new bag folder (default BAG_recovered beside BAG)")
+    bg.add_argument("--in-place", action="store_true",
+                    help="recover: replace the damaged files (originals kept as FILE.damaged)")
     dm = sub.add_parser("demo", help="ROS demo: planner + k = 1.3 plant, nominal then robust move")
     dm.add_argument("--mode", choices=["torque", "position"], default="torque")
     dm.add_argument("--true-k", type=float, default=1.3)
@@ -326,34 +335,53 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .ros.replay import ReplayOptions, parse_remaps, replay
+    from .ros.replay import ReplayOptions, parse_remaps, parse_wait_for, replay
 
     topics = [t.strip() for t in args.topics.split(",") if t.strip()] if args.topics else None
     for name, v, lo, hi in (("--rate", args.rate, 1e-3, 1e3), ("--start-offset", args.start_offset, 0.0, 1e9),
-                            ("--clock", args.clock, 0.0, 1e3), ("--delay", args.delay, 0.0, 600.0)):
+                            ("--clock", args.clock, 0.0, 1e3), ("--delay", args.delay, 0.0, 600.0),
+                            ("--wait-timeout", args.wait_timeout, 0.0, 3600.0),
+                            ("--ack-timeout", args.ack_timeout, 0.0, 3600.0)):
+        if v is None:
+            continue
         if not (math.isfinite(v) and lo <= v <= hi) or (name == "--rate" and v <= 0):
             raise PlanInputError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}")
     replay(args.bag, ReplayOptions(args.rate, args.start_offset, args.loop, topics, parse_remaps(args.remap),
-                                   args.clock, max(args.delay, 0.0)))
+                                   args.clock, args.delay, parse_wait_for(args.wait_for), args.wait_timeout,
+                                   args.ack_timeout))
     return 0
 
 
 def _cmd_bag(args: argparse.Namespace) -> int:
-    from .bag.reader import BagReader
+    from .bag.reader import BagReader, corrupt_message
     from .bag.recover import recover
 
     if args.what == "recover":
-        rep = recover(args.bag)
-        state = "was complete" if rep.complete else "was cut short"
-        print(f"recovered {rep.messages} messages into {', '.join(rep.files)} ({state}): " +
+        rep = recover(args.bag, out=args.out, in_place=args.in_place)
+        for c in rep.corrupt:
+            print(f"dropped {c.describe()}")
+        for f in rep.cut:
+            print(f"{f}: cut short; kept every record up to the last complete one")
+        state = "nothing was lost" if rep.complete else \
+            f"{len(rep.corrupt)} corrupt chunk(s) dropped, {rep.lost} messages lost" + \
+            (f", {len(rep.cut)} file(s) cut short" if rep.cut else "")
+        print(f"recovered {rep.messages} messages into {rep.output} ({state}): " +
               ", ".join(f"{t} {n}" for t, n in sorted(rep.per_topic.items())))
         return 0
+    if args.out is not None or args.in_place:
+        raise PlanInputError("--out and --in-place are options of `bag recover`, not of `bag info`")
     r = BagReader(args.bag)
     print(f"{r.path}: {len(r.files)} file(s), {r.message_count} messages, "
           f"{(r.end_time - r.start_time) / 1e9:.3f} s")
     for t in sorted(r.topics.values(), key=lambda t: t.name):
         q = t.qos[0] if t.qos else {}
         print(f"  {t.name:<34} {t.type:<40} {t.count:>7}  {q.get('reliability', '?')}/{q.get('durability', '?')}")
+    bad = r.verify()
+    for c in bad:
+        print(f"  corrupt: {c.describe()}")
+    if bad:
+        raise BagError(corrupt_message(r.path, bad))
+    print("  every chunk passed its CRC check")
     return 0
 
 

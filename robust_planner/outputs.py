@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 from .errors import PlanFileError
 
-__all__ = ["Outputs", "clean_json"]
+__all__ = ["Outputs", "clean_json", "current_umask"]
 
 
 def clean_json(v: Any) -> Any:
@@ -32,7 +32,8 @@ def clean_json(v: Any) -> Any:
     return v
 
 
-def _umask() -> int:
+def current_umask() -> int:
+    """The process's umask (read without changing it for longer than two calls)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -117,7 +118,7 @@ class Outputs:
                 write(tmp)
                 with open(tmp, "rb+") as fh:
                     os.fsync(fh.fileno())
-            new_mode = 0o666 & ~_umask()
+            new_mode = 0o666 & ~current_umask()
             for tmp, p in temps:
                 current = p
                 os.chmod(tmp, (p.stat().st_mode & 0o7777) if p.exists() else new_mode)

@@ -100,6 +100,7 @@ def _param_value(v: dict[str, Any]) -> Any:
 def find_moves(bag: str | Path) -> list[Move]:
     """Every move in ``bag`` with its plan, measurements and plant data (see the module doc)."""
     reader = BagReader(bag)
+    reader.check()  # a corrupt chunk is named, not read as altered data
     by_type = {}
     for name, info in reader.topics.items():
         by_type.setdefault(info.type, []).append(name)

@@ -187,7 +187,7 @@ def timing_bag(tmp_path_factory):
 
 
 def _replay(bag, *extra, timeout=60):
-    return subprocess.run(CLI + ["replay", str(bag), "--delay", "3.0", *extra], capture_output=True, text=True,
+    return subprocess.run(CLI + ["replay", str(bag), *extra], capture_output=True, text=True,
                           env=ros_env(DOMAIN), timeout=timeout)
 
 
@@ -198,9 +198,11 @@ def _replay_gaps(node, bag, rate):
                                    lambda data, info: got.append((info["received_timestamp"] * 1e-9, data)),
                                    RELIABLE, raw=True)
     try:
-        res = _replay(bag, "--rate", str(rate), "--topics", "/replaytest/joint_states")
+        res = _replay(bag, "--rate", str(rate), "--topics", "/replaytest/joint_states",
+                      "--wait-for", "/replaytest/joint_states")
         assert res.returncode == 0, res.stderr
-        assert wait_for(lambda: len(got) == len(GAPS_MS) + 1, 5.0), len(got)
+        assert "warning" not in res.stderr, res.stderr  # every sample acknowledged before replay ended
+        assert wait_for(lambda: len(got) == len(GAPS_MS) + 1, 30.0), len(got)
     finally:
         node.destroy_subscription(sub)
     return np.diff([t for t, _ in got]) * 1e3, [d for _, d in got]
@@ -229,6 +231,62 @@ def test_replay_keeps_the_original_timing(node, timing_bag, rate):
     assert min(errors) <= 5.0, f"largest gap error per run (ms): {errors}"
 
 
+LOAD_MESSAGES = 1000  # 10 s at 100 Hz: 1 s at rate 10, one message per ms
+
+
+@pytest.fixture(scope="module")
+def load_bag(tmp_path_factory):
+    from rclpy.serialization import serialize_message
+
+    folder = tmp_path_factory.mktemp("replay") / "load"
+    w = BagWriter(folder)
+    w.add_topic("/replayload/joint_states", JS, [default_qos()])
+    for i in range(LOAD_MESSAGES):
+        t = 1_800_000_000_000_000_000 + i * 10_000_000
+        w.write("/replayload/joint_states", exact(serialize_message(_js(i)), JS), t)
+    w.close()
+    return folder
+
+
+@pytest.fixture
+def cpu_hogs():
+    """Two busy processes, one per core of this machine, for the length of a test."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    yield hogs
+    for h in hogs:
+        h.kill()
+        h.wait()
+
+
+@pytest.mark.parametrize("rate, runs", [(10.0, 10), (1000.0, 3)])
+def test_replay_under_cpu_load_loses_nothing(node, load_bag, cpu_hogs, rate, runs):
+    """Rate 10 (1 kHz) with both cores busy, 10 runs, and a burst (rate 1000: the whole bag in about
+    10 ms): every message arrives, each run, in order.
+
+    The subscription keeps everything (keep-all), so a loss could only be replay's: a burst
+    overwriting unacknowledged samples, publishing before the match, or destroying its writers
+    before the last samples are acknowledged.
+    """
+    keep_all = QoSProfile(history=__import__("rclpy").qos.HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE)
+    received = []
+    for run in range(runs):
+        got: list[bytes] = []
+        sub = node.create_subscription(JointState, "/replayload/joint_states", got.append, keep_all, raw=True)
+        try:
+            res = _replay(load_bag, "--rate", str(rate), "--wait-for", "/replayload/joint_states", timeout=120)
+            assert res.returncode == 0, res.stderr
+            assert "warning" not in res.stderr, res.stderr
+            assert wait_for(lambda: len(got) >= LOAD_MESSAGES, 60.0), (run, len(got))
+        finally:
+            node.destroy_subscription(sub)
+        received.append(len(got))
+        from rclpy.serialization import deserialize_message
+
+        assert [deserialize_message(d, JointState).header.stamp.sec for d in got] == list(range(LOAD_MESSAGES))
+    assert received == [LOAD_MESSAGES] * runs
+
+
 def test_replay_remap_offset_and_clock(node, timing_bag):
     got, clocks, traj = [], [], []
     from rosgraph_msgs.msg import Clock
@@ -241,9 +299,11 @@ def test_replay_remap_offset_and_clock(node, timing_bag):
     skip_ms = sum(GAPS_MS[:8]) + 1  # past the first 9 messages
     res = _replay(timing_bag, "--remap", "/replaytest/joint_states:=/replaytest/remapped",
                   "--remap", "/replaytest/joint_trajectory:=/replaytest/controller/joint_trajectory",
-                  "--start-offset", str(skip_ms / 1e3), "--clock", "200")
+                  "--start-offset", str(skip_ms / 1e3), "--clock", "200",
+                  "--wait-for", "/replaytest/remapped", "--wait-for", "/replaytest/controller/joint_trajectory",
+                  "--wait-for", "/clock")
     assert res.returncode == 0, res.stderr
-    assert wait_for(lambda: len(got) == len(GAPS_MS) + 1 - 9 and traj, 5.0), (len(got), len(traj))
+    assert wait_for(lambda: len(got) == len(GAPS_MS) + 1 - 9 and traj, 30.0), (len(got), len(traj))
     assert [m.header.stamp.sec for m in got] == list(range(9, len(GAPS_MS) + 1))
     assert list(traj[0].joint_names) == ["motor"]
     stamps = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks]
@@ -257,6 +317,12 @@ def test_replay_remap_offset_and_clock(node, timing_bag):
     (["--topics", "/nope"], "unknown topic '/nope'"),
     (["--rate", "0"], "--rate must be in [0.001, 1000]"),
     (["--remap", "/a"], "--remap expects FROM:=TO"),
+    (["--wait-for", "/nope"], "--wait-for /nope: not a topic this replay publishes"),
+    (["--wait-for", "/replaytest/joint_states=0"], "N must be an integer in [1, 1000]"),
+    (["--wait-for", "bad name!"], "--wait-for expects TOPIC or TOPIC=N"),
+    (["--wait-for", "/replaytest/joint_trajectory=3", "--wait-timeout", "0.3"],
+     "timed out after 0.3 s waiting for subscribers: /replaytest/joint_trajectory has 0 of 3"),
+    (["--ack-timeout", "-1"], "--ack-timeout must be in [0, 3600]"),
 ])
 def test_replay_bad_input(timing_bag, extra, match):
     res = _replay(timing_bag, *extra)

@@ -13,12 +13,14 @@ from typing import Any, Iterable, Iterator
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from zstandard import ZstdError
 
 from ..errors import BagError
 from .cdr import decode
+from .integrity import CorruptChunk, verify
 from .writer import TopicInfo
 
-__all__ = ["header_timeline", "BagReader", "BagMessage"]
+__all__ = ["header_timeline", "BagReader", "BagMessage", "corrupt_message"]
 
 
 @dataclass
@@ -128,6 +130,16 @@ class BagReader:
                  s.statistics.message_count]
         return max(times) if times else 0
 
+    def verify(self) -> list[CorruptChunk]:
+        """Every chunk of every file decompressed and CRC-checked: the corrupt ones (see :mod:`.integrity`)."""
+        return [c for f in self.files for c in verify(f)]
+
+    def check(self) -> None:
+        """:class:`BagError` naming the first corrupt chunk, and how many there are, when any is."""
+        bad = self.verify()
+        if bad:
+            raise BagError(corrupt_message(self.path, bad))
+
     def check_topics(self, topics: Iterable[str] | None) -> list[str] | None:
         """``topics`` checked against the bag; :class:`BagError` naming an unknown one."""
         if topics is None:
@@ -144,13 +156,24 @@ class BagReader:
         for f in self.files:
             try:
                 with open(f, "rb") as fh:
-                    for schema, channel, msg in make_reader(fh).iter_messages(topics=wanted, log_time_order=True):
+                    for schema, channel, msg in make_reader(fh, validate_crcs=True).iter_messages(
+                            topics=wanted, log_time_order=True):
                         yield BagMessage(channel.topic, schema.name if schema else "", msg.log_time,
                                          msg.publish_time, bytes(msg.data), msg.sequence)
-            except (McapError, EOFError, ValueError) as exc:
-                raise BagError(f"{f}: damaged MCAP file ({exc}); run `robust-planner bag recover`") from None
             except OSError as exc:
                 raise BagError(f"{f}: cannot read: {exc.strerror or exc}") from None
+            except (McapError, EOFError, ValueError, ZstdError) as exc:
+                bad = verify(f)
+                if bad:
+                    raise BagError(corrupt_message(self.path, bad)) from None
+                raise BagError(f"{f}: damaged MCAP file ({exc}); run `robust-planner bag recover`") from None
+
+
+def corrupt_message(bag: Path, bad: list[CorruptChunk]) -> str:
+    """One line: the first corrupt chunk, the count, and the way out."""
+    more = f" (and {len(bad) - 1} more corrupt chunk(s))" if len(bad) > 1 else ""
+    return (f"{bad[0].describe()}{more}; `robust-planner bag recover {bag}` writes a copy without "
+            f"the corrupt chunks")
 
 
 def header_timeline(bag: str | Path, topic: str) -> tuple[Any, Any]:

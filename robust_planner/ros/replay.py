@@ -6,6 +6,13 @@ its messages are published as their exact CDR bytes, at
 ``start + (log_time - first_log_time) / rate`` on the wall clock. Options:
 rate factor, start offset into the bag, loop, topic selection, remapping,
 and ``/clock`` (bag time) for sim-time consumers.
+
+Nothing is lost on the way (for a reliable topic): a reliable, volatile topic is published with
+history keep-all, so a burst never overwrites a sample a subscriber has not acknowledged yet (a
+recorded keep-last depth is kept for transient-local topics, whose depth is what late joiners get).
+Replay can wait, before the first message, for given topics to have their subscribers matched
+(``wait_for``, up to ``wait_timeout``), and waits after the last one until every subscriber has
+acknowledged every reliable sample (up to ``ack_timeout``) before it destroys its publishers.
 """
 from __future__ import annotations
 
@@ -21,7 +28,8 @@ from . import isolate_dds
 isolate_dds()
 
 import rclpy  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from ..bag.reader import BagReader  # noqa: E402
@@ -29,7 +37,7 @@ from ..errors import BagError  # noqa: E402
 from .qos import qos_from_dict  # noqa: E402
 from .recorder_node import message_class  # noqa: E402
 
-__all__ = ["ReplayOptions", "replay", "parse_remaps"]
+__all__ = ["ReplayOptions", "replay", "parse_remaps", "parse_wait_for", "publisher_qos"]
 
 
 @dataclass
@@ -50,8 +58,16 @@ class ReplayOptions:
         Recorded topic -> topic to publish on.
     clock_hz : float
         Publish ``/clock`` with the bag time at this rate (0: no clock).
-    delay : float
-        Seconds to wait after creating the publishers (discovery) before the first message.
+    delay : float or None
+        Seconds to wait after creating the publishers (and after ``wait_for``) before the first
+        message; None: 1 s when ``wait_for`` is empty (a discovery allowance), else 0.
+    wait_for : dict of str to int
+        Published topic (after remapping) -> subscribers it must have matched before the first message.
+    wait_timeout : float
+        Seconds to wait for ``wait_for``; beyond it, :class:`BagError` and nothing is published.
+    ack_timeout : float
+        Seconds to wait at the end for every reliable sample to be acknowledged (a warning on
+        stderr names the topics still waiting then).
     """
 
     rate: float = 1.0
@@ -60,10 +76,64 @@ class ReplayOptions:
     topics: list[str] | None = None
     remap: dict[str, str] = field(default_factory=dict)
     clock_hz: float = 0.0
-    delay: float = 1.0
+    delay: float | None = None
+    wait_for: dict[str, int] = field(default_factory=dict)
+    wait_timeout: float = 10.0
+    ack_timeout: float = 5.0
 
 
 _TOPIC = __import__("re").compile(r"/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
+
+
+def parse_wait_for(items: list[str]) -> dict[str, int]:
+    """``["/a", "/b=2"]`` -> ``{"/a": 1, "/b": 2}``; :class:`BagError` for a malformed item."""
+    out = {}
+    for item in items:
+        name, sep, count = item.partition("=")
+        if not _TOPIC.fullmatch(name):
+            raise BagError(f"--wait-for expects TOPIC or TOPIC=N, got {item!r}")
+        try:
+            n = int(count) if sep else 1
+        except ValueError:
+            n = -1
+        if not 1 <= n <= 1000:
+            raise BagError(f"--wait-for {item!r}: N must be an integer in [1, 1000]")
+        out[name] = n
+    return out
+
+
+def publisher_qos(recorded: dict | None) -> QoSProfile:
+    """The replay publisher's QoS: the recorded offered profile, keep-all when reliable and volatile."""
+    qos = qos_from_dict(recorded)
+    if qos.reliability == ReliabilityPolicy.RELIABLE and qos.durability == DurabilityPolicy.VOLATILE:
+        qos.history = HistoryPolicy.KEEP_ALL
+    return qos
+
+
+def _wait_matched(pubs: dict[str, object], wait_for: dict[str, int], timeout: float, stop: list[bool]) -> None:
+    deadline = time.monotonic() + timeout
+    while not stop[0]:
+        short = {t: (pubs[t].get_subscription_count(), n) for t, n in wait_for.items()  # type: ignore[attr-defined]
+                 if pubs[t].get_subscription_count() < n}  # type: ignore[attr-defined]
+        if not short:
+            return
+        if time.monotonic() > deadline:
+            raise BagError(f"timed out after {timeout:g} s waiting for subscribers: " + ", ".join(
+                f"{t} has {have} of {n}" for t, (have, n) in short.items()) + "; nothing was replayed")
+        time.sleep(0.01)
+
+
+def _wait_acked(pubs: dict[str, object], timeout: float) -> list[str]:
+    """Wait for every reliable publisher's samples to be acknowledged; the topics still waiting."""
+    deadline = time.monotonic() + timeout
+    late = []
+    for t, pub in pubs.items():
+        if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:  # type: ignore[attr-defined]
+            continue
+        left = max(deadline - time.monotonic(), 0.0)
+        if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):  # type: ignore[attr-defined]
+            late.append(t)
+    return late
 
 
 def parse_remaps(items: list[str]) -> dict[str, str]:
@@ -103,6 +173,15 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
         raise BagError(f"--clock must be >= 0 Hz, got {opts.clock_hz}")
     if opts.clock_hz and "/clock" in topics:
         topics.remove("/clock")  # replaced by the replay's own clock
+    published_as = {opts.remap.get(t, t): t for t in topics}
+    if opts.clock_hz:
+        published_as["/clock"] = "/clock"
+    for t in opts.wait_for:
+        if t not in published_as:
+            raise BagError(f"--wait-for {t}: not a topic this replay publishes (it publishes: "
+                           f"{', '.join(sorted(published_as))})")
+    reader.check()  # a corrupt chunk is refused before anything is published
+    delay = opts.delay if opts.delay is not None else (0.0 if opts.wait_for else 1.0)
     rclpy.init(args=[])
     stop = [False]
 
@@ -113,17 +192,22 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
     signal.signal(signal.SIGINT, on_signal)
     node = rclpy.create_node("replay", start_parameter_services=False)
     published = 0
+    late: list[str] = []
     try:
         pubs = {}
         for t in topics:
             info = reader.topics[t]
-            qos = qos_from_dict(info.qos[0] if info.qos else None)
-            pubs[t] = node.create_publisher(message_class(info.type), opts.remap.get(t, t), qos)
+            pubs[t] = node.create_publisher(message_class(info.type), opts.remap.get(t, t),
+                                            publisher_qos(info.qos[0] if info.qos else None))
         # reliable: matches rclpy's best-effort TimeSource subscription and reliable ones alike
         clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)) \
             if opts.clock_hz else None
-        _sleep_until(time.monotonic() + opts.delay, stop)
+        by_name = {opts.remap.get(t, t): p for t, p in pubs.items()}
+        if clock_pub is not None:
+            by_name["/clock"] = clock_pub
+        _wait_matched(by_name, opts.wait_for, opts.wait_timeout, stop)
+        _sleep_until(time.monotonic() + delay, stop)
         # a full garbage collection of this process's heap takes tens of ms: keep it out of the timed loop
         gc.collect()
         gc.freeze()
@@ -150,10 +234,17 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
                 published += 1
             if not opts.loop:
                 break
-        time.sleep(0.2)  # let reliable writers hand the last samples over
+        gc.enable()
+        late = _wait_acked({opts.remap.get(t, t): p for t, p in pubs.items()},
+                           opts.ack_timeout if not stop[0] else min(opts.ack_timeout, 1.0))
+        if clock_pub is not None:
+            _wait_acked({"/clock": clock_pub}, 0.5)
     finally:
         gc.enable()
         node.destroy_node()
         rclpy.try_shutdown()
+    for t in late:
+        print(f"replay: warning: {t}: not every sample was acknowledged within {opts.ack_timeout:g} s "
+              f"(a subscriber left, or is too slow)", file=sys.stderr)
     print(f"replayed {published} messages from {reader.path} at rate {opts.rate:g}", file=sys.stderr)
     return published
