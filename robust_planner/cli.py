@@ -28,7 +28,7 @@ from typing import Sequence
 
 from .config import MAX_DURATION, MAX_SAMPLES, load_config, parse_duration
 from ._text import MAX_MESSAGE
-from .errors import InfeasibleError, PlannerError, PlanInputError
+from .errors import BagError, InfeasibleError, PlannerError, PlanInputError
 
 __all__ = ["main"]
 

@@ -250,11 +250,14 @@ def test_recover_keeps_every_complete_chunk(tmp_path):
                         pos += 9 + int.from_bytes(inner[pos + 1:pos + 9], "little")
     except Exception:  # noqa: BLE001 - the cut chunk ends the scan
         pass
+    before = (cut / "cut_0.mcap").read_bytes()
     rep = recover(cut)
-    assert not rep.complete and rep.messages == whole > 0
-    assert (cut / "cut_0.mcap.truncated").exists()
-    doctor(cut / "cut_0.mcap")
-    theirs = rosbags_read(cut)
+    assert not rep.complete and rep.messages == whole > 0 and rep.cut and not rep.corrupt
+    assert (cut / "cut_0.mcap").read_bytes() == before  # the input is never rewritten unless asked
+    out = tmp_path / "cut_recovered"
+    assert rep.output == str(out) and sorted(p.name for p in out.iterdir()) == ["cut_0.mcap", "metadata.yaml"]
+    doctor(out / "cut_0.mcap")
+    theirs = rosbags_read(out)
     assert len(theirs) == whole
     js = [float(m.position[0]) for topic, _, m in theirs if topic == "/joint_states"]
     assert js == [float(i) for i in range(len(js))]  # a prefix: nothing skipped
@@ -263,9 +266,129 @@ def test_recover_keeps_every_complete_chunk(tmp_path):
 def test_recover_a_complete_bag_changes_nothing(tmp_path):
     folder = tmp_path / "ok"
     write_bag(folder, 50)
-    rep = recover(folder)
-    assert rep.complete and rep.messages == 55
-    assert len(rosbags_read(folder)) == 55
+    rep = recover(folder, out=tmp_path / "copy")
+    assert rep.complete and rep.messages == 55 and rep.lost == 0
+    assert len(rosbags_read(tmp_path / "copy")) == 55
+    rep = recover(folder, in_place=True)
+    assert rep.complete and rep.files == [] and not list(folder.glob("*.damaged"))  # nothing to repair
+
+
+def _chunk_offsets(path: Path) -> list[int]:
+    """Byte offsets of the chunk records of an MCAP file (an independent scan with mcap's StreamReader)."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    offsets = []
+    with open(path, "rb") as fh:
+        records = StreamReader(fh, emit_chunks=True).records
+        while True:
+            at = fh.tell()
+            try:
+                rec = next(records)
+            except StopIteration:
+                return offsets
+            if isinstance(rec, Chunk):
+                offsets.append(at)
+
+
+def _corrupt(folder: Path, chunk: int, how: str) -> int:
+    """Alter chunk ``chunk`` of the bag's first file; returns its offset."""
+    f = sorted(folder.glob("*.mcap"))[0]
+    data = bytearray(f.read_bytes())
+    at = _chunk_offsets(f)[chunk]
+    if how == "zeros":  # 256 bytes overwritten inside the compressed data
+        data[at + 200:at + 456] = bytes(256)
+    else:  # one bit flipped: zstd may still decompress it, the CRC must catch it
+        data[at + 300] ^= 0x10
+    f.write_bytes(bytes(data))
+    return at
+
+
+@pytest.fixture
+def corrupt_bag(tmp_path):
+    folder = tmp_path / "bad"
+    write_bag(folder, 2000, chunk_size=4096)
+    return folder
+
+
+@pytest.mark.parametrize("how", ["zeros", "bitflip"])
+def test_a_corrupt_chunk_is_found_and_named(corrupt_bag, how):
+    at = _corrupt(corrupt_bag, 3, how)
+    bad = BagReader(corrupt_bag).verify()
+    assert [(c.index, c.offset) for c in bad] == [(3, at)] and bad[0].messages > 0
+    with pytest.raises(BagError, match=rf"chunk 3 at byte {at} is corrupt .*bag recover"):
+        list(BagReader(corrupt_bag).messages())
+    with pytest.raises(BagError, match=rf"chunk 3 at byte {at} is corrupt"):
+        BagReader(corrupt_bag).check()
+
+
+@pytest.mark.parametrize("how", ["zeros", "bitflip"])
+def test_recover_drops_corrupt_chunks_and_counts_the_loss(corrupt_bag, tmp_path, how):
+    import hashlib
+
+    _corrupt(corrupt_bag, 3, how)
+    _corrupt(corrupt_bag, 10, how)
+    digest = hashlib.sha256((corrupt_bag / "bad_0.mcap").read_bytes()).hexdigest()
+    rep = recover(corrupt_bag)
+    assert [c.index for c in rep.corrupt] == [3, 10] and not rep.cut and not rep.complete
+    assert hashlib.sha256((corrupt_bag / "bad_0.mcap").read_bytes()).hexdigest() == digest  # input untouched
+    out = Path(rep.output)
+    theirs = rosbags_read(out)  # an independent reader accepts the result
+    assert len(theirs) == rep.messages == 2200 - rep.lost and rep.lost > 0
+    js = [int(m.position[0]) for topic, _, m in theirs if topic == "/joint_states"]
+    assert js == sorted(js) and len(set(range(2000)) - set(js)) > 0  # a gap where the chunks were
+    doctor(out / "bad_0.mcap")
+    assert BagReader(out).verify() == []
+    with pytest.raises(BagError, match="already exists"):
+        recover(corrupt_bag)  # the output of the first run is not overwritten
+
+
+def test_recover_in_place_keeps_the_damaged_original(corrupt_bag):
+    _corrupt(corrupt_bag, 2, "zeros")
+    original = (corrupt_bag / "bad_0.mcap").read_bytes()
+    rep = recover(corrupt_bag, in_place=True)
+    assert rep.output == str(corrupt_bag) and len(rep.corrupt) == 1
+    assert (corrupt_bag / "bad_0.mcap.damaged").read_bytes() == original
+    assert len(rosbags_read(corrupt_bag)) == rep.messages
+
+
+def test_recover_writes_nothing_when_a_later_file_is_garbage(tmp_path):
+    folder = tmp_path / "two"
+    write_bag(folder, 300, chunk_size=2048)
+    (folder / "two_1.mcap").write_bytes(b"garbage, not an MCAP file at all")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    for kw in ({}, {"in_place": True}):
+        with pytest.raises(BagError, match=r"two_1.mcap: not an MCAP file .*nothing was written"):
+            recover(folder, **kw)
+        assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["two"]
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["bag", "info", "{bag}"], r"chunk 3 at byte \d+ is corrupt"),
+    (["report", "{bag}"], r"chunk 3 at byte \d+ is corrupt"),
+    (["bag", "recover", "{bag}", "--out", "{bag}"], "already exists"),
+    (["bag", "recover", "{bag}", "--out", "{tmp}/x", "--in-place"], "not both"),
+    (["bag", "recover", "{bag}", "--out", "{tmp}/missing/x"], "does not exist"),
+    (["bag", "info", "{bag}", "--in-place"], "options of `bag recover`"),
+])
+def test_corrupt_bag_cli_is_one_line(corrupt_bag, tmp_path, capsys, argv, match):
+    _corrupt(corrupt_bag, 3, "zeros")
+    listing = sorted(str(p) for p in tmp_path.rglob("*"))
+    args = [a.format(bag=corrupt_bag, tmp=tmp_path) for a in argv]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and __import__("re").search(match, err), err
+    assert sorted(str(p) for p in tmp_path.rglob("*")) == listing  # nothing written
+
+
+def test_recover_cli_says_what_was_lost(corrupt_bag, tmp_path, capsys):
+    _corrupt(corrupt_bag, 3, "zeros")
+    assert main(["bag", "recover", str(corrupt_bag), "--out", str(tmp_path / "fixed")]) == 0
+    out = capsys.readouterr().out
+    assert "dropped " in out and "1 corrupt chunk(s) dropped" in out and "messages lost" in out
+    assert main(["bag", "info", str(tmp_path / "fixed")]) == 0
+    assert "every chunk passed its CRC check" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("setup, match", [
@@ -343,4 +466,4 @@ def test_flush_by_time_makes_a_killed_recording_lose_at_most_the_flush_period(tm
     w.close()
     rep = recover(killed)
     assert at_least <= rep.messages <= 50
-    assert len(list(BagReader(killed).messages())) == rep.messages
+    assert len(list(BagReader(rep.output).messages())) == rep.messages

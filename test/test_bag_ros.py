@@ -148,16 +148,93 @@ def test_sigkill_then_recover_every_complete_chunk(node, tmp_path):
     assert not (out / "metadata.yaml").exists()
     with pytest.raises(BagError, match="recover"):
         BagReader(out)
-    res = subprocess.run(CLI + ["bag", "recover", str(out)], capture_output=True, text=True, env=ros_env(DOMAIN),
-                         timeout=60)
+    res = subprocess.run(CLI + ["bag", "recover", str(out), "--in-place"], capture_output=True, text=True,
+                         env=ros_env(DOMAIN), timeout=60)
     assert res.returncode == 0, res.stderr
     recovered = int(res.stdout.split("recovered ")[1].split()[0])
-    assert "was cut short" in res.stdout
+    assert "file(s) cut short" in res.stdout and (out / "bag_0.mcap.damaged").exists()
     per_chunk = 8192 // 96  # ~85 JointStates per chunk: at most one chunk (and the unflushed tail) is lost
     assert counter[0] - 2 * per_chunk - 50 < recovered <= counter[0]
     theirs = rosbags_read(out)
     assert [int(m.position[0]) for _, _, m in theirs] == list(range(recovered))  # a prefix, nothing skipped
     assert BagReader(out).message_count == recovered
+    doctor(out / "bag_0.mcap")
+
+
+def test_sigkill_at_1khz_loses_at_most_the_flush_period(node, tmp_path):
+    """Default chunk size (far more than 4 s of data) and flush_period 1 s: after SIGKILL the recovered
+    bag holds every message sent up to at most 1 s (plus what was in flight) before the kill."""
+    topic = "/bagtest/kill1k/joint_states"
+    proc, out, log = _recorder(tmp_path, topic)
+    pub = node.create_publisher(JointState, topic, RELIABLE)
+    assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
+    stop, counter = threading.Event(), [0]
+    th = threading.Thread(target=_flood, args=(pub, stop, counter))
+    t0 = time.monotonic()
+    th.start()
+    time.sleep(4.0)
+    sent, elapsed = counter[0], time.monotonic() - t0
+    proc.kill()
+    proc.wait(15)
+    stop.set()
+    th.join()
+    node.destroy_publisher(pub)
+    rate = sent / elapsed
+    rep = __import__("robust_planner.bag.recover", fromlist=["recover"]).recover(out)
+    lost_s = (sent - rep.messages) / rate
+    print(f"SIGKILL at {rate:.0f} Hz: sent {sent} before the kill, recovered {rep.messages}, lost {lost_s:.3f} s")
+    assert rate > 500 and rep.messages <= counter[0]
+    assert lost_s <= 1.0 + 0.1, (sent, rep.messages, rate)  # flush period + 0.1 s in flight / scheduling
+
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    """A 1 MiB tmpfs, mounted for the test (needs root and mount(8); skipped otherwise)."""
+    mnt = tmp_path / "tmpfs"
+    mnt.mkdir()
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip() or res.returncode}")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def _noisy(i, rng):
+    m = _js(i)
+    m.effort = rng.standard_normal(100).tolist()  # 800 incompressible bytes: the disk fills in about a second
+    return m
+
+
+def test_full_disk_stops_the_recorder_with_one_line_and_a_finished_bag(node, tmp_path, small_tmpfs):
+    topic = "/bagtest/full/joint_states"
+    out = small_tmpfs / "bag"
+    log = tmp_path / "recorder.log"
+    proc = start_node("recorder_node", ["-p", f"output:={out}", "-p", f"topics:=[{topic}]",
+                                        "-p", "chunk_size:=16384"], DOMAIN, log)
+    pub = node.create_publisher(JointState, topic, RELIABLE)
+    try:
+        assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
+        rng = np.random.default_rng(0)
+        i = 0
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            pub.publish(_noisy(i, rng))
+            i += 1
+            time.sleep(0.0005)
+        assert proc.wait(15) == 1, log.read_text()
+    finally:
+        node.destroy_publisher(pub)
+        if proc.poll() is None:
+            stop_all([proc])
+    text = log.read_text()
+    errors = [x for x in text.splitlines() if "Traceback" in x or "write failed" in x]
+    assert len(errors) == 1 and "No space left on device" in errors[0] and "finished up to" in errors[0], text
+    assert (out / "metadata.yaml").exists() and not list(out.glob(".*reserve"))
+    r = BagReader(out)
+    assert r.verify() == [] and r.message_count > 500
+    theirs = rosbags_read(out)  # an independent reader, and the validator
+    secs = [m.header.stamp.sec for _, _, m in theirs]  # contiguous (the first few may precede the match)
+    assert secs == list(range(secs[0], secs[0] + len(secs))) and len(theirs) == r.message_count
     doctor(out / "bag_0.mcap")
 
 

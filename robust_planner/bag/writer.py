@@ -15,6 +15,12 @@ a split) and ``metadata.yaml``. Each MCAP file has
 
 ``metadata.yaml`` (version 9) is written when the bag is closed, and again
 at each split, atomically.
+
+A full disk, or any other failed write, stops the bag cleanly: the writer keeps a reserve file
+(``.NAME.reserve``, :data:`RESERVE` bytes or more, growing with the summary it must cover) in the
+folder; on the failure it removes the reserve, cuts the current file back to its last complete
+chunk and finishes it in place (:func:`~robust_planner.bag.seal.seal`), writes metadata.yaml, and
+raises :class:`BagError` saying so. Every message of a complete chunk stays readable.
 """
 from __future__ import annotations
 
@@ -40,6 +46,8 @@ METADATA_VERSION = 9
 DEFAULT_CHUNK = 256 * 1024
 _SUMMARY_MARGIN = 4096  # statistics, offsets and the rosbag2 metadata record of a first file's summary
 _MESSAGE_OVERHEAD = 31 + 16  # MCAP message record (opcode, length, channel, sequence, two times) + its index entry
+RESERVE = 256 * 1024
+"""(bytes) The least space kept free (as a reserve file) for finishing a bag after a failed write."""
 
 #: Chunk, message and metadata indexes; no attachment index group (we write no attachments, and an
 #: empty group's summary offset is flagged by MCAP validators).
@@ -115,6 +123,8 @@ class _File:
     pending: int = 0  # bytes of messages in the open (unwritten) chunk, uncompressed: a bound on its size
     opened: float = 0.0  # clock time of the open chunk's first message
     chunks: int = 0  # chunks written so far (each adds a chunk index to the summary)
+    good: int = 0  # bytes of whole records (header, chunks with their message indexes) on disk
+    before: dict[str, int] = field(default_factory=dict)  # per-topic counts of the earlier files
 
 
 def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -178,8 +188,11 @@ class BagWriter:
     chunk_size : int
         Bytes of messages per zstd chunk.
     flush_period : float, optional
-        (s) Write the open chunk once it is this old (:meth:`flush_due`, and at each write), so that a
-        killed recorder loses at most about this much; None: chunks are written by size only.
+        (s) Write the open chunk before it is this old (:meth:`flush_due`, and at each write), so that a
+        killed recorder loses at most this much; None: chunks are written by size only.
+    flush_tick : float
+        (s) How often :meth:`flush_due` is called: a chunk is written once it is ``flush_period -
+        flush_tick`` old, so that no message waits in memory longer than ``flush_period``.
     clock : callable
         Monotonic time in s (replaceable in tests).
 
@@ -188,10 +201,14 @@ class BagWriter:
 
     def __init__(self, path: str | Path, overwrite: bool = False, max_bytes: int | None = None,
                  max_duration: float | None = None, chunk_size: int = DEFAULT_CHUNK,
-                 flush_period: float | None = None, clock: Callable[[], float] = time.monotonic) -> None:
+                 flush_period: float | None = None, clock: Callable[[], float] = time.monotonic,
+                 flush_tick: float = 0.0) -> None:
         if flush_period is not None and not (math.isfinite(flush_period) and flush_period > 0):
             raise BagError(f"flush period must be > 0 s, got {flush_period!r}")
+        if flush_period is not None and not 0.0 <= flush_tick < flush_period:
+            raise BagError(f"flush tick must be in [0, flush period), got {flush_tick!r}")
         self.flush_period, self._clock = flush_period, clock
+        self._flush_age = None if flush_period is None else flush_period - flush_tick
         self.folder = Path(path)
         if max_bytes is not None and max_bytes < 1024:
             raise BagError(f"split size must be >= 1024 bytes, got {max_bytes}")
@@ -219,20 +236,86 @@ class BagWriter:
         self._closed = False
         self._summary_bytes = 0  # the last finished file's summary, less its chunk indexes, plus a margin
         self._schema_bytes = 0  # schema and channel records, which every file's summary repeats
-        self._open_file()
+        self._reserve = self.folder / f".{self.folder.name}.reserve"
+        self._reserved = 0
+        try:
+            try:
+                self._grow_reserve(RESERVE)
+            except OSError as exc:
+                raise BagError(f"{self._reserve}: cannot keep {RESERVE} bytes free for finishing the bag: "
+                               f"{exc.strerror or exc}") from None
+            try:
+                self._open_file()
+            except OSError as exc:
+                raise BagError(f"{self.folder}: cannot create the first bag file: {exc.strerror or exc}") from None
+        except BagError:
+            self._drop_reserve()
+            if not any(self.folder.iterdir()):
+                self.folder.rmdir()
+            raise
+
+    # --- the reserve for finishing after a failed write -------------------------
+    def _grow_reserve(self, size: int) -> None:
+        if size <= self._reserved:
+            return
+        fd = os.open(self._reserve, os.O_WRONLY | os.O_CREAT, 0o600)  # OSError: a failed write, as any other
+        try:
+            os.posix_fallocate(fd, 0, size)
+        finally:
+            os.close(fd)
+        self._reserved = size
+
+    def _drop_reserve(self) -> None:
+        self._reserve.unlink(missing_ok=True)
+        self._reserved = 0
+
+    def _fail(self, exc: OSError) -> BagError:
+        """A write failed: finish the bag up to the last complete chunk (see the module doc)."""
+        from .seal import seal
+
+        self._closed = True
+        self._drop_reserve()
+        f = self._file
+        self._file = None
+        reason = exc.strerror or str(exc)
+        if f is None:
+            self._finish_metadata()
+            return BagError(f"{self.folder}: write failed ({reason}); the bag is finished up to the failure")
+        try:
+            f.stream.close()
+        except OSError:
+            pass  # the buffered tail is past f.good anyway
+
+        def metadata(per_topic: dict[str, int], start: int, end: int) -> dict[str, str]:
+            for t in self.topics.values():
+                t.count = f.before.get(t.name, 0) + per_topic.get(t.name, 0)
+            n = sum(per_topic.values())
+            self._done.append({"path": f.path.name, "start": start if n else None, "end": end, "count": n})
+            return {"serialized_metadata": yaml.safe_dump(metadata_dict(list(self.topics.values()), self._done),
+                                                          sort_keys=False)}
+
+        try:
+            seal(f.path, f.good, metadata)
+            self._finish_metadata()
+        except BagError as again:
+            return BagError(f"{f.path}: write failed ({reason}), and finishing it failed too ({again}); "
+                            f"run `robust-planner bag recover {self.folder}`")
+        return BagError(f"{f.path}: write failed ({reason}); stopped, the bag is finished up to its last "
+                        f"complete chunk ({self.message_count} messages)")
+
+    def _finish_metadata(self) -> None:
+        write_metadata(self.folder, metadata_dict(list(self.topics.values()), self._done))
 
     # --- files ---------------------------------------------------------------
     def _open_file(self) -> None:
         index = len(self._done)
         path = self.folder / f"{self.folder.name}_{index}.mcap"
-        try:
-            stream = _Flushing(open(path, "xb"))
-        except OSError as exc:
-            raise BagError(f"{path}: cannot create: {exc.strerror}") from None
+        stream = _Flushing(open(path, "xb"))  # OSError: the caller says what it means
         writer = Writer(stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD,
                    index_types=INDEXES)
         writer.start(profile="ros2", library=f"robust_planner {__version__}")
-        self._file = _File(path, stream, writer, {})
+        self._file = _File(path, stream, writer, {}, good=stream.tell(),
+                           before={t.name: t.count for t in self.topics.values()})
         for t in self.topics.values():
             self._register(t)
 
@@ -249,14 +332,14 @@ class BagWriter:
         f = self._file
         assert f is not None
         entry = {"path": f.path.name, "start": f.start, "end": f.end, "count": f.count}
-        self._done.append(entry)
-        info = metadata_dict(list(self.topics.values()), self._done)
+        info = metadata_dict(list(self.topics.values()), self._done + [entry])
         data_end = f.stream.tell()
         f.writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
         f.writer.finish()
         chunks = f.chunks + (1 if f.pending else 0)
         self._summary_bytes = f.stream.tell() - data_end - (64 + 10 * len(self.topics)) * chunks + 1024
         f.stream.close()
+        self._done.append(entry)
         self._file = None
         write_metadata(self.folder, info)
 
@@ -279,47 +362,67 @@ class BagWriter:
                 raise BagError(f"{self.folder}: the bag is closed")
             if topic not in self.topics:
                 raise BagError(f"topic {topic!r} was not added to {self.folder}")
+            try:
+                self._write(topic, data, log_time, publish_time, sequence)
+            except BagError:
+                raise
+            except OSError as exc:
+                raise self._fail(exc) from None
+
+    def _write(self, topic: str, data: bytes, log_time: int, publish_time: int | None, sequence: int) -> None:
+        f = self._file
+        assert f is not None
+        size = len(data) + _MESSAGE_OVERHEAD
+        # split before the file could pass max_bytes: what is on disk, plus the open chunk, plus this message
+        # the summary repeats the schemas and channels and adds statistics, metadata and one index per
+        # chunk: the last file's (measured at its close) or, for the first file, an estimate
+        per_chunk = 64 + 10 * len(self.topics)
+        base = self._summary_bytes if self._summary_bytes else self._schema_bytes + _SUMMARY_MARGIN
+        summary = base + per_chunk * (f.chunks + 1)
+        if f.count and ((self.max_bytes and f.stream.tell() + f.pending + size + summary > self.max_bytes) or
+                        (self.max_duration and f.start is not None and
+                         log_time - f.start >= self.max_duration * 1e9)):
+            self._close_file()
+            self._open_file()
             f = self._file
             assert f is not None
-            size = len(data) + _MESSAGE_OVERHEAD
-            # split before the file could pass max_bytes: what is on disk, plus the open chunk, plus this message
-            # the summary repeats the schemas and channels and adds statistics, metadata and one index per
-            # chunk: the last file's (measured at its close) or, for the first file, an estimate
-            per_chunk = 64 + 10 * len(self.topics)
-            base = self._summary_bytes if self._summary_bytes else self._schema_bytes + _SUMMARY_MARGIN
-            summary = base + per_chunk * (f.chunks + 1)
-            if f.count and ((self.max_bytes and f.stream.tell() + f.pending + size + summary > self.max_bytes) or
-                            (self.max_duration and f.start is not None and
-                             log_time - f.start >= self.max_duration * 1e9)):
-                self._close_file()
-                self._open_file()
-                f = self._file
-                assert f is not None
-            before = f.stream.tell()
-            f.writer.add_message(f.channels[topic], log_time, data,
-                                 log_time if publish_time is None else publish_time, sequence)
-            if f.stream.tell() != before:  # the open chunk was written
-                f.pending, f.chunks = 0, f.chunks + 1
-            else:
-                if not f.pending:
-                    f.opened = self._clock()
-                f.pending += size
-            self._flush_if_due(f)
-            f.start = log_time if f.start is None else min(f.start, log_time)
-            f.end = max(f.end, log_time)
-            f.count += 1
-            self.topics[topic].count += 1
+        before = f.stream.tell()
+        f.writer.add_message(f.channels[topic], log_time, data,
+                             log_time if publish_time is None else publish_time, sequence)
+        if f.stream.tell() != before:  # the open chunk was written
+            f.pending, f.chunks = 0, f.chunks + 1
+            self._chunk_written(f)
+        else:
+            if not f.pending:
+                f.opened = self._clock()
+            f.pending += size
+        self._flush_if_due(f)
+        f.start = log_time if f.start is None else min(f.start, log_time)
+        f.end = max(f.end, log_time)
+        f.count += 1
+        self.topics[topic].count += 1
 
     def _flush_if_due(self, f: _File) -> None:
-        if self.flush_period is not None and f.pending and self._clock() - f.opened >= self.flush_period:
+        if self._flush_age is not None and f.pending and self._clock() - f.opened >= self._flush_age:
             f.writer.flush()  # the open chunk, compressed, with its message index: readable after a SIGKILL
             f.pending, f.chunks = 0, f.chunks + 1
+            self._chunk_written(f)
+
+    def _chunk_written(self, f: _File) -> None:
+        """A chunk and its message indexes are on disk: a boundary to cut back to, and a bigger summary."""
+        f.good = f.stream.tell()
+        self._grow_reserve(2 * (RESERVE // 2 + self._schema_bytes + 128 * (f.chunks + 1)))
 
     def flush_due(self) -> None:
         """Write the open chunk if it is older than ``flush_period`` (call it from a timer)."""
         with self._lock:
             if not self._closed and self._file is not None:
-                self._flush_if_due(self._file)
+                try:
+                    self._flush_if_due(self._file)
+                except BagError:
+                    raise
+                except OSError as exc:
+                    raise self._fail(exc) from None
 
     @property
     def message_count(self) -> int:
@@ -334,8 +437,15 @@ class BagWriter:
         with self._lock:
             if self._closed:
                 return
-            self._closed = True
-            self._close_file()
+            self._drop_reserve()  # its space is for this summary
+            try:
+                self._close_file()
+            except BagError:
+                raise
+            except OSError as exc:
+                raise self._fail(exc) from None
+            finally:
+                self._closed = True
 
     def __enter__(self) -> "BagWriter":
         return self

@@ -24,7 +24,7 @@ from rclpy.node import Node  # noqa: E402
 
 from ..bag.cdr import exact  # noqa: E402
 from ..bag.writer import DEFAULT_CHUNK, BagWriter  # noqa: E402
-from ..errors import PlannerError  # noqa: E402
+from ..errors import BagError, PlannerError  # noqa: E402
 from .common import fp_range, run_node  # noqa: E402
 from .qos import qos_to_dict, subscription_qos  # noqa: E402
 
@@ -65,13 +65,18 @@ class RecorderNode(Node):
             floating_point_range=fp_range(0.01, 10.0)))
         gp = self.get_parameter
         out = gp("output").value or time.strftime("bags/robust_planner_%Y%m%d_%H%M%S")
-        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            Path(out).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SystemExit(f"recorder_node: {out}: cannot create its folder: {exc.strerror or exc}") from None
+        flush = gp("flush_period").value
+        tick = min(0.1, flush / 10)
         try:
             self.writer = BagWriter(out, overwrite=gp("overwrite").value,
                                     max_bytes=gp("max_bag_size").value or None,
                                     max_duration=gp("max_bag_duration").value or None,
                                     chunk_size=gp("chunk_size").value,
-                                    flush_period=gp("flush_period").value or None)
+                                    flush_period=flush or None, flush_tick=tick if flush else 0.0)
         except PlannerError as exc:
             raise SystemExit(f"recorder_node: {exc}") from None
         self.wanted = list(dict.fromkeys(gp("topics").value))
@@ -79,8 +84,7 @@ class RecorderNode(Node):
         self.received: dict[str, int] = {}
         self._subs: dict[str, Any] = {}
         self._timer = self.create_timer(gp("discovery_period").value, self._discover)
-        flush = gp("flush_period").value
-        self._flush_timer = self.create_timer(min(0.25, flush / 4), self.writer.flush_due) if flush else None
+        self._flush_timer = self.create_timer(tick, lambda: self._guard(self.writer.flush_due)) if flush else None
         self._discover()
         self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.folder}")
 
@@ -108,14 +112,20 @@ class RecorderNode(Node):
                 # publish time: the publisher's source time, on the wall clock; on sim time that clock differs
                 # from the log times', so the receive time stands in (MCAP wants publish_time <= log_time)
                 publish = now if (self._sim_time or not src) else int(src)
-                self.writer.write(topic, exact(data, typename), now, publish,
-                                  int(info.get("publication_sequence_number", 0) or 0) % 2**32
-                                  if isinstance(info, dict) else 0)
+                seq = int(info.get("publication_sequence_number", 0) or 0) % 2**32 if isinstance(info, dict) else 0
+                self._guard(self.writer.write, topic, exact(data, typename), now, publish, seq)
                 self.received[topic] += 1  # counted once written: a signal mid-callback cannot skew the count
 
             self._subs[topic] = self.create_subscription(
                 cls, topic, callback, subscription_qos([p.qos_profile for p in pubs]), raw=True)
             self.get_logger().info(f"subscribed {topic} [{typename}]")
+
+    def _guard(self, write: Any, *args: Any) -> None:
+        """Run a write; a failed one (disk full ...) has finished the bag: stop the node with one line."""
+        try:
+            write(*args)
+        except BagError as exc:
+            raise SystemExit(f"recorder_node: {exc}") from None
 
     def destroy_node(self) -> None:
         """Finalise the bag first: whatever stops the node, the file is complete."""
@@ -124,9 +134,12 @@ class RecorderNode(Node):
             self._flush_timer.cancel()
         self.writer.close()
         total = sum(self.received.values())
+        kept = self.writer.message_count  # less than received only after a failed write
+        lost = f" (of {total} received: {total - kept} lost to the failed write)" if kept != total else ""
         # the context may already be shut down (SIGTERM): print, rosout is gone
-        print(f"[recorder_node] recorded {total} messages in {self.writer.folder}: " + ", ".join(
-            f"{t} {n}" for t, n in self.received.items()), flush=True)
+        print(f"[recorder_node] recorded {kept} messages in {self.writer.folder}{lost}: " + ", ".join(
+            f"{t} {self.writer.topics[t].count if t in self.writer.topics else n}" for t, n in self.received.items()),
+            flush=True)
         super().destroy_node()
 
 
