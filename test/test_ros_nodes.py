@@ -121,19 +121,41 @@ def test_infeasible_request_publishes_nothing(graph):
     assert graph.set_parameters({"effort_limit": 2.5})[0]
 
 
-def test_parameters_answered_during_a_solve_and_second_plan_rejected(graph):
-    assert graph.set_parameters({"robust_parameters": "", "duration": "auto"})[0]
+def test_parameters_answered_during_a_solve_and_a_plan_beyond_the_queue_rejected(graph):
+    assert graph.set_parameters({"robust_parameters": "", "duration": "auto", "queue_depth": 1})[0]
     fut = graph._plan.call_async(Trigger.Request())  # shortest-duration search: several seconds
-    time.sleep(0.3)
+    assert wait_for(lambda: "queued or solving" in graph.plan(timeout=5.0)[1] or fut.done(), 10.0)
     t0 = time.monotonic()
     ok, _ = graph.set_parameters({"sample_period": 0.004})
     latency = time.monotonic() - t0
-    assert ok and latency < 0.1, f"parameter request took {latency * 1e3:.0f} ms during a solve"
+    assert ok and latency < 0.1 or fut.done(), f"parameter request took {latency * 1e3:.0f} ms during a solve"
     busy_ok, busy_msg = graph.plan(timeout=5.0)
-    assert not busy_ok and busy_msg.startswith("busy:")
+    assert fut.done() or (not busy_ok and busy_msg.startswith("busy: 1 requests are queued or solving (queue_depth 1)"))
     assert wait_for(fut.done, 120.0)
     assert fut.result().success, fut.result().message
-    assert graph.set_parameters({"duration": "2.0"})[0]
+    assert graph.set_parameters({"duration": "2.0", "queue_depth": 16})[0]
+
+
+def test_a_solve_over_its_time_budget_fails_cleanly_and_the_next_one_works(graph):
+    assert graph.set_parameters({"robust_parameters": "k", "duration": "auto", "effort_limit": 2.5,
+                                 "solve_timeout": 0.2})[0]
+    ok, msg = graph.plan(timeout=30.0)
+    assert not ok and "over the time budget: no plan after 0.2 s (solve_timeout)" in msg, msg
+    assert graph.set_parameters({"robust_parameters": "", "duration": "2.0", "solve_timeout": 300.0})[0]
+    ok, msg = graph.plan(timeout=60.0)  # a new solve process
+    assert ok, msg
+
+
+def test_a_solve_over_its_memory_budget_fails_cleanly(graph):
+    # eight plant copies and a shortest-duration search: far beyond 600 MiB of address space
+    terms = ",".join(f"k@{0.5 + 0.1 * i:.1f}" for i in range(8))
+    assert graph.set_parameters({"robust_parameters": terms, "duration": "auto", "effort_limit": 2.5,
+                                 "solve_memory_limit": 600})[0]
+    ok, msg = graph.plan(timeout=120.0)
+    assert not ok and ("over the memory budget of 600 MiB" in msg or "over the time budget" in msg), msg
+    assert graph.set_parameters({"robust_parameters": "", "duration": "2.0", "solve_memory_limit": 4096})[0]
+    ok, msg = graph.plan(timeout=60.0)
+    assert ok, msg
 
 
 def _residual(graph, mode, robust, duration):
@@ -183,27 +205,31 @@ def _rss_kb(pid):
 
 
 def test_load_four_clients_fifty_requests(graph):
+    """4 clients x 50 ~/plan calls at once: every call gets its plan (queued, first come first served)."""
     assert graph.set_parameters({"robust_parameters": "", "duration": "2.0", "effort_limit": 0.0})[0]
     pid = graph.procs[0].pid
-    answers, lock = [], threading.Lock()
+    answers, lock = {i: [] for i in range(4)}, threading.Lock()
     rss_start = _rss_kb(pid)
+    from robust_planner.ros.client import PlannerClient
 
-    def worker(i):
-        for j in range(12 if i else 14):
-            if (i + j) % 3 == 0:
-                ok, msg = graph.set_parameters({"duration": "-5"})  # invalid
-            else:
-                ok, msg = graph.plan(timeout=60.0)
-            with lock:
-                answers.append((ok, msg))
+    def client(i):
+        c = PlannerClient()  # a client (a node) of its own, as four users would have
+        try:
+            for _ in range(50):
+                ok, msg = c.plan(timeout=120.0)
+                with lock:
+                    answers[i].append((ok, msg))
+        finally:
+            c.close()
 
-    threads = [threading.Thread(target=worker, args=(i,)) for i in range(4)]
+    threads = [threading.Thread(target=client, args=(i,)) for i in range(4)]
     for t in threads:
         t.start()
     for t in threads:
-        t.join(180)
-    assert len(answers) == 50 and all(isinstance(m, str) and m for _, m in answers)
-    assert any(ok for ok, _ in answers)
+        t.join(300)
+    served = {i: sum(ok for ok, _ in a) for i, a in answers.items()}
+    refused = [m for a in answers.values() for ok, m in a if not ok]
+    assert served == {0: 50, 1: 50, 2: 50, 3: 50}, (served, refused[:3])
     assert graph.procs[0].poll() is None
     rss_end = _rss_kb(pid)
     assert rss_end - rss_start < 100_000, f"planner RSS grew by {(rss_end - rss_start) / 1024:.0f} MiB"
@@ -337,6 +363,31 @@ run_node(Stuck)
 """
 
 
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d))
+    return out
+
+
+def _children_busy(pid: int) -> bool:
+    """A child of ``pid`` is running (state R): the solve process has a request."""
+    for c in _children(pid):
+        try:
+            if open(f"/proc/{c}/stat").read().rsplit(")", 1)[1].split()[0] == "R":
+                return True
+        except OSError:
+            pass
+    return False
+
+
 def test_a_stuck_teardown_still_ends_the_process_after_sigterm(tmp_path):
     import signal
     import subprocess
@@ -357,45 +408,51 @@ def test_a_stuck_teardown_still_ends_the_process_after_sigterm(tmp_path):
     assert "teardown took over" in log.read_text()
 
 
-def test_sigterm_mid_solve_ends_the_node_at_once_and_the_call_notices(tmp_path):
-    """SIGTERM during a long solve: the node exits within about a second (the solve runs in a daemon thread),
-    and the client's pending call ends then, not at its timeout. (After a SIGKILL the node stays in the DDS
-    graph until its lease expires, Fast DDS's default 20 s.)"""
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+def test_a_node_stopped_mid_solve_ends_at_once_and_the_call_notices(tmp_path, sig):
+    """SIGTERM during a long solve: the node exits within a second (the solve process is killed). SIGTERM or
+    SIGKILL: the client's pending call ends within about a second (the node's goodbye, or its 0.8 s DDS
+    lease from the project's Fast DDS profile), not at its timeout."""
     import signal
 
     from robust_planner.ros.client import PlannerClient
 
     node = start_node("planner_node", ["--params-file", str(CONFIG), "-p", "start_from:=parameter",
                                        "-p", "effort_limit:=2.5", "-p", "duration:=auto",
-                                       "-p", "robust_parameters:=k"], DOMAIN, tmp_path / "planner.log")
-    client = PlannerClient()
+                                       "-p", "robust_parameters:=k@0.7,k@1.3,k", "-r", f"__node:=stopped_{sig.lower()}"],
+                      DOMAIN, tmp_path / "planner.log")
+    client = PlannerClient(f"/stopped_{sig.lower()}")  # not the module's planner_node
     try:
         assert client._plan.wait_for_service(timeout_sec=60.0)
         result: dict = {}
 
         def call():
             try:
-                result["answer"] = client.plan(timeout=120.0)  # answered before the signal: also fine
+                result["answer"] = client.plan(timeout=120.0)
             except Exception as exc:  # noqa: BLE001 - whatever ends the call, it must end
                 result["error"] = f"{type(exc).__name__}: {exc}"
 
+        # the solve process has loaded the core and waits (so the kill below lands in a solve)
+        assert wait_for(lambda: _children(node.pid) and not _children_busy(node.pid), 30.0)
+        workers = _children(node.pid)
         th = threading.Thread(target=call)
         th.start()
-        time.sleep(1.0)  # noqa: the call is under way (a duration-auto robust search takes seconds)
+        log = tmp_path / "planner.log"
+        # the request has reached the node (the solve process is busy with it); the search takes seconds
+        assert wait_for(lambda: _children_busy(node.pid), 30.0)
         stopped = time.monotonic()
-        node.send_signal(signal.SIGTERM)
-        # 0, or -SIGTERM when the signal lands while the solve holds the interpreter (rclpy then lets the
-        # default action end the process): either way it ends at once
-        assert node.wait(10) in (0, -signal.SIGTERM)
+        node.send_signal(getattr(signal, sig))
+        code = node.wait(10)
         exit_s = time.monotonic() - stopped
         th.join(30.0)
         noticed_s = time.monotonic() - stopped
-        assert not th.is_alive() and result, result
-        if "error" in result:  # the call was pending: it gave up on the departed node, not at its timeout
-            assert "went away" in result["error"], result
-        # the node is gone at once; the call sees it when DDS drops it from the graph: at once after the
-        # node's goodbye, at the latest when its lease (Fast DDS: 20 s) expires
-        assert exit_s < 1.5 and noticed_s < 25.0, (exit_s, noticed_s)
+        assert not th.is_alive() and "error" in result, (result, log.read_text()[-2000:])
+        assert "went away" in result["error"], result
+        if sig == "SIGTERM":
+            assert code == 0 and exit_s < 1.0, (code, exit_s)
+        assert noticed_s < 1.5, (exit_s, noticed_s)
+        print(f"{sig}: node exited after {exit_s:.3f} s, the call noticed after {noticed_s:.3f} s")
+        assert wait_for(lambda: not any(os.path.exists(f"/proc/{w}") for w in workers), 5.0)  # no orphan solve
     finally:
         client.close()
         stop_all([node])

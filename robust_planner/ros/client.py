@@ -27,7 +27,7 @@ from .keys import RESIDUAL_STATUS  # noqa: E402
 
 __all__ = ["PlannerClient", "parameter_msg"]
 
-GONE_AFTER = 0.5
+GONE_AFTER = 0.05
 """(s) How long a service may be missing from the graph during a call before the call gives up."""
 
 
@@ -84,7 +84,7 @@ class PlannerClient:
         future = client.call_async(request)
         future.add_done_callback(lambda _f: done.set())
         deadline, gone_since = time.monotonic() + timeout, None
-        while not done.wait(0.1):
+        while not done.wait(0.05):
             now = time.monotonic()
             if now >= deadline:
                 raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")

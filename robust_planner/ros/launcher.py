@@ -28,6 +28,10 @@ def ros_env(domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(domain_id)
+    from . import FASTDDS_PROFILE
+
+    if os.path.exists(FASTDDS_PROFILE):
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
     env.setdefault("PYTHONUNBUFFERED", "1")
     return env
 

@@ -8,12 +8,16 @@ Interfaces (see ``msg_docs/planner_node.md``):
 * topic ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient_local);
 * topic ``~/planned_states`` (trajectory_msgs/JointTrajectory): all joints, for monitoring.
 
-Solves run in a (daemon) worker thread; the executor keeps answering parameter and
-other requests. One solve at a time: a request during a solve is rejected
-at once with ``success = false`` and the message ``busy: ...`` (not queued).
+Solves run in a separate process (:class:`~robust_planner.worker.SolveWorker`) with a time and a
+memory budget (``solve_timeout``, ``solve_memory_limit``); the executor keeps answering parameter
+and other requests, and SIGTERM ends the node at once, also mid-solve (the process is killed).
+Requests are served one at a time, first come first served: up to ``queue_depth`` wait their turn,
+and one beyond that is rejected at once with ``success = false`` and the message ``busy: ...``.
+A measured start is read when the request's turn comes, right before its solve.
 """
 from __future__ import annotations
 
+import queue
 import threading
 import time
 import uuid
@@ -25,6 +29,7 @@ _ros.isolate_dds()
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rcl_interfaces.msg import (  # noqa: E402
+    IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
 )
@@ -39,9 +44,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
 from ..errors import PlanInputError, PlannerError  # noqa: E402
 from ..measured import measured_start  # noqa: E402
-from ..rest import holding_input  # noqa: E402
-from ..profile import sample  # noqa: E402
-from ..solver import PlanResult  # noqa: E402
+from ..worker import MIN_MEMORY_MIB, SolveOutcome, SolveWorker  # noqa: E402
 from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
 from .messages import samples_to_trajectory  # noqa: E402
 from .keys import KEY_PLAN_ID, PLAN_STATUS  # noqa: E402
@@ -107,13 +110,27 @@ class PlannerNode(Node):
             description="plan for a start this long after the measurement (s): the state is predicted forward on "
                         "the model and header.stamp = measurement stamp + delay; 0 = start on receipt",
             floating_point_range=fp_range(0.0, 60.0)))
+        d("queue_depth", 16, ParameterDescriptor(
+            description="requests that may wait for their turn (first come, first served); one more is rejected "
+                        "as busy", integer_range=[IntegerRange(from_value=1, to_value=10000, step=0)]))
+        d("solve_timeout", 300.0, ParameterDescriptor(
+            description="time budget of one solve (s): a solve still running then is stopped and the request fails",
+            floating_point_range=fp_range(0.1, 86400.0)))
+        d("solve_memory_limit", 4096, ParameterDescriptor(
+            description="memory budget of the solve process (MiB of address space): a solve that needs more fails",
+            integer_range=[IntegerRange(from_value=MIN_MEMORY_MIB, to_value=2**20, step=0)]))
         try:
             self._config: PlannerConfig = self._read_config()
         except PlannerError as exc:
             raise SystemExit(f"planner_node: invalid parameters: {exc}") from None
         self.add_on_set_parameters_callback(self._on_set)
 
-        self._busy = threading.Lock()
+        self._worker = SolveWorker(self.get_parameter("solve_memory_limit").value)
+        self._worker.start()  # loads the numerical core now, not at the first request
+        self._queue: queue.Queue[Any] = queue.Queue()
+        self._waiting = 0  # requests accepted and not yet answered (in the queue or being solved)
+        self._waiting_lock = threading.Lock()
+        threading.Thread(target=self._serve, name="solve", daemon=True).start()
         self._measured: tuple[JointState, float] | None = None
         self._session = uuid.uuid4().hex[:8]
         self._held: list[float] | None = None  # holding input of the last published plan's goal
@@ -141,6 +158,9 @@ class PlannerNode(Node):
         return from_parameters(values, "planner_node parameters")
 
     def _on_set(self, params: list) -> SetParametersResult:  # type: ignore[type-arg]
+        for p in params:
+            if p.name == "solve_memory_limit" and hasattr(self, "_worker"):
+                self._worker.set_memory(p.value)
         changes = {p.name: p.value for p in params if _ours(p.name)}
         try:
             cfg = self._read_config(changes)
@@ -170,49 +190,76 @@ class PlannerNode(Node):
         return x, stamp + int(round(cfg.start_delay * 1e9))
 
     async def _plan_async(self, cfg: PlannerConfig, measured: bool) -> tuple[bool, str]:
-        if not self._busy.acquire(blocking=False):
-            return False, "busy: a plan is being computed; this request was rejected (not queued), retry later"
+        """Queue a request (or refuse it as busy), await its turn and its solve, publish the plan."""
+        depth = self.get_parameter("queue_depth").value
+        with self._waiting_lock:
+            if self._waiting >= depth:
+                return False, (f"busy: {self._waiting} requests are queued or solving (queue_depth {depth}); "
+                               "this one was rejected, retry later")
+            self._waiting += 1
+        done: Future = Future()
+        turn_over = threading.Event()
+        self._queue.put((cfg, measured, done, turn_over))
         try:
-            start, stamp_ns = None, 0
-            if measured:  # the measurement is taken once the request is accepted, right before the solve
-                try:
-                    start, stamp_ns = self._measured_start(cfg)
-                except PlannerError as exc:
-                    return False, f"plan refused: {exc}"
-            done: Future = Future()
-
-            def work() -> None:
-                try:
-                    value: Any = cfg.plan(start)
-                except Exception as exc:  # reported to the caller, never raised in the executor
-                    value = exc
-                self.executor.create_task(done.set_result, value)
-
-            # a daemon thread: SIGTERM ends the node at once, even mid-solve (a pool's worker would be joined
-            # at exit, holding the process until the solve ends)
-            threading.Thread(target=work, name="solve", daemon=True).start()
-            result = await done
-            if isinstance(result, Exception):
-                return False, f"plan failed: {result}"
-            if not result.success:
-                return False, result.message
+            value = await done
+            if isinstance(value, str):
+                return False, value
+            start_used, stamp_ns, outcome = value
+            if not outcome.success:
+                return False, outcome.message or outcome.summary
             self._plans += 1
             plan_id = f"{self._session}-{self._plans}"
-            self._publish(cfg, result, stamp_ns, plan_id)
-            self._held = holding_input(cfg.model, result.goal, cfg.parameters)[0].tolist()
-            origin = "measured state" if start is not None else "start_positions"
-            return True, f"plan {plan_id} from the {origin}: {result.summary()}"
+            self._publish(cfg, outcome, stamp_ns, plan_id)
+            self._held = outcome.holding
+            origin = "measured state" if start_used else "start_positions"
+            return True, f"plan {plan_id} from the {origin}: {outcome.summary}"
         except Exception as exc:  # never let one request take the node down
             return False, f"plan failed: {type(exc).__name__}: {exc}"
         finally:
-            self._busy.release()
+            with self._waiting_lock:
+                self._waiting -= 1
+            turn_over.set()
 
-    def _publish(self, cfg: PlannerConfig, result: PlanResult, stamp_ns: int, plan_id: str) -> None:
-        samples = sample(result.profile(), cfg.sample_period, list(cfg.joint_names), exact_end=True)
+    def _serve(self) -> None:
+        """The solve thread: one request at a time, in order of arrival, each in the solve process."""
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            cfg, measured, done, turn_over = item
+            value: Any
+            try:
+                start, stamp_ns = None, 0
+                if measured:  # read now, right before the solve: the state may have moved while it waited
+                    start, stamp_ns = self._measured_start(cfg)
+                outcome = self._worker.solve(cfg.as_parameters(), start, self.get_parameter("solve_timeout").value)
+                value = (start is not None, stamp_ns, outcome)
+            except PlanInputError as exc:
+                value = f"plan refused: {exc}"
+            except PlannerError as exc:
+                value = f"plan failed: {exc}"
+            except Exception as exc:  # noqa: BLE001 - reported to the caller, never raised here
+                value = f"plan failed: {type(exc).__name__}: {exc}"
+            try:
+                self.executor.create_task(done.set_result, value)
+            except Exception:  # noqa: BLE001 - the executor is gone: the node is shutting down
+                return
+            # the next request's measured start must see this plan's goal hold (self._held): wait until the
+            # executor has published it (bounded: a lost answer must not stall the queue)
+            turn_over.wait(5.0)
+
+    def destroy_node(self) -> None:
+        """Stop the solve process first: a node stopped mid-solve exits at once."""
+        self._worker.stop()
+        self._queue.put(None)
+        super().destroy_node()
+
+    def _publish(self, cfg: PlannerConfig, result: SolveOutcome, stamp_ns: int, plan_id: str) -> None:
+        samples = result.samples
         model = cfg.model
         actuated = [i for i, j in enumerate(model.joints) if j.actuated]
         # the plan's description first, so that a recorder has it before the trajectory
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=PLAN_STATUS, message=result.summary(),
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=PLAN_STATUS, message=result.summary,
                               hardware_id=model.name)
         st.values = [KeyValue(key=k, value=v) for k, v in (
             (KEY_PLAN_ID, plan_id), ("model", model.name), ("robust_parameters", ",".join(result.robust_parameters)),
