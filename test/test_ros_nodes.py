@@ -244,6 +244,8 @@ def test_load_four_clients_fifty_requests(graph):
         (["robust_parameters=k^2", "duration=6.0"], 0, "robust to k^2, tf=6 s"),
         (["duration=-2"], 2, "parameters rejected: duration must be finite and > 0"),
         (["effort_limit=0.05", "robust_parameters=", "duration=2.0"], 1, "plan failed"),
+        (["bogus=1", "duration=2.0"], 2, "/planner_node has no parameter(s) bogus (its parameters: duration,"),
+        (["queue_depth=0"], 2, "Parameter queue_depth out of range. Min: 1"),
     ],
 )
 def test_call_plan_client_command(graph, sets, rc, text):
@@ -361,6 +363,36 @@ class Stuck(Node):
         time.sleep(60)  # a teardown that never ends
 run_node(Stuck)
 """
+
+
+@pytest.mark.parametrize("node, args, match", [
+    ("plant_node", ["-p", "start_positions:=[.nan]"], "start_positions must be finite"),
+    ("plant_node", ["-p", "mode:=bogus"], "mode must be 'torque' or 'position', got 'bogus'"),
+    ("plant_node", ["-p", "max_effort:=-1"], "bad parameter: Trying to set parameter 'max_effort' to '-1' of type"),
+    ("plant_node", ["-p", "model_parameters.k:=.nan"], "parameter k must be finite and > 0"),
+    ("plant_node", ["-p", "model:=/no/such/model.py"], "no/such/model.py"),
+    ("planner_node", ["-p", "duration:=-1"], "duration must be finite and > 0 s, got -1"),
+    ("planner_node", ["-p", "queue_depth:=0"], "bad parameter: .*queue_depth out of range. Min: 1"),
+    ("planner_node", ["-p", "solve_timeout:=.nan"], "bad parameter: .*solve_timeout out of range"),
+    ("planner_node", ["-p", "solve_memory_limit:=10"], "solve_memory_limit out of range. Min: 512"),
+    ("planner_node", ["-p", "model:=nope"], "unknown model 'nope'"),
+    ("planner_node", ["-p", "robust_parameters:=zzz"], "has no parameter 'zzz'"),
+    ("planner_node", ["-p", "sample_period:=1e-9"], "bad parameter: .*sample_period out of range"),
+    ("recorder_node", ["-p", "output:=/proc/version/bag"], "cannot create its folder"),
+    ("recorder_node", ["-p", "chunk_size:=1"], "bad parameter: .*chunk_size out of range"),
+])
+def test_bad_node_parameters_at_start_are_one_line(tmp_path, node, args, match):
+    import re
+    import subprocess
+    import sys
+
+    from robust_planner.ros.launcher import ros_env
+
+    res = subprocess.run([sys.executable, "-m", f"robust_planner.ros.{node}", "--ros-args", *args],
+                         capture_output=True, text=True, env=ros_env(DOMAIN), timeout=60)
+    lines = [x for x in res.stderr.splitlines() if x.strip()]
+    assert res.returncode == 1 and len(lines) == 1 and re.search(match, lines[0]), res.stderr
+    assert "Traceback" not in res.stderr + res.stdout
 
 
 def _children(pid: int) -> list[int]:

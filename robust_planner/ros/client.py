@@ -18,7 +18,7 @@ _ros.isolate_dds()
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParametersAtomically  # noqa: E402
+from rcl_interfaces.srv import ListParameters, SetParametersAtomically  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -62,6 +62,8 @@ class PlannerClient:
         self.node = Node("robust_planner_client")
         self._plan = self.node.create_client(Trigger, f"{planner}/plan")
         self._params = self.node.create_client(SetParametersAtomically, f"{planner}/set_parameters_atomically")
+        self._list = self.node.create_client(ListParameters, f"{planner}/list_parameters")
+        self._planner = planner
         self.reports: list[dict[str, str]] = []
         self._reports_cv = threading.Condition()
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
@@ -99,6 +101,12 @@ class PlannerClient:
     def set_parameters(self, values: dict[str, Any], timeout: float = 10.0) -> tuple[bool, str]:
         req = SetParametersAtomically.Request(parameters=[parameter_msg(k, v) for k, v in values.items()])
         res = self._call(self._params, req, timeout).result
+        if not res.successful and "undeclared parameter" in res.reason:  # rclpy's reason names none of them
+            declared = set(self._call(self._list, ListParameters.Request(), timeout).result.names)
+            unknown = sorted(set(values) - declared)
+            known = ", ".join(sorted(n for n in declared if not n.startswith(("qos_overrides", "use_sim_time", "start_type_description"))))
+            return False, (f"{self._planner} has no parameter(s) {', '.join(unknown)} "
+                           f"(its parameters: {known})")
         return bool(res.successful), res.reason
 
     def plan(self, timeout: float = 120.0) -> tuple[bool, str]:

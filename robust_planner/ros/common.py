@@ -13,6 +13,7 @@ from . import isolate_dds
 isolate_dds()
 
 import rclpy  # noqa: E402
+import rclpy.exceptions  # noqa: E402
 from rcl_interfaces.msg import FloatingPointRange  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
@@ -75,7 +76,11 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
     threading.Thread(target=_watch_shutdown, name="teardown-watchdog", daemon=True).start()
     node = None
     try:
-        node = factory()
+        try:
+            node = factory()
+        except rclpy.exceptions.ParameterException as exc:  # a value rclpy refused at declaration: one line
+            text = " ".join(str(exc).split())
+            raise SystemExit(f"{Path(sys.argv[0]).stem or 'node'}: bad parameter: {text}") from None
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
