@@ -178,6 +178,8 @@ class SolveWorker:
                 self._kill()
                 raise BudgetError(self._died(proc)) from None
         if kind == "memory":
+            with self._lock:
+                self._kill()  # its peak size says nothing about the next solve: a fresh process for it
             raise BudgetError(f"over the memory budget of {self.memory_mib} MiB (solve_memory_limit)")
         if kind == "error":
             raise PlannerError(value)
@@ -223,9 +225,20 @@ def _die_with_parent() -> None:
         pass  # elsewhere: the solve ends on its own, and the process at the closed stdin
 
 
-def _out_of_memory(message: str) -> bool:
-    """The solver turns numerical exceptions into failed results; numpy's MemoryError says this."""
-    return "Unable to allocate" in message
+def _out_of_memory(limit: int) -> bool:
+    """Whether this process's address space reached ``limit`` (bytes; within 64 MiB) at some point.
+
+    The solver turns numerical exceptions (MemoryError included, and SuperLU's "not enough memory")
+    into failed results, so a failure is put down to the budget by the process's peak size (VmPeak).
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmPeak:"):
+                    return int(line.split()[1]) * 1024 >= limit - 64 * 2**20
+    except (OSError, ValueError, IndexError):
+        pass
+    return False
 
 
 def _serve(memory_mib: int) -> None:
@@ -251,11 +264,12 @@ def _serve(memory_mib: int) -> None:
             return
         try:
             outcome = solve(parameters, start)
-            answer: tuple[str, Any] = ("memory", None) if _out_of_memory(outcome.message) else ("ok", outcome)
+            answer: tuple[str, Any] = ("memory", None) if not outcome.success and _out_of_memory(limit) \
+                else ("ok", outcome)
         except MemoryError:
             answer = ("memory", None)
         except PlannerError as exc:
-            answer = ("memory", None) if _out_of_memory(str(exc)) else ("error", str(exc))
+            answer = ("memory", None) if _out_of_memory(limit) else ("error", str(exc))
         except Exception as exc:  # noqa: BLE001 - reported to the caller, the process carries on
             answer = ("error", f"{type(exc).__name__}: {exc}")
         try:

@@ -4,6 +4,7 @@ Every bag written here is read back by two independent readers (rosbags'
 AnyReader and mcap_ros2) and checked by an MCAP validator (pymcap-cli doctor).
 """
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -467,3 +468,55 @@ def test_flush_by_time_makes_a_killed_recording_lose_at_most_the_flush_period(tm
     rep = recover(killed)
     assert at_least <= rep.messages <= 50
     assert len(list(BagReader(rep.output).messages())) == rep.messages
+
+
+@pytest.mark.parametrize("budget", [3_000, 60_000, 200_000])
+def test_a_failed_write_finishes_the_bag_up_to_its_last_complete_chunk(tmp_path, monkeypatch, budget):
+    """A disk that fills after ``budget`` bytes (ENOSPC from the file): BagError saying so, and a finished bag
+    that two independent readers and the validator accept, holding a prefix of what was written."""
+    import errno
+
+    from robust_planner.bag import writer as W
+
+    left = [budget]
+    real = W._Flushing.write
+
+    def write(self, data):
+        left[0] -= len(data)
+        if left[0] < 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(self, data)
+
+    monkeypatch.setattr(W._Flushing, "write", write)
+    w = BagWriter(tmp_path / "full", chunk_size=4096)
+    w.add_topic("/joint_states", JS, [default_qos()])
+    with pytest.raises(BagError, match=r"write failed \(No space left on device\); stopped, the bag is finished"):
+        for i in range(100_000):
+            t = 1_700_000_000_000_000_000 + i * 10_000_000
+            w.write("/joint_states", cdr.exact(js_bytes(i), JS), t, t, i)
+    with pytest.raises(BagError, match="the bag is closed"):
+        w.write("/joint_states", cdr.exact(js_bytes(0), JS), 1, 1, 0)
+    w.close()  # idempotent after the failure
+    monkeypatch.setattr(W._Flushing, "write", real)
+    folder = tmp_path / "full"
+    assert sorted(p.name for p in folder.iterdir()) == ["full_0.mcap", "metadata.yaml"]  # no reserve left
+    r = BagReader(folder)
+    assert r.verify() == [] and r.message_count == w.message_count
+    theirs = rosbags_read(folder)
+    js = [int(m.position[0]) for _, _, m in theirs]
+    assert js == list(range(len(js))) and len(js) == r.message_count
+    if budget > 3_000:
+        assert len(js) > 0
+    doctor(folder / "full_0.mcap")
+
+
+def test_a_bag_that_cannot_keep_its_reserve_is_refused_and_leaves_nothing(tmp_path, monkeypatch):
+    import errno
+
+    def no_space(fd, offset, size):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "posix_fallocate", no_space)
+    with pytest.raises(BagError, match=r"cannot keep 262144 bytes free for finishing the bag: No space left"):
+        BagWriter(tmp_path / "nospace")
+    assert not (tmp_path / "nospace").exists()
