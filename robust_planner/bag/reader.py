@@ -20,7 +20,7 @@ from .cdr import decode
 from .integrity import CorruptChunk, verify
 from .writer import TopicInfo
 
-__all__ = ["header_timeline", "BagReader", "BagMessage", "corrupt_message"]
+__all__ = ["header_timeline", "BagReader", "BagMessage", "bag_files", "corrupt_message"]
 
 
 @dataclass
@@ -49,6 +49,19 @@ class BagMessage:
         return decode(self.data, self.type)
 
 
+def bag_files(path: Path) -> list[Path]:
+    """The MCAP files of a bag folder in split order (``NAME_0``, ``NAME_1``, ..., ``NAME_10``), or ``[path]``
+    for a single file; :class:`BagError` for a missing path or a folder without one."""
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if not path.is_dir():
+        return [path]
+    files = sorted(path.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
+    if not files:
+        raise BagError(f"{path}: not a bag folder (no .mcap file in it)")
+    return files
+
+
 def _qos(text: str) -> list[dict[str, Any]]:
     try:
         value = yaml.safe_load(text) if text else []
@@ -74,14 +87,7 @@ class BagReader:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        if not self.path.exists():
-            raise BagError(f"{self.path}: no such bag")
-        if self.path.is_dir():
-            files = sorted(self.path.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
-            if not files:
-                raise BagError(f"{self.path}: not a bag folder (no .mcap file in it)")
-        else:
-            files = [self.path]
+        files = bag_files(self.path)
         self.files = files
         self.topics: dict[str, TopicInfo] = {}
         self._summaries = []

@@ -28,6 +28,7 @@ from mcap.writer import CompressionType, Writer
 from ..errors import BagError
 from ..outputs import current_umask
 from .integrity import CorruptChunk, walk
+from .reader import BagReader, bag_files
 from .writer import DEFAULT_CHUNK, INDEXES, TopicInfo, metadata_dict, write_metadata
 
 __all__ = ["RecoverReport", "recover", "default_output"]
@@ -71,14 +72,8 @@ class RecoverReport:
 
 
 def _bag_files(path: Path) -> tuple[Path, list[Path]]:
-    if not path.exists():
-        raise BagError(f"{path}: no such bag")
-    if path.is_dir():
-        files = sorted(path.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
-        if not files:
-            raise BagError(f"{path}: not a bag folder (no .mcap file in it)")
-        return path, files
-    return path.parent, [path]
+    files = bag_files(path)
+    return (path if path.is_dir() else path.parent), files
 
 
 def _check_magic(files: list[Path]) -> None:
@@ -242,8 +237,6 @@ def _recover_in_place(src: Path, folder: Path, files: list[Path], topics: dict[s
 
 def _complete(f: Path) -> bool:
     """A file that already has its summary (a finished file)."""
-    from .reader import BagReader
-
     try:
         BagReader._summary(f)
     except BagError:
