@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from robust_planner.cli import main
-from test_bag import write_bag
+from test_bag import _corrupt, write_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 FJ = str(ROOT / "config" / "flexible_joint.yaml")
@@ -47,6 +47,10 @@ def inputs(tmp_path_factory):
     (d / "nan.json").write_text(json.dumps({**good, "t": [0.0, None]}).replace("null", "NaN"))
     (d / "nobag").mkdir()
     write_bag(d / "bag", 20)
+    write_bag(d / "corrupt", 2000, chunk_size=4096)
+    _corrupt(d / "corrupt", 3, "zeros")
+    write_bag(d / "garbage2", 300, chunk_size=2048)
+    (d / "garbage2" / "garbage2_1.mcap").write_bytes(b"not an MCAP file")
     return d
 
 
@@ -157,11 +161,26 @@ CASES = [
     (["report", "{d}/missing_bag"], 2, "missing_bag"),
     (["bag", "info", "{d}/missing_bag"], 2, "missing_bag"),
     (["bag", "info", "{d}/nobag"], 2, "nobag"),
+    (["bag", "info", "{d}/corrupt"], 2, r"corrupt_0.mcap: chunk 3 at byte \d+ is corrupt"),
+    (["report", "{d}/corrupt"], 2, r"chunk 3 at byte \d+ is corrupt .*bag recover"),
+    (["replay", "{d}/corrupt"], 2, r"chunk 3 at byte \d+ is corrupt"),
+    (["bag", "recover", "{d}/garbage2", "--out", "{o}/r"], 2, r"garbage2_1.mcap: not an MCAP file .*nothing was written"),
+    (["bag", "recover", "{d}/garbage2", "--in-place"], 2, r"not an MCAP file .*nothing was written"),
+    (["bag", "recover", "{d}/bag", "--out", "{d}/existing.txt"], 2, "already exists"),
+    (["bag", "recover", "{d}/bag", "--out", "{d}/a_file/x"], 2, "is not a folder"),
+    (["bag", "recover", "{d}/bag", "--out", "{o}/x", "--in-place"], 2, "not both"),
+    (["bag", "info", "{d}/bag", "--out", "{o}/x"], 2, "options of `bag recover`"),
     # replay, call: refused before any ROS work
     (["replay", "{d}/bag", "--start-offset", "1e308"], 2, "--start-offset must be in"),
     (["replay", "{d}/bag", "--rate", "1e-300"], 2, "--rate must be in"),
     (["replay", "{d}/bag", "--clock", "1e9"], 2, "--clock must be in"),
     (["replay", "{d}/bag", "--remap", "/joint_states:=bad name!"], 2, "not a valid ROS topic name"),
+    (["replay", "{d}/bag", "--wait-for", "/nope"], 2, "not a topic this replay publishes"),
+    (["replay", "{d}/bag", "--wait-for", "/joint_states=0"], 2, r"N must be an integer in \[1, 1000\]"),
+    (["replay", "{d}/bag", "--wait-for", "/joint_states=x"], 2, r"N must be an integer"),
+    (["replay", "{d}/bag", "--ack-timeout", "nan"], 2, "--ack-timeout must be in"),
+    (["replay", "{d}/bag", "--wait-timeout", "1e9"], 2, "--wait-timeout must be in"),
+    (["replay", "{d}/bag", "--delay", "-1"], 2, "--delay must be in"),
     (["call", "plan", "--set", "x={a: 1}"], 2, "a value must be a number, bool, text or list"),
     (["call", "plan", "--timeout", "inf"], 2, "--timeout must be in"),
     (["call", "plan", "--timeout", "-1"], 2, "--timeout must be in"),
