@@ -143,43 +143,26 @@ def _build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _parse_value(text: str):  # type: ignore[no-untyped-def]
-    """A ``--set`` value: a number (``1e-9`` too, which YAML 1.1 reads as text), else YAML (bool, list), else text."""
-    import yaml
-
-    try:
-        v = float(text)
-        if math.isfinite(v):
-            return int(text) if text.strip().lstrip("+-").isdigit() else v
-    except ValueError:
-        pass
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError:
-        return text
-
-
 def _cmd_call(args: argparse.Namespace) -> int:
     from .ros.client import call_plan
 
     if not (math.isfinite(args.timeout) and 0 < args.timeout <= 3600):
         raise PlanInputError(f"--timeout must be in (0, 3600] s, got {args.timeout!r}")
+    from .parameters import PLANNER_BY_NAME, parse_text
+
     settings = {}
     for item in args.set:
         name, sep, value = item.partition("=")
+        name = name.strip()
         if not sep:
             raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
-        if name.strip() in ("duration", "robust_parameters"):  # text parameters, even when they look numeric
-            settings[name.strip()] = value
-            continue
-        val = _parse_value(value)
-        if val is None:
-            val = value  # empty text
-        if not isinstance(val, (bool, int, float, str, list)) or (isinstance(val, list) and not all(
-                isinstance(x, (int, float, str)) and not isinstance(x, bool) for x in val)):
-            raise PlanInputError(f"--set {name.strip()}: a value must be a number, bool, text or list of numbers, "
-                                 f"got {value[:60]!r}")
-        settings[name.strip()] = val
+        if name not in PLANNER_BY_NAME and not name.startswith("model_parameters."):
+            raise PlanInputError(f"--set {name[:60]!r}: not a planner_node parameter (parameters: "
+                                 f"{', '.join(PLANNER_BY_NAME)}, model_parameters.NAME)")
+        try:
+            settings[name] = parse_text(name, value)  # typed by the parameter table
+        except ValueError as exc:
+            raise PlanInputError(f"--set {exc}") from None
     try:
         return call_plan(settings, args.timeout)
     except TimeoutError as exc:

@@ -36,6 +36,7 @@ from .models import get_model
 from .rest import rest_violation
 from .sensitivity import parse_terms
 from .models.base import Model
+from .parameters import CONFIG_KEYS, check
 
 if TYPE_CHECKING:
     from .solver import PlanResult
@@ -149,8 +150,6 @@ class PlannerConfig:
 
 MAX_DURATION = 1e4
 """(s) Longest move accepted (a cap: beyond it a plan or an evaluation would not end in useful time)."""
-MIN_SAMPLE_PERIOD = 1e-5
-"""(s) Shortest output sample period."""
 MAX_SAMPLES = 1_000_000
 """Most samples in one trajectory or CSV (duration / sample_period)."""
 
@@ -210,11 +209,7 @@ def _names(value: Any, where: str) -> tuple[str, ...]:
     raise ConfigError(f"{where} must be a comma-separated string or a list of names, got {_short(value)}")
 
 
-KNOWN_KEYS = {
-    "model", "model_parameters", "joint_names", "start_positions", "goal_positions", "duration",
-    "robust_parameters", "effort_limit", "smoothing_nu", "sample_period", "publish_effort",
-    "start_from", "joint_states_topic", "max_state_age", "start_delay",
-}
+KNOWN_KEYS = CONFIG_KEYS  # the parameter table's (robust_planner.parameters)
 
 
 def _joint_text(model: Model, names: tuple[str, ...], positions: tuple[float, ...]) -> str:
@@ -275,26 +270,16 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         duration = parse_duration(params.get("duration", "auto"))
         robust = _names(params.get("robust_parameters", ""), "robust_parameters")
         parse_terms(model, robust)  # NAME (first order), NAME^2 (second order), NAME@VALUE (plant copy)
-        limit = _number(params.get("effort_limit", 0.0), "effort_limit", positive=True)
-        nu = _number(params.get("smoothing_nu", 1e-9), "smoothing_nu", positive=True, allow_zero=False)
-        if nu > 1:
-            raise ConfigError(f"smoothing_nu must be in (0, 1], got {nu!r}")
-        period = _number(params.get("sample_period", 0.004), "sample_period", positive=True, allow_zero=False)
-        if period < MIN_SAMPLE_PERIOD:
-            raise ConfigError(f"sample_period must be >= {MIN_SAMPLE_PERIOD:g} s (MIN_SAMPLE_PERIOD), got {period:g}")
-        effort = params.get("publish_effort", False)
-        if not isinstance(effort, bool):
-            raise ConfigError(f"publish_effort must be true or false, got {effort!r}")
-        start_from = params.get("start_from", "measured")
-        if start_from not in ("measured", "parameter"):
-            raise ConfigError(f"start_from must be 'measured' or 'parameter', got {_short(start_from)}")
+        limit = check("effort_limit", _number(params.get("effort_limit", 0.0), "effort_limit"))
+        nu = check("smoothing_nu", _number(params.get("smoothing_nu", 1e-9), "smoothing_nu"))
+        period = check("sample_period", _number(params.get("sample_period", 0.004), "sample_period"))
+        effort = check("publish_effort", params.get("publish_effort", False))
+        start_from = check("start_from", params.get("start_from", "measured"))
         topic = params.get("joint_states_topic", "/joint_states")
         if not (isinstance(topic, str) and topic.startswith("/") and len(topic) > 1):
             raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
-        age = _number(params.get("max_state_age", 0.5), "max_state_age", positive=True, allow_zero=False)
-        delay = _number(params.get("start_delay", 0.0), "start_delay", positive=True)
-        if age > 60 or delay > 60:
-            raise ConfigError(f"max_state_age and start_delay must be <= 60 s, got {age:g} and {delay:g}")
+        age = check("max_state_age", _number(params.get("max_state_age", 0.5), "max_state_age"))
+        delay = check("start_delay", _number(params.get("start_delay", 0.0), "start_delay"))
         why = rest_violation(model, goal_state, parameters, limit if limit > 0 else None)
         if why:
             raise ConfigError(f"goal_positions {_joint_text(model, joint_names, goal)} is not a rest state of "

@@ -17,12 +17,36 @@ import rclpy.exceptions  # noqa: E402
 from rcl_interfaces.msg import FloatingPointRange  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-__all__ = ["fp_range", "run_node", "declare_model_parameters", "model_base_dir"]
+__all__ = ["fp_range", "run_node", "declare_model_parameters", "model_base_dir", "declare_table"]
 
 
 def fp_range(lo: float, hi: float) -> list[FloatingPointRange]:
     """``floating_point_range`` of a ParameterDescriptor: ``[lo, hi]``, any step."""
     return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+def declare_table(node: Node, params: Any, defaults: dict[str, Any] | None = None) -> None:
+    """Declare every :class:`~robust_planner.parameters.Param` of ``params`` with its descriptor.
+
+    The descriptor carries the doc (and unit), read-only, the range of a number (``floating_point_range`` or
+    ``integer_range``: rclpy refuses a set outside it, with the reason), dynamic typing for a
+    ``double or string``, and the accepted values of a string as ``additional_constraints``.
+    ``defaults`` replaces table defaults that depend on the model (``joint_names``).
+    """
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+
+    for p in params:
+        unit = f" ({p.unit})" if p.unit else ""
+        desc = ParameterDescriptor(description=p.doc + unit, read_only=p.read_only,
+                                   additional_constraints=p.range_doc(),
+                                   dynamic_typing=p.type == "double or string")
+        if p.type == "double" and (p.lo is not None or p.hi is not None):
+            desc.floating_point_range = fp_range(-1e308 if p.lo is None else p.lo, 1e308 if p.hi is None else p.hi)
+        elif p.type == "integer" and (p.lo is not None or p.hi is not None):
+            desc.integer_range = [IntegerRange(from_value=int(p.lo if p.lo is not None else -2**63),
+                                               to_value=int(p.hi if p.hi is not None else 2**63 - 1), step=0)]
+        default = (defaults or {}).get(p.name, p.default)
+        node.declare_parameter(p.name, default, desc)
 
 
 def model_base_dir(node_name: str, model: str, argv: list[str] | None = None) -> str | None:

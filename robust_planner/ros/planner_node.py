@@ -29,8 +29,6 @@ _ros.isolate_dds()
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rcl_interfaces.msg import (  # noqa: E402
-    IntegerRange,
-    ParameterDescriptor,
     SetParametersResult,
 )
 from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
@@ -41,11 +39,12 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
-from ..config import KNOWN_KEYS, PlannerConfig, from_parameters  # noqa: E402
+from ..config import PlannerConfig, from_parameters  # noqa: E402
+from ..parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME  # noqa: E402
 from ..errors import PlanInputError, PlannerError  # noqa: E402
 from ..measured import measured_start  # noqa: E402
-from ..worker import MIN_MEMORY_MIB, SolveOutcome, SolveWorker  # noqa: E402
-from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
+from ..worker import SolveOutcome, SolveWorker  # noqa: E402
+from .common import declare_model_parameters, declare_table, model_base_dir, run_node  # noqa: E402
 from .messages import samples_to_trajectory  # noqa: E402
 from .keys import KEY_PLAN_ID, PLAN_STATUS  # noqa: E402
 
@@ -56,7 +55,7 @@ TRAJECTORY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 
 def _ours(name: str) -> bool:
-    return name in KNOWN_KEYS or name.startswith("model_parameters.")
+    return name in CONFIG_KEYS or name.startswith("model_parameters.")
 
 
 class PlannerNode(Node):
@@ -64,9 +63,7 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("planner_node", **kwargs)
-        d = self.declare_parameter
-        d("model", "flexible_joint", ParameterDescriptor(
-            description="plant model (built-in name, module or .py file)", read_only=True))
+        declare_table(self, [PLANNER_BY_NAME["model"]])
         model_name = self.get_parameter("model").value
         try:
             from ..models import get_model, resolve_model_ref
@@ -75,50 +72,10 @@ class PlannerNode(Node):
         except PlannerError as exc:
             raise SystemExit(f"planner_node: {exc}") from None
         declare_model_parameters(self, model, "model parameter the plan assumes:")
-        d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
-            description="joint names, in the model's joint order", read_only=True))
-        d("start_positions", [0.0], ParameterDescriptor(
-            description="start joint positions for ~/plan (rad or m; one for all joints, or one each)"))
-        d("goal_positions", [0.0], ParameterDescriptor(
-            description="goal joint positions for ~/plan (rad or m; one for all joints, or one each)"))
-        d("duration", "auto", ParameterDescriptor(
-            description="move duration tf in s (number or string), or 'auto' for the shortest feasible",
-            dynamic_typing=True))
-        d("robust_parameters", "", ParameterDescriptor(
-            description="comma-separated robustness terms: NAME (first-order S(tf) = 0), NAME^2 (second "
-                        "order too), NAME@VALUE (a plant copy with NAME = VALUE brought to rest); "
-                        "empty = nominal plan"))
-        d("effort_limit", 0.0, ParameterDescriptor(
-            description="limit on |effort| (model units, e.g. N m); 0 = none",
-            floating_point_range=fp_range(0.0, 1e9)))
-        d("smoothing_nu", 1e-9, ParameterDescriptor(
-            description="smoothing of the effort saturation (eq. 29)", floating_point_range=fp_range(1e-12, 1.0)))
-        d("sample_period", 0.004, ParameterDescriptor(
-            description="output sample period in s", floating_point_range=fp_range(1e-4, 1.0)))
-        d("publish_effort", False, ParameterDescriptor(
-            description="fill JointTrajectoryPoint.effort with the planned effort (only for a controller with an "
-                        "effort command interface: a position-interface JTC rejects trajectories with effort)"))
-        d("start_from", "measured", ParameterDescriptor(
-            description="start of ~/plan: 'measured' (latest joint_states_topic sample, positions and velocities) "
-                        "or 'parameter' (start_positions, at rest)", additional_constraints="measured | parameter"))
-        d("joint_states_topic", "/joint_states", ParameterDescriptor(
-            description="measured joint states (sensor_msgs/JointState)", read_only=True))
-        d("max_state_age", 0.5, ParameterDescriptor(
-            description="oldest measurement a plan may start from (s, receive time)",
-            floating_point_range=fp_range(0.001, 60.0)))
-        d("start_delay", 0.0, ParameterDescriptor(
-            description="plan for a start this long after the measurement (s): the state is predicted forward on "
-                        "the model and header.stamp = measurement stamp + delay; 0 = start on receipt",
-            floating_point_range=fp_range(0.0, 60.0)))
-        d("queue_depth", 16, ParameterDescriptor(
-            description="requests that may wait for their turn (first come, first served); one more is rejected "
-                        "as busy", integer_range=[IntegerRange(from_value=1, to_value=10000, step=0)]))
-        d("solve_timeout", 300.0, ParameterDescriptor(
-            description="time budget of one solve (s): a solve still running then is stopped and the request fails",
-            floating_point_range=fp_range(0.1, 86400.0)))
-        d("solve_memory_limit", 4096, ParameterDescriptor(
-            description="memory budget of the solve process (MiB of address space): a solve that needs more fails",
-            integer_range=[IntegerRange(from_value=MIN_MEMORY_MIB, to_value=2**20, step=0)]))
+        self._config_names = [p.name for p in PLANNER if not p.node_only] + [
+            f"model_parameters.{n}" for n in model.param_names]
+        declare_table(self, [p for p in PLANNER if p.name != "model"],
+                      {"joint_names": [j.name for j in model.joints]})
         try:
             self._config: PlannerConfig = self._read_config()
         except PlannerError as exc:
@@ -149,7 +106,7 @@ class PlannerNode(Node):
 
     # --- parameters ------------------------------------------------------------
     def _current(self) -> dict[str, Any]:
-        values = {name: p.value for name, p in self._parameters.items() if _ours(name)}
+        values = {p.name: p.value for p in self.get_parameters(self._config_names)}
         values["model"] = self._model_ref  # read-only; a relative file path resolved once at start
         return values
 

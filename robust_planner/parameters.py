@@ -1,0 +1,224 @@
+"""The planner's parameters: one table, the single source of their schema.
+
+Each :class:`Param` gives a parameter's name, type, default, range (or choices), unit, one line of doc,
+and whether it is read-only. The table generates:
+
+* the planner node's declarations and descriptors (:func:`robust_planner.ros.common.declare_table`);
+* the type and range checks of the configuration (:func:`check`, used by :mod:`robust_planner.config`);
+* the value parsing of ``robust-planner call --set NAME=VALUE`` (:func:`parse_text`);
+* the parameter table of ``msg_docs/planner_node.md`` (:func:`markdown_table`; a test fails when the
+  document and the table differ: ``python -m robust_planner.parameters`` prints the table).
+
+This is the small equivalent of ros2_controllers' generate_parameter_library (not on PyPI).
+Checks that need the model (joint counts, rest states, robustness terms, model parameter domains)
+stay in :mod:`robust_planner.config`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import ConfigError
+
+__all__ = ["Param", "PLANNER", "PLANNER_BY_NAME", "CONFIG_KEYS", "NODE_KEYS", "check", "parse_text",
+           "markdown_table"]
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter.
+
+    Attributes
+    ----------
+    name : str
+    type : {"double", "integer", "bool", "string", "double[]", "string[]", "double or string"}
+    default : Any
+        Default value (for ``joint_names``, the node puts in the model's joint names).
+    lo, hi : float or None
+        Inclusive range of a number (``double``, ``integer``), None when unbounded.
+    unit : str
+    doc : str
+        One line.
+    choices : tuple of str
+        The accepted values of a string (empty: any text).
+    read_only : bool
+    node_only : bool
+        A node setting (queue, budgets), not part of a planning configuration file.
+    range_text : str
+        The range column of the docs when it is not ``lo``/``hi``/``choices``.
+    """
+
+    name: str
+    type: str
+    default: Any
+    doc: str
+    lo: float | None = None
+    hi: float | None = None
+    unit: str = ""
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    node_only: bool = False
+    range_text: str = ""
+
+    def range_doc(self) -> str:
+        if self.range_text:
+            return self.range_text
+        if self.choices:
+            return " or ".join(f"`{c}`" for c in self.choices)
+        if self.lo is not None or self.hi is not None:
+            return f"[{_num(self.lo)}, {_num(self.hi)}]"
+        return ""
+
+
+def _num(v: float | None) -> str:
+    if v is None:
+        return "∞"
+    return f"{int(v)}" if float(v).is_integer() and abs(v) < 1e7 else f"{v:g}"
+
+
+#: (s) Shortest output sample period.
+MIN_SAMPLE_PERIOD = 1e-5
+
+PLANNER: tuple[Param, ...] = (
+    Param("model", "string", "flexible_joint", "plant model: built-in name, module or `.py` file (a relative path "
+          "is relative to the `--params-file` that sets it)", read_only=True,
+          range_text="built-in name, module or `.py` file"),
+    Param("joint_names", "string[]", [], "joint names, in the model's joint order (default: the model's)",
+          read_only=True, range_text="one per model joint, distinct"),
+    Param("start_positions", "double[]", [0.0], "start of `~/plan` with `start_from: parameter` (at rest)",
+          unit="rad (m)", range_text="finite; 1 entry (all joints) or one per joint"),
+    Param("goal_positions", "double[]", [0.0], "goal of `~/plan` (at rest); one entry for all joints only when "
+          "they share a unit", unit="rad (m)",
+          range_text="as above, and a rest state of the model held within `effort_limit`"),
+    Param("duration", "double or string", "auto", "move duration tf; `auto` = shortest feasible (needs "
+          "`effort_limit`)", unit="s", range_text="number > 0 (at most 10000), or `auto`"),
+    Param("robust_parameters", "string", "", "comma-separated robustness terms: `NAME` (first order, S(tf) = 0), "
+          "`NAME^2` (second order too), `NAME@VALUE` (a plant copy with NAME = VALUE brought to rest); "
+          "empty = nominal plan", range_text="terms of the model's parameters"),
+    Param("effort_limit", "double", 0.0, "limit on the effort magnitude; 0 = none", lo=0.0, hi=1e9,
+          unit="effort (N m)"),
+    Param("smoothing_nu", "double", 1e-9, "smoothing of the effort saturation (paper eq. 29)", lo=1e-12, hi=1.0),
+    Param("sample_period", "double", 0.004, "JointTrajectory point spacing", lo=MIN_SAMPLE_PERIOD, hi=1.0, unit="s"),
+    Param("publish_effort", "bool", False, "fill JointTrajectoryPoint.effort: only for a controller with an "
+          "effort command interface (a position-interface JTC rejects trajectories with effort)"),
+    Param("start_from", "string", "measured", "start of `~/plan`: the latest `joint_states_topic` sample "
+          "(positions and velocities), or `start_positions` at rest", choices=("measured", "parameter")),
+    Param("joint_states_topic", "string", "/joint_states", "the measured joint states (sensor_msgs/JointState)",
+          read_only=True, range_text="absolute topic name"),
+    Param("max_state_age", "double", 0.5, "oldest measurement a plan may start from (receive time)",
+          lo=0.001, hi=60.0, unit="s"),
+    Param("start_delay", "double", 0.0, "plan for a start this long after the measurement: the state is "
+          "predicted forward on the model and `header.stamp` = measurement stamp + delay; 0 = start on receipt",
+          lo=0.0, hi=60.0, unit="s"),
+    Param("queue_depth", "integer", 16, "requests that may wait for their turn (first come, first served); one "
+          "more is rejected as `busy: ...`", lo=1, hi=10000, node_only=True),
+    Param("solve_timeout", "double", 300.0, "time budget of one solve: a solve still running then is stopped "
+          "and the request fails", lo=0.1, hi=86400.0, unit="s", node_only=True),
+    Param("solve_memory_limit", "integer", 4096, "memory budget of the solve process (address space): a solve "
+          "that needs more fails; a change applies from the next solve", lo=512, hi=2**20, unit="MiB",
+          node_only=True),
+)
+
+PLANNER_BY_NAME: dict[str, Param] = {p.name: p for p in PLANNER}
+CONFIG_KEYS: frozenset[str] = frozenset({"model_parameters"} | {p.name for p in PLANNER if not p.node_only})
+"""Keys of a planning configuration (``ros__parameters``); ``model_parameters`` is a mapping."""
+NODE_KEYS: frozenset[str] = frozenset(p.name for p in PLANNER if p.node_only)
+
+
+def check(name: str, value: Any, where: str = "") -> Any:
+    """``value`` checked against the table's type and range of ``name``; :class:`ConfigError` says why.
+
+    Numbers are returned as float (``double``) or int (``integer``); the other types as given.
+    Parameters of type ``double or string`` and the arrays are checked by :mod:`robust_planner.config`.
+    """
+    p = PLANNER_BY_NAME[name]
+    label = where or name
+    if p.type == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{label} must be true or false, got {_short(value)}")
+        return value
+    if p.type == "string":
+        if not isinstance(value, str):
+            raise ConfigError(f"{label} must be text, got {_short(value)}")
+        if p.choices and value not in p.choices:
+            raise ConfigError(f"{label} must be " + " or ".join(repr(c) for c in p.choices) + f", got {_short(value)}")
+        return value
+    if p.type in ("double", "integer"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{label} must be a number, got {_short(value)}")
+        if p.type == "integer" and not float(value).is_integer():
+            raise ConfigError(f"{label} must be a whole number, got {value!r}")
+        v = float(value)
+        lo = -math.inf if p.lo is None else p.lo
+        hi = math.inf if p.hi is None else p.hi
+        if not (math.isfinite(v) and lo <= v <= hi):
+            unit = f" {p.unit}" if p.unit and " " not in p.unit else ""
+            raise ConfigError(f"{label} must be in {p.range_doc()}{unit}, got {value!r}")
+        return int(v) if p.type == "integer" else v
+    return value
+
+
+def parse_text(name: str, text: str) -> Any:
+    """A command-line ``NAME=VALUE`` value typed by the table (``model_parameters.X``: a number).
+
+    Raises ValueError with the expected type when the text does not parse as it.
+    """
+    p = PLANNER_BY_NAME.get(name)
+    kind = "double" if p is None and name.startswith("model_parameters.") else (p.type if p else None)
+    t = text.strip()
+    if kind in ("double", "integer"):
+        try:
+            return int(t) if kind == "integer" else float(t)
+        except ValueError:
+            raise ValueError(f"{name} expects a{'n integer' if kind == 'integer' else ' number'}, got {text!r}") \
+                from None
+    if kind == "bool":
+        if t.lower() in ("true", "false"):
+            return t.lower() == "true"
+        raise ValueError(f"{name} expects true or false, got {text!r}")
+    if kind in ("double[]", "string[]"):
+        items = [x.strip() for x in t.strip("[]").split(",") if x.strip()]
+        if kind == "string[]":
+            return items
+        try:
+            return [float(x) for x in items]
+        except ValueError:
+            raise ValueError(f"{name} expects a list of numbers Q[,Q...], got {text!r}") from None
+    return text  # string, "double or string" (duration: the node parses it), or a name the node will refuse
+
+
+def markdown_table(extra_rows: tuple[str, ...] = ()) -> str:
+    """The parameter table of ``msg_docs/planner_node.md``, generated from :data:`PLANNER`."""
+    rows = ["| name | type | unit | range | default | description |", "|---|---|---|---|---|---|"]
+    for p in PLANNER:
+        default = "model's joint names" if p.name == "joint_names" else f"`{_default(p.default)}`"
+        notes = p.doc + ("; read-only" if p.read_only else "") + ("; node only" if p.node_only else "")
+        rows.append(f"| `{p.name}` | {p.type} | {p.unit} | {p.range_doc()} | {default} | {notes} |")
+        if p.name == "model":
+            rows.extend(extra_rows)
+    return "\n".join(rows)
+
+
+MODEL_PARAMETERS_ROW = ("| `model_parameters.<name>` | double | model units | finite, in the model's declared "
+                        "domain (`> 0` for a sympy `positive=True` symbol) | model's nominal | the model parameter "
+                        "the plan assumes, e.g. `model_parameters.k` |")
+
+
+def _default(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, list):
+        return "[" + ", ".join(_default(x) for x in v) + "]"
+    if isinstance(v, str):
+        return f'"{v}"' if v == "" else v
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+if __name__ == "__main__":
+    print(markdown_table((MODEL_PARAMETERS_ROW,)))
