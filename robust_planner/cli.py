@@ -120,7 +120,7 @@ def _build_parser() -> argparse.ArgumentParser:
     rl.add_argument("--wait-for", action="append", default=[], metavar="TOPIC[=N]",
                     help="before the first message, wait for N (default 1) subscribers on TOPIC")
     rl.add_argument("--wait-timeout", type=float, default=10.0, help="seconds --wait-for may take (then exit 2)")
-    rl.add_argument("--ack-timeout", type=float, default=5.0,
+    rl.add_argument("--ack-timeout", type=float, default=30.0,
                     help="seconds to wait at the end until every reliable sample is acknowledged")
     bg = sub.add_parser("bag", help="bag tools: info, recover")
     bg.add_argument("what", choices=["info", "recover"])

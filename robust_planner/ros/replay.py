@@ -79,7 +79,7 @@ class ReplayOptions:
     delay: float | None = None
     wait_for: dict[str, int] = field(default_factory=dict)
     wait_timeout: float = 10.0
-    ack_timeout: float = 5.0
+    ack_timeout: float = 30.0
 
 
 _TOPIC = __import__("re").compile(r"/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
