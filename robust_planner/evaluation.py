@@ -22,10 +22,9 @@ from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
 import numpy as np
-import sympy as sp
 
-from .codegen import vectorize
 from .errors import PlanInputError
+from .metrics import residual_energy
 from .pmp import derive
 from .profile import Profile, hold_input
 from .solver import simulate_input
@@ -66,17 +65,6 @@ class Residual:
     t: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     states: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0)))
     inputs: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0)))
-
-
-_energy_cache: dict[int, object] = {}
-
-
-def _energy_fn(model):  # type: ignore[no-untyped-def]
-    fn = _energy_cache.get(id(model))
-    if fn is None:
-        fn = vectorize((model.states, model.inputs, model.params), sp.Matrix([model.energy]), "energy")
-        _energy_cache[id(model)] = fn
-    return fn
 
 
 def simulate(
@@ -158,18 +146,16 @@ def simulate(
         qg = profile.goal[model.state_index(j.position)]
         peak[j.name] = float(np.max(np.abs(q - qg)))
         p2p[j.name] = float(np.max(q) - np.min(q))
-    energy = _energy_fn(model)
-    e_end = float(energy(x_tf, u_hold, p)[0])
-    e_goal = float(energy(profile.goal, u_hold, p)[0])
+    e_res = float(residual_energy(model, x_tf, profile.goal, params))
     if not trajectory:
-        return Residual(params, mode, e_end - e_goal, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))))
+        return Residual(params, mode, e_res, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))))
     t_all = np.concatenate([t_m, t_s[1:]])
     x_all = np.hstack([x_m, x_s[:, 1:]])
     if mode == "position":
         inputs = np.array([position_input(x, u_of_t(t), p) for t, x in zip(t_all, x_all.T)])
     else:
         inputs = np.array([u_of_t(t) for t in t_all])
-    return Residual(params, mode, e_end - e_goal, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))),
+    return Residual(params, mode, e_res, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))),
                     t_all, x_all.T, inputs)
 
 

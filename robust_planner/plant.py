@@ -20,11 +20,10 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
-import sympy as sp
 
-from .codegen import vectorize
 from .errors import PlanInputError
 from .models.base import Model
+from .metrics import peak_to_peak, residual_energy
 from .pmp import derive
 
 __all__ = ["Move", "MoveReport", "PlantSimulator"]
@@ -92,10 +91,9 @@ class PlantSimulator:
     def __post_init__(self) -> None:
         if self.mode not in ("torque", "position"):
             raise PlanInputError(f"mode must be torque or position, got {self.mode!r}")
-        self._p = np.array(list(self.model.parameter_values(dict(self.parameters)).values()))
+        self._params = self.model.parameter_values(dict(self.parameters))
+        self._p = np.array([self._params[n] for n in self.model.param_names])
         self._sys = derive(self.model, (), False)
-        self._energy = vectorize((self.model.states, self.model.inputs, self.model.params),
-                                 sp.Matrix([self.model.energy]), "energy")
         act = self.model.actuated_joints[0]
         self._qi = self.model.state_index(act.position)
         self._vi = self.model.state_index(act.velocity)
@@ -107,7 +105,7 @@ class PlantSimulator:
         self._t0 = 0.0
         self._window: list[np.ndarray] = []
         self._peak_effort = 0.0
-        self._e_end: float | None = None
+        self._x_end: np.ndarray | None = None  # the state at tf (its residual energy is reported)
 
     def reset(self, x: list[float] | np.ndarray) -> None:
         """Put the plant at rest in state ``x`` and abandon any move."""
@@ -126,7 +124,7 @@ class PlantSimulator:
         if self.mode == "torque" and move.effort is None:
             raise PlanInputError("torque mode needs effort in the trajectory (enable publish_effort)")
         self._move, self._t0 = move, self.t
-        self._window, self._peak_effort, self._e_end = [], 0.0, None
+        self._window, self._peak_effort, self._x_end = [], 0.0, None
 
     def _reference(self, tm: float) -> tuple[float, float, float]:
         m = self._move
@@ -171,18 +169,17 @@ class PlantSimulator:
         end = float(self._move.t[-1])
         self._peak_effort = max(self._peak_effort, abs(float(u[self.model.effort_index])))
         if tm >= end:
-            if self._e_end is None:
-                self._e_end = float(self._energy(self.x, np.zeros_like(u), p)[0])
+            if self._x_end is None:
+                self._x_end = self.x.copy()
             self._window.append(self.x.copy())
         if tm >= end + self.settle:
             w = np.array(self._window)
-            p2p = {j.name: float(np.ptp(w[:, self.model.state_index(j.position)])) for j in self.model.joints}
+            p2p = peak_to_peak(self.model, w.T)
             goal = np.zeros(self.model.n)
-            goal[self._qi] = self._move.position[-1]
             for j in self.model.joints:
                 goal[self.model.state_index(j.position)] = self._move.position[-1]
-            e_goal = float(self._energy(goal, np.zeros_like(u), p)[0])
-            report = MoveReport(self._move.label, end, self._peak_effort, p2p, self._e_end - e_goal, self.mode)
+            e_res = float(residual_energy(self.model, self._x_end, goal, self._params))
+            report = MoveReport(self._move.label, end, self._peak_effort, p2p, e_res, self.mode)
             self._move = None
             return report
         return None

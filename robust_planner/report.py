@@ -27,10 +27,9 @@ import numpy as np
 
 from .bag.reader import BagReader
 from .errors import BagError, PlannerError
-from .evaluation import _energy_fn
+from .metrics import residual_energy
 from .models import model_for_record
 from .ros.keys import KEY_PLAN_ID, KEY_STARTED_AT, PLAN_ID_PREFIX, PLAN_STATUS, RESIDUAL_STATUS
-from .profile import hold_input
 
 __all__ = ["Move", "find_moves", "analyse", "format_table", "plot_move"]
 
@@ -225,7 +224,6 @@ def _energy(mv: Move, win: np.ndarray, model_file: str | None = None) -> float:
     if not win.any() or len(mv.measured["names"]) != len(model.joints):
         return math.nan
     params = model.parameter_values({k: v for k, v in mv.params.items() if k in model.param_names})
-    p = np.array([params[n] for n in model.param_names])
     x = np.zeros((model.n, int(win.sum())))
     names = mv.measured["names"]
     goal = np.zeros(model.n)
@@ -235,11 +233,7 @@ def _energy(mv: Move, win: np.ndarray, model_file: str | None = None) -> float:
         x[model.state_index(j.position)] = mv.measured["positions"][win, k]
         x[model.state_index(j.velocity)] = mv.measured["velocities"][win, k]
         goal[model.state_index(j.position)] = act_goal.get(j.name, next(iter(act_goal.values())))
-    u_hold = hold_input(model, goal, params)
-    energy = _energy_fn(model)
-    e = energy(x, np.repeat(u_hold[:, None], x.shape[1], axis=1), p)
-    e_goal = float(energy(goal, u_hold, p)[0])
-    return float(np.median(np.asarray(e).ravel()) - e_goal)
+    return float(np.median(residual_energy(model, x, goal, params)))
 
 
 def format_table(moves: list[Move]) -> str:

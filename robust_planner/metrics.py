@@ -1,0 +1,72 @@
+"""The residual metric, one implementation: residual energy at the goal, and residual swing.
+
+``residual_energy(x) = E(x, u_h) - E(x_goal, u_h)`` with the model's energy ``E`` (paper eqs. 30-32:
+kinetic plus elastic, and whatever the model declares) evaluated with the plant's parameters and the
+goal's holding input ``u_h`` (:func:`robust_planner.rest.holding_input`; 0 for the built-in models).
+It is zero exactly when the plant rests at the goal and, for a conservative plant after the move,
+constant in time: the energy left to vibrate.
+
+Used by the offline evaluation (:mod:`robust_planner.evaluation`), the plant node's simulator
+(:mod:`robust_planner.plant`) and the bag report (:mod:`robust_planner.report`).
+"""
+from __future__ import annotations
+
+import weakref
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import sympy as sp
+
+from .codegen import vectorize
+from .models.base import Model
+from .rest import holding_input
+
+__all__ = ["energy_function", "residual_energy", "peak_to_peak"]
+
+_cache: dict[int, tuple[weakref.ref[Model], Callable[..., Any]]] = {}
+
+
+def energy_function(model: Model) -> Callable[..., Any]:
+    """``E(x, u, p)`` compiled once per model (x shape (n,) or (n, K); returns shape (1,) or (1, K)).
+
+    Cached by identity: an entry is used only while its model is alive and is that very model
+    (an ``id`` can be reused after a model is freed).
+    """
+    hit = _cache.get(id(model))
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    fn = vectorize((model.states, model.inputs, model.params), sp.Matrix([model.energy]), "energy")
+    _cache[id(model)] = (weakref.ref(model), fn)
+    return fn
+
+
+def residual_energy(model: Model, x: np.ndarray, goal: Sequence[float],
+                    parameters: Mapping[str, float]) -> np.ndarray:
+    """``E(x, u_h) - E(goal, u_h)``, shape (K,) for ``x`` of shape (n, K), or () for shape (n,).
+
+    Parameters
+    ----------
+    model : Model
+    x : ndarray, shape (n,) or (n, K)
+        Plant states.
+    goal : sequence of float, shape (n,)
+        The goal (rest) state.
+    parameters : mapping of str to float
+        All the plant's parameters, by name.
+    """
+    fn = energy_function(model)
+    p = np.array([float(parameters[n]) for n in model.param_names])
+    g = np.asarray(goal, dtype=float)
+    u_h = np.nan_to_num(holding_input(model, g, parameters)[0])
+    xx = np.asarray(x, dtype=float)
+    e_goal = float(np.asarray(fn(g, u_h, p)).ravel()[0])
+    if xx.ndim == 1:
+        return np.asarray(float(np.asarray(fn(xx, u_h, p)).ravel()[0]) - e_goal)
+    u = np.repeat(u_h[:, None], xx.shape[1], axis=1)
+    return np.asarray(fn(xx, u, p)).ravel() - e_goal
+
+
+def peak_to_peak(model: Model, x: np.ndarray) -> dict[str, float]:
+    """Peak-to-peak position of each joint over the states ``x`` (shape (n, K)), by joint name."""
+    xx = np.asarray(x, dtype=float)
+    return {j.name: float(np.ptp(xx[model.state_index(j.position)])) for j in model.joints}
