@@ -31,6 +31,7 @@ from .linear import linearize
 from .models import get_model
 from .models.base import A_REF, Q_REF, Model
 from .pmp import derive
+from .drive import position_input
 from .profile import Profile, hold_input
 from .sensitivity import parse_terms
 from .solver import plan, shortest_duration
@@ -176,21 +177,13 @@ def retarget(profile: Profile, model: Model) -> Profile:
                              f"states {src.state_names} vs {model.state_names}")
     params = model.parameter_values({k: v for k, v in profile.parameters.items() if k in model.param_names})
     p = np.array([params[n] for n in model.param_names])
-    nominal = derive(model, (), False)
-    act = model.actuated_joints
-    vel = [model.state_index(j.velocity) for j in act]
-    jidx = [model.joints.index(j) for j in act]
-    u0 = np.zeros(len(model.inputs))
+    jidx = [model.joints.index(j) for j in model.actuated_joints]
 
     def input_fn(t: np.ndarray) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         xs = profile.x(t)
         acc = profile.accelerations(t)[:, jidx]
-        out = np.empty((t.size, len(model.inputs)))
-        for i, (x, a) in enumerate(zip(xs, acc)):
-            G = nominal.F_u(x, u0, p)[vel]
-            out[i] = np.linalg.lstsq(G, a - nominal.F(x, u0, p)[vel], rcond=None)[0]
-        return out
+        return np.array([position_input(model, x, a, p) for x, a in zip(xs, acc)]).reshape(t.size, -1)
 
     return Profile(model, params, profile.start, profile.goal, profile.duration, profile.t, profile.states,
                    input_fn(profile.t), input_fn, profile.x, profile.accelerations)

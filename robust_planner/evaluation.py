@@ -24,6 +24,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from .errors import PlanInputError
+from .drive import position_input
 from .metrics import residual_energy
 from .pmp import derive
 from .profile import Profile, hold_input
@@ -110,7 +111,6 @@ def simulate(
             return nominal.F(x, u, pp)
     else:
         act = model.actuated_joints
-        vel_idx = [model.state_index(j.velocity) for j in act]
         jidx = [model.joints.index(j) for j in act]
         acc_fn = profile.acceleration_fn()
 
@@ -119,18 +119,8 @@ def simulate(
                 return np.zeros(len(act))
             return acc_fn(t)[jidx]
 
-        def position_input(x: np.ndarray, a: np.ndarray, pp: np.ndarray) -> np.ndarray:
-            u0 = np.zeros(len(model.inputs))
-            f0 = nominal.F(x, u0, pp)
-            G = nominal.F_u(x, u0, pp)[vel_idx]
-            if G.shape == (1, 1):
-                return (a - f0[vel_idx]) / G[0, 0]
-            if G.shape[0] == G.shape[1]:
-                return np.linalg.solve(G, a - f0[vel_idx])
-            return np.linalg.lstsq(G, a - f0[vel_idx], rcond=None)[0]
-
         def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:  # u: accelerations
-            return nominal.F(x, position_input(x, u, pp), pp)
+            return nominal.F(x, position_input(model, x, u, pp), pp)
 
     t_move = np.linspace(0.0, tf, max(2, n_samples // 2))
     x_tf, t_m, x_m = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf), t_eval=t_move)
@@ -152,7 +142,7 @@ def simulate(
     t_all = np.concatenate([t_m, t_s[1:]])
     x_all = np.hstack([x_m, x_s[:, 1:]])
     if mode == "position":
-        inputs = np.array([position_input(x, u_of_t(t), p) for t, x in zip(t_all, x_all.T)])
+        inputs = np.array([position_input(model, x, u_of_t(t), p) for t, x in zip(t_all, x_all.T)])
     else:
         inputs = np.array([u_of_t(t) for t in t_all])
     return Residual(params, mode, e_res, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))),

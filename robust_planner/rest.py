@@ -16,6 +16,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .models.base import Model
+from .drive import affine_parts, hold
 from .pmp import derive
 
 __all__ = ["holding_input", "rest_violation", "coast"]
@@ -30,14 +31,8 @@ def _rate(unit: str) -> str:
 
 
 def _affine_parts(model: Model, x: np.ndarray, parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
-    """``a(x, p)`` (shape (n,)) and ``G(x, p)`` (shape (n, n_u)) of ``f = a + G u``."""
-    nominal = derive(model, (), False)
-    p = np.array([parameters[n] for n in model.param_names])
-    u0 = np.zeros(len(model.inputs))
-    with np.errstate(all="ignore"):
-        a = np.asarray(nominal.F(x, u0, p), dtype=float).reshape(-1)
-        G = np.asarray(nominal.F_u(x, u0, p), dtype=float).reshape(model.n, len(model.inputs))
-    return a, G
+    """``a(x, p)`` and ``G(x, p)`` of ``f = a + G u`` (:func:`robust_planner.drive.affine_parts`), by name."""
+    return affine_parts(model, x, np.array([parameters[n] for n in model.param_names]))
 
 
 def holding_input(model: Model, x: Sequence[float], parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -45,15 +40,7 @@ def holding_input(model: Model, x: Sequence[float], parameters: Mapping[str, flo
 
     Both are NaN where the dynamics are not finite at ``x``.
     """
-    return _hold(*_affine_parts(model, np.asarray(x, dtype=float), parameters))
-
-
-def _hold(a: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares ``u`` of ``G u = -a`` and the residual ``a + G u`` (NaN where not finite)."""
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(G))):
-        return np.full(G.shape[1], np.nan), np.full(a.shape, np.nan)
-    u = np.linalg.lstsq(G, -a, rcond=None)[0]
-    return u, a + G @ u
+    return hold(*_affine_parts(model, np.asarray(x, dtype=float), parameters))
 
 
 def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, float],
@@ -64,7 +51,7 @@ def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, fl
     if moving:
         return f"joint(s) {', '.join(moving)} not at rest (velocity is not 0)"
     a, G = _affine_parts(model, xx, parameters)
-    u, r = _hold(a, G)
+    u, r = hold(a, G)
     if not np.all(np.isfinite(r)):
         return "the dynamics are not finite there"
     bad = np.flatnonzero(np.abs(r) > REST_TOL * (1.0 + float(np.max(np.abs(a)))))
