@@ -32,6 +32,7 @@ from .models import get_model
 from .models.base import A_REF, Q_REF, Model
 from .pmp import derive
 from .drive import position_input
+from .search import shortest
 from .profile import Profile, hold_input
 from .sensitivity import parse_terms
 from .solver import plan, shortest_duration
@@ -297,21 +298,14 @@ def _stretch(make: Callable[[float], Profile], mode: str, limit: float, t_lo: fl
 
     The peak of a minimum-effort command falls monotonically with its duration.
     """
-    cache: dict[float, Profile] = {}
+    def probe(T: float) -> tuple[bool, Profile]:
+        cmd = make(T)
+        return _peak(cmd, mode)[0] <= limit * (1 + 1e-9), cmd
 
-    def ok(T: float) -> bool:
-        cache[T] = make(T)
-        return _peak(cache[T], mode)[0] <= limit * (1 + 1e-9)
-
-    lo, hi = t_lo, max(2 * t_lo, 0.5)
-    while not ok(hi):
-        lo, hi = hi, hi * 1.5
-        if hi > 120:
-            raise InfeasibleError(f"no command meets effort limit {limit:g} within 120 s")
-    while hi - lo > 1e-3:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
-    return cache[hi]
+    found = shortest(probe, max(2 * t_lo, 0.5), 1e-3, 120.0, grow=1.5, lo=t_lo)
+    if found.value is None:
+        raise InfeasibleError(f"no command meets effort limit {limit:g} within 120 s")
+    return found.value
 
 
 class _Plans:

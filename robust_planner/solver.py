@@ -31,6 +31,7 @@ import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 
 from .boundary import ConditionReport, analyse_conditions, confirm_conditions
+from .search import shortest, step_up
 from .errors import InfeasibleError, ModelError, PlanInputError
 from .linear import gramian, linearize, lq_solution
 from .models.base import Model
@@ -610,18 +611,21 @@ def shortest_duration(
     search_kw.update(tol=max(kwargs.get("tol", DEFAULT_TOL), SEARCH_TOL), goal_tol=SEARCH_GOAL_TOL,
                      max_nodes=min(kwargs.get("max_nodes", 20000), SEARCH_MAX_NODES))
 
-    def probe(tf: float, guess: PlanResult | None) -> PlanResult:
+    warm: list[PlanResult | None] = [None]  # the last passing probe: each next one starts from it
+
+    def probe(tf: float) -> tuple[bool, PlanResult]:
         """Loose feasibility probe; the answer is re-solved at full accuracy at the end."""
-        return plan(model, start, goal, tf, robust, effort_limit, parameters, guess=guess, **search_kw)
+        res = plan(model, start, goal, tf, robust, effort_limit, parameters, guess=warm[0], **search_kw)
+        if res.success:
+            warm[0] = res
+        return res.success, res
 
     def final(best: PlanResult) -> PlanResult:
-        tf = best.duration
-        for _ in range(20):
+        def accurate(tf: float) -> tuple[bool, PlanResult]:
             res = plan(model, start, goal, tf, robust, effort_limit, parameters, guess=best, **kwargs)
-            if res.success:
-                return res
-            tf = round(tf + resolution, 9)
-        return res
+            return res.success, res
+
+        return step_up(accurate, best.duration, resolution)[1]
 
     # Unconstrained peak scales roughly like 1/tf^2: start from that estimate,
     # taken at the first reference duration the unconstrained problem solves at.
@@ -633,29 +637,9 @@ def shortest_duration(
     else:
         raise InfeasibleError(f"cannot plan even without the effort limit: {ref.message}")
     if ref.peak_effort == 0.0:
-        return probe(tf_ref, None)
+        return probe(tf_ref)[1]
     hi = max(resolution, tf_ref * math.sqrt(ref.peak_effort / effort_limit))
-    hi = min(hi, t_max)
-    best = probe(hi, None)
-    while not best.success:
-        if hi >= t_max:
-            raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s")
-        hi = min(hi * 1.5, t_max)  # t_max itself is always tried
-        best = probe(hi, None)
-    lo = hi / 2
-    while True:
-        trial = probe(lo, best)
-        if not trial.success:
-            break
-        best, hi = trial, lo
-        lo /= 2
-        if lo < resolution:
-            return final(best)
-    while hi - lo > resolution:
-        mid = 0.5 * (lo + hi)
-        trial = probe(mid, best)
-        if trial.success:
-            best, hi = trial, mid
-        else:
-            lo = mid
-    return final(best)
+    found = shortest(probe, hi, resolution, t_max, grow=1.5)
+    if found.value is None:
+        raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s")
+    return final(found.value)

@@ -27,6 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .search import shortest, step_up
 from .errors import InfeasibleError, PlanInputError
 from .evaluation import MODES, residual
 from .models.base import Model
@@ -234,30 +235,22 @@ def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,  
         out.duration, out.plan = first.duration, first
         out.message = f"met at its shortest duration within the effort limit, {first.duration:.3f} s"
         return out
-    lo, lo_res, hi, best = first.duration, first, None, None
-    T = lo
-    while True:  # lengthen until the spec is met
-        T = round(T * 1.05, 6)
-        if T >= limit_t:
-            out.message = (f"worst residual energy {out.worst_energy:.3g} at {spec.param}={out.worst_at:g} "
-                           f"still above {spec.max_energy:g} at {lo:.3f} s; stopped at {limit_t:.3f} s")
-            return out
-        res = plan(model, start, goal, T, out.terms, spec.effort_limit, params, guess=lo_res, **SEARCH_KW)
-        out.probes += 1
-        if res.success and judge(res):
-            hi, best = T, res
-            break
+    warm = [first]  # the last plan that solved (passing the spec or not): each probe starts from it
+
+    def probe(T: float) -> tuple[bool, PlanResult]:
+        res = plan(model, start, goal, T, out.terms, spec.effort_limit, params, guess=warm[0], **SEARCH_KW)
         if res.success:
-            lo, lo_res = T, res
-    while hi - lo > spec.resolution:  # bisect between a miss and a pass
-        mid = round(0.5 * (lo + hi), 6)
-        res = plan(model, start, goal, mid, out.terms, spec.effort_limit, params, guess=best, **SEARCH_KW)
-        out.probes += 1
-        if res.success and judge(res):
-            hi, best = mid, res
-        else:
-            lo = mid
-    assert best is not None
+            warm[0] = res
+        return res.success and judge(res), res
+
+    found = shortest(probe, round(first.duration * 1.05, 6), spec.resolution, limit_t, grow=1.05,
+                     lo=first.duration, snap=lambda T: round(T, 6))
+    out.probes += found.probes
+    best = found.value
+    if best is None:
+        out.message = (f"worst residual energy {out.worst_energy:.3g} at {spec.param}={out.worst_at:g} "
+                       f"still above {spec.max_energy:g}; stopped at {limit_t:.3f} s")
+        return out
     judge(best)
     out.duration, out.plan = best.duration, best
     out.message = f"met at {best.duration:.3f} s"
@@ -272,17 +265,19 @@ def _run(args: tuple) -> MethodResult:  # type: ignore[type-arg]
 
 def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:  # type: ignore[no-untyped-def]
     """The chosen method's plan at its duration (stepping up by the resolution if needed), re-checked."""
-    T = r.duration
-    for _ in range(20):
+    def attempt(T: float) -> tuple[bool, PlanResult]:
         res = plan(model, start, goal, T, r.terms, spec.effort_limit, params, tol=SEARCH_KW["tol"])
         r.probes += 1
-        if res.success:
-            r.worst_energy, r.worst_at = worst_case(res, spec)
-            r.peak_effort = res.peak_effort
-            if r.worst_energy <= spec.max_energy:
-                r.duration, r.plan = res.duration, res
-                return r
-        T = round(T + spec.resolution, 9)
+        if not res.success:
+            return False, res
+        r.worst_energy, r.worst_at = worst_case(res, spec)
+        r.peak_effort = res.peak_effort
+        return r.worst_energy <= spec.max_energy, res
+
+    T, res, passed = step_up(attempt, r.duration, spec.resolution)
+    if passed:
+        r.duration, r.plan = res.duration, res
+        return r
     r.message += f"; no validated plan meeting the spec between {r.duration:.3f} and {T:.3f} s"
     r.duration = math.nan
     return r
