@@ -244,7 +244,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     _check_values(model, args.param, values, "--range")
     _check_settle(args.settle)
     robust = [tuple(n.strip() for n in r.split(",") if n.strip()) for r in args.robust] if args.robust else [
-        cfg.robust_parameters or (args.param,)]
+        cfg.robust_terms or (args.param,)]
     if any(not r for r in robust):
         raise PlanInputError("--robust needs at least one term, e.g. --robust k")
     duration = _optional_number(args.duration, cfg.duration, "--duration")

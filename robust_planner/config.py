@@ -58,7 +58,7 @@ class PlannerConfig:
         One per joint (rad or m).
     duration : float or None
         ``tf`` (s); None means ``auto`` (shortest feasible).
-    robust_parameters : tuple of str
+    robust_terms : tuple of str
     effort_limit : float or None
     nu : float
     sample_period : float
@@ -81,7 +81,7 @@ class PlannerConfig:
     start_positions: tuple[float, ...]
     goal_positions: tuple[float, ...]
     duration: float | None
-    robust_parameters: tuple[str, ...] = ()
+    robust_terms: tuple[str, ...] = ()
     effort_limit: float | None = None
     nu: float = 1e-9
     sample_period: float = 0.004
@@ -91,6 +91,14 @@ class PlannerConfig:
     max_state_age: float = 0.5
     start_delay: float = 0.0
     source: str = field(default="<parameters>", compare=False)
+
+    @property
+    def robust_parameters(self) -> tuple[str, ...]:
+        """Deprecated alias of :attr:`robust_terms` (the terms are not only parameter names: ``k@0.7``)."""
+        import warnings
+
+        warnings.warn("robust_parameters is deprecated; use robust_terms", DeprecationWarning, stacklevel=2)
+        return self.robust_terms
 
     @property
     def start_state(self) -> list[float]:
@@ -113,9 +121,9 @@ class PlannerConfig:
             if self.effort_limit is None:
                 raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit)")
             res = shortest_duration(self.model, x0, self.goal_state, self.effort_limit,
-                                    robust=self.robust_parameters, parameters=self.parameters, nu=self.nu)
+                                    robust=self.robust_terms, parameters=self.parameters, nu=self.nu)
         else:
-            res = plan(self.model, x0, self.goal_state, self.duration, robust=self.robust_parameters,
+            res = plan(self.model, x0, self.goal_state, self.duration, robust=self.robust_terms,
                        effort_limit=self.effort_limit, parameters=self.parameters, nu=self.nu)
         why = None if start is not None else rest_violation(self.model, x0, self.parameters)
         if why:
@@ -136,7 +144,7 @@ class PlannerConfig:
             "start_positions": list(self.start_positions),
             "goal_positions": list(self.goal_positions),
             "duration": "auto" if self.duration is None else self.duration,
-            "robust_parameters": ",".join(self.robust_parameters),
+            "robust_parameters": ",".join(self.robust_terms),
             "effort_limit": 0.0 if self.effort_limit is None else self.effort_limit,
             "smoothing_nu": self.nu,
             "sample_period": self.sample_period,

@@ -36,7 +36,7 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
         "model": model.name,
         "model_source": model.source.to_dict() if model.source is not None else None,
         "parameters": res.parameters,
-        "robust_parameters": list(res.robust_parameters),
+        "robust_parameters": list(res.robust_terms),
         "duration": res.duration,
         "effort_limit": res.effort_limit,
         "nu": res.nu,

@@ -31,11 +31,11 @@ from .metrics import residual_energy
 from .models import model_for_record
 from .ros.keys import KEY_PLAN_ID, KEY_STARTED_AT, PLAN_ID_PREFIX, PLAN_STATUS, RESIDUAL_STATUS
 
-__all__ = ["Move", "find_moves", "analyse", "format_table", "plot_move"]
+__all__ = ["RecordedMove", "find_moves", "analyse", "format_table", "plot_move"]
 
 
 @dataclass
-class Move:
+class RecordedMove:
     """One planned move and what the plant did.
 
     Attributes
@@ -96,7 +96,7 @@ def _param_value(v: dict[str, Any]) -> Any:
     return {1: v["bool_value"], 2: v["integer_value"], 3: v["double_value"], 4: v["string_value"]}.get(v["type"])
 
 
-def find_moves(bag: str | Path) -> list[Move]:
+def find_moves(bag: str | Path) -> list[RecordedMove]:
     """Every move in ``bag`` with its plan, measurements and plant data (see the module doc)."""
     reader = BagReader(bag)
     reader.check()  # a corrupt chunk is named, not read as altered data
@@ -115,7 +115,7 @@ def find_moves(bag: str | Path) -> list[Move]:
                                                      if t in reader.topics]
     planner: dict[str, Any] = {}
     plant: dict[str, Any] = {}
-    moves: list[Move] = []
+    moves: list[RecordedMove] = []
     js: list[tuple[int, float, list[str], list[float], list[float], list[float]]] = []
     reports: list[dict[str, str]] = []
     described: dict[str, dict[str, str]] = {}  # the planner's own description of each plan, by id
@@ -150,7 +150,7 @@ def find_moves(bag: str | Path) -> list[Move]:
             else:  # bags of older versions: the planner's parameters at the time
                 rob, model = str(planner.get("robust_parameters", "") or ""), str(planner.get("model", "flexible_joint"))
             label = "unknown plan" if rob is None else (f"robust {rob}" if rob else "nominal")
-            moves.append(Move(len(moves) + 1, label, m.log_time,
+            moves.append(RecordedMove(len(moves) + 1, label, m.log_time,
                               list(d["joint_names"]), t, pos, eff if np.isfinite(eff).all() else np.zeros(0),
                               model, pid))
             params = {k.split(".", 1)[1]: float(v) for k, v in plant.items() if k.startswith("model_parameters.")}
@@ -190,7 +190,7 @@ def find_moves(bag: str | Path) -> list[Move]:
     return moves
 
 
-def analyse(moves: list[Move], settle: float = 10.0, model_file: str | None = None) -> list[Move]:
+def analyse(moves: list[RecordedMove], settle: float = 10.0, model_file: str | None = None) -> list[RecordedMove]:
     """Fill ``move.result``: peak effort, peak-to-peak per joint and residual energy."""
     for mv in moves:
         res: dict[str, Any] = {"plan": mv.plan_type, "duration": mv.duration}
@@ -215,7 +215,7 @@ def analyse(moves: list[Move], settle: float = 10.0, model_file: str | None = No
     return moves
 
 
-def _energy(mv: Move, win: np.ndarray, model_file: str | None = None) -> float:
+def _energy(mv: RecordedMove, win: np.ndarray, model_file: str | None = None) -> float:
     """Median over the window of ``E(x) - E(goal)`` with the plant's parameters."""
     try:
         model = model_for_record(mv.model, None, model_file)  # a bag never makes us import a .py file
@@ -236,7 +236,7 @@ def _energy(mv: Move, win: np.ndarray, model_file: str | None = None) -> float:
     return float(np.median(residual_energy(model, x, goal, params)))
 
 
-def format_table(moves: list[Move]) -> str:
+def format_table(moves: list[RecordedMove]) -> str:
     """One row per move: plan type, duration, peak effort, p2p residual per joint, residual energy."""
     joints = sorted({n for mv in moves for n in mv.result.get("peak_to_peak", {})},
                     key=lambda n: [n for mv in moves for n in mv.measured.get("names", [])].index(n))
@@ -253,7 +253,7 @@ def format_table(moves: list[Move]) -> str:
     return "\n".join(lines)
 
 
-def plot_move(mv: Move, path: str | Path, settle: float = 10.0) -> None:
+def plot_move(mv: RecordedMove, path: str | Path, settle: float = 10.0) -> None:
     """Planned against measured positions, effort, and the residual window of one move."""
     from .plotting import _plt, _save
 

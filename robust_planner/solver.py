@@ -76,7 +76,7 @@ class PlanResult:
     model : Model
     parameters : dict of str to float
         Model parameter values the plan was computed with.
-    robust_parameters : tuple of str
+    robust_terms : tuple of str
     duration : float
         ``tf`` (s).
     effort_limit : float or None
@@ -114,7 +114,7 @@ class PlanResult:
     message: str
     model: Model
     parameters: dict[str, float]
-    robust_parameters: tuple[str, ...]
+    robust_terms: tuple[str, ...]
     start: np.ndarray
     goal: np.ndarray
     duration: float
@@ -135,9 +135,17 @@ class PlanResult:
     mesh: np.ndarray | None = None
     system: PMPSystem | None = None
 
+    @property
+    def robust_parameters(self) -> tuple[str, ...]:
+        """Deprecated alias of :attr:`robust_terms` (the terms are not only parameter names: ``k@0.7``)."""
+        import warnings
+
+        warnings.warn("robust_parameters is deprecated; use robust_terms", DeprecationWarning, stacklevel=2)
+        return self.robust_terms
+
     # --- evaluation of the plan --------------------------------------------
     def _p(self) -> np.ndarray:
-        return np.array(list(self.parameters.values()))
+        return np.array([self.parameters[n] for n in self.model.param_names])
 
     def _c(self) -> np.ndarray:
         return np.array([self.effort_limit or 1.0, self.nu])
@@ -146,7 +154,7 @@ class PlanResult:
         """Augmented state and costates at times ``t`` (s), shape (2N, len(t))."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if self.sol is None:  # trivial plan: at rest
-            aug = derive(self.model, self.robust_parameters, False).aug
+            aug = derive(self.model, self.robust_terms, False).aug
             z = aug.initial(self.start)
             return np.concatenate([np.repeat(z[:, None], t.size, axis=1), np.zeros((z.size, t.size))])
         return self.sol(np.clip(t / self.duration, 0.0, 1.0))
@@ -167,7 +175,7 @@ class PlanResult:
     def sensitivities(self, t: np.ndarray) -> np.ndarray:
         """First-order ``S(t)``, shape (len(t), n, m), ``S[:, i, j] = dx_i/dp_j`` (p_j: the first-order terms)."""
         n = self.model.n
-        blocks = derive(self.model, self.robust_parameters, False).aug.first_order()
+        blocks = derive(self.model, self.robust_terms, False).aug.first_order()
         y = self.y(t)
         return np.stack([y[b.start:b.start + n].T for b in blocks], axis=2) if blocks else \
             np.zeros((np.atleast_1d(t).size, n, 0))
@@ -192,7 +200,7 @@ class PlanResult:
         if not self.success:
             return f"plan failed: {self.message}"
         lim = "none" if self.effort_limit is None else f"{self.effort_limit:g}"
-        rob = ",".join(self.robust_parameters) or "none"
+        rob = ",".join(self.robust_terms) or "none"
         return (
             f"{self.model.name}: robust to {rob}, tf={self.duration:.6g} s, "
             f"peak effort={self.peak_effort:.6g} (limit {lim}), cost J={self.cost:.10g}, "
@@ -309,7 +317,7 @@ def _plan(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust:
     """The solve of :func:`plan` after its checks."""
     p = np.array([params[nm] for nm in model.param_names])
     base: dict[str, Any] = dict(
-        model=model, parameters=params, robust_parameters=robust, start=x0, goal=xf,
+        model=model, parameters=params, robust_terms=robust, start=x0, goal=xf,
         duration=float(duration), effort_limit=effort_limit, nu=nu,
     )
     free = derive(model, robust, constrained=False)
@@ -423,7 +431,7 @@ def _plan(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust:
     if not sol.success:
         res.message = (
             f"boundary value problem did not converge ({sol.message.rstrip('.')})"
-            + _hint(report, effort_limit)
+            + _hint(effort_limit)
         )
         res.solve_time_s = time.perf_counter() - t_start
         return res
@@ -438,7 +446,7 @@ def _plan(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust:
     res.max_rms_residual = float(np.max(sol.rms_residuals))
     tt = np.linspace(0.0, tf, 20001)
     u = res.inputs(tt)
-    res.cost = float(_trapezoid_fine(0.5 * np.sum(u**2, axis=1), tt))
+    res.cost = float(_simpson(0.5 * np.sum(u**2, axis=1), tt))
     res.peak_effort = float(np.max(np.abs(u[:, model.effort_index])))
     res.goal_error = validate(res)
     if res.goal_error <= goal_tol:
@@ -450,7 +458,7 @@ def _plan(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust:
         res.status = STATUS_VALIDATION_FAILED
         res.message = (
             f"the plan misses the goal on the nominal model by {res.goal_error:.3g} "
-            f"(tolerance {goal_tol:g})" + _hint(report, effort_limit)
+            f"(tolerance {goal_tol:g})" + _hint(effort_limit)
         )
     res.solve_time_s = time.perf_counter() - t_start
     return res
@@ -510,13 +518,13 @@ class _Failure:
         self.message = message
 
 
-def _hint(report: ConditionReport, effort_limit: float | None) -> str:
+def _hint(effort_limit: float | None) -> str:
     if effort_limit is not None:
         return f"; the effort limit {effort_limit:g} may be too small for this duration"
     return ""
 
 
-def _trapezoid_fine(values: np.ndarray, t: np.ndarray) -> float:
+def _simpson(values: np.ndarray, t: np.ndarray) -> float:
     """Simpson's rule on a uniform odd-sized grid (exact for cubics)."""
     h = t[1] - t[0]
     return float(h / 3 * (values[0] + values[-1] + 4 * values[1:-1:2].sum() + 2 * values[2:-1:2].sum()))

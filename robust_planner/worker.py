@@ -57,7 +57,7 @@ class SolveOutcome:
         Why it failed ("" on success).
     summary : str
         :meth:`PlanResult.summary`.
-    robust_parameters : tuple of str
+    robust_terms : tuple of str
     duration : float
         (s) tf.
     effort_limit : float or None
@@ -72,7 +72,7 @@ class SolveOutcome:
     success: bool
     message: str
     summary: str = ""
-    robust_parameters: tuple[str, ...] = ()
+    robust_terms: tuple[str, ...] = ()
     duration: float = 0.0
     effort_limit: float | None = None
     samples: Any = None
@@ -92,7 +92,7 @@ def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome
         return SolveOutcome(False, res.message, res.summary())
     samples = sample(res.profile(), cfg.sample_period, list(cfg.joint_names), exact_end=True)
     held = holding_input(cfg.model, res.goal, cfg.parameters)[0].tolist()
-    return SolveOutcome(True, "", res.summary(), tuple(res.robust_parameters), float(res.duration),
+    return SolveOutcome(True, "", res.summary(), tuple(res.robust_terms), float(res.duration),
                         res.effort_limit, samples, held, [float(v) for v in res.goal])
 
 

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_shipped_configs_load(name, model, joints):
     cfg = load_config(ROOT / "config" / name)
     assert cfg.model.name == model and len(cfg.joint_names) == joints
-    assert cfg.duration == 2.0 and cfg.robust_parameters == () and cfg.effort_limit is None
+    assert cfg.duration == 2.0 and cfg.robust_terms == () and cfg.effort_limit is None
 
 
 def test_flexible_joint_config_start_state():
@@ -91,4 +91,6 @@ def test_parse_duration(value, expected):
 ])
 def test_robustness_terms_accepted(terms, expected):
     cfg = from_parameters({**BASE, "robust_parameters": terms}, "cfg.yaml")
-    assert cfg.robust_parameters == expected
+    assert cfg.robust_terms == expected
+    with pytest.warns(DeprecationWarning, match="use robust_terms"):
+        assert cfg.robust_parameters == expected  # the deprecated alias

@@ -102,7 +102,7 @@ class PlannerNode(Node):
         self.create_subscription(JointState, self._config.joint_states_topic, self._on_joint_states, 10)
         self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
                                  callback_group=solving)  # coroutine callbacks are awaited by the executor
-        self.get_logger().info(f"ready: model {model.name}, {self._config.robust_parameters or 'nominal'}")
+        self.get_logger().info(f"ready: model {model.name}, {self._config.robust_terms or 'nominal'}")
 
     # --- parameters ------------------------------------------------------------
     def _current(self) -> dict[str, Any]:
@@ -219,7 +219,7 @@ class PlannerNode(Node):
         st = DiagnosticStatus(level=DiagnosticStatus.OK, name=PLAN_STATUS, message=result.summary,
                               hardware_id=model.name)
         st.values = [KeyValue(key=k, value=v) for k, v in (
-            (KEY_PLAN_ID, plan_id), ("model", model.name), ("robust_parameters", ",".join(result.robust_parameters)),
+            (KEY_PLAN_ID, plan_id), ("model", model.name), ("robust_parameters", ",".join(result.robust_terms)),
             ("duration", f"{result.duration:.6f}"), ("effort_limit", f"{result.effort_limit or 0.0:g}"),
             ("stamp_ns", str(stamp_ns)))]
         self._diag_pub.publish(DiagnosticArray(status=[st]))

@@ -246,7 +246,9 @@ class PlantNode(Node):
         self._js_pub.publish(msg)
 
     def _report(self, r: MoveReport) -> None:
-        p2p = ", ".join(f"{n} {v:.5f}" for n, v in zip(self._names, r.peak_to_peak.values()))
+        # by joint: the model's joint names key the report, this node's joint_names name them on the wire
+        by_joint = [(n, r.peak_to_peak[j.name]) for n, j in zip(self._names, self._model.joints)]
+        p2p = ", ".join(f"{n} {v:.5f}" for n, v in by_joint)
         text = (f"{r.label} done ({r.mode} mode, {r.duration:.3f} s, peak effort {r.peak_effort:.4f}): "
                 f"residual peak-to-peak {p2p} rad; residual energy {r.residual_energy:.4e}")
         self.get_logger().info(text)
@@ -256,8 +258,7 @@ class PlantNode(Node):
                      KeyValue(key="duration", value=f"{r.duration:.6f}"),
                      KeyValue(key="peak_effort", value=f"{r.peak_effort:.6g}"),
                      KeyValue(key="residual_energy", value=f"{r.residual_energy:.6e}")]
-        st.values += [KeyValue(key=f"peak_to_peak.{n}", value=f"{v:.6e}")
-                      for n, v in zip(self._names, r.peak_to_peak.values())]
+        st.values += [KeyValue(key=f"peak_to_peak.{n}", value=f"{v:.6e}") for n, v in by_joint]
         # for offline analysis: when the move started (plant clock, s) and the true parameters
         st.values.append(KeyValue(key=KEY_STARTED_AT, value=f"{getattr(self, '_started_at', 0.0):.9f}"))
         st.values.append(KeyValue(key=KEY_PLAN_ID, value=self._plan_id))
