@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import array
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
@@ -127,8 +127,9 @@ class PlannerConfig:
                        effort_limit=self.effort_limit, parameters=self.parameters, nu=self.nu)
         why = None if start is not None else rest_violation(self.model, x0, self.parameters)
         if why:
-            res.warnings.append(f"the start ({_joint_text(self.model, self.joint_names, self.start_positions)}) "
-                                f"is not a rest state: {why}; the plan starts from it as given")
+            res = replace(res, warnings=res.warnings + (
+                f"the start ({_joint_text(self.model, self.joint_names, self.start_positions)}) "
+                f"is not a rest state: {why}; the plan starts from it as given",))
         return res
 
     def with_(self, **changes: Any) -> "PlannerConfig":

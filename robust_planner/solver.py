@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -61,9 +61,12 @@ STATUS_NOT_CONVERGED = 1
 STATUS_VALIDATION_FAILED = 2
 
 
-@dataclass
+@dataclass(frozen=True)
 class PlanResult:
-    """Outcome of :func:`plan` (the pattern of scipy's ``BVPResult``).
+    """Outcome of :func:`plan` (the pattern of scipy's ``BVPResult``): a value, never changed after it is made.
+
+    It holds data only: the compiled functions it evaluates with (:attr:`system`) come from the
+    derived-system cache of :func:`robust_planner.pmp.derive`, not from the result.
 
     Attributes
     ----------
@@ -98,15 +101,18 @@ class PlanResult:
     goal_error : float
         ``max |x(tf) - goal|`` of the input re-integrated on the nominal model.
     conditions : ConditionReport
-    continuation : list of float
+    continuation : tuple of float
         The ``nu`` values solved in turn.
-    warnings : list of str
+    warnings : tuple of str
         What the user should know of a successful plan: a start that is not a rest state, a
         robustness parameter none of whose conditions could be imposed.
-    not_imposed : list of str
+    not_imposed : tuple of str
         The robustness terms none of whose end conditions could be imposed (they add nothing).
     sol : callable or None
-        ``sol(t) -> y`` (augmented state and costates), shape (2N, len(t)).
+        ``sol(tau) -> y`` (augmented state and costates on the normalised time ``tau = t / tf``),
+        shape (2N, len(tau)): solve_bvp's cubic interpolant (data, picklable).
+    mesh : ndarray or None
+        The final collocation mesh in ``tau``.
     """
 
     success: bool
@@ -128,12 +134,16 @@ class PlanResult:
     max_rms_residual: float = math.nan
     goal_error: float = math.nan
     conditions: ConditionReport | None = None
-    continuation: list[float] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
-    not_imposed: list[str] = field(default_factory=list)
+    continuation: tuple[float, ...] = ()
+    warnings: tuple[str, ...] = ()
+    not_imposed: tuple[str, ...] = ()
     sol: Callable[[np.ndarray], np.ndarray] | None = None
     mesh: np.ndarray | None = None
-    system: PMPSystem | None = None
+
+    @property
+    def system(self) -> PMPSystem:
+        """The canonical system the plan solves (from the derived-system cache)."""
+        return derive(self.model, self.robust_terms, constrained=self.effort_limit is not None)
 
     @property
     def robust_parameters(self) -> tuple[str, ...]:
@@ -166,7 +176,7 @@ class PlanResult:
     def inputs(self, t: np.ndarray) -> np.ndarray:
         """Optimal inputs at ``t`` (zero outside ``[0, tf]``), shape (len(t), n_u)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        if self.system is None:
+        if self.sol is None:  # trivial plan: at rest
             return np.zeros((t.size, len(self.model.inputs)))
         u = self.system.control(self.y(t), self._p(), self._c()).T
         u[(t < 0) | (t > self.duration)] = 0.0
@@ -305,163 +315,204 @@ def plan(
                      guess, t_start)
     except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as exc:
         # the request passed its checks, yet the numbers broke down (extreme parameters): a failed plan
-        res = PlanResult(False, STATUS_NOT_CONVERGED, f"numerical failure: {type(exc).__name__}: {exc}",
-                         model, params, robust, x0, xf, float(duration), effort_limit, nu)
-        res.solve_time_s = time.perf_counter() - t_start
-        return res
+        return PlanResult(False, STATUS_NOT_CONVERGED, f"numerical failure: {type(exc).__name__}: {exc}",
+                          model, params, robust, x0, xf, float(duration), effort_limit, nu,
+                          solve_time_s=time.perf_counter() - t_start)
 
 
 def _plan(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust: tuple[str, ...],
           effort_limit: float | None, params: dict[str, float], nu: float, tol: float, goal_tol: float,
           max_nodes: int, guess: PlanResult | None, t_start: float) -> PlanResult:
-    """The solve of :func:`plan` after its checks."""
-    p = np.array([params[nm] for nm in model.param_names])
-    base: dict[str, Any] = dict(
-        model=model, parameters=params, robust_terms=robust, start=x0, goal=xf,
-        duration=float(duration), effort_limit=effort_limit, nu=nu,
-    )
-    free = derive(model, robust, constrained=False)
-    N = free.N
-    z0 = free.aug.initial(x0)
-    zf = free.aug.target(xf)
-    at_rest = np.allclose(free.F(z0, np.zeros(len(model.inputs)), p), 0.0, atol=1e-14)
-    if np.array_equal(x0, xf) and at_rest:
-        res = PlanResult(True, STATUS_SUCCESS, "start equals goal: zero-effort plan", **base,
-                         cost=0.0, peak_effort=0.0, goal_error=0.0, max_bc_residual=0.0,
-                         max_rms_residual=0.0, conditions=ConditionReport(np.ones(N, bool)))
-        res.solve_time_s = time.perf_counter() - t_start
-        return res
+    """The solve of :func:`plan` after its checks: a pipeline of named steps.
 
-    lin_goal = linearize(free, zf, p)
-    lin_start = linearize(free, z0, p)
-    z_free_end = _free_motion(free, z0, p, float(duration))
-    report = analyse_conditions(
-        [gramian(lin_goal, duration), gramian(lin_start, duration)], z_free_end, zf, free.aug.z_names
-    )
-    keep = report.keep
+    derive and analyse the end conditions (:func:`_setup`), answer a trivial request
+    (:func:`_at_rest`), guess (:func:`_initial_guess`), solve with continuation in ``nu``
+    (:func:`_continue`), validate by re-simulation (:func:`_validated`).
+    """
+    prob = _setup(model, x0, xf, duration, robust, effort_limit, params, nu, tol, goal_tol, max_nodes)
+    trivial = _at_rest(prob, t_start)
+    if trivial is not None:
+        return trivial
+    tau, y_guess = _initial_guess(prob, guess)
+    system, sol, continuation = _continue(prob, tau, y_guess)
+    return _validated(prob, system, sol, continuation, t_start)
 
-    def bc(ya: np.ndarray, yb: np.ndarray) -> np.ndarray:
-        return np.concatenate([ya[:N] - z0, yb[:N][keep] - zf[keep], yb[N:][~keep]])
 
-    bc_a = np.zeros((2 * N, 2 * N))
-    bc_b = np.zeros((2 * N, 2 * N))
-    bc_a[np.arange(N), np.arange(N)] = 1.0
-    kept = np.flatnonzero(keep)
-    bc_b[N + np.arange(kept.size), kept] = 1.0
-    bc_b[N + kept.size + np.arange(N - kept.size), N + np.flatnonzero(~keep)] = 1.0
+@dataclass(frozen=True)
+class _Problem:
+    """A checked request with its derived system and analysed end conditions: the pipeline's input."""
 
-    def bc_jac(ya: np.ndarray, yb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    model: Model
+    x0: np.ndarray
+    xf: np.ndarray
+    tf: float
+    robust: tuple[str, ...]
+    effort_limit: float | None
+    params: dict[str, float]
+    p: np.ndarray
+    nu: float
+    tol: float
+    goal_tol: float
+    max_nodes: int
+    free: PMPSystem
+    z0: np.ndarray
+    zf: np.ndarray
+    lin_goal: Any
+    report: ConditionReport
+
+    @property
+    def N(self) -> int:
+        return self.free.N
+
+    def bc(self, ya: np.ndarray, yb: np.ndarray) -> np.ndarray:
+        """``z(0) = z0``; ``z_K(tf) = zf_K`` for the kept conditions, ``lambda_i(tf) = 0`` for the others."""
+        N, keep = self.N, self.report.keep
+        return np.concatenate([ya[:N] - self.z0, yb[:N][keep] - self.zf[keep], yb[N:][~keep]])
+
+    def bc_jac(self, ya: np.ndarray, yb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        N, keep = self.N, self.report.keep
+        bc_a, bc_b = np.zeros((2 * N, 2 * N)), np.zeros((2 * N, 2 * N))
+        bc_a[np.arange(N), np.arange(N)] = 1.0
+        kept = np.flatnonzero(keep)
+        bc_b[N + np.arange(kept.size), kept] = 1.0
+        bc_b[N + kept.size + np.arange(N - kept.size), N + np.flatnonzero(~keep)] = 1.0
         return bc_a, bc_b
 
-    tf = float(duration)
-    if guess is not None and guess.sol is not None and guess.system is not None and guess.system.N == N:
+    def result(self, success: bool, status: int, message: str, **fields: Any) -> PlanResult:
+        return PlanResult(success, status, message, self.model, self.params, self.robust, self.x0, self.xf,
+                          self.tf, self.effort_limit, self.nu, **fields)
+
+
+def _setup(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust: tuple[str, ...],
+           effort_limit: float | None, params: dict[str, float], nu: float, tol: float, goal_tol: float,
+           max_nodes: int) -> _Problem:
+    """Derive the augmented system and decide which end conditions to impose (independent, reachable)."""
+    p = np.array([params[nm] for nm in model.param_names])
+    free = derive(model, robust, constrained=False)
+    z0, zf = free.aug.initial(x0), free.aug.target(xf)
+    lin_goal, lin_start = linearize(free, zf, p), linearize(free, z0, p)
+    report = analyse_conditions([gramian(lin_goal, duration), gramian(lin_start, duration)],
+                                _free_motion(free, z0, p, float(duration)), zf, free.aug.z_names)
+    return _Problem(model, x0, xf, float(duration), robust, effort_limit, params, p, nu, tol, goal_tol,
+                    max_nodes, free, z0, zf, lin_goal, report)
+
+
+def _at_rest(prob: _Problem, t_start: float) -> PlanResult | None:
+    """The zero-effort plan when the start is the goal and at rest; None otherwise."""
+    at_rest = np.allclose(prob.free.F(prob.z0, np.zeros(len(prob.model.inputs)), prob.p), 0.0, atol=1e-14)
+    if not (np.array_equal(prob.x0, prob.xf) and at_rest):
+        return None
+    return prob.result(True, STATUS_SUCCESS, "start equals goal: zero-effort plan", cost=0.0, peak_effort=0.0,
+                       goal_error=0.0, max_bc_residual=0.0, max_rms_residual=0.0,
+                       conditions=ConditionReport(np.ones(prob.N, bool)), solve_time_s=time.perf_counter() - t_start)
+
+
+def _initial_guess(prob: _Problem, guess: PlanResult | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(tau, y)``: a previous plan rescaled to this duration, else the linearised problem's exact solution."""
+    if guess is not None and guess.sol is not None and guess.system.N == prob.N:
         tau = guess.mesh if guess.mesh is not None else np.linspace(0.0, 1.0, 41)
-        y_guess = guess.sol(tau).copy()
-        y_guess[N:] *= (guess.duration / tf) ** 2  # costates scale like effort ~ 1/tf^2
-    else:
-        tau = np.linspace(0.0, 1.0, 41)
-        y_guess = lq_solution(lin_goal, z0, zf, keep, tf, tau.size)
+        y = guess.sol(tau).copy()
+        y[prob.N:] *= (guess.duration / prob.tf) ** 2  # costates scale like effort ~ 1/tf^2
+        return tau, y
+    tau = np.linspace(0.0, 1.0, 41)
+    return tau, lq_solution(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, tau.size)
 
-    def attempt(system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray,
-                tol_k: float = tol):  # type: ignore[no-untyped-def]
-        def fun(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
-            out = tf * system.rhs(y, p, c)
-            if not np.all(np.isfinite(out)):
-                raise FloatingPointError("the iterate left the domain (non-finite right-hand side)")
-            return out
 
-        def jac(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
-            return tf * system.jac(y, p, c)
+def _attempt(prob: _Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray,
+             tol: float) -> Any:
+    """One solve_bvp call on ``tau`` in [0, 1] with analytic Jacobians; a :class:`_Failure` when it breaks."""
+    tf, p = prob.tf, prob.p
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            try:
-                return solve_bvp(fun, bc, x_mesh, y_mesh, fun_jac=jac, bc_jac=bc_jac, tol=tol_k,
-                                 max_nodes=max_nodes, bc_tol=tol_k)
-            except (np.linalg.LinAlgError, ValueError, FloatingPointError, MemoryError) as exc:
-                return _Failure(str(exc))
+    def fun(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        out = tf * system.rhs(y, p, c)
+        if not np.all(np.isfinite(out)):
+            raise FloatingPointError("the iterate left the domain (non-finite right-hand side)")
+        return out
 
-    def staged(system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray):  # type: ignore[no-untyped-def]
-        """Loose solve, then a mesh clustered at the limit's switching times, then ``tol``."""
-        coarse_tol = max(tol, COARSE_TOL)
-        first = attempt(system, c, x_mesh, y_mesh, coarse_tol)
-        if not first.success or coarse_tol == tol:
-            return first
-        # 4th-order collocation: the node count needed grows like (1/tol)^(1/4)
-        split = int(np.ceil((coarse_tol / tol) ** 0.25))
-        x = first.x
-        mesh = np.concatenate([x[:-1, None] + np.diff(x)[:, None] * np.arange(split)[None, :] / split,
-                               [[1.0]]], axis=None)
-        if system.constrained:
-            mesh = _cluster_mesh(mesh, first.sol, system, p, c, model.effort_index)
-        fine = attempt(system, c, mesh, first.sol(mesh), tol)
-        if not fine.success:  # Newton on the prepared mesh failed: let solve_bvp refine itself
-            fine = attempt(system, c, first.x, first.y, tol)
-        return fine
+    def jac(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return tf * system.jac(y, p, c)
 
-    continuation: list[float] = []
-    if effort_limit is None:
-        system = free
-        c = np.array([1.0, nu])
-        sol = staged(system, c, tau, y_guess)
-    else:
-        system = derive(model, robust, constrained=True)
-        c = np.array([effort_limit, nu])
-        sol = staged(system, c, tau, y_guess)
-        continuation.append(nu)
-        if not sol.success:
-            # continuation: unconstrained solution, then nu from 1e-1 down to the target
-            loose = max(tol, COARSE_TOL)
-            step = attempt(free, np.array([1.0, nu]), tau, y_guess, loose)
-            ladder = [v for v in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8) if v > nu]
-            continuation = []
-            for nu_k in ladder:
-                if not step.success:
-                    break
-                x_mesh, y_mesh = step.x, step.y
-                step = attempt(system, np.array([effort_limit, nu_k]), x_mesh, y_mesh, loose)
-                continuation.append(nu_k)
-            sol = step
-            if step.success:
-                continuation.append(nu)
-                sol = staged(system, c, step.x, step.y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return solve_bvp(fun, prob.bc, x_mesh, y_mesh, fun_jac=jac, bc_jac=prob.bc_jac, tol=tol,
+                             max_nodes=prob.max_nodes, bc_tol=tol)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError, MemoryError) as exc:
+            return _Failure(str(exc))
 
-    res = PlanResult(False, STATUS_NOT_CONVERGED, "", **base, conditions=report, continuation=continuation)
-    res.system = system
+
+def _staged(prob: _Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray) -> Any:
+    """Loose solve, then a mesh clustered at the limit's switching times, then ``tol``."""
+    coarse_tol = max(prob.tol, COARSE_TOL)
+    first = _attempt(prob, system, c, x_mesh, y_mesh, coarse_tol)
+    if not first.success or coarse_tol == prob.tol:
+        return first
+    # 4th-order collocation: the node count needed grows like (1/tol)^(1/4)
+    split = int(np.ceil((coarse_tol / prob.tol) ** 0.25))
+    x = first.x
+    mesh = np.concatenate([x[:-1, None] + np.diff(x)[:, None] * np.arange(split)[None, :] / split, [[1.0]]],
+                          axis=None)
+    if system.constrained:
+        mesh = _cluster_mesh(mesh, first.sol, system, prob.p, c, prob.model.effort_index)
+    fine = _attempt(prob, system, c, mesh, first.sol(mesh), prob.tol)
+    if not fine.success:  # Newton on the prepared mesh failed: let solve_bvp refine itself
+        fine = _attempt(prob, system, c, first.x, first.y, prob.tol)
+    return fine
+
+
+def _continue(prob: _Problem, tau: np.ndarray, y_guess: np.ndarray) -> tuple[PMPSystem, Any, tuple[float, ...]]:
+    """Solve; with an effort limit, directly or else by continuation from the unconstrained solution,
+    ``nu`` from 1e-1 down to the target. Returns the system solved, solve_bvp's result, the ``nu`` ladder."""
+    if prob.effort_limit is None:
+        return prob.free, _staged(prob, prob.free, np.array([1.0, prob.nu]), tau, y_guess), ()
+    system = derive(prob.model, prob.robust, constrained=True)
+    c = np.array([prob.effort_limit, prob.nu])
+    sol = _staged(prob, system, c, tau, y_guess)
+    if sol.success:
+        return system, sol, (prob.nu,)
+    loose = max(prob.tol, COARSE_TOL)
+    step = _attempt(prob, prob.free, np.array([1.0, prob.nu]), tau, y_guess, loose)
+    ladder: list[float] = []
+    for nu_k in (v for v in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8) if v > prob.nu):
+        if not step.success:
+            break
+        step = _attempt(prob, system, np.array([prob.effort_limit, nu_k]), step.x, step.y, loose)
+        ladder.append(nu_k)
+    if not step.success:
+        return system, step, tuple(ladder)
+    return system, _staged(prob, system, c, step.x, step.y), tuple(ladder) + (prob.nu,)
+
+
+def _validated(prob: _Problem, system: PMPSystem, sol: Any, continuation: tuple[float, ...],
+               t_start: float) -> PlanResult:
+    """The result: its end conditions confirmed, cost and peak on a fine grid, and validation by re-simulation."""
     if not sol.success:
-        res.message = (
-            f"boundary value problem did not converge ({sol.message.rstrip('.')})"
-            + _hint(effort_limit)
-        )
-        res.solve_time_s = time.perf_counter() - t_start
-        return res
-    res.sol = sol.sol
-    res.conditions = report = confirm_conditions(report, sol.y[:N, -1], zf, z_scale=_block_scale(free, sol.y[:N]))
-    res.not_imposed = _not_imposed(free, report.keep)
-    res.warnings += [f"robustness to {label} was not added: none of its end conditions could be imposed "
-                     "(each is implied by the others or out of reach of the input)" for label in res.not_imposed]
-    res.mesh = sol.x
-    res.mesh_size = int(sol.x.size)
-    res.max_bc_residual = float(np.max(np.abs(bc(sol.y[:, 0], sol.y[:, -1]))))
-    res.max_rms_residual = float(np.max(sol.rms_residuals))
-    tt = np.linspace(0.0, tf, 20001)
-    u = res.inputs(tt)
-    res.cost = float(_simpson(0.5 * np.sum(u**2, axis=1), tt))
-    res.peak_effort = float(np.max(np.abs(u[:, model.effort_index])))
-    res.goal_error = validate(res)
-    if res.goal_error <= goal_tol:
-        res.success, res.status = True, STATUS_SUCCESS
-        res.message = "converged and validated on the nominal model"
-        if report.dropped:
-            res.message += "; " + report.summary()
+        return prob.result(False, STATUS_NOT_CONVERGED, f"boundary value problem did not converge "
+                           f"({sol.message.rstrip('.')})" + _hint(prob.effort_limit), conditions=prob.report,
+                           continuation=continuation, solve_time_s=time.perf_counter() - t_start)
+    N = prob.N
+    report = confirm_conditions(prob.report, sol.y[:N, -1], prob.zf, z_scale=_block_scale(prob.free, sol.y[:N]))
+    not_imposed = tuple(_not_imposed(prob.free, report.keep))
+    provisional = prob.result(False, STATUS_VALIDATION_FAILED, "", conditions=report, continuation=continuation,
+                              sol=sol.sol, mesh=sol.x)
+    tt = np.linspace(0.0, prob.tf, 20001)
+    u = provisional.inputs(tt)
+    goal_error = validate(provisional)
+    ok = goal_error <= prob.goal_tol
+    if ok:
+        message = "converged and validated on the nominal model" + (f"; {report.summary()}" if report.dropped else "")
     else:
-        res.status = STATUS_VALIDATION_FAILED
-        res.message = (
-            f"the plan misses the goal on the nominal model by {res.goal_error:.3g} "
-            f"(tolerance {goal_tol:g})" + _hint(effort_limit)
-        )
-    res.solve_time_s = time.perf_counter() - t_start
-    return res
+        message = (f"the plan misses the goal on the nominal model by {goal_error:.3g} (tolerance {prob.goal_tol:g})"
+                   + _hint(prob.effort_limit))
+    return replace(
+        provisional, success=ok, status=STATUS_SUCCESS if ok else STATUS_VALIDATION_FAILED, message=message,
+        not_imposed=not_imposed, warnings=tuple(f"robustness to {label} was not added: none of its end conditions "
+                                                "could be imposed (each is implied by the others or out of reach of "
+                                                "the input)" for label in not_imposed),
+        mesh_size=int(sol.x.size), max_bc_residual=float(np.max(np.abs(prob.bc(sol.y[:, 0], sol.y[:, -1])))),
+        max_rms_residual=float(np.max(sol.rms_residuals)), cost=float(_simpson(0.5 * np.sum(u**2, axis=1), tt)),
+        peak_effort=float(np.max(np.abs(u[:, prob.model.effort_index]))), goal_error=goal_error,
+        solve_time_s=time.perf_counter() - t_start)
 
 
 def _block_scale(system: PMPSystem, z: np.ndarray) -> np.ndarray:
@@ -574,7 +625,7 @@ def validate(res: PlanResult) -> float:
     """
     nominal = derive(res.model, (), constrained=False)
     p, c = res._p(), res._c()
-    assert res.sol is not None and res.system is not None
+    assert res.sol is not None
     sol, control, tf = res.sol, res.system.control, res.duration
 
     def u_of_t(t: float) -> np.ndarray:
