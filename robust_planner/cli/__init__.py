@@ -1,0 +1,92 @@
+"""``robust-planner``: machine-readable command line.
+
+Subcommands::
+
+    robust-planner plan CONFIG.yaml [--set NAME=VALUE ...] [--start Q[,Q...]]
+        [--goal Q[,Q...]] [--robust NAME[,NAME...]] [--effort-limit X|none]
+        [--duration T|auto] --out PLAN.json [--csv PROFILE.csv --sample-period 0.004]
+        [--plot PLAN.png]
+    robust-planner evaluate PLAN.json --param NAME --range LO:HI:N
+        [--mode torque|position] [--settle S] --out EVAL.json [--plot EVAL.png]
+    robust-planner compare CONFIG.yaml --param NAME --range LO:HI:N
+        [--mode torque|position|both] [--robust NAME[,NAME...]] [--duration T]
+        [--effort-limit X] [--set NAME=VALUE ...] [--settle S] --out DIR
+    robust-planner report BAG [--out DIR] [--settle S]
+    robust-planner replay BAG [--rate R] [--start-offset S] [--loop] [--topics T,...]
+        [--remap FROM:=TO ...] [--clock [HZ]] [--delay S]
+    robust-planner bag info|recover BAG
+
+Exit codes: 0 success, 1 the plan failed (infeasible or not validated),
+2 invalid input (one-line error on stderr, nothing written).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from .._text import MAX_MESSAGE
+from ..errors import PlannerError
+from . import bag, call, compare, demo, evaluate, plan, replay, report
+from .common import Parser
+
+__all__ = ["main"]
+
+#: subcommand -> its module (each has ``add_parser(sub)`` and ``run(args) -> exit code``)
+COMMANDS = {"plan": plan, "evaluate": evaluate, "compare": compare, "report": report, "replay": replay,
+            "bag": bag, "demo": demo, "call": call}
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    ap = Parser(prog="robust-planner", description="Robust minimum-effort motion planning.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for module in COMMANDS.values():
+        module.add_parser(sub)
+    return ap
+
+
+#: options whose value may start with "-" (a negative number, range or list): "--range -1:1:3"
+_SIGNED_VALUES = {"--range", "--spec-range", "--start", "--goal", "--set", "--effort-limit", "--duration",
+                  "--start-offset", "--rate"}
+
+
+def _one_line(text: str) -> str:
+    """An error as one line of at most MAX_MESSAGE characters."""
+    text = " ".join(text.split())
+    return text if len(text) <= MAX_MESSAGE else text[: MAX_MESSAGE - 3] + "..."
+
+
+def _join_signed_values(argv: Sequence[str]) -> list[str]:
+    """``--range -1:1:3`` -> ``--range=-1:1:3``, which argparse would otherwise read as an unknown option."""
+    out: list[str] = []
+    it = iter(argv)
+    for a in it:
+        if a in _SIGNED_VALUES:
+            nxt = next(it, None)
+            if nxt is None:
+                out.append(a)
+            elif nxt.startswith("-") and not nxt.startswith("--"):
+                out.append(f"{a}={nxt}")
+            else:
+                out += [a, nxt]
+        else:
+            out.append(a)
+    return out
+
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _build_parser().parse_args(_join_signed_values(sys.argv[1:] if argv is None else argv))
+    try:
+        return int(COMMANDS[args.command].run(args))
+    except PlannerError as exc:
+        print(f"robust-planner: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except (OSError, UnicodeError) as exc:  # the filesystem said no: the user's path, one line
+        where = getattr(exc, "filename", None)
+        reason = getattr(exc, "strerror", None) or str(exc)
+        print(f"robust-planner: error: {_one_line(f'{where}: {reason}' if where else reason)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("robust-planner: interrupted", file=sys.stderr)
+        return 130

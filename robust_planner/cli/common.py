@@ -1,0 +1,66 @@
+"""Pieces shared by the subcommands: the one-line parser, number parsing, shared checks and caps."""
+from __future__ import annotations
+
+import argparse
+import math
+
+from ..errors import PlanInputError
+
+__all__ = ["MAX_SETTLE", "MAX_SPEC_GRID", "Parser", "floats", "overrides", "check_settle", "check_values",
+           "optional_number"]
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        self.exit(2, f"robust-planner: error: {message}\n")
+
+
+def floats(text: str, what: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise PlanInputError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise PlanInputError(f"{what} must be finite, got {text!r}")
+    return vals
+
+
+def overrides(cfg, items: list[str]) -> dict:  # type: ignore[no-untyped-def]
+    """``--set NAME=VALUE`` items applied to the config's model parameters."""
+    overrides = dict(cfg.parameters)
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
+        cfg.model.param(name.strip())
+        overrides[name.strip()] = floats(value, f"--set {name}")[0]
+    return overrides
+
+
+MAX_SETTLE = 1e4
+"""(s) Longest settle window."""
+MAX_SPEC_GRID = 1000
+"""Most plants in a spec-mode grid."""
+
+
+def check_settle(settle: float) -> None:
+    if not (math.isfinite(settle) and 0 < settle <= MAX_SETTLE):
+        raise PlanInputError(f"--settle must be in (0, {MAX_SETTLE:g}] s (MAX_SETTLE), got {settle!r}")
+
+
+def check_values(model, name: str, values, flag: str) -> None:  # type: ignore[no-untyped-def]
+    """Every value of a swept parameter lies in the domain the model declares for it."""
+    for v in values:
+        model.check_parameter(name, float(v), f"{flag} value of {name}")
+
+
+def optional_number(text: str | None, default: float | None, what: str) -> float | None:
+    """A positive number, 'none' (None) or, when not given, ``default``."""
+    if text is None:
+        return default
+    if text.strip().lower() == "none":
+        return None
+    val = floats(text, what)[0]
+    if val <= 0:
+        raise PlanInputError(f"{what} must be > 0 or 'none', got {text!r}")
+    return val

@@ -1,0 +1,93 @@
+"""``robust-planner compare``: robust plans against the nominal plan and input shapers."""
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..config import load_config
+from ..errors import PlanInputError
+from .common import check_settle, check_values, optional_number, overrides
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> None:
+    """The ``compare`` subcommand's arguments."""
+    cp = sub.add_parser("compare", help="robust plan against the nominal plan and ZV / ZVD / EI shapers")
+    cp.add_argument("config")
+    cp.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
+    cp.add_argument("--range", required=True, metavar="LO:HI:N")
+    cp.add_argument("--mode", choices=["torque", "position", "both"], default="torque")
+    cp.add_argument("--robust", action="append", metavar="TERM[,TERM...]",
+                    help="robustness terms of a robust plan, e.g. k, k^2 or k@0.7,k@1.3; repeat for several "
+                         "robust plans (default: the config's, else --param)")
+    cp.add_argument("--duration", help="common duration in s of the equal-duration comparison "
+                                       "(default: the config's; 'none' skips it)")
+    cp.add_argument("--effort-limit", help="effort limit, and common peak of the equal-peak comparison "
+                                           "(default: the config's; 'none' skips it)")
+    cp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a model parameter (repeatable)")
+    cp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
+    cp.add_argument("--out", required=True, help="folder for compare.md, compare.json and the PNGs")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..compare import run_comparison, statements, to_markdown, effort_trace
+    from ..evaluation import parse_range
+    from ..outputs import Outputs
+    from ..plotting import plot_efforts, plot_residuals
+
+    cfg = load_config(args.config)
+    if args.set:
+        cfg = cfg.with_(model_parameters=overrides(cfg, args.set))
+    model = cfg.model
+    model.param(args.param)
+    values = parse_range(args.range)
+    check_values(model, args.param, values, "--range")
+    check_settle(args.settle)
+    robust = [tuple(n.strip() for n in r.split(",") if n.strip()) for r in args.robust] if args.robust else [
+        cfg.robust_terms or (args.param,)]
+    if any(not r for r in robust):
+        raise PlanInputError("--robust needs at least one term, e.g. --robust k")
+    duration = optional_number(args.duration, cfg.duration, "--duration")
+    limit = optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit")
+    modes = ("torque", "position") if args.mode == "both" else (args.mode,)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise PlanInputError(f"--out {out} exists and is not a folder")
+    Outputs.precheck(out / "compare.json", folder=out)
+    comps = run_comparison(model, cfg.start_state, cfg.goal_state, cfg.parameters, args.param, values, modes,
+                           robust, duration, limit, args.settle)
+    findings = statements(comps)
+    files = Outputs(out)
+    title = (f"{model.name}: robust {' / '.join(','.join(r) for r in robust)} against nominal and ZV / ZVD / EI "
+             f"over {args.param}")
+    files.json(out / "compare.json", {"config": args.config, "model": model.name, "param": args.param,
+                                      "robust_parameters": [list(r) for r in robust], "settle_s": args.settle,
+                                      "values": values.tolist(), "findings": findings,
+                                      "comparisons": [c.to_dict() for c in comps]})
+    files.text(out / "compare.md", to_markdown(comps, findings, title))
+    unit = model.input_units[model.effort_index]
+    for c in comps:
+        slug = f"{c.basis.replace(' ', '-')}_{c.mode}"
+        ok = [m for m in c.metrics if m.duration == m.duration]
+        label = {m.name: f"{m.name}, {m.duration:.3f} s" for m in ok}
+        files.add(out / f"residual_{slug}.png", lambda tmp, c=c, ok=ok, label=label: plot_residuals(
+            args.param, values, {label[m.name]: m.residual_energy for m in ok},
+            {label[m.name]: m.peak_to_peak for m in ok}, tmp, f"{model.name}, {c.mode} mode, {c.basis}",
+            (c.lo, c.hi)))
+        traces = {label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile}
+        files.add(out / f"effort_{slug}.png", lambda tmp, c=c, traces=traces: plot_efforts(
+            traces, tmp, f"{model.effort_input} [{unit}]",
+            f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant"))
+    files.commit()
+    for c in comps:
+        best = min((m for m in c.metrics if m.duration == m.duration), key=lambda m: m.worst_energy)
+        print(f"{c.mode} mode, {c.basis}: lowest worst-case residual energy {best.worst_energy:.3g} "
+              f"({best.name}, {best.duration:.3f} s)")
+    for f in findings:
+        print(f"  {f}")
+    print(f"wrote {out}/compare.md, compare.json and {2 * len(comps)} PNGs")
+    return 0

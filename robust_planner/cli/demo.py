@@ -1,0 +1,35 @@
+"""``robust-planner demo``: the ROS demo session."""
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..errors import PlanInputError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> None:
+    """The ``demo`` subcommand's arguments."""
+    dm = sub.add_parser("demo", help="ROS demo: planner + k = 1.3 plant, nominal then robust move")
+    dm.add_argument("--mode", choices=["torque", "position"], default="torque")
+    dm.add_argument("--true-k", type=float, default=1.3)
+    dm.add_argument("--settle", type=float, default=10.0)
+    dm.add_argument("--real-time", action="store_true", help="run the plant in real time (default: sim time)")
+    dm.add_argument("--bag", help="record the session into this bag folder "
+                                  "(default: out/demo_<date>_<time>; 'none' records nothing)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..ros.launcher import demo
+
+    import time
+    from pathlib import Path
+
+    if args.bag and args.bag.strip().lower() == "none":
+        bag = None
+    else:
+        bag = Path(args.bag or time.strftime("out/demo_%Y%m%d_%H%M%S")).absolute()
+        if args.bag is not None and not bag.parent.is_dir():
+            raise PlanInputError(f"--bag {args.bag}: folder {bag.parent} does not exist")
+    return demo(args.mode, args.true_k, args.settle, not args.real_time, bag=bag)

@@ -1,0 +1,61 @@
+"""``robust-planner evaluate``: residual vibration of a plan file over a plant parameter range."""
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from .common import check_settle, check_values
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> None:
+    """The ``evaluate`` subcommand's arguments."""
+    e = sub.add_parser("evaluate", help="residual vibration of a plan over a parameter range")
+    e.add_argument("plan")
+    e.add_argument("--param", required=True)
+    e.add_argument("--range", required=True, metavar="LO:HI:N")
+    e.add_argument("--mode", choices=["torque", "position"], default="torque")
+    e.add_argument("--model", metavar="FILE", help="the model file the plan was made with (a plan file never "
+                                                  "loads code by itself; built-in models need no --model)")
+    e.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
+    e.add_argument("--out", required=True, help="EVAL.json to write")
+    e.add_argument("--plot", help="PNG of residual energy against the parameter")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..evaluation import parse_range, sweep
+    from ..outputs import Outputs
+    from ..planio import read_plan
+    from ..plotting import plot_sweep
+
+    Outputs.precheck(args.out, args.plot)
+    prof = read_plan(args.plan, args.model)
+    prof.model.param(args.param)
+    values = parse_range(args.range)
+    check_settle(args.settle)
+    check_values(prof.model, args.param, values, "--range")
+    results = sweep(prof, (args.param, values), args.mode, args.settle)
+    out = {
+        "plan": args.plan,
+        "model": prof.model.name,
+        "param": args.param,
+        "mode": args.mode,
+        "settle_s": args.settle,
+        "values": values.tolist(),
+        "results": [
+            {"value": float(v), "residual_energy": r.residual_energy, "peak": r.peak,
+             "peak_to_peak": r.peak_to_peak, "end_error": r.end_error}
+            for v, r in zip(values, results)
+        ],
+    }
+    files = Outputs()
+    files.json(args.out, out)
+    if args.plot:
+        files.add(args.plot, lambda tmp: plot_sweep(args.param, values,
+                                                    {"plan": [r.residual_energy for r in results]}, tmp))
+    files.commit()
+    worst = max(results, key=lambda r: r.residual_energy)
+    print(f"{len(results)} plants, {args.mode} mode: worst residual energy {worst.residual_energy:.4g} "
+          f"at {args.param}={worst.parameters[args.param]:g}; wrote {args.out}")
+    return 0
