@@ -8,6 +8,7 @@ import sympy as sp
 
 from conftest import FJ_GOAL, FJ_START
 from robust_planner import compare as C
+from robust_planner.compare import commands as CC, findings as CF
 from robust_planner.cli import main
 from robust_planner.errors import PlanInputError, PlannerError
 from robust_planner.evaluation import residual, simulate
@@ -108,11 +109,11 @@ def test_zvd_is_insensitive_to_second_order():
 def test_equal_peak_zvd_duration_matches_closed_form(fj):
     """Base pulses do not overlap, so the peak is A_1 (J1+J2) 6 d / T0^2: T0 = sqrt(0.5 * 1.2 / 2.5)."""
     A, ts = C.shaper("ZVD", math.sqrt(2.0))
-    prof = C._stretch(lambda T0: C.shaped_profile(C.rigid_profile(fj, START, GOAL, P, T0), A, ts),
+    prof = CC._stretch(lambda T0: C.shaped_profile(C.rigid_profile(fj, START, GOAL, P, T0), A, ts),
                       "torque", 2.5, 0.01)
     expected = 2 * math.pi / math.sqrt(2.0) + math.sqrt(0.5 * 1.2 / 2.5)
     assert prof.duration == pytest.approx(expected, abs=1.5e-3)
-    peak, _ = C._peak(prof, "torque")
+    peak, _ = CC._peak(prof, "torque")
     assert 2.5 * (1 - 2 * 1e-3 / 0.49) < peak <= 2.5 * (1 + 1e-9)  # T0 to 1 ms
 
 
@@ -145,7 +146,7 @@ def test_retarget_rejects_other_states(fj, ms):
     ([9, 9, 9, 1, 1], None),                                # centre not below the threshold
 ])
 def test_insensitivity_range(level, expected):
-    got = C._insensitive(np.arange(5.0), np.array(level, dtype=float), 5.0, 2.0)
+    got = CF._insensitive(np.arange(5.0), np.array(level, dtype=float), 5.0, 2.0)
     assert got == (pytest.approx(expected) if expected else None)
 
 
