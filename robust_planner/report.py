@@ -96,11 +96,9 @@ def _param_value(v: dict[str, Any]) -> Any:
     return {1: v["bool_value"], 2: v["integer_value"], 3: v["double_value"], 4: v["string_value"]}.get(v["type"])
 
 
-def find_moves(bag: str | Path) -> list[RecordedMove]:
-    """Every move in ``bag`` with its plan, measurements and plant data (see the module doc)."""
-    reader = BagReader(bag)
-    reader.check()  # a corrupt chunk is named, not read as altered data
-    by_type = {}
+def _topics(reader: BagReader) -> tuple[list[str], list[str], list[str], list[str]]:
+    """``(trajectories, planned states, joint states, all wanted)`` topics of the bag; BagError without moves."""
+    by_type: dict[str, list[str]] = {}
     for name, info in reader.topics.items():
         by_type.setdefault(info.type, []).append(name)
     trajs = [t for t in by_type.get("trajectory_msgs/msg/JointTrajectory", []) if t.endswith("joint_trajectory")]
@@ -113,6 +111,62 @@ def find_moves(bag: str | Path) -> list[RecordedMove]:
         raise BagError(f"{reader.path}: no /joint_states in the bag: nothing measured")
     wanted = trajs[:1] + planned[:1] + states[:1] + [t for t in ("/diagnostics", "/parameter_events")
                                                      if t in reader.topics]
+    return trajs, planned, states, wanted
+
+
+def _recorded_move(d: dict[str, Any], log_time: int, index: int, planner: dict[str, Any], plant: dict[str, Any],
+                   described: dict[str, dict[str, str]]) -> RecordedMove:
+    """A recorded JointTrajectory (decoded ``d``) as a move, labelled by its plan's description."""
+    pts = d["points"]
+    t = np.array([_dur(p["time_from_start"]) for p in pts])
+    pos = np.array([p["positions"] for p in pts], dtype=float)
+    eff = np.array([p["effort"][0] if p["effort"] else np.nan for p in pts], dtype=float)
+    fid = str(d["header"]["frame_id"])
+    pid = fid[len(PLAN_ID_PREFIX):] if fid.startswith(PLAN_ID_PREFIX) else ""
+    desc = described.get(pid)
+    if desc is not None:  # the plan says what it is: right even when the recorder started late
+        rob, model = desc.get("robust_parameters", ""), desc.get("model", "flexible_joint")
+    elif pid:
+        rob, model = None, str(planner.get("model", "flexible_joint"))
+    else:  # bags of older versions: the planner's parameters at the time
+        rob, model = str(planner.get("robust_parameters", "") or ""), str(planner.get("model", "flexible_joint"))
+    label = "unknown plan" if rob is None else (f"robust {rob}" if rob else "nominal")
+    mv = RecordedMove(index, label, log_time, list(d["joint_names"]), t, pos,
+                      eff if np.isfinite(eff).all() else np.zeros(0), model, pid)
+    mv.params = {k.split(".", 1)[1]: float(v) for k, v in plant.items() if k.startswith("model_parameters.")}
+    return mv
+
+
+def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[tuple]) -> None:  # type: ignore[type-arg]
+    """Give each move its plant report (by plan id) and the joint states measured until the next move."""
+    log_times = np.array([j[0] for j in js])
+    by_id = {r[KEY_PLAN_ID]: r for r in reports if r.get(KEY_PLAN_ID)}
+    for i, mv in enumerate(moves):
+        # pair by plan id; only bags without ids fall back to the order of arrival
+        report = by_id.get(mv.plan_id) if mv.plan_id else (reports[i] if i < len(reports) and not by_id else None)
+        if report is not None:
+            mv.plant_report = report
+            mv.params.update({k.split(".", 1)[1]: float(v) for k, v in report.items()
+                              if k.startswith("model_parameters.")})
+        end = moves[i + 1].log_time if i + 1 < len(moves) else None
+        sel = (log_times >= mv.log_time) & ((log_times < end) if end is not None else True)
+        rows = [js[k] for k in np.flatnonzero(sel)]
+        if not rows:
+            continue
+        names = rows[0][2]
+        mv.measured = {"t": np.array([r[1] for r in rows]), "names": names,
+                       "positions": np.array([r[3] for r in rows], dtype=float),
+                       "velocities": np.array([r[4] for r in rows], dtype=float),
+                       "effort": np.array([r[5] if r[5] else [0.0] * len(names) for r in rows], dtype=float)}
+        started = mv.plant_report.get(KEY_STARTED_AT)
+        mv.start = float(started) if started else float(mv.measured["t"][0])
+
+
+def find_moves(bag: str | Path) -> list[RecordedMove]:
+    """Every move in ``bag`` with its plan, measurements and plant data (see the module doc)."""
+    reader = BagReader(bag)
+    reader.check()  # a corrupt chunk is named, not read as altered data
+    trajs, planned, states, wanted = _topics(reader)
     planner: dict[str, Any] = {}
     plant: dict[str, Any] = {}
     moves: list[RecordedMove] = []
@@ -136,25 +190,7 @@ def find_moves(bag: str | Path) -> list[RecordedMove]:
                 elif st["name"] == PLAN_STATUS and values.get(KEY_PLAN_ID):
                     described[values[KEY_PLAN_ID]] = values
         elif m.topic in trajs:
-            pts = d["points"]
-            t = np.array([_dur(p["time_from_start"]) for p in pts])
-            pos = np.array([p["positions"] for p in pts], dtype=float)
-            eff = np.array([p["effort"][0] if p["effort"] else np.nan for p in pts], dtype=float)
-            fid = str(d["header"]["frame_id"])
-            pid = fid[len(PLAN_ID_PREFIX):] if fid.startswith(PLAN_ID_PREFIX) else ""
-            desc = described.get(pid)
-            if desc is not None:  # the plan says what it is: right even when the recorder started late
-                rob, model = desc.get("robust_parameters", ""), desc.get("model", "flexible_joint")
-            elif pid:
-                rob, model = None, str(planner.get("model", "flexible_joint"))
-            else:  # bags of older versions: the planner's parameters at the time
-                rob, model = str(planner.get("robust_parameters", "") or ""), str(planner.get("model", "flexible_joint"))
-            label = "unknown plan" if rob is None else (f"robust {rob}" if rob else "nominal")
-            moves.append(RecordedMove(len(moves) + 1, label, m.log_time,
-                              list(d["joint_names"]), t, pos, eff if np.isfinite(eff).all() else np.zeros(0),
-                              model, pid))
-            params = {k.split(".", 1)[1]: float(v) for k, v in plant.items() if k.startswith("model_parameters.")}
-            moves[-1].params = params
+            moves.append(_recorded_move(d, m.log_time, len(moves) + 1, planner, plant, described))
             if pending is not None and abs(m.log_time - pending[0]) < 1e9:  # published together
                 moves[-1].planned, pending = pending[1], None
         elif m.topic in planned:
@@ -166,27 +202,7 @@ def find_moves(bag: str | Path) -> list[RecordedMove]:
                 moves[-1].planned, pending = pending[1], None
         elif m.topic in states:
             js.append((m.log_time, _stamp(d["header"]), d["name"], d["position"], d["velocity"], d["effort"]))
-    log_times = np.array([j[0] for j in js])
-    by_id = {r[KEY_PLAN_ID]: r for r in reports if r.get(KEY_PLAN_ID)}
-    for i, mv in enumerate(moves):
-        # pair by plan id; only bags without ids fall back to the order of arrival
-        report = by_id.get(mv.plan_id) if mv.plan_id else (reports[i] if i < len(reports) and not by_id else None)
-        if report is not None:
-            mv.plant_report = report
-            mv.params.update({k.split(".", 1)[1]: float(v) for k, v in report.items()
-                              if k.startswith("model_parameters.")})
-        end = moves[i + 1].log_time if i + 1 < len(moves) else None
-        sel = (log_times >= mv.log_time) & ((log_times < end) if end is not None else True)
-        rows = [js[k] for k in np.flatnonzero(sel)]
-        if not rows:
-            continue
-        names = rows[0][2]
-        mv.measured = {"t": np.array([r[1] for r in rows]), "names": names,
-                       "positions": np.array([r[3] for r in rows], dtype=float),
-                       "velocities": np.array([r[4] for r in rows], dtype=float),
-                       "effort": np.array([r[5] if r[5] else [0.0] * len(names) for r in rows], dtype=float)}
-        started = mv.plant_report.get(KEY_STARTED_AT)
-        mv.start = float(started) if started else float(mv.measured["t"][0])
+    _attach(moves, reports, js)
     return moves
 
 

@@ -15,7 +15,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 from ..resources import config_file
 
@@ -108,39 +108,34 @@ def _plan_when_measured(client, timeout: float) -> tuple[bool, str]:  # type: ig
         time.sleep(0.1)
 
 
-def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
-         log_dir: Path | None = None, domain_id: int | None = None, bag: Path | None = None) -> int:
-    """Run the demo; ``bag`` is the recording's folder (None: no recorder)."""
-    env_domain = os.environ.get("ROS_DOMAIN_ID", "").strip()
+DEMO_MOVES = [("nominal", True, {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
+              ("robust k", True, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.0]}),
+              ("robust k*", False, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
+"""The demo's moves: (label, from rest after a reset, planner parameters). Every plan starts from the measured
+state; the first two start at rest, for a fair nominal-against-robust comparison; the third starts where the
+second ended, still vibrating, with no reset, and goes back up to 0.1 rad."""
+
+
+def _pick_domain(domain_id: int | None) -> int | None:
+    """The demo's ROS domain: the argument, else ROS_DOMAIN_ID (checked), else a random private one."""
     if domain_id is not None:
-        domain = domain_id
-    elif env_domain:
+        return domain_id
+    env_domain = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if env_domain:
         if not env_domain.isdigit() or not 0 <= int(env_domain) <= 232:
             print(f"robust-planner: error: ROS_DOMAIN_ID must be a number in 0..232, got {env_domain!r}",
                   file=sys.stderr)
-            return 2
-        domain = int(env_domain)  # the user's choice, still localhost-only
-    else:
-        domain = random.randint(120, 200)
-        print(f"ROS_DOMAIN_ID is not set: using a private domain, {domain}")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
-    log_dir.mkdir(parents=True, exist_ok=True)
-    sim = "true" if sim_time else "false"
-    recorder = []
-    if bag is not None:
-        from ..bag.writer import BagWriter  # noqa: F401 - fail early on a bad path, before any node starts
+            return None
+        return int(env_domain)  # the user's choice, still localhost-only
+    domain = random.randint(120, 200)
+    print(f"ROS_DOMAIN_ID is not set: using a private domain, {domain}")
+    return domain
 
-        if bag.exists():
-            print(f"robust-planner: error: {bag} already exists; refusing to overwrite it", file=sys.stderr)
-            return 2
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        # on simulated time the bag's log times are /clock times, as with `ros2 bag record --use-sim-time`
-        recorder = [start_node("recorder_node", ["-p", f"output:={bag}", "-p", f"use_sim_time:={sim}"], domain,
-                               log_dir / "recorder_node.log")]
-        time.sleep(1.0)  # subscribed to /parameter_events before the other nodes declare theirs
-    procs = [
+
+def _demo_nodes(mode: str, true_k: float, settle: float, sim: str, recording: bool, domain: int,
+                log_dir: Path) -> list[subprocess.Popen]:
+    """The planner and the plant of the demo."""
+    return [
         # effort only for the torque-mode plant (an effort-interface controller); a position-interface
         # controller rejects trajectories that carry effort. Plans start from the measured state, for a
         # start 1 s after the measurement (predicted forward, stamped).
@@ -152,50 +147,35 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
                                   "-p", f"settle_time:={settle}", "-p", "start_positions:=[0.1]",
                                   "-p", f"use_sim_time:={sim}",
                                   # a recorder on sim time logs receive times: keep the plant within its pace
-                                  "-p", f"max_real_time_factor:={3.0 if recorder else 0.0}"],
+                                  "-p", f"max_real_time_factor:={3.0 if recording else 0.0}"],
                    domain, log_dir / "plant_node.log"),
     ]
-    from .client import PlannerClient
+
+
+def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, str]]]:
+    """Each of :data:`DEMO_MOVES`: reset (when from rest), set, plan, wait for the plant's report."""
     from std_srvs.srv import Trigger
 
-    client = PlannerClient()
+    reset = client.node.create_client(Trigger, "/plant_node/reset")
+    at_rest = _RestWatch(client.node, 0.1)
     rows = []
-    try:
-        if recorder:
-            _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
-                                             "/planner_node/planned_states", "/parameter_events"])
-        reset = client.node.create_client(Trigger, "/plant_node/reset")
-        # Every plan starts from the measured state. The first two start at rest (after a reset), for a fair
-        # nominal-against-robust comparison; the third starts where the second ended, still vibrating, with
-        # no reset, and goes back up to 0.1 rad.
-        moves = [("nominal", True, {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
-                 ("robust k", True, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.0]}),
-                 ("robust k*", False, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
-        print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
-              f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
-        at_rest = _RestWatch(client.node, 0.1)
-        for i, (label, from_rest, params) in enumerate(moves, start=1):
-            if from_rest:
-                at_rest.arm()
-                client._call(reset, Trigger.Request(), 30.0)  # at rest at 0.1 rad
-                at_rest.wait(30.0)  # the planner plans from a measurement taken after the reset
-            ok, reason = client.set_parameters(params, timeout=30.0)
-            if not ok:
-                raise RuntimeError(f"parameters rejected: {reason}")
-            ok, message = _plan_when_measured(client, 30.0)
-            if not ok:
-                raise RuntimeError(f"{label} plan failed: {message}")
-            print(f"  {label}: {message}")
-            rep = client.wait_report(i, timeout=120.0 if sim_time else 60.0 + settle)
-            rows.append((label, rep))
-    except (RuntimeError, TimeoutError) as exc:
-        print(f"robust-planner: demo failed: {exc} (see {log_dir})", file=sys.stderr)
-        return 1
-    finally:
-        client.close()
-        codes = stop_all(procs)
-        time.sleep(0.5)  # the last /joint_states and /diagnostics reach the recorder
-        codes += stop_all(recorder)
+    for i, (label, from_rest, params) in enumerate(DEMO_MOVES, start=1):
+        if from_rest:
+            at_rest.arm()
+            client._call(reset, Trigger.Request(), 30.0)  # at rest at 0.1 rad
+            at_rest.wait(30.0)  # the planner plans from a measurement taken after the reset
+        ok, reason = client.set_parameters(params, timeout=30.0)
+        if not ok:
+            raise RuntimeError(f"parameters rejected: {reason}")
+        ok, message = _plan_when_measured(client, 30.0)
+        if not ok:
+            raise RuntimeError(f"{label} plan failed: {message}")
+        print(f"  {label}: {message}")
+        rows.append((label, client.wait_report(i, timeout=report_timeout)))
+    return rows
+
+
+def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: float, codes: list) -> None:
     head = f"{'plan':<10} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
     print()
     print(f"residual vibration on the k = {true_k} plant, {settle:g} s after the move:")
@@ -211,6 +191,49 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
               f"nodes stopped (exit codes {codes})")
     if len(rows) == 3:
         print("robust k*: planned from the measured state the previous move left (no reset), back to 0.1 rad")
+
+
+def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
+         log_dir: Path | None = None, domain_id: int | None = None, bag: Path | None = None) -> int:
+    """Run the demo; ``bag`` is the recording's folder (None: no recorder)."""
+    domain = _pick_domain(domain_id)
+    if domain is None:
+        return 2
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    sim = "true" if sim_time else "false"
+    recorder = []
+    if bag is not None:
+        if bag.exists():
+            print(f"robust-planner: error: {bag} already exists; refusing to overwrite it", file=sys.stderr)
+            return 2
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        # on simulated time the bag's log times are /clock times, as with `ros2 bag record --use-sim-time`
+        recorder = [start_node("recorder_node", ["-p", f"output:={bag}", "-p", f"use_sim_time:={sim}"], domain,
+                               log_dir / "recorder_node.log")]
+        time.sleep(1.0)  # subscribed to /parameter_events before the other nodes declare theirs
+    procs = _demo_nodes(mode, true_k, settle, sim, bool(recorder), domain, log_dir)
+    from .client import PlannerClient
+
+    client = PlannerClient()
+    try:
+        if recorder:
+            _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
+                                             "/planner_node/planned_states", "/parameter_events"])
+        print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
+              f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
+        rows = _run_moves(client, 120.0 if sim_time else 60.0 + settle)
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"robust-planner: demo failed: {exc} (see {log_dir})", file=sys.stderr)
+        return 1
+    finally:
+        client.close()
+        codes = stop_all(procs)
+        time.sleep(0.5)  # the last /joint_states and /diagnostics reach the recorder
+        codes += stop_all(recorder)
+    _print_rows(rows, true_k, settle, codes)
     if bag is not None:
         print(f"session recorded in {bag} (offline report: robust-planner report {bag} --out DIR)")
     return 0

@@ -22,6 +22,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from . import isolate_dds
 
@@ -159,9 +160,8 @@ def _sleep_until(target: float, stop: list[bool]) -> None:
         time.sleep(left - 0.002 if left > 0.003 else 0)
 
 
-def replay(bag: str | Path, opts: ReplayOptions) -> int:
-    """Replay ``bag``; returns the number of messages published. Blocks until done (or SIGINT/SIGTERM)."""
-    reader = BagReader(bag)
+def _checked_topics(reader: BagReader, opts: ReplayOptions) -> list[str]:
+    """The recorded topics to replay, every option checked against the bag (BagError before any ROS work)."""
     topics = reader.check_topics(opts.topics) or sorted(reader.topics)
     for src in opts.remap:
         reader.check_topics([src])
@@ -181,6 +181,42 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
             raise BagError(f"--wait-for {t}: not a topic this replay publishes (it publishes: "
                            f"{', '.join(sorted(published_as))})")
     reader.check()  # a corrupt chunk is refused before anything is published
+    return topics
+
+
+def _publish_timed(reader: BagReader, topics: list[str], pubs: dict[str, Any], clock_pub: Any,
+                   opts: ReplayOptions, stop: list[bool]) -> int:
+    """Publish at ``start + (log_time - first) / rate`` (absolute targets), with /clock between; the count."""
+    published = 0
+    first = reader.start_time + int(opts.start_offset * 1e9)
+    while not stop[0]:
+        wall0 = time.monotonic()
+        next_clock = wall0
+        for msg in reader.messages(topics):
+            if msg.log_time < first:
+                continue
+            target = wall0 + (msg.log_time - first) / 1e9 / opts.rate
+            while clock_pub is not None and next_clock < target and not stop[0]:
+                _sleep_until(next_clock, stop)
+                bag_ns = first + int((next_clock - wall0) * opts.rate * 1e9)
+                c = Clock()
+                c.clock.sec, c.clock.nanosec = divmod(bag_ns, 10**9)
+                clock_pub.publish(c)
+                next_clock += 1.0 / opts.clock_hz
+            _sleep_until(target, stop)
+            if stop[0]:
+                break
+            pubs[msg.topic].publish(msg.data)
+            published += 1
+        if not opts.loop:
+            break
+    return published
+
+
+def replay(bag: str | Path, opts: ReplayOptions) -> int:
+    """Replay ``bag``; returns the number of messages published. Blocks until done (or SIGINT/SIGTERM)."""
+    reader = BagReader(bag)
+    topics = _checked_topics(reader, opts)
     delay = opts.delay if opts.delay is not None else (0.0 if opts.wait_for else 1.0)
     rclpy.init(args=[])
     stop = [False]
@@ -212,28 +248,7 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
         gc.collect()
         gc.freeze()
         gc.disable()
-        first = reader.start_time + int(opts.start_offset * 1e9)
-        while not stop[0]:
-            wall0 = time.monotonic()
-            next_clock = wall0
-            for msg in reader.messages(topics):
-                if msg.log_time < first:
-                    continue
-                target = wall0 + (msg.log_time - first) / 1e9 / opts.rate
-                while clock_pub is not None and next_clock < target and not stop[0]:
-                    _sleep_until(next_clock, stop)
-                    bag_ns = first + int((next_clock - wall0) * opts.rate * 1e9)
-                    c = Clock()
-                    c.clock.sec, c.clock.nanosec = divmod(bag_ns, 10**9)
-                    clock_pub.publish(c)
-                    next_clock += 1.0 / opts.clock_hz
-                _sleep_until(target, stop)
-                if stop[0]:
-                    break
-                pubs[msg.topic].publish(msg.data)
-                published += 1
-            if not opts.loop:
-                break
+        published = _publish_timed(reader, topics, pubs, clock_pub, opts, stop)
         gc.enable()
         late = _wait_acked({opts.remap.get(t, t): p for t, p in pubs.items()},
                            opts.ack_timeout if not stop[0] else min(opts.ack_timeout, 1.0))
