@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_core import write_section  # noqa: E402
-from robust_planner.compare.commands import _peak
+from robust_planner.compare.commands import _peak  # noqa: E402
 from robust_planner.compare import natural_frequency, rigid_profile, shaped_profile, shaper  # noqa: E402
 from robust_planner.evaluation import residual  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402

@@ -74,5 +74,5 @@ def vectorize(
     exec(code, namespace)  # noqa: S102 - source generated from sympy above
     fun = namespace[name]
     fun.__doc__ = f"Generated from sympy; output shape {expr.shape} + mesh shape."
-    fun.source = source  # type: ignore[attr-defined]
-    return fun  # type: ignore[return-value]
+    fun.source = source  # type: ignore[attr-defined]  # kept on the function, for debugging
+    return fun  # type: ignore[return-value]  # a function exec() made from the source above

@@ -40,7 +40,7 @@ def _solve(G: np.ndarray, b: np.ndarray) -> np.ndarray:
             return np.linalg.solve(G, b)
         except np.linalg.LinAlgError:
             pass
-    return np.linalg.lstsq(G, b, rcond=None)[0]
+    return np.asarray(np.linalg.lstsq(G, b, rcond=None)[0], dtype=float)
 
 
 def hold(a: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

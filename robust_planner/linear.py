@@ -59,7 +59,7 @@ def gramian(lin: Linearization, tf: float) -> np.ndarray:
     E = sla.expm(block * tf)
     phi_T = E[N:, N:]  # = expm(M^T tf)
     W = phi_T.T @ E[:N, N:]
-    return (W + W.T) / 2
+    return np.asarray((W + W.T) / 2, dtype=float)
 
 
 def lq_solution(

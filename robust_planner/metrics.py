@@ -12,9 +12,10 @@ Used by the offline evaluation (:mod:`robust_planner.evaluation`), the plant nod
 from __future__ import annotations
 
 import weakref
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
 
 import numpy as np
+import numpy.typing as npt
 import sympy as sp
 
 from .codegen import vectorize
@@ -40,7 +41,7 @@ def energy_function(model: Model) -> Callable[..., Any]:
     return fn
 
 
-def residual_energy(model: Model, x: np.ndarray, goal: Sequence[float],
+def residual_energy(model: Model, x: npt.ArrayLike, goal: npt.ArrayLike,
                     parameters: Mapping[str, float]) -> np.ndarray:
     """``E(x, u_h) - E(goal, u_h)``, shape (K,) for ``x`` of shape (n, K), or () for shape (n,).
 

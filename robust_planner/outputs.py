@@ -73,7 +73,10 @@ class Outputs:
         self._items.append((p, write))
 
     def text(self, path: str | Path, text: str) -> None:
-        self.add(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline=""))
+        def write(tmp: Path) -> None:
+            tmp.write_text(text, encoding="utf-8", newline="")
+
+        self.add(path, write)
 
     def json(self, path: str | Path, data: Any) -> None:
         self.text(path, json.dumps(clean_json(data), indent=1, allow_nan=False))

@@ -85,7 +85,7 @@ class PlantSimulator:
     kd: float = 40.0
     dt: float = 1e-3
     settle: float = 10.0
-    x: np.ndarray = field(default=None)  # type: ignore[assignment]
+    x: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the start state (empty: all zeros)
     t: float = 0.0
 
     def __post_init__(self) -> None:
@@ -97,7 +97,7 @@ class PlantSimulator:
         act = self.model.actuated_joints[0]
         self._qi = self.model.state_index(act.position)
         self._vi = self.model.state_index(act.velocity)
-        if self.x is None:
+        if self.x.size == 0:
             self.x = np.zeros(self.model.n)
         self.x = np.asarray(self.x, dtype=float).copy()
         self.u = np.zeros(len(self.model.inputs))
@@ -178,6 +178,7 @@ class PlantSimulator:
             goal = np.zeros(self.model.n)
             for j in self.model.joints:
                 goal[self.model.state_index(j.position)] = self._move.position[-1]
+            assert self._x_end is not None  # set at tf, before the settle window ends
             e_res = float(residual_energy(self.model, self._x_end, goal, self._params))
             report = MoveReport(self._move.label, end, self._peak_effort, p2p, e_res, self.mode)
             self._move = None

@@ -11,7 +11,7 @@ from .outputs import Outputs
 __all__ = ["plot_plan", "plot_sweep", "plot_residuals", "plot_efforts"]
 
 
-def _plt():  # type: ignore[no-untyped-def]
+def _plt():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -20,14 +20,14 @@ def _plt():  # type: ignore[no-untyped-def]
     return plt
 
 
-def _save(fig, path: str | Path) -> None:  # type: ignore[no-untyped-def]
+def _save(fig, path: str | Path) -> None:
     """Write ``fig`` as PNG atomically, through the one output writer (:class:`~robust_planner.outputs.Outputs`)."""
     out = Outputs()
     out.add(path, lambda tmp: fig.savefig(tmp, dpi=110))
     out.commit()
 
 
-def plot_plan(profile, path: str | Path, title: str = "") -> None:  # type: ignore[no-untyped-def]
+def plot_plan(profile, path: str | Path, title: str = "") -> None:
     """Joint positions and the effort input against time."""
     plt = _plt()
     model = profile.model

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import sympy as sp
@@ -49,7 +49,7 @@ GAMMA, NU = sp.symbols("gamma nu", positive=True)
 ArrayFun = Callable[..., np.ndarray]
 
 
-def sat_smooth(s, gamma, nu):  # type: ignore[no-untyped-def]
+def sat_smooth(s: Any, gamma: Any, nu: Any) -> Any:
     """Smooth saturation of eq. 29 (works on sympy expressions and numpy arrays)."""
     sqrt = sp.sqrt if isinstance(s, sp.Basic) else np.sqrt
     return gamma / 2 * (sqrt(nu + (s / gamma + 1) ** 2) - sqrt(nu + (s / gamma - 1) ** 2))

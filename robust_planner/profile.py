@@ -77,21 +77,21 @@ class Profile:
 
     def u(self, t: float) -> np.ndarray:
         """Planned input at ``t`` (s) inside ``[0, tf]``, shape (n_u,)."""
-        return self.u_many(np.array([t]))[0]
+        return np.asarray(self.u_many(np.array([t]))[0], dtype=float)
 
     def u_many(self, t: np.ndarray) -> np.ndarray:
         """Planned inputs at the times ``t`` (clamped to ``[0, tf]``), shape (len(t), n_u)."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         if self.input_fn is not None:
             return self.input_fn(t)
-        return self._interp(t)
+        return np.asarray(self._interp(t), dtype=float)
 
     def x(self, t: np.ndarray) -> np.ndarray:
         """Planned states at ``t`` (clamped to ``[0, tf]``), shape (len(t), n)."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         if self.state_fn is not None:
             return self.state_fn(t)
-        return self._xinterp(t)
+        return np.asarray(self._xinterp(t), dtype=float)
 
     def accelerations(self, t: np.ndarray) -> np.ndarray:
         """Planned accelerations of every joint, shape (len(t), n_joints); zero outside ``[0, tf]``."""

@@ -137,7 +137,7 @@ def _recorded_move(d: dict[str, Any], log_time: int, index: int, planner: dict[s
     return mv
 
 
-def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[tuple]) -> None:  # type: ignore[type-arg]
+def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[tuple]) -> None:
     """Give each move its plant report (by plan id) and the joint states measured until the next move."""
     log_times = np.array([j[0] for j in js])
     by_id = {r[KEY_PLAN_ID]: r for r in reports if r.get(KEY_PLAN_ID)}

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Mapping, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from .models.base import Model
 from .drive import affine_parts, hold
@@ -35,7 +36,7 @@ def _affine_parts(model: Model, x: np.ndarray, parameters: Mapping[str, float]) 
     return affine_parts(model, x, np.array([parameters[n] for n in model.param_names]))
 
 
-def holding_input(model: Model, x: Sequence[float], parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+def holding_input(model: Model, x: npt.ArrayLike, parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
     """``(u_h, r)``: the input that best holds ``x`` still (shape (n_u,)) and ``r = f(x, u_h)`` (shape (n,)).
 
     Both are NaN where the dynamics are not finite at ``x``.
@@ -83,4 +84,4 @@ def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], du
     p = np.array([parameters[n] for n in model.param_names])
     sol = solve_ivp(lambda _t, x: nominal.F(x, uu, p), (0.0, float(duration)), xx, method="DOP853",
                     rtol=1e-10, atol=1e-12)
-    return sol.y[:, -1]
+    return np.asarray(sol.y[:, -1], dtype=float)

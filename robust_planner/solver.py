@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
+import numpy.typing as npt
 from scipy.integrate import solve_bvp, solve_ivp
 
 from .boundary import ConditionReport, analyse_conditions, confirm_conditions
@@ -219,7 +220,7 @@ class PlanResult:
 
 
 def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1) if not np.isscalar(value) else np.array([float(value)])
+    arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.shape != (size,):
         raise PlanInputError(f"{name} must have shape ({size},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -229,8 +230,8 @@ def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
 
 def check_request(
     model: Model,
-    start: Sequence[float],
-    goal: Sequence[float],
+    start: npt.ArrayLike,
+    goal: npt.ArrayLike,
     duration: float,
     robust: Sequence[str],
     effort_limit: float | None,
@@ -259,8 +260,8 @@ def check_request(
 
 def plan(
     model: Model,
-    start: Sequence[float],
-    goal: Sequence[float],
+    start: npt.ArrayLike,
+    goal: npt.ArrayLike,
     duration: float,
     robust: Sequence[str] = (),
     effort_limit: float | None = None,
@@ -524,7 +525,7 @@ def _block_scale(system: PMPSystem, z: np.ndarray) -> np.ndarray:
     ends = [b.start for b in blocks[1:]] + [system.N]
     for b, end in zip(blocks, ends):
         scale[b.start:end] = peak[b.start:end].max()
-    return scale
+    return np.asarray(scale, dtype=float)
 
 
 def _not_imposed(system: PMPSystem, keep: np.ndarray) -> list[str]:
@@ -559,7 +560,7 @@ def _cluster_mesh(
     offsets = np.geomspace(1e-7, 2e-2, 16)
     extra = (t_cross[:, None] + np.concatenate([-offsets, [0.0], offsets])[None, :]).ravel()
     new = np.unique(np.concatenate([mesh, extra[(extra > 0) & (extra < 1)]]))
-    return new[np.concatenate([[True], np.diff(new) > 1e-12])]
+    return np.asarray(new[np.concatenate([[True], np.diff(new) > 1e-12])], dtype=float)
 
 
 class _Failure:
@@ -585,7 +586,7 @@ def _free_motion(system: PMPSystem, z0: np.ndarray, p: np.ndarray, tf: float) ->
     """``z(tf)`` of the augmented system with zero input from ``z0``."""
     u0 = np.zeros(len(system.aug.model.inputs))
     sol = solve_ivp(lambda _t, z: system.F(z, u0, p), (0.0, tf), z0, method="DOP853", rtol=1e-10, atol=1e-12)
-    return sol.y[:, -1]
+    return np.asarray(sol.y[:, -1], dtype=float)
 
 
 def simulate_input(
@@ -637,8 +638,8 @@ def validate(res: PlanResult) -> float:
 
 def shortest_duration(
     model: Model,
-    start: Sequence[float],
-    goal: Sequence[float],
+    start: npt.ArrayLike,
+    goal: npt.ArrayLike,
     effort_limit: float,
     robust: Sequence[str] = (),
     parameters: Mapping[str, float] | None = None,

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -185,10 +185,10 @@ def worst_case(res: PlanResult, spec: Spec) -> tuple[float, float]:
 
 #: Loose solves inside the search (like :func:`~robust_planner.solver.shortest_duration`'s probes):
 #: near the minimum time the control is nearly bang-bang and full-accuracy solves need tens of thousands of nodes.
-SEARCH_KW = dict(tol=1e-4, max_nodes=3000)
+SEARCH_KW: dict[str, Any] = dict(tol=1e-4, max_nodes=3000)
 
 
-def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tuple[str, ...],  # type: ignore[no-untyped-def]
+def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tuple[str, ...],
             limit_t: float, check_first: bool = False) -> MethodResult:
     """Shortest duration of one method meeting ``spec``, below ``limit_t`` (loose solves; no plan kept).
 
@@ -219,7 +219,7 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
     return lengthen(model, start, goal, params, spec, out, first, limit_t)
 
 
-def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,  # type: ignore[no-untyped-def]
+def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,
              first: PlanResult, limit_t: float) -> MethodResult:
     """From ``first`` (the shortest plan within the effort limit), the shortest duration meeting ``spec``.
 
@@ -257,13 +257,13 @@ def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,  
     return out
 
 
-def _run(args: tuple) -> MethodResult:  # type: ignore[type-arg]
+def _run(args: tuple) -> MethodResult:
     r = _method(*args)
     r.plan = None  # compiled functions do not cross processes; the chosen plan is solved again (_final)
     return r
 
 
-def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:  # type: ignore[no-untyped-def]
+def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:
     """The chosen method's plan at its duration (stepping up by the resolution if needed), re-checked."""
     def attempt(T: float) -> tuple[bool, PlanResult]:
         res = plan(model, start, goal, T, r.terms, spec.effort_limit, params, tol=SEARCH_KW["tol"])

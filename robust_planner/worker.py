@@ -30,7 +30,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, BinaryIO
+from typing import IO, Any
 
 from .errors import PlannerError
 
@@ -96,13 +96,13 @@ def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome
                         res.effort_limit, samples, held, [float(v) for v in res.goal])
 
 
-def _send(fh: BinaryIO, obj: Any) -> None:
+def _send(fh: IO[bytes], obj: Any) -> None:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
     fh.write(_LEN.pack(len(data)) + data)
     fh.flush()
 
 
-def _recv(fh: BinaryIO) -> Any:
+def _recv(fh: IO[bytes]) -> Any:
     head = fh.read(_LEN.size)
     if len(head) < _LEN.size:
         raise EOFError
@@ -183,7 +183,8 @@ class SolveWorker:
             raise BudgetError(f"over the memory budget of {self.memory_mib} MiB (solve_memory_limit)")
         if kind == "error":
             raise PlannerError(value)
-        return value  # type: ignore[no-any-return]
+        assert isinstance(value, SolveOutcome), type(value)  # unpickled from our own child
+        return value
 
     def _died(self, proc: subprocess.Popen[bytes]) -> str:
         if self._stopped:

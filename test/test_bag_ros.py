@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.integration  # separate processes over DDS
-
 from conftest import wait_for
 from robust_planner.ros import isolate_dds
+
+pytestmark = pytest.mark.integration  # separate processes over DDS
 
 isolate_dds()
 

@@ -1,5 +1,4 @@
 """The plant node's fixed-step simulator, directly (no DDS): oracle is the offline evaluation (solve_ivp)."""
-import numpy as np
 import pytest
 
 from robust_planner.config import load_config

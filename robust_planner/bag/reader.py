@@ -103,7 +103,7 @@ class BagReader:
                 t.count += counts.get(cid, 0)
 
     @staticmethod
-    def _summary(path: Path):  # type: ignore[no-untyped-def]
+    def _summary(path: Path):
         try:
             with open(path, "rb") as fh:
                 head = fh.read(8)

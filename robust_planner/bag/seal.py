@@ -70,7 +70,7 @@ def seal(path: str | Path, good: int,
     return per_topic
 
 
-def _scan(fh, end: int) -> dict:  # type: ignore[no-untyped-def]
+def _scan(fh, end: int) -> dict:
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     counts: dict[int, int] = {}
@@ -123,7 +123,7 @@ def _tail(found: dict, good: int, metadata: dict[str, str] | None) -> bytes:
     summary_start = good + b.count
     groups: list[SummaryOffset] = []
 
-    def group(opcode: int, items: list) -> None:  # type: ignore[type-arg]
+    def group(opcode: int, items: list) -> None:
         if not items:
             return
         at = good + b.count

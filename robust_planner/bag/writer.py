@@ -311,8 +311,9 @@ class BagWriter:
         index = len(self._done)
         path = self.folder / f"{self.folder.name}_{index}.mcap"
         stream = _Flushing(open(path, "xb"))  # OSError: the caller says what it means
-        writer = Writer(stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD,
-                   index_types=INDEXES)
+        # _Flushing is file-like (write, tell, flush): mcap's annotation names only concrete IO types
+        writer = Writer(stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD,  # type: ignore[arg-type]
+                        index_types=INDEXES)
         writer.start(profile="ros2", library=f"robust_planner {__version__}")
         self._file = _File(path, stream, writer, {}, good=stream.tell(),
                            before={t.name: t.count for t in self.topics.values()})

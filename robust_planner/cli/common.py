@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import NoReturn
 
 from ..errors import PlanInputError
 
@@ -11,7 +12,7 @@ __all__ = ["MAX_SETTLE", "MAX_SPEC_GRID", "Parser", "floats", "overrides", "chec
 
 
 class Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         self.exit(2, f"robust-planner: error: {message}\n")
 
 
@@ -25,7 +26,7 @@ def floats(text: str, what: str) -> list[float]:
     return vals
 
 
-def overrides(cfg, items: list[str]) -> dict:  # type: ignore[no-untyped-def]
+def overrides(cfg, items: list[str]) -> dict:
     """``--set NAME=VALUE`` items applied to the config's model parameters."""
     overrides = dict(cfg.parameters)
     for item in items:
@@ -48,7 +49,7 @@ def check_settle(settle: float) -> None:
         raise PlanInputError(f"--settle must be in (0, {MAX_SETTLE:g}] s (MAX_SETTLE), got {settle!r}")
 
 
-def check_values(model, name: str, values, flag: str) -> None:  # type: ignore[no-untyped-def]
+def check_values(model, name: str, values, flag: str) -> None:
     """Every value of a swept parameter lies in the domain the model declares for it."""
     for v in values:
         model.check_parameter(name, float(v), f"{flag} value of {name}")

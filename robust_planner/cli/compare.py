@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 from typing import Any
 
 from ..config import load_config
@@ -74,14 +75,14 @@ def run(args: argparse.Namespace) -> int:
         slug = f"{c.basis.replace(' ', '-')}_{c.mode}"
         ok = [m for m in c.metrics if m.duration == m.duration]
         label = {m.name: f"{m.name}, {m.duration:.3f} s" for m in ok}
-        files.add(out / f"residual_{slug}.png", lambda tmp, c=c, ok=ok, label=label: plot_residuals(
-            args.param, values, {label[m.name]: m.residual_energy for m in ok},
-            {label[m.name]: m.peak_to_peak for m in ok}, tmp, f"{model.name}, {c.mode} mode, {c.basis}",
-            (c.lo, c.hi)))
+        files.add(out / f"residual_{slug}.png", functools.partial(
+            plot_residuals, args.param, values, {label[m.name]: m.residual_energy for m in ok},
+            {label[m.name]: m.peak_to_peak for m in ok}, title=f"{model.name}, {c.mode} mode, {c.basis}",
+            band=(c.lo, c.hi)))
         traces = {label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile}
-        files.add(out / f"effort_{slug}.png", lambda tmp, c=c, traces=traces: plot_efforts(
-            traces, tmp, f"{model.effort_input} [{unit}]",
-            f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant"))
+        files.add(out / f"effort_{slug}.png", functools.partial(
+            plot_efforts, traces, ylabel=f"{model.effort_input} [{unit}]",
+            title=f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant"))
     files.commit()
     for c in comps:
         best = min((m for m in c.metrics if m.duration == m.duration), key=lambda m: m.worst_energy)

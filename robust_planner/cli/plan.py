@@ -86,12 +86,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {d.kind}: {d.reason}")
     return 0
 
-def _method_dict(r) -> dict:  # type: ignore[no-untyped-def]
+def _method_dict(r) -> dict:
     return {"method": r.name, "robust_parameters": list(r.terms), "met": r.met, "duration": r.duration,
             "worst_energy": r.worst_energy, "worst_at": r.worst_at, "peak_effort": r.peak_effort,
             "probes": r.probes, "message": r.message}
 
-def _plan_spec(args: argparse.Namespace, cfg) -> int:  # type: ignore[no-untyped-def]
+def _plan_spec(args: argparse.Namespace, cfg) -> int:
     """``plan --spec-...``: the shortest plan whose worst case over the range meets the spec."""
     from ..planio import plan_to_dict
     from ..spec import Spec, search
@@ -143,7 +143,7 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:  # type: ignore[no-untyped
     print(res.summary())
     return 0
 
-def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:  # type: ignore[no-untyped-def]
+def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
     """PLAN.json, and for a successful plan the CSV and the PNG, all or nothing."""
     from ..outputs import Outputs
     from ..planio import csv_text

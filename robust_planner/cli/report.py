@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 from typing import Any
 
 from ..errors import PlanInputError
@@ -23,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ..outputs import Outputs
-    from ..report import analyse, find_moves, format_table, plot_move
+    from ..report import analyse, find_moves, format_table
 
     check_settle(args.settle)
     out = Path(args.out) if args.out else None
@@ -41,7 +42,13 @@ def run(args: argparse.Namespace) -> int:
             {"index": mv.index, "params": mv.params, "start": mv.start, **mv.result} for mv in moves]})
         for mv in moves:
             if mv.measured:
-                files.add(out / f"move_{mv.index}.png", lambda tmp, mv=mv: plot_move(mv, tmp, args.settle))
+                files.add(out / f"move_{mv.index}.png", functools.partial(_plot, mv, args.settle))
         files.commit()
         print(f"wrote {out}/report.json and {sum(1 for mv in moves if mv.measured)} PNGs")
     return 0
+
+
+def _plot(mv: Any, settle: float, tmp: Any) -> None:
+    from ..report import plot_move
+
+    plot_move(mv, tmp, settle)

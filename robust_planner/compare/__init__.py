@@ -74,6 +74,6 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
         for mode in modes:
             cmds = build_commands(plans, robust, mode, dur, effort_limit)
             metrics = compare_commands(cmds, param, values, settle)
-            target = float(duration) if dur is not None else float(effort_limit)  # type: ignore[arg-type]
+            target = float(dur) if dur is not None else float(effort_limit or 0.0)
             out.append(Comparison(model.name, param, params[param], mode, basis, target, metrics, cmds))
     return out

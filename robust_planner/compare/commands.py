@@ -89,7 +89,7 @@ def _stretch(make: Callable[[float], Profile], mode: str, limit: float, t_lo: fl
 class _Plans:
     """Plans shared between the execution modes (a robust search costs seconds)."""
 
-    def __init__(self, model: Model, start, goal, params: dict[str, float]) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, model: Model, start, goal, params: dict[str, float]) -> None:
         self.model, self.start, self.goal, self.params = model, start, goal, params
         self.memo: dict[tuple, Profile] = {}
 
@@ -130,7 +130,7 @@ class _Plans:
         return self.memo[key]
 
 
-def build_commands(plans: _Plans, robust: tuple[str, ...] | Sequence[tuple[str, ...]], mode: str,
+def build_commands(plans: _Plans, robust: Sequence[str] | Sequence[tuple[str, ...]], mode: str,
                    duration: float | None = None, effort_limit: float | None = None) -> list[Command]:
     """The commands compared in ``mode``: at equal ``duration``, or (``duration=None``) at equal peak effort.
 
@@ -142,7 +142,7 @@ def build_commands(plans: _Plans, robust: tuple[str, ...] | Sequence[tuple[str, 
     """
     model, start, goal, params = plans.model, plans.start, plans.goal, plans.params
     cmds = [Command("nominal", mode, plans.torque_plan((), duration, effort_limit), "minimum effort")]
-    def add(name: str, make, note: str) -> None:  # type: ignore[no-untyped-def]
+    def add(name: str, make, note: str) -> None:
         try:
             cmds.append(Command(name, mode, make(), note))
         except InfeasibleError as exc:  # reported as a row without numbers, the others still compared
@@ -180,8 +180,8 @@ def build_commands(plans: _Plans, robust: tuple[str, ...] | Sequence[tuple[str, 
     return cmds
 
 
-def _sets(robust: tuple[str, ...] | Sequence[tuple[str, ...]]) -> list[tuple[str, ...]]:
+def _sets(robust: Sequence[str] | Sequence[tuple[str, ...]]) -> list[tuple[str, ...]]:
     """One robust method (a tuple of terms) or several."""
     if robust and isinstance(robust[0], str):
-        return [tuple(robust)]  # type: ignore[arg-type]
+        return [tuple(str(t) for t in robust)]
     return [tuple(r) for r in robust]

@@ -94,7 +94,8 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
     # one yardstick per joint for every command: the excursions of the nominal plan (or the first command)
     built = [c for c in commands if c.profile is not None]
     reference = next((c for c in built if c.name == "nominal"), built[0] if built else None)
-    scale = {j: e for j, e in _excursions(reference.profile).items() if e > 0} if reference else {}
+    scale = {j: e for j, e in _excursions(reference.profile).items() if e > 0} \
+        if reference is not None and reference.profile is not None else {}
     for cmd in commands:
         nan = [math.nan] * len(values)
         if cmd.profile is None:

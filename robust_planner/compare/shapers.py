@@ -126,7 +126,7 @@ def shaped_profile(base: Profile, amplitudes: np.ndarray, times: np.ndarray) -> 
     tf = T0 + float(times[-1])
     u_start, u_goal = hold_input(base.model, base.start, base.parameters), hold_input(base.model, base.goal, base.parameters)
 
-    def window(fn, t, before, after):  # type: ignore[no-untyped-def]
+    def window(fn, t, before, after):
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = 0.0
         for a, ti in zip(amplitudes, times):
@@ -138,13 +138,13 @@ def shaped_profile(base: Profile, amplitudes: np.ndarray, times: np.ndarray) -> 
 
     zero_a = np.zeros(len(base.model.joints))
 
-    def u_fn(t):  # type: ignore[no-untyped-def]
+    def u_fn(t):
         return window(base.u_many, t, u_start, u_goal)
 
-    def a_fn(t):  # type: ignore[no-untyped-def]
+    def a_fn(t):
         return window(base.accelerations, t, zero_a, zero_a)
 
-    def x_fn(t):  # type: ignore[no-untyped-def]
+    def x_fn(t):
         return window(base.x, t, base.start, base.goal)
 
     t = np.linspace(0.0, tf, max(2, int(math.ceil(tf / 1e-3)) + 1))

@@ -69,7 +69,7 @@ def resolve_model_ref(name: Any, relative_to: str | Path | None = None) -> str:
         if not path.is_absolute():
             path = Path(relative_to or ".") / path
         return str(path.absolute())
-    return name
+    return str(name)
 
 
 def get_model(name: str, relative_to: str | Path | None = None) -> Model:

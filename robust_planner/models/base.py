@@ -192,7 +192,7 @@ class Model:
         index = self._index.get(name)
         if index is None:
             index = self.state_names.index(name)
-            self._index[name] = index  # type: ignore[index]
+            self._index[name] = index  # type: ignore[index]  # a cache filled on a frozen dataclass
         return index
 
     def param(self, name: str) -> sp.Symbol:

@@ -74,7 +74,7 @@ def model_base_dir(node_name: str, model: str, argv: list[str] | None = None) ->
     return None
 
 
-def declare_model_parameters(node: Node, model, role: str) -> None:  # type: ignore[no-untyped-def]
+def declare_model_parameters(node: Node, model, role: str) -> None:
     """Declare ``model_parameters.NAME`` for every parameter of ``model`` (nominal value as default).
 
     The domain comes from the model's declaration (sympy ``positive=True`` and so on) and is checked

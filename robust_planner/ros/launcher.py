@@ -58,7 +58,7 @@ def stop_all(procs: Sequence[subprocess.Popen], timeout: float = 10.0) -> list[i
     return [p.returncode for p in procs]
 
 
-def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0) -> None:  # type: ignore[no-untyped-def]
+def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0) -> None:
     """Block until ``recorder_node`` subscribes to every topic of ``topics`` (nothing of the session is lost)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -73,7 +73,7 @@ def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0) -> No
 class _RestWatch:
     """Counts /joint_states samples at rest at ``q`` since :meth:`arm` (a measured start after a reset)."""
 
-    def __init__(self, node, q: float, samples: int = 3) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, node, q: float, samples: int = 3) -> None:
         from sensor_msgs.msg import JointState
         import threading
 
@@ -81,7 +81,7 @@ class _RestWatch:
         self._cv = threading.Condition()
         node.create_subscription(JointState, "/joint_states", self._on, 100)
 
-    def _on(self, msg) -> None:  # type: ignore[no-untyped-def]
+    def _on(self, msg) -> None:
         rest = all(abs(p - self._q) < 1e-12 for p in msg.position) and all(v == 0.0 for v in msg.velocity)
         with self._cv:
             self._count = self._count + 1 if rest else 0
@@ -97,7 +97,7 @@ class _RestWatch:
                 raise TimeoutError(f"the plant did not report rest at {self._q:g} within {timeout:g} s of its reset")
 
 
-def _plan_when_measured(client, timeout: float) -> tuple[bool, str]:  # type: ignore[no-untyped-def]
+def _plan_when_measured(client, timeout: float) -> tuple[bool, str]:
     """``~/plan``, asked again while the planner has no fresh /joint_states yet (it discovers the plant's
     publisher on its own schedule); any other answer is final."""
     deadline = time.monotonic() + timeout

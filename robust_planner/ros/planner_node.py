@@ -100,6 +100,7 @@ class PlannerNode(Node):
         self.create_service(Trigger, "~/plan", self._on_plan, callback_group=solving)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, self._config.joint_states_topic, self._on_joint_states, 10)
+        # rclpy annotates callbacks as returning None; a coroutine callback is awaited by the executor
         self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
                                  callback_group=solving)  # coroutine callbacks are awaited by the executor
         self.get_logger().info(f"ready: model {model.name}, {self._config.robust_terms or 'nominal'}")
@@ -114,7 +115,7 @@ class PlannerNode(Node):
         values = {**self._current(), **(changes or {})}
         return from_parameters(values, "planner_node parameters")
 
-    def _on_set(self, params: list) -> SetParametersResult:  # type: ignore[type-arg]
+    def _on_set(self, params: list) -> SetParametersResult:
         for p in params:
             if p.name == "solve_memory_limit" and hasattr(self, "_worker"):
                 self._worker.set_memory(p.value)
@@ -198,6 +199,7 @@ class PlannerNode(Node):
             except Exception as exc:  # noqa: BLE001 - reported to the caller, never raised here
                 value = f"plan failed: {type(exc).__name__}: {exc}"
             try:
+                assert self.executor is not None  # spinning: the node is in an executor
                 self.executor.create_task(done.set_result, value)
             except Exception:  # noqa: BLE001 - the executor is gone: the node is shutting down
                 return

@@ -122,7 +122,7 @@ class PlantNode(Node):
         self.get_logger().info(f"plant {model.name} {params} in {self._sim.mode} mode, "
                                f"{'simulated' if self._sim_time else 'real'} time")
 
-    def _on_set(self, params: list) -> SetParametersResult:  # type: ignore[type-arg]
+    def _on_set(self, params: list) -> SetParametersResult:
         for p in params:
             if p.name == "mode" and p.value not in ("torque", "position"):
                 return SetParametersResult(successful=False, reason="mode must be 'torque' or 'position'")

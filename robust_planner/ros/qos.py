@@ -49,7 +49,7 @@ def qos_from_dict(d: dict[str, Any] | None, depth: int = 10) -> QoSProfile:
     durability, history depth, deadline, lifespan, liveliness)."""
     d = d or {}
 
-    def enum(cls, key: str, default):  # type: ignore[no-untyped-def]
+    def enum(cls, key: str, default):
         name = str(d.get(key, "")).upper()
         return cls[name] if name in cls.__members__ and name not in ("SYSTEM_DEFAULT", "UNKNOWN") else default
 

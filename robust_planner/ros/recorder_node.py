@@ -117,7 +117,8 @@ class RecorderNode(Node):
                 self.received[topic] += 1  # counted once written: a signal mid-callback cannot skew the count
 
             self._subs[topic] = self.create_subscription(
-                cls, topic, callback, subscription_qos([p.qos_profile for p in pubs]), raw=True)
+                # raw=True hands the callback (bytes, message info); rclpy's annotation knows only (msg)
+                cls, topic, callback, subscription_qos([p.qos_profile for p in pubs]), raw=True)  # type: ignore[arg-type]
             self.get_logger().info(f"subscribed {topic} [{typename}]")
 
     def _guard(self, write: Any, *args: Any) -> None:

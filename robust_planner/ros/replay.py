@@ -111,11 +111,11 @@ def publisher_qos(recorded: dict | None) -> QoSProfile:
     return qos
 
 
-def _wait_matched(pubs: dict[str, object], wait_for: dict[str, int], timeout: float, stop: list[bool]) -> None:
+def _wait_matched(pubs: dict[str, Any], wait_for: dict[str, int], timeout: float, stop: list[bool]) -> None:
     deadline = time.monotonic() + timeout
     while not stop[0]:
-        short = {t: (pubs[t].get_subscription_count(), n) for t, n in wait_for.items()  # type: ignore[attr-defined]
-                 if pubs[t].get_subscription_count() < n}  # type: ignore[attr-defined]
+        short = {t: (pubs[t].get_subscription_count(), n) for t, n in wait_for.items()
+                 if pubs[t].get_subscription_count() < n}
         if not short:
             return
         if time.monotonic() > deadline:
@@ -124,15 +124,15 @@ def _wait_matched(pubs: dict[str, object], wait_for: dict[str, int], timeout: fl
         time.sleep(0.01)
 
 
-def _wait_acked(pubs: dict[str, object], timeout: float) -> list[str]:
+def _wait_acked(pubs: dict[str, Any], timeout: float) -> list[str]:
     """Wait for every reliable publisher's samples to be acknowledged; the topics still waiting."""
     deadline = time.monotonic() + timeout
     late = []
     for t, pub in pubs.items():
-        if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:  # type: ignore[attr-defined]
+        if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
             continue
         left = max(deadline - time.monotonic(), 0.0)
-        if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):  # type: ignore[attr-defined]
+        if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
             late.append(t)
     return late
 
