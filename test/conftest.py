@@ -56,3 +56,11 @@ def wait_for(pred, timeout=30.0):
             return True
         time.sleep(0.02)
     return False
+
+
+def pytest_collection_modifyitems(config, items):
+    """Everything in test/integration/ runs across processes or installs (DDS graphs, colcon, a fresh venv,
+    solve processes): marked ``integration``, so that ``scripts/test.sh --unit`` leaves it out."""
+    for item in items:
+        if "/integration/" in str(item.fspath):
+            item.add_marker(pytest.mark.integration)

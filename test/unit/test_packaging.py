@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: import name -> rosdep key, for the imports whose key is not their own name
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sympy": "python3-sympy", "yaml": "python3-yaml",
           "matplotlib": "python3-matplotlib", "mcap": "python3-mcap", "zstandard": "python3-zstandard"}

@@ -10,7 +10,7 @@ import pytest
 
 from robust_planner.cli import main
 
-MODELS = Path(__file__).resolve().parent / "models"
+MODELS = Path(__file__).resolve().parents[1] / "models"
 CRANE_PY = MODELS / "gantry_crane.py"
 CRANE_YAML = MODELS / "gantry_crane.yaml"
 
@@ -66,14 +66,14 @@ def _copy_with_other_content(tmp_path):
 @pytest.mark.parametrize("extra, match", [
     ([], r"comes from .*gantry_crane\.py, which a plan file cannot make run; name it yourself to load it: --model"),
     (["--model", "OTHER"], r"differs from the file the plan was made with \(sha256"),
-    (["--model", "../linear_oscillator_model.py"], r"the plan was made with model 'gantry_crane', but --model"),
+    (["--model", "MODELS/linear_oscillator_model.py"], r"the plan was made with model 'gantry_crane', but --model"),
     (["--model", CRANE_PY, "--param", "L", "--range", "0:1.2:3"],
      r"--range value of L must be finite and > 0 \(declared so in model 'gantry_crane'\), got 0.0"),
     (["--model", CRANE_PY, "--param", "g", "--range", "-1:1:3"], r"value of g must be finite and > 0"),
 ])
 def test_evaluate_refusals_are_one_line_and_write_nothing(plans, capsys, tmp_path, extra, match):
     extra = [str(_copy_with_other_content(tmp_path)) if e == "OTHER" else
-             str(MODELS / e) if str(e).startswith("../") else e for e in extra]
+             str(MODELS / e[len("MODELS/"):]) if str(e).startswith("MODELS/") else e for e in extra]
     if "--param" not in extra:
         extra += ["--param", "L", "--range", "0.8:1.2:3"]
     rc, out, err = _run(capsys, "evaluate", plans / "robust.json", *extra, "--out", tmp_path / "e.json")

@@ -10,7 +10,7 @@ from robust_planner.evaluation import residual
 from robust_planner.models import get_model
 from robust_planner.solver import plan, shortest_duration
 
-HERE = Path(__file__).parent
+HERE = Path(__file__).resolve().parents[1] / "models"
 
 
 def _closed_form(q0, T):
@@ -125,6 +125,7 @@ def test_non_convergence_is_reported_not_raised(fj):
     assert "did not converge" in res.message
 
 
+@pytest.mark.slow
 def test_shortest_duration_is_resolved_to_a_millisecond(fj):
     best = shortest_duration(fj, FJ_START, FJ_GOAL, 2.5)
     assert best.success

@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from robust_planner.cli import main
-from test_bag import _corrupt, write_bag
+from bagtools import _corrupt, write_bag
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FJ = str(ROOT / "config" / "flexible_joint.yaml")
 CRANE_PY = str(ROOT / "test" / "models" / "gantry_crane.py")
 

@@ -10,7 +10,7 @@ import pytest
 
 from robust_planner.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FJ = str(ROOT / "config" / "flexible_joint.yaml")
 MS = str(ROOT / "config" / "mass_spring.yaml")
 

@@ -6,7 +6,7 @@ import pytest
 from robust_planner.config import from_parameters, load_config, parse_duration
 from robust_planner.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("name, model, joints", [("flexible_joint.yaml", "flexible_joint", 2),

@@ -30,7 +30,7 @@ from robust_planner.bag.reader import BagReader, header_timeline  # noqa: E402
 from robust_planner.bag.writer import BagWriter, default_qos  # noqa: E402
 from robust_planner.errors import BagError  # noqa: E402
 from robust_planner.ros.launcher import ros_env, start_node, stop_all  # noqa: E402
-from test_bag import JS, doctor, mcap_ros2_read, rosbags_read  # noqa: E402
+from bagtools import JS, doctor, mcap_ros2_read, rosbags_read  # noqa: E402
 
 DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

@@ -9,7 +9,7 @@ from robust_planner.models import get_model
 from robust_planner.profile import sample
 from robust_planner.solver import plan
 
-OSC = str(Path(__file__).resolve().parent / "linear_oscillator_model.py")
+OSC = str(Path(__file__).resolve().parents[1] / "models" / "linear_oscillator_model.py")
 
 
 @pytest.mark.parametrize("tf, limit", [

@@ -35,6 +35,7 @@ def test_methods_cover_multi_model_second_first_nominal():
     assert terms[0] == ("k@0.7", "k@1.3") and terms[1] == ("k@0.76", "k@1.24") and terms[2] == ("k^2",)
 
 
+@pytest.mark.slow
 def test_search_finds_the_shortest_method_meeting_a_loose_spec(fj):
     """Narrow range, loose spec, two methods: the chosen plan is the shortest that meets the spec."""
     spec = Spec("k", 0.9, 1.1, 2e-4, 2.5, grid=5, resolution=0.02)
@@ -53,6 +54,7 @@ def test_search_finds_the_shortest_method_meeting_a_loose_spec(fj):
     assert not shorter.success or worst_case(shorter, spec)[0] > 2e-4 * 0.999
 
 
+@pytest.mark.slow
 def test_search_fails_clearly_when_no_method_reaches_the_spec(fj):
     spec = Spec("k", 0.7, 1.3, 1e-12, 2.5, grid=3, t_max=2.5)
     res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, only=["nominal"], workers=1)
@@ -84,6 +86,7 @@ def test_spec_cli_errors_are_one_line(tmp_path, capsys, extra, match):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_spec_cli_writes_the_chosen_plan(tmp_path, capsys):
     out = tmp_path / "p.json"
     rc = main(["plan", "config/flexible_joint.yaml", "--spec-param", "k", "--spec-range", "0.9:1.1",

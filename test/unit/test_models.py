@@ -8,7 +8,7 @@ from robust_planner.errors import ModelError
 from robust_planner.models import builtin_models, get_model
 from robust_planner.models.base import Joint, Model
 
-HERE = Path(__file__).parent
+HERE = Path(__file__).resolve().parents[1] / "models"
 
 
 def test_builtin_models_are_listed():

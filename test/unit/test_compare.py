@@ -204,6 +204,7 @@ def test_run_comparison_rejects_bad_input(fj, kwargs, match):
         C.run_comparison(fj, FJ_START, FJ_GOAL, P, **args)
 
 
+@pytest.mark.slow
 def test_equal_duration_comparison_flexible_joint(fj):
     """All commands last 5 s; the robust plan beats the nominal plan over +-30 %; ZVD/EI fit in torque mode."""
     comps = C.run_comparison(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",), ("k",),
@@ -220,6 +221,7 @@ def test_equal_duration_comparison_flexible_joint(fj):
     assert c.metric("robust k (torque plan)").worst_energy < 0.2 * c.metric("nominal").worst_energy
 
 
+@pytest.mark.slow
 def test_compare_cli_writes_tables_and_plots(tmp_path, capsys):
     out = tmp_path / "cmp"
     rc = main(["compare", "config/mass_spring.yaml", "--param", "k", "--range", "0.7:1.3:3", "--mode", "both",
@@ -256,6 +258,7 @@ def test_compare_cli_errors_are_one_line(tmp_path, capsys, extra, match):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_several_robust_methods_compared(fj):
     """compare takes several robust methods (first order, second order, plant copies) side by side."""
     comps = C.run_comparison(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",),
