@@ -17,11 +17,11 @@ import numpy as np
 from ._text import short
 from .errors import ModelError, PlanFileError
 from .models import model_for_record
-from .outputs import Outputs, clean_json
+from .outputs import clean_json
 from .profile import Profile, Samples
 from .solver import MAX_DURATION, PlanResult
 
-__all__ = ["plan_to_dict", "write_json", "write_text", "read_plan", "write_csv", "csv_text", "profile_from_dict"]
+__all__ = ["plan_to_dict", "read_plan", "csv_text", "profile_from_dict"]
 
 PLAN_FORMAT = "robust_planner.plan/1"
 MAX_PLAN_POINTS = 10_000_001
@@ -77,20 +77,6 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
         d["states"] = prof.states.tolist()
         d["inputs"] = prof.inputs.tolist()
     return d
-
-
-def write_json(path: str | Path, data: dict[str, Any]) -> None:
-    """Write ``data`` as JSON atomically; :class:`PlanFileError` with the path on failure."""
-    out = Outputs()
-    out.json(path, data)
-    out.commit()
-
-
-def write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` atomically; :class:`PlanFileError` with the path on failure."""
-    out = Outputs()
-    out.text(path, text)
-    out.commit()
 
 
 def read_plan(path: str | Path, model_file: str | None = None) -> Profile:
@@ -158,9 +144,3 @@ def csv_text(samples: Samples, actuated_only: bool = True, actuated: list[bool] 
                     repr(float(samples.accelerations[k, i])), repr(float(samples.effort[k]))]
         w.writerow(row)
     return buf.getvalue()
-
-
-def write_csv(path: str | Path, samples: Samples, actuated_only: bool = True,
-              actuated: list[bool] | None = None) -> None:
-    """Write :func:`csv_text` atomically."""
-    write_text(path, csv_text(samples, actuated_only, actuated))

@@ -159,15 +159,16 @@ def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]]) 
 
 
 def write_metadata(folder: Path, info: dict[str, Any]) -> None:
-    """Write ``folder/metadata.yaml`` atomically."""
-    text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
-    tmp = folder / ".metadata.yaml.tmp"
+    """Write ``folder/metadata.yaml`` atomically (through :class:`~robust_planner.outputs.Outputs`)."""
+    from ..errors import PlanFileError
+    from ..outputs import Outputs
+
+    out = Outputs()
+    out.text(folder / "metadata.yaml", yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
     try:
-        tmp.write_text(text)
-        os.replace(tmp, folder / "metadata.yaml")
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise BagError(f"{folder}/metadata.yaml: cannot write: {exc.strerror or exc}") from None
+        out.commit()
+    except PlanFileError as exc:
+        raise BagError(str(exc)) from None
 
 
 class BagWriter:
