@@ -113,6 +113,18 @@ def _flood(pub, stop, counter):
         time.sleep(0.001)
 
 
+def _flood_1khz(pub, stop, counter):
+    """1000 messages a second on an absolute schedule (late ones are sent at once, catching up)."""
+    t0, i = time.monotonic(), 0
+    while not stop.is_set():
+        due = int((time.monotonic() - t0) * 1000)
+        while i < due:
+            pub.publish(_js(i))
+            i += 1
+            counter[0] = i
+        time.sleep(0.0005)
+
+
 def _record_flood(node, tmp_path, topic, stop_recorder, **params):
     """Record ``topic`` while a thread publishes on it at ~1 kHz; stop the recorder mid-flow after 1.5 s."""
     proc, out, log = _recorder(tmp_path, topic, **params)
@@ -169,7 +181,7 @@ def test_sigkill_at_1khz_loses_at_most_the_flush_period(node, tmp_path):
     pub = node.create_publisher(JointState, topic, RELIABLE)
     assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
     stop, counter = threading.Event(), [0]
-    th = threading.Thread(target=_flood, args=(pub, stop, counter))
+    th = threading.Thread(target=_flood_1khz, args=(pub, stop, counter))
     t0 = time.monotonic()
     th.start()
     time.sleep(4.0)
@@ -183,7 +195,7 @@ def test_sigkill_at_1khz_loses_at_most_the_flush_period(node, tmp_path):
     rep = __import__("robust_planner.bag.recover", fromlist=["recover"]).recover(out)
     lost_s = (sent - rep.messages) / rate
     print(f"SIGKILL at {rate:.0f} Hz: sent {sent} before the kill, recovered {rep.messages}, lost {lost_s:.3f} s")
-    assert rate > 50 and rep.messages <= counter[0]  # the flood ran (its rate depends on the load; the loss is in s)
+    assert rate > 900 and rep.messages <= counter[0]  # 1 kHz on average (catching up after a stall)
     assert lost_s <= 1.0 + 0.1, (sent, rep.messages, rate)  # flush period + 0.1 s in flight / scheduling
 
 
