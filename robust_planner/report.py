@@ -126,9 +126,9 @@ def _recorded_move(d: dict[str, Any], log_time: int, index: int, planner: dict[s
     desc = described.get(pid)
     if desc is not None:  # the plan says what it is: right even when the recorder started late
         rob, model = desc.get("robust_parameters", ""), desc.get("model", "flexible_joint")
-    elif pid:
+    elif pid and "robust_parameters" not in planner:  # neither its description nor the planner's parameters
         rob, model = None, str(planner.get("model", "flexible_joint"))
-    else:  # bags of older versions: the planner's parameters at the time
+    else:  # no description recorded (older bags, or it was lost): the planner's parameters at the time
         rob, model = str(planner.get("robust_parameters", "") or ""), str(planner.get("model", "flexible_joint"))
     label = "unknown plan" if rob is None else (f"robust {rob}" if rob else "nominal")
     mv = RecordedMove(index, label, log_time, list(d["joint_names"]), t, pos,

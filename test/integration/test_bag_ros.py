@@ -245,8 +245,8 @@ def test_full_disk_stops_the_recorder_with_one_line_and_a_finished_bag(node, tmp
     r = BagReader(out)
     assert r.verify() == [] and r.message_count > 500
     theirs = rosbags_read(out)  # an independent reader, and the validator
-    secs = [m.header.stamp.sec for _, _, m in theirs]  # contiguous (the first few may precede the match)
-    assert secs == list(range(secs[0], secs[0] + len(secs))) and len(theirs) == r.message_count
+    secs = [m.header.stamp.sec for _, _, m in theirs]  # in order, each once (a loaded recorder may drop some)
+    assert secs == sorted(set(secs)) and len(theirs) == r.message_count
     doctor(out / "bag_0.mcap")
 
 

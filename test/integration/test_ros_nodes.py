@@ -244,7 +244,8 @@ def test_load_four_clients_fifty_requests(graph):
         (["robust_parameters=k^2", "duration=6.0"], 0, "robust to k^2, tf=6 s"),
         (["duration=-2"], 2, "parameters rejected: duration must be finite and > 0"),
         (["effort_limit=0.05", "robust_parameters=", "duration=2.0"], 1, "plan failed"),
-        (["bogus=1", "duration=2.0"], 2, "/planner_node has no parameter(s) bogus (its parameters: duration,"),
+        (["bogus=1", "duration=2.0"], 2, "'bogus': not a planner_node parameter (parameters: model,"),
+        (["model_parameters.zzz=1"], 2, "/planner_node has no parameter(s) model_parameters.zzz (its parameters: duration,"),
         (["queue_depth=0"], 2, "Parameter queue_depth out of range. Min: 1"),
     ],
 )
