@@ -99,6 +99,8 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
                 return Found(hi, best, None, probes)
     while hi - lo > resolution:
         mid = snap(0.5 * (lo + hi))
+        if not lo < mid < hi:  # the snapping leaves nothing between the ends
+            break
         passed, value = test(mid)
         if passed:
             best, hi = value, mid

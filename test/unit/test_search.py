@@ -1,0 +1,43 @@
+"""The one duration search: a monotone test with a known threshold is the oracle."""
+import math
+
+import pytest
+
+from robust_planner.search import shortest, step_up
+
+
+@pytest.mark.parametrize("threshold, hi, lo", [
+    (3.5107, 1.0, None),    # grow from below, then bisect
+    (0.0173, 4.0, None),    # halve from above
+    (5.096, 4.0, 3.9),      # a known failing lower end
+    (119.9, 50.0, 10.0),    # near t_max
+])
+def test_finds_the_threshold_to_the_resolution(threshold, hi, lo):
+    calls = []
+
+    def probe(T):
+        calls.append(T)
+        return T >= threshold, T
+
+    found = shortest(probe, hi, 1e-3, 120.0, grow=1.5, lo=lo)
+    assert threshold <= found.duration <= threshold + 1e-3 and found.value == found.duration
+    assert found.probes == len(calls) and found.probes < 60
+    assert found.failed_at is None or found.failed_at < threshold
+
+
+def test_nothing_passes_up_to_t_max():
+    found = shortest(lambda T: (False, None), 1.0, 1e-3, 10.0)
+    assert found.duration is None and found.value is None and found.failed_at == 10.0
+
+
+def test_snap_rounds_every_duration_tried():
+    tried = []
+    shortest(lambda T: (tried.append(T) or T >= 2.3456789, T), 1.0, 1e-6, 10.0, snap=lambda T: round(T, 6))
+    assert all(T == round(T, 6) for T in tried)
+
+
+def test_step_up_until_it_passes():
+    T, value, passed = step_up(lambda T: (T >= 1.0035, T), 1.0, 1e-3)
+    assert passed and math.isclose(T, 1.004) and value == T
+    T, _, passed = step_up(lambda T: (False, T), 1.0, 1e-3, tries=5)
+    assert not passed and math.isclose(T, 1.004)
