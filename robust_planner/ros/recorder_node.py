@@ -57,7 +57,7 @@ class RecorderNode(Node):
         d("chunk_size", DEFAULT_CHUNK, ParameterDescriptor(
             description="bytes of messages per zstd chunk: memory held, and what a SIGKILL can lose",
             read_only=True, integer_range=[IntegerRange(from_value=1024, to_value=64 * 2**20, step=0)]))
-        d("flush_period", 1.0, ParameterDescriptor(
+        d("flush_period", 0.5, ParameterDescriptor(
             description="write the open chunk once it is this old (s): the most a SIGKILL can lose; 0 = by size only",
             read_only=True, floating_point_range=fp_range(0.0, 3600.0)))
         d("discovery_period", 0.1, ParameterDescriptor(

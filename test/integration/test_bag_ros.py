@@ -174,7 +174,7 @@ def test_sigkill_then_recover_every_complete_chunk(node, tmp_path):
 
 
 def test_sigkill_at_1khz_loses_at_most_the_flush_period(node, tmp_path):
-    """Default chunk size (far more than 4 s of data) and flush_period 1 s: after SIGKILL the recovered
+    """Default chunk size (far more than 4 s of data) and flush_period (0.5 s): after SIGKILL the recovered
     bag holds every message sent up to at most 1 s (plus what was in flight) before the kill."""
     topic = "/bagtest/kill1k/joint_states"
     proc, out, log = _recorder(tmp_path, topic)
@@ -196,7 +196,7 @@ def test_sigkill_at_1khz_loses_at_most_the_flush_period(node, tmp_path):
     lost_s = (sent - rep.messages) / rate
     print(f"SIGKILL at {rate:.0f} Hz: sent {sent} before the kill, recovered {rep.messages}, lost {lost_s:.3f} s")
     assert rate > 900 and rep.messages <= counter[0]  # 1 kHz on average (catching up after a stall)
-    assert lost_s <= 1.0 + 0.1, (sent, rep.messages, rate)  # flush period + 0.1 s in flight / scheduling
+    assert lost_s <= 1.0, (sent, rep.messages, rate)  # the issue's bound: 0.5 s flush period, the rest in flight
 
 
 @pytest.fixture
