@@ -12,16 +12,19 @@ the chunk. :func:`verify` lists the corrupt chunks of a file.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
-from mcap.records import Chunk, Header, McapRecord, MessageIndex
+from mcap.records import Chunk, ChunkIndex, Header, McapRecord, MessageIndex
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from ..errors import BagError
 
-__all__ = ["CorruptChunk", "FileWalk", "walk", "verify", "chunk_records"]
+__all__ = ["MAGIC", "CorruptChunk", "FileWalk", "walk", "verify", "chunk_records"]
+
+MAGIC = b"\x89MCAP0\r\n"
+"""The bytes every MCAP file starts (and ends) with."""
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,10 @@ class FileWalk:
     -------------------------------------------
     header : Header or None
     corrupt : list of CorruptChunk
+    indexes : list of ChunkIndex
+        One per sound chunk: its offset and length, and those of its message indexes (what a summary holds).
+    end : int
+        (bytes) Where the last complete record ends.
     clean : bool
         False when the file ended inside a record (cut short) or the record stream broke.
     """
@@ -80,19 +87,20 @@ class FileWalk:
         self.path = path
         self.header: Header | None = None
         self.corrupt: list[CorruptChunk] = []
+        self.indexes: list[ChunkIndex] = []
+        self.end = 0
         self.clean = True
 
     def __iter__(self) -> Iterator[McapRecord]:
-        pending: tuple[int, Chunk, int] | None = None  # (offset, chunk, index) awaiting its message indexes
-        lost = 0
+        bad: CorruptChunk | None = None  # a corrupt chunk, its messages counted from the message indexes after it
+        sound: ChunkIndex | None = None  # a sound chunk's index, its message indexes still to come
         n_chunks = 0
         try:
             fh = open(self.path, "rb")
         except OSError as exc:
             raise BagError(f"{self.path}: cannot read: {exc.strerror or exc}") from None
         with fh:
-            reader = StreamReader(fh, skip_magic=False, emit_chunks=True, record_size_limit=1 << 31)
-            records = reader.records
+            records = StreamReader(fh, skip_magic=False, emit_chunks=True, record_size_limit=1 << 31).records
             while True:
                 offset = fh.tell()
                 try:
@@ -104,32 +112,39 @@ class FileWalk:
                 except Exception:  # noqa: BLE001 - a cut or broken file ends in any of several parse errors
                     self.clean = False
                     break
-                if isinstance(rec, MessageIndex) and pending is not None:
-                    lost += len(rec.records)
+                after = fh.tell()
+                if isinstance(rec, MessageIndex) and (bad is not None or sound is not None):
+                    if bad is not None:
+                        bad = replace(bad, messages=bad.messages + len(rec.records))
+                    elif sound is not None:
+                        sound.message_index_offsets[rec.channel_id] = offset
+                        sound.message_index_length = after - min(sound.message_index_offsets.values())
+                    self.end = after
                     continue
-                if pending is not None:
-                    self._corrupt(pending, lost)
-                    pending = None
+                if bad is not None:
+                    self.corrupt.append(bad)
+                bad, sound = None, None
+                self.end = after
                 if isinstance(rec, Header):
                     self.header = rec
-                if isinstance(rec, Chunk):
-                    try:
-                        inner = chunk_records(rec)
-                    except ValueError as exc:
-                        pending, lost = (offset, rec, n_chunks), 0
-                        self._reason = str(exc)
-                        n_chunks += 1
-                        continue
-                    n_chunks += 1
-                    yield from inner
+                if not isinstance(rec, Chunk):
+                    yield rec
                     continue
-                yield rec
-            if pending is not None:
-                self._corrupt(pending, lost)
-
-    def _corrupt(self, pending: tuple[int, Chunk, int], lost: int) -> None:
-        offset, _, index = pending
-        self.corrupt.append(CorruptChunk(str(self.path), index, offset, lost, self._reason))
+                try:
+                    inner = chunk_records(rec)
+                except ValueError as exc:
+                    bad = CorruptChunk(str(self.path), n_chunks, offset, 0, str(exc))
+                else:
+                    sound = ChunkIndex(
+                        message_start_time=rec.message_start_time, message_end_time=rec.message_end_time,
+                        chunk_start_offset=offset, chunk_length=after - offset, message_index_offsets={},
+                        message_index_length=0, compression=rec.compression, compressed_size=len(rec.data),
+                        uncompressed_size=rec.uncompressed_size)
+                    self.indexes.append(sound)
+                    yield from inner
+                n_chunks += 1
+            if bad is not None:
+                self.corrupt.append(bad)
 
 
 def walk(path: str | Path) -> FileWalk:

@@ -17,7 +17,7 @@ from zstandard import ZstdError
 
 from ..errors import BagError
 from .cdr import decode
-from .integrity import CorruptChunk, verify
+from .integrity import MAGIC, CorruptChunk, verify
 from .writer import TopicInfo
 
 __all__ = ["header_timeline", "BagReader", "BagMessage", "bag_files", "corrupt_message"]
@@ -106,8 +106,8 @@ class BagReader:
     def _summary(path: Path):
         try:
             with open(path, "rb") as fh:
-                head = fh.read(8)
-                if head != b"\x89MCAP0\r\n":
+                head = fh.read(len(MAGIC))
+                if head != MAGIC:
                     raise BagError(f"{path}: not an MCAP file")
                 fh.seek(0)
                 summary = make_reader(fh).get_summary()

@@ -27,13 +27,12 @@ from mcap.writer import CompressionType, Writer
 
 from ..errors import BagError
 from ..outputs import current_umask
-from .integrity import CorruptChunk, walk
+from .integrity import MAGIC, CorruptChunk, walk
 from .reader import BagReader, bag_files
 from .writer import DEFAULT_CHUNK, INDEXES, TopicInfo, metadata_dict, write_metadata
 
 __all__ = ["RecoverReport", "recover", "default_output"]
 
-_MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass
@@ -80,10 +79,10 @@ def _check_magic(files: list[Path]) -> None:
     for f in files:
         try:
             with open(f, "rb") as fh:
-                head = fh.read(len(_MAGIC))
+                head = fh.read(len(MAGIC))
         except OSError as exc:
             raise BagError(f"{f}: cannot read: {exc.strerror or exc}") from None
-        if head != _MAGIC:
+        if head != MAGIC:
             raise BagError(f"{f}: not an MCAP file (no MCAP magic); nothing was written")
 
 

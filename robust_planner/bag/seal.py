@@ -11,33 +11,26 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
     Channel,
-    Chunk,
-    ChunkIndex,
     DataEnd,
     Footer,
     Message,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
     Statistics,
     SummaryOffset,
 )
-from mcap.stream_reader import StreamReader
 
 from ..errors import BagError
-from .integrity import chunk_records
+from .integrity import MAGIC, walk
 
 __all__ = ["seal"]
-
-_MAGIC = b"\x89MCAP0\r\n"
-
 
 def seal(path: str | Path, good: int,
          metadata: Callable[[dict[str, int], int, int], dict[str, str]] | None = None) -> dict[str, int]:
@@ -57,59 +50,40 @@ def seal(path: str | Path, good: int,
     try:
         with open(p, "r+b") as fh:
             fh.truncate(good)
-            fh.seek(0)
-            found = _scan(fh, good)
-            per_topic = {found["channels"][c].topic: n for c, n in found["counts"].items() if c in found["channels"]}
-            meta = metadata(per_topic, found["start"], found["end"]) if metadata is not None else None
+        found = _scan(p, good)
+        per_topic = {found["channels"][c].topic: n for c, n in found["counts"].items() if c in found["channels"]}
+        meta = metadata(per_topic, found["start"], found["end"]) if metadata is not None else None
+        with open(p, "r+b") as fh:
             fh.seek(good)
             fh.write(_tail(found, good, meta))
             fh.flush()
             os.fsync(fh.fileno())
+    except BagError:
+        raise
     except OSError as exc:
         raise BagError(f"{p}: cannot finish the file: {exc.strerror or exc}") from None
     return per_topic
 
 
-def _scan(fh, end: int) -> dict:
+def _scan(path: Path, end: int) -> dict[str, Any]:
+    """Schemas, channels, message counts and times, and the sound chunks' indexes of the file's first ``end`` bytes."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     counts: dict[int, int] = {}
-    indexes: list[ChunkIndex] = []
     start_t, end_t, count = None, 0, 0
-    records = StreamReader(fh, emit_chunks=True).records
-    while fh.tell() < end:
-        at = fh.tell()
-        try:
-            rec = next(records)
-        except StopIteration:
-            break
-        except Exception as exc:  # noqa: BLE001 - the writer's boundary is wrong: say so
-            raise BagError(f"{fh.name}: not whole records up to byte {end} ({type(exc).__name__})") from None
-        if isinstance(rec, Chunk):
-            inner = chunk_records(rec)
-            indexes.append(ChunkIndex(
-                message_start_time=rec.message_start_time, message_end_time=rec.message_end_time,
-                chunk_start_offset=at, chunk_length=fh.tell() - at, message_index_offsets={},
-                message_index_length=0, compression=rec.compression, compressed_size=len(rec.data),
-                uncompressed_size=rec.uncompressed_size))
-            for r in inner:
-                if isinstance(r, Schema):
-                    schemas.setdefault(r.id, r)
-                elif isinstance(r, Channel):
-                    channels.setdefault(r.id, r)
-                elif isinstance(r, Message):
-                    counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
-                    start_t = r.log_time if start_t is None else min(start_t, r.log_time)
-                    end_t, count = max(end_t, r.log_time), count + 1
-        elif isinstance(rec, MessageIndex) and indexes:
-            idx = indexes[-1]
-            idx.message_index_offsets[rec.channel_id] = at
-            idx.message_index_length = fh.tell() - (min(idx.message_index_offsets.values()))
-        elif isinstance(rec, Schema):
-            schemas.setdefault(rec.id, rec)
-        elif isinstance(rec, Channel):
-            channels.setdefault(rec.id, rec)
-    return {"schemas": schemas, "channels": channels, "counts": counts, "indexes": indexes,
+    w = walk(path)
+    for r in w:
+        if isinstance(r, Schema):
+            schemas.setdefault(r.id, r)
+        elif isinstance(r, Channel):
+            channels.setdefault(r.id, r)
+        elif isinstance(r, Message):
+            counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
+            start_t = r.log_time if start_t is None else min(start_t, r.log_time)
+            end_t, count = max(end_t, r.log_time), count + 1
+    if w.end != end:  # the writer's boundary is wrong: say so rather than index half a record
+        raise BagError(f"{path}: not whole records up to byte {end} (they end at byte {w.end})")
+    return {"schemas": schemas, "channels": channels, "counts": counts, "indexes": w.indexes,
             "start": start_t or 0, "end": end_t, "count": count}
 
 
@@ -145,4 +119,4 @@ def _tail(found: dict, good: int, metadata: dict[str, str] | None) -> bytes:
     for g in groups:
         g.write(b)
     Footer(summary_start=summary_start, summary_offset_start=offsets_start, summary_crc=0).write(b)
-    return b.end() + _MAGIC
+    return b.end() + MAGIC
