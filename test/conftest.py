@@ -1,12 +1,10 @@
 """Shared fixtures. DDS isolation is set before anything can import rclpy."""
 import os
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
-# the project's Fast DDS profile (a short participant lease: a killed node leaves the graph within a second)
-os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", os.path.join(
-    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "robust_planner", "ros", "fastdds_profile.xml"))
+from robust_planner.ros import isolate_dds  # noqa: E402 - imports no rclpy
+
+isolate_dds()  # loopback discovery, the domain above, the project's Fast DDS profile (a short lease)
 
 import time  # noqa: E402
 

@@ -6,8 +6,9 @@ rclpy: it keeps DDS discovery on the loopback interface.
 from __future__ import annotations
 
 import os
+from typing import MutableMapping
 
-__all__ = ["isolate_dds", "FASTDDS_PROFILE"]
+__all__ = ["isolate_dds", "dds_settings", "FASTDDS_PROFILE"]
 
 FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profile.xml")
 """Our default Fast DDS participant profile: a 0.8 s lease, so that a killed node leaves the graph at once."""
@@ -19,10 +20,15 @@ def isolate_dds(domain_id: int | None = None) -> None:
     Must run before rclpy is imported. ``domain_id`` overrides ``ROS_DOMAIN_ID``;
     otherwise an existing value is kept and 0 is never used implicitly.
     """
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    dds_settings(os.environ, domain_id)
+
+
+def dds_settings(env: MutableMapping[str, str], domain_id: int | None = None) -> None:
+    """Put :func:`isolate_dds`'s settings into ``env`` (this process's environment, or a child's)."""
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if os.path.exists(FASTDDS_PROFILE):  # a user's own profile file wins
-        os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
     if domain_id is not None:
-        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+        env["ROS_DOMAIN_ID"] = str(domain_id)
     else:
-        os.environ.setdefault("ROS_DOMAIN_ID", str(50 + os.getpid() % 100))
+        env.setdefault("ROS_DOMAIN_ID", str(50 + os.getpid() % 100))

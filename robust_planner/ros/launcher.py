@@ -25,13 +25,10 @@ __all__ = ["ros_env", "start_node", "stop_all", "demo"]
 
 def ros_env(domain_id: int) -> dict[str, str]:
     """Environment of a child process: loopback discovery, its own domain."""
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    from . import FASTDDS_PROFILE
+    from . import dds_settings
 
-    if os.path.exists(FASTDDS_PROFILE):
-        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
+    env = dict(os.environ)
+    dds_settings(env, domain_id)
     env.setdefault("PYTHONUNBUFFERED", "1")
     return env
 

@@ -105,15 +105,6 @@ def test_every_received_message_is_in_the_bag(node, tmp_path):
 
 
 def _flood(pub, stop, counter):
-    i = 0
-    while not stop.is_set():
-        pub.publish(_js(i))
-        i += 1
-        counter[0] = i
-        time.sleep(0.001)
-
-
-def _flood_1khz(pub, stop, counter):
     """1000 messages a second on an absolute schedule (late ones are sent at once, catching up)."""
     t0, i = time.monotonic(), 0
     while not stop.is_set():
@@ -126,7 +117,7 @@ def _flood_1khz(pub, stop, counter):
 
 
 def _record_flood(node, tmp_path, topic, stop_recorder, **params):
-    """Record ``topic`` while a thread publishes on it at ~1 kHz; stop the recorder mid-flow after 1.5 s."""
+    """Record ``topic`` while a thread publishes on it at 1 kHz; stop the recorder mid-flow after 1.5 s."""
     proc, out, log = _recorder(tmp_path, topic, **params)
     pub = node.create_publisher(JointState, topic, RELIABLE)
     assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
@@ -181,7 +172,7 @@ def test_sigkill_at_1khz_loses_at_most_the_flush_period(node, tmp_path):
     pub = node.create_publisher(JointState, topic, RELIABLE)
     assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
     stop, counter = threading.Event(), [0]
-    th = threading.Thread(target=_flood_1khz, args=(pub, stop, counter))
+    th = threading.Thread(target=_flood, args=(pub, stop, counter))
     t0 = time.monotonic()
     th.start()
     time.sleep(4.0)
@@ -193,10 +184,14 @@ def test_sigkill_at_1khz_loses_at_most_the_flush_period(node, tmp_path):
     node.destroy_publisher(pub)
     rate = sent / elapsed
     rep = __import__("robust_planner.bag.recover", fromlist=["recover"]).recover(out)
-    lost_s = (sent - rep.messages) / rate
-    print(f"SIGKILL at {rate:.0f} Hz: sent {sent} before the kill, recovered {rep.messages}, lost {lost_s:.3f} s")
+    seq = [int(m.position[0]) for _, _, m in rosbags_read(Path(rep.output))]
+    # what the kill lost is the tail after the last recovered message; the first messages may precede the
+    # recorder's own match of the publisher (volatile: never delivered), which is discovery, not the kill
+    assert seq == list(range(seq[0], seq[0] + len(seq))), "a gap inside the recovered bag"
+    lost_s = (sent - (seq[-1] + 1)) / rate
+    print(f"SIGKILL at {rate:.0f} Hz: sent {sent} before the kill, recovered {seq[0]}..{seq[-1]}, lost {lost_s:.3f} s")
     assert rate > 900 and rep.messages <= counter[0]  # 1 kHz on average (catching up after a stall)
-    assert lost_s <= 1.0, (sent, rep.messages, rate)  # the issue's bound: 0.5 s flush period, the rest in flight
+    assert lost_s <= 1.0, (sent, seq[-1], rate)  # the issue's bound: 0.5 s flush period, the rest in flight
 
 
 @pytest.fixture

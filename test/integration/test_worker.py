@@ -5,6 +5,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import wait_for
 
 from robust_planner.config import load_config
 from robust_planner.errors import PlannerError
@@ -82,12 +83,21 @@ def test_a_killed_process_is_reported_and_replaced(cfg, worker):
     assert worker.solve(cfg.as_parameters(), None, timeout=120.0).success  # restarted before the request
 
 
+def _running(pid: int) -> bool:
+    """The process computes (state R in /proc): the solve has started."""
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] == "R"
+    except OSError:
+        return False
+
+
 def test_stop_ends_a_running_solve_at_once(cfg):
     import threading
 
     w = SolveWorker()
     slow = cfg.with_(duration="auto", effort_limit=2.5, robust_parameters=["k@0.7", "k@1.3", "k"])
     w.start()
+    assert wait_for(lambda: not _running(w._proc.pid), 30.0)  # the core is loaded; the child waits
     got = {}
 
     def run():
@@ -98,7 +108,7 @@ def test_stop_ends_a_running_solve_at_once(cfg):
 
     th = threading.Thread(target=run)
     th.start()
-    time.sleep(0.5)  # noqa: the solve is under way (several seconds)
+    assert wait_for(lambda: _running(w._proc.pid), 30.0)  # the child took the request (the search takes seconds)
     t0 = time.monotonic()
     w.stop()
     th.join(5.0)
