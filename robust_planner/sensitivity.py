@@ -14,6 +14,10 @@ A robust plan is asked for with a tuple of *terms*, each a string:
 
   .. math::  \\dot S_2 = G_x S + f_x S_2 + G_p, \\qquad S_2(0) = 0,\\ S_2(t_f) = 0;
 
+* ``"p=lo:hi"``: the worst case over ``p`` in ``[lo, hi]`` (plant values): a minimax plan
+  (:mod:`robust_planner.minimax`, a direct method, not an augmentation), which minimises the
+  largest residual energy over the range; two such terms make a box, and ``"exact"`` adds
+  "the nominal plant ends exactly at the goal". These terms cannot be mixed with the others;
 * ``"p@v"``: a copy of the plant whose parameter ``p`` is ``v`` (the others
   as planned), driven by the same input: ``x_c' = f(x_c, u, p=v)``,
   ``x_c(0) = x_0``, ``x_c(t_f) = x_f`` (multi-model robustness). Conditions
@@ -36,23 +40,33 @@ import sympy as sp
 from .errors import ModelError
 from .models.base import Model
 
-__all__ = ["Term", "Block", "AugmentedSystem", "augment", "parse_terms"]
+__all__ = ["Term", "Block", "AugmentedSystem", "augment", "parse_terms", "worst_case_terms", "EXACT"]
 
-_TERM = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:(\^\s*2)|@\s*([^\s]+))?\s*$")
+_TERM = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:(\^\s*2)|@\s*([^\s]+)|=\s*([^\s:]+)\s*:\s*([^\s:]+))?\s*$")
+EXACT = "exact"
+"""The term that makes a worst-case plan exact at the nominal plant."""
 
 
 @dataclass(frozen=True)
 class Term:
-    """One robustness term: ``kind`` in ``first``, ``second``, ``copy``; ``value`` for a copy."""
+    """One robustness term: ``kind`` in ``first``, ``second``, ``copy``, ``range``, ``exact``.
+
+    ``value`` is a copy's value or a range's low end, ``hi`` a range's high end.
+    """
 
     kind: str
     param: str
     value: float | None = None
+    hi: float | None = None
 
     @property
     def label(self) -> str:
         if self.kind == "copy":
             return f"{self.param}@{self.value:g}"
+        if self.kind == "range":
+            return f"{self.param}={self.value:g}:{self.hi:g}"
+        if self.kind == "exact":
+            return EXACT
         return self.param if self.kind == "first" else f"{self.param}^2"
 
 
@@ -65,13 +79,25 @@ def parse_terms(model: Model, robust: Sequence[str]) -> tuple[Term, ...]:
     firsts: list[Term] = []
     seconds: list[Term] = []
     copies: list[Term] = []
+    ranges: list[Term] = []
     seen: set[str] = set()
     for raw in robust:
         m = _TERM.match(str(raw))
         if not m:
-            raise ModelError(f"robust term must be NAME, NAME^2 or NAME@VALUE (e.g. k, k^2, k@0.7), got {raw!r}")
+            raise ModelError("robust term must be NAME, NAME^2, NAME@VALUE, NAME=LO:HI or exact (e.g. k, k^2, "
+                             f"k@0.7, k=0.7:1.3), got {raw!r}")
         name = m.group(1)
+        if name == EXACT and m.lastindex == 1 and EXACT not in model.param_names:
+            if EXACT in seen:
+                raise ModelError(f"robust terms repeat {EXACT!r}: {list(robust)}")
+            seen.add(EXACT)
+            continue
         model.param(name)
+        if m.group(4) is not None:
+            ranges.append(_range_term(model, str(raw), name, m.group(4), m.group(5)))
+            if any(r.param == name for r in ranges[:-1]):
+                raise ModelError(f"robust terms give {name} two ranges: {list(robust)}")
+            continue
         if m.group(3) is not None:
             try:
                 value = float(m.group(3))
@@ -85,6 +111,8 @@ def parse_terms(model: Model, robust: Sequence[str]) -> tuple[Term, ...]:
             raise ModelError(f"robust terms repeat {term.label!r}: {list(robust)}")
         seen.add(term.label)
         {"first": firsts, "second": seconds, "copy": copies}[term.kind].append(term)
+    if ranges or EXACT in seen:
+        return _worst_case_terms(robust, ranges, EXACT in seen, bool(firsts or seconds or copies))
     for s in seconds:  # a second-order term needs the first-order one
         if s.param not in [f.param for f in firsts]:
             firsts.append(Term("first", s.param))
@@ -95,6 +123,35 @@ def parse_terms(model: Model, robust: Sequence[str]) -> tuple[Term, ...]:
                          f"than {MAX_AUGMENTED_STATES} (MAX_AUGMENTED_STATES): the solve would not end in useful "
                          "time or memory; use fewer terms")
     return terms
+
+
+def _range_term(model: Model, raw: str, name: str, lo_text: str, hi_text: str) -> Term:
+    try:
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        raise ModelError(f"robust term {raw!r}: the range must be LO:HI numbers") from None
+    for v in (lo, hi):
+        model.check_parameter(name, v, f"robust term {raw!r}: the range's {name}")
+    if not lo < hi:
+        raise ModelError(f"robust term {raw!r}: the range needs LO < HI, got {lo:g}:{hi:g}")
+    return Term("range", name, lo, hi)
+
+
+def _worst_case_terms(robust: Sequence[str], ranges: list[Term], exact: bool, others: bool) -> tuple[Term, ...]:
+    """The terms of a worst-case (minimax) plan: one or two ranges, then ``exact`` if asked."""
+    if others:
+        raise ModelError(f"worst-case terms (NAME=LO:HI, exact) cannot be combined with sensitivity or copy "
+                         f"terms: {list(robust)}")
+    if not ranges:
+        raise ModelError(f"{EXACT!r} needs a range term NAME=LO:HI (e.g. k=0.7:1.3,exact), got {list(robust)}")
+    if len(ranges) > 2:
+        raise ModelError(f"worst-case plans take one or two ranges (a box), got {len(ranges)}: {list(robust)}")
+    return tuple(ranges) + ((Term("exact", ""),) if exact else ())
+
+
+def worst_case_terms(terms: Sequence[Term]) -> bool:
+    """True when ``terms`` (from :func:`parse_terms`) ask for a worst-case (minimax) plan."""
+    return any(t.kind in ("range", "exact") for t in terms)
 
 
 @dataclass(frozen=True)
@@ -169,6 +226,8 @@ def augment(model: Model, robust: Sequence[str]) -> AugmentedSystem:
     """
     robust = tuple(robust)
     terms = parse_terms(model, robust)
+    if worst_case_terms(terms):
+        raise ModelError(f"worst-case terms {list(robust)} are planned by the minimax method, not by augmentation")
     x = sp.Matrix(model.states)
     n = model.n
     A = model.f.jacobian(x)

@@ -36,10 +36,11 @@ from .search import shortest, step_up
 from .errors import InfeasibleError, ModelError, PlanInputError
 from .linear import gramian, linearize, lq_solution
 from .models.base import Model
-from .sensitivity import parse_terms
+from .sensitivity import parse_terms, worst_case_terms
 from .pmp import PMPSystem, derive
 
 if TYPE_CHECKING:
+    from .minimax import Trajectory
     from .profile import Profile
 
 __all__ = ["PlanResult", "plan", "shortest_duration", "DEFAULT_TOL", "DEFAULT_NU"]
@@ -114,6 +115,14 @@ class PlanResult:
         shape (2N, len(tau)): solve_bvp's cubic interpolant (data, picklable).
     mesh : ndarray or None
         The final collocation mesh in ``tau``.
+    trajectory : minimax.Trajectory or None
+        A worst-case (direct) plan's piecewise-linear input and re-simulated states; for those
+        plans ``sol`` is None, ``mesh_size`` counts the input intervals and ``goal_error`` is the
+        nominal plant's end-condition error (see :mod:`robust_planner.minimax`).
+    worst_energy : float
+        A worst-case plan's largest residual energy over its range (re-simulated); NaN otherwise.
+    worst_at : tuple of (str, float)
+        Where that worst case is.
     """
 
     success: bool
@@ -140,6 +149,9 @@ class PlanResult:
     not_imposed: tuple[str, ...] = ()
     sol: Callable[[np.ndarray], np.ndarray] | None = None
     mesh: np.ndarray | None = None
+    trajectory: Trajectory | None = None
+    worst_energy: float = math.nan
+    worst_at: tuple[tuple[str, float], ...] = ()
 
     @property
     def system(self) -> PMPSystem:
@@ -162,8 +174,10 @@ class PlanResult:
         return np.array([self.effort_limit or 1.0, self.nu])
 
     def y(self, t: np.ndarray) -> np.ndarray:
-        """Augmented state and costates at times ``t`` (s), shape (2N, len(t))."""
+        """Augmented state and costates at times ``t`` (s), shape (2N, len(t)) (not for worst-case plans)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.trajectory is not None:
+            raise ValueError("a worst-case (direct) plan has no costates; use states() and inputs()")
         if self.sol is None:  # trivial plan: at rest
             aug = derive(self.model, self.robust_terms, False).aug
             z = aug.initial(self.start)
@@ -172,11 +186,15 @@ class PlanResult:
 
     def states(self, t: np.ndarray) -> np.ndarray:
         """Model states at ``t``, shape (len(t), n)."""
+        if self.trajectory is not None:
+            return self.trajectory.states(t)
         return self.y(t)[: self.model.n].T
 
     def inputs(self, t: np.ndarray) -> np.ndarray:
         """Optimal inputs at ``t`` (zero outside ``[0, tf]``), shape (len(t), n_u)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.trajectory is not None:
+            return self.trajectory.inputs(t)
         if self.sol is None:  # trivial plan: at rest
             return np.zeros((t.size, len(self.model.inputs)))
         u = self.system.control(self.y(t), self._p(), self._c()).T
@@ -186,6 +204,8 @@ class PlanResult:
     def sensitivities(self, t: np.ndarray) -> np.ndarray:
         """First-order ``S(t)``, shape (len(t), n, m), ``S[:, i, j] = dx_i/dp_j`` (p_j: the first-order terms)."""
         n = self.model.n
+        if self.trajectory is not None:
+            return np.zeros((np.atleast_1d(t).size, n, 0))
         blocks = derive(self.model, self.robust_terms, False).aug.first_order()
         y = self.y(t)
         return np.stack([y[b.start:b.start + n].T for b in blocks], axis=2) if blocks else \
@@ -201,7 +221,7 @@ class PlanResult:
 
         count = max(2, int(math.ceil(self.duration / period)) + 1)
         t = np.linspace(0.0, self.duration, count)
-        exact = self.sol is not None
+        exact = self.sol is not None or self.trajectory is not None
         return Profile(self.model, dict(self.parameters), self.start, self.goal, self.duration,
                        t, self.states(t), self.inputs(t), self.inputs if exact else None,
                        self.states if exact else None)
@@ -212,10 +232,15 @@ class PlanResult:
             return f"plan failed: {self.message}"
         lim = "none" if self.effort_limit is None else f"{self.effort_limit:g}"
         rob = ",".join(self.robust_terms) or "none"
+        worst = ""
+        if self.worst_at:
+            worst = f", worst residual energy={self.worst_energy:.4g} at " + ", ".join(
+                f"{k}={v:.4g}" for k, v in self.worst_at)
         return (
             f"{self.model.name}: robust to {rob}, tf={self.duration:.6g} s, "
             f"peak effort={self.peak_effort:.6g} (limit {lim}), cost J={self.cost:.10g}, "
-            f"goal error={self.goal_error:.2e}, solve {self.solve_time_s * 1e3:.1f} ms, mesh {self.mesh_size}"
+            f"goal error={self.goal_error:.2e}{worst}, solve {self.solve_time_s * 1e3:.1f} ms, "
+            f"{'intervals' if self.trajectory is not None else 'mesh'} {self.mesh_size}"
         ) + "".join(f"; warning: {w}" for w in self.warnings)
 
 
@@ -311,6 +336,9 @@ def plan(
     t_start = time.perf_counter()
     robust = tuple(robust)
     x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
+    if worst_case_terms(parse_terms(model, robust)):
+        return plan_worst_case(model, x0, xf, float(duration), robust, effort_limit, params, nu,
+                               guess=guess, t_start=t_start)
     try:
         return _plan(model, x0, xf, float(duration), robust, effort_limit, params, nu, tol, goal_tol, max_nodes,
                      guess, t_start)
@@ -636,6 +664,36 @@ def validate(res: PlanResult) -> float:
     return float(np.max(np.abs(z_end - res.goal)))
 
 
+def plan_worst_case(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust: tuple[str, ...],
+                    effort_limit: float | None, params: dict[str, float], nu: float = DEFAULT_NU,
+                    guess: PlanResult | None = None, t_start: float | None = None) -> PlanResult:
+    """A worst-case (minimax) plan for the range terms of ``robust`` (:mod:`robust_planner.minimax`).
+
+    The request has passed :func:`check_request`; raises :class:`PlanInputError` when the terms need
+    what the request lacks (an effort limit, a range holding the planned value).
+    """
+    from . import minimax
+
+    t0 = time.perf_counter() if t_start is None else t_start
+    terms = parse_terms(model, robust)
+    wc = minimax.WorstCase(tuple(minimax.Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
+                                 for t in terms if t.kind == "range"),
+                           exact=any(t.kind == "exact" for t in terms))
+    minimax.check(model, wc, effort_limit, params)
+    assert effort_limit is not None
+    warm = guess.trajectory if guess is not None else None
+    out = minimax.solve(model, x0, xf, duration, effort_limit, params, wc, warm=warm)
+    fields: dict[str, Any] = dict(solve_time_s=time.perf_counter() - t0, mesh_size=out.knots)
+    if out.trajectory is None or out.validation is None:
+        return PlanResult(False, STATUS_NOT_CONVERGED, out.message, model, params, robust, x0, xf, duration,
+                          effort_limit, nu, **fields)
+    v = out.validation
+    return PlanResult(out.success, STATUS_SUCCESS if out.success else STATUS_VALIDATION_FAILED, out.message, model,
+                      params, robust, x0, xf, duration, effort_limit, nu, cost=out.cost,
+                      peak_effort=out.peak_effort, goal_error=v.goal_error, trajectory=out.trajectory,
+                      worst_energy=v.worst_energy, worst_at=tuple(v.worst_at.items()), **fields)
+
+
 def shortest_duration(
     model: Model,
     start: npt.ArrayLike,
@@ -666,6 +724,10 @@ def shortest_duration(
     if effort_limit is None or not (math.isfinite(effort_limit) and effort_limit > 0):
         raise PlanInputError("duration auto needs a finite effort limit > 0")
     robust = tuple(robust)
+    if worst_case_terms(parse_terms(model, robust)):
+        raise PlanInputError("duration auto is not defined for worst-case terms (NAME=LO:HI): the worst case "
+                             "falls as the move lengthens; ask spec mode for the shortest move meeting a bound "
+                             "(--spec-param, --spec-range, --spec-max-energy with --duration auto)")
 
     search_kw = dict(kwargs)
     search_kw.update(tol=max(kwargs.get("tol", DEFAULT_TOL), SEARCH_TOL), goal_tol=SEARCH_GOAL_TOL,
