@@ -27,6 +27,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
+  <!-- casadi (worst-case plans: CasADi + IPOPT) has no rosdep key: pip install casadi (requirements.txt) -->
 
   <test_depend>python3-pytest</test_depend>
 

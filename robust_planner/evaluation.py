@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from .errors import PlanInputError
 from .drive import position_input
@@ -147,6 +148,36 @@ def simulate(
         inputs = np.array([u_of_t(t) for t in t_all])
     return Residual(params, mode, e_res, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))),
                     t_all, x_all.T, inputs)
+
+
+def end_energies(profile: Profile, param: str, values: Iterable[float]) -> np.ndarray:
+    """Residual energy of ``profile`` in torque mode on the plants ``param = v`` for ``v`` in ``values``.
+
+    All plants are integrated at once, as one stacked system (DOP853, rtol 1e-10), to ``tf``: after
+    the move the torque is the holding input and a conservative plant keeps the energy it has there,
+    which is what :func:`simulate` reports as ``residual_energy`` (same metric,
+    :func:`robust_planner.metrics.residual_energy`), at a fraction of its cost. Shape (len(values),).
+    """
+    model = profile.model
+    vals = np.asarray(list(values), dtype=float)
+    G = vals.size
+    plist = []
+    for v in vals:
+        params = model.parameter_values({**profile.parameters, param: float(v)})
+        plist.append([params[nm] for nm in model.param_names])
+    P = np.array(plist).T  # (n_p, G)
+    F = derive(model, (), False).F
+    n = model.n
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        u = np.asarray(profile.u(t), dtype=float).reshape(-1, 1)
+        return np.asarray(F(y.reshape(n, G), np.repeat(u, G, axis=1), P)).reshape(-1)
+
+    y0 = np.repeat(np.asarray(profile.start, dtype=float)[:, None], G, axis=1).reshape(-1)
+    sol = solve_ivp(rhs, (0.0, profile.duration), y0, method="DOP853", rtol=1e-10, atol=1e-12)
+    XT = sol.y[:, -1].reshape(n, G)
+    return np.array([float(residual_energy(model, XT[:, g], profile.goal,
+                                           {**profile.parameters, param: float(vals[g])})) for g in range(G)])
 
 
 def residual(profile: Profile, parameters: Mapping[str, float] | None = None, mode: str = "torque",

@@ -13,6 +13,7 @@ approximated by ``dz/dt = M z + G u + d`` with ``M = dF/dz``, ``G = dF/du`` and
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,7 @@ import scipy.linalg as sla
 
 from .pmp import PMPSystem
 
-__all__ = ["Linearization", "linearize", "gramian", "lq_solution"]
+__all__ = ["Linearization", "linearize", "gramian", "lq_solution", "min_peak_effort"]
 
 
 @dataclass(frozen=True)
@@ -113,3 +114,61 @@ def lq_solution(
         out[:, i] = w[: 2 * N]
         w = step @ w
     return out
+
+
+def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
+                    effort_index: int, intervals: int = 200) -> float:
+    """Smallest ``max |u_e|`` with which the *linear* problem meets its kept end conditions in ``tf``.
+
+    The input is piecewise linear on ``intervals`` equal intervals (first-order hold, exact
+    discretisation by the block exponential of ``[[M, G, 0, d], [0, 0, I, 0], 0, 0]``), so that the
+    end state is affine in the knots, ``z(tf)[keep] = A U + b``, and
+
+    .. math:: \\gamma_{min} = \\min_U \\max_k |U_{k, e}| \\quad\\text{s.t.}\\quad A U = z_f[keep] - b
+
+    is a linear program (HiGHS). The other inputs are free. Near rest the nonlinear plant is close
+    to this one, so a limit well below ``gamma_min`` cannot be met: a fast infeasibility answer and
+    a lower bound of the minimum time. Returns ``inf`` when the conditions cannot be met at all.
+    """
+    from scipy.optimize import linprog
+
+    M, G, d = lin.M, lin.G, lin.d
+    N, nu = M.shape[0], G.shape[1]
+    h = tf / intervals
+    blk = np.zeros((N + 2 * nu + 1, N + 2 * nu + 1))
+    blk[:N, :N], blk[:N, N:N + nu], blk[:N, -1] = M, G, d
+    blk[N:N + nu, N + nu:N + 2 * nu] = np.eye(nu)
+    E = sla.expm(blk * h)
+    Phi, Gam0, Gam1, delta = E[:N, :N], E[:N, N:N + nu], E[:N, N + nu:N + 2 * nu] / h, E[:N, -1]
+    # z_{k+1} = Phi z_k + Gam0 u_k + Gam1 (u_{k+1} - u_k) + delta
+    A = np.zeros((N, (intervals + 1) * nu))
+    b = z0.astype(float).copy()
+    P = np.eye(N)  # Phi^(intervals - 1 - k), built from the last interval back
+    for k in range(intervals - 1, -1, -1):
+        A[:, k * nu:(k + 1) * nu] += P @ (Gam0 - Gam1)
+        A[:, (k + 1) * nu:(k + 2) * nu] += P @ Gam1
+        P = P @ Phi
+    b = P @ z0  # Phi^intervals z0
+    Q = np.eye(N)
+    drift = np.zeros(N)
+    for _ in range(intervals):
+        drift = drift + Q @ delta
+        Q = Q @ Phi
+    b = b + drift
+    rows = np.flatnonzero(keep)
+    if rows.size == 0:
+        return 0.0
+    Aeq, beq = A[rows], z_target[rows] - b[rows]
+    scale = np.maximum(np.abs(Aeq).max(axis=1), 1e-300)
+    Aeq, beq = Aeq / scale[:, None], beq / scale
+    nU = A.shape[1]
+    c = np.zeros(nU + 1)
+    c[-1] = 1.0
+    e_cols = np.arange(effort_index, nU, nu)
+    ub_rows = np.zeros((2 * e_cols.size, nU + 1))
+    ub_rows[np.arange(e_cols.size), e_cols] = 1.0
+    ub_rows[e_cols.size + np.arange(e_cols.size), e_cols] = -1.0
+    ub_rows[:, -1] = -1.0
+    res = linprog(c, A_ub=ub_rows, b_ub=np.zeros(2 * e_cols.size), A_eq=np.hstack([Aeq, np.zeros((rows.size, 1))]),
+                  b_eq=beq, bounds=[(None, None)] * nU + [(0, None)], method="highs")
+    return float(res.x[-1]) if res.status == 0 else math.inf

@@ -52,7 +52,8 @@ class Found(Generic[V]):
 
 
 def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: float, t_max: float,
-             grow: float = 1.5, lo: float | None = None, snap: Callable[[float], float] = float) -> Found[V]:
+             grow: float = 1.5, lo: float | None = None, snap: Callable[[float], float] = float,
+             split: Callable[[float, V | None, float, V], float] | None = None) -> Found[V]:
     """The shortest duration at which ``probe`` passes, to ``resolution`` s (see the module doc).
 
     Parameters
@@ -71,6 +72,10 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
         (s) A duration known to fail; None: found by halving below the first pass.
     snap : callable
         Rounds each duration tried (e.g. to whole microseconds).
+    split : callable, optional
+        ``split(lo, lo_value, hi, hi_value) -> T`` picks the next duration inside the bracket from
+        the probes' values at its ends (e.g. by interpolation); kept at least ``resolution / 2`` inside
+        each end. Default: the midpoint (bisection).
     """
     probes = 0
 
@@ -80,11 +85,12 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
         return probe(T)
 
     hi = snap(min(hi, t_max))
+    lo_value: V | None = None
     passed, value = test(hi)
     while not passed:
         if hi >= t_max:
             return Found(None, None, hi, probes)
-        lo, hi = hi, snap(min(hi * grow, t_max))
+        lo, lo_value, hi = hi, value, snap(min(hi * grow, t_max))
         passed, value = test(hi)
     best = value
     if lo is None:
@@ -92,20 +98,25 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
         while True:
             passed, value = test(lo)
             if not passed:
+                lo_value = value
                 break
             best, hi = value, lo
             lo = snap(lo / 2)
             if lo < resolution:
                 return Found(hi, best, None, probes)
     while hi - lo > resolution:
-        mid = snap(0.5 * (lo + hi))
+        mid = 0.5 * (lo + hi)
+        if split is not None:
+            margin = min(0.5 * resolution, 0.25 * (hi - lo))
+            mid = min(max(split(lo, lo_value, hi, best), lo + margin), hi - margin)
+        mid = snap(mid)
         if not lo < mid < hi:  # the snapping leaves nothing between the ends
             break
         passed, value = test(mid)
         if passed:
             best, hi = value, mid
         else:
-            lo = mid
+            lo, lo_value = mid, value
     return Found(hi, best, lo, probes)
 
 

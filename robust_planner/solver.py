@@ -34,7 +34,7 @@ from scipy.integrate import solve_bvp, solve_ivp
 from .boundary import ConditionReport, analyse_conditions, confirm_conditions
 from .search import shortest, step_up
 from .errors import InfeasibleError, ModelError, PlanInputError
-from .linear import gramian, linearize, lq_solution
+from .linear import gramian, linearize, lq_solution, min_peak_effort
 from .models.base import Model
 from .sensitivity import parse_terms, worst_case_terms
 from .pmp import PMPSystem, derive
@@ -362,6 +362,9 @@ def _plan(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust:
     trivial = _at_rest(prob, t_start)
     if trivial is not None:
         return trivial
+    hopeless = _out_of_reach(prob, t_start)
+    if hopeless is not None:
+        return hopeless
     tau, y_guess = _initial_guess(prob, guess)
     system, sol, continuation = _continue(prob, tau, y_guess)
     return _validated(prob, system, sol, continuation, t_start)
@@ -434,6 +437,27 @@ def _at_rest(prob: _Problem, t_start: float) -> PlanResult | None:
     return prob.result(True, STATUS_SUCCESS, "start equals goal: zero-effort plan", cost=0.0, peak_effort=0.0,
                        goal_error=0.0, max_bc_residual=0.0, max_rms_residual=0.0,
                        conditions=ConditionReport(np.ones(prob.N, bool)), solve_time_s=time.perf_counter() - t_start)
+
+
+FEASIBILITY_MARGIN = 0.3
+"""A request is refused at once when its linearised problem needs a peak effort above
+``(1 + FEASIBILITY_MARGIN)`` times the limit (:func:`robust_planner.linear.min_peak_effort`): the
+nonlinear plants here need within a few per cent of the linear peak, and near the minimum time the
+peak changes by 30 % for a few per cent of the duration."""
+
+
+def _out_of_reach(prob: _Problem, t_start: float) -> PlanResult | None:
+    """A failed plan, at once, when the limit is far below what the linearised problem needs; else None."""
+    if prob.effort_limit is None:
+        return None
+    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, prob.model.effort_index)
+    if need <= prob.effort_limit * (1 + FEASIBILITY_MARGIN):
+        return None
+    return prob.result(False, STATUS_NOT_CONVERGED,
+                       f"infeasible: in {prob.tf:g} s the end conditions need |{prob.model.effort_input}| up to "
+                       f"{need:.4g} on the linearised plant, far above the effort limit {prob.effort_limit:g}; "
+                       "give a longer duration or a larger limit", solve_time_s=time.perf_counter() - t_start,
+                       conditions=prob.report)
 
 
 def _initial_guess(prob: _Problem, guess: PlanResult | None) -> tuple[np.ndarray, np.ndarray]:

@@ -4,6 +4,12 @@ A specification is: parameter ``p`` anywhere in ``[lo, hi]`` (plant values),
 residual energy at most ``E_max`` on every plant of that range, effort within
 ``gamma``. For each method
 
+* ``worst case``: the minimax plan of :mod:`robust_planner.minimax` (term ``p=lo:hi``), which
+  minimises the worst case itself at each duration: the shortest duration whose validated worst
+  case meets the spec is found by :func:`~robust_planner.search.shortest` from the period of the
+  plant's slowest mode, the bracket split where the logarithm of the worst case crosses the spec
+  (interpolated), each probe warm-started from the last plan solved. It is searched first; the
+  others are then tried at its duration only and reported as runners-up;
 * ``multi-model``: plant copies at the ends of the range (``p@lo, p@hi``), and
   at the ends of its inner 80 % (``p@lo', p@hi'``);
 * ``second order``: ``p^2`` (``S(tf) = S2(tf) = 0``);
@@ -29,11 +35,12 @@ import numpy as np
 
 from .search import shortest, step_up
 from .errors import InfeasibleError, PlanInputError
-from .evaluation import MODES, residual
+from .evaluation import MODES, end_energies, residual
 from .models.base import Model
 from .solver import PlanResult, plan, shortest_duration
 
-__all__ = ["Spec", "MethodResult", "SpecResult", "methods", "worst_case", "search", "lengthen", "SEARCH_KW"]
+__all__ = ["Spec", "MethodResult", "SpecResult", "methods", "worst_case", "search", "lengthen", "SEARCH_KW",
+           "WORST_CASE", "slowest_period"]
 
 
 @dataclass(frozen=True)
@@ -167,6 +174,7 @@ def methods(spec: Spec) -> list[tuple[str, tuple[str, ...]]]:
     p, lo, hi = spec.param, spec.lo, spec.hi
     inner = (lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
     return [
+        (WORST_CASE, (f"{p}={lo:g}:{hi:g}",)),
         (f"multi-model {p}={lo:g},{hi:g}", (f"{p}@{lo:g}", f"{p}@{hi:g}")),
         (f"multi-model {p}={inner[0]:g},{inner[1]:g}", (f"{p}@{inner[0]:g}", f"{p}@{inner[1]:g}")),
         ("second order", (f"{p}^2",)),
@@ -178,9 +186,84 @@ def methods(spec: Spec) -> list[tuple[str, tuple[str, ...]]]:
 def worst_case(res: PlanResult, spec: Spec) -> tuple[float, float]:
     """Worst residual energy of ``res`` over the spec's grid of plants, and the parameter value there."""
     prof = res.profile()
-    energies = [residual(prof, {spec.param: float(v)}, spec.mode, spec.settle).residual_energy for v in spec.values]
+    if spec.mode == "torque":  # the energy at tf is the residual: all plants at once
+        energies = list(end_energies(prof, spec.param, spec.values))
+    else:
+        energies = [residual(prof, {spec.param: float(v)}, spec.mode, spec.settle).residual_energy
+                    for v in spec.values]
     i = int(np.argmax(energies))
     return float(energies[i]), float(spec.values[i])
+
+
+WORST_CASE = "worst case"
+"""Name of the minimax method."""
+
+
+def slowest_period(model: Model, goal: Sequence[float], params: dict[str, float]) -> float:
+    """(s) Period of the slowest oscillating mode of the plant linearised at the goal (inf: none)."""
+    from .minimax import _jacobians
+    from .rest import holding_input
+
+    xf = np.asarray(goal, dtype=float)
+    u_h = np.nan_to_num(holding_input(model, xf, params)[0])
+    A, _ = _jacobians(model, xf, u_h, params)
+    omegas = [abs(e.imag) for e in np.linalg.eigvals(A) if abs(e.imag) > 1e-9]
+    return 2 * math.pi / min(omegas) if omegas else math.inf
+
+
+def _worst_case_method(model: Model, start, goal, params, spec: Spec, name: str, terms: tuple[str, ...],
+                       limit_t: float, duration: float | None = None) -> MethodResult:
+    """The shortest duration (or, with ``duration``, that one) whose minimax plan meets ``spec``."""
+    out = MethodResult(name, terms)
+    warm: list[PlanResult | None] = [None]
+
+    def worst_of(res: PlanResult) -> tuple[float, float]:
+        if spec.mode == "torque":  # the plan's own validation: a finer grid with refined maxima
+            return res.worst_energy, dict(res.worst_at)[spec.param]
+        return worst_case(res, spec)
+
+    def probe(T: float) -> tuple[bool, PlanResult]:
+        res = plan(model, start, goal, T, terms, spec.effort_limit, params, guess=warm[0])
+        out.probes += 1
+        if not res.success:
+            return False, res
+        warm[0] = res
+        out.worst_energy, out.worst_at = worst_of(res)
+        out.peak_effort = res.peak_effort
+        return out.worst_energy <= spec.max_energy, res
+
+    def split(lo: float, lo_res: PlanResult | None, hi: float, hi_res: PlanResult) -> float:
+        e_lo = worst_of(lo_res)[0] if lo_res is not None and lo_res.success else math.nan
+        e_hi = worst_of(hi_res)[0]
+        if not (math.isfinite(e_lo) and e_lo > spec.max_energy >= e_hi > 0):
+            return 0.5 * (lo + hi)
+        f_lo, f_hi = math.log(e_lo / spec.max_energy), math.log(e_hi / spec.max_energy)
+        return lo + (hi - lo) * f_lo / (f_lo - f_hi)
+
+    if duration is not None:
+        passed, res = probe(duration)
+        if passed:
+            out.duration, out.plan = duration, res
+            out.message = f"met at {duration:.3f} s"
+        elif res.success:
+            out.message = (f"the most robust plan at {duration:.3f} s leaves a worst residual energy of "
+                           f"{out.worst_energy:.4g} at {spec.param}={out.worst_at:g}, above {spec.max_energy:g}")
+        else:
+            out.message = f"no worst-case plan at {duration:.3f} s: {res.message}"
+        return out
+    start_t = slowest_period(model, goal, params)
+    start_t = min(limit_t, start_t if math.isfinite(start_t) else 1.0)
+    found = shortest(probe, start_t, spec.resolution, limit_t, grow=1.25, snap=lambda T: round(T, 6), split=split)
+    if found.value is None:
+        out.message = (f"worst residual energy {out.worst_energy:.3g} at {spec.param}={out.worst_at:g} "
+                       f"still above {spec.max_energy:g}; stopped at {limit_t:.3f} s")
+        return out
+    best = found.value
+    out.worst_energy, out.worst_at = worst_of(best)
+    out.peak_effort = best.peak_effort
+    out.duration, out.plan = best.duration, best
+    out.message = f"met at {best.duration:.3f} s ({found.probes} minimax plans)"
+    return out
 
 
 #: Loose solves inside the search (like :func:`~robust_planner.solver.shortest_duration`'s probes):
@@ -205,6 +288,9 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
         if res.success and out.worst_energy > spec.max_energy:
             out.message = (f"cannot beat {limit_t:.3f} s: worst residual energy {out.worst_energy:.3g} at "
                            f"{spec.param}={out.worst_at:g} there")
+            return out
+        if not res.success:  # no plan even at the best duration: its shortest feasible move is longer
+            out.message = f"cannot beat {limit_t:.3f} s: no plan within the effort limit there ({res.message})"
             return out
     try:
         first = shortest_duration(model, start, goal, spec.effort_limit, terms, params, resolution=spec.resolution,
@@ -284,14 +370,19 @@ def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> Me
 
 
 def search(model: Model, start: Sequence[float], goal: Sequence[float], params: dict[str, float], spec: Spec,
-           only: Sequence[str] | None = None, workers: int = 2) -> SpecResult:
+           only: Sequence[str] | None = None, workers: int = 2, duration: float | None = None) -> SpecResult:
     """Shortest plan meeting ``spec`` over the methods of :func:`methods` (or those named in ``only``).
 
-    The two most robust methods are searched first, in parallel (``workers``
-    processes); the others are then first tried at the best duration found
-    and abandoned when they miss the spec there. The chosen plan is solved
-    again in this process (``tol = 1e-4``; validated by re-simulation) and its
-    worst case evaluated again.
+    The worst-case (minimax) method is searched first, in this process; the other
+    methods are then first tried at its duration and abandoned when they miss the
+    spec there (in parallel, ``workers`` processes). Without the worst-case method,
+    the two most robust methods are searched first, in parallel. A chosen
+    sensitivity or copy plan is solved again in this process (``tol = 1e-4``;
+    validated by re-simulation) and its worst case evaluated again; a worst-case plan
+    is validated by its own solve.
+
+    With ``duration``, only the worst-case method runs, at that duration: the most
+    robust validated plan there, a success when it meets the spec.
     """
     t0 = time.perf_counter()
     spec.check(model)
@@ -301,25 +392,49 @@ def search(model: Model, start: Sequence[float], goal: Sequence[float], params: 
     start_a, goal_a = list(map(float, start)), list(map(float, goal))
     base = (model, start_a, goal_a, dict(params), spec)
     results: list[MethodResult] = []
+    if duration is not None:
+        name, terms = methods(spec)[0]
+        r = _worst_case_method(*base, name, terms, spec.t_max, duration=duration)
+        dt = time.perf_counter() - t0
+        if not r.met:
+            return SpecResult(False, 1, r.message, spec, None, [r], dt)
+        return SpecResult(True, 0, f"{r.name}: {r.message}, worst residual energy {r.worst_energy:.3g} at "
+                                   f"{spec.param}={r.worst_at:g}", spec, r, [], dt)
+    if todo[0][0] == WORST_CASE:
+        first = _worst_case_method(*base, todo[0][0], todo[0][1], spec.t_max)
+        results.append(first)
+        todo = todo[1:]
+        if first.met:
+            results += _run_batch(base, todo, first.duration, True, workers)
+            return _chosen(model, start_a, goal_a, params, spec, results, t0)
 
-    def run_all(batch: list[tuple[str, tuple[str, ...]]], limit_t: float, check: bool) -> list[MethodResult]:
-        args = [base + (name, terms, limit_t, check) for name, terms in batch]
-        if workers > 1 and len(args) > 1:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            with ProcessPoolExecutor(min(workers, len(args)), mp_context=mp.get_context("fork")) as pool:
-                return list(pool.map(_run, args))
-        return [_run(a) for a in args]
-
-    results += run_all(todo[:2], spec.t_max, False)
+    results += _run_batch(base, todo[:2], spec.t_max, False, workers)
     best_t = min([r.duration for r in results if r.met], default=spec.t_max)
     if todo[2:]:
-        results += run_all(todo[2:], best_t, best_t < spec.t_max)
+        results += _run_batch(base, todo[2:], best_t, best_t < spec.t_max, workers)
+    return _chosen(model, start_a, goal_a, params, spec, results, t0)
+
+
+def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: float, check: bool,
+               workers: int) -> list[MethodResult]:
+    """The sensitivity and copy methods of ``batch`` below ``limit_t`` (in ``workers`` processes)."""
+    args = [base + (name, terms, limit_t, check) for name, terms in batch]
+    if workers > 1 and len(args) > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(workers, len(args)), mp_context=mp.get_context("fork")) as pool:
+            return list(pool.map(_run, args))
+    return [_run(a) for a in args]
+
+
+def _chosen(model: Model, start_a: list[float], goal_a: list[float], params: dict[str, float], spec: Spec,
+            results: list[MethodResult], t0: float) -> SpecResult:
+    """The shortest method that meets the spec (and survives its final solve), with the runners-up."""
     met = sorted((r for r in results if r.met), key=lambda r: r.duration)
     chosen = None
     for r in met:  # the shortest one that survives the final solve
-        chosen = _final(model, start_a, goal_a, params, spec, r)
+        chosen = r if r.name == WORST_CASE else _final(model, start_a, goal_a, params, spec, r)
         if chosen.met:
             break
         chosen = None

@@ -22,7 +22,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--start", help="joint start positions Q[,Q...] (one for all joints, or one each)")
     p.add_argument("--goal", help="joint goal positions Q[,Q...]")
     p.add_argument("--robust", help="robustness terms TERM[,TERM...]: NAME (first order), NAME^2 (second "
-                                    "order), NAME@VALUE (plant copy); omit for the nominal plan")
+                                    "order), NAME@VALUE (plant copy), NAME=LO:HI (worst case over the range; "
+                                    "two make a box; add 'exact' for an exact nominal); omit for the nominal plan")
     p.add_argument("--spec-param", help="spec mode: the uncertain parameter (e.g. k)")
     p.add_argument("--spec-range", metavar="LO:HI", help="spec mode: its range on the plant, e.g. 0.7:1.3")
     p.add_argument("--spec-max-energy", type=float, help="spec mode: residual energy allowed over the range")
@@ -31,9 +32,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--spec-grid", type=int, default=31, help="spec mode: plants evaluated over the range")
     p.add_argument("--spec-max-duration", type=float, default=20.0, help="spec mode: longest move considered (s)")
     p.add_argument("--spec-methods", help="spec mode: comma-separated methods to try (default all: "
-                                          "multi-model, second, first, nominal)")
+                                          "worst, multi-model, second, first, nominal)")
     p.add_argument("--effort-limit", help="limit on |effort| (model units), or 'none'")
-    p.add_argument("--duration", help="tf in s, or 'auto' for the shortest feasible")
+    p.add_argument("--duration", help="tf in s, or 'auto' for the shortest feasible (spec mode: the shortest "
+                                      "meeting the spec; a fixed tf: the most robust plan there, if it meets it)")
     p.add_argument("--nu", type=float, help="saturation smoothing (default 1e-9)")
     p.add_argument("--out", required=True, help="PLAN.json to write")
     p.add_argument("--csv", help="CSV position profile to write")
@@ -100,8 +102,9 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
         raise PlanInputError("spec mode needs --spec-param, --spec-range LO:HI and --spec-max-energy together")
     if args.robust is not None:
         raise PlanInputError("--robust and spec mode exclude each other: the spec mode chooses the method")
-    if cfg.duration is not None:
-        raise PlanInputError(f"spec mode finds the duration: give --duration auto, not {cfg.duration:g}")
+    if args.duration is None and cfg.duration is not None:
+        raise PlanInputError(f"spec mode: give --duration auto (the shortest move meeting the spec) or --duration T "
+                             f"(the most robust plan at T), not the config's {cfg.duration:g} s")
     if cfg.effort_limit is None:
         raise PlanInputError("spec mode needs an effort limit (--effort-limit X)")
     lo_hi = args.spec_range.split(":")
@@ -119,7 +122,8 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
     only = [m.strip() for m in args.spec_methods.split(",")] if args.spec_methods else None
     spec = Spec(args.spec_param, lo, hi, float(args.spec_max_energy), cfg.effort_limit, args.spec_mode,
                 args.spec_grid, float(args.spec_max_duration))
-    result = search(cfg.model, cfg.start_state, cfg.goal_state, cfg.parameters, spec, only)
+    result = search(cfg.model, cfg.start_state, cfg.goal_state, cfg.parameters, spec, only,
+                    duration=cfg.duration)
     report = {"param": spec.param, "range": [spec.lo, spec.hi], "max_energy": spec.max_energy,
               "effort_limit": spec.effort_limit, "mode": spec.mode, "grid": spec.grid, "max_duration": spec.t_max,
               "success": result.success, "message": result.message, "solve_time_s": result.solve_time_s,
