@@ -27,7 +27,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
-  <!-- casadi (worst-case plans: CasADi + IPOPT) has no rosdep key: pip install casadi (requirements.txt) -->
+  <!-- CasADi + IPOPT (worst-case plans), from PyPI: pip install casadi (pinned in requirements.txt) -->
+  <exec_depend>python3-casadi-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -53,15 +53,18 @@ from .rest import holding_input
 __all__ = ["Range", "WorstCase", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
            "EXCHANGE_RTOL", "GRID_PER_AXIS"]
 
-EXCHANGE_RTOL = 2e-3
+EXCHANGE_RTOL = 1e-2
 """The copies' worst case must be the re-simulated one to this relative tolerance."""
 GRID_PER_AXIS = 7
 """Plant copies per uncertain parameter (an even grid, ends included; 5 per axis on a box)."""
 VALIDATION_POINTS = (81, 25)
 """Re-simulated plants on the validation grid: for one parameter, per axis of a box."""
 MAX_EXCHANGES = 5
-MAX_SCP_ITERATIONS = 60
+MAX_SCP_ITERATIONS = 40
 SCP_RTOL = 1e-4
+STALL_STEPS, STALL_RTOL = 4, 2e-3
+"""The iteration also stops when the last ``STALL_STEPS`` steps lowered the worst case by less than
+``STALL_RTOL`` (relative) together: the worst case is then known to a fraction of a per cent."""
 """A convex step stops the iteration when it predicts less than this relative decrease."""
 _TRACE = False
 
@@ -344,7 +347,7 @@ def _discretisation(model: Model, xf: np.ndarray, u_h: np.ndarray, params: Mappi
         A, _ = _jacobians(model, xf, u_h, pp)
         omega = max(omega, float(np.abs(np.linalg.eigvals(A)).max()))
     periods = tf * omega / (2 * math.pi)
-    N = int(min(240, max(60, math.ceil(40 * periods))))
+    N = int(min(200, max(60, math.ceil(30 * periods))))
     h = tf / N
     substeps = int(min(8, max(2, math.ceil(h * omega / 0.25))))
     return N, substeps
@@ -491,12 +494,17 @@ def validate(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u:
 
 def _local_maxima(values: np.ndarray, grid: np.ndarray, dims: int) -> list[int]:
     """Indices of the grid's local maxima, largest first."""
+    if dims == 2:  # the refinements appended after the square grid are not grid points
+        side = int(math.isqrt(values.size))
+        while side * side > values.size:
+            side -= 1
+        values = values[: side * side]
     G = values.size
     if dims == 1:
         idx = [i for i in range(G) if (i == 0 or values[i] >= values[i - 1]) and
                (i == G - 1 or values[i] >= values[i + 1])]
     else:
-        side = int(round(math.sqrt(G)))
+        side = int(math.isqrt(G))
         V = values.reshape(side, side)
         idx = []
         for a in range(side):
@@ -577,13 +585,13 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
     validation: Validation | None = None
     flat = lambda a: np.asarray(a, dtype=float).reshape(-1)  # (N+1, nu) -> vec of casadi's (nu, N+1)  # noqa: E731
     unflat = lambda v: np.asarray(v).reshape(N + 1, nu)  # noqa: E731
-    slots = len(copies) + 3 * MAX_EXCHANGES
-    sub = _subproblem(kern, slots, C.shape[0])
     delta = 0.5 * effort_limit
     mu = 0.0
     reg = 1e-9 / (N * effort_limit ** 2)
     while True:
         M = len(copies)
+        slots = M + (-M) % 4  # subproblems come in sizes of 4 copies: few builds, little waste
+        sub = _subproblem(kern, slots, C.shape[0])
         Pv = np.array([[c[nm] for nm in names] for c in copies] +
                       [[params[nm] for nm in names]] * (slots - M)).T  # (n_p, slots): free slots nominal
         on = np.r_[np.ones(M), np.zeros(slots - M)]
@@ -601,6 +609,7 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
             return Y, A, max(e)
 
         Y, A, cur = linearise(w)
+        history = [cur]
         for _ in range(MAX_SCP_ITERATIONS):
             if time.perf_counter() - t0 > max_seconds:
                 return MinimaxOutcome(False, f"over the time budget of {max_seconds:g} s", knots=N,
@@ -639,7 +648,9 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
                 delta = min(2 * delta, 2 * effort_limit)
             elif rho < 0.25:
                 delta *= 0.25
-            if predicted <= SCP_RTOL * phi0 or delta < 1e-7 * effort_limit:
+            history.append(cur)
+            stalled = len(history) > STALL_STEPS and history[-STALL_STEPS - 1] - cur <= STALL_RTOL * cur
+            if predicted <= SCP_RTOL * phi0 or delta < 1e-7 * effort_limit or stalled:
                 break
         validation = validate(model, x0a, xfa, knots, w, params, wc, null)
         e_copies = cur

@@ -101,7 +101,7 @@ def test_effort_only_when_enabled(graph):
         ({"duration": "-1"}, "duration must be finite and > 0"),
         ({"duration": "soon"}, "number of seconds or 'auto'"),
         ({"robust_parameters": "zeta"}, "has no parameter 'zeta'"),
-        ({"robust_parameters": "k^3"}, "must be NAME, NAME^2 or NAME@VALUE"),
+        ({"robust_parameters": "k^3"}, "must be NAME, NAME^2, NAME@VALUE, NAME=LO:HI or exact"),
         ({"effort_limit": -1.0}, "effort_limit"),
         ({"model_parameters.k": -2.0}, "model_parameters.k"),
         ({"start_positions": [0.1, 0.2, 0.3]}, "1 or 2 entries"),

@@ -41,7 +41,7 @@ BASE = {"model": "flexible_joint", "duration": "2.0"}
         ({"duration": "soon"}, "number of seconds or 'auto'"),
         ({"robust_parameters": "k,k"}, "repeat"),
         ({"robust_parameters": "zeta"}, "has no parameter 'zeta'"),
-        ({"robust_parameters": "k^3"}, r"must be NAME, NAME\^2 or NAME@VALUE"),
+        ({"robust_parameters": "k^3"}, r"must be NAME, NAME\^2, NAME@VALUE, NAME=LO:HI or exact"),
         ({"robust_parameters": "k@0"}, "finite and > 0"),
         ({"effort_limit": -2.0}, r"effort_limit must be in \[0, 1e\+09\]"),
         ({"smoothing_nu": 0.0}, r"smoothing_nu must be in \[1e-12, 1\]"),

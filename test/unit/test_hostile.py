@@ -88,7 +88,7 @@ CASES = [
     (["plan", FJ, "--robust", "zzz", "--out", "{o}/p.json"], 2, "has no parameter 'zzz'"),
     (["plan", FJ, "--robust", "k@-1", "--out", "{o}/p.json"], 2, "the copy's k must be finite and > 0"),
     (["plan", FJ, "--robust", "k,k", "--out", "{o}/p.json"], 2, "repeat"),
-    (["plan", FJ, "--robust", "k#", "--out", "{o}/p.json"], 2, "NAME, NAME\\^2 or NAME@VALUE"),
+    (["plan", FJ, "--robust", "k#", "--out", "{o}/p.json"], 2, "NAME, NAME\\^2, NAME@VALUE, NAME=LO:HI or exact"),
     (["plan", FJ, "--robust", ",".join(f"k@{v}" for v in (0.6, 0.7, 0.8, 0.9, 1.1, 1.2, 1.3, 1.4, 1.5)) + ",k",
       "--duration", "auto", "--effort-limit", "2.5", "--out", "{o}/p.json"], 2, "MAX_AUGMENTED_STATES"),
     (["plan", FJ, "--nu", "0", "--out", "{o}/p.json"], 2, "smoothing_nu must be in \\[1e-12, 1\\], got 0"),

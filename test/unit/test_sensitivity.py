@@ -103,8 +103,8 @@ def test_plant_copy_follows_the_plant_with_its_parameter(fj):
 
 
 @pytest.mark.parametrize("terms, match", [
-    (["k^3"], "must be NAME, NAME\\^2 or NAME@VALUE"),
-    (["k@"], "must be NAME, NAME\\^2 or NAME@VALUE"),
+    (["k^3"], "must be NAME, NAME\\^2, NAME@VALUE, NAME=LO:HI or exact"),
+    (["k@"], "must be NAME, NAME\\^2, NAME@VALUE, NAME=LO:HI or exact"),
     (["k@abc"], "'abc' is not a number"),
     (["k@-1"], "finite and > 0"),
     (["c^2"], "has no parameter 'c'"),

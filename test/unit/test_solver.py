@@ -95,7 +95,7 @@ def test_start_equal_to_goal_is_the_trivial_plan(fj):
 def test_effort_limit_too_small_fails_clearly(fj):
     res = plan(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=0.05)
     assert not res.success and res.status in (1, 2)
-    assert "effort limit 0.05 may be too small" in res.message
+    assert "far above the effort limit 0.05" in res.message
 
 
 @pytest.mark.parametrize(

@@ -31,8 +31,9 @@ def test_spec_rejects_bad_input(fj, kw, match):
 def test_methods_cover_multi_model_second_first_nominal():
     names = [m[0] for m in methods(Spec("k", 0.7, 1.3, 1e-5, 2.5))]
     terms = [m[1] for m in methods(Spec("k", 0.7, 1.3, 1e-5, 2.5))]
-    assert names[2:] == ["second order", "first order", "nominal"]
-    assert terms[0] == ("k@0.7", "k@1.3") and terms[1] == ("k@0.76", "k@1.24") and terms[2] == ("k^2",)
+    assert names[0] == "worst case" and names[3:] == ["second order", "first order", "nominal"]
+    assert terms[0] == ("k=0.7:1.3",)
+    assert terms[1] == ("k@0.7", "k@1.3") and terms[2] == ("k@0.76", "k@1.24") and terms[3] == ("k^2",)
 
 
 @pytest.mark.slow
@@ -71,8 +72,8 @@ def test_search_rejects_unknown_methods(fj):
     (["--spec-param", "k"], "needs --spec-param, --spec-range LO:HI and --spec-max-energy together"),
     (["--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--robust", "k"],
      "exclude each other"),
-    (["--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--duration", "5"],
-     "give --duration auto"),
+    (["--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--effort-limit", "2.5"],
+     "give --duration auto (the shortest move meeting the spec) or --duration T"),
     (["--spec-param", "k", "--spec-range", "0.7", "--spec-max-energy", "1e-5", "--duration", "auto",
       "--effort-limit", "2.5"], "--spec-range must be LO:HI"),
     (["--spec-param", "k", "--spec-range", "0.7:1.3", "--spec-max-energy", "1e-5", "--duration", "auto"],
