@@ -38,3 +38,22 @@ def test_linearisation_matches_finite_differences(robust):
     fd = np.column_stack([(system.F(z + h * e, u0, p) - system.F(z - h * e, u0, p)) / (2 * h) for e in np.eye(z.size)])
     np.testing.assert_allclose(lin.M, fd, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(lin.M @ z + lin.d, system.F(z, u0, p), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("T", [0.5, 1.0, 2.0])
+def test_min_peak_effort_of_the_double_integrator_is_bang_bang(T):
+    """Rest to rest over a distance 1 in T: the least peak is the bang-bang 4 / T^2 (piecewise-linear
+    input on 400 intervals: within 1 %)."""
+    from robust_planner.linear import min_peak_effort
+
+    lin = Linearization(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.zeros(2))
+    g = min_peak_effort(lin, np.array([1.0, 0.0]), np.zeros(2), np.array([True, True]), T, 0, intervals=400)
+    assert 4 / T**2 <= g <= 4 / T**2 * 1.01
+
+
+def test_min_peak_effort_without_reachable_conditions():
+    from robust_planner.linear import min_peak_effort
+
+    lin = Linearization(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [0.0]]), np.zeros(2))
+    assert min_peak_effort(lin, np.array([1.0, 0.0]), np.zeros(2), np.array([True, True]), 1.0, 0) == np.inf
+    assert min_peak_effort(lin, np.array([1.0, 0.0]), np.zeros(2), np.array([False, False]), 1.0, 0) == 0.0

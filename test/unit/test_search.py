@@ -41,3 +41,28 @@ def test_step_up_until_it_passes():
     assert passed and math.isclose(T, 1.004) and value == T
     T, _, passed = step_up(lambda T: (False, T), 1.0, 1e-3, tries=5)
     assert not passed and math.isclose(T, 1.004)
+
+
+@pytest.mark.parametrize("threshold", [4.5713, 2.0001, 7.9])
+def test_an_interpolating_split_finds_the_threshold_in_fewer_probes(threshold):
+    """log E(T) linear in T (the worst case of a robust plan falls about exponentially): secant splits."""
+    def energy(T):
+        return math.exp(-3.0 * (T - threshold))  # crosses 1 at the threshold
+
+    def probe(T):
+        return energy(T) <= 1.0, T
+
+    def split(lo, lo_value, hi, hi_value):
+        f_lo, f_hi = math.log(energy(lo)), math.log(energy(hi))
+        return lo + (hi - lo) * f_lo / (f_lo - f_hi)
+
+    plain = shortest(probe, 1.0, 5e-3, 20.0, grow=1.25)
+    fast = shortest(probe, 1.0, 5e-3, 20.0, grow=1.25, split=split)
+    for found in (plain, fast):
+        assert threshold <= found.duration <= threshold + 5e-3
+    assert fast.probes < plain.probes
+
+
+def test_a_split_outside_the_bracket_is_kept_inside():
+    found = shortest(lambda T: (T >= 3.0, T), 1.0, 1e-3, 10.0, split=lambda lo, lv, hi, hv: 1e9)
+    assert 3.0 <= found.duration <= 3.001

@@ -102,3 +102,27 @@ def test_spec_cli_writes_the_chosen_plan(tmp_path, capsys):
     assert [r["method"] for r in data["spec"]["runners_up"]] == [{"first order": "nominal"}.get(
         chosen["method"], "first order")]
     assert f"chosen: {chosen['method']}" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("duration, max_energy, met", [
+    (3.75, 3e-5, True),   # the minimax plan at 3.75 s reaches 2.46e-5
+    (3.75, 1e-5, False),  # ... and no better: spec mode says so, with the best worst case reached
+])
+def test_spec_at_a_fixed_duration_gives_the_most_robust_plan(fj, duration, max_energy, met):
+    spec = Spec("k", 0.7, 1.3, max_energy, 2.5)
+    res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, duration=duration)
+    assert res.success is met
+    if met:
+        assert res.plan.duration == duration and res.plan.worst_energy <= max_energy
+        assert res.method.name == "worst case"
+    else:
+        assert res.plan is None and "leaves a worst residual energy of 2.46" in res.message
+
+
+def test_spec_cli_at_a_fixed_duration_fails_with_exit_1(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    rc = main(["plan", "config/flexible_joint.yaml", "--spec-param", "k", "--spec-range", "0.7:1.3",
+               "--spec-max-energy", "1e-5", "--effort-limit", "2.5", "--duration", "3.75", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1 and "spec not met" in err and "worst residual energy of 2.46" in err
+    assert json.loads(out.read_text())["success"] is False
