@@ -718,6 +718,14 @@ def plan_worst_case(model: Model, x0: np.ndarray, xf: np.ndarray, duration: floa
                       worst_energy=v.worst_energy, worst_at=tuple(v.worst_at.items()), **fields)
 
 
+def _least_peak(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, tf: float, robust: tuple[str, ...],
+                parameters: Mapping[str, float] | None) -> float:
+    """The linearised problem's least peak effort in ``tf`` (:func:`robust_planner.linear.min_peak_effort`)."""
+    x0, xf, params = check_request(model, start, goal, tf, robust, None, parameters, DEFAULT_NU)
+    prob = _setup(model, x0, xf, tf, robust, None, params, DEFAULT_NU, DEFAULT_TOL, DEFAULT_GOAL_TOL, 1000)
+    return min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, model.effort_index)
+
+
 def shortest_duration(
     model: Model,
     start: npt.ArrayLike,
@@ -773,19 +781,22 @@ def shortest_duration(
 
         return step_up(accurate, best.duration, resolution)[1]
 
-    # Unconstrained peak scales roughly like 1/tf^2: start from that estimate,
-    # taken at the first reference duration the unconstrained problem solves at.
-    free_kw = {k: v for k, v in kwargs.items() if k != "nu"}
-    for tf_ref in (1.0, 2.0, 4.0, 8.0, 16.0):
-        ref = plan(model, start, goal, tf_ref, robust, None, parameters, **free_kw)
-        if ref.success:
-            break
-    else:
-        raise InfeasibleError(f"cannot plan even without the effort limit: {ref.message}")
-    if ref.peak_effort == 0.0:
-        return probe(tf_ref)[1]
-    hi = max(resolution, tf_ref * math.sqrt(ref.peak_effort / effort_limit))
-    found = shortest(probe, hi, resolution, t_max, grow=1.5)
+    # The linearised problem's least peak effort falls with tf: where it meets the limit is close to the
+    # minimum time (within a few per cent here), found by bisection on linear programs (ms each).
+    if _least_peak(model, start, goal, t_max, robust, parameters) > effort_limit * (1 + FEASIBILITY_MARGIN):
+        raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s: the linearised "
+                              f"plant needs |u| up to {_least_peak(model, start, goal, t_max, robust, parameters):.4g} "
+                              f"even in {t_max:g} s")
+    lo_t, hi_t = 0.0, t_max
+    while hi_t - lo_t > max(resolution, 1e-3 * hi_t):
+        mid = 0.5 * (lo_t + hi_t)
+        if _least_peak(model, start, goal, mid, robust, parameters) > effort_limit:
+            lo_t = mid
+        else:
+            hi_t = mid
+    hi = max(resolution, round(hi_t, 6))
+    # below 0.95 of the linear estimate a probe is taken to fail (the nonlinear plants here need within 2 %)
+    found = shortest(probe, hi, resolution, t_max, grow=1.02, lo=round(0.95 * hi, 6))
     if found.value is None:
         raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s")
     return final(found.value)
