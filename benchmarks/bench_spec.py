@@ -30,7 +30,7 @@ from robust_planner.compare import natural_frequency, rigid_profile, shaped_prof
 from robust_planner.evaluation import residual  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.solver import plan, shortest_duration  # noqa: E402
-from robust_planner.spec import SEARCH_KW, MethodResult, Spec, lengthen, methods, search, worst_case  # noqa: E402
+from robust_planner.spec import SEARCH_KW, WORST_CASE, MethodResult, Spec, lengthen, methods, search, worst_case  # noqa: E402,E501
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 SPECS = (1e-4, 3e-5, 1e-5, 3e-6)
@@ -102,7 +102,7 @@ def shaper_row(kind: str) -> tuple[str, list[float], list[float]]:
 
 def main() -> None:
     t0 = time.perf_counter()
-    ms = [(n, t) for n, t in methods(spec_of(1e-5))]
+    ms = [(n, t) for n, t in methods(spec_of(1e-5)) if n != WORST_CASE]  # bench_minimax.py has it
     with ProcessPoolExecutor(2) as pool:
         rows = list(pool.map(method_row, ms)) + list(pool.map(shaper_row, ["ZVD", "EI"]))
     table_s = time.perf_counter() - t0

@@ -307,7 +307,7 @@ def _subproblem(kern: _Kernel, copies: int, n_eq: int) -> Any:
     obj = s + reg * ca.sumsqr(wv + d)
     par = ca.vertcat(ca.vec(Y), *[ca.vec(a) for a in A], ca.vec(Pp), uh, ca.vec(C), scale, wv, reg, on)
     nlp = {"x": ca.vertcat(d, ca.vec(ys), s), "p": par, "f": obj, "g": g}
-    opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
+    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
             "ipopt.max_iter": 300}
     solver = ca.nlpsol("minimax_step", "ipopt", nlp, opts)
     kern.subproblems[key] = solver
@@ -555,8 +555,6 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
     MinimaxOutcome
         Its ``validation`` is the re-simulated worst case.
     """
-    import casadi as ca
-
     t0 = time.perf_counter()
     x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
     n, nu = model.n, len(model.inputs)

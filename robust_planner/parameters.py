@@ -94,8 +94,9 @@ PLANNER: tuple[Param, ...] = (
     Param("duration", "double or string", "auto", "move duration tf; `auto` = shortest feasible (needs "
           "`effort_limit`)", unit="s", range_text="number > 0 (at most 10000), or `auto`"),
     Param("robust_parameters", "string", "", "comma-separated robustness terms: `NAME` (first order, S(tf) = 0), "
-          "`NAME^2` (second order too), `NAME@VALUE` (a plant copy with NAME = VALUE brought to rest); "
-          "empty = nominal plan", range_text="terms of the model's parameters"),
+          "`NAME^2` (second order too), `NAME@VALUE` (a plant copy with NAME = VALUE brought to rest), "
+          "`NAME=LO:HI` (the worst case over the range, minimax; two make a box; add `exact` for an exact "
+          "nominal plant; needs `effort_limit`); empty = nominal plan", range_text="terms of the model's parameters"),
     Param("effort_limit", "double", 0.0, "limit on the effort magnitude; 0 = none", lo=0.0, hi=1e9,
           unit="effort (N m)"),
     Param("smoothing_nu", "double", 1e-9, "smoothing of the effort saturation (paper eq. 29)", lo=1e-12, hi=1.0),
