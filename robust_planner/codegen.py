@@ -68,11 +68,20 @@ def vectorize(
         index = f"{i}" if flat else f"{i}, {j}"
         lines.append(f"    _out[{index}] = {printer.doprint(red)}")
     lines.append("    return _out")
-    source = "\n".join(lines)
+    return compile_source("\n".join(lines), name, expr.shape)
+
+
+def source_of(fun: Callable[..., np.ndarray]) -> str:
+    """The Python source a function of :func:`vectorize` was compiled from."""
+    return str(fun.source)  # type: ignore[attr-defined]
+
+
+def compile_source(source: str, name: str, shape: tuple[int, int]) -> Callable[..., np.ndarray]:
+    """Compile the source made by :func:`vectorize` (also when read back from the derived-code cache)."""
     namespace: dict[str, object] = {"numpy": np}
     code = compile(source, f"<robust_planner.codegen {name} #{next(_counter)}>", "exec")
     exec(code, namespace)  # noqa: S102 - source generated from sympy above
     fun = namespace[name]
-    fun.__doc__ = f"Generated from sympy; output shape {expr.shape} + mesh shape."
+    fun.__doc__ = f"Generated from sympy; output shape {shape} + mesh shape."
     fun.source = source  # type: ignore[attr-defined]  # kept on the function, for debugging
     return fun  # type: ignore[return-value]  # a function exec() made from the source above

@@ -37,7 +37,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import sympy as sp
 
-from .codegen import vectorize
+from .codegen import compile_source, source_of, vectorize
 from .errors import ModelError
 from .models.base import Model
 from .sensitivity import AugmentedSystem, augment
@@ -68,9 +68,9 @@ class PMPSystem:
     constrained : bool
         Whether the effort input is saturated.
     hamiltonian : sympy.Expr
-        ``H(z, lambda, u)``.
+        ``H(z, lambda, u)`` (derived when asked for).
     u_star : sympy.Matrix, shape (n_u, 1)
-        Optimal control in ``(z, lambda, gamma, nu)``.
+        Optimal control in ``(z, lambda, gamma, nu)`` (derived when asked for).
     rhs : callable
         ``rhs(y, p, c) -> dy/dt``, ``y`` of shape ``(2N, M)``.
     jac : callable
@@ -89,8 +89,6 @@ class PMPSystem:
 
     aug: AugmentedSystem
     constrained: bool
-    hamiltonian: sp.Expr
-    u_star: sp.Matrix
     rhs: ArrayFun
     jac: ArrayFun
     control: ArrayFun
@@ -98,6 +96,14 @@ class PMPSystem:
     F: ArrayFun
     F_z: ArrayFun
     F_u: ArrayFun
+
+    @property
+    def hamiltonian(self) -> sp.Expr:
+        return _symbolic(self.aug, self.constrained)[0]
+
+    @property
+    def u_star(self) -> sp.Matrix:
+        return _symbolic(self.aug, self.constrained)[2]
 
     @property
     def N(self) -> int:
@@ -126,9 +132,30 @@ def derive(model: Model, robust: Sequence[str] = (), constrained: bool = False) 
         return system
 
 
+_FUNCTIONS = ("rhs", "jac", "control", "control_free", "F", "F_z", "F_u")
+
+
 def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSystem:
+    """The compiled system, from the derived-code cache when it has it (:mod:`robust_planner.derived_cache`)."""
+    from . import derived_cache
+
     aug = augment(model, robust)
-    z = sp.Matrix(aug.z)
+    digest = derived_cache.key(model, robust, constrained)
+    sources = derived_cache.load(digest)
+    if sources is not None and set(sources) == set(_FUNCTIONS):
+        try:
+            funcs = {name: compile_source(src, name, (0, 0)) for name, src in sources.items()}
+            return PMPSystem(aug=aug, constrained=constrained, **funcs)
+        except SyntaxError:  # a damaged entry: derive again
+            pass
+    system = _generate(aug, constrained)
+    derived_cache.store(digest, {name: source_of(getattr(system, name)) for name in _FUNCTIONS}, model.name)
+    return system
+
+
+def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matrix, sp.Matrix]:
+    """``H``, ``u_free`` and ``u*`` of the augmented system."""
+    model = aug.model
     lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
     u = sp.Matrix(model.inputs)
     H = (u.T * u)[0] / 2 + (lam.T * aug.F)[0]
@@ -141,6 +168,16 @@ def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSyst
     if constrained:
         e = model.effort_index
         u_star[e] = sat_smooth(u_free[e], GAMMA, NU)
+    return H, u_free, u_star
+
+
+def _generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
+    """Derive the canonical system symbolically and compile it (the slow path)."""
+    model = aug.model
+    z = sp.Matrix(aug.z)
+    lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
+    u = sp.Matrix(model.inputs)
+    H, u_free, u_star = _symbolic(aug, constrained)
     subs = dict(zip(model.inputs, u_star))
     zdot = aug.F.subs(subs)
     lamdot = (-sp.Matrix([H]).jacobian(z).T).subs(subs)
@@ -152,8 +189,6 @@ def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSyst
     return PMPSystem(
         aug=aug,
         constrained=constrained,
-        hamiltonian=H,
-        u_star=u_star,
         rhs=vectorize(groups_y, ydot, "rhs"),
         jac=vectorize(groups_y, J, "jac", matrix=True),
         control=vectorize(groups_y, u_star, "control"),

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -180,7 +181,8 @@ class AugmentedSystem:
     z_names : tuple of str, length N
         ``q1`` ..., ``d(q1)/d(k)``, ``d2(q1)/d(k)2``, ``q1[k=0.7]``.
     F : sympy.Matrix, shape (N, 1)
-        Augmented right-hand side in ``z``, the model inputs and parameters.
+        Augmented right-hand side in ``z``, the model inputs and parameters (derived when first
+        asked for: the layout above is all a plan needs once its compiled system is cached).
     """
 
     model: Model
@@ -189,11 +191,33 @@ class AugmentedSystem:
     blocks: tuple[Block, ...]
     z: tuple[sp.Symbol, ...]
     z_names: tuple[str, ...]
-    F: sp.Matrix
 
     @property
     def N(self) -> int:
         return len(self.z)
+
+    @cached_property
+    def F(self) -> sp.Matrix:
+        model = self.model
+        x = sp.Matrix(model.states)
+        n = model.n
+        A = model.f.jacobian(x)
+        rhs = [model.f]
+        S_of: dict[str, sp.Matrix] = {}
+        for b in self.blocks:
+            term, zb = b.term, sp.Matrix(self.z[b.start:b.start + n])
+            p = model.param(term.param)
+            if term.kind == "first":
+                S_of[term.param] = zb
+                rhs.append(A * zb + model.f.diff(p))
+            elif term.kind == "second":
+                S = S_of[term.param]
+                G = A * S + model.f.diff(p)
+                rhs.append(G.jacobian(x) * S + A * zb + G.diff(p))
+            else:
+                rhs.append(model.f.subs({p: sp.Float(term.value)}).subs(dict(zip(model.states, zb)),
+                                                                         simultaneous=True))
+        return sp.Matrix.vstack(*rhs)
 
     def initial(self, x0: np.ndarray) -> np.ndarray:
         """``z(0)``: ``x0``, zero sensitivities, copies at ``x0``; shape (N,)."""
@@ -228,36 +252,22 @@ def augment(model: Model, robust: Sequence[str]) -> AugmentedSystem:
     terms = parse_terms(model, robust)
     if worst_case_terms(terms):
         raise ModelError(f"worst-case terms {list(robust)} are planned by the minimax method, not by augmentation")
-    x = sp.Matrix(model.states)
     n = model.n
-    A = model.f.jacobian(x)
     z = list(model.states)
     names = list(model.state_names)
-    rhs = [model.f]
     blocks = []
-    S_of: dict[str, sp.Matrix] = {}
     copies = 0
     for term in terms:
         blocks.append(Block(term, len(z)))
-        p = model.param(term.param)
         if term.kind == "first":
-            S = sp.Matrix([sp.Symbol(f"S_{s}_{term.param}", real=True) for s in model.state_names])
-            S_of[term.param] = S
-            z.extend(S)
+            z.extend(sp.Symbol(f"S_{s}_{term.param}", real=True) for s in model.state_names)
             names.extend(f"d({s})/d({term.param})" for s in model.state_names)
-            rhs.append(A * S + model.f.diff(p))
         elif term.kind == "second":
-            S = S_of[term.param]
-            S2 = sp.Matrix([sp.Symbol(f"S2_{s}_{term.param}", real=True) for s in model.state_names])
-            G = A * S + model.f.diff(p)
-            z.extend(S2)
+            z.extend(sp.Symbol(f"S2_{s}_{term.param}", real=True) for s in model.state_names)
             names.extend(f"d2({s})/d({term.param})2" for s in model.state_names)
-            rhs.append(G.jacobian(x) * S + A * S2 + G.diff(p))
         else:
             copies += 1
-            xc = sp.Matrix([sp.Symbol(f"C{copies}_{s}", real=True) for s in model.state_names])
-            z.extend(xc)
+            z.extend(sp.Symbol(f"C{copies}_{s}", real=True) for s in model.state_names)
             names.extend(f"{s}[{term.param}={term.value:g}]" for s in model.state_names)
-            rhs.append(model.f.subs({p: sp.Float(term.value)}).subs(dict(zip(model.states, xc)), simultaneous=True))
     assert len(z) == n * (1 + len(terms))
-    return AugmentedSystem(model, robust, terms, tuple(blocks), tuple(z), tuple(names), sp.Matrix.vstack(*rhs))
+    return AugmentedSystem(model, robust, terms, tuple(blocks), tuple(z), tuple(names))

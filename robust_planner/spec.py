@@ -405,7 +405,7 @@ def search(model: Model, start: Sequence[float], goal: Sequence[float], params: 
         results.append(first)
         todo = todo[1:]
         if first.met:
-            results += _run_batch(base, todo, first.duration, True, workers)
+            results += _run_batch(base, todo, first.duration, True, workers, budget=RUNNERS_UP_BUDGET)
             return _chosen(model, start_a, goal_a, params, spec, results, t0)
 
     results += _run_batch(base, todo[:2], spec.t_max, False, workers)
@@ -415,17 +415,41 @@ def search(model: Model, start: Sequence[float], goal: Sequence[float], params: 
     return _chosen(model, start_a, goal_a, params, spec, results, t0)
 
 
-def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: float, check: bool,
-               workers: int) -> list[MethodResult]:
-    """The sensitivity and copy methods of ``batch`` below ``limit_t`` (in ``workers`` processes)."""
-    args = [base + (name, terms, limit_t, check) for name, terms in batch]
-    if workers > 1 and len(args) > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+RUNNERS_UP_BUDGET = 20.0
+"""(s) Wall time the runners-up get once the worst-case method has its duration; a method not done by
+then is reported as not decided (its process is stopped)."""
 
-        with ProcessPoolExecutor(min(workers, len(args)), mp_context=mp.get_context("fork")) as pool:
-            return list(pool.map(_run, args))
-    return [_run(a) for a in args]
+
+def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: float, check: bool,
+               workers: int, budget: float | None = None) -> list[MethodResult]:
+    """The sensitivity and copy methods of ``batch`` below ``limit_t`` (in ``workers`` processes).
+
+    With ``budget`` (s), the methods still running when it is spent are stopped and reported as
+    undecided (``duration`` NaN, the reason in ``message``).
+    """
+    args = [base + (name, terms, limit_t, check) for name, terms in batch]
+    if not args:
+        return []
+    if (workers <= 1 or len(args) <= 1) and budget is None:
+        return [_run(a) for a in args]
+    import multiprocessing as mp
+
+    deadline = time.perf_counter() + (math.inf if budget is None else budget)
+    pool = mp.get_context("fork").Pool(max(1, min(workers, len(args))))
+    try:
+        pending = [pool.apply_async(_run, (a,)) for a in args]
+        out = []
+        for (name, terms), job in zip(batch, pending):
+            left = deadline - time.perf_counter()
+            try:
+                out.append(job.get(timeout=None if math.isinf(left) else max(left, 0.0)))
+            except mp.TimeoutError:
+                out.append(MethodResult(name, terms, message=f"not decided within the runners-up budget of "
+                                                             f"{budget:g} s (RUNNERS_UP_BUDGET)"))
+        return out
+    finally:
+        pool.terminate()
+        pool.join()
 
 
 def _chosen(model: Model, start_a: list[float], goal_a: list[float], params: dict[str, float], spec: Spec,

@@ -2,6 +2,11 @@
 import os
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+# the derived-code cache of this test session (shared with the processes the tests start), not the user's
+if "ROBUST_PLANNER_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["ROBUST_PLANNER_CACHE_DIR"] = tempfile.mkdtemp(prefix="robust-planner-cache-")
 from robust_planner.ros import isolate_dds  # noqa: E402 - imports no rclpy
 
 isolate_dds()  # loopback discovery, the domain above, the project's Fast DDS profile (a short lease)

@@ -1,0 +1,113 @@
+"""The derived-code cache: compiled canonical systems kept on disk, keyed by the model's content.
+
+Deriving the Pontryagin system of a model symbolically (:mod:`robust_planner.pmp`) costs from a
+fraction of a second (the flexible joint) to tens of seconds (a crane with sensitivities); the result
+is Python source (:mod:`robust_planner.codegen`). This module keeps that source in one JSON file per
+``(model content, robustness terms, constrained)`` so that a fresh process plans a model it has
+planned before without any symbolic work.
+
+Key: the SHA-256 of the model's dynamics (``srepr`` of ``f``, its states, inputs, parameters and
+effort input), the terms, the constrained flag and the source of the modules that generate the code
+(a changed generator never reuses old code). Folder: ``$ROBUST_PLANNER_CACHE_DIR``, else
+``$XDG_CACHE_HOME/robust_planner/derived``, else ``~/.cache/robust_planner/derived``; an empty
+``ROBUST_PLANNER_CACHE_DIR`` turns the cache off.
+
+It is an optimisation only: a folder that cannot be made or written, a full disk, a damaged or foreign
+entry are ignored (the system is derived again). The folder is made private (mode 0700) and an entry
+is used only when it belongs to this user and no one else may write it, since it holds code that is run.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import stat
+import tempfile
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import sympy as sp
+
+from .models.base import Model
+
+__all__ = ["cache_dir", "key", "load", "store", "FORMAT"]
+
+FORMAT = "robust_planner.derived/1"
+_GENERATORS = ("pmp.py", "sensitivity.py", "codegen.py", "derived_cache.py")
+_code_digest: str | None = None
+
+
+def _generators_digest() -> str:
+    global _code_digest
+    if _code_digest is None:
+        h = hashlib.sha256()
+        here = Path(__file__).resolve().parent
+        for name in _GENERATORS:
+            h.update((here / name).read_bytes())
+        _code_digest = h.hexdigest()
+    return _code_digest
+
+
+def cache_dir() -> Path | None:
+    """The cache folder, or None when the cache is off."""
+    env = os.environ.get("ROBUST_PLANNER_CACHE_DIR")
+    if env is not None:
+        return Path(env) if env.strip() else None
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "robust_planner" / "derived"
+
+
+def key(model: Model, robust: Sequence[str], constrained: bool) -> str:
+    """The content key of one derived system (hex SHA-256)."""
+    h = hashlib.sha256()
+    for part in (FORMAT, _generators_digest(), sp.srepr(model.f), sp.srepr(model.states), sp.srepr(model.inputs),
+                 sp.srepr(model.params), model.effort_input, repr(tuple(robust)), repr(bool(constrained))):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def load(digest: str) -> dict[str, str] | None:
+    """The sources stored under ``digest`` (function name -> source), or None."""
+    folder = cache_dir()
+    if folder is None:
+        return None
+    path = folder / f"{digest}.json"
+    try:
+        st = path.stat()
+        if st.st_uid != os.getuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("format") != FORMAT or data.get("key") != digest:
+        return None
+    sources = data.get("sources")
+    if not isinstance(sources, dict) or not all(isinstance(v, str) for v in sources.values()):
+        return None
+    return dict(sources)
+
+
+def store(digest: str, sources: Mapping[str, str], model_name: str) -> None:
+    """Write the entry atomically (a temporary file renamed); any failure is ignored."""
+    folder = cache_dir()
+    if folder is None:
+        return
+    tmp = None
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        if folder.stat().st_uid == os.getuid():
+            os.chmod(folder, 0o700)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump({"format": FORMAT, "key": digest, "model": model_name, "sources": dict(sources)}, fh)
+        os.replace(tmp, folder / f"{digest}.json")
+        tmp = None
+    except OSError:
+        pass
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
