@@ -15,10 +15,10 @@ from ..models.base import Model
 from ..sensitivity import parse_terms
 from .commands import BASES, Command, _Plans, _sets, build_commands, effort_trace
 from .findings import INSENSITIVE, CommandMetrics, Comparison, compare_commands, statements
-from .shapers import SHAPERS, natural_frequency, retarget, rigid_profile, shaped_profile, shaper
+from .shapers import SHAPERS, band, natural_frequency, residual_vibration, retarget, rigid_profile, shaped_profile, shaper, si_shaper
 from .tables import to_markdown
 
-__all__ = ["SHAPERS", "BASES", "shaper", "natural_frequency", "shaped_profile", "retarget", "Command",
+__all__ = ["SHAPERS", "BASES", "shaper", "si_shaper", "band", "residual_vibration", "natural_frequency", "shaped_profile", "retarget", "Command",
            "CommandMetrics", "Comparison", "build_commands", "compare_commands", "run_comparison",
            "statements", "effort_trace", "rigid_profile", "to_markdown", "INSENSITIVE"]
 
@@ -72,7 +72,8 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
         if (basis == "equal duration" and duration is None) or (basis == "equal peak" and effort_limit is None):
             continue
         for mode in modes:
-            cmds = build_commands(plans, robust, mode, dur, effort_limit)
+            cmds = build_commands(plans, robust, mode, dur, effort_limit,
+                                  (param, float(np.min(values)), float(np.max(values))))
             metrics = compare_commands(cmds, param, values, settle)
             target = float(dur) if dur is not None else float(effort_limit or 0.0)
             out.append(Comparison(model.name, param, params[param], mode, basis, target, metrics, cmds))

@@ -16,7 +16,7 @@ from ..search import shortest
 from ..profile import Profile
 from ..solver import plan, shortest_duration
 
-from .shapers import natural_frequency, retarget, rigid_profile, shaped_profile, shaper, SHAPERS
+from .shapers import SHAPERS, SI_VTOL, band, natural_frequency, retarget, rigid_profile, shaped_profile, shaper
 
 BASES = ("equal duration", "equal peak")
 
@@ -131,8 +131,12 @@ class _Plans:
 
 
 def build_commands(plans: _Plans, robust: Sequence[str] | Sequence[tuple[str, ...]], mode: str,
-                   duration: float | None = None, effort_limit: float | None = None) -> list[Command]:
+                   duration: float | None = None, effort_limit: float | None = None,
+                   design_range: tuple[str, float, float] | None = None) -> list[Command]:
     """The commands compared in ``mode``: at equal ``duration``, or (``duration=None``) at equal peak effort.
+
+    The SI shaper is designed for the frequency band that ``design_range`` (parameter, low, high)
+    implies (default: the mode's frequency +- 20 %).
 
     At equal duration the plans respect ``effort_limit`` (if any) and the
     shapers are convolved with the nominal plan of ``duration - shaper length``.
@@ -161,9 +165,13 @@ def build_commands(plans: _Plans, robust: Sequence[str] | Sequence[tuple[str, ..
         omega = natural_frequency(model, goal, params, mode)
     except PlanInputError as exc:
         return cmds + [Command(kind, mode, None, f"no shaper: {exc}") for kind in SHAPERS]
+    si_band = band(model, goal, params, mode, *design_range) if design_range else (0.8 * omega, 1.2 * omega)
     for kind in SHAPERS:
-        A, ts = shaper(kind, omega)
+        A, ts = shaper(kind, omega, band=si_band)
         design = f"designed at {omega:.4f} rad/s ({mode} mode)"
+        if kind == "SI":
+            design = (f"designed for {si_band[0]:.4f}-{si_band[1]:.4f} rad/s, V <= {SI_VTOL:g} ({mode} mode, "
+                      f"{ts.size} impulses)")
         if duration is not None:
             T0 = duration - float(ts[-1])
             if T0 <= 0.2:

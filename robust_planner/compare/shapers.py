@@ -5,7 +5,16 @@ undamped mode of frequency ``omega`` (rad/s), half period ``T/2 = pi / omega``:
 
 * ZV:  amplitudes ``[1, 1] / 2`` at ``[0, T/2]``;
 * ZVD: ``[1, 2, 1] / 4`` at ``[0, T/2, T]``;
-* EI (tolerable vibration ``V``): ``[(1+V)/4, (1-V)/2, (1+V)/4]`` at ``[0, T/2, T]``.
+* EI (tolerable vibration ``V``): ``[(1+V)/4, (1-V)/2, (1+V)/4]`` at ``[0, T/2, T]``;
+* SI, specified insensitivity (Singhose, Seering and Singer 1997): the shortest positive shaper whose
+  residual vibration stays at most ``V`` over a whole frequency band ``[w_lo, w_hi]`` (here: the band the
+  requested parameter range implies). Designed by linear programming (:func:`si_shaper`): impulses on a
+  fine grid of times, amplitudes ``A_i >= 0`` summing to 1, and for each of 60 frequencies of the band
+  and 16 directions ``theta`` the projection ``sum_i A_i cos(w t_i - theta) <= V cos(pi / 16)``, which
+  bounds ``|sum_i A_i exp(j w t_i)| <= V``; its duration is bisected to 0.5 % of the band's half
+  period. It is at least as short as the classic SI shapers of the same ``V`` (which are positive
+  shapers of that family) and widens as the band does (multi-hump EI shapers are among its feasible
+  points).
 
 A shaped command is the convolution of the shaper with a smooth nominal
 command, here the nominal minimum-effort plan of duration ``T0``:
@@ -33,13 +42,73 @@ from ..solver import plan
 
 
 
-SHAPERS = ("ZV", "ZVD", "EI")
+SHAPERS = ("ZV", "ZVD", "EI", "SI")
+SI_VTOL = 0.05
+"""Residual vibration an SI shaper allows over its band (5 %, as EI's)."""
 
 
-def shaper(kind: str, omega: float, vtol: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """Amplitudes and times (s) of an undamped ZV, ZVD or EI shaper; amplitudes sum to 1."""
+def residual_vibration(amplitudes: np.ndarray, times: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``V(w) = |sum_i A_i exp(j w t_i)|`` of an undamped mode (1 for an unshaped command), shape of ``omega``."""
+    w = np.atleast_1d(np.asarray(omega, dtype=float))
+    return np.abs(np.exp(1j * np.outer(w, times)) @ amplitudes)
+
+
+def si_shaper(w_lo: float, w_hi: float, vtol: float = SI_VTOL, impulses: int = 41) -> tuple[np.ndarray, np.ndarray]:
+    """The shortest positive shaper with ``V(w) <= vtol`` on ``[w_lo, w_hi]`` (see the module doc)."""
+    from scipy.optimize import linprog
+
+    if not (math.isfinite(w_lo) and math.isfinite(w_hi) and 0 < w_lo <= w_hi):
+        raise PlanInputError(f"SI band must be 0 < w_lo <= w_hi rad/s, got {w_lo!r}, {w_hi!r}")
+    if not 0 < vtol < 1:
+        raise PlanInputError(f"SI tolerable vibration must be in (0, 1), got {vtol!r}")
+    omegas = np.linspace(w_lo, w_hi, 60)
+    thetas = np.arange(16) * (2 * math.pi / 16)
+    bound = vtol * math.cos(math.pi / 16)
+
+    def design(T: float) -> np.ndarray | None:
+        t = np.linspace(0.0, T, impulses)
+        rows = np.cos(np.outer(omegas, t)[:, None, :] - thetas[None, :, None]).reshape(-1, impulses)
+        res = linprog(np.zeros(impulses), A_ub=rows, b_ub=np.full(rows.shape[0], bound),
+                      A_eq=np.ones((1, impulses)), b_eq=[1.0], bounds=[(0, None)] * impulses, method="highs")
+        return res.x if res.status == 0 else None
+
+    half = math.pi / w_hi
+    lo, hi = 0.0, 2 * math.pi / w_lo
+    while design(hi) is None:  # a band wider than one shaper of this length can cover: lengthen
+        lo, hi = hi, hi * 1.5
+        if hi > 200 * math.pi / w_lo:
+            raise PlanInputError(f"no SI shaper keeps V <= {vtol:g} over [{w_lo:g}, {w_hi:g}] rad/s")
+    while hi - lo > 5e-3 * half:
+        mid = 0.5 * (lo + hi)
+        if design(mid) is None:
+            lo = mid
+        else:
+            hi = mid
+    amplitudes = design(hi)
+    assert amplitudes is not None
+    keep = amplitudes > 1e-9
+    times = np.linspace(0.0, hi, impulses)[keep]
+    amplitudes = amplitudes[keep] / amplitudes[keep].sum()
+    return amplitudes, times - times[0]
+
+
+def band(model: Model, goal: Sequence[float], parameters: dict[str, float], mode: str, param: str,
+         lo: float, hi: float) -> tuple[float, float]:
+    """The lowest modal frequency (rad/s) over ``param`` in ``[lo, hi]``: its least and largest value."""
+    ws = [natural_frequency(model, goal, {**parameters, param: float(v)}, mode) for v in np.linspace(lo, hi, 5)]
+    return min(ws), max(ws)
+
+
+def shaper(kind: str, omega: float, vtol: float = 0.05,
+           band: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Amplitudes and times (s) of an undamped ZV, ZVD, EI or SI shaper; amplitudes sum to 1.
+
+    ZV, ZVD and EI are designed at ``omega``; SI over ``band`` (rad/s, default ``omega`` +- 20 %).
+    """
     if not (math.isfinite(omega) and omega > 0):
         raise PlanInputError(f"shaper frequency must be > 0 rad/s, got {omega!r}")
+    if kind == "SI":
+        return si_shaper(*(band if band is not None else (0.8 * omega, 1.2 * omega)), vtol=vtol)
     half = math.pi / omega
     if kind == "ZV":
         return np.array([0.5, 0.5]), np.array([0.0, half])

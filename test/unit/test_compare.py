@@ -92,6 +92,8 @@ def test_shapers_cancel_the_mode_of_a_linear_plant(kind):
     assert unshaped > 1e-3
     if kind == "EI":  # EI leaves V = 5 % of the unshaped vibration amplitude at the design frequency
         assert shaped == pytest.approx(0.05**2 * unshaped, rel=1e-6)
+    elif kind == "SI":  # SI keeps V <= 5 % over its band (+- 20 % by default), the design frequency included
+        assert shaped <= 0.05**2 * unshaped * (1 + 1e-6)
     else:
         assert shaped < 1e-12 * unshaped
 
@@ -211,12 +213,12 @@ def test_equal_duration_comparison_flexible_joint(fj):
                              5.0, None, settle=6.0)
     (c,) = comps
     names = [m.name for m in c.metrics]
-    assert names == ["nominal", "robust k (torque plan)", "robust k (position plan)", "ZV", "ZVD", "EI"]
+    assert names == ["nominal", "robust k (torque plan)", "robust k (position plan)", "ZV", "ZVD", "EI", "SI"]
     for m in c.metrics:
         assert m.duration == pytest.approx(5.0, abs=1e-9)
         # plans are vibration free on the nominal plant; ZV / ZVD leave the cubic spring term's share;
         # EI leaves its tolerable 5 % by design
-        bound = {"EI": 1e-4, "ZV": 1e-7, "ZVD": 1e-7}.get(m.name, 1e-11)
+        bound = {"EI": 1e-4, "SI": 1e-4, "ZV": 1e-7, "ZVD": 1e-7}.get(m.name, 1e-11)
         assert m.residual_energy[1] < bound, m.name
     assert c.metric("robust k (torque plan)").worst_energy < 0.2 * c.metric("nominal").worst_energy
 
@@ -231,7 +233,7 @@ def test_compare_cli_writes_tables_and_plots(tmp_path, capsys):
     assert [(c["basis"], c["mode"]) for c in data["comparisons"]] == [("equal duration", "torque"),
                                                                        ("equal duration", "position")]
     torque = {m["name"]: m for m in data["comparisons"][0]["commands"]}
-    assert set(torque) == {"nominal", "robust k", "ZV", "ZVD", "EI"}
+    assert set(torque) == {"nominal", "robust k", "ZV", "ZVD", "EI", "SI"}
     assert all(torque[n]["duration"] == pytest.approx(7.0) for n in torque)
     assert len(torque["ZVD"]["residual"]) == 3
     md = (out / "compare.md").read_text()
@@ -270,3 +272,26 @@ def test_several_robust_methods_compared(fj):
     # the copies bring the k = 0.7 and k = 1.3 plants to rest exactly
     assert e["robust k@0.7,k@1.3 (torque plan)"][0] < 1e-10 and e["robust k@0.7,k@1.3 (torque plan)"][2] < 1e-10
     assert max(e["robust k^2 (torque plan)"]) < max(e["robust k (torque plan)"])
+
+
+@pytest.mark.parametrize("ratio, vtol", [(1.2, 0.05), (1.6, 0.05), (1.3, 0.02)])
+def test_si_shapers_meet_their_band_and_beat_ei_on_wide_bands(ratio, vtol):
+    """V(w) computed directly (the impulse sum) on 1000 frequencies of the band; EI of the same V for reference."""
+    w0 = 1.4142
+    lo, hi = w0 / math.sqrt(ratio), w0 * math.sqrt(ratio)
+    A, ts = C.si_shaper(lo, hi, vtol)
+    assert A.min() >= 0 and A.sum() == pytest.approx(1.0) and ts[0] == 0.0
+    w = np.linspace(lo, hi, 1000)
+    V = np.abs((A[None, :] * np.exp(1j * np.outer(w, ts))).sum(axis=1))
+    assert V.max() <= vtol * (1 + 1e-6)
+    Ae, te = C.shaper("EI", w0, vtol)
+    if C.residual_vibration(Ae, te, w).max() <= vtol * (1 + 1e-6):  # EI covers the band: SI is no longer
+        assert ts[-1] <= te[-1] * (1 + 1e-3)
+
+
+@pytest.mark.parametrize("args, match", [
+    ((0.0, 1.0), "0 < w_lo <= w_hi"), ((2.0, 1.0), "0 < w_lo <= w_hi"), ((1.0, 2.0, 1.5), r"in \(0, 1\)"),
+])
+def test_si_shaper_rejects_bad_bands(args, match):
+    with pytest.raises(PlanInputError, match=match):
+        C.si_shaper(*args)
