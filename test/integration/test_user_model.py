@@ -149,6 +149,25 @@ def test_compare_uses_the_requested_range(capsys, tmp_path):
             assert f"{robust['worst_energy']:.3g} vs" in f
 
 
+def test_worst_case_plan_and_spec_at_a_fixed_duration_with_a_user_model(capsys, tmp_path):
+    rc, out, err = _run(capsys, "plan", CRANE_YAML, "--robust", "L=0.8:1.2", "--effort-limit", "2",
+                        "--duration", "4", "--set", "m=0.6", "--out", tmp_path / "w.json")
+    assert rc == 0, err
+    data = json.loads((tmp_path / "w.json").read_text())
+    assert data["robust_parameters"] == ["L=0.8:1.2"] and 0.8 <= data["worst_at"]["L"] <= 1.2
+    rc, out, err = _run(capsys, "evaluate", tmp_path / "w.json", "--model", CRANE_PY, "--param", "L",
+                        "--range", "0.8:1.2:9", "--out", tmp_path / "e.json")
+    assert rc == 0, err
+    worst = max(r["residual_energy"] for r in json.loads((tmp_path / "e.json").read_text())["results"])
+    # PLAN.json carries the input sampled every 4 ms (the knots are 49 ms apart): a residual of 1e-8 J moves by
+    # a few per cent between the exact input and the sampled one
+    assert worst <= data["worst_energy"] * 1.05
+    rc, out, err = _run(capsys, "plan", CRANE_YAML, "--spec-param", "L", "--spec-range", "0.8:1.2",
+                        "--spec-max-energy", "1e-12", "--effort-limit", "2", "--duration", "4",
+                        "--out", tmp_path / "s.json")
+    assert rc == 1 and "the most robust plan at 4.000 s leaves a worst residual energy of" in err
+
+
 def test_spec_mode_with_a_user_model(capsys, tmp_path):
     rc, out, err = _run(capsys, "plan", CRANE_YAML, "--spec-param", "L", "--spec-range", "0.9:1.1",
                         "--spec-max-energy", "1e-3", "--effort-limit", "2", "--duration", "auto",
@@ -204,6 +223,16 @@ def test_planner_node_plans_with_a_model_file_named_relative_to_its_params_file(
         traj = got[-1]
         assert list(traj.joint_names) == ["cart"]
         assert traj.points[-1].positions[0] == pytest.approx(1.0, abs=1e-6)
+        # the worst-case (minimax) method through the node: a box of the crane's rope length and load
+        ok, reason = client.set_parameters({"robust_parameters": "L=0.8:1.2,m=0.4:0.8"})
+        assert ok, reason
+        n_before = len(got)
+        ok, message = client.plan(timeout=180.0)
+        assert ok and "robust to L=0.8:1.2,m=0.4:0.8" in message and "worst residual energy" in message, message
+        assert wait_for(lambda: len(got) > n_before, 30.0)
+        assert got[-1].points[-1].positions[0] == pytest.approx(1.0, abs=1e-5)
+        efforts = [abs(e) for pt in got[-1].points for e in pt.effort]
+        assert not efforts or max(efforts) <= 1.0 + 1e-3
     finally:
         client.close()
         codes = stop_all([node])

@@ -1,0 +1,164 @@
+"""How the cost of a plan grows: robustness terms, states, duration; ~5 min on 2 cores.
+
+Run:  .venv/bin/python benchmarks/bench_scaling.py
+
+Three sweeps, each plan solved twice in this process: the first solve includes the symbolic
+derivation (with an empty derived-code cache), the second is the warm solve (derived system cached):
+
+* plant copies: the flexible joint with 1 to 6 copies ``k@v`` spread over [0.7, 1.3], tf = 6 s, no limit;
+  and the worst-case (minimax) plan with the same number of plant copies fixed (no exchange);
+* states: chains of 1, 2 and 4 masses (2, 4, 8 states; linear springs, the first mass driven, the
+  1-mass chain tied to the ground), robust to the spring stiffness k, tf of about 1.5 periods of the
+  slowest mode, no limit;
+* duration: the flexible joint robust to k with |u| <= 2.5 at tf from 3.6 s to 10 s.
+
+Written to the ``scaling`` section of BENCHMARKS.md.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+os.environ["ROBUST_PLANNER_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench-scaling-")  # cold derivations
+
+from bench_core import write_section  # noqa: E402
+from robust_planner import minimax  # noqa: E402
+from robust_planner.models import get_model  # noqa: E402
+from robust_planner.models.base import A_REF, Joint, Model  # noqa: E402
+from robust_planner.solver import plan  # noqa: E402
+
+
+def chain(masses: int) -> Model:
+    """``masses`` unit masses in a row, springs ``k`` between neighbours; force ``F`` on the first.
+
+    One mass is tied to the ground by its spring (a mass-spring); longer chains are free.
+    """
+    q = sp.symbols(f"q1:{masses + 1}", real=True)
+    v = sp.symbols(f"v1:{masses + 1}", real=True)
+    F = sp.Symbol("F", real=True)
+    k = sp.Symbol("k", positive=True)
+    springs = [(q[i + 1] - q[i]) for i in range(masses - 1)] or [-q[0]]
+    acc = []
+    for i in range(masses):
+        force = F if i == 0 else 0
+        if masses == 1:
+            force += k * springs[0]
+        else:
+            if i > 0:
+                force -= k * springs[i - 1]
+            if i < masses - 1:
+                force += k * springs[i]
+        acc.append(force)
+    energy = sum(vi**2 for vi in v) / 2 + k * sum(s**2 for s in springs) / 2
+    if masses == 1:
+        energy = energy - F * q[0]
+    return Model(name=f"chain{masses}", states=tuple(q) + tuple(v), state_units=("m",) * masses + ("m/s",) * masses,
+                 inputs=(F,), input_units=("N",), params=(k,), nominal=(1.0,), param_units=("N/m",),
+                 f=sp.Matrix(list(v) + acc), joints=tuple(Joint(f"m{i + 1}", f"q{i + 1}", f"v{i + 1}",
+                                                                actuated=i == 0) for i in range(masses)),
+                 effort_input="F", energy=energy, rigid_effort=masses * A_REF,
+                 description=f"chain of {masses} masses")
+
+
+def timed(model: Model, x0, xf, tf, terms, limit):
+    t = time.perf_counter()
+    cold = plan(model, x0, xf, tf, terms, limit)
+    t_cold = time.perf_counter() - t
+    t = time.perf_counter()
+    warm = plan(model, x0, xf, tf, terms, limit)
+    return cold, t_cold, warm, time.perf_counter() - t
+
+
+def row(label: str, res, t_cold: float, t_warm: float, n_aug: str) -> str:
+    ok = "yes" if res.success else f"no: {res.message[:60]}"
+    return f"| {label} | {n_aug} | {t_cold:.2f} | {t_warm:.3f} | {res.mesh_size} | {ok} |"
+
+
+HEAD = ["| case | augmented states | first plan (s, with derivation) | warm plan (s) | mesh | success |",
+        "|---|---|---|---|---|---|"]
+
+
+def copies_rows() -> list[str]:
+    fj = get_model("flexible_joint")
+    rows = list(HEAD)
+    for c in range(1, 7):
+        terms = tuple(f"k@{v:.4g}" for v in (np.linspace(0.7, 1.3, c) if c > 1 else [1.3]))
+        res, tc, warm, tw = timed(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], 6.0, terms, None)
+        rows.append(row(f"{c} cop{'y' if c == 1 else 'ies'} `{','.join(terms)}`", warm, tc, tw, str(4 * (1 + c))))
+    return rows
+
+
+def minimax_rows() -> list[str]:
+    fj = get_model("flexible_joint")
+    p = fj.parameter_values()
+    rows = ["| plant copies | convex steps | wall (s) | worst E (re-simulated) |", "|---|---|---|---|"]
+    saved = minimax.GRID_PER_AXIS, minimax.MAX_EXCHANGES
+    try:
+        minimax.MAX_EXCHANGES = 0
+        for per in (3, 5, 7, 9, 13):
+            minimax.GRID_PER_AXIS = per
+            wc = minimax.WorstCase((minimax.Range("k", 0.7, 1.3),))
+            minimax.solve(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, 2.5, p, wc)  # builds the subproblem
+            t = time.perf_counter()
+            out = minimax.solve(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, 2.5, p, wc)
+            rows.append(f"| {len(out.copies)} | {out.iterations} | {time.perf_counter() - t:.2f} | "
+                        f"{out.validation.worst_energy:.4g} |")
+    finally:
+        minimax.GRID_PER_AXIS, minimax.MAX_EXCHANGES = saved
+    return rows
+
+
+def states_rows() -> list[str]:
+    rows = list(HEAD)
+    for masses in (1, 2, 4):
+        m = chain(masses)
+        n = 2 * masses
+        # slowest mode: 1 mass omega = 1; a free chain's lowest flexible mode 2 sin(pi / (2 masses))
+        omega = 1.0 if masses == 1 else 2 * math.sin(math.pi / (2 * masses))
+        tf = round(1.5 * 2 * math.pi / omega, 3)
+        x0 = [0.0] * n
+        xf = [0.0] * n if masses == 1 else [1.0] * masses + [0.0] * masses
+        if masses == 1:
+            x0 = [1.0, 0.0]
+        res, tc, warm, tw = timed(m, x0, xf, tf, ("k",), None)
+        rows.append(row(f"{n} states ({masses} mass{'es' if masses > 1 else ''}), tf {tf:g} s", warm, tc, tw,
+                        str(2 * n)))
+    return rows
+
+
+def duration_rows() -> list[str]:
+    fj = get_model("flexible_joint")
+    rows = list(HEAD)
+    for tf in (3.6, 3.75, 4.5, 6.0, 10.0):
+        res, tc, warm, tw = timed(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], tf, ("k",), 2.5)
+        rows.append(row(f"robust k, \\|u\\| ≤ 2.5, tf {tf:g} s", warm, tc, tw, "8"))
+    return rows
+
+
+def main() -> None:
+    t0 = time.perf_counter()
+    body = [f"Generated by `benchmarks/bench_scaling.py` on {time.strftime('%Y-%m-%d')}. First plan: with the "
+            "symbolic derivation (empty derived-code cache); warm plan: the same request again (system cached, "
+            "no result cache). Mesh: nodes of the final collocation mesh.", "",
+            "### Plant copies (flexible joint, tf 6 s, no limit)", "", *copies_rows(), "",
+            "### Worst-case plans against their plant copies (flexible joint, tf 3.75 s, \\|u\\| ≤ 2.5, no exchange)",
+            "", *minimax_rows(), "",
+            "### States (chains robust to k, no limit)", "", *states_rows(), "",
+            "### Duration (flexible joint robust to k, \\|u\\| ≤ 2.5)", "", *duration_rows(), "",
+            f"(whole benchmark {time.perf_counter() - t0:.0f} s)"]
+    write_section("scaling", body)
+    print("\n".join(body))
+
+
+if __name__ == "__main__":
+    main()
