@@ -339,15 +339,25 @@ def _jacobians(model: Model, x: np.ndarray, u: np.ndarray, params: Mapping[str, 
 
 def _discretisation(model: Model, xf: np.ndarray, u_h: np.ndarray, params: Mapping[str, float],
                     wc: WorstCase, tf: float) -> tuple[int, int]:
-    """Knot intervals ``N`` and RK4 substeps from the fastest mode over the box (linearised at the goal)."""
-    omega = 0.0
+    """Knot intervals ``N`` and RK4 substeps from the fastest mode over the box's corners."""
+    corners = []
     for corner in product(*[(r.lo, r.hi) for r in wc.ranges]):
         pp = dict(params)
         pp.update(zip(wc.params, corner))
+        corners.append(pp)
+    return _discretisation_for(model, xf, u_h, corners, tf)
+
+
+def _discretisation_for(model: Model, xf: np.ndarray, u_h: np.ndarray, plants: Sequence[Mapping[str, float]],
+                        tf: float, per_period: int = 30) -> tuple[int, int]:
+    """``N`` (``per_period`` intervals per period of the fastest mode of ``plants``, 60 to 200) and the
+    RK4 substeps that keep ``h omega <= 0.25`` (2 to 8), from the plants linearised at the goal."""
+    omega = 0.0
+    for pp in plants:
         A, _ = _jacobians(model, xf, u_h, pp)
         omega = max(omega, float(np.abs(np.linalg.eigvals(A)).max()))
     periods = tf * omega / (2 * math.pi)
-    N = int(min(200, max(60, math.ceil(30 * periods))))
+    N = int(min(200, max(60, math.ceil(per_period * periods))))
     h = tf / N
     substeps = int(min(8, max(2, math.ceil(h * omega / 0.25))))
     return N, substeps

@@ -340,8 +340,11 @@ def plan(
         return plan_worst_case(model, x0, xf, float(duration), robust, effort_limit, params, nu,
                                guess=guess, t_start=t_start)
     try:
-        return _plan(model, x0, xf, float(duration), robust, effort_limit, params, nu, tol, goal_tol, max_nodes,
-                     guess, t_start)
+        res = _plan(model, x0, xf, float(duration), robust, effort_limit, params, nu, tol, goal_tol, max_nodes,
+                    guess, t_start)
+        if not res.success and res.status == STATUS_NOT_CONVERGED and "did not converge" in res.message:
+            return _direct_fallback(res, goal_tol, t_start)
+        return res
     except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as exc:
         # the request passed its checks, yet the numbers broke down (extreme parameters): a failed plan
         return PlanResult(False, STATUS_NOT_CONVERGED, f"numerical failure: {type(exc).__name__}: {exc}",
@@ -440,6 +443,8 @@ def _at_rest(prob: _Problem, t_start: float) -> PlanResult | None:
 
 
 FEASIBILITY_MARGIN = 0.3
+FEASIBILITY_INTERVALS = 60
+"""Input intervals of that check (a few ms; the coarser input only raises the peak it finds)."""
 """A request is refused at once when its linearised problem needs a peak effort above
 ``(1 + FEASIBILITY_MARGIN)`` times the limit (:func:`robust_planner.linear.min_peak_effort`): the
 nonlinear plants here need within a few per cent of the linear peak, and near the minimum time the
@@ -450,7 +455,8 @@ def _out_of_reach(prob: _Problem, t_start: float) -> PlanResult | None:
     """A failed plan, at once, when the limit is far below what the linearised problem needs; else None."""
     if prob.effort_limit is None:
         return None
-    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, prob.model.effort_index)
+    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, prob.model.effort_index,
+                           intervals=FEASIBILITY_INTERVALS)
     if need <= prob.effort_limit * (1 + FEASIBILITY_MARGIN):
         return None
     return prob.result(False, STATUS_NOT_CONVERGED,
@@ -686,6 +692,29 @@ def validate(res: PlanResult) -> float:
 
     z_end, _, _ = simulate_input(nominal.F, res.start, u_of_t, p, (0.0, tf))
     return float(np.max(np.abs(z_end - res.goal)))
+
+
+def _direct_fallback(failed: PlanResult, goal_tol: float, t_start: float) -> PlanResult:
+    """Plant copies without an effort limit whose boundary value problem failed: the direct method.
+
+    (:mod:`robust_planner.direct`); ``failed`` is returned when the request is not of that kind or the
+    direct method fails too.
+    """
+    terms = parse_terms(failed.model, failed.robust_terms)
+    if failed.effort_limit is not None or not terms or any(t.kind != "copy" for t in terms):
+        return failed
+    from .direct import copies_plan
+
+    copies = [{**failed.parameters, t.param: float(t.value or 0.0)} for t in terms]
+    out = copies_plan(failed.model, failed.start, failed.goal, failed.duration, failed.parameters, copies,
+                      goal_tol)
+    if not out.success or out.trajectory is None:
+        return replace(failed, message=f"{failed.message}; {out.message}",
+                       solve_time_s=time.perf_counter() - t_start)
+    return replace(failed, success=True, status=STATUS_SUCCESS,
+                   message=f"{out.message}; the boundary value problem had failed: {failed.message}",
+                   cost=out.cost, peak_effort=out.peak_effort, goal_error=out.goal_error, mesh_size=out.intervals,
+                   trajectory=out.trajectory, solve_time_s=time.perf_counter() - t_start)
 
 
 def plan_worst_case(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust: tuple[str, ...],
