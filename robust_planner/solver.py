@@ -768,14 +768,17 @@ def shortest_duration(
 ) -> PlanResult:
     """Shortest ``tf`` (to ``resolution`` s) whose plan meets the limit and the goal.
 
-    A bracket is grown geometrically from the duration at which the
-    unconstrained plan's peak equals the limit, then bisected; each probe is
+    The bracket starts where the linearised problem's least peak effort meets the limit (bisection on
+    linear programs, :func:`robust_planner.linear.min_peak_effort`; a limit it cannot meet even at
+    ``t_max`` is refused at once), 0.95 of that duration taken as failing, grown by 2 % steps when
+    needed, then bisected; each probe is
     warm-started from the nearest feasible plan and solved loosely
     (``SEARCH_TOL``, at most ``SEARCH_MAX_NODES`` nodes): near the minimum
     time the control is nearly bang-bang and a full-accuracy probe would need
     tens of thousands of nodes. The shortest feasible duration is then solved
     at full accuracy (stepping up by ``resolution`` if needed). The result is
-    the shortest duration at which the planner delivers a validated plan.
+    the shortest duration at which the planner delivers a validated plan; its ``solve_time_s`` is the
+    time of the whole search.
 
     Raises
     ------
@@ -785,6 +788,7 @@ def shortest_duration(
     if effort_limit is None or not (math.isfinite(effort_limit) and effort_limit > 0):
         raise PlanInputError("duration auto needs a finite effort limit > 0")
     robust = tuple(robust)
+    t_search = time.perf_counter()
     if worst_case_terms(parse_terms(model, robust)):
         raise PlanInputError("duration auto is not defined for worst-case terms (NAME=LO:HI): the worst case "
                              "falls as the move lengthens; ask spec mode for the shortest move meeting a bound "
@@ -828,4 +832,6 @@ def shortest_duration(
     found = shortest(probe, hi, resolution, t_max, grow=1.02, lo=round(0.95 * hi, 6))
     if found.value is None:
         raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s")
-    return final(found.value)
+    best = final(found.value)
+    # the time of the whole search, not only of its last solve
+    return replace(best, solve_time_s=time.perf_counter() - t_search)
