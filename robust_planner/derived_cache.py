@@ -12,6 +12,11 @@ effort input), the terms, the constrained flag and the source of the modules tha
 ``$XDG_CACHE_HOME/robust_planner/derived``, else ``~/.cache/robust_planner/derived``; an empty
 ``ROBUST_PLANNER_CACHE_DIR`` turns the cache off.
 
+Entries for the built-in models' usual requests ship with the package (``robust_planner/derived/``,
+read-only, :data:`BUILTIN_REQUESTS`; rebuilt by ``python -m robust_planner.derived_cache --build-shipped``,
+and a unit test fails when they are stale), so that even the very first plan of a built-in on a new
+machine does no symbolic work.
+
 It is an optimisation only: a folder that cannot be made or written, a full disk, a damaged or foreign
 entry are ignored (the system is derived again). The folder is made private (mode 0700) and an entry
 is used only when it belongs to this user and no one else may write it, since it holds code that is run.
@@ -30,11 +35,19 @@ import sympy as sp
 
 from .models.base import Model
 
-__all__ = ["cache_dir", "key", "load", "store", "FORMAT"]
+__all__ = ["cache_dir", "key", "load", "store", "FORMAT", "SHIPPED", "BUILTIN_REQUESTS", "build_shipped"]
 
 FORMAT = "robust_planner.derived/1"
 _GENERATORS = ("pmp.py", "sensitivity.py", "codegen.py", "derived_cache.py")
 _code_digest: str | None = None
+SHIPPED = Path(__file__).resolve().parent / "derived"
+"""The entries that ship with the package."""
+BUILTIN_REQUESTS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "flexible_joint": ((), ("k",), ("k^2",), ("J2",), ("k", "J2")),
+    "flexible_joint_position": ((), ("k",)),
+    "mass_spring": ((), ("k",), ("m",), ("k", "m")),
+}
+"""Built-in models and robustness terms whose systems ship (each unconstrained and constrained)."""
 
 
 def _generators_digest() -> str:
@@ -68,14 +81,22 @@ def key(model: Model, robust: Sequence[str], constrained: bool) -> str:
 
 
 def load(digest: str) -> dict[str, str] | None:
-    """The sources stored under ``digest`` (function name -> source), or None."""
+    """The sources stored under ``digest`` (function name -> source), from the user's cache or the shipped one."""
     folder = cache_dir()
-    if folder is None:
-        return None
-    path = folder / f"{digest}.json"
+    for path, own in ((folder / f"{digest}.json", True) if folder is not None else (None, True),
+                      (SHIPPED / f"{digest}.json", False)):
+        if path is None:
+            continue
+        sources = _read(path, digest, own)
+        if sources is not None:
+            return sources
+    return None
+
+
+def _read(path: Path, digest: str, own: bool) -> dict[str, str] | None:
     try:
         st = path.stat()
-        if st.st_uid != os.getuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        if (own and st.st_uid != os.getuid()) or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
             return None
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -111,3 +132,50 @@ def store(digest: str, sources: Mapping[str, str], model_name: str) -> None:
                 os.unlink(tmp)
             except OSError:
                 pass
+
+
+def shipped_keys() -> dict[str, tuple[str, tuple[str, ...], bool]]:
+    """The key of every shipped request: key -> (model, terms, constrained)."""
+    from .models import get_model
+
+    out = {}
+    for name, requests in BUILTIN_REQUESTS.items():
+        model = get_model(name)
+        for terms in requests:
+            for constrained in (False, True):
+                out[key(model, terms, constrained)] = (name, terms, constrained)
+    return out
+
+
+def build_shipped() -> list[Path]:
+    """Derive the shipped entries again (and remove stale ones); returns the files written."""
+    from .models import get_model
+    from .pmp import _FUNCTIONS, _generate
+    from .sensitivity import augment
+
+    SHIPPED.mkdir(exist_ok=True)
+    wanted = shipped_keys()
+    for old in SHIPPED.glob("*.json"):
+        if old.stem not in wanted:
+            old.unlink()
+    written = []
+    for digest, (name, terms, constrained) in wanted.items():
+        path = SHIPPED / f"{digest}.json"
+        if path.exists():
+            continue
+        system = _generate(augment(get_model(name), terms), constrained)
+        sources = {fn: str(getattr(system, fn).source) for fn in _FUNCTIONS}
+        path.write_text(json.dumps({"format": FORMAT, "key": digest, "model": name, "terms": list(terms),
+                                    "constrained": constrained, "sources": sources}), encoding="utf-8")
+        written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--build-shipped"]:
+        print("usage: python -m robust_planner.derived_cache --build-shipped", file=sys.stderr)
+        sys.exit(2)
+    for p in build_shipped():
+        print(p)

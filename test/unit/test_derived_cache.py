@@ -90,3 +90,26 @@ def test_the_key_follows_the_model_content():
     assert derived_cache.key(fj, ("k",), True) != derived_cache.key(fj, ("k",), False)
     assert derived_cache.key(fj, ("k",), True) != derived_cache.key(fj, ("J2",), True)
     assert derived_cache.key(fj, ("k",), True) == derived_cache.key(get_model("flexible_joint"), ("k",), True)
+
+
+def test_the_shipped_entries_are_current():
+    """The built-ins' systems ship with the package; a change to the generators must rebuild them."""
+    from robust_planner.derived_cache import SHIPPED, shipped_keys
+
+    wanted = shipped_keys()
+    missing = [v for k, v in wanted.items() if not (SHIPPED / f"{k}.json").exists()]
+    stale = [p.name for p in SHIPPED.glob("*.json") if p.stem not in wanted]
+    assert not missing and not stale, (
+        f"shipped derived code is stale (missing {missing[:3]}..., stale {stale[:3]}...): run "
+        "`python -m robust_planner.derived_cache --build-shipped` and commit robust_planner/derived/")
+
+
+def test_a_built_in_plans_without_symbolic_work_on_an_empty_cache(tmp_path):
+    code = ("from robust_planner import pmp\ncalls = []\norig = pmp._generate\n"
+            "pmp._generate = lambda *a: calls.append(1) or orig(*a)\n"
+            "from robust_planner.models import get_model\nfrom robust_planner.solver import plan\n"
+            "r = plan(get_model('flexible_joint'), [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, ('k',), 2.5)\n"
+            "print(len(calls), r.success)")
+    env = dict(os.environ, ROBUST_PLANNER_CACHE_DIR=str(tmp_path / "empty"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.split() == ["0", "True"]
