@@ -314,10 +314,17 @@ def _subproblem(kern: _Kernel, copies: int, n_eq: int) -> Any:
     return solver
 
 
+_hessians: dict[int, tuple[Model, Callable[..., Any]]] = {}
+
+
 def _null_directions(model: Model, xf: np.ndarray, params: Mapping[str, float], u_h: np.ndarray) -> np.ndarray:
     """Rows spanning the states the energy does not see at the goal (null space of its Hessian), (r, n)."""
-    hess = vectorize((model.states, model.inputs, model.params),
-                     sp.hessian(model.energy, model.states), "energy_hessian", matrix=True)
+    hit = _hessians.get(id(model))
+    if hit is None or hit[0] is not model:
+        hit = (model, vectorize((model.states, model.inputs, model.params),
+                                sp.hessian(model.energy, model.states), "energy_hessian", matrix=True))
+        _hessians[id(model)] = hit
+    hess = hit[1]
     p = np.array([params[nm] for nm in model.param_names])
     H = np.asarray(hess(xf, u_h, p), dtype=float).reshape(model.n, model.n)
     _, sv, vt = np.linalg.svd(H)
@@ -327,14 +334,15 @@ def _null_directions(model: Model, xf: np.ndarray, params: Mapping[str, float], 
 
 def _jacobians(model: Model, x: np.ndarray, u: np.ndarray, params: Mapping[str, float]
                ) -> tuple[np.ndarray, np.ndarray]:
-    """``df/dx`` (n, n) and ``df/du`` (n, n_u) at ``(x, u)``."""
-    groups = (model.states, model.inputs, model.params)
-    fx = vectorize(groups, model.f.jacobian(sp.Matrix(model.states)), "f_x", matrix=True)
-    fu = vectorize(groups, model.f.jacobian(sp.Matrix(model.inputs)), "f_u", matrix=True)
+    """``df/dx`` (n, n) and ``df/du`` (n, n_u) at ``(x, u)`` (the nominal system's compiled Jacobians)."""
+    from .pmp import derive
+
+    nominal = derive(model, (), False)
     p = np.array([params[nm] for nm in model.param_names])
     n, nu = model.n, len(model.inputs)
-    return (np.asarray(fx(x, u, p), dtype=float).reshape(n, n),
-            np.asarray(fu(x, u, p), dtype=float).reshape(n, nu))
+    xa, ua = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+    return (np.asarray(nominal.F_z(xa, ua, p), dtype=float).reshape(n, n),
+            np.asarray(nominal.F_u(xa, ua, p), dtype=float).reshape(n, nu))
 
 
 def _discretisation(model: Model, xf: np.ndarray, u_h: np.ndarray, params: Mapping[str, float],
@@ -419,18 +427,6 @@ def _simulate(model: Model, x0: np.ndarray, knots: np.ndarray, u: np.ndarray, pl
     G = plist.shape[0]
     out = kern.end.map(G)(flat, plist.T, h, np.asarray(x0, dtype=float))
     return np.asarray(out).reshape(model.n, G)
-
-
-_rhs_cache: dict[int, tuple[Model, Callable[..., Any]]] = {}
-
-
-def _rhs(model: Model) -> Callable[..., Any]:
-    hit = _rhs_cache.get(id(model))
-    if hit is not None and hit[0] is model:
-        return hit[1]
-    fn = vectorize((model.states, model.inputs, model.params), model.f, "plant_rhs")
-    _rhs_cache[id(model)] = (model, fn)
-    return fn
 
 
 def _energies(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u: np.ndarray,
@@ -696,5 +692,7 @@ def _trajectory(model: Model, x0: np.ndarray, knots: np.ndarray, w: np.ndarray,
     x = _simulate(model, x0, knots, w, p, every=True).T  # (K, n)
     t = np.linspace(0.0, float(knots[-1]), x.shape[0])
     uu = np.stack([np.interp(t, knots, w[:, j]) for j in range(w.shape[1])], axis=0)
-    dx = np.asarray(_rhs(model)(x.T, uu, np.repeat(p.T, t.size, axis=1))).T
+    from .pmp import derive
+
+    dx = np.asarray(derive(model, (), False).F(x.T, uu, p[0])).T
     return Trajectory(knots.copy(), w.copy(), t, x, dx)

@@ -201,14 +201,12 @@ WORST_CASE = "worst case"
 
 def slowest_period(model: Model, goal: Sequence[float], params: dict[str, float]) -> float:
     """(s) Period of the slowest oscillating mode of the plant linearised at the goal (inf: none)."""
-    from .minimax import _jacobians
-    from .rest import holding_input
+    from .compare.shapers import natural_frequency
 
-    xf = np.asarray(goal, dtype=float)
-    u_h = np.nan_to_num(holding_input(model, xf, params)[0])
-    A, _ = _jacobians(model, xf, u_h, params)
-    omegas = [abs(e.imag) for e in np.linalg.eigvals(A) if abs(e.imag) > 1e-9]
-    return 2 * math.pi / min(omegas) if omegas else math.inf
+    try:
+        return 2 * math.pi / natural_frequency(model, goal, params, "torque")
+    except PlanInputError:  # no oscillatory mode
+        return math.inf
 
 
 def _worst_case_method(model: Model, start, goal, params, spec: Spec, name: str, terms: tuple[str, ...],
