@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_core import write_section  # noqa: E402
 from robust_planner.compare.commands import _peak  # noqa: E402
 from robust_planner.compare import band, natural_frequency, rigid_profile, shaped_profile, shaper  # noqa: E402
-from robust_planner.evaluation import residual  # noqa: E402
+from robust_planner.evaluation import end_energies  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.solver import plan, shortest_duration  # noqa: E402
 from robust_planner.spec import (SEARCH_KW, WORST_CASE, MethodResult, Spec, _worst_case_method,  # noqa: E402
@@ -77,13 +77,14 @@ def shaper_row(kind: str) -> tuple[str, list[float], list[float]]:
     def make(T0: float):  # type: ignore[no-untyped-def]
         return shaped_profile(rigid_profile(m, np.array(START), np.array(GOAL), p, T0), A, ts)
 
-    def worst(T0: float) -> float:
-        prof = make(T0)
-        return max(residual(prof, {"k": float(k)}, "torque").residual_energy for k in ks)
+    def worst(T0: float) -> float:  # torque mode: the residual energy at tf, all plants at once
+        return float(end_energies(make(T0), "k", ks).max())
 
-    lo = 0.01
-    while _peak(make(lo), "torque")[0] > 2.5:  # shortest base within the limit
-        lo = round(lo + 0.005, 6)
+    a, b = 0.01, 10.0  # shortest base within the limit (the peak falls as the base lengthens), to 5 ms
+    while b - a > 5e-3:
+        mid = round((a + b) / 2, 6)
+        a, b = (mid, b) if _peak(make(mid), "torque")[0] > 2.5 else (a, mid)
+    lo = b
     durations, worsts = [], []
     for level in SPECS:  # loosest first: each search starts from the previous level's base
         T0 = lo
