@@ -26,7 +26,8 @@ from typing import Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from .minimax import FINE_SUBSTEPS, Trajectory, _discretisation_for, _kernel, _simulate, _trajectory
+from .minimax import (FINE_SUBSTEPS, Trajectory, _discretisation_for, _kernel, _simulate, _trajectory,
+                      effort_of)
 from .models.base import Model
 from .rest import holding_input
 
@@ -127,14 +128,13 @@ def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, p
     u = w.reshape(N + 1, nu)
     XT = _simulate(model, x0a, knots, u, P.T)
     goal_error = float(np.abs(XT - xfa[:, None]).max())
-    seg = (u[:-1] ** 2 + u[:-1] * u[1:] + u[1:] ** 2) * h / 3.0
     ok = bool(np.isfinite(goal_error) and goal_error <= goal_tol)
     message = (f"solved by the direct method ({N} input intervals, {iterations} Gauss-Newton steps; re-simulated "
                f"with RK4 at {FINE_SUBSTEPS} steps per interval: every plant within {goal_error:.2g} of the goal)")
     if not ok:
         message = f"the direct method leaves a plant {goal_error:.3g} from the goal (tolerance {goal_tol:g})"
     traj = _trajectory(model, x0a, knots, u, params) if ok else None
-    return DirectOutcome(ok, message, traj, goal_error, float(0.5 * seg.sum()),
+    return DirectOutcome(ok, message, traj, goal_error, effort_of(u, h),
                          float(np.abs(u[:, model.effort_index]).max()), N, iterations, time.perf_counter() - t0)
 
 

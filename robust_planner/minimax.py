@@ -669,9 +669,7 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
                 copies.append(pp)
         delta = max(delta, 0.05 * effort_limit)
     traj = _trajectory(model, x0a, knots, w, params)
-    # exact integral of the square of a piecewise-linear function
-    seg = (w[:-1] ** 2 + w[:-1] * w[1:] + w[1:] ** 2) * h / 3.0
-    cost = float(0.5 * seg.sum())
+    cost = effort_of(w, h)
     ok = validation.goal_error <= 1e-6
     message = (f"{wc.describe()}: worst residual energy {validation.worst_energy:.4g} at "
                + ", ".join(f"{k}={v:.4g}" for k, v in validation.worst_at.items())
@@ -683,6 +681,11 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
     return MinimaxOutcome(ok, message, traj, validation, tuple(copies), iterations, exchanges, N, cost,
                           float(np.abs(w[:, e_idx]).max()), time.perf_counter() - t0,
                           {"substeps": substeps, "copies_worst": float(e_copies)})
+
+
+def effort_of(u: np.ndarray, h: float) -> float:
+    """``J = 1/2 int u^T u dt`` of a piecewise-linear input, exactly (knots ``u``, shape (N + 1, n_u), spacing ``h``)."""
+    return float(0.5 * ((u[:-1] ** 2 + u[:-1] * u[1:] + u[1:] ** 2) * h / 3.0).sum())
 
 
 def _trajectory(model: Model, x0: np.ndarray, knots: np.ndarray, w: np.ndarray,

@@ -816,10 +816,10 @@ def shortest_duration(
 
     # The linearised problem's least peak effort falls with tf: where it meets the limit is close to the
     # minimum time (within a few per cent here), found by bisection on linear programs (ms each).
-    if _least_peak(model, start, goal, t_max, robust, parameters) > effort_limit * (1 + FEASIBILITY_MARGIN):
+    need = _least_peak(model, start, goal, t_max, robust, parameters)
+    if need > effort_limit * (1 + FEASIBILITY_MARGIN):
         raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s: the linearised "
-                              f"plant needs |u| up to {_least_peak(model, start, goal, t_max, robust, parameters):.4g} "
-                              f"even in {t_max:g} s")
+                              f"plant needs |u| up to {need:.4g} even in {t_max:g} s")
     lo_t, hi_t = 0.0, t_max
     while hi_t - lo_t > max(resolution, 1e-3 * hi_t):
         mid = 0.5 * (lo_t + hi_t)
