@@ -21,7 +21,7 @@ import scipy.linalg as sla
 
 from .pmp import PMPSystem
 
-__all__ = ["Linearization", "linearize", "gramian", "lq_solution", "min_peak_effort"]
+__all__ = ["Linearization", "linearize", "gramian", "lq_solution", "min_peak_effort", "min_peak_input"]
 
 
 @dataclass(frozen=True)
@@ -118,6 +118,12 @@ def lq_solution(
 
 def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
                     effort_index: int, intervals: int = 200) -> float:
+    """Smallest ``max |u_e|`` of the linear problem in ``tf``: :func:`min_peak_input`'s ``gamma_min``."""
+    return min_peak_input(lin, z0, z_target, keep, tf, effort_index, intervals)[0]
+
+
+def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
+                   effort_index: int, intervals: int = 200) -> tuple[float, np.ndarray | None]:
     """Smallest ``max |u_e|`` with which the *linear* problem meets its kept end conditions in ``tf``.
 
     The input is piecewise linear on ``intervals`` equal intervals (first-order hold, exact
@@ -128,7 +134,16 @@ def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, ke
 
     is a linear program (HiGHS). The other inputs are free. Near rest the nonlinear plant is close
     to this one, so a limit well below ``gamma_min`` cannot be met: a fast infeasibility answer and
-    a lower bound of the minimum time. Returns ``inf`` when the conditions cannot be met at all.
+    a lower bound of the minimum time.
+
+    Returns
+    -------
+    gamma_min : float
+        ``inf`` when the conditions cannot be met at all (0 when none is kept).
+    U : ndarray, shape (intervals + 1, n_u), or None
+        The input's knots at ``linspace(0, tf, intervals + 1)`` (None with ``gamma_min`` inf or 0). At the
+        minimum time of a limit the optimal input is bang-bang: its signs give the switching structure
+        :mod:`robust_planner.mintime` starts from.
     """
     from scipy.optimize import linprog
 
@@ -157,7 +172,7 @@ def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, ke
     b = b + drift
     rows = np.flatnonzero(keep)
     if rows.size == 0:
-        return 0.0
+        return 0.0, None
     Aeq, beq = A[rows], z_target[rows] - b[rows]
     scale = np.maximum(np.abs(Aeq).max(axis=1), 1e-300)
     Aeq, beq = Aeq / scale[:, None], beq / scale
@@ -171,4 +186,6 @@ def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, ke
     ub_rows[:, -1] = -1.0
     res = linprog(c, A_ub=ub_rows, b_ub=np.zeros(2 * e_cols.size), A_eq=np.hstack([Aeq, np.zeros((rows.size, 1))]),
                   b_eq=beq, bounds=[(None, None)] * nU + [(0, None)], method="highs")
-    return float(res.x[-1]) if res.status == 0 else math.inf
+    if res.status != 0:
+        return math.inf, None
+    return float(res.x[-1]), np.asarray(res.x[:-1], dtype=float).reshape(intervals + 1, nu)

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from .models.base import Model
 from .pmp import derive
@@ -59,9 +58,15 @@ class Profile:
     accel_fn: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
-        self._interp = PchipInterpolator(self.t, self.inputs, axis=0, extrapolate=True)
-        self._xinterp = PchipInterpolator(self.t, self.states, axis=0, extrapolate=True)
-        self._ainterp: PchipInterpolator | None = None
+        # interpolants of the samples, built when first needed (an in-process plan has exact functions)
+        self._interp: Any = None
+        self._xinterp: Any = None
+        self._ainterp: Any = None
+
+    def _pchip(self, values: np.ndarray, extrapolate: bool = True) -> Any:
+        from scipy.interpolate import PchipInterpolator
+
+        return PchipInterpolator(self.t, values, axis=0, extrapolate=extrapolate)
 
     def acceleration_fn(self) -> Callable[[float], np.ndarray]:
         """``a(t)``: planned joint accelerations (zero outside ``[0, tf]``), shape (n_joints,)."""
@@ -71,7 +76,7 @@ class Profile:
         if self.state_fn is not None and self.input_fn is not None:
             return lambda t: self.accelerations(np.array([t]))[0]
         if self._ainterp is None:
-            self._ainterp = PchipInterpolator(self.t, self.accelerations(self.t), axis=0)
+            self._ainterp = self._pchip(self.accelerations(self.t))
         interp, tf = self._ainterp, self.duration
         return lambda t: interp(t) if 0.0 <= t <= tf else np.zeros(len(self.model.joints))
 
@@ -84,6 +89,8 @@ class Profile:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         if self.input_fn is not None:
             return self.input_fn(t)
+        if self._interp is None:
+            self._interp = self._pchip(self.inputs)
         return np.asarray(self._interp(t), dtype=float)
 
     def x(self, t: np.ndarray) -> np.ndarray:
@@ -91,6 +98,8 @@ class Profile:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         if self.state_fn is not None:
             return self.state_fn(t)
+        if self._xinterp is None:
+            self._xinterp = self._pchip(self.states)
         return np.asarray(self._xinterp(t), dtype=float)
 
     def accelerations(self, t: np.ndarray) -> np.ndarray:

@@ -755,6 +755,71 @@ def _least_peak(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, tf: flo
     return min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, model.effort_index)
 
 
+def _linear_minimum_time(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, effort_limit: float,
+                         robust: tuple[str, ...], parameters: Mapping[str, float] | None, need_at_max: float,
+                         resolution: float, t_max: float) -> float:
+    """The shortest ``tf`` at which the linearised problem's least peak effort is within the limit.
+
+    The one duration search (:func:`robust_planner.search.shortest`) on linear programs, from the rigid
+    body's scaling ``gamma ~ tf^-2`` of the peak needed in ``t_max``, the bracket split where
+    ``log gamma`` interpolated in ``log tf`` meets the limit (a few programs, ms each).
+    """
+    def probe(tf: float) -> tuple[bool, float]:
+        need = _least_peak(model, start, goal, tf, robust, parameters)
+        return need <= effort_limit, need
+
+    def split(lo: float, lo_need: float | None, hi: float, hi_need: float) -> float:
+        if lo_need is None or not (math.isfinite(lo_need) and lo_need > 0 and hi_need > 0):
+            return 0.5 * (lo + hi)
+        a, b = math.log(lo_need / effort_limit), math.log(hi_need / effort_limit)
+        if a <= b:
+            return 0.5 * (lo + hi)
+        return math.exp(math.log(lo) + a / (a - b) * (math.log(hi) - math.log(lo)))
+
+    guess = t_max * math.sqrt(max(need_at_max, 1e-300) / effort_limit) if need_at_max > 0 else t_max
+    guess = min(t_max, max(guess, resolution))
+    found = shortest(probe, guess, max(resolution, 1e-3 * guess), t_max, grow=1.5, split=split)
+    return float(found.duration if found.duration is not None else t_max)
+
+
+def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, effort_limit: float,
+                    robust: tuple[str, ...], parameters: Mapping[str, float] | None, lp_duration: float,
+                    nu: float, goal_tol: float, t_start: float) -> tuple[PlanResult | None, str]:
+    """The minimum-time bang-bang plan (:mod:`robust_planner.mintime`) from the linearised problem's
+    least-peak input at ``lp_duration``; ``(None, why)`` when that method does not deliver."""
+    from . import mintime
+    from .linear import min_peak_input
+
+    x0, xf, params = check_request(model, start, goal, lp_duration, robust, effort_limit, parameters, nu)
+    prob = _setup(model, x0, xf, lp_duration, robust, effort_limit, params, nu, DEFAULT_TOL, goal_tol, 1000)
+    if _at_rest(prob, t_start) is not None:
+        return None, "at rest"
+    _, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, lp_duration, model.effort_index)
+    if U is None:
+        return None, "the linearised problem has no least-peak input"
+    try:
+        out = mintime.solve(model, robust, prob.z0, prob.zf, prob.report.keep, params, effort_limit,
+                            U[:, model.effort_index], lp_duration, goal_tol=goal_tol)
+    except (RuntimeError, np.linalg.LinAlgError, FloatingPointError, OverflowError, ValueError) as exc:
+        return None, f"{type(exc).__name__}: {exc}"
+    if not out.success or out.trajectory is None or out.z_end is None or out.z_peak is None:
+        return None, out.message
+    report = confirm_conditions(prob.report, out.z_end, prob.zf, z_scale=_block_scale(prob.free, out.z_peak[:, None]))
+    if out.goal_error > goal_tol:
+        return None, f"the switching-time plan misses the goal by {out.goal_error:.3g}"
+    not_imposed = tuple(_not_imposed(prob.free, report.keep))
+    T = out.duration
+    res = PlanResult(True, STATUS_SUCCESS, out.message + (f"; {report.summary()}" if report.dropped else ""),
+                     model, params, robust, x0, xf, T, effort_limit, nu, cost=0.5 * effort_limit ** 2 * T,
+                     peak_effort=effort_limit, mesh_size=len(out.signs), goal_error=out.goal_error,
+                     max_bc_residual=out.end_error, conditions=report, not_imposed=not_imposed,
+                     warnings=tuple(f"robustness to {label} was not added: none of its end conditions could be "
+                                    "imposed (each is implied by the others or out of reach of the input)"
+                                    for label in not_imposed),
+                     trajectory=out.trajectory)
+    return res, ""
+
+
 def shortest_duration(
     model: Model,
     start: npt.ArrayLike,
@@ -820,14 +885,13 @@ def shortest_duration(
     if need > effort_limit * (1 + FEASIBILITY_MARGIN):
         raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s: the linearised "
                               f"plant needs |u| up to {need:.4g} even in {t_max:g} s")
-    lo_t, hi_t = 0.0, t_max
-    while hi_t - lo_t > max(resolution, 1e-3 * hi_t):
-        mid = 0.5 * (lo_t + hi_t)
-        if _least_peak(model, start, goal, mid, robust, parameters) > effort_limit:
-            lo_t = mid
-        else:
-            hi_t = mid
+    hi_t = _linear_minimum_time(model, start, goal, effort_limit, robust, parameters, need, resolution, t_max)
     hi = max(resolution, round(hi_t, 6))
+    # near the minimum time the input is bang-bang: its switching times, from the LP's structure
+    fast, why = _switching_plan(model, start, goal, effort_limit, robust, parameters, hi_t,
+                                kwargs.get("nu", DEFAULT_NU), kwargs.get("goal_tol", DEFAULT_GOAL_TOL), t_search)
+    if fast is not None:
+        return replace(fast, solve_time_s=time.perf_counter() - t_search)
     # below 0.95 of the linear estimate a probe is taken to fail (the nonlinear plants here need within 2 %)
     found = shortest(probe, hi, resolution, t_max, grow=1.02, lo=round(0.95 * hi, 6))
     if found.value is None:
