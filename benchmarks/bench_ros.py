@@ -26,14 +26,17 @@ isolate_dds(DOMAIN)
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_core import write_section  # noqa: E402
 from robust_planner.ros.client import PlannerClient  # noqa: E402
-from robust_planner.ros.launcher import CONFIG, start_node, stop_all  # noqa: E402
+from robust_planner.resources import config_file  # noqa: E402
+from robust_planner.ros.launcher import start_node, stop_all  # noqa: E402
+
+CONFIG = config_file("flexible_joint.yaml")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--calls", type=int, default=20)
     args = ap.parse_args()
-    proc = start_node("planner_node", ["--params-file", str(CONFIG), "-p", "effort_limit:=2.5",
+    proc = start_node("planner_node", ["--params-file", str(CONFIG), "-p", "start_from:=parameter", "-p", "effort_limit:=2.5",
                                        "-p", "robust_parameters:=k", "-p", "duration:=3.75"], DOMAIN)
     client = PlannerClient()
     try:

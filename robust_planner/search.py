@@ -53,7 +53,8 @@ class Found(Generic[V]):
 
 def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: float, t_max: float,
              grow: float = 1.5, lo: float | None = None, snap: Callable[[float], float] = float,
-             split: Callable[[float, V | None, float, V], float] | None = None) -> Found[V]:
+             split: Callable[[float, V | None, float, V], float] | None = None,
+             lo_value: V | None = None) -> Found[V]:
     """The shortest duration at which ``probe`` passes, to ``resolution`` s (see the module doc).
 
     Parameters
@@ -76,6 +77,8 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
         ``split(lo, lo_value, hi, hi_value) -> T`` picks the next duration inside the bracket from
         the probes' values at its ends (e.g. by interpolation); kept at least ``resolution / 2`` inside
         each end. Default: the midpoint (bisection).
+    lo_value : V, optional
+        The probe's value at ``lo`` when the caller tried it (for ``split``).
     """
     probes = 0
 
@@ -85,7 +88,6 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
         return probe(T)
 
     hi = snap(min(hi, t_max))
-    lo_value: V | None = None
     passed, value = test(hi)
     while not passed:
         if hi >= t_max:

@@ -760,13 +760,20 @@ def _linear_minimum_time(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike
                          resolution: float, t_max: float) -> float:
     """The shortest ``tf`` at which the linearised problem's least peak effort is within the limit.
 
-    The one duration search (:func:`robust_planner.search.shortest`) on linear programs, from the rigid
-    body's scaling ``gamma ~ tf^-2`` of the peak needed in ``t_max``, the bracket split where
-    ``log gamma`` interpolated in ``log tf`` meets the limit (a few programs, ms each).
+    The one duration search (:func:`robust_planner.search.shortest`) on linear programs: the bracket is
+    ``t_max`` (passing, ``need_at_max`` known) and the duration the rigid body's scaling ``gamma ~
+    tf^-2`` suggests (taken as failing when it does), split where ``log gamma`` interpolated in
+    ``log tf`` meets the limit (regula falsi on the log-log curve: a few programs, ms each), to 0.2 %.
     """
+    peaks: dict[float, float] = {t_max: need_at_max}
+
+    def need(tf: float) -> float:
+        if tf not in peaks:
+            peaks[tf] = _least_peak(model, start, goal, tf, robust, parameters)
+        return peaks[tf]
+
     def probe(tf: float) -> tuple[bool, float]:
-        need = _least_peak(model, start, goal, tf, robust, parameters)
-        return need <= effort_limit, need
+        return need(tf) <= effort_limit, need(tf)
 
     def split(lo: float, lo_need: float | None, hi: float, hi_need: float) -> float:
         if lo_need is None or not (math.isfinite(lo_need) and lo_need > 0 and hi_need > 0):
@@ -776,9 +783,14 @@ def _linear_minimum_time(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike
             return 0.5 * (lo + hi)
         return math.exp(math.log(lo) + a / (a - b) * (math.log(hi) - math.log(lo)))
 
-    guess = t_max * math.sqrt(max(need_at_max, 1e-300) / effort_limit) if need_at_max > 0 else t_max
+    guess = t_max * math.sqrt(need_at_max / effort_limit) if need_at_max > 0 else t_max
     guess = min(t_max, max(guess, resolution))
-    found = shortest(probe, guess, max(resolution, 1e-3 * guess), t_max, grow=1.5, split=split)
+    if guess >= t_max or need(guess) <= effort_limit:  # no failing end yet: halve down from the pass
+        found = shortest(probe, guess, max(resolution, 2e-3 * guess), t_max, grow=1.5, split=split)
+    else:
+        estimate = split(guess, need(guess), t_max, need_at_max)
+        found = shortest(probe, t_max, max(resolution, 2e-3 * estimate), t_max, lo=guess, lo_value=need(guess),
+                         split=split)
     return float(found.duration if found.duration is not None else t_max)
 
 

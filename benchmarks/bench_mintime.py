@@ -1,0 +1,160 @@
+"""Duration auto (minimum time) by switching times; ~2 min on 2 cores.
+
+Run:  .venv/bin/python benchmarks/bench_mintime.py
+
+* in process: ``shortest_duration`` (robust k and nominal flexible joint, |u| <= 2.5; the user's crane,
+  |F| <= 2, nominal and robust L), the median of 5 warm calls, and once the collocation search it
+  replaces (the switching-time method declined), for its duration and time;
+* the command line: a fixed-duration plan (3.75 s) and ``--duration auto`` in the same run (median of
+  3 each, interpreter start and imports included), and an infeasible limit;
+* ``~/plan`` of planner_node with ``duration: auto`` against ``duration: 3.75`` (median of 5 warm
+  round trips each, the first, cold one reported apart).
+
+Written to the ``mintime`` section of BENCHMARKS.md.
+"""
+from __future__ import annotations
+
+import json
+import random
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from robust_planner.ros import isolate_dds  # noqa: E402
+
+DOMAIN = random.randint(201, 230)
+isolate_dds(DOMAIN)
+
+from bench_core import write_section  # noqa: E402
+from robust_planner import mintime  # noqa: E402
+from robust_planner.models import get_model  # noqa: E402
+from robust_planner.solver import shortest_duration  # noqa: E402
+
+START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
+CRANE = str(ROOT / "test" / "models" / "gantry_crane.py")
+FJ_CFG = str(ROOT / "config" / "flexible_joint.yaml")
+
+
+def cli(args: list[str]) -> tuple[float, int, dict]:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "p.json"
+        t = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "robust_planner.cli", *args, "--out", str(out)],
+                              capture_output=True, text=True, cwd=ROOT)
+        wall = time.perf_counter() - t
+        data = json.loads(out.read_text()) if out.exists() else {}
+    return wall, proc.returncode, data
+
+
+def in_process_rows() -> list[str]:
+    fj, crane = get_model("flexible_joint"), get_model(CRANE)
+    rows = ["| request | tf (s) | switches | goal error | first call (s) | warm median of 5 (s) |",
+            "|---|---|---|---|---|---|"]
+    cases = [("flexible joint, robust k, \\|u\\| ≤ 2.5", fj, START, GOAL, 2.5, ("k",)),
+             ("flexible joint, nominal, \\|u\\| ≤ 2.5", fj, START, GOAL, 2.5, ()),
+             ("crane (user model), nominal, \\|F\\| ≤ 2", crane, [0, 0, 0, 0], [1, 0, 0, 0], 2.0, ()),
+             ("crane, robust L, \\|F\\| ≤ 2", crane, [0, 0, 0, 0], [1, 0, 0, 0], 2.0, ("L",)),
+             ("crane, copies L@0.8, L@1.2, \\|F\\| ≤ 2", crane, [0, 0, 0, 0], [1, 0, 0, 0], 2.0, ("L@0.8", "L@1.2"))]
+    for label, m, a, b, lim, robust in cases:
+        t = time.perf_counter()
+        res = shortest_duration(m, a, b, lim, robust)
+        first = time.perf_counter() - t
+        warm = []
+        for _ in range(5):
+            t = time.perf_counter()
+            res = shortest_duration(m, a, b, lim, robust)
+            warm.append(time.perf_counter() - t)
+        rows.append(f"| {label} | {res.duration:.6f} | {res.mesh_size - 1 if res.trajectory is not None else '-'} | "
+                    f"{res.goal_error:.1e} | {first:.2f} | {statistics.median(warm):.3f} |")
+    # the collocation search the switching times replace (still the fallback)
+    real = mintime.solve
+    mintime.solve = lambda *a, **k: mintime.MinTimeOutcome(False, "declined for the benchmark")  # type: ignore
+    try:
+        t = time.perf_counter()
+        old = shortest_duration(fj, START, GOAL, 2.5, ("k",))
+        wall = time.perf_counter() - t
+    finally:
+        mintime.solve = real  # type: ignore
+    rows.append(f"| ↳ the collocation search (fallback), robust k | {old.duration:.6f} | - | {old.goal_error:.1e} | "
+                f"{wall:.2f} | (mesh {old.mesh_size}) |")
+    return rows
+
+
+def cli_rows() -> list[str]:
+    rows = ["| command (flexible joint, robust k) | exit | wall, median of 3 (s) | tf (s) | solve_time_s |",
+            "|---|---|---|---|---|"]
+    base = ["plan", FJ_CFG, "--robust", "k"]
+    walls = {}
+    for extra, label in [(["--effort-limit", "2.5", "--duration", "3.75"], "fixed 3.75 s, \\|u\\| ≤ 2.5"),
+                         (["--effort-limit", "2.5", "--duration", "auto"], "`--duration auto`, \\|u\\| ≤ 2.5"),
+                         (["--effort-limit", "0.0001", "--duration", "auto"], "`--duration auto`, \\|u\\| ≤ 1e-4 "
+                                                                             "(infeasible)")]:
+        runs = [cli(base + extra) for _ in range(3)]
+        wall = statistics.median(r[0] for r in runs)
+        walls[label] = wall
+        rc, data = runs[-1][1], runs[-1][2]
+        tf = data.get("duration", float("nan"))
+        rows.append(f"| {label} | {rc} | {wall:.2f} | {tf if isinstance(tf, float) else float('nan'):.5f} | "
+                    f"{data.get('solve_time_s', float('nan')):.3f} |")
+    fixed, auto = list(walls.values())[:2]
+    rows += ["", f"Ratio auto / fixed (same run): **{auto / fixed:.2f}** (target ≤ 5); the interpreter start and "
+             "imports take about 2-2.5 s of each command on this machine."]
+    return rows
+
+
+def node_rows() -> list[str]:
+    from robust_planner.ros.client import PlannerClient
+    from robust_planner.resources import config_file
+    from robust_planner.ros.launcher import start_node, stop_all
+
+    CONFIG = config_file("flexible_joint.yaml")
+
+    rows = ["| planner_node `duration` | first `~/plan` (s) | warm median of 5 (s) |", "|---|---|---|"]
+    client = PlannerClient()
+    try:
+        for duration in ("3.75", "auto"):
+            proc = start_node("planner_node", ["--params-file", str(CONFIG), "-p", "start_from:=parameter", "-p", "effort_limit:=2.5",
+                                               "-p", "robust_parameters:=k", "-p", f"duration:={duration}"], DOMAIN)
+            try:
+                t = time.perf_counter()
+                ok, msg = client.plan(timeout=120.0)
+                first = time.perf_counter() - t
+                assert ok, msg
+                warm = []
+                for _ in range(5):
+                    t = time.perf_counter()
+                    ok, msg = client.plan(timeout=120.0)
+                    warm.append(time.perf_counter() - t)
+                    assert ok, msg
+            finally:
+                stop_all([proc])
+            rows.append(f"| {duration} | {first:.2f} | {statistics.median(warm):.3f} |")
+    finally:
+        client.close()
+    return rows
+
+
+def main() -> None:
+    import platform
+
+    t0 = time.perf_counter()
+    body = [f"Generated by `benchmarks/bench_mintime.py` on {time.strftime('%Y-%m-%d')} "
+            f"({platform.machine()}, Python {platform.python_version()}).", "",
+            "## Duration auto: the minimum time by switching times", "",
+            "In process (`solver.shortest_duration`; bang-bang plans re-integrated by DOP853 at rtol 1e-11):", "",
+            *in_process_rows(), "", "Through the command line:", "", *cli_rows(), "",
+            "Through `~/plan` (request to response, the trajectory published):", "", *node_rows(), "",
+            f"(whole benchmark: {time.perf_counter() - t0:.0f} s)"]
+    write_section("mintime", body)
+    print("\n".join(body))
+
+
+if __name__ == "__main__":
+    main()
