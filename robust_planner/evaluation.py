@@ -124,7 +124,8 @@ def simulate(
             return nominal.F(x, position_input(model, x, u, pp), pp)
 
     t_move = np.linspace(0.0, tf, max(2, n_samples // 2))
-    x_tf, t_m, x_m = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf), t_eval=t_move)
+    x_tf, t_m, x_m = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf), t_eval=t_move,
+                                    breakpoints=profile.breakpoints)
     if mode == "position":  # the drive holds the actuated joints at their final setpoint
         for j in model.actuated_joints:
             x_tf[model.state_index(j.position)] = profile.goal[model.state_index(j.position)]
@@ -169,13 +170,16 @@ def end_energies(profile: Profile, param: str, values: Iterable[float]) -> np.nd
     F = derive(model, (), False).F
     n = model.n
 
-    def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        u = np.asarray(profile.u(t), dtype=float).reshape(-1, 1)
+    def rhs(t: float, y: np.ndarray, lo: float, hi: float) -> np.ndarray:
+        u = np.asarray(profile.u(min(max(t, lo), hi)), dtype=float).reshape(-1, 1)
         return np.asarray(F(y.reshape(n, G), np.repeat(u, G, axis=1), P)).reshape(-1)
 
-    y0 = np.repeat(np.asarray(profile.start, dtype=float)[:, None], G, axis=1).reshape(-1)
-    sol = solve_ivp(rhs, (0.0, profile.duration), y0, method="DOP853", rtol=1e-10, atol=1e-12)
-    XT = sol.y[:, -1].reshape(n, G)
+    y = np.repeat(np.asarray(profile.start, dtype=float)[:, None], G, axis=1).reshape(-1)
+    edges = [0.0, *[b for b in profile.breakpoints if 0.0 < b < profile.duration], profile.duration]
+    for a, b in zip(edges[:-1], edges[1:]):  # restarted where the input jumps, read from the correct side
+        lo, hi = (a + 1e-9 * (b - a), b - 1e-9 * (b - a)) if len(edges) > 2 else (a, b)
+        y = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-10, atol=1e-12, args=(lo, hi)).y[:, -1]
+    XT = y.reshape(n, G)
     return np.array([float(residual_energy(model, XT[:, g], profile.goal,
                                            {**profile.parameters, param: float(vals[g])})) for g in range(G)])
 

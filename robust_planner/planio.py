@@ -18,7 +18,7 @@ from ._text import short
 from .errors import ModelError, PlanFileError
 from .models import model_for_record
 from .outputs import clean_json
-from .profile import Profile, Samples
+from .profile import Profile, Samples, jumps, knot_input
 from .solver import MAX_DURATION, PlanResult
 
 __all__ = ["plan_to_dict", "read_plan", "csv_text", "profile_from_dict"]
@@ -78,6 +78,8 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
         d["t"] = prof.t.tolist()
         d["states"] = prof.states.tolist()
         d["inputs"] = prof.inputs.tolist()
+        if res.trajectory is not None:  # a direct plan's input exactly: piecewise linear, a knot twice = a jump
+            d["input_knots"] = {"t": res.trajectory.knots.tolist(), "u": res.trajectory.u.tolist()}
     return d
 
 
@@ -109,9 +111,12 @@ def profile_from_dict(data: Any, where: str = "<plan>", model_file: str | None =
         t = np.asarray(data["t"], dtype=float)
         states = np.asarray(data["states"], dtype=float)
         inputs = np.asarray(data["inputs"], dtype=float)
+        knots = _input_knots(data.get("input_knots"), where, float(data["duration"]), len(model.inputs))
         prof = Profile(model, {k: float(v) for k, v in data["parameters"].items()},
                        np.asarray(data["start"], float), np.asarray(data["goal"], float),
-                       float(data["duration"]), t, states, inputs)
+                       float(data["duration"]), t, states, inputs,
+                       input_fn=knot_input(*knots) if knots is not None else None,
+                       breakpoints=jumps(knots[0]) if knots is not None else ())
     except ModelError as exc:
         raise PlanFileError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -124,6 +129,26 @@ def profile_from_dict(data: Any, where: str = "<plan>", model_file: str | None =
     if states.shape != (t.size, model.n) or inputs.shape != (t.size, len(model.inputs)):
         raise PlanFileError(f"{where}: arrays have inconsistent shapes {states.shape}, {inputs.shape}")
     return prof
+
+
+def _input_knots(raw: Any, where: str, duration: float, n_u: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``input_knots`` of a plan file checked: ``t`` non-decreasing from 0 to the duration, ``u`` (K, n_u)."""
+    if raw is None:
+        return None
+    if not isinstance(raw, dict) or not isinstance(raw.get("t"), list) or not isinstance(raw.get("u"), list):
+        raise PlanFileError(f"{where}: input_knots must be {{\"t\": [...], \"u\": [[...], ...]}}")
+    if len(raw["t"]) > MAX_PLAN_POINTS:
+        raise PlanFileError(f"{where}: input_knots hold {len(raw['t'])} knots, at most {MAX_PLAN_POINTS}")
+    t, u = np.asarray(raw["t"], dtype=float), np.asarray(raw["u"], dtype=float)
+    if t.ndim != 1 or t.size < 2 or u.shape != (t.size, n_u):
+        raise PlanFileError(f"{where}: input_knots must be K >= 2 times and K x {n_u} inputs, got shapes "
+                            f"{t.shape} and {u.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(u))):
+        raise PlanFileError(f"{where}: input_knots hold non-finite values")
+    if np.any(np.diff(t) < 0) or t[0] != 0.0 or abs(t[-1] - duration) > 1e-9 * max(1.0, duration):
+        raise PlanFileError(f"{where}: input_knots times must rise from 0 to the duration {duration:g} s, got "
+                            f"{t[0]:g} .. {t[-1]:g}" + (" (not non-decreasing)" if np.any(np.diff(t) < 0) else ""))
+    return t, u
 
 
 def csv_text(samples: Samples, actuated_only: bool = True, actuated: list[bool] | None = None) -> str:

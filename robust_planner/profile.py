@@ -43,6 +43,9 @@ class Profile:
     accel_fn : callable, optional
         Joint accelerations ``a(t)`` for an array of times, shape (len(t), n_joints),
         overriding those derived from states and inputs (shaped position commands).
+    breakpoints : tuple of float
+        Times (s) inside ``(0, tf)`` where the input jumps (a bang-bang plan's switches): integrators
+        restart there.
     """
 
     model: Model
@@ -56,6 +59,7 @@ class Profile:
     input_fn: Callable[[np.ndarray], np.ndarray] | None = None
     state_fn: Callable[[np.ndarray], np.ndarray] | None = None
     accel_fn: Callable[[np.ndarray], np.ndarray] | None = None
+    breakpoints: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         # interpolants of the samples, built when first needed (an in-process plan has exact functions)
@@ -198,3 +202,25 @@ def sample(profile: Profile, period: float, joint_names: list[str] | None = None
     acc[after] = 0.0
     names = joint_names or [j.name for j in model.joints]
     return Samples(t, list(names), pos, vel, acc, eff)
+
+
+def knot_input(knots: np.ndarray, u: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """The piecewise-linear input through ``(knots, u)`` as ``u(t)``, shape (len(t), n_u).
+
+    ``knots`` (shape (K,), non-decreasing; a time given twice is a jump) and ``u`` (shape (K, n_u));
+    ``t`` is clamped to ``[knots[0], knots[-1]]``.
+    """
+    knots = np.asarray(knots, dtype=float)
+    u = np.asarray(u, dtype=float)
+
+    def fn(t: np.ndarray) -> np.ndarray:
+        tt = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), knots[0], knots[-1])
+        return np.stack([np.interp(tt, knots, u[:, j]) for j in range(u.shape[1])], axis=1)
+
+    return fn
+
+
+def jumps(knots: np.ndarray) -> tuple[float, ...]:
+    """The times given twice in a non-decreasing knot sequence (where a piecewise-linear input jumps)."""
+    k = np.asarray(knots, dtype=float)
+    return tuple(float(v) for v in k[1:][np.diff(k) == 0.0])

@@ -217,14 +217,15 @@ class PlanResult:
         The profile keeps the exact input function of the collocation
         solution, so in-process evaluation does not interpolate.
         """
-        from .profile import Profile
+        from .profile import Profile, jumps
 
         count = max(2, int(math.ceil(self.duration / period)) + 1)
         t = np.linspace(0.0, self.duration, count)
         exact = self.sol is not None or self.trajectory is not None
+        breaks = jumps(self.trajectory.knots) if self.trajectory is not None else ()
         return Profile(self.model, dict(self.parameters), self.start, self.goal, self.duration,
                        t, self.states(t), self.inputs(t), self.inputs if exact else None,
-                       self.states if exact else None)
+                       self.states if exact else None, breakpoints=breaks)
 
     def summary(self) -> str:
         """One line: duration, peak effort, cost, solve time (or the failure)."""
@@ -658,20 +659,27 @@ def simulate_input(
     rtol: float = 1e-11,
     atol: float = 1e-13,
 ) -> Any:
-    """Integrate ``dz/dt = F(z, u(t), p)`` (DOP853), restarting at ``breakpoints``."""
+    """Integrate ``dz/dt = F(z, u(t), p)`` (DOP853), restarting at ``breakpoints``.
+
+    Between two breakpoints the input is read strictly inside the segment (``1e-9`` of its length from
+    each end), so that a jump at a breakpoint is taken from the correct side. Returns ``z`` at the end
+    of ``t_span`` and, with ``t_eval``, the times and states there (each time once).
+    """
     edges = sorted({t_span[0], t_span[1], *[b for b in breakpoints if t_span[0] < b < t_span[1]]})
     z = np.asarray(x0, dtype=float)
     ts, zs = [], []
     for a, b in zip(edges[:-1], edges[1:]):
-        te = None if t_eval is None else t_eval[(t_eval >= a) & (t_eval <= b)]
-        sol = solve_ivp(lambda t, zz: model_F(zz, u_of_t(t), p), (a, b), z, method="DOP853",
-                        rtol=rtol, atol=atol, t_eval=te)
+        # each sample time once: the first segment closed, the others open at their start
+        te = None if t_eval is None else t_eval[((t_eval >= a) if a == edges[0] else (t_eval > a)) & (t_eval <= b)]
+        lo, hi = (a + 1e-9 * (b - a), b - 1e-9 * (b - a)) if len(edges) > 2 else (a, b)
+        sol = solve_ivp(lambda t, zz: model_F(zz, u_of_t(min(max(t, lo), hi)), p), (a, b), z, method="DOP853",
+                        rtol=rtol, atol=atol, dense_output=te is not None)
         if not sol.success:
             raise RuntimeError(f"integration failed on [{a}, {b}]: {sol.message}")
-        z = sol.y[:, -1]
+        z = sol.y[:, -1]  # at b
         if te is not None:
-            ts.append(sol.t)
-            zs.append(sol.y)
+            ts.append(te)
+            zs.append(sol.sol(te) if te.size else np.zeros((z.size, 0)))
     return z, (np.concatenate(ts) if ts else None), (np.hstack(zs) if zs else None)
 
 
