@@ -693,13 +693,39 @@ def validate(res: PlanResult) -> float:
     nominal = derive(res.model, (), constrained=False)
     p, c = res._p(), res._c()
     assert res.sol is not None
-    sol, control, tf = res.sol, res.system.control, res.duration
+    control, tf = res.system.control, res.duration
+    y_at = _point_evaluator(res.sol)
 
     def u_of_t(t: float) -> np.ndarray:
-        return control(sol(np.array([t / tf])), p, c)[:, 0]
+        return np.asarray(control(y_at(t / tf), p, c), dtype=float).reshape(-1)
 
     z_end, _, _ = simulate_input(nominal.F, res.start, u_of_t, p, (0.0, tf))
     return float(np.max(np.abs(z_end - res.goal)))
+
+
+def _point_evaluator(sol: Callable[[np.ndarray], np.ndarray]) -> Callable[[float], np.ndarray]:
+    """``y(tau)`` at one point, shape (2N,): Horner on the pieces of a piecewise polynomial (solve_bvp's
+    cubic, a scipy ``PPoly``: the same values as ``sol``, without its per-call array handling)."""
+    from bisect import bisect_right
+
+    coef, breaks = getattr(sol, "c", None), getattr(sol, "x", None)
+    if not (isinstance(coef, np.ndarray) and isinstance(breaks, np.ndarray) and coef.ndim == 3
+            and breaks.ndim == 1 and coef.shape[1] == breaks.size - 1):
+        return lambda tau: np.asarray(sol(np.array([tau])), dtype=float)[:, 0]
+    pieces = [np.ascontiguousarray(coef[:, i, :]) for i in range(coef.shape[1])]
+    knots = breaks.tolist()
+    last = len(pieces) - 1
+
+    def y_at(tau: float) -> np.ndarray:
+        i = min(max(bisect_right(knots, tau) - 1, 0), last)
+        d = tau - knots[i]
+        ci = pieces[i]
+        y: np.ndarray = ci[0]
+        for row in ci[1:]:
+            y = y * d + row
+        return y
+
+    return y_at
 
 
 def _direct_fallback(failed: PlanResult, goal_tol: float, t_start: float) -> PlanResult:
