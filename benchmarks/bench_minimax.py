@@ -8,8 +8,7 @@ Run:  .venv/bin/python benchmarks/bench_minimax.py
 * a box (k and J2) and the user's crane model (test/models/gantry_crane.py, L and a box L, m);
 * spec mode through the command line (E <= 1e-5 over k in [0.7, 1.3], |u| <= 2.5), auto and at a
   fixed 3.75 s, and on the crane;
-* ``--duration auto`` through the command line (robust k, |u| <= 2.5), a fixed-duration plan in the same
-  run, and an infeasible limit.
+* (``--duration auto`` is measured by ``bench_mintime.py``.)
 
 Wall times of command lines include the interpreter start and imports (about 2.5 s here).
 Written to the ``minimax`` section of BENCHMARKS.md.
@@ -111,19 +110,6 @@ def spec_rows() -> list[str]:
     return rows
 
 
-def auto_rows() -> list[str]:
-    rows = ["| command | exit | wall (s) | tf (s) | solve_time_s |", "|---|---|---|---|---|"]
-    base = ["plan", FJ_CFG, "--robust", "k"]
-    for extra, label in [(["--effort-limit", "2.5", "--duration", "3.75"], "robust k, \\|u\\| ≤ 2.5, fixed 3.75 s"),
-                         (["--effort-limit", "2.5", "--duration", "auto"], "robust k, \\|u\\| ≤ 2.5, auto"),
-                         (["--effort-limit", "0.0001", "--duration", "auto"], "robust k, \\|u\\| ≤ 1e-4 (infeasible)")]:
-        wall, rc, text, data = cli(base + extra)
-        tf = data.get("duration", float("nan"))
-        rows.append(f"| {label} | {rc} | {wall:.2f} | {tf if isinstance(tf, float) else float('nan'):.4f} | "
-                    f"{data.get('solve_time_s', float('nan')):.2f} |")
-    return rows
-
-
 def main() -> None:
     import platform
 
@@ -137,7 +123,8 @@ def main() -> None:
             "global minimum), 8.5e-5 exact at nominal; acceptance 2.55e-5 and 8.7e-5.", "",
             *fj_rows(), "", "Boxes and a user's model (4 states):", "", *box_rows(), "",
             "## Spec mode at the limit", "", *spec_rows(), "",
-            "## Duration auto", "", *auto_rows(), "",
+            "## Duration auto", "", "Moved to the `mintime` section (`benchmarks/bench_mintime.py`): the minimum time "
+            "by switching times.", "",
             f"(whole benchmark: {time.perf_counter() - t0:.0f} s)"]
     write_section("minimax", body)
     print("\n".join(body))
