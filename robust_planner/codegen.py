@@ -25,6 +25,7 @@ def vectorize(
     expr: sp.Matrix,
     name: str = "generated",
     matrix: bool = False,
+    defs: Sequence[tuple[sp.Symbol, sp.Expr]] = (),
 ) -> Callable[..., np.ndarray]:
     """Compile ``expr`` into ``fun(*arrays) -> ndarray``.
 
@@ -41,6 +42,10 @@ def vectorize(
         Name given to the generated function (shown in tracebacks).
     matrix : bool
         Keep the column axis even when ``c == 1`` (for Jacobians).
+    defs : sequence of (sympy.Symbol, sympy.Expr)
+        Intermediate quantities computed first, in order, from the arguments (and earlier ones): ``expr``
+        may use their symbols (e.g. the optimal input ``u*(y)`` inside the dynamics), so they are
+        neither substituted nor differentiated symbolically.
 
     Returns
     -------
@@ -52,13 +57,19 @@ def vectorize(
     rows, cols = expr.shape
     entries = [(i, j, expr[i, j]) for i in range(rows) for j in range(cols) if expr[i, j] != 0]
     printer = NumPyPrinter({"fully_qualified_modules": True, "inline": True})
-    replacements, reduced = sp.cse([e for _, _, e in entries], symbols=sp.numbered_symbols("_c"))
     argnames = [f"_a{g}" for g in range(len(groups))]
     lines = [f"def {name}({', '.join(argnames)}):"]
     lines.append(f"    _shape = numpy.shape({argnames[0]})[1:]")
     for g, group in enumerate(groups):
         for i, sym in enumerate(group):
             lines.append(f"    {printer.doprint(sym)} = {argnames[g]}[{i}]")
+    if defs:
+        def_reps, def_reduced = sp.cse([e for _, e in defs], symbols=sp.numbered_symbols("_d"))
+        for sym, sub in def_reps:
+            lines.append(f"    {printer.doprint(sym)} = {printer.doprint(sub)}")
+        for (sym, _), red in zip(defs, def_reduced):
+            lines.append(f"    {printer.doprint(sym)} = {printer.doprint(red)}")
+    replacements, reduced = sp.cse([e for _, _, e in entries], symbols=sp.numbered_symbols("_c"))
     for sym, sub in replacements:
         lines.append(f"    {printer.doprint(sym)} = {printer.doprint(sub)}")
     flat = cols == 1 and not matrix

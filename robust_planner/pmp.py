@@ -159,11 +159,16 @@ def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matr
     lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
     u = sp.Matrix(model.inputs)
     H = (u.T * u)[0] / 2 + (lam.T * aug.F)[0]
-    grad_u = [sp.diff(H, ui) for ui in model.inputs]
-    sols = sp.solve(grad_u, list(model.inputs), dict=True)
-    if len(sols) != 1 or set(sols[0]) != set(model.inputs):
-        raise ModelError(f"model {model.name!r}: dH/du = 0 has no unique solution for the inputs")
-    u_free = sp.Matrix([sols[0][ui] for ui in model.inputs])
+    G = aug.F.jacobian(u)
+    if not (G.free_symbols & set(model.inputs)):
+        # affine in u (the models' contract): dH/du = u + G^T lam = 0 has the one solution u = -G^T lam
+        u_free = -(G.T * lam)
+    else:
+        grad_u = [sp.diff(H, ui) for ui in model.inputs]
+        sols = sp.solve(grad_u, list(model.inputs), dict=True)
+        if len(sols) != 1 or set(sols[0]) != set(model.inputs):
+            raise ModelError(f"model {model.name!r}: dH/du = 0 has no unique solution for the inputs")
+        u_free = sp.Matrix([sols[0][ui] for ui in model.inputs])
     u_star = u_free.copy()
     if constrained:
         e = model.effort_index
@@ -178,19 +183,21 @@ def _generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
     lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
     u = sp.Matrix(model.inputs)
     H, u_free, u_star = _symbolic(aug, constrained)
-    subs = dict(zip(model.inputs, u_star))
-    zdot = aug.F.subs(subs)
-    lamdot = (-sp.Matrix([H]).jacobian(z).T).subs(subs)
     y = list(aug.z) + list(lam)
-    ydot = sp.Matrix.vstack(zdot, lamdot)
-    J = ydot.jacobian(sp.Matrix(y))
+    ydot = sp.Matrix.vstack(aug.F, -sp.Matrix([H]).jacobian(z).T)  # in y and the inputs u
+    # u = u*(y) is computed first in the generated code; the Jacobian by the chain rule,
+    # d/dy f(y, u*(y)) = f_y + f_u du*/dy (differentiating f with u* substituted would repeat u*'s
+    # derivative in every entry: minutes of sympy for a 4-state model with two parameters)
+    Y = sp.Matrix(y)
+    J = ydot.jacobian(Y) + ydot.jacobian(u) * u_star.jacobian(Y)
+    defs = list(zip(model.inputs, u_star))
     groups_y = (y, model.params, (GAMMA, NU))
     groups_f = (aug.z, model.inputs, model.params)
     return PMPSystem(
         aug=aug,
         constrained=constrained,
-        rhs=vectorize(groups_y, ydot, "rhs"),
-        jac=vectorize(groups_y, J, "jac", matrix=True),
+        rhs=vectorize(groups_y, ydot, "rhs", defs=defs),
+        jac=vectorize(groups_y, J, "jac", matrix=True, defs=defs),
         control=vectorize(groups_y, u_star, "control"),
         control_free=vectorize(groups_y, u_free, "control_free"),
         F=vectorize(groups_f, aug.F, "F"),

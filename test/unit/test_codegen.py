@@ -35,3 +35,14 @@ def test_single_point_and_source_kept():
     assert v.shape == (2,)
     np.testing.assert_allclose(v, [0.3 * -0.4 + np.sin(0.6), np.sqrt(1.09) * np.exp(0.4)], rtol=1e-13)
     assert "def g(" in fun.source
+
+
+def test_intermediate_definitions_equal_the_substituted_expression():
+    """``defs`` computes u = x y and w = u + a first; the result is the expression with both put in."""
+    u, w = sp.symbols("u w", real=True)
+    expr = sp.Matrix([u**2 + sp.sin(w), w * x])
+    fun = vectorize(([x, y], [a]), expr, "h", defs=[(u, x * y), (w, u + a)])
+    pts = np.random.default_rng(1).uniform(-2, 2, size=(2, 5))
+    direct = vectorize(([x, y], [a]), expr.subs({w: u + a}).subs({u: x * y}), "h2")
+    np.testing.assert_allclose(fun(pts, np.array([0.3])), direct(pts, np.array([0.3])), rtol=1e-14, atol=1e-15)
+    assert "u = " in fun.source and "w = " in fun.source

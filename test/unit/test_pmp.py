@@ -47,10 +47,16 @@ def test_optimal_control_is_minus_lambda_of_motor_speed(fj):
         ("flexible_joint", ("k",), True),
         ("flexible_joint", ("k", "J2"), False),
         ("flexible_joint_position", ("k",), True),
+        ("flexible_joint", ("k@0.7", "k@1.3"), True),
+        ("gantry_crane.py", ("L", "m"), True),  # a user's model (trigonometric, rational)
     ],
 )
 def test_rhs_jacobian_matches_finite_differences(model_name, robust, constrained):
-    model = get_model(model_name)
+    """The Jacobian (the chain rule through u*(y), generated code) against central differences of rhs."""
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1] / "models"
+    model = get_model(str(here / model_name) if model_name.endswith(".py") else model_name)
     system = derive(model, robust, constrained)
     rng = np.random.default_rng(1)
     dim = 2 * system.N
