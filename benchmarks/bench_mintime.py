@@ -59,6 +59,16 @@ def in_process_rows() -> list[str]:
             warm.append(time.perf_counter() - t)
         rows.append(f"| {label} | {res.duration:.6f} | {res.mesh_size - 1 if res.trajectory is not None else '-'} | "
                     f"{res.goal_error:.1e} | {first:.2f} | {statistics.median(warm):.3f} |")
+    from robust_planner.errors import InfeasibleError
+
+    t = time.perf_counter()
+    try:
+        shortest_duration(fj, START, GOAL, 1e-4, ("k",))
+        verdict = "planned?"
+    except InfeasibleError:
+        verdict = "refused (InfeasibleError)"
+    rows.append(f"| flexible joint, robust k, \\|u\\| ≤ 1e-4 (infeasible) | {verdict} | - | - | "
+                f"{time.perf_counter() - t:.2f} | - |")
     # the collocation search the switching times replace (still the fallback)
     real = mintime.solve
     mintime.solve = lambda *a, **k: mintime.MinTimeOutcome(False, "declined for the benchmark")  # type: ignore

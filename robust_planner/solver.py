@@ -116,9 +116,11 @@ class PlanResult:
     mesh : ndarray or None
         The final collocation mesh in ``tau``.
     trajectory : minimax.Trajectory or None
-        A worst-case (direct) plan's piecewise-linear input and re-simulated states; for those
-        plans ``sol`` is None, ``mesh_size`` counts the input intervals and ``goal_error`` is the
-        nominal plant's end-condition error (see :mod:`robust_planner.minimax`).
+        A direct plan's piecewise-linear input (a knot given twice is a jump) and re-simulated
+        states: worst-case plans (:mod:`robust_planner.minimax`; ``goal_error`` is the nominal
+        plant's end-condition error), plant copies by :mod:`robust_planner.direct`, and the
+        minimum-time bang-bang plans of :func:`shortest_duration` (:mod:`robust_planner.mintime`).
+        For those plans ``sol`` is None and ``mesh_size`` counts the input intervals (arcs).
     worst_energy : float
         A worst-case plan's largest residual energy over its range (re-simulated); NaN otherwise.
     worst_at : tuple of (str, float)
@@ -877,19 +879,23 @@ def shortest_duration(
     t_max: float = 60.0,
     **kwargs: Any,
 ) -> PlanResult:
-    """Shortest ``tf`` (to ``resolution`` s) whose plan meets the limit and the goal.
+    """Shortest ``tf`` whose plan meets the limit and the goal: the minimum time.
 
-    The bracket starts where the linearised problem's least peak effort meets the limit (bisection on
-    linear programs, :func:`robust_planner.linear.min_peak_effort`; a limit it cannot meet even at
-    ``t_max`` is refused at once), 0.95 of that duration taken as failing, grown by 2 % steps when
-    needed, then bisected; each probe is
-    warm-started from the nearest feasible plan and solved loosely
-    (``SEARCH_TOL``, at most ``SEARCH_MAX_NODES`` nodes): near the minimum
-    time the control is nearly bang-bang and a full-accuracy probe would need
-    tens of thousands of nodes. The shortest feasible duration is then solved
-    at full accuracy (stepping up by ``resolution`` if needed). The result is
-    the shortest duration at which the planner delivers a validated plan; its ``solve_time_s`` is the
-    time of the whole search.
+    1. The linearised problem's least peak effort falls with ``tf``; a limit it cannot meet even at
+       ``t_max`` is refused at once (:class:`InfeasibleError`), and where it meets the limit (linear
+       programs, :func:`robust_planner.linear.min_peak_effort`, by the one duration search) brackets
+       the minimum time and gives the switching structure of its bang-bang input.
+    2. At the minimum time the input is bang-bang: its switching times are optimised on the nonlinear
+       augmented plant (:mod:`robust_planner.mintime`: IPOPT on RK4, defect correction by DOP853,
+       Pontryagin's switching-function check). That plan is returned: ``trajectory`` holds its input
+       (knots doubled at the switches), ``mesh_size`` its arcs, ``cost = gamma^2 tf / 2``.
+    3. Where that method declines (several inputs, a structure it cannot correct), the collocation
+       search: from 0.95 of the linear estimate, grown by 2 % steps, bisected to ``resolution``; each
+       probe warm-started from the nearest feasible plan and solved loosely (``SEARCH_TOL``, at most
+       ``SEARCH_MAX_NODES`` nodes), the shortest feasible duration then solved at full accuracy
+       (stepping up by ``resolution`` if needed).
+
+    ``solve_time_s`` is the time of the whole search.
 
     Raises
     ------
@@ -944,4 +950,5 @@ def shortest_duration(
         raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s")
     best = final(found.value)
     # the time of the whole search, not only of its last solve
-    return replace(best, solve_time_s=time.perf_counter() - t_search)
+    return replace(best, solve_time_s=time.perf_counter() - t_search,
+                   message=f"{best.message} (by the collocation search; switching times: {why})")
