@@ -19,7 +19,9 @@ Method:
    problem's least-peak input at the duration where it meets the limit
    (:func:`robust_planner.linear.min_peak_input`, a linear program): it is bang-bang there.
 2. ``z(t_f; d)`` by RK4, ``ARC_STEPS`` steps of ``d_i / ARC_STEPS`` per arc (CasADi, exact first and
-   second derivatives); the program is solved by IPOPT. Arcs may shrink to zero length.
+   second derivatives). A feasible start first (bounded least squares on the end conditions), then the
+   program by IPOPT. Arcs may shrink to zero length. For large limits, continuation in the limit
+   (:func:`continued`).
 3. Defect correction: the end state is re-integrated accurately (DOP853, rtol 1e-11, restarted at every
    switch) and the program solved again with the constraint shifted by the difference, until the
    accurate end state meets the kept conditions to ``goal_tol``.
@@ -37,7 +39,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -45,12 +47,14 @@ import numpy.typing as npt
 from .models.base import Model
 from .minimax import Trajectory, _casadi_modules
 
-__all__ = ["MinTimeOutcome", "arcs_from_input", "solve", "violations", "ARC_STEPS"]
+__all__ = ["MinTimeOutcome", "arcs_from_input", "solve", "continued", "violations", "ARC_STEPS"]
 
 ARC_STEPS = 24
 """RK4 steps per arc in the optimiser (the accurate re-integration corrects what they miss)."""
 MAX_CORRECTIONS = 5
 """Defect-correction rounds."""
+FEASIBLE_START_TOL = 1e-6
+"""A structure is tried by IPOPT only when least squares bring its end conditions this close (s)."""
 SAMPLES_PER_ARC = 200
 """Nominal states stored per arc (cubic Hermite data of the returned trajectory)."""
 
@@ -160,6 +164,7 @@ class _Kernel:
 
     end: Any  # (d, U, p, z0) -> z(tf), (N,)
     grad_u: Any  # (d, U, p, z0, nu_K) -> d(nu^T z_K)/dU, (arcs * ARC_STEPS,)
+    jac_d: Any  # (d, U, p, z0) -> (z(tf), dz(tf)/dd), (N,), (N, arcs)
     nlp: Any  # IPOPT: x = d; p = (U, p, z0, target_K, shift_K, scale_K)
 
 
@@ -205,10 +210,12 @@ def _kernel(model: Model, robust: tuple[str, ...], arcs: int, keep: np.ndarray) 
     g = (zK + shift - target) * scale
     par = ca.vertcat(ca.vec(Um), pm, z0, target, shift, scale)
     opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
+                            "show_eval_warnings": False,
                             "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 200}
     problem: dict[str, Any] = {"x": d, "p": par, "f": ca.sum1(d), "g": g}
     nlp = ca.nlpsol("mintime", "ipopt", problem, opts)
-    kern = _Kernel(end, grad_u, nlp)
+    jac_d = ca.Function("jac_d", [d, ca.vec(Um), pm, z0], [z, ca.jacobian(z, d)])
+    kern = _Kernel(end=end, grad_u=grad_u, jac_d=jac_d, nlp=nlp)
     _kernels[key] = (model, kern)
     return kern
 
@@ -242,7 +249,8 @@ def _accurate_end(F: Any, z0: np.ndarray, signs: Sequence[int], d: np.ndarray, g
 
 def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, keep: np.ndarray,
           params: Mapping[str, float], effort_limit: float, lp_input: npt.ArrayLike, lp_duration: float,
-          goal_tol: float = 1e-6, max_seconds: float = 30.0) -> MinTimeOutcome:
+          goal_tol: float = 1e-6, max_seconds: float = 30.0,
+          arcs: tuple[Sequence[int], npt.ArrayLike] | None = None) -> MinTimeOutcome:
     """The minimum-time bang-bang plan of the module doc.
 
     Parameters
@@ -264,6 +272,9 @@ def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, k
         (s).
     goal_tol : float
         The accurate end state must meet every kept condition to this (absolute).
+    arcs : (signs, durations), optional
+        A starting structure instead of ``lp_input`` (e.g. the plan at a neighbouring limit, see
+        :func:`continued`).
     """
     t_start = time.perf_counter()
     from .pmp import derive
@@ -271,7 +282,10 @@ def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, k
     robust = tuple(robust)
     if len(model.inputs) != 1:
         return MinTimeOutcome(False, "switching times are for one input")
-    signs, d = arcs_from_input(np.asarray(lp_input, dtype=float).reshape(-1), lp_duration)
+    if arcs is not None:
+        signs, d = list(arcs[0]), np.asarray(arcs[1], dtype=float)
+    else:
+        signs, d = arcs_from_input(np.asarray(lp_input, dtype=float).reshape(-1), lp_duration)
     if not signs:
         return MinTimeOutcome(False, "the linearised least-peak input has no sign")
     F = derive(model, robust, False).F
@@ -283,13 +297,13 @@ def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, k
     kern = _kernel(model, robust, len(signs), keep)
     U = np.repeat(np.asarray(signs, dtype=float) * gamma, ARC_STEPS)
     # rows scaled by their sensitivity to the durations at the guess
-    z_g = np.asarray(kern.end(d, U, p, z0a)).ravel()
-    eps = 1e-6 * max(1.0, float(d.sum()))
-    J = np.stack([(np.asarray(kern.end(d + eps * e, U, p, z0a)).ravel() - z_g) / eps
-                  for e in np.eye(d.size)], axis=1)[rows]
+    J = np.asarray(kern.jac_d(d, U, p, z0a)[1])[rows]
     scale = 1.0 / np.maximum(np.abs(J).max(axis=1), 1e-12)
     shift = np.zeros(rows.size)
-    x = d.copy()
+    x, miss = _feasible_start(kern, d, U, p, z0a, rows, zfa[rows], scale)
+    if miss > FEASIBLE_START_TOL:
+        return MinTimeOutcome(False, f"no arc durations of this structure meet the end conditions (least squares "
+                              f"leave {miss:.2g} s)", seconds=time.perf_counter() - t_start)
     lam = np.zeros(rows.size)
     err = math.inf
     for _ in range(MAX_CORRECTIONS):
@@ -335,6 +349,29 @@ def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, k
     z_peak = np.max(np.abs(np.hstack(zs)), axis=1)
     return MinTimeOutcome(True, message, T, switches, tuple(signs), traj, goal_error, end_error, z_end, z_peak,
                           tuple(float(v) for v in multipliers), iterations, time.perf_counter() - t_start)
+
+
+def _feasible_start(kern: _Kernel, d: np.ndarray, U: np.ndarray, p: np.ndarray, z0: np.ndarray, rows: np.ndarray,
+                    target: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, float]:
+    """Arc durations meeting the end conditions, near ``d``: bounded least squares on the scaled residual
+    (trust-region reflective, ``d >= 0``), so that IPOPT starts feasible (where the structure is far from
+    the plant's, IPOPT's own restoration phase spends seconds before it gives up). Returns the durations
+    and the largest scaled residual left there (s: each row divided by its largest slope)."""
+    from scipy.optimize import least_squares
+
+    def res(x: np.ndarray) -> np.ndarray:
+        return (np.asarray(kern.end(x, U, p, z0)).ravel()[rows] - target) * scale
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        return np.asarray(kern.jac_d(x, U, p, z0)[1])[rows] * scale[:, None]
+
+    try:
+        fit = least_squares(res, d, jac=jac, bounds=(0.0, np.inf), method="trf", xtol=1e-12, ftol=1e-12,
+                            gtol=1e-12, max_nfev=200)
+    except (ValueError, np.linalg.LinAlgError):
+        return d, float(np.abs(res(d)).max())
+    x = np.asarray(fit.x, dtype=float)
+    return x, float(np.abs(res(x)).max())
 
 
 def violations(model: Model, robust: Sequence[str], keep: np.ndarray, signs: Sequence[int], d: np.ndarray,
@@ -396,3 +433,49 @@ def _trajectory(model: Model, F: Any, signs: Sequence[int], d: np.ndarray, gamma
         x_parts.append(z[:n, sl].T)
         dx_parts.append(dz[:n, sl].T)
     return Trajectory(knots, u, np.concatenate(t_parts), np.vstack(x_parts), np.vstack(dx_parts))
+
+
+def continued(attempt: Callable[[float, tuple[Sequence[int], np.ndarray] | None], MinTimeOutcome],
+              effort_limit: float, halvings: int = 6, max_seconds: float = 30.0) -> MinTimeOutcome:
+    """Continuation in the limit, where the linearised structure is too far from the plant's optimum.
+
+    A large limit means large deflections, so a plant far from its linearisation: the minimum time of a
+    hardening spring at ``|u| <= 50`` is 1.70 s where the linearised problem says 2.21 s, and IPOPT
+    cannot get there from the linear structure. ``attempt(gamma, arcs)`` is :func:`solve` at the limit
+    ``gamma`` from ``arcs`` (None: the linearised problem's structure at ``gamma``). The limit is halved
+    until an attempt succeeds (at most ``halvings`` times), then raised again by factors of at most 2,
+    each solve started from the last plan with its arcs scaled by ``sqrt(gamma_old / gamma_new)`` (the
+    rigid body's minimum time goes as ``gamma^-1/2``); a failed step is retried with half the factor
+    (in the logarithm).
+    """
+    t0 = time.perf_counter()
+    out = attempt(effort_limit, None)
+    if out.success:
+        return out
+    first = out
+    gamma = effort_limit
+    for _ in range(halvings):
+        gamma /= 2.0
+        out = attempt(gamma, None)
+        if out.success or time.perf_counter() - t0 > max_seconds:
+            break
+    if not out.success:
+        return MinTimeOutcome(False, f"{first.message}; continuation in the limit found no start either",
+                              seconds=time.perf_counter() - t0)
+    factor = 2.0
+    while gamma < effort_limit:
+        if time.perf_counter() - t0 > max_seconds:
+            return MinTimeOutcome(False, f"continuation in the limit over its time budget of {max_seconds:g} s",
+                                  seconds=time.perf_counter() - t0)
+        target = min(effort_limit, gamma * factor)
+        d = np.diff(np.r_[0.0, out.switches, out.duration]) * math.sqrt(gamma / target)
+        step = attempt(target, (list(out.signs), d))
+        if step.success:
+            out, gamma = step, target
+            factor = min(2.0, factor * 1.5)
+        elif factor < 1.05:
+            return MinTimeOutcome(False, f"continuation in the limit stalled at {gamma:.4g} ({step.message})",
+                                  seconds=time.perf_counter() - t0)
+        else:
+            factor = math.sqrt(factor)
+    return out

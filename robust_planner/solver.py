@@ -845,9 +845,22 @@ def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, eff
     _, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, lp_duration, model.effort_index)
     if U is None:
         return None, "the linearised problem has no least-peak input"
+    need_max = _least_peak(model, start, goal, 60.0, robust, parameters)
+
+    def attempt(gamma: float, arcs: tuple[Sequence[int], np.ndarray] | None) -> mintime.MinTimeOutcome:
+        """The switching-time plan at the limit ``gamma``, from ``arcs`` or the LP's structure there."""
+        T, inp = lp_duration, U[:, model.effort_index]
+        if arcs is None and gamma != effort_limit:
+            T = _linear_minimum_time(model, start, goal, gamma, robust, parameters, need_max, 1e-3, 60.0)
+            lp_u = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, T, model.effort_index)[1]
+            if lp_u is None:
+                return mintime.MinTimeOutcome(False, f"no least-peak input at the limit {gamma:g}")
+            inp = lp_u[:, model.effort_index]
+        return mintime.solve(model, robust, prob.z0, prob.zf, prob.report.keep, params, gamma, inp, T,
+                             goal_tol=goal_tol, arcs=arcs)
+
     try:
-        out = mintime.solve(model, robust, prob.z0, prob.zf, prob.report.keep, params, effort_limit,
-                            U[:, model.effort_index], lp_duration, goal_tol=goal_tol)
+        out = mintime.continued(attempt, effort_limit)
     except (RuntimeError, np.linalg.LinAlgError, FloatingPointError, OverflowError, ValueError) as exc:
         return None, f"{type(exc).__name__}: {exc}"
     if not out.success or out.trajectory is None or out.z_end is None or out.z_peak is None:

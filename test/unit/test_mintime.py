@@ -153,7 +153,7 @@ def test_any_start_gives_the_minimum_or_declines(fj, first, arcs, found):
         assert out.duration == pytest.approx(best.duration, rel=1e-6)
         assert out.signs == (-1, 1, -1, 1, -1, 1)
     else:
-        assert "IPOPT" in out.message
+        assert "IPOPT" in out.message or "no arc durations of this structure" in out.message
 
 
 def test_the_switching_function_check_can_fail(fj):
@@ -199,3 +199,49 @@ def test_the_collocation_search_remains_the_fallback(fj, monkeypatch):
     monkeypatch.undo()
     bang = solver.shortest_duration(fj, FJ_START, FJ_GOAL, 2.5)
     assert bang.duration <= res.duration <= bang.duration + 2e-3
+
+
+@pytest.mark.parametrize("limit, T", [(50.0, 1.69598), (1000.0, 0.639358)])
+def test_large_limits_by_continuation_in_the_limit(fj, limit, T):
+    """Large deflections stiffen the spring: the minimum time is well below the linearised one (LP: 2.21 s at
+    50), out of reach from the linear structure; continuation gets there. Checked by an independent
+    re-simulation (Radau) and the limit on a fine grid."""
+    res = shortest_duration(fj, FJ_START, FJ_GOAL, limit, ("k",))
+    assert res.success and res.trajectory is not None, res.message
+    assert res.duration == pytest.approx(T, rel=1e-5)
+    t = np.linspace(0.0, res.duration, 20001)
+    assert np.abs(res.inputs(t)[:, 0]).max() <= limit * (1 + 1e-12)
+    np.testing.assert_allclose(_resimulated_end(fj, res, fj.parameter_values()), FJ_GOAL, rtol=0, atol=1e-6)
+
+
+def _fake(lp_ok):
+    """An ``attempt(gamma, arcs)``: from the LP's structure it succeeds only at the limits in ``lp_ok``,
+    from a neighbouring plan's arcs always (T = gamma^-1/2)."""
+    calls = []
+
+    def attempt(gamma, arcs):
+        calls.append((gamma, arcs is not None))
+        if arcs is not None or any(math.isclose(gamma, g) for g in lp_ok):
+            T = gamma ** -0.5
+            return mintime.MinTimeOutcome(True, "ok", T, (0.5 * T,), (-1, 1))
+        return mintime.MinTimeOutcome(False, f"no at {gamma:g}")
+
+    return attempt, calls
+
+
+@pytest.mark.parametrize("lp_ok, ok, expected_calls", [
+    ([8.0], True, [(8.0, False)]),                                              # no continuation
+    ([4.0], True, [(8.0, False), (4.0, False), (8.0, True)]),                   # halved once, raised
+    ([2.0], True, [(8.0, False), (4.0, False), (2.0, False), (4.0, True), (8.0, True)]),
+    ([], False, [(8.0, False), (4.0, False), (2.0, False), (1.0, False), (0.5, False), (0.25, False),
+                 (0.125, False)]),                                              # declined after 6 halvings
+])
+def test_continuation_in_the_limit(lp_ok, ok, expected_calls):
+    attempt, calls = _fake(lp_ok)
+    out = mintime.continued(attempt, 8.0)
+    assert out.success == ok
+    assert calls == expected_calls
+    if ok:
+        assert out.duration == pytest.approx(8.0 ** -0.5)
+    else:
+        assert "continuation in the limit found no start" in out.message
