@@ -957,6 +957,9 @@ def shortest_duration(
                                 kwargs.get("nu", DEFAULT_NU), kwargs.get("goal_tol", DEFAULT_GOAL_TOL), t_search)
     if fast is not None:
         return replace(fast, solve_time_s=time.perf_counter() - t_search)
+    if why == "at rest":  # nothing to move: the zero-effort plan, as short as the resolution allows
+        rest = plan(model, start, goal, resolution, robust, effort_limit, parameters, **kwargs)
+        return replace(rest, solve_time_s=time.perf_counter() - t_search)
     # below 0.95 of the linear estimate a probe is taken to fail (the nonlinear plants here need within 2 %)
     found = shortest(probe, hi, resolution, t_max, grow=1.02, lo=round(0.95 * hi, 6))
     if found.value is None:

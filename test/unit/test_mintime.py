@@ -245,3 +245,9 @@ def test_continuation_in_the_limit(lp_ok, ok, expected_calls):
         assert out.duration == pytest.approx(8.0 ** -0.5)
     else:
         assert "continuation in the limit found no start" in out.message
+
+
+def test_nothing_to_move_is_the_shortest_zero_effort_plan(fj):
+    res = shortest_duration(fj, FJ_GOAL, FJ_GOAL, 2.5, ("k",))
+    assert res.success and res.duration == pytest.approx(1e-3) and res.cost == 0.0
+    assert "start equals goal" in res.message
