@@ -45,6 +45,9 @@ def in_process_rows() -> list[str]:
             "|---|---|---|---|---|---|"]
     cases = [("flexible joint, robust k, \\|u\\| ≤ 2.5", fj, START, GOAL, 2.5, ("k",)),
              ("flexible joint, nominal, \\|u\\| ≤ 2.5", fj, START, GOAL, 2.5, ()),
+             ("flexible joint, robust k, \\|u\\| ≤ 50 (continuation in the limit)", fj, START, GOAL, 50.0, ("k",)),
+             ("flexible joint, robust k, \\|u\\| ≤ 1000 (continuation in the limit)", fj, START, GOAL, 1000.0,
+              ("k",)),
              ("crane (user model), nominal, \\|F\\| ≤ 2", crane, [0, 0, 0, 0], [1, 0, 0, 0], 2.0, ()),
              ("crane, robust L, \\|F\\| ≤ 2", crane, [0, 0, 0, 0], [1, 0, 0, 0], 2.0, ("L",)),
              ("crane, copies L@0.8, L@1.2, \\|F\\| ≤ 2", crane, [0, 0, 0, 0], [1, 0, 0, 0], 2.0, ("L@0.8", "L@1.2"))]
