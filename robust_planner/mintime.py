@@ -53,6 +53,9 @@ ARC_STEPS = 24
 """RK4 steps per arc in the optimiser (the accurate re-integration corrects what they miss)."""
 MAX_CORRECTIONS = 5
 """Defect-correction rounds."""
+SHORTEST_ARC = 1e-6
+"""Arcs shorter than this fraction of the duration are dropped from the result (when the end conditions
+still hold to ``goal_tol`` without them)."""
 FEASIBLE_START_TOL = 1e-6
 """A structure is tried by IPOPT only when least squares bring its end conditions this close (s)."""
 SAMPLES_PER_ARC = 200
@@ -333,11 +336,15 @@ def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, k
         return MinTimeOutcome(False, f"not the minimum time: the switching function disagrees with the arcs' "
                               f"signs on {bad.size} of {x.size * ARC_STEPS} steps (a switch is missing)",
                               iterations=iterations, seconds=time.perf_counter() - t_start)
-    keep_arcs = x > 1e-12
-    signs = [s for s, k in zip(signs, keep_arcs) if k]
-    x = x[keep_arcs]
-    signs, x = _merge_equal(signs, x)
-    z_end, ts, zs = _accurate_end(F, z0a, signs, x, gamma, 1, e_idx, p, samples=SAMPLES_PER_ARC)
+    # arcs IPOPT shrank to nothing (an interior point leaves ~1e-9 s) are dropped, unless that costs accuracy
+    keep_arcs = x > SHORTEST_ARC * float(x.sum())
+    kept_signs, kept_x = _merge_equal([s for s, k in zip(signs, keep_arcs) if k], x[keep_arcs])
+    z_end, ts, zs = _accurate_end(F, z0a, kept_signs, kept_x, gamma, 1, e_idx, p, samples=SAMPLES_PER_ARC)
+    if float(np.abs(z_end[rows] - zfa[rows]).max()) <= goal_tol:
+        signs, x = kept_signs, kept_x
+    else:
+        signs, x = _merge_equal(signs, x)
+        z_end, ts, zs = _accurate_end(F, z0a, signs, x, gamma, 1, e_idx, p, samples=SAMPLES_PER_ARC)
     n = model.n
     traj = _trajectory(model, F, signs, x, gamma, ts, zs, p)
     goal_error = float(np.abs(z_end[:n] - zfa[:n]).max())
@@ -432,7 +439,9 @@ def _trajectory(model: Model, F: Any, signs: Sequence[int], d: np.ndarray, gamma
         t_parts.append(t[sl])
         x_parts.append(z[:n, sl].T)
         dx_parts.append(dz[:n, sl].T)
-    return Trajectory(knots, u, np.concatenate(t_parts), np.vstack(x_parts), np.vstack(dx_parts))
+    t, x, dx = np.concatenate(t_parts), np.vstack(x_parts), np.vstack(dx_parts)
+    rising = np.r_[True, t[1:] > np.maximum.accumulate(t)[:-1]]  # an arc shorter than the nudge adds nothing
+    return Trajectory(knots, u, t[rising], x[rising], dx[rising])
 
 
 def continued(attempt: Callable[[float, tuple[Sequence[int], np.ndarray] | None], MinTimeOutcome],
