@@ -832,9 +832,11 @@ def _linear_minimum_time(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike
 
 def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, effort_limit: float,
                     robust: tuple[str, ...], parameters: Mapping[str, float] | None, lp_duration: float,
-                    nu: float, goal_tol: float, t_start: float) -> tuple[PlanResult | None, str]:
+                    nu: float, goal_tol: float, t_start: float, need_at_max: float,
+                    t_max: float) -> tuple[PlanResult | None, str]:
     """The minimum-time bang-bang plan (:mod:`robust_planner.mintime`) from the linearised problem's
-    least-peak input at ``lp_duration``; ``(None, why)`` when that method does not deliver."""
+    least-peak input at ``lp_duration`` (``need_at_max``: its least peak in ``t_max``, for the brackets
+    at other limits); ``(None, why)`` when that method does not deliver."""
     from . import mintime
     from .linear import min_peak_input
 
@@ -845,13 +847,12 @@ def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, eff
     _, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, lp_duration, model.effort_index)
     if U is None:
         return None, "the linearised problem has no least-peak input"
-    need_max = _least_peak(model, start, goal, 60.0, robust, parameters)
 
     def attempt(gamma: float, arcs: tuple[Sequence[int], np.ndarray] | None) -> mintime.MinTimeOutcome:
         """The switching-time plan at the limit ``gamma``, from ``arcs`` or the LP's structure there."""
         T, inp = lp_duration, U[:, model.effort_index]
         if arcs is None and gamma != effort_limit:
-            T = _linear_minimum_time(model, start, goal, gamma, robust, parameters, need_max, 1e-3, 60.0)
+            T = _linear_minimum_time(model, start, goal, gamma, robust, parameters, need_at_max, 1e-3, t_max)
             lp_u = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, T, model.effort_index)[1]
             if lp_u is None:
                 return mintime.MinTimeOutcome(False, f"no least-peak input at the limit {gamma:g}")
@@ -954,7 +955,8 @@ def shortest_duration(
     hi = max(resolution, round(hi_t, 6))
     # near the minimum time the input is bang-bang: its switching times, from the LP's structure
     fast, why = _switching_plan(model, start, goal, effort_limit, robust, parameters, hi_t,
-                                kwargs.get("nu", DEFAULT_NU), kwargs.get("goal_tol", DEFAULT_GOAL_TOL), t_search)
+                                kwargs.get("nu", DEFAULT_NU), kwargs.get("goal_tol", DEFAULT_GOAL_TOL), t_search,
+                                need, t_max)
     if fast is not None:
         return replace(fast, solve_time_s=time.perf_counter() - t_search)
     if why == "at rest":  # nothing to move: the zero-effort plan, as short as the resolution allows
