@@ -92,7 +92,8 @@ PLANNER: tuple[Param, ...] = (
           "they share a unit", unit="rad (m)",
           range_text="as above, and a rest state of the model held within `effort_limit`"),
     Param("duration", "double or string", "auto", "move duration tf; `auto` = shortest feasible (needs "
-          "`effort_limit`)", unit="s", range_text="number > 0 (at most 10000), or `auto`"),
+          "`effort_limit`): the minimum time, a bang-bang effort that steps at its switches", unit="s",
+          range_text="number > 0 (at most 10000), or `auto`"),
     Param("robust_parameters", "string", "", "comma-separated robustness terms: `NAME` (first order, S(tf) = 0), "
           "`NAME^2` (second order too), `NAME@VALUE` (a plant copy with NAME = VALUE brought to rest), "
           "`NAME=LO:HI` (the worst case over the range, minimax; two make a box; add `exact` for an exact "
