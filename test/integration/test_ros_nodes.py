@@ -147,10 +147,11 @@ def test_a_solve_over_its_time_budget_fails_cleanly_and_the_next_one_works(graph
 
 
 def test_a_solve_over_its_memory_budget_fails_cleanly(graph):
-    # eight plant copies and a shortest-duration search: far beyond 600 MiB of address space
+    # eight plant copies in a short move: the collocation mesh of 72 states grows far beyond 600 MiB of
+    # address space (the minimum-time search no longer does: its switching times are a small problem)
     terms = ",".join(f"k@{0.5 + 0.1 * i:.1f}" for i in range(8))
     # (its symbolic derivation alone may run long without reaching the memory budget: the time budget then ends it)
-    assert graph.set_parameters({"robust_parameters": terms, "duration": "auto", "effort_limit": 2.5,
+    assert graph.set_parameters({"robust_parameters": terms, "duration": "4.0", "effort_limit": 0.0,
                                  "solve_memory_limit": 600, "solve_timeout": 45.0})[0]
     ok, msg = graph.plan(timeout=120.0)
     assert not ok and ("over the memory budget of 600 MiB" in msg or "over the time budget" in msg), msg

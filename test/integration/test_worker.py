@@ -54,7 +54,7 @@ def test_failures_come_back_as_results_or_errors_and_the_process_carries_on(cfg,
 
 
 def test_time_budget_stops_the_solve_and_a_new_process_serves_the_next(cfg, worker):
-    slow = cfg.with_(duration="auto", effort_limit=2.5, robust_parameters=["k@0.7", "k@1.3", "k"])
+    slow = cfg.with_(duration=4.0, robust_parameters=["k@0.7", "k@1.3"])  # the BVP alone takes half a minute
     worker.start()
     t0 = time.monotonic()
     with pytest.raises(BudgetError, match=r"over the time budget: no plan after 0.3 s \(solve_timeout\)"):
@@ -64,8 +64,8 @@ def test_time_budget_stops_the_solve_and_a_new_process_serves_the_next(cfg, work
 
 
 def test_memory_budget(cfg):
-    heavy = cfg.with_(duration="auto", effort_limit=2.5,
-                      robust_parameters=[f"k@{0.5 + 0.1 * i:.1f}" for i in range(8)])
+    # eight plant copies in a short move: a collocation mesh of 72 states far beyond 600 MiB
+    heavy = cfg.with_(duration=4.0, robust_parameters=[f"k@{0.5 + 0.1 * i:.1f}" for i in range(8)])
     w = SolveWorker(600)
     try:
         with pytest.raises(BudgetError, match="over the memory budget of 600 MiB"):
@@ -95,7 +95,7 @@ def test_stop_ends_a_running_solve_at_once(cfg):
     import threading
 
     w = SolveWorker()
-    slow = cfg.with_(duration="auto", effort_limit=2.5, robust_parameters=["k@0.7", "k@1.3", "k"])
+    slow = cfg.with_(duration=4.0, robust_parameters=["k@0.7", "k@1.3"])  # the BVP alone takes half a minute
     w.start()
     assert wait_for(lambda: not _running(w._proc.pid), 30.0)  # the core is loaded; the child waits
     got = {}
