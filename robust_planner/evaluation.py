@@ -29,7 +29,7 @@ from .drive import position_input
 from .metrics import residual_energy
 from .pmp import derive
 from .profile import Profile, hold_input
-from .solver import simulate_input
+from .solver import input_segments, simulate_input
 
 __all__ = ["MODES", "Residual", "simulate", "residual", "sweep", "parse_range"]
 
@@ -175,9 +175,7 @@ def end_energies(profile: Profile, param: str, values: Iterable[float]) -> np.nd
         return np.asarray(F(y.reshape(n, G), np.repeat(u, G, axis=1), P)).reshape(-1)
 
     y = np.repeat(np.asarray(profile.start, dtype=float)[:, None], G, axis=1).reshape(-1)
-    edges = [0.0, *[b for b in profile.breakpoints if 0.0 < b < profile.duration], profile.duration]
-    for a, b in zip(edges[:-1], edges[1:]):  # restarted where the input jumps, read from the correct side
-        lo, hi = (a + 1e-9 * (b - a), b - 1e-9 * (b - a)) if len(edges) > 2 else (a, b)
+    for a, b, lo, hi in input_segments((0.0, profile.duration), profile.breakpoints):
         y = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-10, atol=1e-12, args=(lo, hi)).y[:, -1]
     XT = y.reshape(n, G)
     return np.array([float(residual_energy(model, XT[:, g], profile.goal,

@@ -122,8 +122,10 @@ class Trajectory:
 
     def inputs(self, t: npt.ArrayLike) -> np.ndarray:
         """Input at ``t`` (s), shape (len(t), n_u); zero outside ``[0, tf]``."""
+        from .profile import knot_input
+
         tt = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.stack([np.interp(tt, self.knots, self.u[:, j]) for j in range(self.u.shape[1])], axis=1)
+        out = knot_input(self.knots, self.u)(tt)
         out[(tt < 0) | (tt > self.knots[-1])] = 0.0
         return out
 

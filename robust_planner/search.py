@@ -21,10 +21,11 @@ Used by :func:`robust_planner.solver.shortest_duration` (effort limit), :mod:`ro
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Generic, TypeVar
 
-__all__ = ["Found", "shortest", "step_up"]
+__all__ = ["Found", "shortest", "step_up", "log_crossing"]
 
 V = TypeVar("V")
 
@@ -136,3 +137,19 @@ def step_up(attempt: Callable[[float], tuple[bool, V]], duration: float, step: f
         T = round(T + step, 9)
         passed, value = attempt(T)
     return T, value, passed
+
+
+def log_crossing(lo: float, lo_value: float | None, hi: float, hi_value: float, level: float,
+                 log_time: bool = False) -> float:
+    """A ``split`` for :func:`shortest`: where ``log(value / level)``, interpolated linearly between the
+    bracket's ends, crosses zero (in ``T``, or in ``log T`` with ``log_time``).
+
+    The value falls through ``level`` across the bracket (``lo_value > level >= hi_value > 0``);
+    otherwise the midpoint.
+    """
+    if lo_value is None or not (math.isfinite(lo_value) and lo_value > level >= hi_value > 0):
+        return 0.5 * (lo + hi)
+    f_lo, f_hi = math.log(lo_value / level), math.log(hi_value / level)
+    if log_time:
+        return math.exp(math.log(lo) + f_lo / (f_lo - f_hi) * (math.log(hi) - math.log(lo)))
+    return lo + (hi - lo) * f_lo / (f_lo - f_hi)

@@ -32,9 +32,9 @@ import numpy.typing as npt
 from scipy.integrate import solve_bvp, solve_ivp
 
 from .boundary import ConditionReport, analyse_conditions, confirm_conditions
-from .search import shortest, step_up
+from .search import log_crossing, shortest, step_up
 from .errors import InfeasibleError, ModelError, PlanInputError
-from .linear import gramian, linearize, lq_solution, min_peak_effort
+from .linear import gramian, linearize, lq_solution, min_peak_effort, min_peak_input
 from .models.base import Model
 from .sensitivity import parse_terms, worst_case_terms
 from .pmp import PMPSystem, derive
@@ -650,6 +650,18 @@ def _free_motion(system: PMPSystem, z0: np.ndarray, p: np.ndarray, tf: float) ->
     return np.asarray(sol.y[:, -1], dtype=float)
 
 
+def input_segments(t_span: tuple[float, float], breakpoints: Sequence[float] = ()
+                   ) -> list[tuple[float, float, float, float]]:
+    """``(a, b, lo, hi)`` for each piece of ``t_span`` between ``breakpoints`` (where the input jumps): an
+    integrator restarts at ``a`` and reads the input at times clipped to ``[lo, hi]``, ``1e-9`` of the
+    piece inside its ends, so that a jump is taken from the correct side (``[a, b]`` itself without
+    breakpoints)."""
+    edges = sorted({t_span[0], t_span[1], *[b for b in breakpoints if t_span[0] < b < t_span[1]]})
+    if len(edges) == 2:
+        return [(edges[0], edges[1], edges[0], edges[1])]
+    return [(a, b, a + 1e-9 * (b - a), b - 1e-9 * (b - a)) for a, b in zip(edges[:-1], edges[1:])]
+
+
 def simulate_input(
     model_F: Callable[..., np.ndarray],
     x0: np.ndarray,
@@ -663,17 +675,15 @@ def simulate_input(
 ) -> Any:
     """Integrate ``dz/dt = F(z, u(t), p)`` (DOP853), restarting at ``breakpoints``.
 
-    Between two breakpoints the input is read strictly inside the segment (``1e-9`` of its length from
-    each end), so that a jump at a breakpoint is taken from the correct side. Returns ``z`` at the end
+    Between two breakpoints the input is read strictly inside the segment (:func:`input_segments`), so
+    that a jump at a breakpoint is taken from the correct side. Returns ``z`` at the end
     of ``t_span`` and, with ``t_eval``, the times and states there (each time once).
     """
-    edges = sorted({t_span[0], t_span[1], *[b for b in breakpoints if t_span[0] < b < t_span[1]]})
     z = np.asarray(x0, dtype=float)
     ts, zs = [], []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b, lo, hi in input_segments(t_span, breakpoints):
         # each sample time once: the first segment closed, the others open at their start
-        te = None if t_eval is None else t_eval[((t_eval >= a) if a == edges[0] else (t_eval > a)) & (t_eval <= b)]
-        lo, hi = (a + 1e-9 * (b - a), b - 1e-9 * (b - a)) if len(edges) > 2 else (a, b)
+        te = None if t_eval is None else t_eval[((t_eval >= a) if a == t_span[0] else (t_eval > a)) & (t_eval <= b)]
         sol = solve_ivp(lambda t, zz: model_F(zz, u_of_t(min(max(t, lo), hi)), p), (a, b), z, method="DOP853",
                         rtol=rtol, atol=atol, dense_output=te is not None)
         if not sol.success:
@@ -783,41 +793,42 @@ def plan_worst_case(model: Model, x0: np.ndarray, xf: np.ndarray, duration: floa
                       worst_energy=v.worst_energy, worst_at=tuple(v.worst_at.items()), **fields)
 
 
-def _least_peak(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, tf: float, robust: tuple[str, ...],
-                parameters: Mapping[str, float] | None) -> float:
-    """The linearised problem's least peak effort in ``tf`` (:func:`robust_planner.linear.min_peak_effort`)."""
+def _least_peak_input(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, tf: float, robust: tuple[str, ...],
+                      parameters: Mapping[str, float] | None) -> tuple[float, np.ndarray | None, _Problem]:
+    """The linearised problem's least peak effort in ``tf``, its least-peak input
+    (:func:`robust_planner.linear.min_peak_input`) and the problem it was solved for (its conditions
+    analysed at ``tf``)."""
     x0, xf, params = check_request(model, start, goal, tf, robust, None, parameters, DEFAULT_NU)
     prob = _setup(model, x0, xf, tf, robust, None, params, DEFAULT_NU, DEFAULT_TOL, DEFAULT_GOAL_TOL, 1000)
-    return min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, model.effort_index)
+    need, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, model.effort_index)
+    return need, U, prob
 
 
 def _linear_minimum_time(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, effort_limit: float,
-                         robust: tuple[str, ...], parameters: Mapping[str, float] | None, need_at_max: float,
-                         resolution: float, t_max: float) -> float:
-    """The shortest ``tf`` at which the linearised problem's least peak effort is within the limit.
+                         robust: tuple[str, ...], parameters: Mapping[str, float] | None,
+                         at_max: tuple[float, np.ndarray | None, _Problem], resolution: float,
+                         t_max: float) -> tuple[float, np.ndarray | None, _Problem]:
+    """The shortest ``tf`` at which the linearised problem's least peak effort is within the limit, with
+    the least-peak input there and the problem it was solved for (:func:`_least_peak_input`).
 
     The one duration search (:func:`robust_planner.search.shortest`) on linear programs: the bracket is
-    ``t_max`` (passing, ``need_at_max`` known) and the duration the rigid body's scaling ``gamma ~
+    ``t_max`` (passing; ``at_max`` is :func:`_least_peak_input` there) and the duration the rigid body's scaling ``gamma ~
     tf^-2`` suggests (taken as failing when it does), split where ``log gamma`` interpolated in
     ``log tf`` meets the limit (regula falsi on the log-log curve: a few programs, ms each), to 0.2 %.
     """
-    peaks: dict[float, float] = {t_max: need_at_max}
+    peaks: dict[float, tuple[float, np.ndarray | None, _Problem]] = {t_max: at_max}
+    need_at_max = at_max[0]
 
     def need(tf: float) -> float:
         if tf not in peaks:
-            peaks[tf] = _least_peak(model, start, goal, tf, robust, parameters)
-        return peaks[tf]
+            peaks[tf] = _least_peak_input(model, start, goal, tf, robust, parameters)
+        return peaks[tf][0]
 
     def probe(tf: float) -> tuple[bool, float]:
         return need(tf) <= effort_limit, need(tf)
 
     def split(lo: float, lo_need: float | None, hi: float, hi_need: float) -> float:
-        if lo_need is None or not (math.isfinite(lo_need) and lo_need > 0 and hi_need > 0):
-            return 0.5 * (lo + hi)
-        a, b = math.log(lo_need / effort_limit), math.log(hi_need / effort_limit)
-        if a <= b:
-            return 0.5 * (lo + hi)
-        return math.exp(math.log(lo) + a / (a - b) * (math.log(hi) - math.log(lo)))
+        return log_crossing(lo, lo_need, hi, hi_need, effort_limit, log_time=True)
 
     guess = t_max * math.sqrt(need_at_max / effort_limit) if need_at_max > 0 else t_max
     guess = min(t_max, max(guess, resolution))
@@ -827,24 +838,24 @@ def _linear_minimum_time(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike
         estimate = split(guess, need(guess), t_max, need_at_max)
         found = shortest(probe, t_max, max(resolution, 2e-3 * estimate), t_max, lo=guess, lo_value=need(guess),
                          split=split)
-    return float(found.duration if found.duration is not None else t_max)
+    T = float(found.duration if found.duration is not None else t_max)
+    return T, peaks[T][1], peaks[T][2]
 
 
 def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, effort_limit: float,
                     robust: tuple[str, ...], parameters: Mapping[str, float] | None, lp_duration: float,
-                    nu: float, goal_tol: float, t_start: float, need_at_max: float,
-                    t_max: float) -> tuple[PlanResult | None, str]:
+                    U: np.ndarray | None, prob: _Problem, nu: float, goal_tol: float, t_start: float,
+                    at_max: tuple[float, np.ndarray | None, _Problem], t_max: float
+                    ) -> tuple[PlanResult | None, str]:
     """The minimum-time bang-bang plan (:mod:`robust_planner.mintime`) from the linearised problem's
-    least-peak input at ``lp_duration`` (``need_at_max``: its least peak in ``t_max``, for the brackets
-    at other limits); ``(None, why)`` when that method does not deliver."""
+    least-peak input ``U`` at ``lp_duration`` and the problem it was solved for (``prob``, of
+    :func:`_linear_minimum_time`; ``at_max``: the least peak in ``t_max``, for the brackets at other
+    limits); ``(None, why)`` when that method does not deliver."""
     from . import mintime
-    from .linear import min_peak_input
 
     x0, xf, params = check_request(model, start, goal, lp_duration, robust, effort_limit, parameters, nu)
-    prob = _setup(model, x0, xf, lp_duration, robust, effort_limit, params, nu, DEFAULT_TOL, goal_tol, 1000)
     if _at_rest(prob, t_start) is not None:
         return None, "at rest"
-    _, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, lp_duration, model.effort_index)
     if U is None:
         return None, "the linearised problem has no least-peak input"
 
@@ -852,7 +863,7 @@ def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, eff
         """The switching-time plan at the limit ``gamma``, from ``arcs`` or the LP's structure there."""
         T, inp = lp_duration, U[:, model.effort_index]
         if arcs is None and gamma != effort_limit:
-            T = _linear_minimum_time(model, start, goal, gamma, robust, parameters, need_at_max, 1e-3, t_max)
+            T = _linear_minimum_time(model, start, goal, gamma, robust, parameters, at_max, 1e-3, t_max)[0]
             lp_u = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, T, model.effort_index)[1]
             if lp_u is None:
                 return mintime.MinTimeOutcome(False, f"no least-peak input at the limit {gamma:g}")
@@ -947,16 +958,18 @@ def shortest_duration(
 
     # The linearised problem's least peak effort falls with tf: where it meets the limit is close to the
     # minimum time (within a few per cent here), found by bisection on linear programs (ms each).
-    need = _least_peak(model, start, goal, t_max, robust, parameters)
+    at_max = _least_peak_input(model, start, goal, t_max, robust, parameters)
+    need = at_max[0]
     if need > effort_limit * (1 + FEASIBILITY_MARGIN):
         raise InfeasibleError(f"no plan meets effort limit {effort_limit:g} within {t_max:g} s: the linearised "
                               f"plant needs |u| up to {need:.4g} even in {t_max:g} s")
-    hi_t = _linear_minimum_time(model, start, goal, effort_limit, robust, parameters, need, resolution, t_max)
+    hi_t, lp_input, lp_prob = _linear_minimum_time(model, start, goal, effort_limit, robust, parameters, at_max,
+                                                   resolution, t_max)
     hi = max(resolution, round(hi_t, 6))
     # near the minimum time the input is bang-bang: its switching times, from the LP's structure
-    fast, why = _switching_plan(model, start, goal, effort_limit, robust, parameters, hi_t,
+    fast, why = _switching_plan(model, start, goal, effort_limit, robust, parameters, hi_t, lp_input, lp_prob,
                                 kwargs.get("nu", DEFAULT_NU), kwargs.get("goal_tol", DEFAULT_GOAL_TOL), t_search,
-                                need, t_max)
+                                at_max, t_max)
     if fast is not None:
         return replace(fast, solve_time_s=time.perf_counter() - t_search)
     if why == "at rest":  # nothing to move: the zero-effort plan, as short as the resolution allows

@@ -33,7 +33,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .search import shortest, step_up
+from .search import log_crossing, shortest, step_up
 from .errors import InfeasibleError, PlanInputError
 from .evaluation import MODES, end_energies, residual
 from .models.base import Model
@@ -232,11 +232,7 @@ def _worst_case_method(model: Model, start, goal, params, spec: Spec, name: str,
 
     def split(lo: float, lo_res: PlanResult | None, hi: float, hi_res: PlanResult) -> float:
         e_lo = worst_of(lo_res)[0] if lo_res is not None and lo_res.success else math.nan
-        e_hi = worst_of(hi_res)[0]
-        if not (math.isfinite(e_lo) and e_lo > spec.max_energy >= e_hi > 0):
-            return 0.5 * (lo + hi)
-        f_lo, f_hi = math.log(e_lo / spec.max_energy), math.log(e_hi / spec.max_energy)
-        return lo + (hi - lo) * f_lo / (f_lo - f_hi)
+        return log_crossing(lo, e_lo, hi, worst_of(hi_res)[0], spec.max_energy)
 
     if duration is not None:
         passed, res = probe(duration)

@@ -66,3 +66,17 @@ def test_an_interpolating_split_finds_the_threshold_in_fewer_probes(threshold):
 def test_a_split_outside_the_bracket_is_kept_inside():
     found = shortest(lambda T: (T >= 3.0, T), 1.0, 1e-3, 10.0, split=lambda lo, lv, hi, hv: 1e9)
     assert 3.0 <= found.duration <= 3.001
+
+
+@pytest.mark.parametrize("lo, v_lo, hi, v_hi, log_time, expected", [
+    (1.0, 100.0, 3.0, 1.0, False, 2.0),                 # log(v / 10): +1 and -1 decades, half way
+    (1.0, 100.0, 3.0, 0.1, False, 1.0 + 2.0 / 3.0),     # +1 and -2 decades: a third of the way
+    (1.0, 1000.0, 4.0, 1.0, True, 4.0 ** (2.0 / 3.0)),  # +2 and -1 decades, two thirds of the way in log T
+    (1.0, None, 3.0, 1.0, False, 2.0),                  # no value at lo: the midpoint
+    (1.0, 5.0, 3.0, 1.0, False, 2.0),                   # lo does not fail: the midpoint
+    (1.0, 100.0, 3.0, 0.0, True, 2.0),                  # no logarithm at hi: the midpoint
+])
+def test_log_crossing(lo, v_lo, hi, v_hi, log_time, expected):
+    from robust_planner.search import log_crossing
+
+    assert log_crossing(lo, v_lo, hi, v_hi, 10.0, log_time=log_time) == pytest.approx(expected, rel=1e-12)
