@@ -8,10 +8,29 @@ from __future__ import annotations
 import os
 from typing import MutableMapping
 
-__all__ = ["isolate_dds", "dds_settings", "FASTDDS_PROFILE"]
+__all__ = ["isolate_dds", "dds_settings", "participant_lease", "FASTDDS_PROFILE"]
 
 FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profile.xml")
-"""Our default Fast DDS participant profile: a 0.8 s lease, so that a killed node leaves the graph at once."""
+"""Our default Fast DDS participant profile: a 3 s lease, so that a killed node leaves the graph within
+seconds and a process starved of CPU for a second or two does not."""
+
+
+def participant_lease(path: str = FASTDDS_PROFILE) -> tuple[float, float]:
+    """(lease, announcement period) in s of the default participant profile in the Fast DDS XML ``path``."""
+    import xml.etree.ElementTree as ET
+
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    cfg = ET.parse(path).getroot().find("f:participant/f:rtps/f:builtin/f:discovery_config", ns)
+    if cfg is None:
+        raise ValueError(f"{path}: no participant discovery_config")
+
+    def seconds(tag: str) -> float:
+        node = cfg.find(f"f:{tag}", ns)
+        if node is None:
+            raise ValueError(f"{path}: no {tag}")
+        return float(node.findtext("f:sec", "0", ns)) + float(node.findtext("f:nanosec", "0", ns)) * 1e-9
+
+    return seconds("leaseDuration"), seconds("leaseAnnouncement")
 
 
 def isolate_dds(domain_id: int | None = None) -> None:

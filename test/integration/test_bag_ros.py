@@ -473,7 +473,10 @@ def test_demo_bag_is_on_the_simulated_timeline(demo_bag):
     stamps, logs = header_timeline(folder, "/joint_states")
     np.testing.assert_allclose(np.diff(stamps), 0.01, rtol=0, atol=1e-9)
     lag = logs - stamps
-    assert np.median(np.abs(lag)) <= 0.010
+    # a log time is the last /clock the recorder took (the plant publishes it every 10 ms of plant time, in
+    # the same step as a sample); the two topics arrive in either order, so a typical lag is 0 or one
+    # /clock period, 10 ms: that is the log time's resolution (a 1e-9 s margin for the float sums)
+    assert np.median(np.abs(lag)) <= 0.010 + 1e-9, np.percentile(lag, [1, 50, 99])
     assert (logs[-1] - logs[0]) == pytest.approx(stamps[-1] - stamps[0], rel=0.01)
 
 

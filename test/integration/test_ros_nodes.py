@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import wait_for
-from robust_planner.ros import isolate_dds
+from robust_planner.ros import isolate_dds, participant_lease
 
 pytestmark = pytest.mark.integration  # separate processes over DDS
 
@@ -172,6 +172,58 @@ def _residual(graph, mode, robust, duration):
     ok, message, _ = _plan(graph, robust_parameters=robust, duration=duration)
     assert ok, message
     return graph.wait_report(count + 1, timeout=60.0)
+
+
+def test_a_plant_starved_of_cpu_for_less_than_the_lease_loses_no_report(graph):
+    """The plant is stopped (SIGSTOP) for 2 s just before its settle window ends, so that it publishes its
+    report on resumption: it stays in the graph throughout and the report arrives. (With the former 0.8 s
+    lease, the plant was taken for gone and the report, published before the re-match, was lost.)"""
+    import signal
+
+    from rcl_interfaces.srv import SetParametersAtomically
+
+    from robust_planner.ros.client import parameter_msg
+
+    lease, announce = participant_lease()
+    stall = 2.0
+    assert announce < 0.8 < stall < lease - 0.5  # longer than the old lease, well within the current one
+
+    def plant_param(name, value):
+        req = SetParametersAtomically.Request(parameters=[parameter_msg(name, value)])
+        assert graph._call(graph.plant_params, req, 10.0).result.successful
+
+    samples: list[tuple[float, float]] = []  # (stamp s, effort) of /joint_states
+    sub = graph.node.create_subscription(JointState, "/joint_states", lambda m: samples.append(
+        (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.effort[0])), 100)
+    plant = graph.procs[1]
+    plant_param("max_real_time_factor", 1.0)  # the move at the pace of the wall clock: the stop lands in time
+    try:
+        plant_param("mode", "torque")
+        graph._call(graph.reset, Trigger.Request(), 10.0)
+        count = len(graph.reports)
+        ok, message, _ = _plan(graph, robust_parameters="", duration="2.0")
+        assert ok, message
+        assert wait_for(lambda: any(e != 0.0 for _, e in samples), 30.0)
+        started = next(t for t, e in samples if e != 0.0)
+        due = started + 2.0 + 4.0  # tf + the fixture's settle_time: the report's plant time
+        assert wait_for(lambda: samples[-1][0] >= due - 0.15, 30.0)
+        plant.send_signal(signal.SIGSTOP)
+        try:
+            gone = 0
+            end = time.monotonic() + stall
+            while time.monotonic() < end:  # the stall itself (the stimulus), watching the graph meanwhile
+                gone += graph.node.count_publishers("/joint_states") == 0
+                time.sleep(0.05)
+        finally:
+            plant.send_signal(signal.SIGCONT)
+        assert len(graph.reports) == count  # stopped before its report
+        report = graph.wait_report(count + 1, timeout=30.0)
+        assert gone == 0
+        assert float(report["duration"]) == pytest.approx(2.0)
+    finally:
+        plant.send_signal(signal.SIGCONT)
+        plant_param("max_real_time_factor", 0.0)
+        graph.node.destroy_subscription(sub)
 
 
 @pytest.mark.parametrize("mode", ["torque", "position"])
@@ -447,8 +499,8 @@ def test_a_stuck_teardown_still_ends_the_process_after_sigterm(tmp_path):
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
 def test_a_node_stopped_mid_solve_ends_at_once_and_the_call_notices(tmp_path, sig):
     """SIGTERM during a long solve: the node exits within a second (the solve process is killed). SIGTERM or
-    SIGKILL: the client's pending call ends within about a second (the node's goodbye, or its 0.8 s DDS
-    lease from the project's Fast DDS profile), not at its timeout."""
+    SIGKILL: the client's pending call ends within the node's DDS lease from the project's Fast DDS profile
+    (SIGTERM: at its goodbye, at once), not at its timeout."""
     import signal
 
     from robust_planner.ros.client import PlannerClient
@@ -486,7 +538,8 @@ def test_a_node_stopped_mid_solve_ends_at_once_and_the_call_notices(tmp_path, si
         assert "went away" in result["error"], result
         if sig == "SIGTERM":
             assert code == 0 and exit_s < 1.0, (code, exit_s)
-        assert noticed_s < 1.5, (exit_s, noticed_s)
+        lease, _ = participant_lease()
+        assert noticed_s < (1.5 if sig == "SIGTERM" else lease + 1.5), (exit_s, noticed_s)
         print(f"{sig}: node exited after {exit_s:.3f} s, the call noticed after {noticed_s:.3f} s")
         assert wait_for(lambda: not any(os.path.exists(f"/proc/{w}") for w in workers), 5.0)  # no orphan solve
     finally:
