@@ -55,10 +55,16 @@ def stop_all(procs: Sequence[subprocess.Popen], timeout: float = 10.0) -> list[i
     return [p.returncode for p in procs]
 
 
-def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0) -> None:
-    """Block until ``recorder_node`` subscribes to every topic of ``topics`` (nothing of the session is lost)."""
+def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0,
+                       proc: subprocess.Popen | None = None, log: Path | None = None) -> None:
+    """Block until ``recorder_node`` subscribes to every topic of ``topics`` (nothing of the session is lost);
+    a recorder process ``proc`` that exits meanwhile ends the wait at once, with the last line of its ``log``."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        if proc is not None and proc.poll() is not None:
+            lines = log.read_text(errors="replace").strip().splitlines() if log and log.is_file() else []
+            raise RuntimeError(f"recorder_node exited with code {proc.returncode} before it subscribed to "
+                               f"{', '.join(topics)}" + (f": {lines[-1].strip()}" if lines else ""))
         missing = [t for t in topics if not any(i.node_name == "recorder_node"
                                                 for i in node.get_subscriptions_info_by_topic(t))]
         if not missing:
@@ -201,24 +207,29 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
     log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
     log_dir.mkdir(parents=True, exist_ok=True)
     sim = "true" if sim_time else "false"
-    recorder = []
     if bag is not None:
         if bag.exists():
             print(f"robust-planner: error: {bag} already exists; refusing to overwrite it", file=sys.stderr)
             return 2
         bag.parent.mkdir(parents=True, exist_ok=True)
-        # on simulated time the bag's log times are /clock times, as with `ros2 bag record --use-sim-time`
-        recorder = [start_node("recorder_node", ["-p", f"output:={bag}", "-p", f"use_sim_time:={sim}"], domain,
-                               log_dir / "recorder_node.log")]
-        time.sleep(1.0)  # subscribed to /parameter_events before the other nodes declare theirs
-    procs = _demo_nodes(mode, true_k, settle, sim, bool(recorder), domain, log_dir)
     from .client import PlannerClient
 
     client = PlannerClient()
+    recorder: list[subprocess.Popen] = []
+    procs: list[subprocess.Popen] = []
     try:
+        if bag is not None:
+            # on simulated time the bag's log times are /clock times, as with `ros2 bag record --use-sim-time`
+            recorder = [start_node("recorder_node", ["-p", f"output:={bag}", "-p", f"use_sim_time:={sim}"],
+                                   domain, log_dir / "recorder_node.log")]
+            # subscribed to /parameter_events before the other nodes declare theirs
+            _wait_for_recorder(client.node, ["/parameter_events"], proc=recorder[0],
+                               log=log_dir / "recorder_node.log")
+        procs = _demo_nodes(mode, true_k, settle, sim, bool(recorder), domain, log_dir)
         if recorder:
             _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
-                                             "/planner_node/planned_states", "/parameter_events"])
+                                             "/planner_node/planned_states", "/parameter_events"], proc=recorder[0],
+                               log=log_dir / "recorder_node.log")
         print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
               f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
         rows = _run_moves(client, 120.0 if sim_time else 60.0 + settle)
