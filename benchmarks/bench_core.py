@@ -174,6 +174,20 @@ def cli(args: list[str], env: dict[str, str] | None = None) -> tuple[float, int,
     return wall, proc.returncode, (proc.stdout + proc.stderr).strip(), data
 
 
+def startup_wall(runs: int = 3) -> float:
+    """(s) Median wall time of ``robust-planner --help`` in a new interpreter: the start and imports that every
+    command line pays before it plans (measured, since it varies several-fold with the machine's load)."""
+    import os
+
+    walls = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "robust_planner.cli", "--help"], capture_output=True, cwd=ROOT,
+                       env=dict(os.environ), check=True)
+        walls.append(time.perf_counter() - t)
+    return statistics.median(walls)
+
+
 def write_section(name: str, body: list[str]) -> None:
     path = ROOT / "BENCHMARKS.md"
     text = path.read_text() if path.exists() else "# Benchmarks\n"

@@ -10,7 +10,7 @@ Run:  .venv/bin/python benchmarks/bench_minimax.py
   fixed 3.75 s, and on the crane;
 * (``--duration auto`` is measured by ``bench_mintime.py``.)
 
-Wall times of command lines include the interpreter start and imports (about 2.5 s here).
+Wall times of command lines include the interpreter start and imports (bench_mintime.py measures them).
 Written to the ``minimax`` section of BENCHMARKS.md.
 """
 from __future__ import annotations

@@ -29,7 +29,7 @@ from robust_planner.ros import isolate_dds  # noqa: E402
 DOMAIN = random.randint(201, 230)
 isolate_dds(DOMAIN)
 
-from bench_core import cli, generated_by, write_section  # noqa: E402
+from bench_core import cli, generated_by, startup_wall, write_section  # noqa: E402
 from robust_planner import mintime  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.solver import shortest_duration  # noqa: E402
@@ -103,8 +103,9 @@ def cli_rows() -> list[str]:
         rows.append(f"| {label} | {rc} | {wall:.2f} | {tf if isinstance(tf, float) else float('nan'):.5f} | "
                     f"{data.get('solve_time_s', float('nan')):.3f} |")
     fixed, auto = list(walls.values())[:2]
-    rows += ["", f"Ratio auto / fixed (same run): **{auto / fixed:.2f}** (target ≤ 5); the interpreter start and "
-             "imports take about 2-2.5 s of each command on this machine."]
+    rows += ["", f"Ratio auto / fixed (same run): **{auto / fixed:.2f}** (target ≤ 5). Of each command, "
+             f"{startup_wall():.2f} s is the interpreter start and imports (`robust-planner --help`, median of 3, "
+             "same run)."]
     return rows
 
 

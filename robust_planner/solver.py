@@ -509,8 +509,11 @@ def _staged(prob: _Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray
     first = _attempt(prob, system, c, x_mesh, y_mesh, coarse_tol)
     if not first.success or coarse_tol == prob.tol:
         return first
-    # 4th-order collocation: the node count needed grows like (1/tol)^(1/4)
-    split = int(np.ceil((coarse_tol / prob.tol) ** 0.25))
+    # 4th-order collocation: the node count needed grows like (1/tol)^(1/4); two nodes more per interval
+    # than that estimate, because solve_bvp's residual test is stricter than the error model: with the
+    # estimate alone the fine stage needed a second mesh pass on every problem of the paper and the crane
+    # (this split: one pass, 5-25 % less time in `plan`, J closer to the reference)
+    split = int(np.ceil((coarse_tol / prob.tol) ** 0.25)) + 2
     x = first.x
     mesh = np.concatenate([x[:-1, None] + np.diff(x)[:, None] * np.arange(split)[None, :] / split, [[1.0]]],
                           axis=None)
