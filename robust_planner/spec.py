@@ -34,7 +34,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .search import log_crossing, shortest, step_up
-from .errors import InfeasibleError, PlanInputError
+from .errors import InfeasibleError, PlanInputError, PlannerError
 from .evaluation import MODES, end_energies, residual
 from .models.base import Model
 from .solver import PlanResult, plan, shortest_duration
@@ -343,6 +343,40 @@ def _run(args: tuple) -> MethodResult:
     return r
 
 
+def _portable(model: Model) -> Any:
+    """What crosses to a worker process for ``model``: where it was loaded from (built-in name, module or
+    file with its content hash), so that the worker loads the same model; the model itself when it was
+    built in code (it is then pickled)."""
+    from .models import get_model
+
+    src = getattr(model, "source", None)
+    if src is None:
+        return model
+    try:
+        same = get_model(src.ref) == model  # not a modified copy (dataclasses.replace keeps the source)
+    except PlannerError:
+        same = False
+    return ("model-ref", src.ref, src.sha256) if same else model
+
+
+def _resolve_model(ref: Any) -> Model:
+    """The model of a :func:`_portable` reference (loaded here; a file whose content changed is refused)."""
+    from .errors import ModelError
+    from .models import get_model
+
+    if not (isinstance(ref, tuple) and ref[:1] == ("model-ref",)):
+        return ref
+    model = get_model(ref[1])
+    if ref[2] and getattr(model.source, "sha256", "") != ref[2]:
+        raise ModelError(f"model {ref[1]} changed while the spec search ran")
+    return model
+
+
+def _run_portable(args: tuple) -> MethodResult:
+    """:func:`_run` in a worker process, the model loaded from its :func:`_portable` reference."""
+    return _run((_resolve_model(args[0]),) + args[1:])
+
+
 def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:
     """The chosen method's plan at its duration (stepping up by the resolution if needed), re-checked."""
     def attempt(T: float) -> tuple[bool, PlanResult]:
@@ -395,6 +429,8 @@ def search(model: Model, start: Sequence[float], goal: Sequence[float], params: 
         return SpecResult(True, 0, f"{r.name}: {r.message}, worst residual energy {r.worst_energy:.3g} at "
                                    f"{spec.param}={r.worst_at:g}", spec, r, [], dt)
     if todo[0][0] == WORST_CASE:
+        if workers > 1 and len(todo) > 1:
+            _start_workers()  # their interpreter starts while the worst case is searched here
         first = _worst_case_method(*base, todo[0][0], todo[0][1], spec.t_max)
         results.append(first)
         todo = todo[1:]
@@ -407,6 +443,22 @@ def search(model: Model, start: Sequence[float], goal: Sequence[float], params: 
     if todo[2:]:
         results += _run_batch(base, todo[2:], best_t, best_t < spec.t_max, workers)
     return _chosen(model, start_a, goal_a, params, spec, results, t0)
+
+
+def _start_workers() -> Any:
+    """The multiprocessing context of the runners-up, its server started (in the background, at once).
+
+    forkserver, not fork: forking a process that has other threads (a ROS node's DDS threads, a BLAS
+    pool) can deadlock the child on a lock one of them held. The server is a fresh single-threaded
+    interpreter that imports this module once and forks the workers.
+    """
+    import multiprocessing as mp
+    from multiprocessing import forkserver
+
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([__name__])
+    forkserver.ensure_running()
+    return ctx
 
 
 RUNNERS_UP_BUDGET = 20.0
@@ -429,9 +481,9 @@ def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: f
     import multiprocessing as mp
 
     deadline = time.perf_counter() + (math.inf if budget is None else budget)
-    pool = mp.get_context("fork").Pool(max(1, min(workers, len(args))))
+    pool = _start_workers().Pool(max(1, min(workers, len(args))))
     try:
-        pending = [pool.apply_async(_run, (a,)) for a in args]
+        pending = [pool.apply_async(_run_portable, ((_portable(a[0]),) + a[1:],)) for a in args]
         out = []
         for (name, terms), job in zip(batch, pending):
             left = deadline - time.perf_counter()

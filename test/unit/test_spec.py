@@ -126,3 +126,50 @@ def test_spec_cli_at_a_fixed_duration_fails_with_exit_1(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 1 and "spec not met" in err and "worst residual energy of 2.46" in err
     assert json.loads(out.read_text())["success"] is False
+
+
+# --- the runners-up's worker processes -----------------------------------------------------------------------
+CRANE_FILE = str(__import__("pathlib").Path(__file__).resolve().parents[1] / "models" / "gantry_crane.py")
+
+
+@pytest.mark.parametrize("ref", ["flexible_joint", CRANE_FILE])
+def test_a_model_crosses_to_a_worker_by_reference(ref):
+    from robust_planner.models import get_model
+    from robust_planner.spec import _portable, _resolve_model
+
+    model = get_model(ref)
+    portable = _portable(model)
+    assert portable[0] == "model-ref" and portable[1] == model.source.ref
+    assert _resolve_model(portable) is model  # the same load (and, in a worker, the same file)
+
+
+def test_a_model_file_changed_during_the_search_is_refused():
+    from robust_planner.errors import ModelError
+    from robust_planner.models import get_model
+    from robust_planner.spec import _portable, _resolve_model
+
+    kind, ref, _ = _portable(get_model(CRANE_FILE))
+    with pytest.raises(ModelError, match=r"gantry_crane.py changed while the spec search ran"):
+        _resolve_model((kind, ref, "0" * 64))
+
+
+@pytest.mark.parametrize("change", [dict(source=None), dict(name="modified copy")],
+                         ids=["built in code", "modified copy"])
+def test_a_model_not_as_loaded_crosses_by_value(fj, change):
+    import dataclasses
+
+    from robust_planner.spec import _portable, _resolve_model
+
+    other = dataclasses.replace(fj, **change)  # replace keeps the source: the copy must not be loaded anew
+    assert _portable(other) is other and _resolve_model(other) is other
+
+
+def test_workers_are_not_forks_of_the_calling_process():
+    """Forking a process with other threads (a ROS node's DDS threads) can deadlock the child: the workers come
+    from a single-threaded fork server instead."""
+    import os
+
+    from robust_planner.spec import _start_workers
+
+    with _start_workers().Pool(1) as pool:
+        assert pool.apply(os.getppid) != os.getpid()
