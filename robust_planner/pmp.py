@@ -182,14 +182,25 @@ def _generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
     z = sp.Matrix(aug.z)
     lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
     u = sp.Matrix(model.inputs)
-    H, u_free, u_star = _symbolic(aug, constrained)
+    _, u_free, u_star = _symbolic(aug, constrained)
     y = list(aug.z) + list(lam)
-    ydot = sp.Matrix.vstack(aug.F, -sp.Matrix([H]).jacobian(z).T)  # in y and the inputs u
+    N = aug.N
+    # H = |u|^2/2 + lam^T F: dH/dz = F_z^T lam, so lam' = -F_z^T lam (in y and the inputs u)
+    F_z, F_u = aug.F.jacobian(z), aug.F.jacobian(u)
+    H_z = F_z.T * lam
+    ydot = sp.Matrix.vstack(aug.F, -H_z)
     # u = u*(y) is computed first in the generated code; the Jacobian by the chain rule,
     # d/dy f(y, u*(y)) = f_y + f_u du*/dy (differentiating f with u* substituted would repeat u*'s
-    # derivative in every entry: minutes of sympy for a 4-state model with two parameters)
-    Y = sp.Matrix(y)
-    J = ydot.jacobian(Y) + ydot.jacobian(u) * u_star.jacobian(Y)
+    # derivative in every entry: minutes of sympy for a 4-state model with two parameters).
+    # f_y by blocks: [[F_z, 0], [-H_zz, -F_z^T]], with the Hessian H_zz symmetric (half of it differentiated);
+    # f_u = [F_u; -H_zu]
+    H_zz = sp.zeros(N, N)
+    for i in range(N):
+        for j in range(i, N):
+            H_zz[i, j] = H_zz[j, i] = sp.diff(H_z[i], z[j])
+    f_y = sp.Matrix.vstack(sp.Matrix.hstack(F_z, sp.zeros(N, N)), sp.Matrix.hstack(-H_zz, -F_z.T))
+    f_u = sp.Matrix.vstack(F_u, -H_z.jacobian(u))
+    J = f_y + f_u * u_star.jacobian(sp.Matrix(y))
     defs = list(zip(model.inputs, u_star))
     groups_y = (y, model.params, (GAMMA, NU))
     groups_f = (aug.z, model.inputs, model.params)
@@ -201,6 +212,6 @@ def _generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
         control=vectorize(groups_y, u_star, "control"),
         control_free=vectorize(groups_y, u_free, "control_free"),
         F=vectorize(groups_f, aug.F, "F"),
-        F_z=vectorize(groups_f, aug.F.jacobian(z), "F_z", matrix=True),
-        F_u=vectorize(groups_f, aug.F.jacobian(u), "F_u", matrix=True),
+        F_z=vectorize(groups_f, F_z, "F_z", matrix=True),
+        F_u=vectorize(groups_f, F_u, "F_u", matrix=True),
     )

@@ -392,7 +392,9 @@ class _Problem:
     tol: float
     goal_tol: float
     max_nodes: int
-    free: PMPSystem
+    base: PMPSystem
+    """The system of the set-up (``F``, ``F_z``, ``F_u``, the augmentation): the constrained one when there is
+    an effort limit (the same dynamics, so the unconstrained system is derived only if a solve needs it)."""
     z0: np.ndarray
     zf: np.ndarray
     lin_goal: Any
@@ -400,7 +402,12 @@ class _Problem:
 
     @property
     def N(self) -> int:
-        return self.free.N
+        return self.base.N
+
+    @property
+    def free(self) -> PMPSystem:
+        """The unconstrained system (derived on first use when there is an effort limit; cached by ``derive``)."""
+        return self.base if not self.base.constrained else derive(self.model, self.robust, constrained=False)
 
     def bc(self, ya: np.ndarray, yb: np.ndarray) -> np.ndarray:
         """``z(0) = z0``; ``z_K(tf) = zf_K`` for the kept conditions, ``lambda_i(tf) = 0`` for the others."""
@@ -426,18 +433,18 @@ def _setup(model: Model, x0: np.ndarray, xf: np.ndarray, duration: float, robust
            max_nodes: int) -> _Problem:
     """Derive the augmented system and decide which end conditions to impose (independent, reachable)."""
     p = np.array([params[nm] for nm in model.param_names])
-    free = derive(model, robust, constrained=False)
-    z0, zf = free.aug.initial(x0), free.aug.target(xf)
-    lin_goal, lin_start = linearize(free, zf, p), linearize(free, z0, p)
+    base = derive(model, robust, constrained=effort_limit is not None)
+    z0, zf = base.aug.initial(x0), base.aug.target(xf)
+    lin_goal, lin_start = linearize(base, zf, p), linearize(base, z0, p)
     report = analyse_conditions([gramian(lin_goal, duration), gramian(lin_start, duration)],
-                                _free_motion(free, z0, p, float(duration)), zf, free.aug.z_names)
+                                _free_motion(base, z0, p, float(duration)), zf, base.aug.z_names)
     return _Problem(model, x0, xf, float(duration), robust, effort_limit, params, p, nu, tol, goal_tol,
-                    max_nodes, free, z0, zf, lin_goal, report)
+                    max_nodes, base, z0, zf, lin_goal, report)
 
 
 def _at_rest(prob: _Problem, t_start: float) -> PlanResult | None:
     """The zero-effort plan when the start is the goal and at rest; None otherwise."""
-    at_rest = np.allclose(prob.free.F(prob.z0, np.zeros(len(prob.model.inputs)), prob.p), 0.0, atol=1e-14)
+    at_rest = np.allclose(prob.base.F(prob.z0, np.zeros(len(prob.model.inputs)), prob.p), 0.0, atol=1e-14)
     if not (np.array_equal(prob.x0, prob.xf) and at_rest):
         return None
     return prob.result(True, STATUS_SUCCESS, "start equals goal: zero-effort plan", cost=0.0, peak_effort=0.0,
@@ -556,8 +563,8 @@ def _validated(prob: _Problem, system: PMPSystem, sol: Any, continuation: tuple[
                            f"({sol.message.rstrip('.')})" + _hint(prob.effort_limit), conditions=prob.report,
                            continuation=continuation, solve_time_s=time.perf_counter() - t_start)
     N = prob.N
-    report = confirm_conditions(prob.report, sol.y[:N, -1], prob.zf, z_scale=_block_scale(prob.free, sol.y[:N]))
-    not_imposed = tuple(_not_imposed(prob.free, report.keep))
+    report = confirm_conditions(prob.report, sol.y[:N, -1], prob.zf, z_scale=_block_scale(prob.base, sol.y[:N]))
+    not_imposed = tuple(_not_imposed(prob.base, report.keep))
     provisional = prob.result(False, STATUS_VALIDATION_FAILED, "", conditions=report, continuation=continuation,
                               sol=sol.sol, mesh=sol.x)
     tt = np.linspace(0.0, prob.tf, 20001)
@@ -880,10 +887,10 @@ def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, eff
         return None, f"{type(exc).__name__}: {exc}"
     if not out.success or out.trajectory is None or out.z_end is None or out.z_peak is None:
         return None, out.message
-    report = confirm_conditions(prob.report, out.z_end, prob.zf, z_scale=_block_scale(prob.free, out.z_peak[:, None]))
+    report = confirm_conditions(prob.report, out.z_end, prob.zf, z_scale=_block_scale(prob.base, out.z_peak[:, None]))
     if out.goal_error > goal_tol:
         return None, f"the switching-time plan misses the goal by {out.goal_error:.3g}"
-    not_imposed = tuple(_not_imposed(prob.free, report.keep))
+    not_imposed = tuple(_not_imposed(prob.base, report.keep))
     T = out.duration
     res = PlanResult(True, STATUS_SUCCESS, out.message + (f"; {report.summary()}" if report.dropped else ""),
                      model, params, robust, x0, xf, T, effort_limit, nu, cost=0.5 * effort_limit ** 2 * T,
