@@ -34,7 +34,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .search import log_crossing, shortest, step_up
-from .errors import InfeasibleError, PlanInputError, PlannerError
+from .errors import InfeasibleError, ModelError, PlanInputError, PlannerError
 from .evaluation import MODES, end_energies, residual
 from .models.base import Model
 from .solver import PlanResult, plan, shortest_duration
@@ -361,7 +361,6 @@ def _portable(model: Model) -> Any:
 
 def _resolve_model(ref: Any) -> Model:
     """The model of a :func:`_portable` reference (loaded here; a file whose content changed is refused)."""
-    from .errors import ModelError
     from .models import get_model
 
     if not (isinstance(ref, tuple) and ref[:1] == ("model-ref",)):
@@ -483,7 +482,8 @@ def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: f
     deadline = time.perf_counter() + (math.inf if budget is None else budget)
     pool = _start_workers().Pool(max(1, min(workers, len(args))))
     try:
-        pending = [pool.apply_async(_run_portable, ((_portable(a[0]),) + a[1:],)) for a in args]
+        model = _portable(base[0])  # once: every method plans the same model
+        pending = [pool.apply_async(_run_portable, ((model,) + a[1:],)) for a in args]
         out = []
         for (name, terms), job in zip(batch, pending):
             left = deadline - time.perf_counter()

@@ -218,18 +218,18 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
     recorder: list[subprocess.Popen] = []
     procs: list[subprocess.Popen] = []
     try:
+        recorder_log = log_dir / "recorder_node.log"
         if bag is not None:
             # on simulated time the bag's log times are /clock times, as with `ros2 bag record --use-sim-time`
             recorder = [start_node("recorder_node", ["-p", f"output:={bag}", "-p", f"use_sim_time:={sim}"],
-                                   domain, log_dir / "recorder_node.log")]
+                                   domain, recorder_log)]
             # subscribed to /parameter_events before the other nodes declare theirs
-            _wait_for_recorder(client.node, ["/parameter_events"], proc=recorder[0],
-                               log=log_dir / "recorder_node.log")
+            _wait_for_recorder(client.node, ["/parameter_events"], proc=recorder[0], log=recorder_log)
         procs = _demo_nodes(mode, true_k, settle, sim, bool(recorder), domain, log_dir)
         if recorder:
             _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
                                              "/planner_node/planned_states", "/parameter_events"], proc=recorder[0],
-                               log=log_dir / "recorder_node.log")
+                               log=recorder_log)
         print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
               f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
         rows = _run_moves(client, 120.0 if sim_time else 60.0 + settle)
