@@ -1,9 +1,11 @@
 """Recording and replay across processes over DDS (loopback, own domain): nothing lost, faults, timing."""
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -27,6 +29,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from robust_planner.bag.cdr import exact  # noqa: E402
 from robust_planner.bag.reader import BagReader, header_timeline  # noqa: E402
+from robust_planner.bag.recover import recover  # noqa: E402
 from robust_planner.bag.writer import BagWriter, default_qos  # noqa: E402
 from robust_planner.errors import BagError  # noqa: E402
 from robust_planner.ros.launcher import ros_env, start_node, stop_all  # noqa: E402
@@ -74,6 +77,18 @@ def _js(i):
     return m
 
 
+def _on_disk(bag: Path, scratch: Path) -> int:
+    """Messages a running recorder has written to ``bag`` so far: its complete chunks, read by recovery into a
+    scratch folder under ``scratch`` (the open bag is only read)."""
+    dest = Path(tempfile.mkdtemp(dir=scratch)) / "copy"
+    try:
+        return recover(bag, dest).messages
+    except BagError:  # nothing written yet
+        return 0
+    finally:
+        shutil.rmtree(dest.parent, ignore_errors=True)
+
+
 def _recorded(log: Path) -> int:
     line = next(x for x in log.read_text().splitlines() if "recorded" in x and "messages in" in x)
     return int(line.split("recorded ")[1].split()[0])
@@ -88,7 +103,8 @@ def test_every_received_message_is_in_the_bag(node, tmp_path):
     for m in sent:
         pub.publish(m)
         time.sleep(0.0005)
-    time.sleep(1.0)
+    # the recorder has every message before it is stopped: its open bag (flushed every 0.5 s) holds them all
+    assert wait_for(lambda: _on_disk(out, tmp_path) == 400, 30.0), log.read_text()
     assert stop_all([proc]) == [0]
     assert _recorded(log) == 400
     r = BagReader(out)
