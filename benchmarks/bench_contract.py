@@ -18,9 +18,11 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "test"))
 
-from robust_planner.ros import isolate_dds  # noqa: E402
+import os  # noqa: E402
 
-isolate_dds()
+from robust_planner.ros import confined_env  # noqa: E402
+
+os.environ.update(confined_env(os.environ, short_lease=True))  # the benchmark keeps DDS here
 
 import jtc  # noqa: E402
 import numpy as np  # noqa: E402

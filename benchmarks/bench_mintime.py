@@ -24,10 +24,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from robust_planner.ros import isolate_dds  # noqa: E402
+import os  # noqa: E402
+
+from robust_planner.ros import confined_env  # noqa: E402
 
 DOMAIN = random.randint(201, 230)
-isolate_dds(DOMAIN)
+os.environ.update(confined_env(os.environ, DOMAIN, short_lease=True))  # the benchmark keeps DDS here
 
 from bench_core import cli, generated_by, startup_wall, write_section  # noqa: E402
 from robust_planner import mintime  # noqa: E402

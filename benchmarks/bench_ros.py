@@ -18,10 +18,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robust_planner.ros import isolate_dds  # noqa: E402
+import os  # noqa: E402
+
+from robust_planner.ros import confined_env  # noqa: E402
 
 DOMAIN = random.randint(201, 230)
-isolate_dds(DOMAIN)
+os.environ.update(confined_env(os.environ, DOMAIN, short_lease=True))  # the benchmark keeps DDS here
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_core import write_section  # noqa: E402

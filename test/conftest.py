@@ -7,9 +7,11 @@ if "ROBUST_PLANNER_CACHE_DIR" not in os.environ:
     import tempfile
 
     os.environ["ROBUST_PLANNER_CACHE_DIR"] = tempfile.mkdtemp(prefix="robust-planner-cache-")
-from robust_planner.ros import isolate_dds  # noqa: E402 - imports no rclpy
+from robust_planner.ros import confined_env  # noqa: E402 - imports no rclpy
 
-isolate_dds()  # loopback discovery, the domain above, the project's Fast DDS profile (a short lease)
+# The harness, not the product, keeps DDS here: loopback discovery, the domain above, and the project's
+# Fast DDS profile (a short lease), for this process and every process the tests start.
+os.environ.update(confined_env(os.environ, short_lease=True))
 
 import time  # noqa: E402
 

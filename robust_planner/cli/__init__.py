@@ -15,6 +15,9 @@ Subcommands::
     robust-planner replay BAG [--rate R] [--start-offset S] [--loop] [--topics T,...]
         [--remap FROM:=TO ...] [--clock [HZ]] [--delay S]
     robust-planner bag info|recover BAG
+    robust-planner demo [--mode torque|position] [--true-k K] [--settle S] [--bag DIR]
+    robust-planner call plan [--set NAME=VALUE ...]
+    robust-planner dds-profile
 
 Exit codes: 0 success, 1 the plan failed (infeasible or not validated),
 2 invalid input (one-line error on stderr, nothing written).
@@ -27,19 +30,20 @@ from typing import Sequence
 
 from .._text import MAX_MESSAGE
 from ..errors import PlannerError
-from . import bag, call, compare, demo, evaluate, plan, replay, report
+from . import bag, call, compare, dds, demo, evaluate, plan, replay, report
 from .common import Parser
 
 __all__ = ["main"]
 
 #: subcommand -> its module (each has ``add_parser(sub)`` and ``run(args) -> exit code``)
 COMMANDS = {"plan": plan, "evaluate": evaluate, "compare": compare, "report": report, "replay": replay,
-            "bag": bag, "demo": demo, "call": call}
+            "bag": bag, "demo": demo, "call": call, "dds-profile": dds}
 
 
 def _build_parser() -> argparse.ArgumentParser:
     ap = Parser(prog="robust-planner", description="Robust minimum-effort motion planning.")
-    sub = ap.add_subparsers(dest="command", required=True, parser_class=Parser)
+    ap.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for module in COMMANDS.values():
         module.add_parser(sub)
     return ap
@@ -75,8 +79,21 @@ def _join_signed_values(argv: Sequence[str]) -> list[str]:
 
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("robust_planner")
+    except PackageNotFoundError:  # run from a source tree that is not installed
+        return "0.1.0 (not installed)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _build_parser().parse_args(_join_signed_values(sys.argv[1:] if argv is None else argv))
+    parser = _build_parser()
+    args = parser.parse_args(_join_signed_values(sys.argv[1:] if argv is None else argv))
+    if args.command is None:  # a bare `robust-planner`: its usage and subcommands
+        parser.print_help()
+        return 0
     try:
         return int(COMMANDS[args.command].run(args))
     except PlannerError as exc:

@@ -43,6 +43,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         return call_plan(settings, args.timeout)
     except TimeoutError as exc:
-        print(f"robust-planner: error: {exc} (is planner_node running on ROS_DOMAIN_ID "
-              f"{__import__('os').environ.get('ROS_DOMAIN_ID')}?)", file=sys.stderr)
+        import os
+
+        domain = os.environ.get("ROS_DOMAIN_ID") or "0 (unset)"
+        reach = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") or "SUBNET (unset)"
+        print(f"robust-planner: error: {exc} (is planner_node running on ROS_DOMAIN_ID {domain}, "
+              f"discovery {reach}?)", file=sys.stderr)
         return 2

@@ -1,18 +1,26 @@
 """ROS 2 layer: thin nodes around the numerical core (messages in, arrays to the core, messages out).
 
-Import :func:`isolate_dds` (this module imports no rclpy) before anything loads
-rclpy: it keeps DDS discovery on the loopback interface.
+The nodes behave like any other ROS 2 node: they read ``ROS_DOMAIN_ID`` (unset: domain 0),
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` (unset: ``SUBNET``) and ``FASTRTPS_DEFAULT_PROFILES_FILE`` from the
+user's environment and never change them. Importing any module of this package changes nothing either.
+
+Keeping DDS on one machine is the job of whoever starts the processes: the test harness
+(``test/conftest.py``), ``.ci/run``, the benchmarks and ``robust-planner demo`` call
+:func:`confined_env` (or set the same variables themselves) before rclpy creates a context.
 """
 from __future__ import annotations
 
 import os
-from typing import MutableMapping
+from typing import Mapping
 
-__all__ = ["isolate_dds", "dds_settings", "participant_lease", "FASTDDS_PROFILE"]
+__all__ = ["confined_env", "participant_lease", "FASTDDS_PROFILE", "LOCALHOST_ENV"]
 
 FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profile.xml")
-"""Our default Fast DDS participant profile: a 3 s lease, so that a killed node leaves the graph within
-seconds and a process starved of CPU for a second or two does not."""
+"""An optional Fast DDS participant profile: a 3 s lease, so that a killed node leaves the graph within
+seconds (Fast DDS's default is 20 s) and a process starved of CPU for a second or two does not. Turn it on
+with ``export FASTRTPS_DEFAULT_PROFILES_FILE=$(robust-planner dds-profile)``."""
+
+LOCALHOST_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 
 
 def participant_lease(path: str = FASTDDS_PROFILE) -> tuple[float, float]:
@@ -33,21 +41,31 @@ def participant_lease(path: str = FASTDDS_PROFILE) -> tuple[float, float]:
     return seconds("leaseDuration"), seconds("leaseAnnouncement")
 
 
-def isolate_dds(domain_id: int | None = None) -> None:
-    """Keep DDS on this machine: localhost discovery and a domain id; a short participant lease.
+def confined_env(env: Mapping[str, str], domain_id: int | None = None, *, keep_user_choice: bool = False,
+                 short_lease: bool = False) -> dict[str, str]:
+    """A copy of ``env`` for processes that must keep DDS on this machine (tests, CI, benchmarks, the demo).
 
-    Must run before rclpy is imported. ``domain_id`` overrides ``ROS_DOMAIN_ID``;
-    otherwise an existing value is kept and 0 is never used implicitly.
+    Parameters
+    ----------
+    env : mapping
+        The environment to start from (``os.environ``); it is not modified.
+    domain_id : int, optional
+        ``ROS_DOMAIN_ID`` to set; None keeps the one in ``env`` (unset stays unset: domain 0).
+    keep_user_choice : bool
+        True (the demo): an explicit ``ROS_AUTOMATIC_DISCOVERY_RANGE`` or ``ROS_DOMAIN_ID`` in ``env`` wins.
+        False (the test harness): discovery is ``LOCALHOST`` whatever ``env`` says.
+    short_lease : bool
+        Also point ``FASTRTPS_DEFAULT_PROFILES_FILE`` at :data:`FASTDDS_PROFILE` unless ``env`` names a profile.
     """
-    dds_settings(os.environ, domain_id)
-
-
-def dds_settings(env: MutableMapping[str, str], domain_id: int | None = None) -> None:
-    """Put :func:`isolate_dds`'s settings into ``env`` (this process's environment, or a child's)."""
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if os.path.exists(FASTDDS_PROFILE):  # a user's own profile file wins
-        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
-    if domain_id is not None:
-        env["ROS_DOMAIN_ID"] = str(domain_id)
+    out = dict(env)
+    if keep_user_choice:
+        out.setdefault(LOCALHOST_ENV, "LOCALHOST")
+        if domain_id is not None:
+            out.setdefault("ROS_DOMAIN_ID", str(domain_id))
     else:
-        env.setdefault("ROS_DOMAIN_ID", str(50 + os.getpid() % 100))
+        out[LOCALHOST_ENV] = "LOCALHOST"
+        if domain_id is not None:
+            out["ROS_DOMAIN_ID"] = str(domain_id)
+    if short_lease:
+        out.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
+    return out

@@ -11,19 +11,16 @@ import threading
 import time
 from typing import Any, Callable
 
-from .. import ros as _ros
 
-_ros.isolate_dds()
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import ListParameters, SetParametersAtomically
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from std_srvs.srv import Trigger
 
-import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import ListParameters, SetParametersAtomically  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
-from .keys import RESIDUAL_STATUS  # noqa: E402
+from .keys import RESIDUAL_STATUS
 
 __all__ = ["PlannerClient", "parameter_msg"]
 

@@ -8,14 +8,11 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from . import isolate_dds
 
-isolate_dds()
-
-import rclpy  # noqa: E402
-import rclpy.exceptions  # noqa: E402
-from rcl_interfaces.msg import FloatingPointRange  # noqa: E402
-from rclpy.node import Node  # noqa: E402
+import rclpy
+import rclpy.exceptions
+from rcl_interfaces.msg import FloatingPointRange
+from rclpy.node import Node
 
 __all__ = ["fp_range", "run_node", "declare_model_parameters", "model_base_dir", "declare_table"]
 

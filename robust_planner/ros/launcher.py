@@ -23,17 +23,21 @@ from ..resources import config_file
 __all__ = ["ros_env", "start_node", "stop_all", "demo"]
 
 
-def ros_env(domain_id: int) -> dict[str, str]:
-    """Environment of a child process: loopback discovery, its own domain."""
-    from . import dds_settings
+def ros_env(domain_id: int | None) -> dict[str, str]:
+    """Environment of a child process: this process's, with ``ROS_DOMAIN_ID`` = ``domain_id`` (None: as it is).
 
+    Discovery range and Fast DDS profile are inherited: confining DDS is the caller's choice
+    (the test harness, the demo), made in its own environment.
+    """
     env = dict(os.environ)
-    dds_settings(env, domain_id)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("PYTHONUNBUFFERED", "1")
     return env
 
 
-def start_node(module: str, ros_args: Sequence[str], domain_id: int, log: Path | None = None) -> subprocess.Popen:
+def start_node(module: str, ros_args: Sequence[str], domain_id: int | None, log: Path | None = None) -> subprocess.Popen:
+    """Start ``robust_planner.ros.<module>`` as ``ros2 run`` would, with ``--ros-args ros_args``."""
     cmd = [sys.executable, "-m", f"robust_planner.ros.{module}", "--ros-args", *ros_args]
     out = open(log, "w") if log else subprocess.DEVNULL  # noqa: SIM115 - closed with the process
     return subprocess.Popen(cmd, env=ros_env(domain_id), stdout=out, stderr=subprocess.STDOUT,
@@ -131,7 +135,8 @@ def _pick_domain(domain_id: int | None) -> int | None:
             return None
         return int(env_domain)  # the user's choice, still localhost-only
     domain = random.randint(120, 200)
-    print(f"ROS_DOMAIN_ID is not set: using a private domain, {domain}")
+    print(f"demo: ROS_DOMAIN_ID is not set, so the demo uses a private domain, {domain} "
+          f"(export ROS_DOMAIN_ID to choose one)", flush=True)
     return domain
 
 
@@ -202,8 +207,10 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
     domain = _pick_domain(domain_id)
     if domain is None:
         return 2
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    # the demo is a self-contained job: loopback discovery unless the user chose a range
+    from . import confined_env
+
+    os.environ.update(confined_env(os.environ, domain, keep_user_choice=True))
     log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
     log_dir.mkdir(parents=True, exist_ok=True)
     sim = "true" if sim_time else "false"
@@ -230,7 +237,7 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
             _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory",
                                              "/planner_node/planned_states", "/parameter_events"], proc=recorder[0],
                                log=recorder_log)
-        print(f"demo on ROS_DOMAIN_ID={domain} (localhost only): planner assumes k = 1.0, plant has k = {true_k}, "
+        print(f"demo on ROS_DOMAIN_ID={domain} ({os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} discovery): planner assumes k = 1.0, plant has k = {true_k}, "
               f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
         rows = _run_moves(client, 120.0 if sim_time else 60.0 + settle)
     except (RuntimeError, TimeoutError) as exc:

@@ -23,30 +23,27 @@ import time
 import uuid
 from typing import Any
 
-from .. import ros as _ros
 
-_ros.isolate_dds()
-
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from rcl_interfaces.msg import (  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
     SetParametersResult,
 )
-from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.task import Future  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
-from ..config import PlannerConfig, from_parameters  # noqa: E402
-from ..parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME  # noqa: E402
-from ..errors import PlanInputError, PlannerError  # noqa: E402
-from ..measured import measured_start  # noqa: E402
-from ..worker import SolveOutcome, SolveWorker  # noqa: E402
-from .common import declare_model_parameters, declare_table, model_base_dir, run_node  # noqa: E402
-from .messages import samples_to_trajectory  # noqa: E402
-from .keys import KEY_PLAN_ID, PLAN_STATUS  # noqa: E402
+from ..config import PlannerConfig, from_parameters
+from ..parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME
+from ..errors import PlanInputError, PlannerError
+from ..measured import measured_start
+from ..worker import SolveOutcome, SolveWorker
+from .common import declare_model_parameters, declare_table, model_base_dir, run_node
+from .messages import samples_to_trajectory
+from .keys import KEY_PLAN_ID, PLAN_STATUS
 
 __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
 

@@ -19,30 +19,27 @@ import time
 import numpy as np
 from typing import Any
 
-from .. import ros as _ros
 
-_ros.isolate_dds()
-
-import rclpy  # noqa: E402
-from builtin_interfaces.msg import Time  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from rcl_interfaces.msg import (  # noqa: E402
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.node import Node  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
-from ..errors import PlannerError  # noqa: E402
-from ..models import get_model  # noqa: E402
-from ..plant import MoveReport, PlantSimulator  # noqa: E402
-from .common import declare_model_parameters, model_base_dir, fp_range, run_node  # noqa: E402
-from .keys import KEY_PLAN_ID, KEY_STARTED_AT, REJECTED_STATUS, RESIDUAL_STATUS  # noqa: E402
-from .messages import plan_id_of, trajectory_to_move  # noqa: E402
-from .planner_node import TRAJECTORY_QOS  # noqa: E402
+from ..errors import PlannerError
+from ..models import get_model
+from ..plant import MoveReport, PlantSimulator
+from .common import declare_model_parameters, model_base_dir, fp_range, run_node
+from .keys import KEY_PLAN_ID, KEY_STARTED_AT, REJECTED_STATUS, RESIDUAL_STATUS
+from .messages import plan_id_of, trajectory_to_move
+from .planner_node import TRAJECTORY_QOS
 
 __all__ = ["PlantNode", "main"]
 

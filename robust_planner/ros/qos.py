@@ -3,12 +3,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from . import isolate_dds
 
-isolate_dds()
-
-from rclpy.duration import Duration  # noqa: E402
-from rclpy.qos import (  # noqa: E402
+from rclpy.duration import Duration
+from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
     LivelinessPolicy,

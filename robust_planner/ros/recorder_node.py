@@ -15,18 +15,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import isolate_dds
 
-isolate_dds()
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.node import Node
 
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-
-from ..bag.cdr import exact  # noqa: E402
-from ..bag.writer import DEFAULT_CHUNK, BagWriter  # noqa: E402
-from ..errors import BagError, PlannerError  # noqa: E402
-from .common import fp_range, run_node  # noqa: E402
-from .qos import qos_to_dict, subscription_qos  # noqa: E402
+from ..bag.cdr import exact
+from ..bag.writer import DEFAULT_CHUNK, BagWriter
+from ..errors import BagError, PlannerError
+from .common import fp_range, run_node
+from .qos import qos_to_dict, subscription_qos
 
 __all__ = ["RecorderNode", "DEFAULT_TOPICS", "main", "message_class"]
 

@@ -24,19 +24,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import isolate_dds
 
-isolate_dds()
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
-import rclpy  # noqa: E402
-from rclpy.duration import Duration  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-
-from ..bag.reader import BagReader  # noqa: E402
-from ..errors import BagError  # noqa: E402
-from .qos import qos_from_dict  # noqa: E402
-from .recorder_node import message_class  # noqa: E402
+from ..bag.reader import BagReader
+from ..errors import BagError
+from .qos import qos_from_dict
+from .recorder_node import message_class
 
 __all__ = ["ReplayOptions", "replay", "parse_remaps", "parse_wait_for", "publisher_qos"]
 

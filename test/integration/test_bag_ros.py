@@ -14,11 +14,9 @@ import numpy as np
 import pytest
 
 from conftest import wait_for
-from robust_planner.ros import isolate_dds
 
 pytestmark = pytest.mark.integration  # separate processes over DDS
 
-isolate_dds()
 
 rclpy = pytest.importorskip("rclpy")
 

@@ -6,9 +6,6 @@ import pytest
 
 import jtc
 from conftest import FJ_GOAL, FJ_START, wait_for
-from robust_planner.ros import isolate_dds
-
-isolate_dds()
 pytest.importorskip("trajectory_msgs")
 
 from builtin_interfaces.msg import Duration, Time  # noqa: E402

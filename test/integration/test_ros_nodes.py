@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 
 from conftest import wait_for
-from robust_planner.ros import isolate_dds, participant_lease
+from robust_planner.ros import participant_lease
 
 pytestmark = pytest.mark.integration  # separate processes over DDS
 
-isolate_dds()  # before rclpy loads (conftest sets the same)
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -407,8 +406,6 @@ def test_plant_rejects_a_rogue_trajectory_with_a_reason_and_keeps_its_state(grap
 
 STUCK_NODE = """
 import time
-from robust_planner.ros import isolate_dds
-isolate_dds()
 from rclpy.node import Node
 from robust_planner.ros.common import run_node
 class Stuck(Node):

@@ -188,9 +188,6 @@ def test_planner_node_plans_with_a_model_file_named_relative_to_its_params_file(
     params file, overrides and robustness work, and a parameter outside the model's domain is refused."""
     import os
 
-    from robust_planner.ros import isolate_dds
-
-    isolate_dds()
     pytest.importorskip("rclpy")
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory
