@@ -36,7 +36,7 @@ from .models import get_model
 from .rest import rest_violation
 from .sensitivity import parse_terms
 from .models.base import Model
-from .parameters import CONFIG_KEYS, check
+from .parameters import CONFIG_KEYS, PLANNER_BY_NAME, check
 
 if TYPE_CHECKING:
     from .solver import PlanResult
@@ -233,6 +233,11 @@ def model_ref(model: Model) -> str:
     return model.source.ref if model.source is not None else model.name
 
 
+def _default(params: Mapping[str, Any], name: str) -> Any:
+    """``params[name]``, or the parameter table's default (the one source of defaults)."""
+    return params.get(name, PLANNER_BY_NAME[name].default)
+
+
 def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
                     base_dir: str | Path | None = None) -> PlannerConfig:
     """Validate a ``ros__parameters`` mapping; :class:`ConfigError` names the key.
@@ -269,26 +274,26 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         joint_names = _names(params.get("joint_names", [j.name for j in model.joints]), "joint_names")
         if len(joint_names) != len(model.joints) or len(set(joint_names)) != len(joint_names):
             raise ConfigError(f"joint_names must be {len(model.joints)} distinct names, got {list(joint_names)}")
-        start = _numbers(params.get("start_positions", [0.0]), "start_positions")
-        goal = _numbers(params.get("goal_positions", [0.0]), "goal_positions")
+        start = _numbers(_default(params, "start_positions"), "start_positions")
+        goal = _numbers(_default(params, "goal_positions"), "goal_positions")
         for label, pos in (("start_positions", start), ("goal_positions", goal)):
             if len(pos) not in (1, len(model.joints)):
                 raise ConfigError(f"{label} must have 1 or {len(model.joints)} entries, got {len(pos)}")
         goal_state = model.rest_state(goal)
         model.rest_state(start)
-        duration = parse_duration(params.get("duration", "auto"))
-        robust = _names(params.get("robust_parameters", ""), "robust_parameters")
+        duration = parse_duration(_default(params, "duration"))
+        robust = _names(_default(params, "robust_parameters"), "robust_parameters")
         parse_terms(model, robust)  # NAME (first order), NAME^2 (second order), NAME@VALUE (plant copy)
-        limit = check("effort_limit", _number(params.get("effort_limit", 0.0), "effort_limit"))
-        nu = check("smoothing_nu", _number(params.get("smoothing_nu", 1e-9), "smoothing_nu"))
-        period = check("sample_period", _number(params.get("sample_period", 0.004), "sample_period"))
-        effort = check("publish_effort", params.get("publish_effort", False))
-        start_from = check("start_from", params.get("start_from", "measured"))
+        limit = check("effort_limit", _number(_default(params, "effort_limit"), "effort_limit"))
+        nu = check("smoothing_nu", _number(_default(params, "smoothing_nu"), "smoothing_nu"))
+        period = check("sample_period", _number(_default(params, "sample_period"), "sample_period"))
+        effort = check("publish_effort", _default(params, "publish_effort"))
+        start_from = check("start_from", _default(params, "start_from"))
         topic = params.get("joint_states_topic", "/joint_states")
         if not (isinstance(topic, str) and topic.startswith("/") and len(topic) > 1):
             raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
-        age = check("max_state_age", _number(params.get("max_state_age", 0.5), "max_state_age"))
-        delay = check("start_delay", _number(params.get("start_delay", 0.0), "start_delay"))
+        age = check("max_state_age", _number(_default(params, "max_state_age"), "max_state_age"))
+        delay = check("start_delay", _number(_default(params, "start_delay"), "start_delay"))
         why = rest_violation(model, goal_state, parameters, limit if limit > 0 else None)
         if why:
             raise ConfigError(f"goal_positions {_joint_text(model, joint_names, goal)} is not a rest state of "
@@ -299,10 +304,24 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
                          limit if limit > 0 else None, nu, period, effort, start_from, topic, age, delay, source)
 
 
+def _merged(*layers: Mapping[str, Any]) -> dict[str, Any]:
+    """Parameter layers, later ones winning; ``model_parameters`` mappings merged by name."""
+    out: dict[str, Any] = {}
+    for layer in layers:
+        for key, value in layer.items():
+            if key == "model_parameters" and isinstance(value, dict) and isinstance(out.get(key), dict):
+                out[key] = {**out[key], **value}
+            else:
+                out[key] = value
+    return out
+
+
 def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     """Read a ROS 2 parameter file and return the validated config of ``node``.
 
-    The section used is ``node``'s, else ``/**``, else the only one present.
+    As ROS 2 reads a params file: the ``/**`` section (every node) applies first, with the keys a planner
+    knows (others are for other nodes, as the plant's ``mode``), then ``node``'s own section (``node`` or
+    ``/node``) on top, ``model_parameters`` merged by name. A file with neither is read from its only section.
     """
     path = Path(path)
     try:
@@ -321,9 +340,11 @@ def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected a mapping of node names to ros__parameters")
     sections = {k: v for k, v in doc.items() if isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict)}
-    for key in (node, f"/{node}", "/**"):
-        if key in sections:
-            return from_parameters(sections[key]["ros__parameters"], str(path), path.parent)
+    own = [sections[k]["ros__parameters"] for k in (node, f"/{node}") if k in sections]
+    if "/**" in sections or own:
+        shared = {k: v for k, v in sections.get("/**", {}).get("ros__parameters", {}).items()
+                  if k in KNOWN_KEYS or k.startswith("model_parameters.")}
+        return from_parameters(_merged(shared, *own), str(path), path.parent)
     if len(sections) == 1:
         return from_parameters(next(iter(sections.values()))["ros__parameters"], str(path), path.parent)
     raise ConfigError(f"{path}: no ros__parameters section for {node!r} (found: {', '.join(map(str, doc)) or 'none'})")

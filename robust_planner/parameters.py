@@ -1,13 +1,16 @@
-"""The planner's parameters: one table, the single source of their schema.
+"""The nodes' parameters: one table per node, the single source of their schema.
 
 Each :class:`Param` gives a parameter's name, type, default, range (or choices), unit, one line of doc,
-and whether it is read-only. The table generates:
+and whether it is read-only. :data:`PLANNER`, :data:`PLANT` and :data:`RECORDER` generate:
 
-* the planner node's declarations and descriptors (:func:`robust_planner.ros.common.declare_table`);
-* the type and range checks of the configuration (:func:`check`, used by :mod:`robust_planner.config`);
+* each node's declarations and descriptors (:func:`robust_planner.ros.common.declare_table`);
+* the type and range checks of a set, in the node's ``on_set`` callback (:func:`check_value`), and of the
+  planner's configuration (:func:`check`, used by :mod:`robust_planner.config`);
 * the value parsing of ``robust-planner call --set NAME=VALUE`` (:func:`parse_text`);
-* the parameter table of ``msg_docs/planner_node.md`` (:func:`markdown_table`; a test fails when the
-  document and the table differ: ``python -m robust_planner.parameters`` prints the table).
+* the parameter tables of ``msg_docs/{planner,plant,recorder}_node.md`` (:func:`markdown_table`; a test fails
+  when a document and its table differ: ``python -m robust_planner.parameters NODE`` prints the table).
+
+A ``double`` accepts an integer (ROS users type ``2`` for 2.0): the value is checked as a number.
 
 This is the small equivalent of ros2_controllers' generate_parameter_library (not on PyPI).
 Checks that need the model (joint counts, rest states, robustness terms, model parameter domains)
@@ -21,8 +24,8 @@ from typing import Any
 
 from .errors import ConfigError
 
-__all__ = ["Param", "PLANNER", "PLANNER_BY_NAME", "CONFIG_KEYS", "NODE_KEYS", "check", "parse_text",
-           "markdown_table"]
+__all__ = ["Param", "PLANNER", "PLANNER_BY_NAME", "PLANT", "RECORDER", "TABLES", "CONFIG_KEYS", "NODE_KEYS",
+           "check", "check_value", "parse_text", "markdown_table", "node_table", "DEFAULT_TOPICS", "DEFAULT_BAG"]
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,7 @@ PLANNER: tuple[Param, ...] = (
     Param("goal_positions", "double[]", [0.0], "goal of `~/plan` (at rest); one entry for all joints only when "
           "they share a unit", unit="rad (m)",
           range_text="as above, and a rest state of the model held within `effort_limit`"),
-    Param("duration", "double or string", "auto", "move duration tf; `auto` = shortest feasible (needs "
+    Param("duration", "double or string", "2.0", "move duration tf; `auto` = shortest feasible (needs "
           "`effort_limit`): the minimum time, a bang-bang effort that steps at its switches", unit="s",
           range_text="number > 0 (at most 10000), or `auto`"),
     Param("robust_parameters", "string", "", "comma-separated robustness terms: `NAME` (first order, S(tf) = 0), "
@@ -122,6 +125,60 @@ PLANNER: tuple[Param, ...] = (
           node_only=True),
 )
 
+#: Default bag folder pattern of the recorder (time.strftime).
+DEFAULT_BAG = "bags/robust_planner_%Y%m%d_%H%M%S"
+#: Topics the recorder records by default.
+DEFAULT_TOPICS = ["/joint_states", "/planner_node/joint_trajectory", "/planner_node/planned_states",
+                  "/diagnostics", "/parameter_events", "/clock"]
+
+PLANT: tuple[Param, ...] = (
+    Param("model", "string", "flexible_joint", "plant model: built-in name, module or `.py` file (a relative path "
+          "is relative to the `--params-file` that sets it)", read_only=True,
+          range_text="built-in name, module or `.py` file"),
+    Param("joint_names", "string[]", [], "names in `/joint_states`, in the model's joint order (default: the "
+          "model's)", read_only=True, range_text="one per model joint, distinct"),
+    Param("start_positions", "double[]", [0.1], "initial rest state, and the state of `~/reset`", unit="rad (m)",
+          read_only=True, range_text="finite; 1 entry (all joints) or one per joint"),
+    Param("mode", "string", "position", "execution: `position` (the motor follows the trajectory's positions "
+          "through the kp/kd loop, plus its effort when given: what the planner's default, positions only, "
+          "commands) or `torque` (effort open loop: needs effort in the trajectory)",
+          choices=("position", "torque")),
+    Param("kp", "double", 400.0, "position loop gain", lo=0.0, hi=1e7, unit="N m/rad"),
+    Param("kd", "double", 40.0, "position loop damping", lo=0.0, hi=1e6, unit="N m s/rad"),
+    Param("max_effort", "double", 1e6, "largest `|effort|` a trajectory may command; beyond it the trajectory "
+          "is rejected", lo=0.0, hi=1e9, unit="effort (N m)"),
+    Param("integration_rate", "double", 1000.0, "RK4 integration rate", lo=1000.0, hi=1e6, unit="Hz",
+          read_only=True),
+    Param("publish_rate", "double", 100.0, "`/joint_states` rate, on an absolute schedule in plant time "
+          "(sample k at k / rate)", lo=1.0, hi=1000.0, unit="Hz"),
+    Param("max_real_time_factor", "double", 0.0, "with `use_sim_time`, how much faster than real time a move "
+          "may run (0 = as fast as the CPU allows); a recorder on sim time keeps up when this is moderate",
+          lo=0.0, hi=1000.0),
+    Param("settle_time", "double", 10.0, "window after a move for the residual vibration", lo=0.01, hi=600.0,
+          unit="s"),
+)
+
+RECORDER: tuple[Param, ...] = (
+    Param("output", "string", "", f"bag folder to write; empty = `{DEFAULT_BAG}`", read_only=True,
+          range_text="a folder that does not exist (or `overwrite`)"),
+    Param("topics", "string[]", DEFAULT_TOPICS, "topics to record, subscribed as their publishers appear",
+          read_only=True, range_text="absolute topic names"),
+    Param("overwrite", "bool", False, "replace an existing bag at `output`", read_only=True),
+    Param("max_bag_size", "integer", 0, "split to a new `.mcap` file after this many bytes; 0 = never",
+          lo=0, hi=2**62, unit="B", read_only=True),
+    Param("max_bag_duration", "double", 0.0, "split to a new `.mcap` file after this long; 0 = never",
+          lo=0.0, hi=1e7, unit="s", read_only=True),
+    Param("chunk_size", "integer", 256 * 1024, "bytes of messages per zstd chunk: memory held, and what a SIGKILL "
+          "can lose", lo=1024, hi=64 * 2**20, unit="B", read_only=True),
+    Param("flush_period", "double", 0.5, "write the open chunk once it is this old: the most a SIGKILL can "
+          "lose; 0 = by size only", lo=0.0, hi=3600.0, unit="s", read_only=True),
+    Param("discovery_period", "double", 0.1, "how often to look for publishers of topics not yet subscribed",
+          lo=0.01, hi=10.0, unit="s", read_only=True),
+)
+
+#: node name -> its table
+TABLES: dict[str, tuple[Param, ...]] = {"planner_node": PLANNER, "plant_node": PLANT, "recorder_node": RECORDER}
+
 PLANNER_BY_NAME: dict[str, Param] = {p.name: p for p in PLANNER}
 CONFIG_KEYS: frozenset[str] = frozenset({"model_parameters"} | {p.name for p in PLANNER if not p.node_only})
 """Keys of a planning configuration (``ros__parameters``); ``model_parameters`` is a mapping."""
@@ -129,13 +186,25 @@ NODE_KEYS: frozenset[str] = frozenset(p.name for p in PLANNER if p.node_only)
 
 
 def check(name: str, value: Any, where: str = "") -> Any:
-    """``value`` checked against the table's type and range of ``name``; :class:`ConfigError` says why.
+    """``value`` checked against the planner table's type and range of ``name`` (see :func:`check_value`)."""
+    return check_value(PLANNER_BY_NAME[name], value, where)
 
-    Numbers are returned as float (``double``) or int (``integer``); the other types as given.
-    Parameters of type ``double or string`` and the arrays are checked by :mod:`robust_planner.config`.
+
+def check_value(p: Param, value: Any, where: str = "") -> Any:
+    """``value`` checked against ``p``'s type and range; :class:`ConfigError` says what came and what was expected.
+
+    Numbers are returned as float (``double``) or int (``integer``); an integer is a valid ``double``.
+    ``double[]`` entries must be finite numbers, ``string[]`` entries text. The planner's
+    ``double or string`` (duration) and the model-dependent checks stay in :mod:`robust_planner.config`.
     """
-    p = PLANNER_BY_NAME[name]
-    label = where or name
+    label = where or p.name
+    if p.type in ("double[]", "string[]"):
+        want = str if p.type == "string[]" else (int, float)
+        if not isinstance(value, (list, tuple)) or any(isinstance(x, bool) or not isinstance(x, want) for x in value):
+            raise ConfigError(f"{label} must be a list of {'names' if want is str else 'numbers'}, got {_short(value)}")
+        if want is not str and not all(math.isfinite(x) for x in value):
+            raise ConfigError(f"{label} must be finite, got {_short(value)}")
+        return [float(x) for x in value] if want is not str else list(value)
     if p.type == "bool":
         if not isinstance(value, bool):
             raise ConfigError(f"{label} must be true or false, got {_short(value)}")
@@ -190,10 +259,11 @@ def parse_text(name: str, text: str) -> Any:
     return text  # string, "double or string" (duration: the node parses it), or a name the node will refuse
 
 
-def markdown_table(extra_rows: tuple[str, ...] = ()) -> str:
-    """The parameter table of ``msg_docs/planner_node.md``, generated from :data:`PLANNER`."""
+def markdown_table(extra_rows: tuple[str, ...] = (), table: tuple[Param, ...] = PLANNER) -> str:
+    """The parameter table of a node's ``msg_docs`` page, generated from ``table`` (default :data:`PLANNER`);
+    ``extra_rows`` follow the ``model`` row."""
     rows = ["| name | type | unit | range | default | description |", "|---|---|---|---|---|---|"]
-    for p in PLANNER:
+    for p in table:
         default = "model's joint names" if p.name == "joint_names" else f"`{_default(p.default)}`"
         notes = p.doc + ("; read-only" if p.read_only else "") + ("; node only" if p.node_only else "")
         rows.append(f"| `{p.name}` | {p.type} | {p.unit} | {p.range_doc()} | {default} | {notes} |")
@@ -205,6 +275,17 @@ def markdown_table(extra_rows: tuple[str, ...] = ()) -> str:
 MODEL_PARAMETERS_ROW = ("| `model_parameters.<name>` | double | model units | finite, in the model's declared "
                         "domain (`> 0` for a sympy `positive=True` symbol) | model's nominal | the model parameter "
                         "the plan assumes, e.g. `model_parameters.k` |")
+PLANT_MODEL_PARAMETERS_ROW = ("| `model_parameters.<name>` | double | model units | finite, in the model's declared "
+                              "domain | model's nominal | the true plant value, e.g. `model_parameters.k:=1.3`; "
+                              "read-only |")
+#: node name -> the rows after its ``model`` row
+EXTRA_ROWS: dict[str, tuple[str, ...]] = {"planner_node": (MODEL_PARAMETERS_ROW,),
+                                         "plant_node": (PLANT_MODEL_PARAMETERS_ROW,), "recorder_node": ()}
+
+
+def node_table(node: str) -> str:
+    """The generated parameter table of ``msg_docs/<node>.md``."""
+    return markdown_table(EXTRA_ROWS[node], TABLES[node])
 
 
 def _default(v: Any) -> str:
@@ -222,5 +303,23 @@ def _short(v: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def replace_table(doc: str, node: str) -> str:
+    """``doc`` (a node's msg_docs page) with its parameter table (the first ``| name |`` block) regenerated."""
+    lines = doc.split("\n")
+    first = next(i for i, line in enumerate(lines) if line.startswith("| name |"))
+    last = first
+    while last < len(lines) and lines[last].startswith("|"):
+        last += 1
+    return "\n".join(lines[:first] + node_table(node).split("\n") + lines[last:])
+
+
 if __name__ == "__main__":
-    print(markdown_table((MODEL_PARAMETERS_ROW,)))
+    import sys
+    from pathlib import Path
+
+    if sys.argv[1:2] == ["--write"]:  # python -m robust_planner.parameters --write msg_docs
+        for name in TABLES:
+            page = Path(sys.argv[2]) / f"{name}.md"
+            page.write_text(replace_table(page.read_text(), name))
+    else:
+        print(node_table(sys.argv[1] if len(sys.argv) > 1 else "planner_node"))

@@ -117,12 +117,17 @@ class PlantSimulator:
     def busy(self) -> bool:
         return self._move is not None
 
-    def start(self, move: Move) -> None:
-        """Begin executing ``move`` now (replaces any move in progress)."""
+    def check(self, move: Move) -> None:
+        """Raise :class:`PlanInputError` with the reason when this plant cannot execute ``move`` in its mode."""
         if move.t.size < 2 or np.any(np.diff(move.t) <= 0):
             raise PlanInputError("trajectory times must increase strictly and have at least 2 points")
         if self.mode == "torque" and move.effort is None:
-            raise PlanInputError("torque mode needs effort in the trajectory (enable publish_effort)")
+            raise PlanInputError("torque mode needs effort in the trajectory (set the planner's publish_effort, "
+                                 "or run the plant in position mode)")
+
+    def start(self, move: Move) -> None:
+        """Begin executing ``move`` now (replaces any move in progress); :meth:`check` first."""
+        self.check(move)
         self._move, self._t0 = move, self.t
         self._window, self._peak_effort, self._x_end = [], 0.0, None
 

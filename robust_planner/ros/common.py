@@ -14,7 +14,8 @@ import rclpy.exceptions
 from rcl_interfaces.msg import FloatingPointRange
 from rclpy.node import Node
 
-__all__ = ["fp_range", "run_node", "declare_model_parameters", "model_base_dir", "declare_table"]
+__all__ = ["fp_range", "run_node", "declare_model_parameters", "model_base_dir", "declare_table", "table_values",
+           "refused", "log_environment"]
 
 
 def fp_range(lo: float, hi: float) -> list[FloatingPointRange]:
@@ -26,8 +27,10 @@ def declare_table(node: Node, params: Any, defaults: dict[str, Any] | None = Non
     """Declare every :class:`~robust_planner.parameters.Param` of ``params`` with its descriptor.
 
     The descriptor carries the doc (and unit), read-only, the range of a number (``floating_point_range`` or
-    ``integer_range``: rclpy refuses a set outside it, with the reason), dynamic typing for a
-    ``double or string``, and the accepted values of a string as ``additional_constraints``.
+    ``integer_range``: rclpy refuses a set outside it, with the reason), and the accepted values of a string
+    as ``additional_constraints``. A ``double`` (or ``double[]``) is dynamically typed, so that an integer
+    (``-p kp:=400``, ``k: 2`` in a params file) is accepted: the node's ``on_set`` checks it as a number
+    (:func:`refused`), as it does a ``double or string``.
     ``defaults`` replaces table defaults that depend on the model (``joint_names``).
     """
     from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
@@ -36,7 +39,7 @@ def declare_table(node: Node, params: Any, defaults: dict[str, Any] | None = Non
         unit = f" ({p.unit})" if p.unit else ""
         desc = ParameterDescriptor(description=p.doc + unit, read_only=p.read_only,
                                    additional_constraints=p.range_doc(),
-                                   dynamic_typing=p.type == "double or string")
+                                   dynamic_typing=p.type in ("double or string", "double", "double[]"))
         if p.type == "double" and (p.lo is not None or p.hi is not None):
             desc.floating_point_range = fp_range(-1e308 if p.lo is None else p.lo, 1e308 if p.hi is None else p.hi)
         elif p.type == "integer" and (p.lo is not None or p.hi is not None):
@@ -44,6 +47,50 @@ def declare_table(node: Node, params: Any, defaults: dict[str, Any] | None = Non
                                                to_value=int(p.hi if p.hi is not None else 2**63 - 1), step=0)]
         default = (defaults or {}).get(p.name, p.default)
         node.declare_parameter(p.name, default, desc)
+
+
+def table_values(node: Node, params: Any, where: str) -> dict[str, Any]:
+    """The node's current values of the table ``params``, each checked (:func:`check_value`) and normalised.
+
+    Raises ``SystemExit`` with one line naming the parameter when a value (from the command line or a
+    params file) is not valid: used once, at start.
+    """
+    from ..errors import ConfigError
+    from ..parameters import check_value
+
+    out = {}
+    for p in params:
+        try:
+            out[p.name] = check_value(p, node.get_parameter(p.name).value)
+        except ConfigError as exc:
+            raise SystemExit(f"{where}: invalid parameters: {exc}") from None
+    return out
+
+
+def refused(params: list, table: dict[str, Any]) -> str | None:
+    """Why a parameter set is refused (the first bad value), or None; ``table`` maps names to Params.
+
+    For ``on_set`` callbacks: the check only, nothing is applied (a rejected set changes nothing).
+    """
+    from ..errors import ConfigError
+    from ..parameters import check_value
+
+    for p in params:
+        spec = table.get(p.name)
+        if spec is None:
+            continue
+        try:
+            check_value(spec, p.value)
+        except ConfigError as exc:
+            return str(exc)
+    return None
+
+
+def log_environment(node: Node, what: str) -> None:
+    """The node's first log line: its domain, discovery range and what it runs (e.g. the model)."""
+    domain = os.environ.get("ROS_DOMAIN_ID") or "0 (ROS_DOMAIN_ID unset)"
+    reach = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") or "SUBNET (unset)"
+    node.get_logger().info(f"{node.get_fully_qualified_name()} on domain {domain}, discovery {reach}: {what}")
 
 
 def model_base_dir(node_name: str, model: str, argv: list[str] | None = None) -> str | None:
@@ -82,7 +129,7 @@ def declare_model_parameters(node: Node, model, role: str) -> None:
     for name, nominal, unit in zip(model.param_names, model.nominal, model.param_units):
         dom = model.domain(name)
         node.declare_parameter(f"model_parameters.{name}", float(nominal), ParameterDescriptor(
-            description=f"{role} {name} ({unit})", read_only=role.startswith("true"),
+            description=f"{role} {name} ({unit})", read_only=role.startswith("true"), dynamic_typing=True,
             additional_constraints="any finite value" if dom == "real" else f"finite and {dom} (model {model.name})"))
 
 

@@ -41,7 +41,8 @@ from ..parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME
 from ..errors import PlanInputError, PlannerError
 from ..measured import measured_start
 from ..worker import SolveOutcome, SolveWorker
-from .common import declare_model_parameters, declare_table, model_base_dir, run_node
+from .common import declare_model_parameters, declare_table, log_environment, model_base_dir, refused, run_node, \
+    table_values
 from .messages import samples_to_trajectory
 from .keys import KEY_PLAN_ID, PLAN_STATUS
 
@@ -64,10 +65,11 @@ class PlannerNode(Node):
         model_name = self.get_parameter("model").value
         try:
             from ..models import get_model, resolve_model_ref
-            self._model_ref = resolve_model_ref(model_name, model_base_dir("planner_node", model_name))
+            self._model_ref = resolve_model_ref(model_name, model_base_dir(self.get_name(), model_name))
             model = get_model(self._model_ref)
         except PlannerError as exc:
             raise SystemExit(f"planner_node: {exc}") from None
+        log_environment(self, f"planner for model {model.name}")
         declare_model_parameters(self, model, "model parameter the plan assumes:")
         self._config_names = [p.name for p in PLANNER if not p.node_only] + [
             f"model_parameters.{n}" for n in model.param_names]
@@ -77,10 +79,14 @@ class PlannerNode(Node):
             self._config: PlannerConfig = self._read_config()
         except PlannerError as exc:
             raise SystemExit(f"planner_node: invalid parameters: {exc}") from None
-        self.add_on_set_parameters_callback(self._on_set)
+        node_values = table_values(self, [p for p in PLANNER if p.node_only], "planner_node")
 
-        self._worker = SolveWorker(self.get_parameter("solve_memory_limit").value)
+        self._worker = SolveWorker(node_values["solve_memory_limit"])
         self._worker.start()  # loads the numerical core now, not at the first request
+        self._pending_config: PlannerConfig | None = None
+        # validate a set in on_set, apply it in post-set: a rejected set changes nothing
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._apply)
         self._queue: queue.Queue[Any] = queue.Queue()
         self._waiting = 0  # requests accepted and not yet answered (in the queue or being solved)
         self._waiting_lock = threading.Lock()
@@ -100,7 +106,8 @@ class PlannerNode(Node):
         # rclpy annotates callbacks as returning None; a coroutine callback is awaited by the executor
         self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
                                  callback_group=solving)  # coroutine callbacks are awaited by the executor
-        self.get_logger().info(f"ready: model {model.name}, {self._config.robust_terms or 'nominal'}")
+        self.get_logger().info(f"ready: model {model.name}, {self._config.robust_terms or 'nominal'}, duration "
+                               f"{self._config.duration or 'auto'}")
 
     # --- parameters ------------------------------------------------------------
     def _current(self) -> dict[str, Any]:
@@ -113,17 +120,29 @@ class PlannerNode(Node):
         return from_parameters(values, "planner_node parameters")
 
     def _on_set(self, params: list) -> SetParametersResult:
-        for p in params:
-            if p.name == "solve_memory_limit" and hasattr(self, "_worker"):
-                self._worker.set_memory(p.value)
+        """Check a set: the node settings against the table, the rest as a whole configuration.
+
+        Nothing is applied here: :meth:`_apply` does it once rclpy has accepted the whole set.
+        """
+        reason = refused(params, {p.name: p for p in PLANNER if p.node_only})
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
         changes = {p.name: p.value for p in params if _ours(p.name)}
         try:
-            cfg = self._read_config(changes)
+            self._pending_config = self._read_config(changes)
         except PlannerError as exc:
             reason = str(exc).removeprefix("planner_node parameters: ")
             return SetParametersResult(successful=False, reason=reason)
-        self._config = cfg
         return SetParametersResult(successful=True)
+
+    def _apply(self, params: list) -> None:
+        """Apply an accepted set: the configuration :meth:`_on_set` validated, and the memory budget."""
+        if self._pending_config is not None and any(_ours(p.name) for p in params):
+            self._config = self._pending_config
+        self._pending_config = None
+        for p in params:
+            if p.name == "solve_memory_limit":
+                self._worker.set_memory(int(p.value))
 
     # --- planning --------------------------------------------------------------
     def _measured_start(self, cfg: PlannerConfig) -> tuple[list[float], int]:

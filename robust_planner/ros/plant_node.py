@@ -23,10 +23,7 @@ from typing import Any
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -36,74 +33,54 @@ from trajectory_msgs.msg import JointTrajectory
 from ..errors import PlannerError
 from ..models import get_model
 from ..plant import MoveReport, PlantSimulator
-from .common import declare_model_parameters, model_base_dir, fp_range, run_node
+from ..parameters import PLANT, check_value
+from .common import declare_model_parameters, declare_table, log_environment, model_base_dir, refused, run_node, \
+    table_values
 from .keys import KEY_PLAN_ID, KEY_STARTED_AT, REJECTED_STATUS, RESIDUAL_STATUS
 from .messages import plan_id_of, trajectory_to_move
 from .planner_node import TRAJECTORY_QOS
 
 __all__ = ["PlantNode", "main"]
 
+PLANT_BY_NAME = {p.name: p for p in PLANT}
+
 
 class PlantNode(Node):
+    """The simulated plant: parameters from :data:`~robust_planner.parameters.PLANT`, the model's true values."""
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("plant_node", **kwargs)
-        d = self.declare_parameter
-        d("model", "flexible_joint", ParameterDescriptor(description="plant model", read_only=True))
+        declare_table(self, [PLANT_BY_NAME["model"]])
         try:
             name = self.get_parameter("model").value
-            self._model = model = get_model(name, model_base_dir("plant_node", name))
+            self._model = model = get_model(name, model_base_dir(self.get_name(), name))
         except PlannerError as exc:
             raise SystemExit(f"plant_node: {exc}") from None
+        log_environment(self, f"simulated plant {model.name}")
         declare_model_parameters(self, model, "true plant parameter")
-        d("joint_names", [j.name for j in model.joints], ParameterDescriptor(
-            description="joint names in /joint_states", read_only=True))
-        d("start_positions", [0.1], ParameterDescriptor(
-            description="initial joint positions (rad; one for all joints, or one each)", read_only=True))
-        d("max_effort", 1e6, ParameterDescriptor(
-            description="largest |effort| a trajectory may command (model units); beyond it the trajectory is "
-                        "rejected", floating_point_range=fp_range(0.0, 1e9)))
-        d("mode", "torque", ParameterDescriptor(
-            description="execution: 'torque' (effort open loop) or 'position' (motor position loop)"))
-        d("kp", 400.0, ParameterDescriptor(description="position loop gain (N m/rad)",
-                                           floating_point_range=fp_range(0.0, 1e7)))
-        d("kd", 40.0, ParameterDescriptor(description="position loop damping (N m s/rad)",
-                                          floating_point_range=fp_range(0.0, 1e6)))
-        d("integration_rate", 1000.0, ParameterDescriptor(
-            description="RK4 integration rate (Hz)", read_only=True, floating_point_range=fp_range(1000.0, 1e6)))
-        d("publish_rate", 100.0, ParameterDescriptor(
-            description="/joint_states rate (Hz)", floating_point_range=fp_range(1.0, 1000.0)))
-        d("max_real_time_factor", 0.0, ParameterDescriptor(
-            description="on simulated time, how much faster than real time a move may run (0 = as fast as the "
-                        "CPU allows); a recorder on sim time keeps up when this is moderate",
-            floating_point_range=fp_range(0.0, 1000.0)))
-        d("settle_time", 10.0, ParameterDescriptor(
-            description="settle window after a move for the residual (s)", floating_point_range=fp_range(0.01, 600.0)))
-        self.add_on_set_parameters_callback(self._on_set)
+        declare_table(self, [p for p in PLANT if p.name != "model"], {"joint_names": [j.name for j in model.joints]})
+        v = table_values(self, PLANT, "plant_node")
         gp = self.get_parameter
         try:
             params = model.parameter_values({n: gp(f"model_parameters.{n}").value for n in model.param_names})
+            x0 = model.rest_state(v["start_positions"])
         except PlannerError as exc:
-            raise SystemExit(f"plant_node: model_parameters: {exc}") from None
-        self._names = list(gp("joint_names").value)
-        if len(self._names) != len(model.joints):
-            raise SystemExit(f"plant_node: joint_names must have {len(model.joints)} entries")
-        try:
-            x0 = model.rest_state(list(gp("start_positions").value))
-        except PlannerError as exc:
-            raise SystemExit(f"plant_node: start_positions: {exc}") from None
-        if not all(np.isfinite(x0)):
-            raise SystemExit(f"plant_node: start_positions must be finite, got {list(gp('start_positions').value)}")
-        if gp("mode").value not in ("torque", "position"):
-            raise SystemExit(f"plant_node: mode must be 'torque' or 'position', got {str(gp('mode').value)[:40]!r}")
-        self._sim = PlantSimulator(model, params, gp("mode").value, gp("kp").value, gp("kd").value,
-                                   1.0 / gp("integration_rate").value, gp("settle_time").value,
-                                   x=np.asarray(x0, dtype=float))
+            raise SystemExit(f"plant_node: invalid parameters: {exc}") from None
+        self._names = v["joint_names"] or [j.name for j in model.joints]
+        if len(self._names) != len(model.joints) or len(set(self._names)) != len(self._names):
+            raise SystemExit(f"plant_node: invalid parameters: joint_names must be {len(model.joints)} distinct "
+                             f"names, got {self._names}")
+        self._sim = PlantSimulator(model, params, v["mode"], v["kp"], v["kd"], 1.0 / v["integration_rate"],
+                                   v["settle_time"], x=np.asarray(x0, dtype=float))
         self._sim_time = bool(gp("use_sim_time").value)
-        self._max_rtf = float(gp("max_real_time_factor").value)
+        self._max_rtf = v["max_real_time_factor"]
+        self._max_effort = v["max_effort"]
+        self._publish_rate = v["publish_rate"]
         self._lock = threading.Lock()
         self._count = 0
         self._pending: tuple[int, Any, str] | None = None
         self._plan_id = ""
+        self._started_at = 0.0
         # deep history: on simulated time the plant outruns its subscribers, and a reliable writer
         # with a short history would overwrite samples a recorder has not acknowledged yet
         self._js_pub = self.create_publisher(JointState, "/joint_states", 1000)
@@ -113,6 +90,9 @@ class PlantNode(Node):
                                  TRAJECTORY_QOS)
         self._x0 = x0
         self.create_service(Trigger, "~/reset", self._on_reset)
+        # the state they touch exists now: validate a set in on_set, apply it once accepted
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._apply)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="plant", daemon=True)
         self._thread.start()
@@ -120,25 +100,36 @@ class PlantNode(Node):
                                f"{'simulated' if self._sim_time else 'real'} time")
 
     def _on_set(self, params: list) -> SetParametersResult:
-        for p in params:
-            if p.name == "mode" and p.value not in ("torque", "position"):
-                return SetParametersResult(successful=False, reason="mode must be 'torque' or 'position'")
-        with getattr(self, "_lock", threading.Lock()):
-            if hasattr(self, "_sim"):
-                for p in params:
-                    if p.name in ("mode", "kp", "kd"):
-                        setattr(self._sim, p.name, p.value)
-                    if p.name == "max_real_time_factor":
-                        self._max_rtf = float(p.value)
-                    if p.name == "settle_time":
-                        self._sim.settle = p.value
-        return SetParametersResult(successful=True)
+        """Check a set against the table; nothing is applied here (a rejected set changes nothing)."""
+        reason = refused(params, PLANT_BY_NAME)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _apply(self, params: list) -> None:
+        """Apply an accepted set to the simulator (post-set: every value of the set passed every check)."""
+        with self._lock:
+            for p in params:
+                spec = PLANT_BY_NAME.get(p.name)
+                if spec is None:
+                    continue
+                value = check_value(spec, p.value)
+                if p.name in ("mode", "kp", "kd"):
+                    setattr(self._sim, p.name, value)
+                elif p.name == "settle_time":
+                    self._sim.settle = value
+                elif p.name == "max_real_time_factor":
+                    self._max_rtf = value
+                elif p.name == "max_effort":
+                    self._max_effort = value
+                elif p.name == "publish_rate":
+                    self._publish_rate = value
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         act = self._names[[j.actuated for j in self._model.joints].index(True)]
         self._count += 1
         try:
-            move = trajectory_to_move(msg, act, f"move {self._count}", self.get_parameter("max_effort").value)
+            move = trajectory_to_move(msg, act, f"move {self._count}", self._max_effort)
+            with self._lock:
+                self._sim.check(move)  # refused now, never after "executing"
         except (ValueError, PlannerError) as exc:
             self._reject(str(exc))
             return
@@ -202,7 +193,7 @@ class PlantNode(Node):
         sim = self._sim
         wall0, t0, seg_factor = time.monotonic(), sim.t, 1.0
         # absolute schedules (sample k at t0 + k / rate): lateness never accumulates into the rate
-        rate = self.get_parameter("publish_rate").value
+        rate = self._publish_rate
         pub_t0, pub_k = sim.t, 0
         clock_every = max(1, int(round(1e-2 / sim.dt)))  # /clock at 100 Hz
         step = 0
@@ -217,7 +208,7 @@ class PlantNode(Node):
                 self._report(report)
             if self._clock_pub is not None and step % clock_every == 0:
                 self._clock_pub.publish(Clock(clock=self._stamp()))
-            new_rate = self.get_parameter("publish_rate").value
+            new_rate = self._publish_rate
             if new_rate != rate:
                 rate, pub_t0, pub_k = new_rate, t, 0
             if t >= pub_t0 + pub_k / rate - 1e-9:
@@ -257,7 +248,7 @@ class PlantNode(Node):
                      KeyValue(key="residual_energy", value=f"{r.residual_energy:.6e}")]
         st.values += [KeyValue(key=f"peak_to_peak.{n}", value=f"{v:.6e}") for n, v in by_joint]
         # for offline analysis: when the move started (plant clock, s) and the true parameters
-        st.values.append(KeyValue(key=KEY_STARTED_AT, value=f"{getattr(self, '_started_at', 0.0):.9f}"))
+        st.values.append(KeyValue(key=KEY_STARTED_AT, value=f"{self._started_at:.9f}"))
         st.values.append(KeyValue(key=KEY_PLAN_ID, value=self._plan_id))
         st.values += [KeyValue(key=f"model_parameters.{n}", value=repr(float(v)))
                       for n, v in self._model.parameter_values(dict(self._sim.parameters)).items()]

@@ -16,19 +16,17 @@ from pathlib import Path
 from typing import Any
 
 
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
 from ..bag.cdr import exact
-from ..bag.writer import DEFAULT_CHUNK, BagWriter
+from ..bag.writer import BagWriter
 from ..errors import BagError, PlannerError
-from .common import fp_range, run_node
+from ..parameters import DEFAULT_BAG, DEFAULT_TOPICS, RECORDER
+from .common import declare_table, log_environment, run_node, table_values
 from .qos import qos_to_dict, subscription_qos
 
 __all__ = ["RecorderNode", "DEFAULT_TOPICS", "main", "message_class"]
 
-DEFAULT_TOPICS = ["/joint_states", "/planner_node/joint_trajectory", "/planner_node/planned_states",
-                  "/diagnostics", "/parameter_events", "/clock"]
 
 
 def message_class(typename: str) -> Any:
@@ -40,39 +38,24 @@ def message_class(typename: str) -> Any:
 class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder_node", **kwargs)
-        d = self.declare_parameter
-        d("output", "", ParameterDescriptor(
-            description="bag folder to write ('' = bags/robust_planner_<date>_<time>)", read_only=True))
-        d("topics", DEFAULT_TOPICS, ParameterDescriptor(description="topics to record", read_only=True))
-        d("overwrite", False, ParameterDescriptor(description="replace an existing bag at output", read_only=True))
-        d("max_bag_size", 0, ParameterDescriptor(
-            description="split to a new .mcap file after this many bytes (0 = never)", read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=2**62, step=0)]))
-        d("max_bag_duration", 0.0, ParameterDescriptor(
-            description="split to a new .mcap file after this many seconds (0 = never)", read_only=True,
-            floating_point_range=fp_range(0.0, 1e7)))
-        d("chunk_size", DEFAULT_CHUNK, ParameterDescriptor(
-            description="bytes of messages per zstd chunk: memory held, and what a SIGKILL can lose",
-            read_only=True, integer_range=[IntegerRange(from_value=1024, to_value=64 * 2**20, step=0)]))
-        d("flush_period", 0.5, ParameterDescriptor(
-            description="write the open chunk once it is this old (s): the most a SIGKILL can lose; 0 = by size only",
-            read_only=True, floating_point_range=fp_range(0.0, 3600.0)))
-        d("discovery_period", 0.1, ParameterDescriptor(
-            description="how often to look for publishers of topics not yet subscribed (s)", read_only=True,
-            floating_point_range=fp_range(0.01, 10.0)))
+        log_environment(self, "recorder")
+        declare_table(self, RECORDER)
+        v = table_values(self, RECORDER, "recorder_node")
         gp = self.get_parameter
-        out = gp("output").value or time.strftime("bags/robust_planner_%Y%m%d_%H%M%S")
+        bad = [t for t in v["topics"] if not t.startswith("/")]
+        if bad or not v["topics"]:
+            raise SystemExit(f"recorder_node: invalid parameters: topics must be absolute topic names, got "
+                             f"{v['topics'][:5]}")
+        out = v["output"] or time.strftime(DEFAULT_BAG)
         try:
             Path(out).parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise SystemExit(f"recorder_node: {out}: cannot create its folder: {exc.strerror or exc}") from None
-        flush = gp("flush_period").value
+        flush = v["flush_period"]
         tick = min(0.1, flush / 10)
         try:
-            self.writer = BagWriter(out, overwrite=gp("overwrite").value,
-                                    max_bytes=gp("max_bag_size").value or None,
-                                    max_duration=gp("max_bag_duration").value or None,
-                                    chunk_size=gp("chunk_size").value,
+            self.writer = BagWriter(out, overwrite=v["overwrite"], max_bytes=v["max_bag_size"] or None,
+                                    max_duration=v["max_bag_duration"] or None, chunk_size=v["chunk_size"],
                                     flush_period=flush or None, flush_tick=tick if flush else 0.0)
         except PlannerError as exc:
             raise SystemExit(f"recorder_node: {exc}") from None
@@ -80,7 +63,7 @@ class RecorderNode(Node):
         self._sim_time = bool(gp("use_sim_time").value)
         self.received: dict[str, int] = {}
         self._subs: dict[str, Any] = {}
-        self._timer = self.create_timer(gp("discovery_period").value, self._discover)
+        self._timer = self.create_timer(v["discovery_period"], self._discover)
         self._flush_timer = self.create_timer(tick, lambda: self._guard(self.writer.flush_due)) if flush else None
         self._discover()
         self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.folder}")

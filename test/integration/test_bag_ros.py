@@ -503,7 +503,7 @@ def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
     procs = [start_node("planner_node", ["--params-file", str(config_file("flexible_joint.yaml")),
                                          "-p", "publish_effort:=true", "-p", "effort_limit:=2.5",
                                          "-p", "start_from:=parameter"], DOMAIN, tmp_path / "planner.log"),
-             start_node("plant_node", ["-p", "model_parameters.k:=1.3", "-p", "settle_time:=3.0",
+             start_node("plant_node", ["-p", "mode:=torque", "-p", "model_parameters.k:=1.3", "-p", "settle_time:=3.0",
                                        "-p", "use_sim_time:=true", "-p", "start_positions:=[0.1]"], DOMAIN,
                         tmp_path / "plant.log")]
     client = PlannerClient()

@@ -38,7 +38,7 @@ def graph(tmp_path_factory):
         start_node("planner_node", ["--params-file", str(CONFIG), "-p", "publish_effort:=true",
                                     "-p", "effort_limit:=2.5", "-p", "start_from:=parameter"], DOMAIN,
                    logs / "planner.log"),
-        start_node("plant_node", ["-p", "model_parameters.k:=1.3", "-p", "settle_time:=4.0",
+        start_node("plant_node", ["-p", "mode:=torque", "-p", "model_parameters.k:=1.3", "-p", "settle_time:=4.0",
                                   "-p", "use_sim_time:=true"], DOMAIN, logs / "plant.log"),
     ]
     client = PlannerClient()
@@ -420,8 +420,10 @@ run_node(Stuck)
 
 @pytest.mark.parametrize("node, args, match", [
     ("plant_node", ["-p", "start_positions:=[.nan]"], "start_positions must be finite"),
-    ("plant_node", ["-p", "mode:=bogus"], "mode must be 'torque' or 'position', got 'bogus'"),
-    ("plant_node", ["-p", "max_effort:=-1"], "bad parameter: Trying to set parameter 'max_effort' to '-1' of type"),
+    ("plant_node", ["-p", "mode:=bogus"], "invalid parameters: mode must be 'position' or 'torque', got 'bogus'"),
+    ("plant_node", ["-p", "max_effort:=-1"], r"invalid parameters: max_effort must be in \[0, 1e\+09\].*got -1"),
+    ("plant_node", ["-p", "kp:=fast"], "invalid parameters: kp must be a number, got 'fast'"),
+    ("plant_node", ["-p", "joint_names:=[a]"], "joint_names must be 2 distinct names"),
     ("plant_node", ["-p", "model_parameters.k:=.nan"], "parameter k must be finite and > 0"),
     ("plant_node", ["-p", "model:=/no/such/model.py"], "no/such/model.py"),
     ("planner_node", ["-p", "duration:=-1"], "duration must be finite and > 0 s, got -1"),
@@ -443,7 +445,8 @@ def test_bad_node_parameters_at_start_are_one_line(tmp_path, node, args, match):
 
     res = subprocess.run([sys.executable, "-m", f"robust_planner.ros.{node}", "--ros-args", *args],
                          capture_output=True, text=True, env=ros_env(DOMAIN), timeout=60)
-    lines = [x for x in res.stderr.splitlines() if x.strip()]
+    # the node's first log line (domain, discovery, model) may come first; the error is one line of its own
+    lines = [x for x in res.stderr.splitlines() if x.strip() and not x.startswith("[INFO]")]
     assert res.returncode == 1 and len(lines) == 1 and re.search(match, lines[0]), res.stderr
     assert "Traceback" not in res.stderr + res.stdout
 

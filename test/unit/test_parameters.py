@@ -6,22 +6,58 @@ import pytest
 
 from robust_planner.config import from_parameters
 from robust_planner.errors import ConfigError
-from robust_planner.parameters import MODEL_PARAMETERS_ROW, PLANNER, PLANNER_BY_NAME, check, markdown_table, parse_text
+from robust_planner.parameters import PLANNER, PLANNER_BY_NAME, TABLES, check, check_value, node_table, parse_text
 from robust_planner.resources import share_dir
 
 NUMERIC = [p for p in PLANNER if p.type in ("double", "integer") and not p.node_only]
 
 
-def test_the_planner_node_document_has_the_generated_table():
-    doc = (share_dir() / "msg_docs" / "planner_node.md").read_text()
-    assert markdown_table((MODEL_PARAMETERS_ROW,)) in doc, \
-        "msg_docs/planner_node.md differs from the table: paste `python -m robust_planner.parameters` into it"
+@pytest.mark.parametrize("node", sorted(TABLES))
+def test_each_node_document_has_the_generated_table(node):
+    doc = (share_dir() / "msg_docs" / f"{node}.md").read_text()
+    assert node_table(node) in doc, \
+        f"msg_docs/{node}.md differs from its table: run `python -m robust_planner.parameters --write msg_docs`"
 
 
-def test_every_documented_parameter_row_is_in_the_table():
-    doc = (share_dir() / "msg_docs" / "planner_node.md").read_text()
+@pytest.mark.parametrize("node", sorted(TABLES))
+def test_every_documented_parameter_row_is_in_the_table(node):
+    doc = (share_dir() / "msg_docs" / f"{node}.md").read_text()
     names = re.findall(r"^\| `([a-z_.<>]+)` \|", doc, flags=re.M)
-    assert set(names) - {"model_parameters.<name>"} == set(PLANNER_BY_NAME)
+    assert set(names) - {"model_parameters.<name>"} == {p.name for p in TABLES[node]}
+
+
+@pytest.mark.parametrize("node, name, value, expected", [
+    ("plant_node", "kp", 400, 400.0),  # an integer for a double: checked as a number
+    ("plant_node", "kp", 2.5, 2.5),
+    ("plant_node", "kp", -1.0, "kp must be in [0, 1e+07], got -1.0"),
+    ("plant_node", "kp", "fast", "kp must be a number, got 'fast'"),
+    ("plant_node", "kp", True, "kp must be a number, got True"),
+    ("plant_node", "mode", "velocity", "mode must be 'position' or 'torque', got 'velocity'"),
+    ("plant_node", "start_positions", [1, 0.5], [1.0, 0.5]),
+    ("plant_node", "start_positions", [float("nan")], "start_positions must be finite"),
+    ("plant_node", "start_positions", ["a"], "start_positions must be a list of numbers"),
+    ("plant_node", "settle_time", 0.0, "settle_time must be in [0.01, 600] s"),
+    ("recorder_node", "chunk_size", 512, "chunk_size must be in [1024, 6.71089e+07] B, got 512"),
+    ("recorder_node", "chunk_size", 2048.5, "chunk_size must be a whole number"),
+    ("recorder_node", "topics", ["/a", 3], "topics must be a list of names"),
+    ("recorder_node", "max_bag_duration", 5, 5.0),
+    ("planner_node", "solve_memory_limit", 600, 600),
+    ("planner_node", "solve_memory_limit", 100, "solve_memory_limit must be in [512, 1048576] MiB, got 100"),
+])
+def test_each_table_checks_its_values(node, name, value, expected):
+    spec = {p.name: p for p in TABLES[node]}[name]
+    if isinstance(expected, str):
+        with pytest.raises(ConfigError, match=re.escape(expected)):
+            check_value(spec, value)
+    else:
+        got = check_value(spec, value)
+        assert got == expected and type(got) is type(expected)
+
+
+def test_the_recorder_table_default_chunk_is_the_writer_default():
+    from robust_planner.bag.writer import DEFAULT_CHUNK
+
+    assert {p.name: p for p in TABLES["recorder_node"]}["chunk_size"].default == DEFAULT_CHUNK
 
 
 @pytest.mark.parametrize("p", NUMERIC, ids=[p.name for p in NUMERIC])
