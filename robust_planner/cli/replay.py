@@ -22,10 +22,11 @@ def add_parser(sub: Any) -> None:
     rl.add_argument("--clock", type=float, nargs="?", const=100.0, default=0.0, metavar="HZ",
                     help="publish /clock with the bag time (default 100 Hz when given)")
     rl.add_argument("--delay", type=float, default=None,
-                    help="seconds to wait before the first message (default 1, or 0 with --wait-for)")
+                    help="seconds to wait after the subscribers are matched, before the first message (default 0)")
     rl.add_argument("--wait-for", action="append", default=[], metavar="TOPIC[=N]",
                     help="before the first message, wait for N (default 1) subscribers on TOPIC")
-    rl.add_argument("--wait-timeout", type=float, default=10.0, help="seconds --wait-for may take (then exit 2)")
+    rl.add_argument("--wait-timeout", type=float, default=10.0, help="seconds the wait for subscribers may take: past it --wait-for exits 2 with nothing published, "
+                         "the wait for the graph's subscribers warns and replays")
     rl.add_argument("--ack-timeout", type=float, default=30.0,
                     help="seconds to wait at the end until every reliable sample is acknowledged")
 

@@ -153,7 +153,7 @@ class PlantNode(Node):
         except PlannerError as exc:  # e.g. a trajectory without effort in torque mode: keep the state
             self._reject(str(exc))
             return
-        self._started_at = self._sim.t
+        self._started_at = self._now_ns() * 1e-9  # on the clock of the /joint_states stamps (wall or sim)
         self._plan_id = plan_id
 
     def _reject(self, reason: str) -> None:

@@ -10,9 +10,12 @@ and ``/clock`` (bag time) for sim-time consumers.
 Nothing is lost on the way (for a reliable topic): a reliable, volatile topic is published with
 history keep-all, so a burst never overwrites a sample a subscriber has not acknowledged yet (a
 recorded keep-last depth is kept for transient-local topics, whose depth is what late joiners get).
-Replay can wait, before the first message, for given topics to have their subscribers matched
-(``wait_for``, up to ``wait_timeout``), and waits after the last one until every subscriber has
-acknowledged every reliable sample (up to ``ack_timeout``) before it destroys its publishers.
+Before the first message, replay waits (up to ``wait_timeout``) until the graph it discovers has been
+still for :data:`GRAPH_SETTLE` s and each of its publishers has matched every subscriber (of a compatible
+QoS) that the graph shows for its topic: a subscriber already running when replay starts gets every
+message, with no flag. ``wait_for`` also waits for subscribers that have not started yet (a count per
+topic; past ``wait_timeout`` nothing is published). After the last message it waits until every
+subscriber has acknowledged every reliable sample (up to ``ack_timeout``) before it destroys its publishers.
 """
 from __future__ import annotations
 
@@ -57,8 +60,7 @@ class ReplayOptions:
     clock_hz : float
         Publish ``/clock`` with the bag time at this rate (0: no clock).
     delay : float or None
-        Seconds to wait after creating the publishers (and after ``wait_for``) before the first
-        message; None: 1 s when ``wait_for`` is empty (a discovery allowance), else 0.
+        Seconds to wait after the subscribers are matched before the first message; None: 0.
     wait_for : dict of str to int
         Published topic (after remapping) -> subscribers it must have matched before the first message.
     wait_timeout : float
@@ -119,6 +121,43 @@ def _wait_matched(pubs: dict[str, Any], wait_for: dict[str, int], timeout: float
             raise BagError(f"timed out after {timeout:g} s waiting for subscribers: " + ", ".join(
                 f"{t} has {have} of {n}" for t, (have, n) in short.items()) + "; nothing was replayed")
         time.sleep(0.01)
+
+
+GRAPH_SETTLE = 0.5
+"""(s) How long the discovered graph must stay unchanged before replay takes it as complete."""
+GRAPH_ALONE = 1.5
+"""(s) How long replay looks for the rest of the graph when it has discovered no other node at all."""
+
+
+def _wait_graph(node: Any, pubs: dict[str, Any], timeout: float, stop: list[bool]) -> list[str]:
+    """Wait until every subscriber the graph shows (compatible QoS) is matched and the graph is still.
+
+    Returns the topics with subscribers still unmatched after ``timeout`` s (empty when all matched).
+    """
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+    t0 = time.monotonic()
+    last: Any = None
+    since = t0
+    while not stop[0]:
+        seen, short = [], []
+        for topic, pub in pubs.items():
+            subs = [s for s in node.get_subscriptions_info_by_topic(topic)
+                    if qos_check_compatible(pub.qos_profile, s.qos_profile)[0] != QoSCompatibility.ERROR]
+            seen.append((topic, len(subs)))
+            if pub.get_subscription_count() < len(subs):
+                short.append(topic)
+        others = [n for n in node.get_node_names_and_namespaces() if n != (node.get_name(), node.get_namespace())]
+        state = (tuple(seen), tuple(sorted(others)))
+        now = time.monotonic()
+        if state != last:
+            last, since = state, now
+        if not short and now - since >= GRAPH_SETTLE and (others or now - t0 >= GRAPH_ALONE):
+            return []
+        if now - t0 > timeout:
+            return short
+        time.sleep(0.01)
+    return []
 
 
 def _wait_acked(pubs: dict[str, Any], timeout: float) -> list[str]:
@@ -214,7 +253,7 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
     """Replay ``bag``; returns the number of messages published. Blocks until done (or SIGINT/SIGTERM)."""
     reader = BagReader(bag)
     topics = _checked_topics(reader, opts)
-    delay = opts.delay if opts.delay is not None else (0.0 if opts.wait_for else 1.0)
+    delay = opts.delay if opts.delay is not None else 0.0
     rclpy.init(args=[])
     stop = [False]
 
@@ -240,6 +279,9 @@ def replay(bag: str | Path, opts: ReplayOptions) -> int:
         if clock_pub is not None:
             by_name["/clock"] = clock_pub
         _wait_matched(by_name, opts.wait_for, opts.wait_timeout, stop)
+        for t in _wait_graph(node, by_name, opts.wait_timeout, stop):
+            print(f"replay: warning: {t}: a subscriber in the graph was not matched within {opts.wait_timeout:g} s; "
+                  "replaying anyway", file=sys.stderr)
         _sleep_until(time.monotonic() + delay, stop)
         # a full garbage collection of this process's heap takes tens of ms: keep it out of the timed loop
         gc.collect()

@@ -356,10 +356,16 @@ def cpu_hogs():
         h.wait()
 
 
-@pytest.mark.parametrize("rate, runs", [(10.0, 10), (1000.0, 3)])
-def test_replay_under_cpu_load_loses_nothing(node, load_bag, cpu_hogs, rate, runs):
+@pytest.mark.parametrize("rate, runs, flags", [
+    (10.0, 10, ["--wait-for", "/replayload/joint_states"]),
+    (10.0, 10, []),  # no flag: replay waits for the subscriber the graph already shows
+    (1000.0, 3, ["--wait-for", "/replayload/joint_states"]),
+    (1000.0, 3, []),
+], ids=["rate10-wait-for", "rate10-no-flag", "burst-wait-for", "burst-no-flag"])
+def test_replay_under_cpu_load_loses_nothing(node, load_bag, cpu_hogs, rate, runs, flags):
     """Rate 10 (1 kHz) with both cores busy, 10 runs, and a burst (rate 1000: the whole bag in about
-    10 ms): every message arrives, each run, in order.
+    10 ms): every message arrives, each run, in order, to a subscriber (in this process, not replay's)
+    that was running before replay started, with ``--wait-for`` and without any flag.
 
     The subscription keeps everything (keep-all), so a loss could only be replay's: a burst
     overwriting unacknowledged samples, publishing before the match, or destroying its writers
@@ -372,7 +378,7 @@ def test_replay_under_cpu_load_loses_nothing(node, load_bag, cpu_hogs, rate, run
         got: list[bytes] = []
         sub = node.create_subscription(JointState, "/replayload/joint_states", got.append, keep_all, raw=True)
         try:
-            res = _replay(load_bag, "--rate", str(rate), "--wait-for", "/replayload/joint_states", timeout=120)
+            res = _replay(load_bag, "--rate", str(rate), *flags, timeout=120)
             assert res.returncode == 0, res.stderr
             assert "warning" not in res.stderr, res.stderr
             assert wait_for(lambda: len(got) >= LOAD_MESSAGES, 60.0), (run, len(got))

@@ -101,3 +101,44 @@ def test_pip_install_into_a_fresh_venv_runs_the_demo_outside_the_clone(tmp_path)
     site = subprocess.run([str(venv / "bin" / "python"), "-c", "import robust_planner; print(robust_planner.__file__)"],
                           cwd=run, env=env, capture_output=True, text=True, timeout=60).stdout
     assert str(venv) in site  # the installed copy, not the clone
+    _installed_nodes_find_each_other_on_domain_0(venv / "bin", run)
+
+
+def _installed_nodes_find_each_other_on_domain_0(bin_dir: Path, run: Path) -> None:
+    """The installed planner_node and plant_node, started as two shells would with no ROS_DOMAIN_ID and no
+    parameters, meet on domain 0 and a ``~/plan`` call moves the plant. The test keeps DDS on loopback
+    (LOCALHOST), inside a namespace of its own when it can make one, so domain 0 is private to it."""
+    from contextlib import nullcontext
+
+    from netns import default_ros_env, hosts
+
+    try:
+        ctx = hosts(1)
+        host = ctx.__enter__()[0]
+    except pytest.skip.Exception:
+        ctx, host = nullcontext(), None
+    prefix = host.cmd() if host is not None else []
+    env = default_ros_env(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
+                          PATH=f"{bin_dir}:{os.environ.get('PATH', '')}")
+    env.pop("PYTHONPATH", None)
+    logs = [run / "planner_shell.log", run / "plant_shell.log"]
+    commands = [[str(bin_dir / "planner_node")],  # no parameters at all
+                [str(bin_dir / "plant_node"), "--ros-args", "-p", "settle_time:=1.0"]]  # a short report wait
+    procs = [subprocess.Popen(prefix + cmd, cwd=run, env=env, stdout=open(log, "w"),  # noqa: SIM115
+                              stderr=subprocess.STDOUT, start_new_session=True) for cmd, log in zip(commands, logs)]
+    try:
+        assert wait_for(lambda: "ready:" in logs[0].read_text() and "plant flexible_joint" in logs[1].read_text(), 60)
+        assert "on domain 0 (ROS_DOMAIN_ID unset), discovery LOCALHOST" in logs[0].read_text().splitlines()[0]
+        for _ in range(60):
+            out = subprocess.run(prefix + [str(bin_dir / "robust-planner"), "call", "plan"], cwd=run, env=env,
+                                 capture_output=True, text=True, timeout=120)
+            if "no /joint_states received yet" not in out.stdout + out.stderr:
+                break
+        assert out.returncode == 0, out.stdout + out.stderr
+        assert wait_for(lambda: "move 1 done (position mode" in logs[1].read_text(), 60), logs[1].read_text()
+    finally:
+        for proc in procs:
+            proc.terminate()
+        codes = [proc.wait(30) for proc in procs]
+        ctx.__exit__(None, None, None)
+    assert codes == [0, 0], [log.read_text() for log in logs]
