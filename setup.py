@@ -29,6 +29,7 @@ setup(
         "console_scripts": [
             "robust-planner = robust_planner.cli:main",
             "planner_node = robust_planner.ros.planner_node:main",
+            "planner_lifecycle_node = robust_planner.ros.planner_lifecycle_node:main",
             "plant_node = robust_planner.ros.plant_node:main",
             "recorder_node = robust_planner.ros.recorder_node:main",
         ],

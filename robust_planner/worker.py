@@ -211,6 +211,11 @@ class SolveWorker:
             except subprocess.TimeoutExpired:
                 pass
 
+    @property
+    def stopped(self) -> bool:
+        """True once :meth:`stop` was called."""
+        return self._stopped
+
     def set_memory(self, memory_mib: int) -> None:
         """A new memory budget, for the next solve (its process is replaced then); never waits."""
         self._wanted_mib = int(memory_mib)

@@ -30,6 +30,8 @@ from rcl_interfaces.msg import (
 )
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.service import Service
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
@@ -56,12 +58,18 @@ def _ours(name: str) -> bool:
     return name in CONFIG_KEYS or name.startswith("model_parameters.")
 
 
-class PlannerNode(Node):
-    """Turns parameters and messages into core calls, and results into messages."""
+class _Planner(Node):
+    """The planner's behaviour, shared by :class:`PlannerNode` and the lifecycle node
+    (:class:`~robust_planner.ros.planner_lifecycle_node.PlannerLifecycleNode`); constructs nothing itself.
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__("planner_node", **kwargs)
-        declare_table(self, [PLANNER_BY_NAME["model"]])
+    :meth:`_configure` declares the parameters, loads the model and starts the solve process;
+    :meth:`_open` starts serving (publishers, ``~/plan``, subscriptions); :meth:`_close` stops serving.
+    """
+
+    def _configure(self) -> None:
+        """Parameters, model, configuration and the solve process; SystemExit with one line when invalid."""
+        if not self.has_parameter("model"):
+            declare_table(self, [PLANNER_BY_NAME["model"]])
         model_name = self.get_parameter("model").value
         try:
             from ..models import get_model, resolve_model_ref
@@ -70,23 +78,25 @@ class PlannerNode(Node):
         except PlannerError as exc:
             raise SystemExit(f"planner_node: {exc}") from None
         log_environment(self, f"planner for model {model.name}")
-        declare_model_parameters(self, model, "model parameter the plan assumes:")
+        if not self.has_parameter("duration"):
+            declare_model_parameters(self, model, "model parameter the plan assumes:")
+            declare_table(self, [p for p in PLANNER if p.name != "model"],
+                          {"joint_names": [j.name for j in model.joints]})
         self._config_names = [p.name for p in PLANNER if not p.node_only] + [
             f"model_parameters.{n}" for n in model.param_names]
-        declare_table(self, [p for p in PLANNER if p.name != "model"],
-                      {"joint_names": [j.name for j in model.joints]})
         try:
             self._config: PlannerConfig = self._read_config()
         except PlannerError as exc:
             raise SystemExit(f"planner_node: invalid parameters: {exc}") from None
         node_values = table_values(self, [p for p in PLANNER if p.node_only], "planner_node")
-
         self._worker = SolveWorker(node_values["solve_memory_limit"])
         self._worker.start()  # loads the numerical core now, not at the first request
         self._pending_config: PlannerConfig | None = None
-        # validate a set in on_set, apply it in post-set: a rejected set changes nothing
-        self.add_on_set_parameters_callback(self._on_set)
-        self.add_post_set_parameters_callback(self._apply)
+        if not getattr(self, "_callbacks_added", False):
+            # validate a set in on_set, apply it in post-set: a rejected set changes nothing
+            self.add_on_set_parameters_callback(self._on_set)
+            self.add_post_set_parameters_callback(self._apply)
+            self._callbacks_added = True
         self._queue: queue.Queue[Any] = queue.Queue()
         self._waiting = 0  # requests accepted and not yet answered (in the queue or being solved)
         self._waiting_lock = threading.Lock()
@@ -95,19 +105,61 @@ class PlannerNode(Node):
         self._session = uuid.uuid4().hex[:8]
         self._held: list[float] | None = None  # holding input of the last published plan's goal
         self._plans = 0
+        self._entities: list[Any] = []
+
+    def _open(self) -> None:
+        """Start serving: the publishers, ``~/plan`` and the subscriptions."""
         self._traj_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", TRAJECTORY_QOS)
         self._states_pub = self.create_publisher(JointTrajectory, "~/planned_states", TRAJECTORY_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # The solve awaits in a coroutine; a reentrant group keeps the default (mutually
         # exclusive) group, which serves the parameter services, free meanwhile.
         solving = ReentrantCallbackGroup()
-        self.create_service(Trigger, "~/plan", self._on_plan, callback_group=solving)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, self._config.joint_states_topic, self._on_joint_states, 10)
-        # rclpy annotates callbacks as returning None; a coroutine callback is awaited by the executor
-        self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
-                                 callback_group=solving)  # coroutine callbacks are awaited by the executor
-        self.get_logger().info(f"ready: model {model.name}, {self._config.robust_terms or 'nominal'}, duration "
-                               f"{self._config.duration or 'auto'}")
+        self._entities = [
+            self._traj_pub, self._states_pub, self._diag_pub,
+            self.create_service(Trigger, "~/plan", self._on_plan, callback_group=solving),
+            self.create_subscription(JointState, self._config.joint_states_topic, self._on_joint_states, 10),
+            # rclpy annotates callbacks as returning None; a coroutine callback is awaited by the executor
+            self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
+                                     callback_group=solving)]
+        cfg = self._config
+        self.get_logger().info(f"ready: model {cfg.model.name}, {cfg.robust_terms or 'nominal'}, duration "
+                               f"{cfg.duration or 'auto'}")
+
+    def _close(self) -> None:
+        """Stop serving: publishers, service and subscriptions destroyed (a request in flight still ends)."""
+        for entity in self._entities:
+            if isinstance(entity, Publisher):
+                self.destroy_publisher(entity)
+            elif isinstance(entity, Service):
+                self.destroy_service(entity)
+            else:
+                self.destroy_subscription(entity)
+        self._entities = []
+
+    def _warm_up(self) -> None:
+        """Queue one solve of the configured plan from ``start_positions``: the model is derived (and its
+        caches filled) now, in the solve process; requests that come meanwhile wait their turn."""
+        done: Future = Future()
+        turn_over = threading.Event()
+        turn_over.set()  # nobody publishes this plan: the next request need not wait for it
+        t0 = time.monotonic()
+
+        def report(fut: Future) -> None:
+            value = fut.result()
+            ok = isinstance(value, tuple) and value[2].success
+            self.get_logger().info(f"model derived and solve process warm in {time.monotonic() - t0:.2f} s" if ok
+                                   else f"warm-up plan did not succeed ({value if isinstance(value, str) else value[2].message}); "
+                                        "the model is derived")
+
+        done.add_done_callback(report)
+        self._queue.put((self._config.with_(start_from="parameter"), False, done, turn_over))
+
+    def _stop_worker(self) -> None:
+        """Stop the solve process and the solve thread: a node stopped mid-solve exits at once."""
+        if hasattr(self, "_worker") and not self._worker.stopped:
+            self._worker.stop()
+            self._queue.put(None)
 
     # --- parameters ------------------------------------------------------------
     def _current(self) -> dict[str, Any]:
@@ -223,11 +275,6 @@ class PlannerNode(Node):
             # executor has published it (bounded: a lost answer must not stall the queue)
             turn_over.wait(5.0)
 
-    def destroy_node(self) -> None:
-        """Stop the solve process first: a node stopped mid-solve exits at once."""
-        self._worker.stop()
-        self._queue.put(None)
-        super().destroy_node()
 
     def _publish(self, cfg: PlannerConfig, result: SolveOutcome, stamp_ns: int, plan_id: str) -> None:
         samples = result.samples
@@ -279,6 +326,20 @@ class PlannerNode(Node):
             return
         ok, message = await self._plan_async(cfg, True)
         self._log(ok, f"~/goal: {message}")
+
+
+class PlannerNode(_Planner):
+    """The planner as a plain node (the default executable ``planner_node``): serves from the start."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("planner_node", **kwargs)
+        self._configure()
+        self._open()
+
+    def destroy_node(self) -> None:
+        """Stop the solve process first: a node stopped mid-solve exits at once."""
+        self._stop_worker()
+        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> None:

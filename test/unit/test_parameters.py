@@ -6,7 +6,7 @@ import pytest
 
 from robust_planner.config import from_parameters
 from robust_planner.errors import ConfigError
-from robust_planner.parameters import PLANNER, PLANNER_BY_NAME, TABLES, check, check_value, node_table, parse_text
+from robust_planner.parameters import PLANNER, TABLES, check, check_value, node_table, parse_text
 from robust_planner.resources import share_dir
 
 NUMERIC = [p for p in PLANNER if p.type in ("double", "integer") and not p.node_only]
