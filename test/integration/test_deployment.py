@@ -2,7 +2,6 @@
 rejected as a whole (nodes in this process, or separate processes over DDS on the harness's loopback domain)."""
 import os
 import re
-import time
 
 import pytest
 
@@ -12,7 +11,7 @@ pytestmark = pytest.mark.integration
 
 rclpy = pytest.importorskip("rclpy")
 
-from lifecycle_msgs.msg import State, Transition  # noqa: E402
+from lifecycle_msgs.msg import Transition  # noqa: E402
 from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
