@@ -8,7 +8,32 @@ import numpy as np
 
 from .outputs import Outputs
 
-__all__ = ["plot_plan", "plot_sweep", "plot_residuals", "plot_efforts"]
+__all__ = ["plot_plan", "plot_sweep", "plot_residuals", "plot_efforts", "joint_unit", "position_unit", "effort_label",
+           "param_label", "ENERGY_LABEL"]
+
+ENERGY_LABEL = "residual energy E(tf) [J]"
+"""The residual metric's axis label: the model's declared energy (SI models: J)."""
+
+
+def joint_unit(model, joint) -> str:
+    """The unit of ``joint``'s position (the model's state unit)."""
+    return model.state_units[model.state_index(joint.position)]
+
+
+def position_unit(model) -> str:
+    """The joints' common position unit, or ``rad / m``-style when they differ."""
+    units = list(dict.fromkeys(joint_unit(model, j) for j in model.joints))
+    return " / ".join(units)
+
+
+def effort_label(model) -> str:
+    """``u [N m]``: the effort input with its unit."""
+    return f"{model.effort_input} [{model.input_units[model.effort_index]}]"
+
+
+def param_label(model, name: str) -> str:
+    """``k [N m/rad]``: a model parameter with its unit."""
+    return f"{name} [{model.param_units[model.param_names.index(name)]}]"
 
 
 def _plt():
@@ -28,20 +53,21 @@ def _save(fig, path: str | Path) -> None:
 
 
 def plot_plan(profile, path: str | Path, title: str = "") -> None:
-    """Joint positions and the effort input against time."""
+    """Joint positions and the effort input against time (model units), tf marked."""
     plt = _plt()
     model = profile.model
     t = profile.t
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
     for j in model.joints:
-        ax1.plot(t, profile.states[:, model.state_index(j.position)], label=j.name)
-    ax1.set_ylabel("position")
-    ax1.legend()
-    ax1.grid(True, alpha=0.3)
-    ax2.plot(t, profile.inputs[:, model.effort_index], color="C3")
-    ax2.set_ylabel(f"{model.effort_input} [{model.input_units[model.effort_index]}]")
+        ax1.plot(t, profile.states[:, model.state_index(j.position)], label=f"{j.name} [{joint_unit(model, j)}]")
+    ax1.set_ylabel(f"position [{position_unit(model)}]")
+    ax2.plot(t, profile.inputs[:, model.effort_index], color="C3", label=f"{model.effort_input} (planned effort)")
+    ax2.set_ylabel(effort_label(model))
     ax2.set_xlabel("t [s]")
-    ax2.grid(True, alpha=0.3)
+    for ax in (ax1, ax2):
+        ax.axvline(profile.duration, color="0.5", lw=0.8, ls=":", label=f"tf = {profile.duration:g} s")
+        ax.legend(fontsize=8)
+        ax.grid(True, alpha=0.3)
     fig.suptitle(title or f"{model.name} plan, tf = {profile.duration:g} s")
     fig.tight_layout()
     _save(fig, path)
@@ -49,14 +75,16 @@ def plot_plan(profile, path: str | Path, title: str = "") -> None:
 
 
 def plot_sweep(param: str, values: Sequence[float] | np.ndarray, curves: dict[str, Sequence[float]],
-               path: str | Path, ylabel: str = "residual energy") -> None:
-    """Residual metric against a parameter, log scale, one curve per plan."""
+               path: str | Path, ylabel: str = ENERGY_LABEL, title: str = "") -> None:
+    """Residual metric against a parameter (``param``: its axis label, with the unit), log scale, one curve
+    per plan; ``title`` says the plan and the execution mode."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, ys in curves.items():
         ax.semilogy(values, np.maximum(np.asarray(ys, dtype=float), 1e-300), marker=".", label=label)
     ax.set_xlabel(param)
     ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -66,17 +94,18 @@ def plot_sweep(param: str, values: Sequence[float] | np.ndarray, curves: dict[st
 
 def plot_residuals(param: str, values: Sequence[float] | np.ndarray, energy: dict[str, Sequence[float]],
                    p2p: dict[str, Sequence[float]], path: str | Path, title: str = "",
-                   band: tuple[float, float] | None = None) -> None:
-    """Residual energy and peak-to-peak vibration against a parameter, log scale, one curve per command."""
+                   band: tuple[float, float] | None = None, unit: str = "rad") -> None:
+    """Residual energy [J] and the largest joint's peak-to-peak vibration [``unit``] against a parameter
+    (``param``: its axis label, with the unit), log scale, one curve per command; the band is shaded."""
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7.5, 7))
     for i, label in enumerate(energy):
         style = dict(marker=".", label=label, color=f"C{i}")
         ax1.semilogy(values, np.maximum(np.asarray(energy[label], dtype=float), 1e-300), **style)
         ax2.semilogy(values, np.maximum(np.asarray(p2p[label], dtype=float), 1e-300), **style)
-    for ax, lab in ((ax1, "residual energy"), (ax2, "peak-to-peak residual")):
+    for ax, lab in ((ax1, ENERGY_LABEL), (ax2, f"largest peak-to-peak residual [{unit}]")):
         if band:
-            ax.axvspan(*band, color="0.9", zorder=0)
+            ax.axvspan(*band, color="0.9", zorder=0, label="the range the shapers are designed for")
         ax.set_ylabel(lab)
         ax.grid(True, which="both", alpha=0.3)
     ax2.set_xlabel(param)

@@ -31,7 +31,16 @@ from .metrics import residual_energy
 from .models import model_for_record
 from .ros.keys import KEY_PLAN_ID, KEY_STARTED_AT, PLAN_ID_PREFIX, PLAN_STATUS, RESIDUAL_STATUS
 
-__all__ = ["RecordedMove", "find_moves", "analyse", "format_table", "plot_move"]
+__all__ = ["RecordedMove", "find_moves", "analyse", "format_table", "plot_move", "move_label", "MOTION_NOTE"]
+
+MOTION_NOTE = "*: planned from the state the previous move left (not at rest)"
+"""The footnote of a table with a starred label (the demo's and the report's)."""
+
+
+def move_label(robust_terms: str, from_rest: bool) -> str:
+    """A move's label in the demo's table, the report's table and its plot: ``nominal`` or ``robust <terms>``,
+    starred when the move did not start at rest (:data:`MOTION_NOTE`)."""
+    return (f"robust {robust_terms}" if robust_terms else "nominal") + ("" if from_rest else "*")
 
 
 @dataclass
@@ -84,6 +93,10 @@ class RecordedMove:
         return float(self.t[-1]) if self.t.size else 0.0
 
 
+REST_SPEED = 1e-6
+"""(joint units/s) The largest joint speed of a start at rest."""
+
+
 def _stamp(h: dict[str, Any]) -> float:
     return h["stamp"]["sec"] + h["stamp"]["nanosec"] * 1e-9
 
@@ -130,7 +143,7 @@ def _recorded_move(d: dict[str, Any], log_time: int, index: int, planner: dict[s
         rob, model = None, str(planner.get("model", "flexible_joint"))
     else:  # no description recorded (older bags, or it was lost): the planner's parameters at the time
         rob, model = str(planner.get("robust_parameters", "") or ""), str(planner.get("model", "flexible_joint"))
-    label = "unknown plan" if rob is None else (f"robust {rob}" if rob else "nominal")
+    label = "unknown plan" if rob is None else move_label(rob, True)
     mv = RecordedMove(index, label, log_time, list(d["joint_names"]), t, pos,
                       eff if np.isfinite(eff).all() else np.zeros(0), model, pid)
     mv.params = {k.split(".", 1)[1]: float(v) for k, v in plant.items() if k.startswith("model_parameters.")}
@@ -160,6 +173,10 @@ def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[t
                        "effort": np.array([r[5] if r[5] else [0.0] * len(names) for r in rows], dtype=float)}
         started = mv.plant_report.get(KEY_STARTED_AT)
         mv.start = float(started) if started else float(mv.measured["t"][0])
+        first = int(np.searchsorted(mv.measured["t"], mv.start - 1e-9))  # the first sample of the move
+        v0 = mv.measured["velocities"][min(first, len(rows) - 1)]
+        if np.max(np.abs(v0)) > REST_SPEED and mv.plan_type != "unknown plan":
+            mv.plan_type += "*"
 
 
 def find_moves(bag: str | Path) -> list[RecordedMove]:
@@ -259,6 +276,7 @@ def format_table(moves: list[RecordedMove]) -> str:
     head = f"{'move':>4}  {'plan':<14} {'tf (s)':>7} {'peak |u|':>9} " + " ".join(
         f"{'p2p ' + n + ' (rad)':>17}" for n in joints) + f" {'energy (J)':>11}"
     lines = [head, "-" * len(head)]
+    starred = any(mv.plan_type.endswith("*") for mv in moves)
     for mv in moves:
         r = mv.result
         if "error" in r:
@@ -266,46 +284,57 @@ def format_table(moves: list[RecordedMove]) -> str:
             continue
         lines.append(f"{mv.index:>4}  {mv.plan_type:<14} {mv.duration:>7.3f} {r['peak_effort']:>9.4f} " + " ".join(
             f"{r['peak_to_peak'].get(n, math.nan):>17.5f}" for n in joints) + f" {r['residual_energy']:>11.3e}")
-    return "\n".join(lines)
+    return "\n".join(lines + ([MOTION_NOTE] if starred else []))
 
 
 def plot_move(mv: RecordedMove, path: str | Path, settle: float = 10.0) -> None:
-    """Planned against measured positions, effort, and the residual window of one move."""
-    from .plotting import _plt, _save
+    """Planned against measured positions, effort, and the residual window of one move.
+
+    The time axis runs from the move's start to the end of its settle window (``tf + settle``): what the
+    plant did later (the next move's reset) is not shown. Quantities carry the model's units.
+    """
+    from .plotting import _plt, _save, effort_label, joint_unit, position_unit
 
     plt = _plt()
     meas = mv.measured
-    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(8, 8))
-    t = meas["t"] - mv.start
-    for k, n in enumerate(meas["names"]):
-        ax1.plot(t, meas["positions"][:, k], label=f"{n} measured", color=f"C{k}")
-    if mv.planned:
-        for k, n in enumerate(mv.planned["names"]):
-            ax1.plot(mv.planned["t"], mv.planned["positions"][:, k], "--", color=f"C{k}", label=f"{n} planned")
-    else:
-        for k, n in enumerate(mv.joint_names):
-            ax1.plot(mv.t, mv.positions[:, k], "--", color=f"C{k}", label=f"{n} planned")
-    ax1.axvline(mv.duration, color="0.5", lw=0.8)
-    ax1.set_ylabel("position [rad]")
-    ax1.legend(fontsize=8)
-    ax1.set_title(f"move {mv.index}: {mv.plan_type}, tf = {mv.duration:.3f} s, plant "
-                  + ", ".join(f"{k} = {v:g}" for k, v in mv.params.items()))
-    act = [meas["names"].index(n) for n in mv.joint_names if n in meas["names"]]
+    try:
+        model = model_for_record(mv.model, None, None)  # units and labels only; never imports a file
+        units = {j.name: joint_unit(model, j) for j in model.joints}
+        unit, effort = position_unit(model), effort_label(model)
+    except PlannerError:
+        units, unit, effort = {}, "rad", "effort"
+    names = list(meas["names"])
+    by_index = {n: units.get(m.name, unit) for n, m in zip(names, model.joints)} if units else {}
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    t_all = meas["t"] - mv.start
+    shown = (t_all >= -0.05) & (t_all <= mv.duration + settle)
+    t = t_all[shown]
+    for k, n in enumerate(names):
+        ax1.plot(t, meas["positions"][shown, k], label=f"{n} measured [{by_index.get(n, unit)}]", color=f"C{k}")
+    planned = mv.planned or {"t": mv.t, "names": mv.joint_names, "positions": mv.positions}
+    for k, n in enumerate(planned["names"]):
+        ax1.plot(planned["t"], planned["positions"][:, k], "--", color=f"C{names.index(n) if n in names else k}",
+                 label=f"{n} planned")
+    mode = mv.plant_report.get("mode", "")
+    ax1.set_ylabel(f"position [{unit}]")
+    ax1.set_title(f"move {mv.index}: {mv.plan_type}, tf = {mv.duration:.3f} s" + (f", {mode} mode" if mode else "")
+                  + ", plant " + ", ".join(f"{k} = {v:g}" for k, v in mv.params.items()))
+    act = [names.index(n) for n in mv.joint_names if n in names]
     if act:
-        ax2.plot(t, meas["effort"][:, act[0]], label="measured", color="C3")
+        ax2.plot(t, meas["effort"][shown, act[0]], label=f"{mv.joint_names[0]} measured", color="C3")
     if mv.effort.size:
         ax2.plot(mv.t, mv.effort, "--", label="planned", color="k", lw=0.8)
-    ax2.set_ylabel("effort")
-    ax2.legend(fontsize=8)
+    ax2.set_ylabel(effort)
     win = (t >= mv.duration) & (t <= mv.duration + settle)
     goal = dict(zip(mv.joint_names, mv.positions[-1]))
     g = next(iter(goal.values()))
-    for k, n in enumerate(meas["names"]):
-        ax3.plot(t[win], meas["positions"][win, k] - goal.get(n, g), label=n, color=f"C{k}")
-    ax3.set_ylabel("residual [rad]")
+    for k, n in enumerate(names):
+        ax3.plot(t[win], meas["positions"][shown][win, k] - goal.get(n, g), label=n, color=f"C{k}")
+    ax3.set_ylabel(f"residual q - q_goal [{unit}]")
     ax3.set_xlabel("t since the move started [s]")
-    ax3.legend(fontsize=8)
     for ax in (ax1, ax2, ax3):
+        ax.axvline(mv.duration, color="0.5", lw=0.8, ls=":", label=f"tf = {mv.duration:.3f} s")
+        ax.legend(fontsize=8)
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     _save(fig, path)

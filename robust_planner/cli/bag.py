@@ -11,12 +11,22 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub: Any) -> None:
     """The ``bag`` subcommand's arguments."""
-    bg = sub.add_parser("bag", help="bag tools: info, recover")
-    bg.add_argument("what", choices=["info", "recover"])
-    bg.add_argument("bag")
-    bg.add_argument("--out", help="recover: the new bag folder (default BAG_recovered beside BAG)")
-    bg.add_argument("--in-place", action="store_true",
-                    help="recover: replace the damaged files (originals kept as FILE.damaged)")
+    bg = sub.add_parser("bag", help="bag tools: info, recover", description="Inspect (info) or repair (recover) a bag.")
+    tools = bg.add_subparsers(dest="what", metavar="TOOL", required=True, parser_class=type(bg))
+    info = tools.add_parser("info", help="what a bag holds, and every fault found in it",
+                            description="Print a bag's files, topics, message counts, time range and QoS, after "
+                                        "checking every chunk's CRC; a damaged bag is named with its fault (exit 2).")
+    info.add_argument("bag", help="bag folder (rosbag2 layout, MCAP)")
+    for flag in ("--out", "--in-place"):  # recover's options, refused here with a pointer to recover
+        info.add_argument(flag, action="store_true" if flag == "--in-place" else None, help=argparse.SUPPRESS)
+    rec = tools.add_parser("recover", help="repair a bag cut short (SIGKILL, power loss) or with corrupt chunks",
+                           description="Write a repaired copy of a bag: every complete record is kept, corrupt "
+                                       "chunks are dropped and counted, and the summary, indexes and metadata.yaml "
+                                       "are written anew.")
+    rec.add_argument("bag", help="bag folder (rosbag2 layout, MCAP)")
+    rec.add_argument("--out", help="the new bag folder (default: BAG_recovered beside BAG); not with --in-place")
+    rec.add_argument("--in-place", action="store_true",
+                     help="replace the damaged files (originals kept as FILE.damaged)")
 
 
 def run(args: argparse.Namespace) -> int:

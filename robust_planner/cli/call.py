@@ -14,10 +14,10 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``call`` subcommand's arguments."""
     c = sub.add_parser("call", help="call the running planner node (no ros2 CLI needed)")
-    c.add_argument("what", choices=["plan"])
+    c.add_argument("what", choices=["plan"], help="the call: plan (the planner's ~/plan service)")
     c.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="planner parameter to set atomically first (repeatable), e.g. robust_parameters=k")
-    c.add_argument("--timeout", type=float, default=120.0)
+    c.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the planner and its answer")
 
 
 def run(args: argparse.Namespace) -> int:

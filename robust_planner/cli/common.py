@@ -11,7 +11,25 @@ __all__ = ["MAX_SETTLE", "MAX_SPEC_GRID", "Parser", "floats", "overrides", "chec
            "optional_number"]
 
 
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Help text with each option's default, where it has one worth saying and the text does not say it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (action.option_strings and default not in (None, False, [], argparse.SUPPRESS)
+                and "default" not in text.lower()):
+            text += " (default: %(default)s)"
+        return text
+
+
 class Parser(argparse.ArgumentParser):
+    """The project's parser: errors in one line (exit 2), help with the defaults."""
+
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> NoReturn:  # one line, exit 2
         self.exit(2, f"robust-planner: error: {message}\n")
 

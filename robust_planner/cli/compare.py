@@ -15,10 +15,12 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``compare`` subcommand's arguments."""
     cp = sub.add_parser("compare", help="robust plan against the nominal plan and ZV / ZVD / EI shapers")
-    cp.add_argument("config")
+    cp.add_argument("config", help="planning configuration (a ROS 2 params file, as for plan)")
     cp.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
-    cp.add_argument("--range", required=True, metavar="LO:HI:N")
-    cp.add_argument("--mode", choices=["torque", "position", "both"], default="torque")
+    cp.add_argument("--range", required=True, metavar="LO:HI:N",
+                    help="plant values of --param: N (>= 2) evenly spaced from LO to HI")
+    cp.add_argument("--mode", choices=["torque", "position", "both"], default="torque",
+                    help="execution on the plant: effort open loop, the motor position loop, or both")
     cp.add_argument("--robust", action="append", metavar="TERM[,TERM...]",
                     help="robustness terms of a robust plan, e.g. k, k^2 or k@0.7,k@1.3; repeat for several "
                          "robust plans (default: the config's, else --param)")
@@ -38,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from ..compare import run_comparison, statements, to_markdown, effort_trace
     from ..evaluation import parse_range
     from ..outputs import Outputs
-    from ..plotting import plot_efforts, plot_residuals
+    from ..plotting import param_label, plot_efforts, plot_residuals, position_unit
 
     cfg = load_config(args.config)
     if args.set:
@@ -76,9 +78,9 @@ def run(args: argparse.Namespace) -> int:
         ok = [m for m in c.metrics if m.duration == m.duration]
         label = {m.name: f"{m.name}, {m.duration:.3f} s" for m in ok}
         files.add(out / f"residual_{slug}.png", functools.partial(
-            plot_residuals, args.param, values, {label[m.name]: m.residual_energy for m in ok},
+            plot_residuals, param_label(model, args.param), values, {label[m.name]: m.residual_energy for m in ok},
             {label[m.name]: m.peak_to_peak for m in ok}, title=f"{model.name}, {c.mode} mode, {c.basis}",
-            band=(c.lo, c.hi)))
+            band=(c.lo, c.hi), unit=position_unit(model)))
         traces = {label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile}
         files.add(out / f"effort_{slug}.png", functools.partial(
             plot_efforts, traces, ylabel=f"{model.effort_input} [{unit}]",

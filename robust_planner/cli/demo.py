@@ -12,9 +12,12 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``demo`` subcommand's arguments."""
     dm = sub.add_parser("demo", help="ROS demo: planner + k = 1.3 plant, nominal then robust move")
-    dm.add_argument("--mode", choices=["torque", "position"], default="torque")
-    dm.add_argument("--true-k", type=float, default=1.3)
-    dm.add_argument("--settle", type=float, default=10.0)
+    dm.add_argument("--mode", choices=["torque", "position"], default="torque",
+                    help="the plant's execution: effort open loop (the planner publishes effort) or position loop")
+    dm.add_argument("--true-k", type=float, default=1.3, help="the simulated plant's true stiffness k (N m/rad); "
+                                                              "the planner assumes 1.0")
+    dm.add_argument("--settle", type=float, default=10.0, help="seconds after each move over which the plant "
+                                                               "measures the residual vibration")
     dm.add_argument("--real-time", action="store_true", help="run the plant in real time (default: sim time)")
     dm.add_argument("--bag", help="record the session into this bag folder "
                                   "(default: out/demo_<date>_<time>; 'none' records nothing)")

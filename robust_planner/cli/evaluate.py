@@ -1,6 +1,8 @@
 """``robust-planner evaluate``: residual vibration of a plan file over a plant parameter range."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import argparse
 from typing import Any
 
@@ -12,10 +14,12 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``evaluate`` subcommand's arguments."""
     e = sub.add_parser("evaluate", help="residual vibration of a plan over a parameter range")
-    e.add_argument("plan")
-    e.add_argument("--param", required=True)
-    e.add_argument("--range", required=True, metavar="LO:HI:N")
-    e.add_argument("--mode", choices=["torque", "position"], default="torque")
+    e.add_argument("plan", help="PLAN.json written by plan")
+    e.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
+    e.add_argument("--range", required=True, metavar="LO:HI:N",
+                   help="plant values of --param: N (>= 2) evenly spaced from LO to HI")
+    e.add_argument("--mode", choices=["torque", "position"], default="torque",
+                   help="execution on the plant: effort open loop, or the motor position loop")
     e.add_argument("--model", metavar="FILE", help="the model file the plan was made with (a plan file never "
                                                   "loads code by itself; built-in models need no --model)")
     e.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
@@ -27,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluation import parse_range, sweep
     from ..outputs import Outputs
     from ..planio import read_plan
-    from ..plotting import plot_sweep
+    from ..plotting import param_label, plot_sweep
 
     Outputs.precheck(args.out, args.plot)
     prof = read_plan(args.plan, args.model)
@@ -52,8 +56,10 @@ def run(args: argparse.Namespace) -> int:
     files = Outputs()
     files.json(args.out, out)
     if args.plot:
-        files.add(args.plot, lambda tmp: plot_sweep(args.param, values,
-                                                    {"plan": [r.residual_energy for r in results]}, tmp))
+        files.add(args.plot, lambda tmp: plot_sweep(
+            param_label(prof.model, args.param), values, {f"{Path(args.plan).name}, {args.mode} mode":
+                                                           [r.residual_energy for r in results]}, tmp,
+            title=f"{prof.model.name}: residual energy over {args.param}, {args.mode} mode, settle {args.settle:g} s"))
     files.commit()
     worst = max(results, key=lambda r: r.residual_energy)
     print(f"{len(results)} plants, {args.mode} mode: worst residual energy {worst.residual_energy:.4g} "

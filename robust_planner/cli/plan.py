@@ -16,7 +16,8 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``plan`` subcommand's arguments."""
     p = sub.add_parser("plan", help="plan a motion from a config file")
-    p.add_argument("config")
+    p.add_argument("config", help="planning configuration: a ROS 2 params file (the planner_node section, "
+                                   "over /**), as the planner node takes it")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a model parameter (repeatable)")
     p.add_argument("--start", help="joint start positions Q[,Q...] (one for all joints, or one each)")
@@ -165,5 +166,8 @@ def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
             out.text(args.csv, csv_text(sample(prof, cfg.sample_period, list(cfg.joint_names)),
                                         actuated=[j.actuated for j in cfg.model.joints]))
         if args.plot:
-            out.add(args.plot, lambda tmp: plot_plan(prof, tmp))
+            limit = f", |{cfg.model.effort_input}| <= {res.effort_limit:g}" if res.effort_limit else ""
+            title = (f"{cfg.model.name}: {'robust ' + ','.join(res.robust_terms) if res.robust_terms else 'nominal'}"
+                     f"{limit}, tf = {res.duration:g} s")
+            out.add(args.plot, lambda tmp: plot_plan(prof, tmp, title))
     out.commit()

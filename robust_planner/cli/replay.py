@@ -13,7 +13,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``replay`` subcommand's arguments."""
     rl = sub.add_parser("replay", help="republish a bag onto the ROS graph with its timing and QoS")
-    rl.add_argument("bag")
+    rl.add_argument("bag", help="bag folder (rosbag2 layout, MCAP)")
     rl.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
     rl.add_argument("--start-offset", type=float, default=0.0, help="start this many seconds into the bag")
     rl.add_argument("--loop", action="store_true", help="start over at the end until stopped")

@@ -14,7 +14,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``report`` subcommand's arguments."""
     rp = sub.add_parser("report", help="offline report of a bag: every move, its residual vibration, plots")
-    rp.add_argument("bag")
+    rp.add_argument("bag", help="bag folder (rosbag2 layout, MCAP) recorded by recorder_node or ros2 bag")
     rp.add_argument("--out", help="folder for report.json and one PNG per move")
     rp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
     rp.add_argument("--model", metavar="FILE", help="the user model file of the recorded session (for its energy)")

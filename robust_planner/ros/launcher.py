@@ -115,10 +115,11 @@ def _plan_when_measured(client, timeout: float) -> tuple[bool, str]:
         time.sleep(0.1)
 
 
-DEMO_MOVES = [("nominal", True, {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
-              ("robust k", True, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.0]}),
-              ("robust k*", False, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
-"""The demo's moves: (label, from rest after a reset, planner parameters). Every plan starts from the measured
+DEMO_MOVES = [(True, {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
+              (True, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.0]}),
+              (False, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
+"""The demo's moves: (from rest after a reset, planner parameters); each is labelled as the report labels it
+(:func:`robust_planner.report.move_label`). Every plan starts from the measured
 state; the first two start at rest, for a fair nominal-against-robust comparison; the third starts where the
 second ended, still vibrating, with no reset, and goes back up to 0.1 rad."""
 
@@ -167,7 +168,10 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
     reset = client.node.create_client(Trigger, "/plant_node/reset")
     at_rest = _RestWatch(client.node, 0.1)
     rows = []
-    for i, (label, from_rest, params) in enumerate(DEMO_MOVES, start=1):
+    from ..report import move_label
+
+    for i, (from_rest, params) in enumerate(DEMO_MOVES, start=1):
+        label = move_label(str(params["robust_parameters"]), from_rest)
         if from_rest:
             at_rest.arm()
             client._call(reset, Trigger.Request(), 30.0)  # at rest at 0.1 rad
@@ -184,21 +188,23 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
 
 
 def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: float, codes: list) -> None:
-    head = f"{'plan':<10} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
+    from ..report import MOTION_NOTE
+
+    head = f"{'move':>4}  {'plan':<10} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
     print()
     print(f"residual vibration on the k = {true_k} plant, {settle:g} s after the move:")
     print(head)
     print("-" * len(head))
-    for label, r in rows:
-        print(f"{label:<10} {float(r['duration']):>7.3f} {float(r['peak_effort']):>9.4f} "
+    for i, (label, r) in enumerate(rows, start=1):
+        print(f"{i:>4}  {label:<10} {float(r['duration']):>7.3f} {float(r['peak_effort']):>9.4f} "
               f"{float(r['peak_to_peak.motor']):>16.5f} {float(r['peak_to_peak.link']):>15.5f} "
               f"{float(r['residual_energy']):>11.3e}")
     if len(rows) >= 2:
         ratio = float(rows[0][1]["peak_to_peak.link"]) / max(float(rows[1][1]["peak_to_peak.link"]), 1e-300)
         print(f"from rest, the robust plan leaves {ratio:.1f}x less link vibration than the nominal one; "
               f"nodes stopped (exit codes {codes})")
-    if len(rows) == 3:
-        print("robust k*: planned from the measured state the previous move left (no reset), back to 0.1 rad")
+    if any(label.endswith("*") for label, _ in rows):
+        print(MOTION_NOTE + ", back to 0.1 rad, with no reset")
 
 
 def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
