@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ..errors import PlanInputError
 
@@ -26,7 +26,7 @@ class _DefaultsFormatter(argparse.HelpFormatter):
 class Parser(argparse.ArgumentParser):
     """The project's parser: errors in one line (exit 2), help with the defaults."""
 
-    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("formatter_class", _DefaultsFormatter)
         super().__init__(*args, **kwargs)
 
