@@ -545,3 +545,36 @@ def test_a_node_stopped_mid_solve_ends_at_once_and_the_call_notices(tmp_path, si
     finally:
         client.close()
         stop_all([node])
+
+
+INT_PARAMS = """
+plant_node:
+  ros__parameters:
+    kp: 400
+    settle_time: 2
+/**:
+  ros__parameters:
+    model: flexible_joint
+    model_parameters: {J1: 1, J2: 1, k: 2}
+"""
+
+
+@pytest.mark.parametrize("node, args, expected", [
+    # integers where doubles are declared: on the command line and in a params file (one file, every node)
+    ("planner_node", ["-p", "effort_limit:=2", "-p", "model_parameters.k:=2", "-p", "duration:=3"],
+     "ready: model flexible_joint, nominal, duration 3.0"),
+    ("plant_node", ["-p", "model_parameters.k:=2", "-p", "kp:=400", "-p", "start_positions:=[1]"],
+     "plant flexible_joint {'J1': 1.0, 'J2': 1.0, 'k': 2.0} in position mode"),
+    ("plant_node", ["--params-file", "{file}"], "plant flexible_joint {'J1': 1.0, 'J2': 1.0, 'k': 2.0} in position mode"),
+    ("planner_node", ["--params-file", "{file}"], "ready: model flexible_joint, nominal, duration 2.0"),
+])
+def test_a_double_accepts_an_integer_at_start(tmp_path, node, args, expected):
+    file = tmp_path / "all_nodes.yaml"
+    file.write_text(INT_PARAMS)
+    log = tmp_path / f"{node}.log"
+    proc = start_node(node, [a.format(file=file) for a in args], DOMAIN, log)
+    try:
+        assert wait_for(lambda: expected in log.read_text() or proc.poll() is not None, 60)
+        assert expected in log.read_text(), log.read_text()
+    finally:
+        assert stop_all([proc]) == [0], log.read_text()
