@@ -92,11 +92,13 @@ def plot_sweep(param: str, values: Sequence[float] | np.ndarray, curves: dict[st
     plt.close(fig)
 
 
-def plot_residuals(param: str, values: Sequence[float] | np.ndarray, energy: dict[str, Sequence[float]],
+def plot_residuals(axis: tuple[str, Sequence[float] | np.ndarray], energy: dict[str, Sequence[float]],
                    p2p: dict[str, Sequence[float]], path: str | Path, title: str = "",
                    band: tuple[float, float] | None = None, unit: str = "rad") -> None:
-    """Residual energy [J] and the largest joint's peak-to-peak vibration [``unit``] against a parameter
-    (``param``: its axis label, with the unit), log scale, one curve per command; the band is shaded."""
+    """Residual energy [J] and the largest joint's peak-to-peak vibration [``unit``] against a parameter,
+    log scale, one curve per command; the band is shaded. ``axis`` is (the parameter's label with its unit,
+    its values, shape (N,))."""
+    param, values = axis
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7.5, 7))
     for i, label in enumerate(energy):

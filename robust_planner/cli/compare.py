@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         ok = [m for m in c.metrics if m.duration == m.duration]
         label = {m.name: f"{m.name}, {m.duration:.3f} s" for m in ok}
         files.add(out / f"residual_{slug}.png", functools.partial(
-            plot_residuals, param_label(model, args.param), values, {label[m.name]: m.residual_energy for m in ok},
+            plot_residuals, (param_label(model, args.param), values), {label[m.name]: m.residual_energy for m in ok},
             {label[m.name]: m.peak_to_peak for m in ok}, title=f"{model.name}, {c.mode} mode, {c.basis}",
             band=(c.lo, c.hi), unit=position_unit(model)))
         traces = {label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile}

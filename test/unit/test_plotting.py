@@ -42,7 +42,7 @@ def test_sweep_plot_has_the_parameter_unit_energy_in_joules_and_the_mode(figures
 
 
 def test_residuals_plot_labels_both_axes_and_the_band(figures, fj):
-    plotting.plot_residuals(plotting.param_label(fj, "k"), [0.7, 1.3], {"ZV, 3.1 s": [1e-3, 1e-3]},
+    plotting.plot_residuals((plotting.param_label(fj, "k"), [0.7, 1.3]), {"ZV, 3.1 s": [1e-3, 1e-3]},
                             {"ZV, 3.1 s": [1e-2, 1e-2]}, "unused.png", "fj, position mode, equal duration",
                             band=(0.8, 1.2), unit="rad")
     energy, p2p = figures[0].axes
