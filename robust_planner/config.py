@@ -32,6 +32,7 @@ import yaml
 
 from ._text import short as _short
 from .errors import ConfigError, ModelError
+from .inputs import read_text
 from .models import get_model
 from .rest import rest_violation
 from .sensitivity import parse_terms
@@ -324,12 +325,7 @@ def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     ``/node``) on top, ``model_parameters`` merged by name. A file with neither is read from its only section.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read config file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start})") from None
+    text = read_text(path, "config file", ConfigError)
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:

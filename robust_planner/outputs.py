@@ -91,6 +91,11 @@ class Outputs:
                 folder = self._folder.parent if str(self._folder.parent) else Path(".")
             if p.is_dir():
                 raise PlanFileError(f"{p}: is a folder, not a file")
+            if p.exists() and not p.is_file():  # a device, FIFO or socket is never replaced by a file
+                from .inputs import kind_of
+
+                raise PlanFileError(f"{p}: exists and is {kind_of(p.stat().st_mode)}, not a regular file; "
+                                    "refusing to replace it (give a file path)")
             if not folder.is_dir():
                 what = "is not a folder" if folder.exists() else "does not exist"
                 raise PlanFileError(f"{p}: folder {folder} {what}")

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .inputs import read_text
 from ._text import short
 from .errors import ModelError, PlanFileError
 from .models import model_for_record
@@ -90,12 +91,9 @@ def read_plan(path: str | Path, model_file: str | None = None) -> Profile:
     only when ``model_file`` names it (and its content hash matches the plan's record).
     """
     path = Path(path)
+    text = read_text(path, "plan", PlanFileError)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise PlanFileError(f"{path}: cannot read plan: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise PlanFileError(f"{path}: not a plan file (not UTF-8 text, byte {exc.start})") from None
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: not a plan file (invalid JSON at line {exc.lineno})") from None
     return profile_from_dict(data, str(path), model_file)

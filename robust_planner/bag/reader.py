@@ -16,6 +16,7 @@ from mcap.reader import make_reader
 from zstandard import ZstdError
 
 from ..errors import BagError
+from ..inputs import MAX_BAG_FILE_BYTES, regular_file
 from .cdr import decode
 from .integrity import MAGIC, CorruptChunk, verify
 from .writer import TopicInfo
@@ -55,10 +56,12 @@ def bag_files(path: Path) -> list[Path]:
     if not path.exists():
         raise BagError(f"{path}: no such bag")
     if not path.is_dir():
-        return [path]
+        return [regular_file(path, "a bag file", BagError, MAX_BAG_FILE_BYTES)]
     files = sorted(path.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
     if not files:
         raise BagError(f"{path}: not a bag folder (no .mcap file in it)")
+    for f in files:  # a FIFO or a device would block or never end: refused before any is opened
+        regular_file(f, "a bag file", BagError, MAX_BAG_FILE_BYTES)
     return files
 
 

@@ -88,8 +88,11 @@ def _sha256(path: Path) -> str:
 def _load(ref: str) -> Model:
     if ref.endswith(".py"):
         path = Path(ref)
-        if not path.is_file():
+        if not path.exists():
             raise ModelError(f"model file {ref} does not exist")
+        from ..inputs import regular_file
+
+        regular_file(path, "a model file", ModelError)
         spec = importlib.util.spec_from_file_location(f"robust_planner_user_model_{path.stem}", path)
         if spec is None or spec.loader is None:
             raise ModelError(f"model file {ref} cannot be loaded as a Python module")
@@ -105,6 +108,9 @@ def _load(ref: str) -> Model:
             raise
         except Exception as exc:  # the user's code: any error, reported in one line
             raise ModelError(f"model file {ref} failed to load: {type(exc).__name__}: {exc}") from None
+        except (SystemExit, KeyboardInterrupt) as exc:  # sys.exit() or a raised KeyboardInterrupt at import
+            what = f"called sys.exit({exc.code!r})" if isinstance(exc, SystemExit) else "raised KeyboardInterrupt"
+            raise ModelError(f"model file {ref} failed to load: it {what} at import") from None
         finally:
             sys.dont_write_bytecode = keep
     elif ref in builtin_models():

@@ -46,6 +46,21 @@ def inputs(tmp_path_factory):
     (d / "long.json").write_text(json.dumps({**good, "duration": 1e6}))
     (d / "nan.json").write_text(json.dumps({**good, "t": [0.0, None]}).replace("null", "NaN"))
     (d / "nobag").mkdir()
+    # special files: FIFOs (a reader would block for ever), a socket, and model files that leave at import
+    for name in ("fifo.yaml", "fifo.json", "fifo.py", "fifo_out.json"):
+        os.mkfifo(d / name)
+    (d / "fifo_model.yaml").write_text("planner_node:\n  ros__parameters:\n    model: fifo.py\n")
+    import socket
+
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(d / "socket.json"))
+    sock.close()
+    (d / "exits.py").write_text("import sys\nsys.exit(3)\n")
+    (d / "exits.yaml").write_text("planner_node:\n  ros__parameters:\n    model: exits.py\n")
+    (d / "interrupts.py").write_text("raise KeyboardInterrupt\n")
+    (d / "interrupts.yaml").write_text("planner_node:\n  ros__parameters:\n    model: interrupts.py\n")
+    write_bag(d / "fifobag", 20)
+    os.mkfifo(d / "fifobag" / "fifobag_1.mcap")
     write_bag(d / "bag", 20)
     write_bag(d / "corrupt", 2000, chunk_size=4096)
     _corrupt(d / "corrupt", 3, "zeros")
@@ -188,6 +203,32 @@ CASES = [
     (["bag", "recover", "{d}/bag", "--out", "{d}/a_file/x"], 2, "is not a folder"),
     (["bag", "recover", "{d}/bag", "--out", "{o}/x", "--in-place"], 2, "not both"),
     (["bag", "info", "{d}/bag", "--out", "{o}/x"], 2, "options of `bag recover`"),
+    # special files: read only from regular files, never replace a device, FIFO or socket
+    (["plan", "{d}/fifo.yaml", "--out", "{o}/p.json"], 2, r"fifo.yaml: config file must be a regular file, but "
+                                                          r"this is a FIFO"),
+    (["plan", "/dev/zero", "--out", "{o}/p.json"], 2, "/dev/zero: config file must be a regular file, but this "
+                                                      "is a character device"),
+    (["plan", "{d}", "--out", "{o}/p.json"], 2, "config file must be a regular file, but this is a folder"),
+    (["plan", "{d}/fifo_model.yaml", "--out", "{o}/p.json"], 2, "fifo.py: a model file must be a regular file"),
+    (["plan", "{d}/exits.yaml", "--out", "{o}/p.json"], 2, r"exits.py failed to load: it called sys.exit\(3\)"),
+    (["plan", "{d}/interrupts.yaml", "--out", "{o}/p.json"], 2, "interrupts.py failed to load: it raised "
+                                                                "KeyboardInterrupt at import"),
+    (["evaluate", "{d}/fifo.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "fifo.json: plan must be a regular file, but this is a FIFO"),
+    (["evaluate", "{d}/socket.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "this is a socket"),
+    (["evaluate", "/dev/zero", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/e.json"], 2,
+     "character device"),
+    (["plan", FJ, "--out", "{d}/fifo_out.json"], 2, "fifo_out.json: exists and is a FIFO .* refusing to replace"),
+    (["plan", FJ, "--out", "{o}/p.json", "--csv", "/dev/null"], 2, "/dev/null: exists and is a character device"),
+    (["plan", FJ, "--out", "{d}/socket.json"], 2, "exists and is a socket"),
+    (["evaluate", "{d}/good.json", "--param", "k", "--range", "0.7:1.3:3", "--out", "/dev/full"], 2,
+     "/dev/full: exists and is a character device"),
+    (["bag", "info", "{d}/fifobag"], 2, "fifobag_1.mcap: a bag file must be a regular file, but this is a FIFO"),
+    (["report", "{d}/fifobag"], 2, "fifobag_1.mcap: a bag file must be a regular file"),
+    (["replay", "{d}/fifobag"], 2, "fifobag_1.mcap: a bag file must be a regular file"),
+    (["bag", "recover", "{d}/fifobag", "--out", "{o}/r"], 2, "fifobag_1.mcap: a bag file must be a regular file"),
+    (["bag", "info", "/dev/zero"], 2, "a bag file must be a regular file, but this is a character device"),
     # replay, call: refused before any ROS work
     (["replay", "{d}/bag", "--start-offset", "1e308"], 2, "--start-offset must be in"),
     (["replay", "{d}/bag", "--rate", "1e-300"], 2, "--rate must be in"),
@@ -231,6 +272,14 @@ def test_hostile_input_is_one_line_and_writes_nothing(inputs, tmp_path, capsys, 
 
 def test_the_table_is_large_enough():
     assert len(CASES) >= 60
+
+
+def test_a_device_named_as_an_output_is_left_as_it_was(tmp_path):
+    before = os.stat("/dev/null")
+    assert main(["plan", FJ, "--out", str(tmp_path / "p.json"), "--csv", "/dev/null"]) == 2
+    after = os.stat("/dev/null")
+    assert __import__("stat").S_ISCHR(after.st_mode) and (after.st_ino, after.st_rdev) == (before.st_ino, before.st_rdev)
+    assert not (tmp_path / "p.json").exists()
 
 
 def test_an_infeasible_limit_is_a_failed_plan_said_in_its_json(tmp_path, capsys):
