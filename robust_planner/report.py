@@ -173,8 +173,9 @@ def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[t
                        "effort": np.array([r[5] if r[5] else [0.0] * len(names) for r in rows], dtype=float)}
         started = mv.plant_report.get(KEY_STARTED_AT)
         mv.start = float(started) if started else float(mv.measured["t"][0])
-        first = int(np.searchsorted(mv.measured["t"], mv.start - 1e-9))  # the first sample of the move
-        v0 = mv.measured["velocities"][min(first, len(rows) - 1)]
+        # the last sample before the move began (the plant's state when it started), else the first one
+        before = int(np.searchsorted(mv.measured["t"], mv.start + 1e-9)) - 1
+        v0 = mv.measured["velocities"][max(before, 0)]
         if np.max(np.abs(v0)) > REST_SPEED and mv.plan_type != "unknown plan":
             mv.plan_type += "*"
 

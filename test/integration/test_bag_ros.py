@@ -475,7 +475,8 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
     assert res.returncode == 0, res.stderr
     data = json.loads((out / "report.json").read_text())
     moves = data["moves"]
-    assert [m["plan"] for m in moves] == ["nominal", "robust k", "robust k"]  # the third: no reset before it
+    # labelled as the demo's table labels them: the third started in motion (no reset before it)
+    assert [m["plan"] for m in moves] == ["nominal", "robust k", "robust k*"]
     assert [m["params"]["k"] for m in moves] == [1.3, 1.3, 1.3]
     for m in moves:
         reported = m["plant_reported"]
