@@ -33,7 +33,7 @@ from .ros.keys import KEY_PLAN_ID, KEY_STARTED_AT, PLAN_ID_PREFIX, PLAN_STATUS, 
 
 __all__ = ["RecordedMove", "find_moves", "analyse", "format_table", "plot_move", "move_label", "MOTION_NOTE"]
 
-MOTION_NOTE = "*: planned from the state the previous move left (not at rest)"
+MOTION_NOTE = "*: the plant was not at rest when the move started (still moving from the move before)"
 """The footnote of a table with a starred label (the demo's and the report's)."""
 
 

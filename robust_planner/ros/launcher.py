@@ -204,7 +204,7 @@ def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: f
         print(f"from rest, the robust plan leaves {ratio:.1f}x less link vibration than the nominal one; "
               f"nodes stopped (exit codes {codes})")
     if any(label.endswith("*") for label, _ in rows):
-        print(MOTION_NOTE + ", back to 0.1 rad, with no reset")
+        print(MOTION_NOTE + "; planned from the measured state, back to 0.1 rad, with no reset")
 
 
 def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,

@@ -542,7 +542,8 @@ def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
     print(res.stdout)  # the report table, for the record
     moves = json.loads((tmp_path / "rep" / "report.json").read_text())["moves"]
     # the latched first plan arrives first, but nothing in the bag says what it was: it is not called "nominal"
-    assert [m["plan"] for m in moves] == ["unknown plan", "robust k"]
+    # (the second starts while the plant still vibrates from the first: starred, as the demo's table does)
+    assert [m["plan"] for m in moves] == ["unknown plan", "robust k*"]
     assert "plant_reported" not in moves[0]  # its report came before the recording
     robust = moves[1]
     assert robust["peak_to_peak"]["link"] == pytest.approx(float(rep2["peak_to_peak.link"]), rel=2e-2)
