@@ -276,7 +276,14 @@ def test_recover_drops_corrupt_chunks_and_counts_the_loss(corrupt_bag, tmp_path,
 def test_recover_in_place_keeps_the_damaged_original(corrupt_bag):
     _corrupt(corrupt_bag, 2, "zeros")
     original = (corrupt_bag / "bad_0.mcap").read_bytes()
-    rep = recover(corrupt_bag, in_place=True)
+    before = sorted(p.name for p in corrupt_bag.iterdir())
+    # a copy with fewer messages (a corrupt chunk) never replaces the file unless the loss is allowed
+    with pytest.raises(BagError, match=r"bad_0.mcap: its recovered copy would hold 2165 of its 2200 messages; "
+                                       r"--in-place keeps the original unless --allow-loss"):
+        recover(corrupt_bag, in_place=True)
+    assert sorted(p.name for p in corrupt_bag.iterdir()) == before
+    assert (corrupt_bag / "bad_0.mcap").read_bytes() == original
+    rep = recover(corrupt_bag, in_place=True, allow_loss=True)
     assert rep.output == str(corrupt_bag) and len(rep.corrupt) == 1
     assert (corrupt_bag / "bad_0.mcap.damaged").read_bytes() == original
     assert len(rosbags_read(corrupt_bag)) == rep.messages
