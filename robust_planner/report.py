@@ -180,9 +180,10 @@ def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[t
             mv.plan_type += "*"
 
 
-def find_moves(bag: str | Path) -> list[RecordedMove]:
-    """Every move in ``bag`` with its plan, measurements and plant data (see the module doc)."""
-    reader = BagReader(bag)
+def find_moves(bag: str | Path, merge: bool = False) -> list[RecordedMove]:
+    """Every move in ``bag`` with its plan, measurements and plant data (see the module doc); ``merge``
+    reads every file of the folder, also those its metadata.yaml does not list."""
+    reader = BagReader(bag, merge)
     reader.check()  # a corrupt chunk is named, not read as altered data
     trajs, planned, states, wanted = _topics(reader)
     planner: dict[str, Any] = {}

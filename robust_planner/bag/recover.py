@@ -32,7 +32,7 @@ from ..errors import BagError
 from ..outputs import current_umask
 from .integrity import MAGIC, CorruptChunk, FileWalk, Gap, _next_chunk, _record_at, chunk_records, walk
 from .reader import bag_files
-from .writer import DEFAULT_CHUNK, INDEXES, TopicInfo, metadata_dict, write_metadata
+from .writer import DEFAULT_CHUNK, INDEXES, TopicInfo, metadata_dict, recording_of, write_metadata
 
 __all__ = ["RecoverReport", "recover", "default_output"]
 
@@ -75,6 +75,7 @@ class RecoverReport:
     gaps: list[Gap] = field(default_factory=list)
     repaired: list[str] = field(default_factory=list)
     faults: list[str] = field(default_factory=list)
+    recording_id: str = ""
 
     @property
     def complete(self) -> bool:
@@ -82,8 +83,8 @@ class RecoverReport:
         return not self.cut and not self.corrupt
 
 
-def _bag_files(path: Path) -> tuple[Path, list[Path]]:
-    files = bag_files(path)
+def _bag_files(path: Path, merge: bool = False) -> tuple[Path, list[Path]]:
+    files = bag_files(path, merge, damaged_metadata_ok=True)
     return (path if path.is_dir() else path.parent), files
 
 
@@ -186,7 +187,8 @@ def _write(src: Path, dst: Path, salvage: _Salvage, topics: dict[str, TopicInfo]
             raise BagError(f"{src}: no readable record in it (not an MCAP file, or nothing survived); "
                            "nothing was written")
         entries.append({"path": name, "start": start, "end": end, "count": sum(per_topic.values())})
-        info = metadata_dict(list(topics.values()), entries)
+        assert header is not None  # started
+        info = metadata_dict(list(topics.values()), entries, recording_of(header.library))
         w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
         w.finish()
         out.flush()
@@ -245,12 +247,14 @@ def _rewrite(src: Path, dst: Path, topics: dict[str, TopicInfo], entries: list[d
     if walker.header is None:
         report.repaired.append(f"{src}: its header record was damaged; written anew (profile ros2)")
     report.faults.extend(walker.faults())
+    if walker.header is not None and not report.recording_id:
+        report.recording_id = recording_of(walker.header.library)
     held = max(proof[1] if proof is not None else 0, got + sum(c.messages for c in walker.corrupt))
     return got, held, damaged
 
 
 def recover(path: str | Path, out: str | Path | None = None, in_place: bool = False,
-            allow_loss: bool = False) -> RecoverReport:
+            allow_loss: bool = False, merge: bool = False) -> RecoverReport:
     """Recover the bag at ``path`` (folder or ``.mcap`` file); see the module doc.
 
     Parameters
@@ -264,6 +268,8 @@ def recover(path: str | Path, out: str | Path | None = None, in_place: bool = Fa
     allow_loss : bool
         With ``in_place``: replace a file even when its copy holds fewer messages than it did (corrupt
         chunks); otherwise that is refused and nothing is changed.
+    merge : bool
+        Read every ``.mcap`` file of the folder, also those its metadata.yaml does not list.
 
     Raises
     ------
@@ -272,7 +278,7 @@ def recover(path: str | Path, out: str | Path | None = None, in_place: bool = Fa
         written then.
     """
     src = Path(path)
-    folder, files = _bag_files(src)
+    folder, files = _bag_files(src, merge)
     _check_magic(files)
     if in_place and out is not None:
         raise BagError("give either an output folder or in-place recovery, not both")
@@ -296,7 +302,7 @@ def recover(path: str | Path, out: str | Path | None = None, in_place: bool = Fa
     try:
         for f in files:
             _rewrite(f, tmp / f.name, topics, entries, report)
-        write_metadata(tmp, metadata_dict(list(topics.values()), entries))
+        write_metadata(tmp, metadata_dict(list(topics.values()), entries, report.recording_id))
         os.chmod(tmp, 0o777 & ~current_umask())
         os.rename(tmp, dest)
     except OSError as exc:
@@ -341,7 +347,7 @@ def _recover_in_place(src: Path, folder: Path, files: list[Path], topics: dict[s
         os.replace(f, f.with_name(f.name + ".damaged"))
         os.replace(tmp, f)
     if src.is_dir():
-        write_metadata(folder, metadata_dict(list(topics.values()), entries))
+        write_metadata(folder, metadata_dict(list(topics.values()), entries, report.recording_id))
     report.output = str(src)
     report.files = [str(f) for _, f in temps]
     return report

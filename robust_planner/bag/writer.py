@@ -29,6 +29,7 @@ import os
 import shutil
 import threading
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Sequence
@@ -127,10 +128,12 @@ class _File:
     before: dict[str, int] = field(default_factory=dict)  # per-topic counts of the earlier files
 
 
-def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]],
+                  recording_id: str = "") -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` mapping of metadata.yaml.
 
-    ``files``: ``{"path", "start", "end", "count"}`` per MCAP file, times in ns.
+    ``files``: ``{"path", "start", "end", "count"}`` per MCAP file, times in ns. ``recording_id`` (in
+    ``custom_data``) ties the files to this recording: every MCAP file of it names it in its header.
     """
     starts = [f["start"] for f in files if f["start"] is not None]
     start = min(starts) if starts else 0
@@ -153,9 +156,24 @@ def metadata_dict(topics: Sequence[TopicInfo], files: Sequence[dict[str, Any]]) 
                    "starting_time": {"nanoseconds_since_epoch": f["start"] or 0},
                    "duration": {"nanoseconds": max(0, f["end"] - (f["start"] or 0))},
                    "message_count": f["count"]} for f in files],
-        "custom_data": {"recorded_by": f"robust_planner {__version__}"},
+        "custom_data": {"recorded_by": f"robust_planner {__version__}",
+                        **({"recording_id": recording_id} if recording_id else {})},
         "ros_distro": "jazzy",
     }
+
+
+RECORDING_TAG = "recording="
+
+
+def library_text(recording_id: str) -> str:
+    """The MCAP header's ``library`` of a file of recording ``recording_id``."""
+    return f"robust_planner {__version__}; {RECORDING_TAG}{recording_id}"
+
+
+def recording_of(library: str) -> str:
+    """The recording id an MCAP header's ``library`` names ("" when none: another writer's file)."""
+    _, sep, rest = library.partition(RECORDING_TAG)
+    return rest.split(";")[0].strip() if sep else ""
 
 
 def write_metadata(folder: Path, info: dict[str, Any]) -> None:
@@ -229,6 +247,7 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f"{self.folder}: cannot create the bag folder: {exc.strerror}") from None
         self.max_bytes, self.max_duration = max_bytes, max_duration
+        self.recording_id = uuid.uuid4().hex
         self.chunk_size = chunk_size
         self.topics: dict[str, TopicInfo] = {}
         self._done: list[dict[str, Any]] = []
@@ -292,7 +311,7 @@ class BagWriter:
                 t.count = f.before.get(t.name, 0) + per_topic.get(t.name, 0)
             n = sum(per_topic.values())
             self._done.append({"path": f.path.name, "start": start if n else None, "end": end, "count": n})
-            return {"serialized_metadata": yaml.safe_dump(metadata_dict(list(self.topics.values()), self._done),
+            return {"serialized_metadata": yaml.safe_dump(metadata_dict(list(self.topics.values()), self._done, self.recording_id),
                                                           sort_keys=False)}
 
         try:
@@ -305,7 +324,7 @@ class BagWriter:
                         f"complete chunk ({self.message_count} messages)")
 
     def _finish_metadata(self) -> None:
-        write_metadata(self.folder, metadata_dict(list(self.topics.values()), self._done))
+        write_metadata(self.folder, metadata_dict(list(self.topics.values()), self._done, self.recording_id))
 
     # --- files ---------------------------------------------------------------
     def _open_file(self) -> None:
@@ -315,7 +334,7 @@ class BagWriter:
         # _Flushing is file-like (write, tell, flush): mcap's annotation names only concrete IO types
         writer = Writer(stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD,  # type: ignore[arg-type]
                         index_types=INDEXES)
-        writer.start(profile="ros2", library=f"robust_planner {__version__}")
+        writer.start(profile="ros2", library=library_text(self.recording_id))
         self._file = _File(path, stream, writer, {}, good=stream.tell(),
                            before={t.name: t.count for t in self.topics.values()})
         for t in self.topics.values():
@@ -334,7 +353,7 @@ class BagWriter:
         f = self._file
         assert f is not None
         entry = {"path": f.path.name, "start": f.start, "end": f.end, "count": f.count}
-        info = metadata_dict(list(self.topics.values()), self._done + [entry])
+        info = metadata_dict(list(self.topics.values()), self._done + [entry], self.recording_id)
         data_end = f.stream.tell()
         f.writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
         f.writer.finish()

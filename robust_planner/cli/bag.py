@@ -13,6 +13,10 @@ from ..errors import BagError, PlanInputError
 __all__ = ["add_parser", "run"]
 
 
+MERGE_HELP = ("read every .mcap file of the folder as one bag, also files its metadata.yaml does not list or "
+              "that come from another recording (refused without it)")
+
+
 def add_parser(sub: Any) -> None:
     """The ``bag`` subcommand's arguments."""
     bg = sub.add_parser("bag", help="bag tools: info, recover", description="Inspect (info) or repair (recover) a bag.")
@@ -21,6 +25,7 @@ def add_parser(sub: Any) -> None:
                             description="Print a bag's files, topics, message counts, time range and QoS, after "
                                         "checking every chunk's CRC; a damaged bag is named with its fault (exit 2).")
     info.add_argument("bag", help="bag folder (rosbag2 layout, MCAP)")
+    info.add_argument("--merge", action="store_true", help=MERGE_HELP)
     for flag in ("--out", "--in-place"):  # recover's options, refused here with a pointer to recover
         info.add_argument(flag, action="store_true" if flag == "--in-place" else None, help=argparse.SUPPRESS)
     rec = tools.add_parser("recover", help="repair a bag cut short (SIGKILL, power loss) or with corrupt chunks",
@@ -28,6 +33,7 @@ def add_parser(sub: Any) -> None:
                                        "chunks are dropped and counted, and the summary, indexes and metadata.yaml "
                                        "are written anew.")
     rec.add_argument("bag", help="bag folder (rosbag2 layout, MCAP)")
+    rec.add_argument("--merge", action="store_true", help=MERGE_HELP)
     rec.add_argument("--out", help="the new bag folder (default: BAG_recovered beside BAG); not with --in-place")
     rec.add_argument("--in-place", action="store_true",
                      help="replace the damaged files (originals kept as FILE.damaged); a file whose copy would "
@@ -59,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.what == "recover":
         with _cleanup_on_signals():
-            rep = recover(args.bag, out=args.out, in_place=args.in_place, allow_loss=args.allow_loss)
+            rep = recover(args.bag, out=args.out, in_place=args.in_place, allow_loss=args.allow_loss,
+                          merge=args.merge)
         for line in rep.faults:
             print(f"fault: {line}")
         for line in rep.repaired:
@@ -77,9 +84,9 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None or args.in_place:
         raise PlanInputError("--out and --in-place are options of `bag recover`, not of `bag info`")
     try:
-        r = BagReader(args.bag)
+        r = BagReader(args.bag, merge=args.merge)
     except BagError:  # no summary to list: say every fault the files have (recover's verdict), then the error
-        for line in (line for f in bag_files(Path(args.bag)) for line in walked(f).faults()):
+        for line in (line for f in bag_files(Path(args.bag), True) for line in walked(f).faults()):
             print(f"  fault: {line}")
         raise
     print(f"{r.path}: {len(r.files)} file(s), {r.message_count} messages, "

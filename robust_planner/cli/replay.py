@@ -7,6 +7,7 @@ from typing import Any
 
 from ..errors import PlanInputError
 
+from .bag import MERGE_HELP
 __all__ = ["add_parser", "run"]
 
 
@@ -14,6 +15,7 @@ def add_parser(sub: Any) -> None:
     """The ``replay`` subcommand's arguments."""
     rl = sub.add_parser("replay", help="republish a bag onto the ROS graph with its timing and QoS")
     rl.add_argument("bag", help="bag folder (rosbag2 layout, MCAP)")
+    rl.add_argument("--merge", action="store_true", help=MERGE_HELP)
     rl.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
     rl.add_argument("--start-offset", type=float, default=0.0, help="start this many seconds into the bag")
     rl.add_argument("--loop", action="store_true", help="start over at the end until stopped")
@@ -45,5 +47,5 @@ def run(args: argparse.Namespace) -> int:
             raise PlanInputError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}")
     replay(args.bag, ReplayOptions(args.rate, args.start_offset, args.loop, topics, parse_remaps(args.remap),
                                    args.clock, args.delay, parse_wait_for(args.wait_for), args.wait_timeout,
-                                   args.ack_timeout))
+                                   args.ack_timeout, args.merge))
     return 0

@@ -8,6 +8,7 @@ from typing import Any
 from ..errors import PlanInputError
 from .common import check_settle
 
+from .bag import MERGE_HELP
 __all__ = ["add_parser", "run"]
 
 
@@ -16,6 +17,7 @@ def add_parser(sub: Any) -> None:
     rp = sub.add_parser("report", help="offline report of a bag: every move, its residual vibration, plots")
     rp.add_argument("bag", help="bag folder (rosbag2 layout, MCAP) recorded by recorder_node or ros2 bag")
     rp.add_argument("--out", help="folder for report.json and one PNG per move")
+    rp.add_argument("--merge", action="store_true", help=MERGE_HELP)
     rp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
     rp.add_argument("--model", metavar="FILE", help="the user model file of the recorded session (for its energy)")
 
@@ -32,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         if out.exists() and not out.is_dir():
             raise PlanInputError(f"--out {out} exists and is not a folder")
         Outputs.precheck(out / "report.json", folder=out)
-    moves = analyse(find_moves(args.bag), args.settle, args.model)
+    moves = analyse(find_moves(args.bag, args.merge), args.settle, args.model)
     if not moves:
         raise PlanInputError(f"{args.bag}: the bag holds no move (no message on the planner's joint_trajectory)")
     print(format_table(moves))

@@ -68,6 +68,8 @@ class ReplayOptions:
     ack_timeout : float
         Seconds to wait at the end for every reliable sample to be acknowledged (a warning on
         stderr names the topics still waiting then).
+    merge : bool
+        Read every file of the bag folder, also those its metadata.yaml does not list.
     """
 
     rate: float = 1.0
@@ -80,6 +82,7 @@ class ReplayOptions:
     wait_for: dict[str, int] = field(default_factory=dict)
     wait_timeout: float = 10.0
     ack_timeout: float = 30.0
+    merge: bool = False
 
 
 _TOPIC = __import__("re").compile(r"/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
@@ -251,7 +254,7 @@ def _publish_timed(reader: BagReader, topics: list[str], pubs: dict[str, Any], c
 
 def replay(bag: str | Path, opts: ReplayOptions) -> int:
     """Replay ``bag``; returns the number of messages published. Blocks until done (or SIGINT/SIGTERM)."""
-    reader = BagReader(bag)
+    reader = BagReader(bag, opts.merge)
     topics = _checked_topics(reader, opts)
     delay = opts.delay if opts.delay is not None else 0.0
     rclpy.init(args=[])

@@ -293,6 +293,7 @@ def test_recover_writes_nothing_when_a_later_file_is_garbage(tmp_path):
     folder = tmp_path / "two"
     write_bag(folder, 300, chunk_size=2048)
     (folder / "two_1.mcap").write_bytes(b"garbage, not an MCAP file at all")
+    (folder / "metadata.yaml").unlink()  # as a killed recorder leaves its folder: no file list to go by
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
     for kw in ({}, {"in_place": True}):
         with pytest.raises(BagError, match=r"two_1.mcap: not an MCAP file .*nothing was written"):
@@ -456,3 +457,77 @@ def test_a_bag_that_cannot_keep_its_reserve_is_refused_and_leaves_nothing(tmp_pa
     with pytest.raises(BagError, match=r"cannot keep 262144 bytes free for finishing the bag: No space left"):
         BagWriter(tmp_path / "nospace")
     assert not (tmp_path / "nospace").exists()
+
+
+# --- a bag is what its metadata.yaml says -------------------------------------------------------------
+def _two_recordings(tmp_path, how):
+    a, b = tmp_path / "a", tmp_path / "b"
+    write_bag(a, 400, max_bytes=20_000)  # split: a_0.mcap, a_1.mcap, ...
+    write_bag(b, 300)
+    if how == "copied in":
+        shutil.copy(b / "b_0.mcap", a / "a_9.mcap")
+    elif how == "copied over":
+        shutil.copy(b / "b_0.mcap", a / "a_1.mcap")
+    elif how == "missing":
+        (a / "a_1.mcap").unlink()
+    elif how == "metadata garbage":
+        (a / "metadata.yaml").write_text("- just\n- a list\n")
+    elif how == "metadata fifo":
+        (a / "metadata.yaml").unlink()
+        os.mkfifo(a / "metadata.yaml")
+    return a
+
+
+@pytest.mark.parametrize("how, match", [
+    ("copied in", r"a/a_9.mcap: not one of this bag's files \(metadata.yaml lists a_0.mcap, a_1.mcap"),
+    ("copied over", r"a_1.mcap: not this bag's file: it is of recording [0-9a-f]{32}, the bag of recording"),
+    ("missing", r"metadata.yaml lists a_1.mcap, which is missing"),
+    ("metadata garbage", r"metadata.yaml: not a rosbag2 metadata file"),
+    ("metadata fifo", r"metadata.yaml: the bag's metadata.yaml must be a regular file, but this is a FIFO"),
+])
+@pytest.mark.parametrize("command", [["bag", "info"], ["report"], ["replay"], ["bag", "recover"]])
+def test_a_folder_with_files_of_another_recording_is_refused_naming_them(tmp_path, capsys, how, match, command):
+    import re
+
+    a = _two_recordings(tmp_path, how)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    argv = command + [str(a)] + (["--out", str(tmp_path / "r")] if command[-1] == "recover" else [])
+    if how == "metadata garbage" and command[-1] == "recover":
+        assert main(argv) == 0  # recover writes a damaged metadata.yaml anew
+        return
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search(match, err), err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
+
+
+def test_merge_reads_every_file_of_the_folder(tmp_path):
+    a = _two_recordings(tmp_path, "copied in")
+    n_a = BagReader(tmp_path / "a", merge=True).message_count
+    assert n_a == 440 + 330
+    with pytest.raises(BagError, match="another recording's"):
+        BagReader(a)
+
+
+def test_a_bag_of_this_recording_passes_every_check(tmp_path):
+    a = _two_recordings(tmp_path, "none")
+    r = BagReader(a)
+    assert len(r.files) >= 2 and r.message_count == 440
+
+
+def test_the_split_open_when_the_recorder_was_killed_is_this_bags_file(tmp_path):
+    """metadata.yaml is written at each split: the file open at a SIGKILL is not listed yet, but its header
+    names this recording, so recover takes it (and a file of another recording is still refused)."""
+    a = tmp_path / "a"
+    w = write_bag(a, 400, max_bytes=20_000)
+    listed = sorted(p.name for p in a.glob("*.mcap"))
+    import yaml
+
+    meta = yaml.safe_load((a / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = info["relative_file_paths"][:-1]  # as at the last split before a kill
+    info["files"] = info["files"][:-1]
+    (a / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    assert len(listed) >= 2 and w.recording_id in (a / "metadata.yaml").read_text()
+    rep = recover(a, out=tmp_path / "r")
+    assert rep.messages == 440 and BagReader(tmp_path / "r").message_count == 440

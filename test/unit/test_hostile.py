@@ -66,6 +66,7 @@ def inputs(tmp_path_factory):
     _corrupt(d / "corrupt", 3, "zeros")
     write_bag(d / "garbage2", 300, chunk_size=2048)
     (d / "garbage2" / "garbage2_1.mcap").write_bytes(b"not an MCAP file")
+    (d / "garbage2" / "metadata.yaml").unlink()  # a killed recorder's folder
     return d
 
 
