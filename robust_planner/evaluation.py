@@ -193,7 +193,10 @@ MAX_RANGE_POINTS = 10_000
 
 
 def parse_range(text: str) -> np.ndarray:
-    """``"LO:HI:N"`` -> ``linspace(LO, HI, N)``; clear error otherwise."""
+    """``"LO:HI:N"`` -> ``linspace(LO, HI, N)``, shape (N,); clear error otherwise.
+
+    ``LO <= HI``; a range with ``LO < HI`` needs ``N >= 2`` (its two ends), ``LO:LO:1`` is one value.
+    """
     parts = text.split(":")
     try:
         lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
@@ -203,6 +206,11 @@ def parse_range(text: str) -> np.ndarray:
         raise PlanInputError(f"range must be LO:HI:N (e.g. 0.7:1.3:13), got {text!r}") from None
     if not (np.isfinite(lo) and np.isfinite(hi)) or count < 1:
         raise PlanInputError(f"range must have finite bounds and N >= 1, got {text!r}")
+    if lo > hi:
+        raise PlanInputError(f"range LO:HI:N must have LO <= HI, got {text!r} (write {parts[1]}:{parts[0]}:{count})")
+    if lo < hi and count < 2:
+        raise PlanInputError(f"range {text!r} has one point for two different ends: N must be >= 2 "
+                             f"(or give LO:LO:1 for one value)")
     if count > MAX_RANGE_POINTS:
         raise PlanInputError(f"range must have N <= {MAX_RANGE_POINTS} (MAX_RANGE_POINTS), got {count}")
     return np.linspace(lo, hi, count)
