@@ -19,8 +19,9 @@ Subcommands::
     robust-planner call plan [--set NAME=VALUE ...]
     robust-planner dds-profile
 
-Exit codes: 0 success, 1 the plan failed (infeasible or not validated),
-2 invalid input (one-line error on stderr, nothing written).
+Exit codes: 0 success; 1 the plan failed (infeasible, not converged or not validated), the result file
+saying why where the command writes one; 2 invalid input, known before any work (one-line error on
+stderr, nothing written). Every subcommand follows them, compare and demo included.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ import sys
 from typing import Sequence
 
 from .._text import MAX_MESSAGE
-from ..errors import PlannerError
+from ..errors import InfeasibleError, PlannerError
 from . import bag, call, compare, dds, demo, evaluate, plan, replay, report
 from .common import Parser
 
@@ -96,6 +97,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return int(COMMANDS[args.command].run(args))
+    except InfeasibleError as exc:  # the request was valid; no plan meets it, or the solve failed: exit 1
+        print(f"robust-planner: failed: {_one_line(str(exc))}", file=sys.stderr)
+        return 1
     except PlannerError as exc:
         print(f"robust-planner: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2

@@ -29,6 +29,12 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
+    import math
+
+    if not (math.isfinite(args.true_k) and args.true_k > 0):
+        raise PlanInputError(f"--true-k must be finite and > 0 (N m/rad), got {args.true_k!r}")
+    if not (math.isfinite(args.settle) and 0.01 <= args.settle <= 600.0):
+        raise PlanInputError(f"--settle must be in [0.01, 600] s (the plant's settle_time), got {args.settle!r}")
     if args.bag and args.bag.strip().lower() == "none":
         bag = None
     else:

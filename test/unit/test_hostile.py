@@ -209,6 +209,12 @@ CASES = [
     (["bag", "recover", "{d}/bag", "--out", "{d}/a_file/x"], 2, "is not a folder"),
     (["bag", "recover", "{d}/bag", "--out", "{o}/x", "--in-place"], 2, "not both"),
     (["bag", "info", "{d}/bag", "--out", "{o}/x"], 2, "options of `bag recover`"),
+    # demo: its arguments are checked before any node starts
+    (["demo", "--true-k", "nan", "--bag", "none"], 2, "--true-k must be finite and > 0"),
+    (["demo", "--true-k", "-1", "--bag", "none"], 2, "--true-k must be finite and > 0"),
+    (["demo", "--settle", "0", "--bag", "none"], 2, r"--settle must be in \[0.01, 600\] s"),
+    (["demo", "--settle", "inf", "--bag", "none"], 2, r"--settle must be in"),
+    (["demo", "--bag", "{d}/a_file/x"], 2, "does not exist|is not a folder"),
     # special files: read only from regular files, never replace a device, FIFO or socket
     (["plan", "{d}/fifo.yaml", "--out", "{o}/p.json"], 2, r"fifo.yaml: config file must be a regular file, but "
                                                           r"this is a FIFO"),
@@ -310,3 +316,12 @@ def test_outputs_keep_an_existing_mode_and_respect_the_umask(tmp_path):
         os.umask(old)
     assert (tmp_path / "new.json").stat().st_mode & 0o777 == 0o640
     assert kept.stat().st_mode & 0o777 == 0o644
+
+
+def test_compare_whose_plans_cannot_be_made_exits_1_and_writes_nothing(tmp_path, capsys):
+    """A valid request that no plan meets is a failure (1), not bad input (2), as for plan."""
+    rc = main(["compare", FJ, "--param", "k", "--range", "0.7:1.3:3", "--effort-limit", "1e-6", "--duration", "none",
+               "--out", str(tmp_path / "cmp")])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1 and err.startswith("robust-planner: failed: no plan meets effort limit")
+    assert not (tmp_path / "cmp").exists()
