@@ -32,6 +32,7 @@ import time
 from dataclasses import dataclass
 from typing import IO, Any
 
+from ._process import die_with_parent
 from .errors import PlannerError
 
 __all__ = ["SolveOutcome", "SolveWorker", "BudgetError", "solve"]
@@ -222,13 +223,9 @@ class SolveWorker:
 
 
 def _die_with_parent() -> None:
-    """Linux: SIGKILL this process when its parent dies (a node killed mid-solve leaves no solve behind)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass  # elsewhere: the solve ends on its own, and the process at the closed stdin
+    """Linux: SIGKILL this process when its parent dies (a node killed mid-solve leaves no solve behind);
+    elsewhere the solve ends on its own, and the process at the closed stdin."""
+    die_with_parent(signal.SIGKILL)
 
 
 def _out_of_memory(limit: int) -> bool:

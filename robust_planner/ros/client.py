@@ -52,10 +52,14 @@ def parameter_msg(name: str, value: Any) -> Parameter:
 class PlannerClient:
     """Set planner parameters atomically, call ``~/plan``, collect ``/diagnostics``."""
 
-    def __init__(self, planner: str = "/planner_node") -> None:
+    def __init__(self, planner: str = "/planner_node", handle_signals: bool = True) -> None:
+        """``handle_signals``: rclpy's SIGINT/SIGTERM handlers (when this client inits rclpy); False keeps
+        the caller's own handlers (the demo stops its nodes in order on a signal)."""
         self._own_context = not rclpy.ok()
         if self._own_context:
-            rclpy.init()
+            from rclpy.signals import SignalHandlerOptions
+
+            rclpy.init(signal_handler_options=SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO)
         self.node = Node("robust_planner_client")
         self._plan = self.node.create_client(Trigger, f"{planner}/plan")
         self._params = self.node.create_client(SetParametersAtomically, f"{planner}/set_parameters_atomically")

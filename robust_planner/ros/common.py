@@ -138,6 +138,9 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
 
     SIGINT and SIGTERM end the spin; the node is destroyed before the context.
     """
+    from .._process import die_with_launcher
+
+    die_with_launcher()  # started by our launcher: stop with it
     rclpy.init(args=argv if argv is not None else sys.argv)
     # rclpy's signal handling shuts the context down from a thread of its own; this one then gives the
     # teardown CLEANUP_TIMEOUT s, whatever the main thread is doing, and ends the process

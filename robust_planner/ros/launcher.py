@@ -29,10 +29,13 @@ def ros_env(domain_id: int | None) -> dict[str, str]:
     Discovery range and Fast DDS profile are inherited: confining DDS is the caller's choice
     (the test harness, the demo), made in its own environment.
     """
+    from .._process import PARENT_ENV
+
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("PYTHONUNBUFFERED", "1")
+    env[PARENT_ENV] = str(os.getpid())  # the node stops (SIGTERM) when this process dies, however it dies
     return env
 
 
@@ -207,9 +210,43 @@ def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: f
         print(MOTION_NOTE + "; planned from the measured state, back to 0.1 rad, with no reset")
 
 
+class _Stopped(Exception):
+    """SIGINT or SIGTERM reached the demo: it stops its nodes in order and exits 128 + the signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_stopped(signum: int, _frame: Any) -> None:
+    # the first signal stops the demo; later ones are ignored while it stops its nodes
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise _Stopped(signum)
+
+
 def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_time: bool = True,
          log_dir: Path | None = None, domain_id: int | None = None, bag: Path | None = None) -> int:
-    """Run the demo; ``bag`` is the recording's folder (None: no recorder)."""
+    """Run the demo; ``bag`` is the recording's folder (None: no recorder).
+
+    SIGINT or SIGTERM stop it at any point: the planner and the plant first, then the recorder (its bag
+    finalised), one line on stderr, exit 130 or 143. Its nodes also stop (SIGTERM) if it is killed.
+    """
+    old = {s: signal.signal(s, _raise_stopped) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _demo(mode, true_k, settle, sim_time, log_dir, domain_id, bag)
+    except _Stopped as stop:
+        name = signal.Signals(stop.signum).name
+        print(f"robust-planner: demo stopped by {name}; its nodes were stopped"
+              + (f", the bag {bag} finalised" if bag is not None and bag.exists() else ""), file=sys.stderr)
+        return 128 + stop.signum
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
+def _demo(mode: str, true_k: float, settle: float, sim_time: bool, log_dir: Path | None, domain_id: int | None,
+          bag: Path | None) -> int:
     domain = _pick_domain(domain_id)
     if domain is None:
         return 2
@@ -227,7 +264,7 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
         bag.parent.mkdir(parents=True, exist_ok=True)
     from .client import PlannerClient
 
-    client = PlannerClient()
+    client = PlannerClient(handle_signals=False)  # the demo's own handler stops it, in order
     recorder: list[subprocess.Popen] = []
     procs: list[subprocess.Popen] = []
     try:
@@ -250,6 +287,8 @@ def demo(mode: str = "torque", true_k: float = 1.3, settle: float = 10.0, sim_ti
         print(f"robust-planner: demo failed: {exc} (see {log_dir})", file=sys.stderr)
         return 1
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopping is not interrupted
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         client.close()
         codes = stop_all(procs)
         time.sleep(0.5)  # the last /joint_states and /diagnostics reach the recorder
