@@ -199,6 +199,10 @@ def _number(value: Any, where: str, positive: bool = False, allow_zero: bool = T
     return value
 
 
+MAX_POSITION = 1e6
+"""(rad or m) The largest joint position magnitude a start or goal may have."""
+
+
 def _numbers(value: Any, where: str) -> tuple[float, ...]:
     if isinstance(value, (int, float, str)) and not isinstance(value, bool):
         value = [value]
@@ -207,6 +211,15 @@ def _numbers(value: Any, where: str) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or not value:
         raise ConfigError(f"{where} must be a non-empty list of numbers, got {_short(value)}")
     return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+
+
+def _positions(value: Any, where: str) -> tuple[float, ...]:
+    """Joint positions: numbers of magnitude at most :data:`MAX_POSITION`."""
+    out = _numbers(value, where)
+    far = [q for q in out if abs(q) > MAX_POSITION]
+    if far:
+        raise ConfigError(f"{where} must be within +-{MAX_POSITION:g} (MAX_POSITION, rad or m), got {far[0]:g}")
+    return out
 
 
 def _names(value: Any, where: str) -> tuple[str, ...]:
@@ -275,8 +288,8 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         joint_names = _names(params.get("joint_names", [j.name for j in model.joints]), "joint_names")
         if len(joint_names) != len(model.joints) or len(set(joint_names)) != len(joint_names):
             raise ConfigError(f"joint_names must be {len(model.joints)} distinct names, got {list(joint_names)}")
-        start = _numbers(_default(params, "start_positions"), "start_positions")
-        goal = _numbers(_default(params, "goal_positions"), "goal_positions")
+        start = _positions(_default(params, "start_positions"), "start_positions")
+        goal = _positions(_default(params, "goal_positions"), "goal_positions")
         for label, pos in (("start_positions", start), ("goal_positions", goal)):
             if len(pos) not in (1, len(model.joints)):
                 raise ConfigError(f"{label} must have 1 or {len(model.joints)} entries, got {len(pos)}")
@@ -288,6 +301,8 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         limit = check("effort_limit", _number(_default(params, "effort_limit"), "effort_limit"))
         nu = check("smoothing_nu", _number(_default(params, "smoothing_nu"), "smoothing_nu"))
         period = check("sample_period", _number(_default(params, "sample_period"), "sample_period"))
+        if duration is not None and duration < period:
+            raise ConfigError(f"duration must be at least one sample_period ({period:g} s), got {duration:g} s")
         effort = check("publish_effort", _default(params, "publish_effort"))
         start_from = check("start_from", _default(params, "start_from"))
         topic = params.get("joint_states_topic", "/joint_states")
@@ -328,6 +343,8 @@ def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     text = read_text(path, "config file", ConfigError)
     try:
         doc = yaml.safe_load(text)
+    except ValueError as exc:  # e.g. an integer of thousands of digits: Python refuses to convert it
+        raise ConfigError(f"{path}: a value in it cannot be read: {' '.join(str(exc).split())[:120]}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -43,6 +43,9 @@ def measured_start(model: Model, joint_names: Sequence[str], names: Sequence[str
     if age > max_age:
         raise PlanInputError(f"the latest {topic} is {age:.2f} s old (max_state_age {max_age:g} s)")
     names = list(names)
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise PlanInputError(f"{topic} names joint(s) {', '.join(twice)} more than once: which value is meant?")
     missing = [n for n in joint_names if n not in names]
     if missing:
         raise PlanInputError(f"{topic} lacks joint(s) {', '.join(missing)} (it has {', '.join(names) or 'none'})")

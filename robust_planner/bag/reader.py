@@ -98,7 +98,7 @@ def bag_metadata(folder: Path, damaged_ok: bool = False) -> dict[str, Any] | Non
     text = read_text(meta, "the bag's metadata.yaml", BagError)
     try:
         doc = yaml.safe_load(text)
-    except yaml.YAMLError:
+    except (yaml.YAMLError, ValueError):
         doc = None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
@@ -157,7 +157,7 @@ def _library(path: Path) -> str:
 def _qos(text: str) -> list[dict[str, Any]]:
     try:
         value = yaml.safe_load(text) if text else []
-    except yaml.YAMLError:
+    except (yaml.YAMLError, ValueError):
         return []
     return value if isinstance(value, list) else []
 

@@ -199,7 +199,7 @@ def _write(src: Path, dst: Path, salvage: _Salvage, topics: dict[str, TopicInfo]
 def _topic_info(topics: dict[str, TopicInfo], rec: Channel, sch: Schema | None) -> None:
     try:
         qos = yaml.safe_load(rec.metadata.get("offered_qos_profiles", "") or "[]") or []
-    except yaml.YAMLError:
+    except (yaml.YAMLError, ValueError):
         qos = []
     topics.setdefault(rec.topic, TopicInfo(rec.topic, sch.name if sch else "", qos if isinstance(qos, list) else [],
                                            rec.metadata.get("topic_type_hash", "")))

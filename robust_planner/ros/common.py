@@ -106,7 +106,7 @@ def model_base_dir(node_name: str, model: str, argv: list[str] | None = None) ->
     for f in reversed(files):  # the last file wins, as for the parameters themselves
         try:
             doc = yaml.safe_load(Path(f).read_text())
-        except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        except (OSError, UnicodeDecodeError, ValueError, yaml.YAMLError):
             continue
         if not isinstance(doc, dict):
             continue

@@ -317,6 +317,10 @@ class _Planner(Node):
             self.get_logger().error(f"~/goal rejected: unknown joint names {unknown} (joints: {names})"
                                     if unknown else "~/goal rejected: needs one position per named joint")
             return
+        twice = sorted({n for n in msg.name if list(msg.name).count(n) > 1})
+        if twice:
+            self.get_logger().error(f"~/goal rejected: joint(s) {', '.join(twice)} named more than once")
+            return
         goal = dict(zip(msg.name, msg.position))
         mean = sum(goal.values()) / len(goal)
         try:

@@ -34,6 +34,9 @@ def inputs(tmp_path_factory):
     (d / "nomodel.py").write_text("X = 1\n")
     (d / "nomodel.yaml").write_text("planner_node:\n  ros__parameters:\n    model: nomodel.py\n")
     (d / "bomb.yaml").write_text(BOMB)
+    (d / "digits.yaml").write_text(base + "    duration: " + "9" * 5000 + "\n")
+    (d / "far_goal.yaml").write_text(base + "    goal_positions: [1.0e+308]\n")
+    (d / "tiny_duration.yaml").write_text(base + "    duration: 1.0e-300\n")
     (d / "a_file").write_text("not a folder")
     (d / "existing.txt").write_text("keep me")
     plan = d / "good.json"
@@ -209,6 +212,11 @@ CASES = [
     (["bag", "recover", "{d}/bag", "--out", "{d}/a_file/x"], 2, "is not a folder"),
     (["bag", "recover", "{d}/bag", "--out", "{o}/x", "--in-place"], 2, "not both"),
     (["bag", "info", "{d}/bag", "--out", "{o}/x"], 2, "options of `bag recover`"),
+    # nonsense values that every plan would fail on
+    (["plan", "{d}/digits.yaml", "--out", "{o}/p.json"], 2, "digits.yaml: a value in it cannot be read"),
+    (["plan", "{d}/far_goal.yaml", "--out", "{o}/p.json"], 2, r"goal_positions must be within \+-1e\+06"),
+    (["plan", "{d}/tiny_duration.yaml", "--out", "{o}/p.json"], 2, "duration must be at least one sample_period"),
+    (["plan", FJ, "--goal", "1e308", "--out", "{o}/p.json"], 2, "must be within"),
     # demo: its arguments are checked before any node starts
     (["demo", "--true-k", "nan", "--bag", "none"], 2, "--true-k must be finite and > 0"),
     (["demo", "--true-k", "-1", "--bag", "none"], 2, "--true-k must be finite and > 0"),

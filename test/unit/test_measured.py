@@ -24,6 +24,7 @@ def test_state_from_positions_and_velocities_in_any_order(fj):
     (J, [0.1], [0.0, 0.0], 0.0, "incomplete"),
     (J, [0.1, math.nan], [0.0, 0.0], 0.0, "non-finite"),
     (J, [0.1, 0.1], [math.inf, 0.0], 0.0, "non-finite"),
+    (J + ["motor"], [0.1, 0.1, 0.2], [0.0, 0.0, 0.0], 0.0, "names joint\\(s\\) motor more than once"),
 ])
 def test_refusals(fj, names, pos, vel, age, match):
     with pytest.raises(PlanInputError, match=match):
