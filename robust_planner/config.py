@@ -33,6 +33,7 @@ import yaml
 from ._text import short as _short
 from .errors import ConfigError, ModelError
 from .inputs import read_text
+from .metrics import energy_violation
 from .models import get_model
 from .rest import rest_violation
 from .sensitivity import parse_terms
@@ -314,6 +315,9 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         if why:
             raise ConfigError(f"goal_positions {_joint_text(model, joint_names, goal)} is not a rest state of "
                               f"model {model.name!r}: {why}")
+        why = energy_violation(model, goal_state, parameters)
+        if why:
+            raise ConfigError(f"model {model.name!r} cannot be judged by its energy: {why}")
     except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
     return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,

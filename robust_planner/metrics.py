@@ -22,7 +22,7 @@ from .codegen import vectorize
 from .models.base import Model
 from .rest import holding_input
 
-__all__ = ["energy_function", "residual_energy", "peak_to_peak"]
+__all__ = ["energy_function", "residual_energy", "peak_to_peak", "energy_violation"]
 
 _cache: dict[int, tuple[weakref.ref[Model], Callable[..., Any]]] = {}
 
@@ -65,6 +65,58 @@ def residual_energy(model: Model, x: npt.ArrayLike, goal: npt.ArrayLike,
         return np.asarray(float(np.asarray(fn(xx, u_h, p)).ravel()[0]) - e_goal)
     u = np.repeat(u_h[:, None], xx.shape[1], axis=1)
     return np.asarray(fn(xx, u, p)).ravel() - e_goal
+
+
+def energy_violation(model: Model, goal: npt.ArrayLike, parameters: Mapping[str, float]) -> str:
+    """Why the model's energy is no residual metric around the rest state ``goal`` (shape (n,)), or "".
+
+    The residual ``E(x, u_h) - E(goal, u_h)`` must be >= 0 near the goal and grow with a vibration. On the
+    linearisation: the gradient of ``E`` in the states at the goal is zero, and its Hessian there is positive
+    semidefinite (a rigid-body motion, which E does not see, leaves zero directions) and not zero.
+    """
+    g = np.asarray(goal, dtype=float)
+    u_h = np.nan_to_num(holding_input(model, g, parameters)[0])
+    p = np.array([float(parameters[n]) for n in model.param_names])
+    grad_fn, hess_fn = _energy_derivatives(model)
+    try:
+        with np.errstate(all="ignore"):
+            grad = np.asarray(grad_fn(g, u_h, p), dtype=float).ravel()
+            hess = np.asarray(hess_fn(g, u_h, p), dtype=float)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return f"its energy {_expr(model)} does not evaluate to a number at the goal"
+    if not (np.isfinite(grad).all() and np.isfinite(hess).all()):
+        return f"its energy {_expr(model)} is not finite at the goal"
+    eig = np.linalg.eigvalsh((hess + hess.T) / 2)
+    scale = float(np.max(np.abs(eig)))
+    if scale <= 1e-12:
+        return f"its energy {_expr(model)} does not grow away from the goal (zero on the linearisation)"
+    if eig.min() < -1e-9 * scale:
+        return (f"its energy {_expr(model)} falls below its value at the goal in some direction (Hessian "
+                f"eigenvalue {eig.min():.3g}): it cannot measure a residual")
+    if np.linalg.norm(grad) > 1e-8 * max(1.0, scale):
+        return f"its energy {_expr(model)} is not at a minimum at the goal (gradient {np.linalg.norm(grad):.3g})"
+    return ""
+
+
+_derivatives: dict[int, tuple[weakref.ref[Model], tuple[Callable[..., Any], Callable[..., Any]]]] = {}
+
+
+def _energy_derivatives(model: Model) -> tuple[Callable[..., Any], Callable[..., Any]]:
+    """``dE/dx`` (shape (n,)) and ``d2E/dx2`` (shape (n, n)) compiled once per model (as :func:`energy_function`)."""
+    hit = _derivatives.get(id(model))
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    args = (model.states, model.inputs, model.params)
+    grad = sp.Matrix([model.energy]).jacobian(sp.Matrix(model.states))
+    fns = (vectorize(args, grad.T, "energy_gradient"),
+           vectorize(args, sp.hessian(model.energy, list(model.states)), "energy_hessian", matrix=True))
+    _derivatives[id(model)] = (weakref.ref(model), fns)
+    return fns
+
+
+def _expr(model: Model) -> str:
+    text = str(model.energy)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def peak_to_peak(model: Model, x: np.ndarray) -> dict[str, float]:

@@ -55,6 +55,25 @@ class Joint:
     actuated: bool = False
 
 
+#: Names the generated code uses itself (its module and helpers), and Python's keywords.
+RESERVED_NAMES = frozenset({"numpy", "np", "math", "sympy", "sp"})
+
+
+def _unusable_name(name: str) -> str:
+    """Why ``name`` cannot be a state, input or parameter name ("" when it can)."""
+    import keyword
+
+    if not name.isidentifier():
+        return "not a Python identifier: letters, digits and _, not starting with a digit"
+    if keyword.iskeyword(name) or keyword.issoftkeyword(name):
+        return "a Python keyword"
+    if name.startswith("_"):
+        return "names starting with _ are the generated code's own"
+    if name in RESERVED_NAMES:
+        return "the generated code uses that name"
+    return ""
+
+
 @dataclass(frozen=True)
 class Model:
     """A plant model ``dx/dt = f(x, u, p)`` defined symbolically.
@@ -131,6 +150,16 @@ class Model:
                     f"model {self.name!r}: {label} must have {size} entries, got {len(seq)}"
                 )
         names = self.state_names + self.input_names + self.param_names
+        for kind, group in (("state", self.state_names), ("input", self.input_names), ("parameter", self.param_names)):
+            for nm in group:
+                why = _unusable_name(nm)
+                if why:
+                    raise ModelError(f"model {self.name!r}: {kind} name {nm!r} cannot be used ({why}); "
+                                     "rename that sympy symbol")
+        for pname, value in zip(self.param_names, self.nominal):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ModelError(f"model {self.name!r}: the nominal value of {pname} must be a finite number, "
+                                 f"got {str(value)[:40]!r}")
         if len(set(names)) != len(names):
             raise ModelError(f"model {self.name!r}: state, input and parameter names must be unique")
         allowed = set(self.states) | set(self.inputs) | set(self.params)

@@ -18,6 +18,26 @@ BOMB = "\n".join(["l0: &l0 [x, x, x, x, x, x, x, x, x]"] + [
     "planner_node:", "  ros__parameters:", "    model: flexible_joint", "    joint_names: *l8"])
 
 
+OSCILLATOR = """import sympy as sp
+from robust_planner.models.base import Joint, Model
+q = sp.Symbol("{q}", real=True)
+v, u, m, k = sp.symbols("v u m k", real=True)
+MODEL = Model(name="osc", states=(q, v), state_units=("m", "m/s"), inputs=(u,), input_units=("N",), params=(m, k),
+              nominal=({nominal}), param_units=("kg", "N/m"), f=sp.Matrix([v, (-k * q + u) / m]),
+              joints=(Joint("mass", "{q}", "v", actuated=True),), effort_input="u", energy={energy})
+"""
+MODEL_VARIANTS = {
+    "numpy_state": {"q": "numpy"}, "spaced_state": {"q": "q 1"}, "keyword_state": {"q": "lambda"},
+    "underscore_state": {"q": "_out"}, "text_nominal": {"nominal": "'abc', 1.0"}, "nan_nominal": {"nominal": "float('nan'), 1.0"},
+    "zero_energy": {"energy": "0 * q"}, "negative_energy": {"energy": "-(m * v**2 / 2 + k * q**2 / 2)"},
+    "indefinite_energy": {"energy": "m * v**2 / 2 - k * q**2 / 2"}, "tilted_energy": {"energy": "m * v**2 / 2 + k * q**2 / 2 + q"},
+}
+
+
+def _oscillator(q="q", nominal="1.0, 1.0", energy="m * v**2 / 2 + k * q**2 / 2 - u * q"):
+    return OSCILLATOR.format(q=q, nominal=nominal, energy=energy)
+
+
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("inputs")
@@ -34,6 +54,10 @@ def inputs(tmp_path_factory):
     (d / "nomodel.py").write_text("X = 1\n")
     (d / "nomodel.yaml").write_text("planner_node:\n  ros__parameters:\n    model: nomodel.py\n")
     (d / "bomb.yaml").write_text(BOMB)
+    for name, change in MODEL_VARIANTS.items():  # model files that are not usable data
+        (d / f"{name}.py").write_text(_oscillator(**change))
+        (d / f"{name}.yaml").write_text(f"planner_node:\n  ros__parameters:\n    model: {name}.py\n"
+                                        "    start_positions: [1.0]\n")
     (d / "digits.yaml").write_text(base + "    duration: " + "9" * 5000 + "\n")
     (d / "far_goal.yaml").write_text(base + "    goal_positions: [1.0e+308]\n")
     (d / "tiny_duration.yaml").write_text(base + "    duration: 1.0e-300\n")
@@ -217,6 +241,19 @@ CASES = [
     (["plan", "{d}/far_goal.yaml", "--out", "{o}/p.json"], 2, r"goal_positions must be within \+-1e\+06"),
     (["plan", "{d}/tiny_duration.yaml", "--out", "{o}/p.json"], 2, "duration must be at least one sample_period"),
     (["plan", FJ, "--goal", "1e308", "--out", "{o}/p.json"], 2, "must be within"),
+    # model files: names, nominal values and the energy checked as data
+    (["plan", "{d}/numpy_state.yaml", "--out", "{o}/p.json"], 2, "state name 'numpy' cannot be used \\(the generated code"),
+    (["plan", "{d}/spaced_state.yaml", "--out", "{o}/p.json"], 2, "state name 'q 1' cannot be used \\(not a Python identifier"),
+    (["plan", "{d}/keyword_state.yaml", "--out", "{o}/p.json"], 2, "state name 'lambda' cannot be used \\(a Python keyword"),
+    (["plan", "{d}/underscore_state.yaml", "--out", "{o}/p.json"], 2, "state name '_out' cannot be used"),
+    (["plan", "{d}/text_nominal.yaml", "--out", "{o}/p.json"], 2, "the nominal value of m must be a finite number, got 'abc'"),
+    (["plan", "{d}/nan_nominal.yaml", "--out", "{o}/p.json"], 2, "the nominal value of m must be a finite number"),
+    (["plan", "{d}/zero_energy.yaml", "--out", "{o}/p.json"], 2, "cannot be judged by its energy: .*does not grow away"),
+    (["plan", "{d}/negative_energy.yaml", "--out", "{o}/p.json"], 2, "cannot be judged by its energy: .*falls below"),
+    (["plan", "{d}/indefinite_energy.yaml", "--out", "{o}/p.json"], 2, "falls below its value at the goal"),
+    (["plan", "{d}/tilted_energy.yaml", "--out", "{o}/p.json"], 2, "not at a minimum at the goal"),
+    (["compare", "{d}/zero_energy.yaml", "--param", "k", "--range", "0.7:1.3:3", "--out", "{o}/cmp"], 2,
+     "cannot be judged by its energy"),
     # demo: its arguments are checked before any node starts
     (["demo", "--true-k", "nan", "--bag", "none"], 2, "--true-k must be finite and > 0"),
     (["demo", "--true-k", "-1", "--bag", "none"], 2, "--true-k must be finite and > 0"),
