@@ -27,6 +27,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- CasADi + IPOPT (worst-case plans), from PyPI: pip install casadi (pinned in requirements.txt) -->
   <exec_depend>python3-casadi-pip</exec_depend>
 

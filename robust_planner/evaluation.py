@@ -229,7 +229,10 @@ def sweep(profile: Profile, values: Mapping[str, Iterable[float]] | tuple[str, I
     for nm in names:
         profile.model.param(nm)
     grids = np.meshgrid(*[np.asarray(list(values[n]), dtype=float) for n in names], indexing="ij")
+    from .budget import progress
+
     out = []
-    for combo in zip(*[g.ravel() for g in grids]):
+    combos = list(zip(*[g.ravel() for g in grids]))
+    for combo in progress(combos, len(combos), f"plants ({mode} mode)"):
         out.append(residual(profile, dict(zip(names, map(float, combo))), mode, settle))
     return out

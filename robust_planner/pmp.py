@@ -138,8 +138,10 @@ _FUNCTIONS = ("rhs", "jac", "control", "control_free", "F", "F_z", "F_u")
 def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSystem:
     """The compiled system, from the derived-code cache when it has it (:mod:`robust_planner.derived_cache`)."""
     from . import derived_cache
+    from .budget import model_budget
 
-    aug = augment(model, robust)
+    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"):
+        aug = augment(model, robust)
     digest = derived_cache.key(model, robust, constrained)
     sources = derived_cache.load(digest)
     if sources is not None and set(sources) == set(_FUNCTIONS):
@@ -148,7 +150,8 @@ def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSyst
             return PMPSystem(aug=aug, constrained=constrained, **funcs)
         except SyntaxError:  # a damaged entry: derive again
             pass
-    system = _generate(aug, constrained)
+    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"):
+        system = _generate(aug, constrained)
     derived_cache.store(digest, {name: source_of(getattr(system, name)) for name in _FUNCTIONS}, model.name)
     return system
 

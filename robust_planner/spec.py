@@ -485,7 +485,9 @@ def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: f
         model = _portable(base[0])  # once: every method plans the same model
         pending = [pool.apply_async(_run_portable, ((model,) + a[1:],)) for a in args]
         out = []
-        for (name, terms), job in zip(batch, pending):
+        from .budget import progress
+
+        for (name, terms), job in progress(list(zip(batch, pending)), len(pending), "spec mode: methods"):
             left = deadline - time.perf_counter()
             try:
                 out.append(job.get(timeout=None if math.isinf(left) else max(left, 0.0)))

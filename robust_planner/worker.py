@@ -249,6 +249,9 @@ def _serve(memory_mib: int) -> None:
     import resource
 
     _die_with_parent()
+    from .budget import set_model_timeout
+
+    set_model_timeout(0)  # the node's solve_timeout bounds a solve, its derivation included
     limit = memory_mib * 2**20
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     # the wire gets a descriptor of its own; fd 1 becomes stderr, so that anything a solve prints (Python,

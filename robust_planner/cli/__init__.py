@@ -89,6 +89,27 @@ def _version() -> str:
         return "0.1.0 (not installed)"
 
 
+def _run_budgeted(args: argparse.Namespace) -> int:
+    """The subcommand, within its ``--timeout`` and ``--model-timeout`` (where it has them), with progress
+    bars when stderr is a terminal."""
+    import math
+
+    from ..budget import TimeBudgetError, budget, set_model_timeout, set_progress
+    from ..errors import PlanInputError
+
+    timeout = getattr(args, "timeout", 0.0) if args.command != "call" else 0.0
+    model_timeout = getattr(args, "model_timeout", None)
+    for name, value in (("--timeout", timeout), ("--model-timeout", model_timeout)):
+        if value is not None and not (math.isfinite(value) and 0 <= value <= 86400):
+            raise PlanInputError(f"{name} must be in [0, 86400] s (0: no limit), got {value!r}")
+    if model_timeout is not None:
+        set_model_timeout(model_timeout)
+    set_progress(sys.stderr.isatty())
+    with budget(timeout, lambda: TimeBudgetError(f"{args.command} ran past its --timeout of {timeout:g} s; "
+                                                 "nothing was written")):
+        return int(COMMANDS[args.command].run(args))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(_join_signed_values(sys.argv[1:] if argv is None else argv))
@@ -96,7 +117,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(COMMANDS[args.command].run(args))
+        return _run_budgeted(args)
     except InfeasibleError as exc:  # the request was valid; no plan meets it, or the solve failed: exit 1
         print(f"robust-planner: failed: {_one_line(str(exc))}", file=sys.stderr)
         return 1

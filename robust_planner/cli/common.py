@@ -34,6 +34,18 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"robust-planner: error: {message}\n")
 
 
+def add_budget_options(parser: argparse.ArgumentParser) -> None:
+    """``--timeout`` and ``--model-timeout`` (see :mod:`robust_planner.budget`)."""
+    from ..budget import MODEL_TIMEOUT
+
+    parser.add_argument("--timeout", type=float, default=0.0, metavar="S",
+                        help="end the command after S seconds with one line and exit 1, writing nothing "
+                             "(default: 0, no limit)")
+    parser.add_argument("--model-timeout", type=float, default=MODEL_TIMEOUT, metavar="S",
+                        help="budget of a model file's import and of each symbolic derivation; past it the "
+                             "command stops with one line, exit 2 (0: none)")
+
+
 def floats(text: str, what: str) -> list[float]:
     try:
         vals = [float(v) for v in text.split(",")]

@@ -7,7 +7,7 @@ from typing import Any
 
 from ..config import load_config
 from ..errors import PlanInputError
-from .common import check_settle, check_values, optional_number, overrides
+from .common import add_budget_options, check_settle, check_values, optional_number, overrides
 
 __all__ = ["add_parser", "run"]
 
@@ -15,6 +15,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``compare`` subcommand's arguments."""
     cp = sub.add_parser("compare", help="robust plan against the nominal plan and ZV / ZVD / EI shapers")
+    add_budget_options(cp)
     cp.add_argument("config", help="planning configuration (a ROS 2 params file, as for plan)")
     cp.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
     cp.add_argument("--range", required=True, metavar="LO:HI:N",

@@ -6,7 +6,7 @@ from pathlib import Path
 import argparse
 from typing import Any
 
-from .common import check_settle, check_values
+from .common import add_budget_options, check_settle, check_values
 
 __all__ = ["add_parser", "run"]
 
@@ -14,6 +14,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``evaluate`` subcommand's arguments."""
     e = sub.add_parser("evaluate", help="residual vibration of a plan over a parameter range")
+    add_budget_options(e)
     e.add_argument("plan", help="PLAN.json written by plan")
     e.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
     e.add_argument("--range", required=True, metavar="LO:HI:N",

@@ -8,7 +8,7 @@ from typing import Any
 
 from ..config import MAX_DURATION, MAX_SAMPLES, load_config, parse_duration
 from ..errors import InfeasibleError, PlanInputError
-from .common import check_values, floats, optional_number, overrides, MAX_SPEC_GRID
+from .common import add_budget_options, check_values, floats, optional_number, overrides, MAX_SPEC_GRID
 
 __all__ = ["add_parser", "run"]
 
@@ -16,6 +16,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``plan`` subcommand's arguments."""
     p = sub.add_parser("plan", help="plan a motion from a config file")
+    add_budget_options(p)
     p.add_argument("config", help="planning configuration: a ROS 2 params file (the planner_node section, "
                                    "over /**), as the planner node takes it")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",

@@ -6,7 +6,7 @@ import functools
 from typing import Any
 
 from ..errors import PlanInputError
-from .common import check_settle
+from .common import add_budget_options, check_settle
 
 from .bag import MERGE_HELP
 __all__ = ["add_parser", "run"]
@@ -15,6 +15,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """The ``report`` subcommand's arguments."""
     rp = sub.add_parser("report", help="offline report of a bag: every move, its residual vibration, plots")
+    add_budget_options(rp)
     rp.add_argument("bag", help="bag folder (rosbag2 layout, MCAP) recorded by recorder_node or ros2 bag")
     rp.add_argument("--out", help="folder for report.json and one PNG per move")
     rp.add_argument("--merge", action="store_true", help=MERGE_HELP)

@@ -96,7 +96,9 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
     reference = next((c for c in built if c.name == "nominal"), built[0] if built else None)
     scale = {j: e for j, e in _excursions(reference.profile).items() if e > 0} \
         if reference is not None and reference.profile is not None else {}
-    for cmd in commands:
+    from ..budget import progress
+
+    for cmd in progress(commands, len(commands), f"commands over {param}"):
         nan = [math.nan] * len(values)
         if cmd.profile is None:
             out.append(CommandMetrics(cmd.name, cmd.mode, math.nan, math.nan, math.nan, list(map(float, values)),

@@ -103,7 +103,10 @@ def _load(ref: str) -> Model:
         try:
             source = ModelSource("file", ref, _sha256(path))
             sys.dont_write_bytecode = True  # no __pycache__ left in the user's folder
-            spec.loader.exec_module(module)
+            from ..budget import model_budget
+
+            with model_budget(f"importing model file {ref}"):
+                spec.loader.exec_module(module)
         except ModelError:
             raise
         except Exception as exc:  # the user's code: any error, reported in one line
