@@ -20,7 +20,7 @@ from typing import Any, Callable, Iterable, Iterator, TypeVar
 from .errors import InfeasibleError, ModelError
 
 __all__ = ["TimeBudgetError", "budget", "model_budget", "set_model_timeout", "MODEL_TIMEOUT", "progress",
-           "set_progress"]
+           "set_progress", "tick", "close_tickers", "ticking"]
 
 T = TypeVar("T")
 
@@ -111,3 +111,49 @@ def progress(items: Iterable[T], total: int | None = None, what: str = "") -> It
     from tqdm import tqdm
 
     return tqdm(items, total=total, desc=what, file=sys.stderr, leave=False, dynamic_ncols=True)
+
+
+
+_tickers: dict[str, Any] = {}
+
+
+def tick(what: str, status: str = "") -> None:
+    """One step of work of unknown length (``what``: a search), shown as a counter with ``status`` when
+    progress bars are on; the counters are closed by :func:`close_tickers` (the command line's end)."""
+    if not _progress[0]:
+        return
+    bar = _tickers.get(what)
+    if bar is None:
+        from tqdm import tqdm
+
+        bar = _tickers[what] = tqdm(total=None, desc=what, file=sys.stderr, leave=False, dynamic_ncols=True)
+    bar.set_postfix_str(status, refresh=False)
+    bar.update(1)
+
+
+def close_tickers(what: str | None = None) -> None:
+    """Close the counter ``what`` (None: every one)."""
+    for name in [what] if what is not None else list(_tickers):
+        bar = _tickers.pop(name, None)
+        if bar is not None:
+            bar.close()
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def ticking(what: str) -> Callable[[F], F]:
+    """Decorator: the function's steps are :func:`tick`\ ed as ``what``; its counter closes when it returns."""
+    def wrap(fun: F) -> F:
+        import functools
+
+        @functools.wraps(fun)
+        def run(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return fun(*args, **kwargs)
+            finally:
+                close_tickers(what)
+
+        return run  # type: ignore[return-value]
+
+    return wrap

@@ -25,6 +25,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Generic, TypeVar
 
+from .budget import tick, ticking
+
 __all__ = ["Found", "shortest", "step_up", "log_crossing"]
 
 V = TypeVar("V")
@@ -52,6 +54,7 @@ class Found(Generic[V]):
     probes: int
 
 
+@ticking("duration search")
 def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: float, t_max: float,
              grow: float = 1.5, lo: float | None = None, snap: Callable[[float], float] = float,
              split: Callable[[float, V | None, float, V], float] | None = None,
@@ -86,6 +89,7 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
     def test(T: float) -> tuple[bool, V]:
         nonlocal probes
         probes += 1
+        tick("duration search", f"tf = {T:.4g} s")
         return probe(T)
 
     hi = snap(min(hi, t_max))

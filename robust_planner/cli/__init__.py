@@ -94,7 +94,7 @@ def _run_budgeted(args: argparse.Namespace) -> int:
     bars when stderr is a terminal."""
     import math
 
-    from ..budget import TimeBudgetError, budget, set_model_timeout, set_progress
+    from ..budget import TimeBudgetError, budget, close_tickers, set_model_timeout, set_progress
     from ..errors import PlanInputError
 
     timeout = getattr(args, "timeout", 0.0) if args.command != "call" else 0.0
@@ -105,9 +105,12 @@ def _run_budgeted(args: argparse.Namespace) -> int:
     if model_timeout is not None:
         set_model_timeout(model_timeout)
     set_progress(sys.stderr.isatty())
-    with budget(timeout, lambda: TimeBudgetError(f"{args.command} ran past its --timeout of {timeout:g} s; "
-                                                 "nothing was written")):
-        return int(COMMANDS[args.command].run(args))
+    try:
+        with budget(timeout, lambda: TimeBudgetError(f"{args.command} ran past its --timeout of {timeout:g} s; "
+                                                     "nothing was written")):
+            return int(COMMANDS[args.command].run(args))
+    finally:
+        close_tickers()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
