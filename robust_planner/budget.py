@@ -143,7 +143,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def ticking(what: str) -> Callable[[F], F]:
-    """Decorator: the function's steps are :func:`tick`\ ed as ``what``; its counter closes when it returns."""
+    """Decorator: the steps of the function are ticked (:func:`tick`) as ``what``; its counter closes when it returns."""
     def wrap(fun: F) -> F:
         import functools
 

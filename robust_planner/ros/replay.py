@@ -212,8 +212,18 @@ def _checked_topics(reader: BagReader, opts: ReplayOptions) -> list[str]:
         raise BagError(f"--clock must be >= 0 Hz, got {opts.clock_hz}")
     if opts.clock_hz and "/clock" in topics:
         topics.remove("/clock")  # replaced by the replay's own clock
-    published_as = {opts.remap.get(t, t): t for t in topics}
+    published_as: dict[str, str] = {}
+    for t in topics:  # one type per published topic: two on one name would be refused by the middleware
+        target = opts.remap.get(t, t)
+        other = published_as.get(target)
+        if other is not None and reader.topics[other].type != reader.topics[t].type:
+            raise BagError(f"--remap: {t} ({reader.topics[t].type}) would be published on {target}, which already "
+                           f"carries {other} ({reader.topics[other].type}); remap it to a topic of its own")
+        published_as[target] = t
     if opts.clock_hz:
+        if "/clock" in published_as and reader.topics[published_as["/clock"]].type != "rosgraph_msgs/msg/Clock":
+            raise BagError(f"--clock publishes /clock, which --remap gives to {published_as['/clock']}; "
+                           "remap it to a topic of its own")
         published_as["/clock"] = "/clock"
     for t in opts.wait_for:
         if t not in published_as:
