@@ -152,8 +152,10 @@ class Validation:
     energies : ndarray, shape (G,)
     nominal_energy : float
     goal_error : float
-        The end-condition error of the nominal plant: ``max |x(tf) - x_f|`` with ``exact``, else
-        ``max |N^T (x(tf) - x_f)|``.
+        The nominal plant's true end error, ``max |x(tf) - x_f|`` over every state.
+    unseen_goal_error : float
+        The end error the plan enforces: ``max |N^T (x(tf) - x_f)|`` over the states the residual energy
+        does not see (``N``: a crane's cart position, a belt's mean position); with ``exact``, ``goal_error``.
     """
 
     worst_energy: float
@@ -162,6 +164,7 @@ class Validation:
     energies: np.ndarray
     nominal_energy: float
     goal_error: float
+    unseen_goal_error: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -494,10 +497,10 @@ def validate(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u:
     xT = _simulate(model, x0, knots, u, np.array([[params[nm] for nm in model.param_names]]))[:, 0]
     nominal_e = float(residual_energy(model, xT, xf, params))
     err = xT - xf
-    goal_error = float(np.abs(err).max()) if wc.exact else (
-        float(np.abs(null @ err).max()) if null is not None and null.size else 0.0)
+    goal_error = float(np.abs(err).max())
+    unseen = goal_error if wc.exact else (float(np.abs(null @ err).max()) if null is not None and null.size else 0.0)
     return Validation(float(energies[k]), {nm: float(grid[k, j]) for j, nm in enumerate(names)}, grid,
-                      energies, nominal_e, goal_error)
+                      energies, nominal_e, goal_error, unseen)
 
 
 def _local_maxima(values: np.ndarray, grid: np.ndarray, dims: int) -> list[int]:
@@ -672,17 +675,32 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
         delta = max(delta, 0.05 * effort_limit)
     traj = _trajectory(model, x0a, knots, w, params)
     cost = effort_of(w, h)
-    ok = validation.goal_error <= 1e-6
+    tol = goal_tolerance(np.asarray(x0, dtype=float), xfa)
+    ok = validation.unseen_goal_error <= tol
     message = (f"{wc.describe()}: worst residual energy {validation.worst_energy:.4g} at "
                + ", ".join(f"{k}={v:.4g}" for k, v in validation.worst_at.items())
                + f" (re-simulated, {validation.grid.shape[0]} plants), {len(copies)} plant copies, "
                f"{iterations} convex steps")
     if not ok:
-        message = (f"the nominal plant misses its end conditions by {validation.goal_error:.3g} "
-                   f"(> 1e-06); " + message)
+        message = (f"the nominal plant misses its end conditions by {validation.unseen_goal_error:.3g} (tolerance "
+                   f"{tol:.3g}: {GOAL_RTOL:g} of the move, at least {GOAL_ATOL:g}); a longer duration, or the range "
+                   "with `exact` (the nominal plant brought exactly to the goal), meets them; " + message)
     return MinimaxOutcome(ok, message, traj, validation, tuple(copies), iterations, exchanges, N, cost,
                           float(np.abs(w[:, e_idx]).max()), time.perf_counter() - t0,
                           {"substeps": substeps, "copies_worst": float(e_copies)})
+
+
+GOAL_ATOL = 1e-6
+"""(state units) The end-condition tolerance of a worst-case plan for a small move ..."""
+GOAL_RTOL = 1e-5
+"""... and its part of the move ``max |x_f - x_0|`` for a large one: it scales with the model's units."""
+
+
+def goal_tolerance(x0: np.ndarray, xf: np.ndarray) -> float:
+    """The end-condition tolerance of a move from ``x0`` to ``xf`` (shape (n,)): :data:`GOAL_ATOL`, or
+    :data:`GOAL_RTOL` of the move when that is larger."""
+    move = float(np.max(np.abs(np.asarray(xf, dtype=float) - np.asarray(x0, dtype=float)))) if len(xf) else 0.0
+    return max(GOAL_ATOL, GOAL_RTOL * move)
 
 
 def effort_of(u: np.ndarray, h: float) -> float:

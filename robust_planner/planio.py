@@ -51,6 +51,7 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
         "max_bc_residual": clean_json(res.max_bc_residual),
         "max_rms_residual": clean_json(res.max_rms_residual),
         "goal_error": clean_json(res.goal_error),
+        "unseen_goal_error": clean_json(res.unseen_goal_error),
         "worst_energy": clean_json(res.worst_energy),
         "worst_at": dict(res.worst_at),
         "start": res.start.tolist(),

@@ -101,7 +101,7 @@ class PlanResult:
     max_rms_residual : float
         Largest relative collocation residual (solve_bvp's ``rms_residuals``).
     goal_error : float
-        ``max |x(tf) - goal|`` of the input re-integrated on the nominal model.
+        ``max |x(tf) - goal|`` over every state, of the input re-integrated on the nominal model.
     conditions : ConditionReport
     continuation : tuple of float
         The ``nu`` values solved in turn.
@@ -118,13 +118,17 @@ class PlanResult:
     trajectory : minimax.Trajectory or None
         A direct plan's piecewise-linear input (a knot given twice is a jump) and re-simulated
         states: worst-case plans (:mod:`robust_planner.minimax`; ``goal_error`` is the nominal
-        plant's end-condition error), plant copies by :mod:`robust_planner.direct`, and the
+        plant's true end error, ``unseen_goal_error`` the part the plan enforces), plant copies by
+        :mod:`robust_planner.direct`, and the
         minimum-time bang-bang plans of :func:`shortest_duration` (:mod:`robust_planner.mintime`).
         For those plans ``sol`` is None and ``mesh_size`` counts the input intervals (arcs).
     worst_energy : float
         A worst-case plan's largest residual energy over its range (re-simulated); NaN otherwise.
     worst_at : tuple of (str, float)
         Where that worst case is.
+    unseen_goal_error : float
+        A worst-case plan's end error in the states its residual energy does not see (the end condition it
+        enforces, within :func:`robust_planner.minimax.goal_tolerance`); NaN otherwise.
     """
 
     success: bool
@@ -154,6 +158,7 @@ class PlanResult:
     trajectory: Trajectory | None = None
     worst_energy: float = math.nan
     worst_at: tuple[tuple[str, float], ...] = ()
+    unseen_goal_error: float = math.nan
 
     @property
     def system(self) -> PMPSystem:
@@ -800,7 +805,8 @@ def plan_worst_case(model: Model, x0: np.ndarray, xf: np.ndarray, duration: floa
     return PlanResult(out.success, STATUS_SUCCESS if out.success else STATUS_VALIDATION_FAILED, out.message, model,
                       params, robust, x0, xf, duration, effort_limit, nu, cost=out.cost,
                       peak_effort=out.peak_effort, goal_error=v.goal_error, trajectory=out.trajectory,
-                      worst_energy=v.worst_energy, worst_at=tuple(v.worst_at.items()), **fields)
+                      worst_energy=v.worst_energy, worst_at=tuple(v.worst_at.items()),
+                      unseen_goal_error=v.unseen_goal_error, **fields)
 
 
 def _least_peak_input(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, tf: float, robust: tuple[str, ...],
