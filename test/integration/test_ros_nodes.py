@@ -648,3 +648,34 @@ def test_every_plan_call_is_answered_during_parameter_changes(graph):
                                  "sample_period": 0.004})[0]
     ok, msg = graph.plan(timeout=60.0)
     assert ok, msg
+
+
+@pytest.mark.parametrize("values, reason", [
+    ({"goal_positions": [1e308]}, r"goal_positions must be within \+-1e\+06"),
+    ({"start_positions": [-2e6]}, r"start_positions must be within \+-1e\+06"),
+    ({"duration": 1e-300}, "duration must be at least one sample_period"),
+    ({"duration": "1e-300"}, "duration must be at least one sample_period"),
+    ({"sample_period": 0.5, "duration": "0.1"}, "duration must be at least one sample_period"),
+])
+def test_nonsense_node_values_are_refused_with_the_range(graph, values, reason):
+    import re
+
+    ok, why = graph.set_parameters(values)
+    assert not ok and re.search(reason, why), why
+
+
+def test_a_goal_naming_a_joint_twice_is_refused(graph):
+    from rcl_interfaces.msg import Log
+
+    logs: list[str] = []
+    sub = graph.node.create_subscription(Log, "/rosout", lambda m: logs.append(m.msg), 100)
+    pub = graph.node.create_publisher(JointState, "/planner_node/goal", 10)
+    try:
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 30)
+        n = len(graph.received)
+        pub.publish(JointState(name=["motor", "motor"], position=[0.0, 0.05]))
+        assert wait_for(lambda: any("~/goal rejected: joint(s) motor named more than once" in m for m in logs), 30), logs
+        assert len(graph.received) == n  # nothing planned
+    finally:
+        graph.node.destroy_publisher(pub)
+        graph.node.destroy_subscription(sub)
