@@ -127,6 +127,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PlannerError as exc:
         print(f"robust-planner: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader of our output left (`| head`): nothing more to say
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (OSError, UnicodeError) as exc:  # the filesystem said no: the user's path, one line
         where = getattr(exc, "filename", None)
         reason = getattr(exc, "strerror", None) or str(exc)
