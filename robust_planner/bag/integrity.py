@@ -278,7 +278,7 @@ class FileWalk:
             n_chunks += 1
         if bad is not None:
             self.corrupt.append(bad)
-        if pos is None or (pos < size and not self.finished):
+        if pos is None or not self.finished:  # a gap to the end, or no footer: cut short
             self.clean = False
 
 

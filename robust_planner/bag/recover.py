@@ -242,7 +242,7 @@ def _rewrite(src: Path, dst: Path, topics: dict[str, TopicInfo], entries: list[d
     report.gaps.extend(walker.gaps)
     report.corrupt.extend(walker.corrupt)
     report.lost += sum(c.messages for c in walker.corrupt)
-    if walker.gaps and walker.gaps[-1].end >= os.path.getsize(src) and not walker.finished:
+    if not walker.finished:  # no footer: cut short (killed), at a record boundary or inside a record
         report.cut.append(str(src))
     if walker.header is None:
         report.repaired.append(f"{src}: its header record was damaged; written anew (profile ros2)")
