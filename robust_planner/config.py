@@ -248,6 +248,18 @@ def model_ref(model: Model) -> str:
     return model.source.ref if model.source is not None else model.name
 
 
+def _check_goal(model: Model, goal_state: list[float], parameters: Mapping[str, float], limit: float | None,
+                text: str) -> None:
+    """The goal (``text``: its joint positions, for the message) is a rest state held within ``limit``, and the
+    model's energy measures a residual around it; :class:`ConfigError` otherwise."""
+    why = rest_violation(model, goal_state, parameters, limit)
+    if why:
+        raise ConfigError(f"goal_positions {text} is not a rest state of model {model.name!r}: {why}")
+    why = energy_violation(model, goal_state, parameters)
+    if why:
+        raise ConfigError(f"model {model.name!r} cannot be judged by its energy: {why}")
+
+
 def _default(params: Mapping[str, Any], name: str) -> Any:
     """``params[name]``, or the parameter table's default (the one source of defaults)."""
     return params.get(name, PLANNER_BY_NAME[name].default)
@@ -311,13 +323,8 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
             raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
         age = check("max_state_age", _number(_default(params, "max_state_age"), "max_state_age"))
         delay = check("start_delay", _number(_default(params, "start_delay"), "start_delay"))
-        why = rest_violation(model, goal_state, parameters, limit if limit > 0 else None)
-        if why:
-            raise ConfigError(f"goal_positions {_joint_text(model, joint_names, goal)} is not a rest state of "
-                              f"model {model.name!r}: {why}")
-        why = energy_violation(model, goal_state, parameters)
-        if why:
-            raise ConfigError(f"model {model.name!r} cannot be judged by its energy: {why}")
+        _check_goal(model, goal_state, parameters, limit if limit > 0 else None,
+                    _joint_text(model, joint_names, goal))
     except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
     return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,

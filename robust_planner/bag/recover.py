@@ -282,13 +282,17 @@ def recover(path: str | Path, out: str | Path | None = None, in_place: bool = Fa
     _check_magic(files)
     if in_place and out is not None:
         raise BagError("give either an output folder or in-place recovery, not both")
+    if in_place:
+        _sweep_stale(folder)
+        return _recover_in_place(src, folder, files, {}, [], RecoverReport(), allow_loss)
+    return _recover_into(Path(out) if out is not None else default_output(src), files)
+
+
+def _recover_into(dest: Path, files: list[Path]) -> RecoverReport:
+    """Recover ``files`` into the new bag folder ``dest``, made in a temporary folder beside it."""
     report = RecoverReport()
     topics: dict[str, TopicInfo] = {}
     entries: list[dict] = []
-    if in_place:
-        _sweep_stale(folder)
-        return _recover_in_place(src, folder, files, topics, entries, report, allow_loss)
-    dest = Path(out) if out is not None else default_output(src)
     if dest.exists() or dest.is_symlink():
         raise BagError(f"{dest}: already exists; give another output folder (--out) or remove it")
     parent = dest.parent if str(dest.parent) else Path(".")
