@@ -150,9 +150,19 @@ def _recorded_move(d: dict[str, Any], log_time: int, index: int, planner: dict[s
     return mv
 
 
+BEFORE_START = 0.5
+"""(s) Joint states kept from before a move's start (its starting state)."""
+
+
 def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[tuple]) -> None:
-    """Give each move its plant report (by plan id) and the joint states measured until the next move."""
+    """Give each move its plant report (by plan id) and the joint states measured until the next move.
+
+    With the plant's reports, a move's samples are chosen on the plant clock (their stamps, from
+    :data:`BEFORE_START` before its ``started_at`` to the next move's): the order in which a loaded recorder
+    took the trajectory and the samples does not matter. Without them, by log time, from the trajectory on.
+    """
     log_times = np.array([j[0] for j in js])
+    stamps = np.array([j[1] for j in js])
     by_id = {r[KEY_PLAN_ID]: r for r in reports if r.get(KEY_PLAN_ID)}
     for i, mv in enumerate(moves):
         # pair by plan id; only bags without ids fall back to the order of arrival
@@ -161,8 +171,15 @@ def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[t
             mv.plant_report = report
             mv.params.update({k.split(".", 1)[1]: float(v) for k, v in report.items()
                               if k.startswith("model_parameters.")})
-        end = moves[i + 1].log_time if i + 1 < len(moves) else None
-        sel = (log_times >= mv.log_time) & ((log_times < end) if end is not None else True)
+    starts = [float(mv.plant_report[KEY_STARTED_AT]) if mv.plant_report.get(KEY_STARTED_AT) else None
+              for mv in moves]
+    for i, mv in enumerate(moves):
+        if starts[i] is not None:
+            nxt = next((s for s in starts[i + 1:] if s is not None), math.inf)
+            sel = (stamps >= starts[i] - BEFORE_START) & (stamps < nxt)
+        else:
+            end = moves[i + 1].log_time if i + 1 < len(moves) else None
+            sel = (log_times >= mv.log_time) & ((log_times < end) if end is not None else True)
         rows = [js[k] for k in np.flatnonzero(sel)]
         if not rows:
             continue

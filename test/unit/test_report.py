@@ -41,7 +41,7 @@ def _diag(name, values):
     return _msg("diagnostic_msgs/msg/DiagnosticArray", header=_header(0), status=[st])
 
 
-def _write(folder, with_trajectory=True):
+def _write(folder, with_trajectory=True, trajectory_late=False):
     w = BagWriter(folder)
     JT, JS, DA = "trajectory_msgs/msg/JointTrajectory", "sensor_msgs/msg/JointState", "diagnostic_msgs/msg/DiagnosticArray"
     w.add_topic("/planner_node/joint_trajectory", JT, [default_qos(durability="transient_local", depth=1)])
@@ -54,8 +54,9 @@ def _write(folder, with_trajectory=True):
                     velocities=np.array([0.0]), accelerations=np.array([0.0]), effort=np.array([0.5]),
                     time_from_start=_msg("builtin_interfaces/msg/Duration", sec=int(t), nanosec=int((t % 1) * 1e9)))
                for t in np.linspace(0, TF, 5)]
+        # a loaded recorder may log the (latched) trajectory after samples of the move itself
         w.write("/planner_node/joint_trajectory", _ser(_msg(JT, header=_header(0, "plan:s-1"), joint_names=["motor"],
-                                                            points=pts), JT), T0 + 1000)
+                                                            points=pts), JT), T0 + (3_000_000_000 if trajectory_late else 1000))
     omega = math.sqrt(K)  # the link swings about the held motor
     for i in range(601):  # 6 s at 100 Hz: the move (2 s), then the settle window
         s = i * 0.01
@@ -94,3 +95,11 @@ def test_a_bag_without_moves_says_so(tmp_path):
         w.add_topic("/joint_states", "sensor_msgs/msg/JointState", [default_qos()])
         w.close()
         find_moves(tmp_path / "empty")
+
+
+def test_a_trajectory_logged_after_the_move_samples_is_measured_on_the_plant_clock(tmp_path):
+    """The samples of a move are chosen by their stamps against the plant's started_at, not by log time."""
+    early = analyse(find_moves(_write(tmp_path / "a")), settle=3.0)[0].result
+    late = analyse(find_moves(_write(tmp_path / "b", trajectory_late=True)), settle=3.0)[0].result
+    assert late["peak_to_peak"] == pytest.approx(early["peak_to_peak"]) and late["window_s"] == pytest.approx(3.0)
+    assert late["residual_energy"] == pytest.approx(early["residual_energy"], rel=1e-12)
