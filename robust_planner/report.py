@@ -174,9 +174,10 @@ def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[t
     starts = [float(mv.plant_report[KEY_STARTED_AT]) if mv.plant_report.get(KEY_STARTED_AT) else None
               for mv in moves]
     for i, mv in enumerate(moves):
-        if starts[i] is not None:
+        start = starts[i]
+        if start is not None:
             nxt = next((s for s in starts[i + 1:] if s is not None), math.inf)
-            sel = (stamps >= starts[i] - BEFORE_START) & (stamps < nxt)
+            sel = (stamps >= start - BEFORE_START) & (stamps < nxt)
         else:
             end = moves[i + 1].log_time if i + 1 < len(moves) else None
             sel = (log_times >= mv.log_time) & ((log_times < end) if end is not None else True)
