@@ -570,9 +570,11 @@ plant_node:
 ])
 def test_a_double_accepts_an_integer_at_start(tmp_path, node, args, expected):
     file = tmp_path / "all_nodes.yaml"
-    file.write_text(INT_PARAMS)
+    file.write_text(INT_PARAMS.replace("plant_node:", "int_plant:"))
     log = tmp_path / f"{node}.log"
-    proc = start_node(node, [a.format(file=file) for a in args], DOMAIN, log)
+    # names of their own: a second /planner_node beside the module's graph would answer its clients too
+    name = {"planner_node": "int_planner", "plant_node": "int_plant"}[node]
+    proc = start_node(node, [a.format(file=file) for a in args] + ["-r", f"__node:={name}"], DOMAIN, log)
     try:
         assert wait_for(lambda: expected in log.read_text() or proc.poll() is not None, 60)
         assert expected in log.read_text(), log.read_text()
