@@ -317,14 +317,14 @@ def plot_move(mv: RecordedMove, path: str | Path, settle: float = 10.0) -> None:
 
     plt = _plt()
     meas = mv.measured
+    names = list(meas["names"])
     try:
         model = model_for_record(mv.model, None, None)  # units and labels only; never imports a file
-        units = {j.name: joint_unit(model, j) for j in model.joints}
+        # the measured joints' units, by their names on the wire (in the model's joint order)
+        by_index = {n: joint_unit(model, j) for n, j in zip(names, model.joints)}
         unit, effort = position_unit(model), effort_label(model)
     except PlannerError:
-        units, unit, effort = {}, "rad", "effort"
-    names = list(meas["names"])
-    by_index = {n: units.get(m.name, unit) for n, m in zip(names, model.joints)} if units else {}
+        by_index, unit, effort = {}, "rad", "effort"
     fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     t_all = meas["t"] - mv.start
     shown = (t_all >= -0.05) & (t_all <= mv.duration + settle)

@@ -78,13 +78,14 @@ def bag_files(path: Path, merge: bool = False, damaged_metadata_ok: bool = False
             raise BagError(f"{path}: metadata.yaml lists {', '.join(missing)}, which "
                            f"{'is' if len(missing) == 1 else 'are'} missing (--merge reads the files present)")
         want = _recording_id(info)
+        library = {f: _library(f) for f in files}  # each file's header, read once
         # a file not listed yet but of this recording: the split open when the recorder was killed
-        extra = [f.name for f in files if f.name not in listed and not (want and recording_of(_library(f)) == want)]
+        extra = [f.name for f in files if f.name not in listed and not (want and recording_of(library[f]) == want)]
         if extra:
             raise BagError(f"{path}/{extra[0]}: not one of this bag's files (metadata.yaml lists "
                            f"{', '.join(listed)}): another recording's? --merge reads it too")
         for f in files:
-            _check_recording(info, f, _library(f))
+            _check_recording(info, f, library[f])
     return files
 
 

@@ -217,14 +217,14 @@ def _rewrite(src: Path, dst: Path, topics: dict[str, TopicInfo], entries: list[d
     """
     name = name or dst.name
     walker = walk(src)
-    snapshot = ({k: replace(v) for k, v in topics.items()}, list(entries))
+    # the topics and entries before this file, for a second copy written from the summary
+    alt_topics, alt_entries = {k: replace(v) for k, v in topics.items()}, list(entries)
     per_topic = _write(src, dst, _Salvage(walker, walker), topics, entries, name)
     got = sum(per_topic.values())
     damaged = bool(walker.gaps or walker.corrupt or not walker.finished or walker.footer_fault)
     proof = _summary_records(src) if damaged else None
     if proof is not None and proof[1] > got:
         alt = dst.with_name(dst.name + ".summary")
-        alt_topics, alt_entries = {k: replace(v) for k, v in snapshot[0].items()}, list(snapshot[1])
         alt_per_topic = _write(src, alt, _Salvage(proof[0]), alt_topics, alt_entries, name)
         if sum(alt_per_topic.values()) > got:
             os.replace(alt, dst)
