@@ -12,6 +12,9 @@ A config file is standard ROS 2 parameter YAML::
         duration: "2.0"            # seconds, or "auto"
         robust_parameters: ""      # comma-separated, "" = nominal plan
         effort_limit: 0.0          # 0 = no limit
+        joint_limits_file: ""      # a ros2_control joint_limits.yaml
+        joint_limits:              # ros2_control's fields, by joint (or a model's limit expression)
+          motor: {has_velocity_limits: true, max_velocity: 0.5}
         smoothing_nu: 1.0e-9
         sample_period: 0.004
         publish_effort: false
@@ -33,6 +36,7 @@ import yaml
 from ._text import short as _short
 from .errors import ConfigError, ModelError
 from .inputs import read_text
+from .limits import NO_LIMITS, JointLimits, parse_joint_limits, read_joint_limits_file
 from .metrics import energy_violation
 from .models import get_model
 from .rest import rest_violation
@@ -75,6 +79,12 @@ class PlannerConfig:
     start_delay : float
         (s) The plan starts this long after the measurement's stamp: the measured state is
         predicted forward on the model (holding effort) and the trajectory's ``header.stamp`` says when.
+    joint_limits : JointLimits
+        The joint limits of ``joint_limits_file`` with the ``joint_limits`` mapping on top
+        (:mod:`robust_planner.limits`); ``max_effort`` tightens ``effort_limit``.
+    joint_limits_file : str
+    limits_mapping : dict
+        The merged ros2_control mapping the limits were read from.
     """
 
     model: Model
@@ -92,7 +102,15 @@ class PlannerConfig:
     joint_states_topic: str = "/joint_states"
     max_state_age: float = 0.5
     start_delay: float = 0.0
+    joint_limits: JointLimits = NO_LIMITS
+    joint_limits_file: str = ""
+    limits_mapping: dict[str, Any] = field(default_factory=dict, compare=False)
     source: str = field(default="<parameters>", compare=False)
+
+    @property
+    def limit(self) -> float | None:
+        """The effort limit every plan meets: ``effort_limit`` tightened by a joint's ``max_effort``."""
+        return self.joint_limits.effort_limit(self.effort_limit)
 
     @property
     def robust_parameters(self) -> tuple[str, ...]:
@@ -116,17 +134,23 @@ class PlannerConfig:
         ``start`` (shape (n,)) replaces the rest start state, e.g. a measured state.
         Raises :class:`ConfigError` when auto is asked without an effort limit.
         """
-        from .solver import plan, shortest_duration
+        from .solver import STATUS_INFEASIBLE, plan, shortest_duration
 
         x0 = start if start is not None else self.start_state
+        limits = self.joint_limits if self.joint_limits else None
         if self.duration is None:
-            if self.effort_limit is None:
-                raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit)")
-            res = shortest_duration(self.model, x0, self.goal_state, self.effort_limit,
-                                    robust=self.robust_terms, parameters=self.parameters, nu=self.nu)
+            if self.limit is None:
+                raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit, or max_effort in "
+                                  "joint_limits)")
+            res = shortest_duration(self.model, x0, self.goal_state, self.limit, robust=self.robust_terms,
+                                    parameters=self.parameters, nu=self.nu, limits=limits)
         else:
             res = plan(self.model, x0, self.goal_state, self.duration, robust=self.robust_terms,
-                       effort_limit=self.effort_limit, parameters=self.parameters, nu=self.nu)
+                       effort_limit=self.limit, parameters=self.parameters, nu=self.nu, limits=limits)
+            if not res.success and res.status == STATUS_INFEASIBLE:
+                from .limited import diagnose
+
+                res = replace(res, message=diagnose(res))
         why = None if start is not None else rest_violation(self.model, x0, self.parameters)
         if why:
             res = replace(res, warnings=res.warnings + (
@@ -156,6 +180,8 @@ class PlannerConfig:
             "joint_states_topic": self.joint_states_topic,
             "max_state_age": self.max_state_age,
             "start_delay": self.start_delay,
+            "joint_limits_file": self.joint_limits_file,
+            "joint_limits": {k: dict(v) for k, v in self.limits_mapping.items()},
         }
 
 
@@ -275,6 +301,9 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
     params = dict(params)
     # ROS flattens nested maps to dotted names: model_parameters.k
     nested = {k.split(".", 1)[1]: params.pop(k) for k in list(params) if k.startswith("model_parameters.")}
+    flat_limits = {k: params.pop(k) for k in list(params) if k.startswith("joint_limits.")}
+    if flat_limits:  # ROS flattens joint_limits.motor.max_velocity too
+        params["joint_limits"] = _nested_limits(params.get("joint_limits"), flat_limits)
     unknown = set(params) - KNOWN_KEYS
     if unknown:
         raise ConfigError(pre + f"unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(KNOWN_KEYS))}")
@@ -323,12 +352,45 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
             raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
         age = check("max_state_age", _number(_default(params, "max_state_age"), "max_state_age"))
         delay = check("start_delay", _number(_default(params, "start_delay"), "start_delay"))
-        _check_goal(model, goal_state, parameters, limit if limit > 0 else None,
+        limits_file, mapping = _limits_mapping(params, base_dir)
+        joint_limits = parse_joint_limits(model, joint_names, mapping)
+        _check_goal(model, goal_state, parameters, joint_limits.effort_limit(limit if limit > 0 else None),
                     _joint_text(model, joint_names, goal))
     except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
     return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,
-                         limit if limit > 0 else None, nu, period, effort, start_from, topic, age, delay, source)
+                         limit if limit > 0 else None, nu, period, effort, start_from, topic, age, delay,
+                         joint_limits, limits_file, mapping, source)
+
+
+def _limits_mapping(params: Mapping[str, Any], base_dir: str | Path | None) -> tuple[str, dict[str, Any]]:
+    """``joint_limits_file``'s mapping with the config's ``joint_limits`` merged on top, joint by joint."""
+    path = check("joint_limits_file", _default(params, "joint_limits_file"))
+    merged: dict[str, Any] = {}
+    full = Path(path)
+    if path:
+        full = Path(path) if Path(path).is_absolute() or base_dir is None else Path(base_dir) / path
+        merged = {str(k): dict(v) if isinstance(v, dict) else v for k, v in read_joint_limits_file(full).items()}
+    own = params.get("joint_limits") or {}
+    if not isinstance(own, dict):
+        raise ConfigError(f"joint_limits must be a mapping of joint names to limits, got {_short(own)}")
+    for name, fields in own.items():
+        if isinstance(fields, dict) and isinstance(merged.get(str(name)), dict):
+            merged[str(name)] = {**merged[str(name)], **fields}
+        else:
+            merged[str(name)] = fields
+    return str(full) if path else "", merged
+
+
+def _nested_limits(base: Any, flat: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {k: dict(v) for k, v in (base or {}).items() if isinstance(v, dict)} \
+        if isinstance(base, dict) else {}
+    for key, value in flat.items():
+        parts = key.split(".")
+        if len(parts) != 3:
+            raise ConfigError(f"{key}: expected joint_limits.JOINT.FIELD")
+        out.setdefault(parts[1], {})[parts[2]] = value
+    return out
 
 
 def _merged(*layers: Mapping[str, Any]) -> dict[str, Any]:
@@ -336,7 +398,7 @@ def _merged(*layers: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for layer in layers:
         for key, value in layer.items():
-            if key == "model_parameters" and isinstance(value, dict) and isinstance(out.get(key), dict):
+            if key in ("model_parameters", "joint_limits") and isinstance(value, dict) and isinstance(out.get(key), dict):
                 out[key] = {**out[key], **value}
             else:
                 out[key] = value
@@ -367,7 +429,7 @@ def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     own = [sections[k]["ros__parameters"] for k in (node, f"/{node}") if k in sections]
     if "/**" in sections or own:
         shared = {k: v for k, v in sections.get("/**", {}).get("ros__parameters", {}).items()
-                  if k in KNOWN_KEYS or k.startswith("model_parameters.")}
+                  if k in KNOWN_KEYS or k.startswith(("model_parameters.", "joint_limits."))}
         return from_parameters(_merged(shared, *own), str(path), path.parent)
     if len(sections) == 1:
         return from_parameters(next(iter(sections.values()))["ros__parameters"], str(path), path.parent)

@@ -103,6 +103,10 @@ PLANNER: tuple[Param, ...] = (
           "nominal plant; needs `effort_limit`); empty = nominal plan", range_text="terms of the model's parameters"),
     Param("effort_limit", "double", 0.0, "limit on the effort magnitude; 0 = none", lo=0.0, hi=1e9,
           unit="effort (N m)"),
+    Param("joint_limits_file", "string", "", "ros2_control `joint_limits.yaml` (`joint_limits: {JOINT: "
+          "{has_velocity_limits: true, max_velocity: ...}}`): limits every plan meets, as constraints (a relative "
+          "path is relative to the `--params-file`); empty = none", read_only=True,
+          range_text="a readable YAML file, or empty"),
     Param("smoothing_nu", "double", 1e-9, "smoothing of the effort saturation (paper eq. 29)", lo=1e-12, hi=1.0),
     Param("sample_period", "double", 0.004, "JointTrajectory point spacing", lo=MIN_SAMPLE_PERIOD, hi=1.0, unit="s"),
     Param("publish_effort", "bool", False, "fill JointTrajectoryPoint.effort: only for a controller with an "
@@ -180,8 +184,10 @@ RECORDER: tuple[Param, ...] = (
 TABLES: dict[str, tuple[Param, ...]] = {"planner_node": PLANNER, "plant_node": PLANT, "recorder_node": RECORDER}
 
 PLANNER_BY_NAME: dict[str, Param] = {p.name: p for p in PLANNER}
-CONFIG_KEYS: frozenset[str] = frozenset({"model_parameters"} | {p.name for p in PLANNER if not p.node_only})
-"""Keys of a planning configuration (``ros__parameters``); ``model_parameters`` is a mapping."""
+CONFIG_KEYS: frozenset[str] = frozenset({"model_parameters", "joint_limits"} |
+                                        {p.name for p in PLANNER if not p.node_only})
+"""Keys of a planning configuration (``ros__parameters``); ``model_parameters`` and ``joint_limits`` (ros2_control's
+format, :mod:`robust_planner.limits`) are mappings."""
 NODE_KEYS: frozenset[str] = frozenset(p.name for p in PLANNER if p.node_only)
 
 

@@ -54,6 +54,8 @@ def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
         "unseen_goal_error": clean_json(res.unseen_goal_error),
         "worst_energy": clean_json(res.worst_energy),
         "worst_at": dict(res.worst_at),
+        "joint_limits": res.limits.to_dict() if res.limits is not None else {},
+        "limit_use": [u.to_dict() for u in res.limit_use],
         "start": res.start.tolist(),
         "goal": res.goal.tolist(),
         "state_names": list(model.state_names),

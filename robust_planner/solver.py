@@ -40,6 +40,7 @@ from .sensitivity import parse_terms, worst_case_terms
 from .pmp import PMPSystem, derive
 
 if TYPE_CHECKING:
+    from .limits import JointLimits, LimitUse
     from .minimax import Trajectory
     from .profile import Profile
 
@@ -61,6 +62,8 @@ SEARCH_TOL, SEARCH_GOAL_TOL, SEARCH_MAX_NODES = 1e-4, 1e-4, 3000
 STATUS_SUCCESS = 0
 STATUS_NOT_CONVERGED = 1
 STATUS_VALIDATION_FAILED = 2
+STATUS_INFEASIBLE = 3
+"""No plan of this duration meets the joint limits and the end conditions (the optimiser proved it)."""
 
 
 @dataclass(frozen=True)
@@ -129,6 +132,11 @@ class PlanResult:
     unseen_goal_error : float
         A worst-case plan's end error in the states its residual energy does not see (the end condition it
         enforces, within :func:`robust_planner.minimax.goal_tolerance`); NaN otherwise.
+    limits : JointLimits or None
+        The joint limits the plan was asked to meet (:mod:`robust_planner.limits`).
+    limit_use : tuple of LimitUse
+        Peak use of each limit (and of the effort limit) on a 1 ms grid of the re-simulated plan, as a
+        fraction of the limit (a worst-case plan: the largest over its range's plants).
     """
 
     success: bool
@@ -159,6 +167,8 @@ class PlanResult:
     worst_energy: float = math.nan
     worst_at: tuple[tuple[str, float], ...] = ()
     unseen_goal_error: float = math.nan
+    limits: "JointLimits | None" = None
+    limit_use: "tuple[LimitUse, ...]" = ()
 
     @property
     def system(self) -> PMPSystem:
@@ -249,7 +259,8 @@ class PlanResult:
             f"peak effort={self.peak_effort:.6g} (limit {lim}), cost J={self.cost:.10g}, "
             f"goal error={self.goal_error:.2e}{worst}, solve {self.solve_time_s * 1e3:.1f} ms, "
             f"{'intervals' if self.trajectory is not None else 'mesh'} {self.mesh_size}"
-        ) + "".join(f"; warning: {w}" for w in self.warnings)
+        ) + "".join(f"; warning: {w}" for w in self.warnings) + "".join(
+            f"\n  limit {u.bound}: peak {u.peak:.6g}, use {u.use:.4f}" for u in self.limit_use)
 
 
 def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
@@ -304,6 +315,7 @@ def plan(
     goal_tol: float = DEFAULT_GOAL_TOL,
     max_nodes: int = 20000,
     guess: PlanResult | None = None,
+    limits: "JointLimits | None" = None,
 ) -> PlanResult:
     """Plan the minimum-effort motion from ``start`` to ``goal`` in ``duration`` s.
 
@@ -333,6 +345,9 @@ def plan(
     guess : PlanResult, optional
         A previous plan of the same problem class to start from (its
         solution is rescaled to this duration).
+    limits : JointLimits, optional
+        Joint limits (:mod:`robust_planner.limits`): with state limits the plan is solved by the limited
+        direct method (:mod:`robust_planner.constrained`), the limits constraints of the optimisation.
 
     Returns
     -------
@@ -344,6 +359,42 @@ def plan(
     t_start = time.perf_counter()
     robust = tuple(robust)
     x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
+    req = Request(model, x0, xf, float(duration), robust, effort_limit, params, nu, goal_tol, limits, guess, t_start)
+    if limits is not None and limits.limits:
+        from .limited import plan_limited
+
+        return plan_limited(req)
+    res = _plan_unlimited(req, tol, max_nodes)
+    if limits is not None and res.success:
+        from .limited import with_use
+
+        return with_use(res, limits)
+    return res
+
+
+@dataclass(frozen=True)
+class Request:
+    """A checked request of :func:`plan` (start, goal and parameters validated)."""
+
+    model: Model
+    x0: np.ndarray
+    xf: np.ndarray
+    duration: float
+    robust: tuple[str, ...]
+    effort_limit: float | None
+    params: dict[str, float]
+    nu: float
+    goal_tol: float
+    limits: "JointLimits | None"
+    guess: PlanResult | None
+    t_start: float
+
+
+def _plan_unlimited(req: Request, tol: float, max_nodes: int) -> PlanResult:
+    """:func:`plan` without state limits: collocation, the direct fallback or the minimax method."""
+    model, x0, xf, robust, effort_limit, params, nu = (req.model, req.x0, req.xf, req.robust, req.effort_limit,
+                                                        req.params, req.nu)
+    duration, goal_tol, guess, t_start = req.duration, req.goal_tol, req.guess, req.t_start
     if worst_case_terms(parse_terms(model, robust)):
         return plan_worst_case(model, x0, xf, float(duration), robust, effort_limit, params, nu,
                                guess=guess, t_start=t_start)
@@ -918,9 +969,13 @@ def shortest_duration(
     parameters: Mapping[str, float] | None = None,
     resolution: float = 1e-3,
     t_max: float = 60.0,
+    limits: "JointLimits | None" = None,
     **kwargs: Any,
 ) -> PlanResult:
     """Shortest ``tf`` whose plan meets the limit and the goal: the minimum time.
+
+    With state limits (``limits``, :mod:`robust_planner.limits`) step 1 brackets the minimum time from
+    below and :func:`robust_planner.limited.shortest_limited` searches the limited plans from there.
 
     1. The linearised problem's least peak effort falls with ``tf``; a limit it cannot meet even at
        ``t_max`` is refused at once (:class:`InfeasibleError`), and where it meets the limit (linear
@@ -982,12 +1037,24 @@ def shortest_duration(
     hi_t, lp_input, lp_prob = _linear_minimum_time(model, start, goal, effort_limit, robust, parameters, at_max,
                                                    resolution, t_max)
     hi = max(resolution, round(hi_t, 6))
+    if limits is not None and limits.limits:
+        from .limited import shortest_limited
+
+        x0, xf, params = check_request(model, start, goal, hi, robust, effort_limit, parameters, DEFAULT_NU)
+        template = PlanResult(False, STATUS_NOT_CONVERGED, "", model, params, robust, x0, xf, hi, effort_limit,
+                              kwargs.get("nu", DEFAULT_NU), limits=limits)
+        return replace(shortest_limited(template, hi_t, resolution, t_max), solve_time_s=time.perf_counter() - t_search)
     # near the minimum time the input is bang-bang: its switching times, from the LP's structure
     fast, why = _switching_plan(model, start, goal, effort_limit, robust, parameters, hi_t, lp_input, lp_prob,
                                 kwargs.get("nu", DEFAULT_NU), kwargs.get("goal_tol", DEFAULT_GOAL_TOL), t_search,
                                 at_max, t_max)
     if fast is not None:
-        return replace(fast, solve_time_s=time.perf_counter() - t_search)
+        fast = replace(fast, solve_time_s=time.perf_counter() - t_search)
+        if limits is not None:
+            from .limited import with_use
+
+            fast = with_use(fast, limits)
+        return fast
     if why == "at rest":  # nothing to move: the zero-effort plan, as short as the resolution allows
         rest = plan(model, start, goal, resolution, robust, effort_limit, parameters, **kwargs)
         return replace(rest, solve_time_s=time.perf_counter() - t_search)

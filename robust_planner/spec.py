@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -38,6 +38,10 @@ from .errors import InfeasibleError, ModelError, PlanInputError, PlannerError
 from .evaluation import MODES, end_energies, residual
 from .models.base import Model
 from .solver import PlanResult, plan, shortest_duration
+
+
+if TYPE_CHECKING:
+    from .limits import JointLimits
 
 __all__ = ["Spec", "MethodResult", "SpecResult", "methods", "worst_case", "search", "lengthen", "SEARCH_KW",
            "WORST_CASE", "slowest_period"]
@@ -68,6 +72,9 @@ class Spec:
         minimum time is a hard, nearly bang-bang solve).
     settle : float
         Settle window of the evaluation (s).
+    limits : JointLimits or None
+        Joint limits every candidate plan meets (:mod:`robust_planner.limits`), as constraints: the plans
+        are then solved by the limited direct method, and the spec's worst case is searched among them.
     """
 
     param: str
@@ -80,6 +87,7 @@ class Spec:
     t_max: float = 20.0
     resolution: float = 5e-3
     settle: float = 10.0
+    limits: "JointLimits | None" = None
 
     def check(self, model: Model) -> None:
         model.param(self.param)
@@ -221,7 +229,7 @@ def _worst_case_method(model: Model, start, goal, params, spec: Spec, name: str,
         return worst_case(res, spec)
 
     def probe(T: float) -> tuple[bool, PlanResult]:
-        res = plan(model, start, goal, T, terms, spec.effort_limit, params, guess=warm[0])
+        res = plan(model, start, goal, T, terms, spec.effort_limit, params, guess=warm[0], limits=spec.limits)
         out.probes += 1
         if not res.success:
             return False, res
@@ -274,7 +282,7 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
     """
     out = MethodResult(name, terms)
     if check_first:
-        res = plan(model, start, goal, limit_t, terms, spec.effort_limit, params, **SEARCH_KW)
+        res = plan(model, start, goal, limit_t, terms, spec.effort_limit, params, limits=spec.limits, **SEARCH_KW)
         out.probes += 1
         if res.success:
             out.worst_energy, out.worst_at = worst_case(res, spec)
@@ -288,6 +296,7 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
             return out
     try:
         first = shortest_duration(model, start, goal, spec.effort_limit, terms, params, resolution=spec.resolution,
+                                  limits=spec.limits,
                                   t_max=limit_t, **SEARCH_KW)
     except InfeasibleError as exc:
         out.message = f"no plan within the effort limit below {limit_t:.3f} s ({exc})"
@@ -318,7 +327,8 @@ def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,
     warm = [first]  # the last plan that solved (passing the spec or not): each probe starts from it
 
     def probe(T: float) -> tuple[bool, PlanResult]:
-        res = plan(model, start, goal, T, out.terms, spec.effort_limit, params, guess=warm[0], **SEARCH_KW)
+        res = plan(model, start, goal, T, out.terms, spec.effort_limit, params, guess=warm[0], limits=spec.limits,
+                   **SEARCH_KW)
         if res.success:
             warm[0] = res
         return res.success and judge(res), res
@@ -379,7 +389,8 @@ def _run_portable(args: tuple) -> MethodResult:
 def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:
     """The chosen method's plan at its duration (stepping up by the resolution if needed), re-checked."""
     def attempt(T: float) -> tuple[bool, PlanResult]:
-        res = plan(model, start, goal, T, r.terms, spec.effort_limit, params, tol=SEARCH_KW["tol"])
+        res = plan(model, start, goal, T, r.terms, spec.effort_limit, params, tol=SEARCH_KW["tol"],
+                   limits=spec.limits)
         r.probes += 1
         if not res.success:
             return False, res

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from ..config import MAX_DURATION, MAX_SAMPLES, load_config, parse_duration
@@ -38,6 +39,14 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--effort-limit", help="limit on |effort| (model units), or 'none'")
     p.add_argument("--duration", help="tf in s, or 'auto' for the shortest feasible (spec mode: the shortest "
                                       "meeting the spec; a fixed tf: the most robust plan there, if it meets it)")
+    p.add_argument("--joint-limits", metavar="FILE", help="ros2_control joint_limits.yaml: limits the plan meets "
+                   "as constraints (the config's joint_limits on top)")
+    for opt, what in (("max-velocity", "velocity"), ("max-acceleration", "acceleration"), ("max-jerk", "jerk"),
+                      ("max-effort", "effort")):
+        p.add_argument(f"--{opt}", action="append", default=[], metavar="JOINT=VALUE",
+                       help=f"joint limit: |{what}| of JOINT (a joint or a model's limit expression), repeatable")
+    p.add_argument("--position-limits", action="append", default=[], metavar="JOINT=LO:HI",
+                   help="joint limit: the position of JOINT (or expression, e.g. deflection=-0.12:0.12) in [LO, HI]")
     p.add_argument("--nu", type=float, help="saturation smoothing (default 1e-9)")
     p.add_argument("--out", required=True, help="PLAN.json to write")
     p.add_argument("--csv", help="CSV position profile to write")
@@ -65,6 +74,9 @@ def run(args: argparse.Namespace) -> int:
         changes["effort_limit"] = 0.0 if lim is None else lim
     if args.duration is not None:
         changes["duration"] = "auto" if parse_duration(args.duration, "--duration") is None else float(args.duration)
+    limits = _limit_changes(args, cfg)
+    if limits is not None:
+        changes.update(limits)
     if args.nu is not None:
         changes["smoothing_nu"] = args.nu
     if args.sample_period is not None:
@@ -90,6 +102,25 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {d.kind}: {d.reason}")
     return 0
 
+def _limit_changes(args: argparse.Namespace, cfg) -> dict | None:
+    """``--joint-limits`` and the limit options as config changes (None when none is given)."""
+    from ..limits import limit_overrides
+
+    opts = (("max_velocity", args.max_velocity, "--max-velocity"), ("max_acceleration", args.max_acceleration,
+            "--max-acceleration"), ("max_jerk", args.max_jerk, "--max-jerk"), ("max_effort", args.max_effort,
+            "--max-effort"), ("position", args.position_limits, "--position-limits"))
+    if args.joint_limits is None and not any(texts for _, texts, _ in opts):
+        return None
+    mapping = dict(cfg.limits_mapping)
+    changes: dict = {}
+    if args.joint_limits is not None:
+        changes["joint_limits_file"] = str(Path(args.joint_limits).resolve())
+    for field_name, texts, option in opts:
+        mapping = limit_overrides(mapping, field_name, texts, option)
+    changes["joint_limits"] = mapping
+    return changes
+
+
 def _method_dict(r) -> dict:
     return {"method": r.name, "robust_parameters": list(r.terms), "met": r.met, "duration": r.duration,
             "worst_energy": r.worst_energy, "worst_at": r.worst_at, "peak_effort": r.peak_effort,
@@ -107,8 +138,8 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
     if args.duration is None and cfg.duration is not None:
         raise PlanInputError(f"spec mode: give --duration auto (the shortest move meeting the spec) or --duration T "
                              f"(the most robust plan at T), not the config's {cfg.duration:g} s")
-    if cfg.effort_limit is None:
-        raise PlanInputError("spec mode needs an effort limit (--effort-limit X)")
+    if cfg.limit is None:
+        raise PlanInputError("spec mode needs an effort limit (--effort-limit X, or max_effort in joint_limits)")
     lo_hi = args.spec_range.split(":")
     if len(lo_hi) != 2:
         raise PlanInputError(f"--spec-range must be LO:HI (e.g. 0.7:1.3), got {args.spec_range!r}")
@@ -122,8 +153,8 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
     if not (math.isfinite(args.spec_max_energy) and args.spec_max_energy > 0):
         raise PlanInputError(f"--spec-max-energy must be finite and > 0, got {args.spec_max_energy!r}")
     only = [m.strip() for m in args.spec_methods.split(",")] if args.spec_methods else None
-    spec = Spec(args.spec_param, lo, hi, float(args.spec_max_energy), cfg.effort_limit, args.spec_mode,
-                args.spec_grid, float(args.spec_max_duration))
+    spec = Spec(args.spec_param, lo, hi, float(args.spec_max_energy), cfg.limit, args.spec_mode,
+                args.spec_grid, float(args.spec_max_duration), limits=cfg.joint_limits or None)
     result = search(cfg.model, cfg.start_state, cfg.goal_state, cfg.parameters, spec, only,
                     duration=cfg.duration)
     report = {"param": spec.param, "range": [spec.lo, spec.hi], "max_energy": spec.max_energy,

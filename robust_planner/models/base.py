@@ -112,6 +112,10 @@ class Model:
         Name of the model of the same plant behind a position drive (the
         actuated joints' accelerations as inputs), if there is one; ``compare``
         plans with it for position-mode execution.
+    limit_expressions : mapping of str to sympy.Expr
+        Position-level state expressions a joint limit may bound under a name of its own, as a joint
+        (:mod:`robust_planner.limits`): e.g. ``{"deflection": q2 - q1}``, a rope angle. In states and
+        parameters only.
     """
 
     name: str
@@ -129,6 +133,7 @@ class Model:
     description: str = ""
     rigid_effort: sp.Expr | None = None
     position_variant: str = ""
+    limit_expressions: Mapping[str, sp.Expr] = field(default_factory=dict, compare=False)
     source: Any = field(default=None, compare=False, repr=False)
     """:class:`~robust_planner.models.ModelSource`, set by the registry when the model is loaded."""
     _index: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
@@ -187,9 +192,21 @@ class Model:
                     raise ModelError(f"model {self.name!r}: joint {j.name!r} names unknown state {s!r}")
         if not any(j.actuated for j in self.joints):
             raise ModelError(f"model {self.name!r}: at least one joint must be actuated")
+        self._check_limit_expressions()
         u = sp.Matrix(self.inputs)
         if any(sp.simplify(e) != 0 for e in self.f.jacobian(u).jacobian(u)):
             raise ModelError(f"model {self.name!r}: the dynamics must be affine in the inputs")
+
+    def _check_limit_expressions(self) -> None:
+        taken = set(self.state_names) | {j.name for j in self.joints}
+        for nm, expr in dict(self.limit_expressions).items():
+            if not (isinstance(nm, str) and nm.isidentifier()) or nm in taken:
+                raise ModelError(f"model {self.name!r}: limit expression name {nm!r} must be an identifier that "
+                                 "is not a state or joint name")
+            extra = sp.sympify(expr).free_symbols - set(self.states) - set(self.params)
+            if extra:
+                raise ModelError(f"model {self.name!r}: limit expression {nm!r} may use states and parameters "
+                                 f"only, not {sorted(map(str, extra))}")
 
     # --- name helpers -------------------------------------------------------
     @property

@@ -7,7 +7,8 @@
 States ``x = [q1, q2, w1, w2]`` (rad, rad/s): motor and link angle and
 speed. Input ``u``: motor torque (N m). Parameters ``J1``, ``J2`` (kg m^2) and
 ``k`` (N m/rad). Residual energy (eqs. 30-32, eq. 32 corrected):
-``E = (J1 w1^2 + J2 w2^2)/2 + k (dq^2/2 + dq^4/4)``.
+``E = (J1 w1^2 + J2 w2^2)/2 + k (dq^2/2 + dq^4/4)``. Limit expression ``deflection = q2 - q1``
+(the spring's deflection, rad).
 """
 import sympy as sp
 
@@ -34,4 +35,5 @@ MODEL = Model(
     rigid_effort=(J1 + J2) * A_REF,
     description="two inertias coupled by a hardening torsional spring, motor torque input",
     position_variant="flexible_joint_position",
+    limit_expressions={"deflection": dq},
 )

@@ -33,4 +33,5 @@ MODEL = Model(
     energy=(J1 * w1**2 + J2 * w2**2) / 2 + k * (dq**2 / 2 + dq**4 / 4),
     rigid_effort=A_REF,
     description="flexible joint whose motor angle is imposed by a position drive",
+    limit_expressions={"deflection": dq},
 )
