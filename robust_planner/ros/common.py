@@ -93,8 +93,10 @@ def log_environment(node: Node, what: str) -> None:
     node.get_logger().info(f"{node.get_fully_qualified_name()} on domain {domain}, discovery {reach}: {what}")
 
 
-def model_base_dir(node_name: str, model: str, argv: list[str] | None = None) -> str | None:
+def model_base_dir(node_name: str, model: str, argv: list[str] | None = None, key: str = "model") -> str | None:
     """The folder a relative model file path is relative to: that of the ``--params-file`` that sets it.
+
+    ``key`` names the parameter holding the path (``model``, ``joint_limits_file``).
 
     A node's parameters do not say which file they came from, so the ``--params-file`` arguments
     of the command line are read again; None (the working directory) when none of them sets ``model``.
@@ -110,10 +112,10 @@ def model_base_dir(node_name: str, model: str, argv: list[str] | None = None) ->
             continue
         if not isinstance(doc, dict):
             continue
-        for key in (node_name, f"/{node_name}", "/**"):
-            section = doc.get(key)
+        for section_name in (node_name, f"/{node_name}", "/**"):
+            section = doc.get(section_name)
             params = section.get("ros__parameters") if isinstance(section, dict) else None
-            if isinstance(params, dict) and params.get("model") == model:
+            if isinstance(params, dict) and params.get(key) == model:
                 return str(Path(f).absolute().parent)
     return None
 

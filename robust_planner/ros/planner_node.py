@@ -18,6 +18,7 @@ A measured start is read when the request's turn comes, right before its solve.
 from __future__ import annotations
 
 import queue
+from pathlib import Path
 import threading
 import time
 import uuid
@@ -82,6 +83,7 @@ class _Planner(Node):
             declare_model_parameters(self, model, "model parameter the plan assumes:")
             declare_table(self, [p for p in PLANNER if p.name != "model"],
                           {"joint_names": [j.name for j in model.joints]})
+        self._limits_file = self._resolved("joint_limits_file")
         self._config_names = [p.name for p in PLANNER if not p.node_only] + [
             f"model_parameters.{n}" for n in model.param_names]
         try:
@@ -165,7 +167,16 @@ class _Planner(Node):
     def _current(self) -> dict[str, Any]:
         values = {p.name: p.value for p in self.get_parameters(self._config_names)}
         values["model"] = self._model_ref  # read-only; a relative file path resolved once at start
+        values["joint_limits_file"] = self._limits_file  # read-only too
         return values
+
+    def _resolved(self, name: str) -> str:
+        """A read-only file parameter's path, a relative one taken relative to the ``--params-file`` setting it."""
+        value = str(self.get_parameter(name).value)
+        if not value or Path(value).is_absolute():
+            return value
+        base = model_base_dir(self.get_name(), value, key=name)
+        return str(Path(base) / value) if base else str(Path(value).absolute())
 
     def _read_config(self, changes: dict[str, Any] | None = None) -> PlannerConfig:
         values = {**self._current(), **(changes or {})}

@@ -1,0 +1,93 @@
+"""Joint limits through the command line and the planner node, with a model that is not built in (a damped belt
+drive in its own file) and a ros2_control joint_limits.yaml named relative to the params file."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BELT = ROOT / "test" / "models" / "belt_drive.yaml"
+CLI = [sys.executable, "-m", "robust_planner.cli"]
+
+
+def _run(*argv, cwd=None):
+    return subprocess.run([*CLI, *map(str, argv)], capture_output=True, text=True, timeout=600, cwd=cwd)
+
+
+def test_plan_reports_each_limits_peak_use(tmp_path):
+    out = tmp_path / "plan.json"
+    r = _run("plan", BELT, "--out", out, "--csv", tmp_path / "plan.csv", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(out.read_text())
+    use = {u["limit"]: u for u in data["limit_use"]}
+    assert set(use) == {"motor velocity", "stretch position", "F effort"}
+    assert all(u["use"] <= 1.001 for u in use.values())
+    assert data["joint_limits"]["stretch"] == {"has_position_limits": True, "min_position": -0.015,
+                                               "max_position": 0.015}
+    assert "limit |motor velocity| <= 0.2 m/s: peak" in r.stdout
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--max-velocity", "elbow=1"], "unknown joint 'elbow'"),
+    (["--max-velocity", "motor=-0.5"], "max_velocity: must be > 0 (a magnitude), got -0.5"),
+    (["--max-effort", "load=1"], "'load' is not an actuated joint"),
+    (["--joint-limits", "missing.yaml"], "joint limits file"),
+])
+def test_refusals_are_one_line_exit_2_and_write_nothing(tmp_path, extra, match):
+    out = tmp_path / "plan.json"
+    r = _run("plan", BELT, "--out", out, *extra, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0], r.stderr
+    assert not out.exists()
+
+
+def test_an_infeasible_duration_is_exit_1_naming_the_binding_limit(tmp_path):
+    out = tmp_path / "plan.json"
+    r = _run("plan", BELT, "--duration", "1.5", "--out", out, cwd=tmp_path)
+    assert r.returncode == 1
+    line = r.stderr.strip().splitlines()
+    assert len(line) == 1 and "binding: stretch position in [-0.015, 0.015] m" in line[0] \
+        and "shortest feasible duration 1.56" in line[0], r.stderr
+    assert json.loads(out.read_text())["status"] == 3
+
+
+def test_the_planner_node_reads_joint_limits_file(tmp_path, monkeypatch):
+    pytest.importorskip("rclpy")
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import JointTrajectory
+
+    from conftest import wait_for
+    from robust_planner.ros.client import PlannerClient
+    from robust_planner.ros.launcher import start_node, stop_all
+
+    monkeypatch.chdir(tmp_path)
+    node = start_node("planner_node", ["--params-file", str(BELT), "-p", "start_from:=parameter"],
+                      int(os.environ["ROS_DOMAIN_ID"]), tmp_path / "planner.log")
+    client = PlannerClient()
+    try:
+        got: list = []
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, qos)
+        assert client._params.wait_for_service(timeout_sec=60.0), (tmp_path / "planner.log").read_text()
+        ok, message = client.plan(timeout=300.0)
+        assert ok, message
+        assert wait_for(lambda: bool(got), 30.0)
+        traj = got[-1]
+        assert list(traj.joint_names) == ["motor"]  # the actuated joint, as JTC drives it
+        vel = [abs(pt.velocities[0]) for pt in traj.points]
+        assert 0.15 < max(vel) <= 0.2 * 1.001
+        # a duration the limits cannot meet: refused, nothing published
+        ok, reason = client.set_parameters({"duration": "1.5"})
+        assert ok, reason
+        n = len(got)
+        ok, message = client.plan(timeout=300.0)
+        assert not ok and "binding: stretch position" in message, message
+        assert len(got) == n
+    finally:
+        client.close()
+        codes = stop_all([node])
+    assert codes == [0], (tmp_path / "planner.log").read_text()
