@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import numpy.typing as npt
 import sympy as sp
 
 from .limits import JointLimits, LimitUse, limit_use, rate_symbols
@@ -58,7 +57,7 @@ MIN_INTERVALS = 120
 """Fewest input intervals (a limited plan's input has corners where a limit becomes active)."""
 RANGE_CHECK_POINTS = (9, 5)
 """Plants of a worst-case plan's range whose limits are checked: for one parameter, per axis of a box."""
-_IPOPT = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
+_IPOPT: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
           "ipopt.max_iter": 500, "ipopt.acceptable_tol": 1e-7}
 
 
