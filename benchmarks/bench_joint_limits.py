@@ -44,7 +44,12 @@ ENERGY = sp.lambdify((M.states, M.params), M.energy.subs(M.inputs[0], 0))
 
 def _simulate(res, k: float, t: np.ndarray) -> np.ndarray:
     p = [res.parameters["J1"], res.parameters["J2"], k]
-    sol = solve_ivp(lambda tt, x: F(x, [float(res.inputs(np.array([tt]))[0, 0])], p), (0, res.duration), res.start,
+    if res.trajectory is not None:  # piecewise linear between knots (a knot given twice is a jump)
+        kn, uk = res.trajectory.knots, res.trajectory.u[:, 0]
+        u = lambda tt: float(np.interp(tt, kn, uk))  # noqa: E731
+    else:
+        u = lambda tt: float(res.inputs(np.array([tt]))[0, 0])  # noqa: E731
+    sol = solve_ivp(lambda tt, x: F(x, [u(tt)], p), (0, res.duration), res.start,
                     method="DOP853", rtol=1e-11, atol=1e-12, t_eval=t, max_step=0.01)
     return sol.y.T
 
