@@ -26,7 +26,10 @@ from .models.base import Model
 from .metrics import peak_to_peak, residual_energy
 from .pmp import derive
 
-__all__ = ["Move", "MoveReport", "PlantSimulator"]
+__all__ = ["Move", "MoveReport", "PlantSimulator", "END_SLACK"]
+
+END_SLACK = 1e-9
+"""(s) A time this close after a move's end is still in the move (the plant clock is a sum of steps)."""
 
 
 @dataclass
@@ -148,31 +151,65 @@ class PlantSimulator:
             return u
         tm = t - self._t0
         q_ref, v_ref, ff = self._reference(tm)
+        # a stage at the end of the move, up to rounding of the plant clock, still belongs to the move
+        during = tm <= self._move.t[-1] + END_SLACK
         if self.mode == "torque":
-            u[self.model.effort_index] = ff if tm <= self._move.t[-1] else 0.0
+            u[self.model.effort_index] = ff if during else 0.0
         else:
             fb = self.kp * (q_ref - x[self._qi]) + self.kd * (v_ref - x[self._vi])
-            u[self.model.effort_index] = (ff if tm <= self._move.t[-1] else 0.0) + fb
+            u[self.model.effort_index] = (ff if during else 0.0) + fb
         return u
 
-    def step(self) -> MoveReport | None:
-        """Advance one step ``dt``; returns a report when a move's settle window ends."""
-        f, p, h, x, t, c = self._sys.F, self._p, self.dt, self.x, self.t, self._control
-        self.u = u = c(t, x)
-        k1 = f(x, u, p)
+    def _rk4(self, t: float, h: float, x: np.ndarray) -> np.ndarray:
+        f, p, c = self._sys.F, self._p, self._control
+        k1 = f(x, c(t, x), p)
         x2 = x + h / 2 * k1
         k2 = f(x2, c(t + h / 2, x2), p)
         x3 = x + h / 2 * k2
         k3 = f(x3, c(t + h / 2, x3), p)
         x4 = x + h * k3
         k4 = f(x4, c(t + h, x4), p)
-        self.x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return np.asarray(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), dtype=float)
+
+    def _knots_in(self, t: float, h: float) -> list[float]:
+        """The move's sample times (and its end) strictly inside ``(t, t + h)``, on the plant clock.
+
+        The input has a corner at every sample (linear interpolation) and jumps at the end of the move
+        (torque mode: the effort drops to zero): an RK4 step across one is split there, so that the
+        plant integrates as accurately as an offline reference (its report agrees to well under 0.5 %).
+        """
+        m = self._move
+        if m is None:
+            return []
+        lo, hi = t - self._t0, t + h - self._t0
+        if hi <= m.t[0] or lo >= m.t[-1]:
+            return []
+        i, j = int(np.searchsorted(m.t, lo, side="right")), int(np.searchsorted(m.t, hi, side="left"))
+        eps = 1e-12 * max(1.0, abs(hi))
+        return [self._t0 + float(tk) for tk in m.t[i:j] if lo + eps < tk < hi - eps]
+
+    def step(self) -> MoveReport | None:
+        """Advance one step ``dt``; returns a report when a move's settle window ends.
+
+        Classical RK4, the step split at the move's samples inside it (:meth:`_knots_in`); the state at
+        the move's end ``tf`` is kept exactly there, for the residual energy of the report.
+        """
+        h, t = self.dt, self.t
+        self.u = self._control(t, self.x)
+        a, x = t, self.x
+        end_at = self._t0 + float(self._move.t[-1]) if self._move is not None else None
+        for b in [*self._knots_in(t, h), t + h]:
+            x = self._rk4(a, b - a, x)
+            if end_at is not None and self._x_end is None and abs(b - end_at) <= 1e-9:
+                self._x_end = x.copy()
+            a = b
+        self.x = x
         self.t += h
         if self._move is None:
             return None
         tm = self.t - self._t0
         end = float(self._move.t[-1])
-        self._peak_effort = max(self._peak_effort, abs(float(u[self.model.effort_index])))
+        self._peak_effort = max(self._peak_effort, abs(float(self.u[self.model.effort_index])))
         if tm >= end:
             if self._x_end is None:
                 self._x_end = self.x.copy()

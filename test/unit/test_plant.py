@@ -51,3 +51,36 @@ def test_bad_settings(kw, match):
     cfg = load_config(config_file("flexible_joint.yaml"))
     with pytest.raises(PlanInputError, match=match):
         PlantSimulator(cfg.model, {}, **kw)
+
+
+def _reference_energy(prof, s, k):
+    """Oracle: DOP853 (rtol 1e-11) on the model's own f under the same linearly interpolated 4 ms effort,
+    integrated knot to knot, the residual energy at tf."""
+    import numpy as np
+    import sympy as sp
+    from scipy.integrate import solve_ivp
+
+    m = prof.model
+    p = [{"J1": 1.0, "J2": 1.0, "k": k}[nm] for nm in m.param_names]
+    f = sp.lambdify((m.states, m.inputs, m.params), list(m.f))
+    energy = sp.lambdify((m.states, m.inputs, m.params), m.energy)
+    x = np.asarray(prof.start, dtype=float)
+    for a, b, ua, ub in zip(s.t[:-1], s.t[1:], s.effort[:-1], s.effort[1:]):
+        x = solve_ivp(lambda t, z: f(z, [ua + (ub - ua) * (t - a) / (b - a)], p), (a, b), x, method="DOP853",
+                      rtol=1e-11, atol=1e-13).y[:, -1]
+    return float(energy(x, [s.effort[-1] * 0], p) - energy(np.zeros(m.n), [0.0], p))
+
+
+@pytest.mark.parametrize("period, k", [(0.004, 1.3), (0.004, 0.7), (0.0035, 1.3)])
+def test_the_plants_report_agrees_with_an_offline_reference_to_half_a_percent(plans, period, k):
+    """The published 4 ms samples (and an odd period whose knots fall between the 1 kHz steps): the plant's
+    steps are split at the knots and at the end of the move, where the torque drops to zero."""
+    prof = plans["robust"].profile()
+    s = sample(prof, period, exact_end=True)
+    sim = PlantSimulator(prof.model, {"k": k}, mode="torque", settle=0.5)
+    sim.reset(prof.start)
+    sim.start(Move(s.t, s.positions[:, 0], s.velocities[:, 0], s.effort, label="m"))
+    rep = None
+    while rep is None:
+        rep = sim.step()
+    assert rep.residual_energy == pytest.approx(_reference_energy(prof, s, k), rel=5e-3)
