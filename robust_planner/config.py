@@ -47,7 +47,7 @@ from .parameters import CONFIG_KEYS, PLANNER_BY_NAME, check
 if TYPE_CHECKING:
     from .solver import PlanResult
 
-__all__ = ["PlannerConfig", "load_config", "from_parameters", "parse_duration", "model_ref"]
+__all__ = ["PlannerConfig", "load_config", "from_parameters", "parse_duration", "model_ref", "overlay"]
 
 
 @dataclass(frozen=True)
@@ -301,6 +301,8 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
     params = dict(params)
     # ROS flattens nested maps to dotted names: model_parameters.k
     nested = {k.split(".", 1)[1]: params.pop(k) for k in list(params) if k.startswith("model_parameters.")}
+    for k in [k for k in params if k == "identified" or k.startswith("identified.")]:
+        params.pop(k)  # identify's record of the estimates: model_parameters carries them
     flat_limits = {k: params.pop(k) for k in list(params) if k.startswith("joint_limits.")}
     if flat_limits:  # ROS flattens joint_limits.motor.max_velocity too
         params["joint_limits"] = _nested_limits(params.get("joint_limits"), flat_limits)
@@ -429,10 +431,32 @@ def load_config(path: str | Path, node: str = "planner_node") -> PlannerConfig:
     own = [sections[k]["ros__parameters"] for k in (node, f"/{node}") if k in sections]
     if "/**" in sections or own:
         shared = {k: v for k, v in sections.get("/**", {}).get("ros__parameters", {}).items()
-                  if k in KNOWN_KEYS or k.startswith(("model_parameters.", "joint_limits."))}
+                  if k in KNOWN_KEYS or k.startswith(("model_parameters.", "joint_limits.", "identified."))}
         return from_parameters(_merged(shared, *own), str(path), path.parent)
     if len(sections) == 1:
         return from_parameters(next(iter(sections.values()))["ros__parameters"], str(path), path.parent)
     raise ConfigError(f"{path}: no ros__parameters section for {node!r} (found: {', '.join(map(str, doc)) or 'none'})")
 
 
+
+
+def overlay(cfg: PlannerConfig, path: str | Path, node: str = "planner_node") -> PlannerConfig:
+    """``cfg`` with a params fragment on top (its ``/**`` and ``node`` sections, as a params file; e.g. the
+    fragment ``robust-planner identify --out`` writes); :class:`ConfigError` names the file."""
+    path = Path(path)
+    text = read_text(path, "overlay file", ConfigError)
+    try:
+        doc = yaml.safe_load(text)
+    except (yaml.YAMLError, ValueError) as exc:
+        raise ConfigError(f"{path}: malformed YAML: {' '.join(str(exc).split())[:120]}") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a params file (NODE: {{ros__parameters: ...}})")
+    layers = [doc[k]["ros__parameters"] for k in ("/**", node, f"/{node}")
+              if isinstance(doc.get(k), dict) and isinstance(doc[k].get("ros__parameters"), dict)]
+    if not layers:
+        raise ConfigError(f"{path}: no ros__parameters section for {node!r} or /**")
+    merged = _merged(cfg.as_parameters(), *layers)
+    try:
+        return from_parameters(merged, str(path), path.parent)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None

@@ -160,6 +160,18 @@ PLANT: tuple[Param, ...] = (
           lo=0.0, hi=1000.0),
     Param("settle_time", "double", 10.0, "window after a move for the residual vibration", lo=0.01, hi=600.0,
           unit="s"),
+    Param("encoder_counts", "integer", 0, "encoder counts per revolution (per metre for a linear joint): "
+          "`/joint_states` positions are quantised to them; 0 = exact", lo=0, hi=2**31 - 1, read_only=True),
+    Param("position_noise", "double", 0.0, "standard deviation of the Gaussian noise on the published positions",
+          lo=0.0, hi=1e3, unit="rad (m)", read_only=True),
+    Param("velocity_noise", "double", 0.0, "standard deviation of the Gaussian noise on the published velocities",
+          lo=0.0, hi=1e3, unit="rad/s (m/s)", read_only=True),
+    Param("measurement_delay", "double", 0.0, "the published state is the plant's this long ago", lo=0.0, hi=1.0,
+          unit="s", read_only=True),
+    Param("seed", "integer", 0, "seed of the measurement noise (reproducible runs)", lo=0, hi=2**31 - 1,
+          read_only=True),
+    Param("joint_damping", "double", 0.0, "viscous damping the model lacks: every joint's acceleration gets "
+          "`-joint_damping * velocity`", lo=0.0, hi=1e4, unit="1/s", read_only=True),
 )
 
 RECORDER: tuple[Param, ...] = (
@@ -184,10 +196,11 @@ RECORDER: tuple[Param, ...] = (
 TABLES: dict[str, tuple[Param, ...]] = {"planner_node": PLANNER, "plant_node": PLANT, "recorder_node": RECORDER}
 
 PLANNER_BY_NAME: dict[str, Param] = {p.name: p for p in PLANNER}
-CONFIG_KEYS: frozenset[str] = frozenset({"model_parameters", "joint_limits"} |
+CONFIG_KEYS: frozenset[str] = frozenset({"model_parameters", "joint_limits", "identified"} |
                                         {p.name for p in PLANNER if not p.node_only})
 """Keys of a planning configuration (``ros__parameters``); ``model_parameters`` and ``joint_limits`` (ros2_control's
-format, :mod:`robust_planner.limits`) are mappings."""
+format, :mod:`robust_planner.limits`) are mappings; ``identified`` (written by ``robust-planner identify``) is
+a record of where the model parameters came from, read and not used."""
 NODE_KEYS: frozenset[str] = frozenset(p.name for p in PLANNER if p.node_only)
 
 

@@ -79,6 +79,8 @@ class PlantSimulator:
         Integration step (s), <= 1e-3 for 1 kHz or faster.
     settle : float
         Settle window after a move (s).
+    damping : float
+        (1/s) Viscous damping the model lacks: every joint's acceleration gets ``-damping * velocity``.
     """
 
     model: Model
@@ -88,6 +90,7 @@ class PlantSimulator:
     kd: float = 40.0
     dt: float = 1e-3
     settle: float = 10.0
+    damping: float = 0.0
     x: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the start state (empty: all zeros)
     t: float = 0.0
 
@@ -100,6 +103,7 @@ class PlantSimulator:
         act = self.model.actuated_joints[0]
         self._qi = self.model.state_index(act.position)
         self._vi = self.model.state_index(act.velocity)
+        self._vel = np.array([self.model.state_index(j.velocity) for j in self.model.joints])
         if self.x.size == 0:
             self.x = np.zeros(self.model.n)
         self.x = np.asarray(self.x, dtype=float).copy()
@@ -160,8 +164,14 @@ class PlantSimulator:
             u[self.model.effort_index] = (ff if during else 0.0) + fb
         return u
 
+    def _f(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+        dx = np.array(self._sys.F(x, u, p), dtype=float)
+        if self.damping:
+            dx[self._vel] -= self.damping * x[self._vel]
+        return dx
+
     def _rk4(self, t: float, h: float, x: np.ndarray) -> np.ndarray:
-        f, p, c = self._sys.F, self._p, self._control
+        f, p, c = self._f, self._p, self._control
         k1 = f(x, c(t, x), p)
         x2 = x + h / 2 * k1
         k2 = f(x2, c(t + h / 2, x2), p)

@@ -87,6 +87,10 @@ class RecordedMove:
     params: dict[str, float] = field(default_factory=dict)
     plant_report: dict[str, str] = field(default_factory=dict)
     result: dict[str, Any] = field(default_factory=dict)
+    velocities: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Planned velocities of the trajectory's joints, shape (K, n_act) (empty when the points carry none)."""
+    plant_settings: dict[str, Any] = field(default_factory=dict)
+    """The plant's parameters when the move was recorded (mode, kp, kd, ...), from ``/parameter_events``."""
 
     @property
     def duration(self) -> float:
@@ -147,6 +151,9 @@ def _recorded_move(d: dict[str, Any], log_time: int, index: int, planner: dict[s
     mv = RecordedMove(index, label, log_time, list(d["joint_names"]), t, pos,
                       eff if np.isfinite(eff).all() else np.zeros(0), model, pid)
     mv.params = {k.split(".", 1)[1]: float(v) for k, v in plant.items() if k.startswith("model_parameters.")}
+    if pts and all(len(p["velocities"]) == pos.shape[1] for p in pts):
+        mv.velocities = np.array([p["velocities"] for p in pts], dtype=float)
+    mv.plant_settings = {k: v for k, v in plant.items() if not k.startswith("model_parameters.")}
     return mv
 
 

@@ -31,13 +31,14 @@ from typing import Sequence
 
 from .._text import MAX_MESSAGE
 from ..errors import InfeasibleError, PlannerError
-from . import bag, call, compare, dds, demo, evaluate, plan, replay, report
+from . import bag, call, compare, dds, demo, evaluate, identify, plan, replay, report
 from .common import Parser
 
 __all__ = ["main"]
 
 #: subcommand -> its module (each has ``add_parser(sub)`` and ``run(args) -> exit code``)
-COMMANDS = {"plan": plan, "evaluate": evaluate, "compare": compare, "report": report, "replay": replay,
+COMMANDS = {"plan": plan, "evaluate": evaluate, "compare": compare, "report": report, "identify": identify,
+            "replay": replay,
             "bag": bag, "demo": demo, "call": call, "dds-profile": dds}
 
 

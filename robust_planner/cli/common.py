@@ -58,14 +58,20 @@ def floats(text: str, what: str) -> list[float]:
 
 def overrides(cfg, items: list[str]) -> dict:
     """``--set NAME=VALUE`` items applied to the config's model parameters."""
-    overrides = dict(cfg.parameters)
+    return overrides_for(cfg.model, items, dict(cfg.parameters))
+
+
+def overrides_for(model, items: list[str], base: dict | None = None) -> dict:
+    """``--set NAME=VALUE`` items applied to ``base`` (default: the model's nominal parameters), checked on
+    the model's domains."""
+    out = dict(base) if base is not None else model.parameter_values()
     for item in items:
         name, sep, value = item.partition("=")
         if not sep:
             raise PlanInputError(f"--set expects NAME=VALUE, got {item!r}")
-        cfg.model.param(name.strip())
-        overrides[name.strip()] = floats(value, f"--set {name}")[0]
-    return overrides
+        model.param(name.strip())
+        out[name.strip()] = model.check_parameter(name.strip(), floats(value, f"--set {name}")[0], f"--set {name}")
+    return out
 
 
 MAX_SETTLE = 1e4

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..config import MAX_DURATION, MAX_SAMPLES, load_config, parse_duration
+from ..config import MAX_DURATION, MAX_SAMPLES, load_config, overlay, parse_duration
 from ..errors import InfeasibleError, PlanInputError
 from .common import add_budget_options, check_values, floats, optional_number, overrides, MAX_SPEC_GRID
 
@@ -20,6 +20,8 @@ def add_parser(sub: Any) -> None:
     add_budget_options(p)
     p.add_argument("config", help="planning configuration: a ROS 2 params file (the planner_node section, "
                                    "over /**), as the planner node takes it")
+    p.add_argument("--overlay", action="append", default=[], metavar="FRAGMENT.yaml",
+                   help="a params fragment on top of the config, e.g. what `identify --out` writes (repeatable)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a model parameter (repeatable)")
     p.add_argument("--start", help="joint start positions Q[,Q...] (one for all joints, or one each)")
@@ -60,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
 
     Outputs.precheck(args.out, args.csv, args.plot)
     cfg = load_config(args.config)
+    for fragment in args.overlay:
+        cfg = overlay(cfg, fragment)
     changes: dict = {}
     if args.set:
         changes["model_parameters"] = overrides(cfg, args.set)

@@ -127,6 +127,47 @@ state; the first two start at rest, for a fair nominal-against-robust comparison
 second ended, still vibrating, with no reset, and goes back up to 0.1 rad."""
 
 
+DEMO_COUNTS, DEMO_NOISE = 2000, 1e-4
+"""The demo plant's encoder (counts per revolution) and position noise (rad)."""
+IDENTIFY_COVERAGE = 0.99
+
+
+def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[str, dict[str, str]] | None:
+    """Identify k from the moves so far, then plan the worst case over its interval from rest and run it."""
+    from std_srvs.srv import Trigger
+
+    from ..errors import PlannerError
+    from ..identify import identify, move_data
+    from ..models import get_model
+
+    model = get_model("flexible_joint")
+    count = len(client.reports)
+    try:
+        data = [move_data(model, mv, 5.0) for mv in capture.moves(list(client.reports))]
+        found = identify(model, data, ["k"], None, IDENTIFY_COVERAGE)
+    except PlannerError as exc:
+        print(f"  identification failed: {exc}")
+        return None
+    k = found.estimates[0]
+    print(f"  identified from {len(data)} moves: k = {k.value:.5g}, {k.coverage:.0%} interval [{k.lo:.5g}, "
+          f"{k.hi:.5g}] ({found.seconds:.1f} s)")
+    reset = client.node.create_client(Trigger, "/plant_node/reset")
+    at_rest = _RestWatch(client.node, 0.1)
+    at_rest.arm()
+    client._call(reset, Trigger.Request(), 30.0)
+    at_rest.wait(30.0)
+    terms = f"k={k.lo:.6g}:{k.hi:.6g}"
+    ok, reason = client.set_parameters({"robust_parameters": terms, "duration": "3.75", "goal_positions": [0.0],
+                                        "model_parameters.k": float(k.value)}, timeout=30.0)
+    if not ok:
+        raise RuntimeError(f"parameters rejected: {reason}")
+    ok, message = _plan_when_measured(client, 30.0)
+    if not ok:
+        raise RuntimeError(f"worst-case plan over the identified interval failed: {message}")
+    print(f"  worst case {terms}: {message}")
+    return f"worst {k.value:.4g}", client.wait_report(count + 1, timeout=report_timeout)
+
+
 def _pick_domain(domain_id: int | None) -> int | None:
     """The demo's ROS domain: the argument, else ROS_DOMAIN_ID (checked), else a random private one."""
     if domain_id is not None:
@@ -156,6 +197,8 @@ def _demo_nodes(mode: str, true_k: float, settle: float, sim: str, recording: bo
                                     "-p", "effort_limit:=2.5", "-p", "start_from:=measured",
                                     "-p", "start_delay:=1.0"], domain, log_dir / "planner_node.log"),
         start_node("plant_node", ["-p", f"model_parameters.k:={true_k}", "-p", f"mode:={mode}",
+                                  # a measured plant: 2 000 counts per revolution, 1e-4 rad of position noise
+                                  "-p", f"encoder_counts:={DEMO_COUNTS}", "-p", f"position_noise:={DEMO_NOISE}",
                                   "-p", f"settle_time:={settle}", "-p", "start_positions:=[0.1]",
                                   "-p", f"use_sim_time:={sim}",
                                   # a recorder on sim time logs receive times: keep the plant within its pace
@@ -193,13 +236,13 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
 def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: float, codes: list) -> None:
     from ..report import MOTION_NOTE
 
-    head = f"{'move':>4}  {'plan':<10} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
+    head = f"{'move':>4}  {'plan':<12} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
     print()
     print(f"residual vibration on the k = {true_k} plant, {settle:g} s after the move:")
     print(head)
     print("-" * len(head))
     for i, (label, r) in enumerate(rows, start=1):
-        print(f"{i:>4}  {label:<10} {float(r['duration']):>7.3f} {float(r['peak_effort']):>9.4f} "
+        print(f"{i:>4}  {label:<12} {float(r['duration']):>7.3f} {float(r['peak_effort']):>9.4f} "
               f"{float(r['peak_to_peak.motor']):>16.5f} {float(r['peak_to_peak.link']):>15.5f} "
               f"{float(r['residual_energy']):>11.3e}")
     if len(rows) >= 2:
@@ -264,6 +307,8 @@ def _demo(mode: str, true_k: float, settle: float, sim_time: bool, log_dir: Path
         bag.parent.mkdir(parents=True, exist_ok=True)
     from .client import PlannerClient
 
+    from .capture import Capture
+
     client = PlannerClient(handle_signals=False)  # the demo's own handler stops it, in order
     recorder: list[subprocess.Popen] = []
     procs: list[subprocess.Popen] = []
@@ -282,7 +327,10 @@ def _demo(mode: str, true_k: float, settle: float, sim_time: bool, log_dir: Path
                                log=recorder_log)
         print(f"demo on ROS_DOMAIN_ID={domain} ({os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} discovery): planner assumes k = 1.0, plant has k = {true_k}, "
               f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
+        capture = Capture(client.node)
         rows = _run_moves(client, 120.0 if sim_time else 60.0 + settle)
+        row = _identified_move(client, capture, 120.0 if sim_time else 60.0 + settle)
+        rows += [row] if row is not None else []
     except (RuntimeError, TimeoutError) as exc:
         print(f"robust-planner: demo failed: {exc} (see {log_dir})", file=sys.stderr)
         return 1

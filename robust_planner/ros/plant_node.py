@@ -33,6 +33,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..errors import PlannerError
 from ..models import get_model
 from ..plant import MoveReport, PlantSimulator
+from ..sensing import Sensor
 from ..parameters import PLANT, check_value
 from .common import declare_model_parameters, declare_table, log_environment, model_base_dir, refused, run_node, \
     table_values
@@ -71,7 +72,12 @@ class PlantNode(Node):
             raise SystemExit(f"plant_node: invalid parameters: joint_names must be {len(model.joints)} distinct "
                              f"names, got {self._names}")
         self._sim = PlantSimulator(model, params, v["mode"], v["kp"], v["kd"], 1.0 / v["integration_rate"],
-                                   v["settle_time"], x=np.asarray(x0, dtype=float))
+                                   v["settle_time"], v["joint_damping"], x=np.asarray(x0, dtype=float))
+        self._sensor = Sensor([model.state_units[model.state_index(j.position)] for j in model.joints],
+                              v["encoder_counts"], v["position_noise"], v["velocity_noise"], v["measurement_delay"],
+                              v["seed"])
+        self._pos_i = [model.state_index(j.position) for j in model.joints]
+        self._vel_i = [model.state_index(j.velocity) for j in model.joints]
         self._sim_time = bool(gp("use_sim_time").value)
         self._max_rtf = v["max_real_time_factor"]
         self._max_effort = v["max_effort"]
@@ -203,6 +209,7 @@ class PlantNode(Node):
                 busy = sim.busy or self._pending is not None
                 report = sim.step()
                 t = sim.t
+                self._sensor.record(t, sim.x[self._pos_i], sim.x[self._vel_i])
             step += 1
             if report is not None:
                 self._report(report)
@@ -228,8 +235,9 @@ class PlantNode(Node):
         msg = JointState()
         msg.header.stamp = self._stamp()
         msg.name = list(self._names)
-        msg.position = [float(x[m.state_index(j.position)]) for j in m.joints]
-        msg.velocity = [float(x[m.state_index(j.velocity)]) for j in m.joints]
+        q, v = self._sensor.measure(self._sim.t, x[self._pos_i], x[self._vel_i])
+        msg.position = [float(val) for val in q]
+        msg.velocity = [float(val) for val in v]
         msg.effort = [float(u[m.effort_index]) if j.actuated else 0.0 for j in m.joints]
         self._js_pub.publish(msg)
 
@@ -243,6 +251,8 @@ class PlantNode(Node):
         st = DiagnosticStatus(level=DiagnosticStatus.OK, name=RESIDUAL_STATUS,
                               message=text, hardware_id="simulated_" + self._model.name)
         st.values = [KeyValue(key="move", value=r.label), KeyValue(key="mode", value=r.mode),
+                     KeyValue(key="kp", value=repr(float(self._sim.kp))),
+                     KeyValue(key="kd", value=repr(float(self._sim.kd))),
                      KeyValue(key="duration", value=f"{r.duration:.6f}"),
                      KeyValue(key="peak_effort", value=f"{r.peak_effort:.6g}"),
                      KeyValue(key="residual_energy", value=f"{r.residual_energy:.6e}")]

@@ -1,0 +1,140 @@
+"""The residual vibration's frequency and damping ratio after each recorded move, when the model is unknown.
+
+For each joint, over ``window`` s after the move's end, the measured position less its mean:
+
+1. Welch's power spectral density; its highest peak above DC gives the frequency ``f_psd`` and, from the
+   half-power bandwidth, ``zeta ~ (f_2 - f_1) / (2 f_psd)``;
+2. a damped-sinusoid fit ``q(t) = c + e^{-sigma t} (a cos w_d t + b sin w_d t)`` (scipy's ``curve_fit``,
+   started at the PSD peak) refines them: the natural frequency ``w_n = sqrt(sigma^2 + w_d^2)`` and
+   ``zeta = sigma / w_n``. Where the fit fails, the PSD's figures are kept.
+
+:func:`map_to_parameter` maps a frequency to a model parameter when the model linearised at the goal (with
+the plant's position loop in position mode) has one oscillatory mode: the parameter value whose mode has
+that natural frequency (Brent's method over a factor of 20 either way).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from .models.base import Model
+
+__all__ = ["ResidualMode", "residual_modes", "map_to_parameter", "mode_frequencies"]
+
+
+@dataclass(frozen=True)
+class ResidualMode:
+    """One joint's residual vibration after a move: ``frequency`` (Hz, natural), ``damping`` (ratio)."""
+
+    joint: str
+    frequency: float
+    damping: float
+    method: str
+
+
+def _psd_peak(t: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+    from scipy.signal import welch
+
+    fs = 1.0 / float(np.median(np.diff(t)))
+    f, pxx = welch(q - q.mean(), fs=fs, nperseg=min(q.size, 1024), detrend="linear")
+    k = int(np.argmax(pxx[1:])) + 1
+    half = pxx[k] / 2
+    lo = k
+    while lo > 0 and pxx[lo] > half:
+        lo -= 1
+    hi = k
+    while hi < pxx.size - 1 and pxx[hi] > half:
+        hi += 1
+    return float(f[k]), float((f[hi] - f[lo]) / (2 * f[k])) if f[k] > 0 else math.nan
+
+
+def _damped_fit(t: np.ndarray, q: np.ndarray, f0: float) -> tuple[float, float] | None:
+    from scipy.optimize import curve_fit
+
+    def shape(tt: np.ndarray, c: float, a: float, b: float, sigma: float, wd: float) -> np.ndarray:
+        return np.asarray(c + np.exp(-sigma * tt) * (a * np.cos(wd * tt) + b * np.sin(wd * tt)))
+
+    tt = t - t[0]
+    amp = float(np.ptp(q)) / 2
+    try:
+        p, _ = curve_fit(shape, tt, q, p0=[float(q.mean()), amp, 0.0, 0.01, 2 * math.pi * f0], maxfev=20000)
+    except (RuntimeError, ValueError):
+        return None
+    sigma, wd = float(p[3]), abs(float(p[4]))
+    wn = math.hypot(sigma, wd)
+    if not (math.isfinite(wn) and wn > 0 and abs(wd - 2 * math.pi * f0) < 0.5 * 2 * math.pi * f0):
+        return None
+    return wn / (2 * math.pi), sigma / wn
+
+
+def residual_modes(mv: Any, window: float) -> list[ResidualMode]:
+    """The residual mode of each measured joint of a :class:`~robust_planner.report.RecordedMove`."""
+    meas = mv.measured
+    if not meas:
+        return []
+    t = np.asarray(meas["t"], dtype=float) - mv.start
+    sel = (t >= mv.duration) & (t <= mv.duration + window)
+    out = []
+    for k, name in enumerate(meas["names"]):
+        q = np.asarray(meas["positions"], dtype=float)[sel, k]
+        if q.size < 16 or float(np.ptp(q)) <= 0:
+            continue
+        f0, z0 = _psd_peak(t[sel], q)
+        fit = _damped_fit(t[sel], q, f0)
+        if fit is None:
+            out.append(ResidualMode(name, f0, z0, "Welch PSD peak, half-power bandwidth"))
+        else:
+            out.append(ResidualMode(name, fit[0], fit[1], "damped-sinusoid fit from the Welch PSD peak"))
+    return out
+
+
+def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray, loop: tuple[float, float] | None
+                     ) -> np.ndarray:
+    """Natural frequencies (Hz) of the oscillatory modes of ``model`` linearised at ``goal`` (with the position
+    loop ``(kp, kd)`` closed on the actuated joint, when given), ascending."""
+    from .minimax import _jacobians
+    from .rest import holding_input
+
+    u_h = np.nan_to_num(holding_input(model, goal, params)[0])
+    A, B = _jacobians(model, goal, u_h, params)
+    if loop is not None:
+        act = model.actuated_joints[0]
+        K = np.zeros((B.shape[1], model.n))
+        K[model.effort_index, model.state_index(act.position)] = -loop[0]
+        K[model.effort_index, model.state_index(act.velocity)] = -loop[1]
+        A = A + B @ K
+    lam = np.linalg.eigvals(A)
+    scale = max(float(np.abs(lam).max()), 1e-300)
+    osc = lam[(lam.imag > 1e-6 * scale)]
+    return np.sort(np.abs(osc) / (2 * math.pi))
+
+
+def map_to_parameter(model: Model, mv: Any, name: str, params: Mapping[str, float], frequency: float) -> float | None:
+    """The value of ``name`` whose single oscillatory mode has ``frequency`` (Hz), or None (no single mode,
+    or no value within a factor of 20 of the nominal)."""
+    from scipy.optimize import brentq
+
+    settings = {**mv.plant_settings, **mv.plant_report}
+    loop = (float(settings.get("kp", 400.0)), float(settings.get("kd", 40.0))) \
+        if str(settings.get("mode", "position")) == "position" else None
+    # the rest the plant settles at: the measured joint positions' mean after the move (model joint order)
+    t = np.asarray(mv.measured["t"], dtype=float) - mv.start
+    after = np.asarray(mv.measured["positions"], dtype=float)[t >= mv.duration]
+    goal = np.zeros(model.n)
+    for k, j in enumerate(model.joints):
+        goal[model.state_index(j.position)] = float(after[:, k].mean()) if after.size else 0.0
+
+    def miss(v: float) -> float:
+        f = mode_frequencies(model, {**params, name: v}, goal, loop)
+        return float(f[0]) - frequency if f.size == 1 else math.nan
+
+    p0 = float(params[name])
+    grid = p0 * np.logspace(-math.log10(20), math.log10(20), 41)
+    vals = [miss(float(v)) for v in grid]
+    for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
+        if math.isfinite(fa) and math.isfinite(fb) and fa * fb <= 0:
+            return float(brentq(miss, float(a), float(b), xtol=1e-12 * p0))
+    return None
