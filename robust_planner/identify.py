@@ -4,8 +4,8 @@ For the moves of a bag (:func:`robust_planner.report.find_moves`: the commanded 
 paired with the measured ``/joint_states``), the user's model is simulated with the recorded command,
 executed as the plant executed it (torque: the effort samples open loop, linearly interpolated and zero
 after the move; position: the loop ``u = u_ff + kp (q_ref - q) + kd (v_ref - v)``), and the parameters
-``theta`` (a subset of the model's) and the measurement delay ``tau`` are fitted by weighted nonlinear
-least squares:
+``theta`` (a subset of the model's) the measurement delay ``tau`` and each move's start state (a measured start
+carries the sensor's quantisation and noise) are fitted by weighted nonlinear least squares:
 
 .. math::
     \\min_{\\theta, \\tau}\\ \\sum_{moves} \\sum_i \\sum_s \\left(
@@ -266,7 +266,8 @@ def _simulator(model: Model, intervals: int, substeps: int) -> Any:
     pm, kpm, kdm, posm = ca.MX.sym("p", npar), ca.MX.sym("kp"), ca.MX.sym("kd"), ca.MX.sym("pos")
     _, inner = chain(x0, refs, hs, pm, kpm, kdm, posm)
     states = ca.horzcat(x0, inner)
-    fn = ca.Function("simulate", [x0, refs, hs, pm, kpm, kdm, posm], [states, ca.jacobian(ca.vec(states), pm)])
+    fn = ca.Function("simulate", [x0, refs, hs, pm, kpm, kdm, posm],
+                     [states, ca.jacobian(ca.vec(states), pm), ca.jacobian(ca.vec(states), x0)])
     _sims[key] = (model, fn)
     return fn
 
@@ -275,18 +276,22 @@ def _substeps(knots: np.ndarray) -> int:
     return max(1, int(math.ceil(float(np.max(np.diff(knots))) / STEP - 1e-9)))
 
 
-def simulate(model: Model, mv: MoveData, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The move simulated with parameters ``p`` (n_p,): times (G,), states (G, n), dX/dp (G, n, n_p)."""
+def simulate(model: Model, mv: MoveData, p: np.ndarray, dx0: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The move simulated with parameters ``p`` (n_p,) from ``mv.x0 + dx0``: times (G,), states (G, n),
+    dX/dp (G, n, n_p) and dX/dx0 (G, n, n)."""
     S, N = _substeps(mv.knots), mv.knots.size - 1
     fn = _simulator(model, N, S)
     refs = np.vstack([mv.q_ref[:-1], mv.v_ref[:-1], mv.effort[:-1], mv.q_ref[1:], mv.v_ref[1:], mv.effort[1:]])
     hs = np.diff(mv.knots)[None, :]
-    X, dX = fn(mv.x0, refs, hs, p, mv.kp, mv.kd, 1.0 if mv.mode == "position" else 0.0)
-    X, dX = np.asarray(X), np.asarray(dX)
+    start = mv.x0 if dx0 is None else mv.x0 + dx0
+    X, dX, dX0 = fn(start, refs, hs, p, mv.kp, mv.kd, 1.0 if mv.mode == "position" else 0.0)
+    X, dX, dX0 = np.asarray(X), np.asarray(dX), np.asarray(dX0)
     frac = np.arange(1, S + 1) / S
     t = np.concatenate([[0.0], (mv.knots[:-1, None] + np.diff(mv.knots)[:, None] * frac[None, :]).ravel()])
     G = X.shape[1]
-    return t, X.T, dX.reshape(G, model.n, len(p))  # vec(X) is column-major: row g * n + i
+    # vec(X) is column-major: row g * n + i
+    return t, X.T, dX.reshape(G, model.n, len(p)), dX0.reshape(G, model.n, model.n)
 
 
 # --- the fit ----------------------------------------------------------------------------------------------
@@ -319,21 +324,27 @@ class _Problem:
         return np.array(pos + vel), np.hstack([mv.q, mv.v]), np.array(list(js) + [nj + i for i in js])
 
     def residuals(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Weighted residuals (all moves) and their Jacobian in ``z = (theta, tau)``."""
+        """Weighted residuals (all moves) and their Jacobian in ``z = (theta, tau, dx0 of each move)``.
+
+        The start of each move is estimated too (``x0 + dx0``): a measured start carries the sensor's
+        quantisation and noise, and a start in motion would otherwise bias the parameters."""
+        k, n = self.index.size, self.model.n
         p = self.base.copy()
-        p[self.index] = z[:-1]
-        tau = z[-1]
+        p[self.index] = z[:k]
+        tau = z[k]
         rs, js = [], []
-        for mv in self.moves:
-            tg, X, dX = simulate(self.model, mv, p)
+        for m, mv in enumerate(self.moves):
+            tg, X, dX, dX0 = simulate(self.model, mv, p, z[k + 1 + m * n:k + 1 + (m + 1) * n])
             rows, meas, sig = self.signals(mv)
             sigma = self.sigma[sig]
-            y = _at(tg, X[:, rows], mv.t - tau)
-            dy = _at(tg, dX[:, rows][:, :, self.index], mv.t - tau)
-            dtau = -_at(tg, _rate(tg, X[:, rows]), mv.t - tau)
+            at = mv.t - tau
+            y = _at(tg, X[:, rows], at)
+            cols = np.zeros((mv.t.size, rows.size, z.size))
+            cols[:, :, :k] = _at(tg, dX[:, rows][:, :, self.index], at)
+            cols[:, :, k] = -_at(tg, _rate(tg, X[:, rows]), at)
+            cols[:, :, k + 1 + m * n:k + 1 + (m + 1) * n] = _at(tg, dX0[:, rows], at)
             rs.append(((y - meas) / sigma).ravel())
-            js.append(np.concatenate([dy / sigma[None, :, None], (dtau / sigma)[:, :, None]],
-                                     axis=2).reshape(-1, z.size))
+            js.append((cols / sigma[None, :, None]).reshape(-1, z.size))
         return np.concatenate(rs), np.vstack(js)
 
 
@@ -379,13 +390,15 @@ def _hac_covariance(prob: _Problem, r: np.ndarray, J: np.ndarray, dof: int) -> n
     return np.asarray(Hinv @ S @ Hinv * r.size / max(dof, 1))
 
 
-def _bounds(model: Model, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+def _bounds(model: Model, names: Sequence[str], moves: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of ``z``: the parameters' declared domains, the delay's range, free starts."""
     lo, hi = [], []
     for nm in names:
         sym = model.param(nm)
         lo.append(1e-9 if (sym.is_positive or sym.is_nonnegative) else -np.inf)
         hi.append(-1e-9 if sym.is_negative else np.inf)
-    return np.array(lo + [0.0]), np.array(hi + [MAX_DELAY])
+    free = [np.inf] * (model.n * moves)
+    return np.array(lo + [0.0] + [-v for v in free]), np.array(hi + [MAX_DELAY] + free)
 
 
 def _solve(prob: _Problem, z0: np.ndarray) -> Any:
@@ -400,8 +413,9 @@ def _solve(prob: _Problem, z0: np.ndarray) -> Any:
             cache[key] = prob.residuals(z)
         return cache[key]
 
-    lo, hi = _bounds(prob.model, prob.names)
-    scale = np.concatenate([np.maximum(np.abs(z0[:-1]), 1e-6), [1e-2]])
+    k = len(prob.names)
+    lo, hi = _bounds(prob.model, prob.names, len(prob.moves))
+    scale = np.concatenate([np.maximum(np.abs(z0[:k]), 1e-6), [1e-2], np.full(z0.size - k - 1, 1e-3)])
     return least_squares(lambda z: both(z)[0], np.clip(z0, lo, hi), jac=lambda z: both(z)[1], bounds=(lo, hi),
                          x_scale=scale, method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60)
 
@@ -415,7 +429,8 @@ def _check_identifiable(prob: _Problem, J: np.ndarray, z: np.ndarray) -> float:
     * two parameters whose estimates correlate beyond :data:`MAX_CORRELATION`: only a combination of them
       is seen (a rank-deficient or badly conditioned Jacobian, condition above :data:`MAX_CONDITION` too).
     """
-    scaled = J[:, :-1] * np.maximum(np.abs(z[:-1]), 1e-12)[None, :]
+    k = len(prob.names)
+    scaled = J[:, :k] * np.maximum(np.abs(z[:k]), 1e-12)[None, :]
     weak = [nm for nm, col in zip(prob.names, scaled.T) if float(np.linalg.norm(col)) < 1.0]
     if weak:
         size = min(float(np.linalg.norm(scaled[:, prob.names.index(w)])) for w in weak)
@@ -453,7 +468,7 @@ def identify(model: Model, moves: Sequence[MoveData], names: Sequence[str], para
     # the first pass weighs each signal by its range, the second by its residual RMS at the first fit
     spans = np.maximum(_per_signal(prob, [np.hstack([m.q, m.v]) for m in moves], np.ptp), 1e-12)
     prob.sigma = spans
-    z = np.concatenate([base[index], [0.0]])
+    z = np.concatenate([base[index], [0.0], np.zeros(model.n * len(moves))])
     for _ in range(2):
         sol = _solve(prob, z)
         z = sol.x
@@ -475,7 +490,7 @@ def identify(model: Model, moves: Sequence[MoveData], names: Sequence[str], para
         if k in measured:
             rms[f"{j.name}.position"] = float(rms_all[k])
             rms[f"{j.name}.velocity"] = float(rms_all[nj + k])
-    return Identification(est, float(z[-1]), rms, cond, sum(m.t.size for m in moves), time.perf_counter() - t0,
+    return Identification(est, float(z[len(names)]), rms, cond, sum(m.t.size for m in moves), time.perf_counter() - t0,
                           _fits(prob, z), f"{sol.nfev} evaluations, {sol.message}")
 
 
@@ -505,12 +520,13 @@ def _per_signal(prob: _Problem, blocks: Sequence[np.ndarray], stat: Any) -> np.n
 
 
 def _fits(prob: _Problem, z: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, list[str]]]:
+    k, n = len(prob.names), prob.model.n
     p = prob.base.copy()
-    p[prob.index] = z[:-1]
+    p[prob.index] = z[:k]
     out = []
-    for mv in prob.moves:
+    for m, mv in enumerate(prob.moves):
         pos = [prob.model.state_index(prob.model.joints[i].position) for i in mv.measured(prob.model)]
-        tg, X, _ = simulate(prob.model, mv, p)
-        out.append((mv.label, mv.t, mv.q, _at(tg, X[:, pos], mv.t - z[-1]),
+        tg, X, _, _ = simulate(prob.model, mv, p, z[k + 1 + m * n:k + 1 + (m + 1) * n])
+        out.append((mv.label, mv.t, mv.q, _at(tg, X[:, pos], mv.t - z[k]),
                     [prob.model.joints[i].name for i in mv.measured(prob.model)]))
     return out

@@ -127,7 +127,7 @@ def _plot(result: Any, model: Any, path: Any) -> None:
         ax.set_title(label)
         ax.set_xlabel("t from the move's start (s)")
         ax.legend(fontsize=7)
-    est = ", ".join(f"{e.name} = {e.value:.5g} [{e.lo:.5g}, {e.hi:.5g}]" for e in result.estimates)
+    est = ", ".join(f"{e.name} = {e.value:.6g} [{e.lo:.6g}, {e.hi:.6g}]" for e in result.estimates)
     fig.suptitle(f"{model.name}: {est}")
     fig.tight_layout()
     fig.savefig(path, format="png")

@@ -8,6 +8,7 @@ session and is finalised).
 """
 from __future__ import annotations
 
+import math
 import os
 import random
 import signal
@@ -83,16 +84,17 @@ def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0,
 class _RestWatch:
     """Counts /joint_states samples at rest at ``q`` since :meth:`arm` (a measured start after a reset)."""
 
-    def __init__(self, node, q: float, samples: int = 3) -> None:
+    def __init__(self, node, q: float, samples: int = 3, tol: float = 0.0) -> None:
+        """``tol``: how far a measured position may be from ``q`` (the sensor's quantum and noise)."""
         from sensor_msgs.msg import JointState
         import threading
 
-        self._q, self._need, self._count = q, samples, 0
+        self._q, self._need, self._count, self._tol = q, samples, 0, tol + 1e-12
         self._cv = threading.Condition()
         node.create_subscription(JointState, "/joint_states", self._on, 100)
 
     def _on(self, msg) -> None:
-        rest = all(abs(p - self._q) < 1e-12 for p in msg.position) and all(v == 0.0 for v in msg.velocity)
+        rest = all(abs(p - self._q) < self._tol for p in msg.position) and all(v == 0.0 for v in msg.velocity)
         with self._cv:
             self._count = self._count + 1 if rest else 0
             self._cv.notify_all()
@@ -129,6 +131,8 @@ second ended, still vibrating, with no reset, and goes back up to 0.1 rad."""
 
 DEMO_COUNTS, DEMO_NOISE = 2000, 1e-4
 """The demo plant's encoder (counts per revolution) and position noise (rad)."""
+REST_TOL = math.pi / DEMO_COUNTS + 6 * DEMO_NOISE
+"""(rad) A measured position this close to the reset position is at rest (half a count, six sigmas)."""
 IDENTIFY_COVERAGE = 0.99
 
 
@@ -152,7 +156,7 @@ def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[
     print(f"  identified from {len(data)} moves: k = {k.value:.5g}, {k.coverage:.0%} interval [{k.lo:.5g}, "
           f"{k.hi:.5g}] ({found.seconds:.1f} s)")
     reset = client.node.create_client(Trigger, "/plant_node/reset")
-    at_rest = _RestWatch(client.node, 0.1)
+    at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL)
     at_rest.arm()
     client._call(reset, Trigger.Request(), 30.0)
     at_rest.wait(30.0)
@@ -212,7 +216,7 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
     from std_srvs.srv import Trigger
 
     reset = client.node.create_client(Trigger, "/plant_node/reset")
-    at_rest = _RestWatch(client.node, 0.1)
+    at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL)
     rows = []
     from ..report import move_label
 

@@ -1,5 +1,6 @@
 """Recording and replay across processes over DDS (loopback, own domain): nothing lost, faults, timing."""
 import json
+import math
 import os
 import shutil
 import signal
@@ -26,6 +27,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from robust_planner.bag.cdr import exact  # noqa: E402
+from robust_planner.ros.launcher import DEMO_COUNTS, DEMO_NOISE  # noqa: E402
 from robust_planner.bag.reader import BagReader, header_timeline  # noqa: E402
 from robust_planner.bag.recover import recover  # noqa: E402
 from robust_planner.bag.writer import BagWriter, default_qos  # noqa: E402
@@ -475,16 +477,22 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
     assert res.returncode == 0, res.stderr
     data = json.loads((out / "report.json").read_text())
     moves = data["moves"]
-    # labelled as the demo's table labels them: the third started in motion (no reset before it)
-    assert [m["plan"] for m in moves] == ["nominal", "robust k", "robust k*"]
-    assert [m["params"]["k"] for m in moves] == [1.3, 1.3, 1.3]
+    # labelled as the demo's table labels them: the third started in motion (no reset before it); the fourth
+    # is the worst case over the interval the demo identified
+    assert [m["plan"] for m in moves][:3] == ["nominal", "robust k", "robust k*"]
+    assert moves[3]["plan"].startswith("robust k=")
+    assert [m["params"]["k"] for m in moves] == [1.3] * 4
+    # the bag holds what the sensors measured (2 000 counts per revolution, 1e-4 rad of noise), the plant's
+    # report the true state: they agree to two counts and six sigmas in p2p, a few per cent in energy
+    quantum = 2 * math.pi / DEMO_COUNTS
     for m in moves:
         reported = m["plant_reported"]
-        assert m["peak_to_peak"]["link"] == pytest.approx(float(reported["peak_to_peak.link"]), rel=2e-2)
-        assert m["residual_energy"] == pytest.approx(float(reported["residual_energy"]), rel=2e-2)
-        assert m["peak_effort"] == pytest.approx(2.5, abs=1e-3)
+        assert m["peak_to_peak"]["link"] == pytest.approx(float(reported["peak_to_peak.link"]),
+                                                          abs=2 * quantum + 6 * DEMO_NOISE)
+        assert m["residual_energy"] == pytest.approx(float(reported["residual_energy"]), rel=5e-2, abs=1e-7)
+        assert m["peak_effort"] <= 2.5 + 1e-3
     assert moves[1]["peak_to_peak"]["link"] < moves[0]["peak_to_peak"]["link"] / 3
-    for i in (1, 2, 3):
+    for i in (1, 2, 3, 4):
         assert (out / f"move_{i}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
