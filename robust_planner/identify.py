@@ -47,6 +47,11 @@ MIN_SAMPLES = 20
 """Fewest measured samples of a move that a fit takes."""
 STEP = 1e-3
 """(s) Longest integration step of the simulation (the plant's own)."""
+RESOLUTION = 1e-6
+"""Smallest residual RMS a signal is weighed by, relative to its range: exact data (a velocity without noise)
+would otherwise weigh without bound, and the fit is no better than the simulation and the time stamps."""
+MAX_REWEIGHTS = 6
+"""Most fits of the weighting iteration (each weighs a signal by its residual RMS at the fit before)."""
 MAX_DELAY = 0.2
 """(s) Largest measurement delay fitted."""
 
@@ -181,7 +186,10 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
         raise IdentifyError(f"{label}: {got} /joint_states samples recorded, at least {MIN_SAMPLES} needed")
     joints, cols = _joint_order(model, meas["names"], joint_names)
     t = np.asarray(meas["t"], dtype=float) - mv.start
-    keep = (t >= 0) & (t <= mv.duration + window)
+    settings = {**mv.plant_settings, **mv.plant_report}
+    if "settle_time" in settings:  # after its settle window the plant may be reset: not part of this move
+        window = min(window, float(settings["settle_time"]))
+    keep = (t >= 0) & (t <= min(mv.duration + window, _jump_after(t, meas, mv.duration)))
     if keep.sum() < MIN_SAMPLES:
         raise IdentifyError(f"{label}: {int(keep.sum())} /joint_states samples during the move and its "
                             f"{window:g} s after, at least {MIN_SAMPLES} needed")
@@ -194,7 +202,6 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
         j = model.joints[i]
         x0[model.state_index(j.position)] = meas["positions"][before, c]
         x0[model.state_index(j.velocity)] = meas["velocities"][before, c]
-    settings = {**mv.plant_settings, **mv.plant_report}
     mode = str(settings.get("mode", "position"))
     vel = mv.velocities[:, 0] if mv.velocities.size else np.gradient(mv.positions[:, 0], mv.t)
     eff = mv.effort if mv.effort.size else np.zeros(mv.t.size)
@@ -204,6 +211,21 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
     return MoveData(label, mode, float(settings.get("kp", 400.0)), float(settings.get("kd", 40.0)), knots, qr, vr,
                     ff, x0, t[keep], meas["positions"][keep][:, cols], meas["velocities"][keep][:, cols],
                     tuple(joints))
+
+
+def _jump_after(t: np.ndarray, meas: dict[str, Any], end: float) -> float:
+    """The time of the first jump of a measured position after ``end`` (a reset of the plant): a step
+    beyond 5 % of the move's range that its velocity does not explain; ``inf`` when there is none."""
+    q, v = np.asarray(meas["positions"], dtype=float), np.asarray(meas["velocities"], dtype=float)
+    if t.size < 3:
+        return math.inf
+    dt = np.diff(t)[:, None]
+    unexplained = np.abs(np.diff(q, axis=0) - 0.5 * (v[1:] + v[:-1]) * dt)
+    during = (t >= 0) & (t <= end)
+    span = np.ptp(q[during], axis=0) if during.sum() > 1 else np.ptp(q, axis=0)
+    limit = 0.05 * span + 20 * np.median(unexplained, axis=0) + 1e-12
+    jumps = np.flatnonzero(((unexplained > limit).any(axis=1)) & (t[1:] > end))
+    return float(t[jumps[0]]) if jumps.size else math.inf
 
 
 def _held(t: np.ndarray, q: np.ndarray, v: np.ndarray, e: np.ndarray, until: float
@@ -417,7 +439,7 @@ def _solve(prob: _Problem, z0: np.ndarray) -> Any:
     lo, hi = _bounds(prob.model, prob.names, len(prob.moves))
     scale = np.concatenate([np.maximum(np.abs(z0[:k]), 1e-6), [1e-2], np.full(z0.size - k - 1, 1e-3)])
     return least_squares(lambda z: both(z)[0], np.clip(z0, lo, hi), jac=lambda z: both(z)[1], bounds=(lo, hi),
-                         x_scale=scale, method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60)
+                         x_scale="jac", method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=100)
 
 
 def _check_identifiable(prob: _Problem, J: np.ndarray, z: np.ndarray) -> float:
@@ -465,15 +487,21 @@ def identify(model: Model, moves: Sequence[MoveData], names: Sequence[str], para
     index = np.array([model.param_names.index(nm) for nm in names])
     n_sig = 2 * len(model.joints)
     prob = _Problem(model, list(moves), tuple(names), base, index, np.ones(n_sig))
-    # the first pass weighs each signal by its range, the second by its residual RMS at the first fit
+    # the first pass weighs each signal by its range, the next ones by its residual RMS at the fit before
     spans = np.maximum(_per_signal(prob, [np.hstack([m.q, m.v]) for m in moves], np.ptp), 1e-12)
     prob.sigma = spans
     z = np.concatenate([base[index], [0.0], np.zeros(model.n * len(moves))])
-    for _ in range(2):
+    for _ in range(MAX_REWEIGHTS):  # until the weights settle (each signal's own residual RMS)
         sol = _solve(prob, z)
         z = sol.x
         r, _ = prob.residuals(z)
-        prob.sigma = np.maximum(prob.sigma * _per_signal(prob, _blocks(prob, r), _rms), 1e-12 * np.maximum(spans, 1))
+        ratio = _per_signal(prob, _blocks(prob, r), _rms)
+        floor = RESOLUTION * spans  # the simulation and the time stamps are no better than this
+        new = np.maximum(prob.sigma * ratio, floor)
+        settled = np.all(np.abs(np.log(new / prob.sigma)) < math.log(1.1))
+        prob.sigma = new
+        if settled:
+            break
     r, J = prob.residuals(z)
     cond = _check_identifiable(prob, J, z)
     blocks = _blocks(prob, r)

@@ -94,8 +94,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"note: /joint_states has no {', '.join(missing)}: fitted to the other joints only")
     result = identify(model, data, names, params, args.coverage)
     for e in result.estimates:
-        print(f"{e.name} = {e.value:.6g} +- {e.stderr:.3g} (standard error); {e.coverage:.0%} interval "
-              f"[{e.lo:.6g}, {e.hi:.6g}]")
+        print(f"{e.name} = {e.value:.8g} +- {e.stderr:.3g} (standard error); {e.coverage:.0%} interval "
+              f"[{e.lo:.8g}, {e.hi:.8g}]")
     print(f"measurement delay {result.delay * 1e3:.2f} ms; residual RMS " +
           ", ".join(f"{k} {v:.3g}" for k, v in result.rms.items()) +
           f"; {result.samples} samples of {len(data)} moves, condition {result.condition:.3g}, "

@@ -153,14 +153,14 @@ def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[
         print(f"  identification failed: {exc}")
         return None
     k = found.estimates[0]
-    print(f"  identified from {len(data)} moves: k = {k.value:.5g}, {k.coverage:.0%} interval [{k.lo:.5g}, "
-          f"{k.hi:.5g}] ({found.seconds:.1f} s)")
+    print(f"  identified from {len(data)} moves: k = {k.value:.7g}, {k.coverage:.0%} interval [{k.lo:.7g}, "
+          f"{k.hi:.7g}] ({found.seconds:.1f} s)")
     reset = client.node.create_client(Trigger, "/plant_node/reset")
     at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL)
     at_rest.arm()
     client._call(reset, Trigger.Request(), 30.0)
     at_rest.wait(30.0)
-    terms = f"k={k.lo:.6g}:{k.hi:.6g}"
+    terms = f"k={k.lo:.9g}:{k.hi:.9g}"
     ok, reason = client.set_parameters({"robust_parameters": terms, "duration": "3.75", "goal_positions": [0.0],
                                         "model_parameters.k": float(k.value)}, timeout=30.0)
     if not ok:

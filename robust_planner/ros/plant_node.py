@@ -253,6 +253,7 @@ class PlantNode(Node):
         st.values = [KeyValue(key="move", value=r.label), KeyValue(key="mode", value=r.mode),
                      KeyValue(key="kp", value=repr(float(self._sim.kp))),
                      KeyValue(key="kd", value=repr(float(self._sim.kd))),
+                     KeyValue(key="settle_time", value=repr(float(self._sim.settle))),
                      KeyValue(key="duration", value=f"{r.duration:.6f}"),
                      KeyValue(key="peak_effort", value=f"{r.peak_effort:.6g}"),
                      KeyValue(key="residual_energy", value=f"{r.residual_energy:.6e}")]

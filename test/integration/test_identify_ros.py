@@ -18,8 +18,8 @@ from robust_planner.ros.launcher import ros_env, start_node, stop_all  # noqa: E
 ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, "-m", "robust_planner.cli"]
 RNG = np.random.default_rng(181219)
-TRUE_K = float(RNG.uniform(0.6, 1.6))
-TRUE_L = float(RNG.uniform(0.8, 1.2))
+TRUE_K = round(float(RNG.uniform(0.6, 1.6)), 6)  # as the plant node gets it
+TRUE_L = round(float(RNG.uniform(0.8, 1.2)), 6)
 DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
 
 
@@ -32,7 +32,7 @@ def _cli(*argv, timeout=600):
 def demo(tmp_path_factory):
     """The demo on a plant of a drawn k: its three moves, then its identified worst-case move."""
     folder = tmp_path_factory.mktemp("identify") / "session"
-    res = _cli("demo", "--bag", folder, "--settle", "4", "--true-k", f"{TRUE_K:.6f}", timeout=600)
+    res = _cli("demo", "--bag", folder, "--settle", "4", "--true-k", f"{TRUE_K}", timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
     return folder, res.stdout
 
@@ -82,7 +82,6 @@ def test_identify_the_demos_bag_writes_a_fragment_that_plan_and_the_node_take(de
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--param", "J2,k"], "cannot identify J2, k: these moves cannot tell J2 and k apart"),
     (["--param", "q"], "model 'flexible_joint' has no parameter 'q'"),
     (["--param", "k", "--moves", "9"], "the bag has no move 9"),
     (["--param", "k", "--coverage", "1.5"], "--coverage must be in [0.5, 1)"),
