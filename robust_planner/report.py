@@ -201,7 +201,9 @@ def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[t
         # the last sample before the move began (the plant's state when it started), else the first one
         before = int(np.searchsorted(mv.measured["t"], mv.start + 1e-9)) - 1
         v0 = mv.measured["velocities"][max(before, 0)]
-        if np.max(np.abs(v0)) > REST_SPEED and mv.plan_type != "unknown plan":
+        # a measured speed within six sigmas of the plant's velocity noise is rest
+        rest_speed = max(REST_SPEED, 6 * float(mv.plant_settings.get("velocity_noise", 0.0) or 0.0))
+        if np.max(np.abs(v0)) > rest_speed and mv.plan_type != "unknown plan":
             mv.plan_type += "*"
 
 

@@ -84,17 +84,19 @@ def _wait_for_recorder(node, topics: Sequence[str], timeout: float = 30.0,
 class _RestWatch:
     """Counts /joint_states samples at rest at ``q`` since :meth:`arm` (a measured start after a reset)."""
 
-    def __init__(self, node, q: float, samples: int = 3, tol: float = 0.0) -> None:
-        """``tol``: how far a measured position may be from ``q`` (the sensor's quantum and noise)."""
+    def __init__(self, node, q: float, samples: int = 3, tol: float = 0.0, vtol: float = 0.0) -> None:
+        """``tol``, ``vtol``: how far a measured position may be from ``q``, a velocity from 0 (the sensor's
+        quantum and noise)."""
         from sensor_msgs.msg import JointState
         import threading
 
-        self._q, self._need, self._count, self._tol = q, samples, 0, tol + 1e-12
+        self._q, self._need, self._count, self._tol, self._vtol = q, samples, 0, tol + 1e-12, vtol + 1e-300
         self._cv = threading.Condition()
         node.create_subscription(JointState, "/joint_states", self._on, 100)
 
     def _on(self, msg) -> None:
-        rest = all(abs(p - self._q) < self._tol for p in msg.position) and all(v == 0.0 for v in msg.velocity)
+        rest = all(abs(p - self._q) < self._tol for p in msg.position) and \
+            all(abs(v) < self._vtol for v in msg.velocity)
         with self._cv:
             self._count = self._count + 1 if rest else 0
             self._cv.notify_all()
@@ -129,10 +131,11 @@ state; the first two start at rest, for a fair nominal-against-robust comparison
 second ended, still vibrating, with no reset, and goes back up to 0.1 rad."""
 
 
-DEMO_COUNTS, DEMO_NOISE = 2000, 1e-4
-"""The demo plant's encoder (counts per revolution) and position noise (rad)."""
-REST_TOL = math.pi / DEMO_COUNTS + 6 * DEMO_NOISE
-"""(rad) A measured position this close to the reset position is at rest (half a count, six sigmas)."""
+DEMO_COUNTS, DEMO_NOISE, DEMO_VELOCITY_NOISE = 2000, 1e-4, 1e-3
+"""The demo plant's encoder (counts per revolution), position noise (rad) and velocity noise (rad/s: a drive's
+speed is a filtered difference of its encoder counts, never exact)."""
+REST_TOL, REST_VTOL = math.pi / DEMO_COUNTS + 6 * DEMO_NOISE, 6 * DEMO_VELOCITY_NOISE
+"""(rad, rad/s) A measured state this close to the reset state is at rest (half a count, six sigmas)."""
 IDENTIFY_COVERAGE = 0.99
 
 
@@ -156,11 +159,12 @@ def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[
     print(f"  identified from {len(data)} moves: k = {k.value:.7g}, {k.coverage:.0%} interval [{k.lo:.7g}, "
           f"{k.hi:.7g}] ({found.seconds:.1f} s)")
     reset = client.node.create_client(Trigger, "/plant_node/reset")
-    at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL)
+    at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL, vtol=REST_VTOL)
     at_rest.arm()
     client._call(reset, Trigger.Request(), 30.0)
     at_rest.wait(30.0)
-    terms = f"k={k.lo:.9g}:{k.hi:.9g}"
+    half = max(0.5 * (k.hi - k.lo), 1e-6 * abs(k.value))  # a range of some width, whatever the data
+    terms = f"k={k.value - half:.9g}:{k.value + half:.9g}"
     ok, reason = client.set_parameters({"robust_parameters": terms, "duration": "3.75", "goal_positions": [0.0],
                                         "model_parameters.k": float(k.value)}, timeout=30.0)
     if not ok:
@@ -203,6 +207,7 @@ def _demo_nodes(mode: str, true_k: float, settle: float, sim: str, recording: bo
         start_node("plant_node", ["-p", f"model_parameters.k:={true_k}", "-p", f"mode:={mode}",
                                   # a measured plant: 2 000 counts per revolution, 1e-4 rad of position noise
                                   "-p", f"encoder_counts:={DEMO_COUNTS}", "-p", f"position_noise:={DEMO_NOISE}",
+                                  "-p", f"velocity_noise:={DEMO_VELOCITY_NOISE}",
                                   "-p", f"settle_time:={settle}", "-p", "start_positions:=[0.1]",
                                   "-p", f"use_sim_time:={sim}",
                                   # a recorder on sim time logs receive times: keep the plant within its pace
@@ -216,7 +221,7 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
     from std_srvs.srv import Trigger
 
     reset = client.node.create_client(Trigger, "/plant_node/reset")
-    at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL)
+    at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL, vtol=REST_VTOL)
     rows = []
     from ..report import move_label
 
