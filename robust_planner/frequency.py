@@ -22,7 +22,10 @@ import numpy as np
 
 from .models.base import Model
 
-__all__ = ["ResidualMode", "residual_modes", "map_to_parameter", "mode_frequencies"]
+__all__ = ["ResidualMode", "residual_modes", "map_to_parameter", "mode_frequencies", "MIN_PEAK_BIN"]
+
+MIN_PEAK_BIN = 3
+"""A PSD peak in a lower bin (fewer than about 3 periods in the window) is no frequency estimate."""
 
 
 @dataclass(frozen=True)
@@ -35,7 +38,7 @@ class ResidualMode:
     method: str
 
 
-def _psd_peak(t: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+def _psd_peak(t: np.ndarray, q: np.ndarray) -> tuple[float, float, int]:
     from scipy.signal import welch
 
     fs = 1.0 / float(np.median(np.diff(t)))
@@ -48,7 +51,7 @@ def _psd_peak(t: np.ndarray, q: np.ndarray) -> tuple[float, float]:
     hi = k
     while hi < pxx.size - 1 and pxx[hi] > half:
         hi += 1
-    return float(f[k]), float((f[hi] - f[lo]) / (2 * f[k])) if f[k] > 0 else math.nan
+    return float(f[k]), float((f[hi] - f[lo]) / (2 * f[k])) if f[k] > 0 else math.nan, k
 
 
 def _damped_fit(t: np.ndarray, q: np.ndarray, f0: float) -> tuple[float, float] | None:
@@ -75,16 +78,22 @@ def residual_modes(mv: Any, window: float) -> list[ResidualMode]:
     meas = mv.measured
     if not meas:
         return []
+    from .identify import measured_until
+
     t = np.asarray(meas["t"], dtype=float) - mv.start
-    sel = (t >= mv.duration) & (t <= mv.duration + window)
+    sel = (t >= mv.duration) & (t <= measured_until(mv, window))
     out = []
     for k, name in enumerate(meas["names"]):
         q = np.asarray(meas["positions"], dtype=float)[sel, k]
         if q.size < 16 or float(np.ptp(q)) <= 0:
             continue
-        f0, z0 = _psd_peak(t[sel], q)
+        f0, z0, bins = _psd_peak(t[sel], q)
         fit = _damped_fit(t[sel], q, f0)
-        if fit is None:
+        if fit is None and bins < MIN_PEAK_BIN:
+            out.append(ResidualMode(name, math.nan, math.nan, f"no clear residual mode (the fit fails and the PSD "
+                                                              f"peak is in bin {bins}: too little vibration, or "
+                                                              "too short a window)"))
+        elif fit is None:
             out.append(ResidualMode(name, f0, z0, "Welch PSD peak, half-power bandwidth"))
         else:
             out.append(ResidualMode(name, fit[0], fit[1], "damped-sinusoid fit from the Welch PSD peak"))

@@ -36,6 +36,7 @@ from .minimax import _casadi_modules
 from .models.base import Model
 
 __all__ = ["IdentifyError", "MoveData", "Estimate", "Identification", "move_data", "identify", "missing_joints",
+           "measured_until",
            "MAX_CONDITION", "MAX_CORRELATION",
            "MIN_SAMPLES", "STEP"]
 
@@ -187,9 +188,7 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
     joints, cols = _joint_order(model, meas["names"], joint_names)
     t = np.asarray(meas["t"], dtype=float) - mv.start
     settings = {**mv.plant_settings, **mv.plant_report}
-    if "settle_time" in settings:  # after its settle window the plant may be reset: not part of this move
-        window = min(window, float(settings["settle_time"]))
-    keep = (t >= 0) & (t <= min(mv.duration + window, _jump_after(t, meas, mv.duration)))
+    keep = (t >= 0) & (t <= measured_until(mv, window))
     if keep.sum() < MIN_SAMPLES:
         raise IdentifyError(f"{label}: {int(keep.sum())} /joint_states samples during the move and its "
                             f"{window:g} s after, at least {MIN_SAMPLES} needed")
@@ -211,6 +210,16 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
     return MoveData(label, mode, float(settings.get("kp", 400.0)), float(settings.get("kd", 40.0)), knots, qr, vr,
                     ff, x0, t[keep], meas["positions"][keep][:, cols], meas["velocities"][keep][:, cols],
                     tuple(joints))
+
+
+def measured_until(mv: Any, window: float) -> float:
+    """(s from the move's start) The end of a move's data: ``window`` s after it, cut at the end of the
+    plant's settle window (it may be reset then) and at the first jump of a measured position."""
+    settings = {**mv.plant_settings, **mv.plant_report}
+    if "settle_time" in settings:
+        window = min(window, float(settings["settle_time"]))
+    t = np.asarray(mv.measured["t"], dtype=float) - mv.start
+    return min(mv.duration + window, _jump_after(t, mv.measured, mv.duration))
 
 
 def _jump_after(t: np.ndarray, meas: dict[str, Any], end: float) -> float:
@@ -435,9 +444,7 @@ def _solve(prob: _Problem, z0: np.ndarray) -> Any:
             cache[key] = prob.residuals(z)
         return cache[key]
 
-    k = len(prob.names)
     lo, hi = _bounds(prob.model, prob.names, len(prob.moves))
-    scale = np.concatenate([np.maximum(np.abs(z0[:k]), 1e-6), [1e-2], np.full(z0.size - k - 1, 1e-3)])
     return least_squares(lambda z: both(z)[0], np.clip(z0, lo, hi), jac=lambda z: both(z)[1], bounds=(lo, hi),
                          x_scale="jac", method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=100)
 

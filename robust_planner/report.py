@@ -202,7 +202,8 @@ def _attach(moves: list[RecordedMove], reports: list[dict[str, str]], js: list[t
         before = int(np.searchsorted(mv.measured["t"], mv.start + 1e-9)) - 1
         v0 = mv.measured["velocities"][max(before, 0)]
         # a measured speed within six sigmas of the plant's velocity noise is rest
-        rest_speed = max(REST_SPEED, 6 * float(mv.plant_settings.get("velocity_noise", 0.0) or 0.0))
+        noise = {**mv.plant_settings, **mv.plant_report}.get("velocity_noise", 0.0)
+        rest_speed = max(REST_SPEED, 6 * float(noise or 0.0))
         if np.max(np.abs(v0)) > rest_speed and mv.plan_type != "unknown plan":
             mv.plan_type += "*"
 

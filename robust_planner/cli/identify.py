@@ -142,6 +142,9 @@ def _frequency(args: argparse.Namespace, model: Any, moves: list, params: dict) 
         raise PlanInputError("--frequency maps the mode to one parameter: give one --param NAME")
     for mv in moves:
         for mode in residual_modes(mv, args.window or 5.0):
+            if not math.isfinite(mode.frequency):
+                print(f"move {mv.index} ({mv.plan_type}) {mode.joint}: {mode.method}")
+                continue
             line = (f"move {mv.index} ({mv.plan_type}) {mode.joint}: {mode.frequency:.4f} Hz, damping ratio "
                     f"{mode.damping:.4f} ({mode.method})")
             if name is not None:

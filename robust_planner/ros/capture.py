@@ -51,7 +51,7 @@ class Capture:
         by_id = {plan_id_of(t): t for t in trajs}
         stamps = np.array([s[0] for s in states])
         starts = [float(r.get("started_at", "nan")) for r in reports]
-        out = []
+        out: list[Any] = []
         for i, r in enumerate(reports):
             traj = by_id.get(r.get("plan_id", ""))
             if traj is None or not states:

@@ -76,6 +76,9 @@ class PlantNode(Node):
         self._sensor = Sensor([model.state_units[model.state_index(j.position)] for j in model.joints],
                               v["encoder_counts"], v["position_noise"], v["velocity_noise"], v["measurement_delay"],
                               v["seed"])
+        # the measurement model, said in every report (identification and the offline report read it)
+        self._sensing = {name: v[name] for name in ("encoder_counts", "position_noise", "velocity_noise",
+                                                    "measurement_delay", "joint_damping", "seed")}
         self._pos_i = [model.state_index(j.position) for j in model.joints]
         self._vel_i = [model.state_index(j.velocity) for j in model.joints]
         self._sim_time = bool(gp("use_sim_time").value)
@@ -254,6 +257,7 @@ class PlantNode(Node):
                      KeyValue(key="kp", value=repr(float(self._sim.kp))),
                      KeyValue(key="kd", value=repr(float(self._sim.kd))),
                      KeyValue(key="settle_time", value=repr(float(self._sim.settle))),
+                     *[KeyValue(key=name, value=repr(value)) for name, value in self._sensing.items()],
                      KeyValue(key="duration", value=f"{r.duration:.6f}"),
                      KeyValue(key="peak_effort", value=f"{r.peak_effort:.6g}"),
                      KeyValue(key="residual_energy", value=f"{r.residual_energy:.6e}")]
