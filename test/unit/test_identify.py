@@ -22,12 +22,12 @@ def plan():
                      goal_positions=[0.0]).plan()
 
 
-def record(res, params, mode, seed, counts=2000, noise=1e-4, settle=4.0, period=0.01):
+def record(res, params, mode, seed, counts=2000, noise=1e-4, settle=4.0, period=0.01, delay=0.0, damping=0.0):
     """One move executed by the plant simulator, measured at 100 Hz through the sensor model."""
     s = sample(res.profile(), 0.004, ["motor", "link"], exact_end=True)
-    sim = PlantSimulator(res.model, params, mode=mode, settle=settle)
+    sim = PlantSimulator(res.model, params, mode=mode, settle=settle, damping=damping)
     sim.reset(res.start)
-    sensor = Sensor(["rad", "rad"], counts, noise, 10 * noise, 0.0, seed)
+    sensor = Sensor(["rad", "rad"], counts, noise, 10 * noise, delay, seed)
     sim.start(Move(s.t, s.positions[:, 0], s.velocities[:, 0], s.effort if mode == "torque" else None, "m"))
     t, q, v = [], [], []
     every = int(round(period / sim.dt))
@@ -37,7 +37,9 @@ def record(res, params, mode, seed, counts=2000, noise=1e-4, settle=4.0, period=
             t.append(sim.t)
             q.append(qq)
             v.append(vv)
-        if sim.step() is not None:
+        done = sim.step() is not None
+        sensor.record(sim.t, sim.x[[0, 1]], sim.x[[2, 3]])
+        if done:
             break
     t = np.array(t)
     eff = s.effort if mode == "torque" else np.zeros(s.t.size)
@@ -56,6 +58,14 @@ def test_the_true_stiffness_lies_in_the_interval(plan, k, mode, seed):
     assert 0 < est.stderr < 0.01 * k
     assert set(found.rms) == {"motor.position", "motor.velocity", "link.position", "link.velocity"}
     assert found.rms["link.position"] < 3e-3  # quantisation (2 pi / 2000 / sqrt 12 = 9e-4) and noise
+
+
+def test_a_measurement_delay_is_estimated_with_the_parameters(plan):
+    """The sensor shows the state 15 ms late: the fit finds the delay, and k stays in its interval."""
+    k = 1.2
+    found = identify(plan.model, [record(plan, {"k": k}, "torque", 11, delay=0.015)], ["k"])
+    assert found.delay == pytest.approx(0.015, abs=1e-3)
+    assert found.estimates[0].lo <= k <= found.estimates[0].hi
 
 
 def test_two_parameters_from_two_moves(plan):
