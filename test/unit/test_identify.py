@@ -68,6 +68,14 @@ def test_a_measurement_delay_is_estimated_with_the_parameters(plan):
     assert found.estimates[0].lo <= k <= found.estimates[0].hi
 
 
+def test_damping_the_model_lacks_widens_the_interval_and_keeps_the_truth(plan):
+    """The plant has viscous damping (0.05 1/s on each joint) that the model has not: the misfit is slow and
+    correlated, and the interval (Newey-West) grows with it rather than missing the true value."""
+    k = 1.2
+    found = identify(plan.model, [record(plan, {"k": k}, "torque", 3, damping=0.05)], ["k"])
+    assert found.estimates[0].lo <= k <= found.estimates[0].hi
+
+
 def test_two_parameters_from_two_moves(plan):
     truth = {"k": 1.25, "J2": 0.85}
     moves = [record(plan, truth, "torque", 4), record(plan, truth, "position", 5)]
