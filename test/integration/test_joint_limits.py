@@ -28,6 +28,12 @@ def test_plan_reports_each_limits_peak_use(tmp_path):
     assert data["joint_limits"]["stretch"] == {"has_position_limits": True, "min_position": -0.015,
                                                "max_position": 0.015}
     assert "limit |motor velocity| <= 0.2 m/s: peak" in r.stdout
+    # the CSV table a PLC follows meets them too (the actuated joint's columns)
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "plan.csv").open()))
+    assert max(abs(float(row["motor_velocity"])) for row in rows) <= 0.2 * 1.001
+    assert max(abs(float(row["motor_effort"])) for row in rows) <= 2.0 * 1.001
 
 
 @pytest.mark.parametrize("extra, match", [
