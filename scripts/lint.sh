@@ -3,5 +3,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup_venv.sh
-.venv/bin/ruff check robust_planner test benchmarks launch
+.venv/bin/ruff check robust_planner test benchmarks launch examples
 .venv/bin/mypy robust_planner

@@ -14,7 +14,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub: Any) -> None:
     """The ``compare`` subcommand's arguments."""
-    cp = sub.add_parser("compare", help="robust plan against the nominal plan and ZV / ZVD / EI shapers")
+    cp = sub.add_parser("compare", help="robust plan against the nominal plan and input shapers (ZV, ZVD, MZV, EI, 2- and 3-hump EI, SI), every mode, damped")
     add_budget_options(cp)
     cp.add_argument("config", help="planning configuration (a ROS 2 params file, as for plan)")
     cp.add_argument("--param", required=True, help="plant parameter swept (e.g. k)")
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
                            robust, duration, limit, args.settle)
     findings = statements(comps)
     files = Outputs(out)
-    title = (f"{model.name}: robust {' / '.join(','.join(r) for r in robust)} against nominal and ZV / ZVD / EI "
+    title = (f"{model.name}: robust {' / '.join(','.join(r) for r in robust)} against nominal and input shapers "
              f"over {args.param}")
     files.json(out / "compare.json", {"config": args.config, "model": model.name, "param": args.param,
                                       "robust_parameters": [list(r) for r in robust], "settle_s": args.settle,

@@ -1,6 +1,6 @@
 """The robustness comparison: nominal plan, robust plans and input shapers over a parameter range.
 
-Modules: :mod:`.shapers` (ZV, ZVD, EI), :mod:`.commands` (what is compared, at equal duration or equal
+Modules: :mod:`.modal` (the linearised plant's modes), :mod:`.shapers` (ZV, ZVD, MZV, the EI family, SI), :mod:`.commands` (what is compared, at equal duration or equal
 peak), :mod:`.findings` (metrics and findings), :mod:`.tables` (markdown). :func:`run_comparison` runs it all.
 """
 from __future__ import annotations
@@ -15,10 +15,12 @@ from ..models.base import Model
 from ..sensitivity import parse_terms
 from .commands import BASES, Command, _Plans, _sets, build_commands, effort_trace
 from .findings import INSENSITIVE, CommandMetrics, Comparison, compare_commands, statements
-from .shapers import SHAPERS, band, natural_frequency, residual_vibration, retarget, rigid_profile, shaped_profile, shaper, si_shaper
+from .modal import Mode, mode_samples, modes
+from .shapers import (SHAPERS, band, convolve, natural_frequency, residual_vibration, retarget, rigid_profile,
+                      shaped_profile, shaper, si_shaper)
 from .tables import to_markdown
 
-__all__ = ["SHAPERS", "BASES", "shaper", "si_shaper", "band", "residual_vibration", "natural_frequency", "shaped_profile", "retarget", "Command",
+__all__ = ["SHAPERS", "BASES", "Mode", "modes", "mode_samples", "convolve", "shaper", "si_shaper", "band", "residual_vibration", "natural_frequency", "shaped_profile", "retarget", "Command",
            "CommandMetrics", "Comparison", "build_commands", "compare_commands", "run_comparison",
            "statements", "effort_trace", "rigid_profile", "to_markdown", "INSENSITIVE"]
 
@@ -76,5 +78,14 @@ def run_comparison(model: Model, start: Sequence[float], goal: Sequence[float], 
                                   (param, float(np.min(values)), float(np.max(values))))
             metrics = compare_commands(cmds, param, values, settle)
             target = float(dur) if dur is not None else float(effort_limit or 0.0)
-            out.append(Comparison(model.name, param, params[param], mode, basis, target, metrics, cmds))
+            out.append(Comparison(model.name, param, params[param], mode, basis, target, metrics, cmds,
+                                  _mode_texts(model, goal_a, params, mode)))
     return out
+
+
+def _mode_texts(model: Model, goal: np.ndarray, params: dict[str, float], mode: str) -> list[str]:
+    """The oscillatory modes of the nominal plant in ``mode`` (none: an empty list)."""
+    try:
+        return [m.text() for m in modes(model, goal, params, mode)]
+    except PlanInputError:
+        return []

@@ -16,7 +16,8 @@ from ..search import shortest
 from ..profile import Profile
 from ..solver import plan, shortest_duration
 
-from .shapers import SHAPERS, SI_VTOL, band, natural_frequency, retarget, rigid_profile, shaped_profile, shaper
+from .modal import Mode, mode_samples, modes
+from .shapers import SHAPERS, SI_VTOL, convolve, retarget, rigid_profile, shaped_profile, shaper
 
 BASES = ("equal duration", "equal peak")
 
@@ -162,16 +163,10 @@ def build_commands(plans: _Plans, robust: Sequence[str] | Sequence[tuple[str, ..
         else:
             add(f"robust {rname}", lambda: plans.torque_plan(terms, duration, effort_limit), f"robust terms {rname}")
     try:
-        omega = natural_frequency(model, goal, params, mode)
+        designs = shaper_designs(model, goal, params, mode, design_range)
     except PlanInputError as exc:
         return cmds + [Command(kind, mode, None, f"no shaper: {exc}") for kind in SHAPERS]
-    si_band = band(model, goal, params, mode, *design_range) if design_range else (0.8 * omega, 1.2 * omega)
-    for kind in SHAPERS:
-        A, ts = shaper(kind, omega, band=si_band)
-        design = f"designed at {omega:.4f} rad/s ({mode} mode)"
-        if kind == "SI":
-            design = (f"designed for {si_band[0]:.4f}-{si_band[1]:.4f} rad/s, V <= {SI_VTOL:g} ({mode} mode, "
-                      f"{ts.size} impulses)")
+    for kind, (A, ts, design) in designs.items():
         if duration is not None:
             T0 = duration - float(ts[-1])
             if T0 <= 0.2:
@@ -186,6 +181,38 @@ def build_commands(plans: _Plans, robust: Sequence[str] | Sequence[tuple[str, ..
                             mode, effort_limit, 0.01)
             cmds.append(Command(kind, mode, prof, f"{design}, base {prof.duration - ts[-1]:.3f} s"))
     return cmds
+
+
+def shaper_designs(model: Model, goal, params: dict[str, float], mode: str,
+                   design_range: tuple[str, float, float] | None) -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
+    """Each of :data:`SHAPERS` for every oscillatory mode of the plant in ``mode``, convolved.
+
+    ZV to 3-hump EI are designed at each mode's nominal frequency and damping ratio; SI covers each
+    mode's frequencies and damping ratios over ``design_range`` (parameter, low, high; default: the
+    nominal mode's frequency +- 20 %). Returns, by shaper, its amplitudes, times (s) and a note naming
+    the modes it covers.
+    """
+    found = modes(model, goal, params, mode)
+    if design_range is not None:
+        samples = mode_samples(model, goal, params, mode, *design_range)
+    else:
+        samples = [[Mode(float(w), m.zeta) for w in np.linspace(0.8 * m.omega, 1.2 * m.omega, 60)] for m in found]
+    covered = "; ".join(m.text() for m in found)
+    where = f"{len(found)} modes: " if len(found) > 1 else ""
+    out = {}
+    for kind in SHAPERS:
+        if kind == "SI":
+            parts = [shaper(kind, m.omega, SI_VTOL, band=(min(x.omega for x in pts), max(x.omega for x in pts)),
+                            points=pts) for m, pts in zip(found, samples)]
+            bands = "; ".join(f"{min(x.omega for x in pts):.4f}-{max(x.omega for x in pts):.4f} rad/s"
+                              + (f", zeta {min(x.zeta for x in pts):.3g}-{max(x.zeta for x in pts):.3g}"
+                                 if max(x.zeta for x in pts) > 0 else "") for pts in samples)
+            A, ts = convolve(parts)
+            out[kind] = (A, ts, f"designed for {where}{bands}, V <= {SI_VTOL:g} ({mode} mode, {ts.size} impulses)")
+        else:
+            A, ts = convolve([shaper(kind, m.omega, zeta=m.zeta) for m in found])
+            out[kind] = (A, ts, f"designed at {where}{covered} ({mode} mode)")
+    return out
 
 
 def _sets(robust: Sequence[str] | Sequence[tuple[str, ...]]) -> list[tuple[str, ...]]:

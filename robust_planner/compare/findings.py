@@ -172,6 +172,8 @@ class Comparison:
     target: float
     metrics: list[CommandMetrics]
     commands: list[Command] = field(repr=False, default_factory=list)
+    modes: list[str] = field(default_factory=list)
+    """The nominal plant's oscillatory modes in ``mode`` (:meth:`.modal.Mode.text`), slowest first."""
 
     @property
     def lo(self) -> float:
@@ -194,7 +196,7 @@ class Comparison:
     def to_dict(self) -> dict[str, Any]:
         return {"model": self.model, "param": self.param, "nominal_value": self.nominal_value,
                 "range": [self.lo, self.hi], "mode": self.mode,
-                "basis": self.basis, "target": self.target, "commands": [m.to_dict() for m in self.metrics]}
+                "basis": self.basis, "target": self.target, "modes": self.modes, "commands": [m.to_dict() for m in self.metrics]}
 
 
 def _robust(m: CommandMetrics, c: Comparison) -> bool:
@@ -204,6 +206,17 @@ def _robust(m: CommandMetrics, c: Comparison) -> bool:
 
 def _ins(m: CommandMetrics) -> str:
     return "none" if m.insensitivity is None else f"{m.insensitivity[0]:.3f}..{m.insensitivity[1]:.3f}"
+
+
+def _coverage(c: Comparison) -> str:
+    """Which modes the commands cover: the shapers the linearised plant's, the plans the full model's."""
+    if not c.modes:
+        return (f"{c.basis}, {c.mode} mode: the linearised plant has no oscillatory mode, so no shaper was "
+                "designed; the plans act on the full model")
+    n = len(c.modes)
+    return (f"{c.basis}, {c.mode} mode: the linearised plant has {n} oscillatory mode{'s' if n > 1 else ''} "
+            f"({'; '.join(c.modes)}); every shaper is designed for {'all of them, one shaper per mode convolved' if n > 1 else 'it'}; "
+            "the plans are optimised on the full model, so their residual covers every mode")
 
 
 def statements(comparisons: Sequence[Comparison]) -> list[str]:
@@ -216,6 +229,7 @@ def statements(comparisons: Sequence[Comparison]) -> list[str]:
     """
     out: list[str] = []
     by = {(c.basis, c.mode): c for c in comparisons}
+    out += [_coverage(c) for c in comparisons]
     for (basis, mode), c in by.items():
         for m in c.metrics:
             if not m.name.startswith("robust") or not math.isfinite(m.worst_energy):

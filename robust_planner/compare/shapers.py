@@ -1,27 +1,40 @@
-"""Input shapers (ZV, ZVD, EI) designed on the linearised plant, and the commands they shape.
+"""Input shapers designed on the linearised plant, for every mode and its damping, and the commands they shape.
 
-Input shapers (Singer and Seering 1990; Vaughan, Yano and Singhose 2008), for an
-undamped mode of frequency ``omega`` (rad/s), half period ``T/2 = pi / omega``:
+A mode of natural frequency ``omega`` (rad/s) and damping ratio ``zeta`` rings at the damped
+frequency ``omega_d = omega sqrt(1 - zeta^2)``, period ``T_d = 2 pi / omega_d``. With
+``K = exp(-zeta pi / sqrt(1 - zeta^2))`` (the decay over half a damped period), the classic shapers
+(Singer and Seering 1990; Singhose, Seering and Singer 1994; Vaughan, Yano and Singhose 2008) are,
+before their amplitudes are scaled to sum to 1:
 
-* ZV:  amplitudes ``[1, 1] / 2`` at ``[0, T/2]``;
-* ZVD: ``[1, 2, 1] / 4`` at ``[0, T/2, T]``;
-* EI (tolerable vibration ``V``): ``[(1+V)/4, (1-V)/2, (1+V)/4]`` at ``[0, T/2, T]``;
+* ZV:  ``[1, K]`` at ``[0, T_d/2]``;
+* ZVD: ``[1, 2K, K^2]`` at ``[0, T_d/2, T_d]``;
+* MZV (impulses 3/8 of a period apart, ``K_m = exp(-0.75 zeta pi / sqrt(1 - zeta^2))``):
+  ``[1 - 1/sqrt 2, (sqrt 2 - 1) K_m, (1 - 1/sqrt 2) K_m^2]`` at ``[0, 3 T_d/8, 3 T_d/4]``;
+* EI (tolerable vibration ``V``): ``[(1+V)/4, (1-V) K/2, (1+V) K^2/4]`` at ``[0, T_d/2, T_d]``;
+* 2-hump EI: ``X = (V^2 (sqrt(1 - V^2) + 1))^(1/3)``, ``a_1 = (3X^2 + 2X + 3V^2) / (16 X)``:
+  ``[a_1, (1/2 - a_1) K, (1/2 - a_1) K^2, a_1 K^3]`` at ``[0, T_d/2, T_d, 3 T_d/2]``;
+* 3-hump EI: ``a_1 = (1 + 3V + 2 sqrt(2V (V + 1))) / 16``:
+  ``[a_1, (1-V) K/4, ((1+V)/2 - 2 a_1) K^2, (1-V) K^3/4, a_1 K^4]`` at ``[0, T_d/2, ..., 2 T_d]``;
 * SI, specified insensitivity (Singhose, Seering and Singer 1997): the shortest positive shaper whose
-  residual vibration stays at most ``V`` over a whole frequency band ``[w_lo, w_hi]`` (here: the band the
-  requested parameter range implies). Designed by linear programming (:func:`si_shaper`): impulses on a
-  fine grid of times, amplitudes ``A_i >= 0`` summing to 1, and for each of 60 frequencies of the band
-  and 16 directions ``theta`` the projection ``sum_i A_i cos(w t_i - theta) <= V cos(pi / 16)``, which
-  bounds ``|sum_i A_i exp(j w t_i)| <= V``; its duration is bisected to 0.5 % of the band's half
-  period. It is at least as short as the classic SI shapers of the same ``V`` (which are positive
-  shapers of that family) and widens as the band does (multi-hump EI shapers are among its feasible
-  points).
+  residual vibration stays at most ``V`` over the modes a parameter range implies (their frequencies
+  and damping ratios, :func:`.modal.mode_samples`). Designed by linear programming (:func:`si_shaper`):
+  impulses on a fine grid of times ``t_i`` in ``[0, T]``, amplitudes ``A_i >= 0`` summing to 1, and for
+  each sampled mode and 16 directions ``theta`` the projection
+  ``sum_i A_i exp(-zeta omega (T - t_i)) cos(omega_d t_i - theta) <= V cos(pi / 16)``, which bounds the
+  vibration ``|sum_i A_i exp(-zeta omega (T - t_i)) exp(j omega_d t_i)| <= V``; its duration is bisected
+  to 0.5 % of the band's half period.
+
+ZV, ZVD and MZV cancel the mode exactly at its design point, damped or not; the EI family's damped
+forms are the usual approximation (exact at ``zeta = 0``), which :func:`residual_vibration` measures.
+A plant with several modes gets the convolution of one shaper per mode (:func:`convolve`): its
+impulses are the products of the amplitudes at the sums of the times.
 
 A shaped command is the convolution of the shaper with a smooth nominal
 command, here the nominal minimum-effort plan of duration ``T0``:
 ``u(t) = sum_i A_i u0(t - t_i)`` (torque mode) or, for a position drive,
 ``a(t) = sum_i A_i a0(t - t_i)`` for the actuated joint's acceleration. The
-shaper is designed on the linearised plant at the goal: in torque mode the
-mode of ``dx/dt = M x + G u``; in position mode the mode left when the
+shaper is designed on the linearised plant at the goal (:mod:`.modal`): in torque mode the
+modes of ``dx/dt = M x + G u``; in position mode the modes left when the
 actuated joint is imposed, ``M - G M_v / G_v``.
 """
 from __future__ import annotations
@@ -33,41 +46,66 @@ import numpy as np
 import sympy as sp
 
 from ..errors import InfeasibleError, PlanInputError
-from ..linear import linearize
 from ..models.base import A_REF, Q_REF, Model
-from ..pmp import derive
 from ..drive import position_input
 from ..profile import Profile, hold_input
 from ..solver import plan
+from .modal import Mode, mode_samples, modes
 
 
-
-SHAPERS = ("ZV", "ZVD", "EI", "SI")
+SHAPERS = ("ZV", "ZVD", "MZV", "EI", "2-hump EI", "3-hump EI", "SI")
 SI_VTOL = 0.05
 """Residual vibration an SI shaper allows over its band (5 %, as EI's)."""
 
 
-def residual_vibration(amplitudes: np.ndarray, times: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """``V(w) = |sum_i A_i exp(j w t_i)|`` of an undamped mode (1 for an unshaped command), shape of ``omega``."""
+def residual_vibration(amplitudes: np.ndarray, times: np.ndarray, omega: np.ndarray,
+                       zeta: float | np.ndarray = 0.0) -> np.ndarray:
+    """Vibration left by a shaper, relative to an unshaped impulse, shape of ``omega``.
+
+    ``V = exp(-zeta omega t_N) |sum_i A_i exp(zeta omega t_i) exp(j omega_d t_i)|`` for a mode of natural
+    frequency ``omega`` (rad/s) and damping ratio ``zeta`` (``t_N`` the last impulse's time): 1 for an
+    unshaped command, 0 where the shaper cancels the mode. The yardstick is the vibration of an unshaped
+    impulse applied at ``t_N`` (the usual convention, as in Singhose's and Klipper's estimates): the decay
+    during the shaper's own delay is not counted as its merit.
+    """
     w = np.atleast_1d(np.asarray(omega, dtype=float))
-    return np.abs(np.exp(1j * np.outer(w, times)) @ amplitudes)
+    z = np.broadcast_to(np.asarray(zeta, dtype=float), w.shape)
+    wd = w * np.sqrt(1.0 - z**2)
+    decay = np.exp(-np.outer(z * w, times[-1] - np.asarray(times)))
+    return np.abs((decay * np.exp(1j * np.outer(wd, times))) @ amplitudes)
 
 
-def si_shaper(w_lo: float, w_hi: float, vtol: float = SI_VTOL, impulses: int = 41) -> tuple[np.ndarray, np.ndarray]:
-    """The shortest positive shaper with ``V(w) <= vtol`` on ``[w_lo, w_hi]`` (see the module doc)."""
+def si_shaper(w_lo: float, w_hi: float, vtol: float = SI_VTOL, impulses: int = 41,
+              points: Sequence[Mode] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The shortest positive shaper with vibration ``<= vtol`` over a band (see the module doc).
+
+    Parameters
+    ----------
+    w_lo, w_hi : float
+        (rad/s) The band of natural frequencies; with ``points`` None, 60 undamped modes across it.
+    vtol : float
+        Tolerable vibration, in (0, 1).
+    points : sequence of Mode, optional
+        The modes to cover (frequencies and damping ratios); ``w_lo, w_hi`` then only scale the search.
+    """
     from scipy.optimize import linprog
 
     if not (math.isfinite(w_lo) and math.isfinite(w_hi) and 0 < w_lo <= w_hi):
         raise PlanInputError(f"SI band must be 0 < w_lo <= w_hi rad/s, got {w_lo!r}, {w_hi!r}")
     if not 0 < vtol < 1:
         raise PlanInputError(f"SI tolerable vibration must be in (0, 1), got {vtol!r}")
-    omegas = np.linspace(w_lo, w_hi, 60)
+    if points is None:
+        points = [Mode(float(w), 0.0) for w in np.linspace(w_lo, w_hi, 60)]
+    omegas = np.array([m.omega for m in points])
+    zetas = np.array([m.zeta for m in points])
+    damped = omegas * np.sqrt(1.0 - zetas**2)
     thetas = np.arange(16) * (2 * math.pi / 16)
     bound = vtol * math.cos(math.pi / 16)
 
     def design(T: float) -> np.ndarray | None:
         t = np.linspace(0.0, T, impulses)
-        rows = np.cos(np.outer(omegas, t)[:, None, :] - thetas[None, :, None]).reshape(-1, impulses)
+        decay = np.exp(-np.outer(zetas * omegas, T - t))[:, None, :]
+        rows = (decay * np.cos(np.outer(damped, t)[:, None, :] - thetas[None, :, None])).reshape(-1, impulses)
         res = linprog(np.zeros(impulses), A_ub=rows, b_ub=np.full(rows.shape[0], bound),
                       A_eq=np.ones((1, impulses)), b_eq=[1.0], bounds=[(0, None)] * impulses, method="highs")
         return res.x if res.status == 0 else None
@@ -94,46 +132,84 @@ def si_shaper(w_lo: float, w_hi: float, vtol: float = SI_VTOL, impulses: int = 4
 
 def band(model: Model, goal: Sequence[float], parameters: dict[str, float], mode: str, param: str,
          lo: float, hi: float) -> tuple[float, float]:
-    """The lowest modal frequency (rad/s) over ``param`` in ``[lo, hi]``: its least and largest value."""
-    ws = [natural_frequency(model, goal, {**parameters, param: float(v)}, mode) for v in np.linspace(lo, hi, 5)]
+    """The lowest mode's natural frequency (rad/s) over ``param`` in ``[lo, hi]``: its least and largest value."""
+    ws = [m.omega for m in mode_samples(model, goal, parameters, mode, param, lo, hi, 5)[0]]
     return min(ws), max(ws)
 
 
-def shaper(kind: str, omega: float, vtol: float = 0.05,
-           band: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Amplitudes and times (s) of an undamped ZV, ZVD, EI or SI shaper; amplitudes sum to 1.
-
-    ZV, ZVD and EI are designed at ``omega``; SI over ``band`` (rad/s, default ``omega`` +- 20 %).
-    """
-    if not (math.isfinite(omega) and omega > 0):
-        raise PlanInputError(f"shaper frequency must be > 0 rad/s, got {omega!r}")
-    if kind == "SI":
-        return si_shaper(*(band if band is not None else (0.8 * omega, 1.2 * omega)), vtol=vtol)
-    half = math.pi / omega
+def _damped_shaper(kind: str, zeta: float, vtol: float) -> tuple[list[float], list[float]]:
+    """Amplitudes (unscaled) and times in damped periods of the closed-form shapers (module doc)."""
+    df = math.sqrt(1.0 - zeta**2)
+    K = math.exp(-zeta * math.pi / df)
+    V = vtol
     if kind == "ZV":
-        return np.array([0.5, 0.5]), np.array([0.0, half])
+        return [1.0, K], [0.0, 0.5]
     if kind == "ZVD":
-        return np.array([0.25, 0.5, 0.25]), np.array([0.0, half, 2 * half])
+        return [1.0, 2 * K, K**2], [0.0, 0.5, 1.0]
+    if kind == "MZV":
+        Km, a = math.exp(-0.75 * zeta * math.pi / df), 1 - 1 / math.sqrt(2)
+        return [a, (math.sqrt(2) - 1) * Km, a * Km**2], [0.0, 0.375, 0.75]
     if kind == "EI":
-        return np.array([(1 + vtol) / 4, (1 - vtol) / 2, (1 + vtol) / 4]), np.array([0.0, half, 2 * half])
+        return [(1 + V) / 4, (1 - V) * K / 2, (1 + V) * K**2 / 4], [0.0, 0.5, 1.0]
+    if kind == "2-hump EI":
+        X = (V**2 * (math.sqrt(1 - V**2) + 1)) ** (1 / 3)
+        a1 = (3 * X**2 + 2 * X + 3 * V**2) / (16 * X)
+        return [a1, (0.5 - a1) * K, (0.5 - a1) * K**2, a1 * K**3], [0.0, 0.5, 1.0, 1.5]
+    if kind == "3-hump EI":
+        a1 = (1 + 3 * V + 2 * math.sqrt(2 * V * (V + 1))) / 16
+        return ([a1, (1 - V) * K / 4, ((1 + V) / 2 - 2 * a1) * K**2, (1 - V) * K**3 / 4, a1 * K**4],
+                [0.0, 0.5, 1.0, 1.5, 2.0])
     raise PlanInputError(f"shaper must be one of {', '.join(SHAPERS)}, got {kind!r}")
 
 
+def shaper(kind: str, omega: float, vtol: float = 0.05, band: tuple[float, float] | None = None,
+           zeta: float = 0.0, points: Sequence[Mode] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Amplitudes and times (s) of one of :data:`SHAPERS` for a mode; amplitudes sum to 1.
+
+    Parameters
+    ----------
+    kind : str
+    omega : float
+        (rad/s) The mode's natural frequency.
+    vtol : float
+        Tolerable vibration of the EI family and SI.
+    band : (float, float), optional
+        (rad/s) SI's band (default ``omega`` +- 20 %).
+    zeta : float
+        The mode's damping ratio, in ``[0, 1)``.
+    points : sequence of Mode, optional
+        SI's modes to cover (see :func:`si_shaper`).
+    """
+    if not (math.isfinite(omega) and omega > 0):
+        raise PlanInputError(f"shaper frequency must be > 0 rad/s, got {omega!r}")
+    if not (math.isfinite(zeta) and 0 <= zeta < 1):
+        raise PlanInputError(f"shaper damping ratio must be in [0, 1), got {zeta!r}")
+    if kind == "SI":
+        lo, hi = band if band is not None else (0.8 * omega, 1.2 * omega)
+        return si_shaper(lo, hi, vtol=vtol, points=points)
+    amplitudes, periods = _damped_shaper(kind, zeta, vtol)
+    A = np.array(amplitudes)
+    return A / A.sum(), np.array(periods) * (2 * math.pi / (omega * math.sqrt(1.0 - zeta**2)))
+
+
+def convolve(shapers: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """One shaper that applies each of ``shapers`` in turn: amplitudes multiplied, times added.
+
+    Impulses that land within 1e-12 s of each other are merged. Returns amplitudes and times, sorted.
+    """
+    A, t = np.array([1.0]), np.array([0.0])
+    for a, ts in shapers:
+        A, t = np.outer(A, a).ravel(), np.add.outer(t, ts).ravel()
+    order = np.argsort(t, kind="stable")
+    A, t = A[order], t[order]
+    keep = np.concatenate([[True], np.diff(t) > 1e-12])
+    groups = np.cumsum(keep) - 1
+    return np.bincount(groups, weights=A), t[keep]
+
+
 def natural_frequency(model: Model, goal: Sequence[float], parameters: dict[str, float], mode: str) -> float:
-    """Lowest non-zero modal frequency (rad/s) of the plant linearised at ``goal``."""
-    system = derive(model, (), False)
-    p = np.array([parameters[n] for n in model.param_names])
-    lin = linearize(system, np.asarray(goal, dtype=float), p)
-    M = lin.M
-    if mode == "position":
-        v = model.state_index(model.actuated_joints[0].velocity)
-        g = lin.G[:, model.effort_index]
-        M = M - np.outer(g, M[v]) / g[v]
-    freqs = np.abs(np.linalg.eigvals(M).imag)
-    freqs = freqs[freqs > 1e-9]
-    if freqs.size == 0:
-        raise PlanInputError(f"the linearised {model.name} has no oscillatory mode in {mode} mode")
-    return float(freqs.min())
+    """(rad/s) Natural frequency of the slowest oscillatory mode of the plant linearised at ``goal``."""
+    return modes(model, goal, parameters, mode)[0].omega
 
 
 def rigid_profile(model: Model, start: np.ndarray, goal: np.ndarray, parameters: dict[str, float],

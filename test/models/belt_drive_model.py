@@ -8,7 +8,8 @@ import sympy as sp
 from robust_planner.models.base import A_REF, Joint, Model
 
 x1, x2, v1, v2, F = sp.symbols("x1 x2 v1 v2 F", real=True)
-m1, m2, k, c = sp.symbols("m1 m2 k c", positive=True)
+m1, m2, k = sp.symbols("m1 m2 k", positive=True)
+c = sp.Symbol("c", nonnegative=True)  # 0: an undamped belt
 belt = k * (x2 - x1) + c * (v2 - v1)
 
 MODEL = Model(

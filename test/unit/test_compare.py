@@ -45,7 +45,7 @@ def test_shaper_tables(kind, amplitudes, halves):
 
 
 @pytest.mark.parametrize("kind, omega, match", [
-    ("ZVDD", 1.0, "shaper must be one of ZV, ZVD, EI"),
+    ("ZVDD", 1.0, "shaper must be one of ZV, ZVD, MZV, EI, 2-hump EI, 3-hump EI, SI"),
     ("ZV", 0.0, "frequency must be > 0"),
     ("ZV", float("nan"), "frequency must be > 0"),
 ])
@@ -90,7 +90,7 @@ def test_shapers_cancel_the_mode_of_a_linear_plant(kind):
     unshaped = residual(base, None, "torque").residual_energy
     shaped = residual(C.shaped_profile(base, A, ts), None, "torque").residual_energy
     assert unshaped > 1e-3
-    if kind == "EI":  # EI leaves V = 5 % of the unshaped vibration amplitude at the design frequency
+    if kind in ("EI", "3-hump EI"):  # they leave V = 5 % of the unshaped vibration amplitude at the design frequency
         assert shaped == pytest.approx(0.05**2 * unshaped, rel=1e-6)
     elif kind == "SI":  # SI keeps V <= 5 % over its band (+- 20 % by default), the design frequency included
         assert shaped <= 0.05**2 * unshaped * (1 + 1e-6)
@@ -295,3 +295,149 @@ def test_si_shapers_meet_their_band_and_beat_ei_on_wide_bands(ratio, vtol):
 def test_si_shaper_rejects_bad_bands(args, match):
     with pytest.raises(PlanInputError, match=match):
         C.si_shaper(*args)
+
+
+# --- damped shapers, MZV and the EI family: against an independent simulation of a damped mode -----------
+
+def _simulated_vibration(A: np.ndarray, ts: np.ndarray, omega: float, zeta: float) -> float:
+    """Oracle: ``x'' + 2 zeta omega x' + omega^2 x = omega^2 u`` driven by the shaped unit step (solve_ivp,
+    one integration per interval between impulses, where ``u`` is constant), its vibration amplitude about 1
+    right after the last impulse, over that of an unshaped step right after it is applied (the usual convention:
+    the shaper's own delay does not count as damping)."""
+    from scipy.integrate import solve_ivp
+
+    wd = omega * math.sqrt(1 - zeta**2)
+
+    def amplitude(amps, times):
+        y = np.zeros(2)
+        for i in range(len(times)):
+            u = float(np.sum(amps[: i + 1]))
+            end = times[i + 1] if i + 1 < len(times) else times[i]
+            if end > times[i]:
+                y = solve_ivp(lambda t, y: [y[1], omega**2 * (u - y[0]) - 2 * zeta * omega * y[1]],
+                              (times[i], end), y, rtol=1e-12, atol=1e-14, method="DOP853").y[:, -1]
+        e = y[0] - 1.0
+        return math.hypot(e, (y[1] + zeta * omega * e) / wd)
+
+    return amplitude(A, ts) / amplitude(np.array([1.0]), np.array([0.0]))
+
+
+@pytest.mark.parametrize("kind", [k for k in C.SHAPERS if k != "SI"])
+@pytest.mark.parametrize("zeta", [0.0, 0.05, 0.2])
+@pytest.mark.parametrize("ratio", [0.8, 1.0, 1.25])
+def test_residual_vibration_matches_a_simulated_damped_mode(kind, zeta, ratio):
+    A, ts = C.shaper(kind, 3.0, zeta=zeta)
+    assert A.min() > 0 and A.sum() == pytest.approx(1.0, abs=1e-14) and ts[0] == 0.0
+    V = float(C.residual_vibration(A, ts, 3.0 * ratio, zeta)[0])
+    assert V == pytest.approx(_simulated_vibration(A, ts, 3.0 * ratio, zeta), rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["ZV", "ZVD", "MZV"])
+@pytest.mark.parametrize("zeta", [0.0, 0.1, 0.5])
+def test_zero_vibration_shapers_cancel_a_damped_mode_exactly(kind, zeta):
+    A, ts = C.shaper(kind, 7.0, zeta=zeta)
+    assert _simulated_vibration(A, ts, 7.0, zeta) < 1e-8
+    undamped = C.shaper(kind, 7.0)  # designed without the damping: not zero when there is damping
+    if zeta > 0:
+        assert _simulated_vibration(*undamped, 7.0, zeta) > 1e-3
+
+
+@pytest.mark.parametrize("kind, length, at_design, zeros", [
+    ("ZV", 0.5, 0.0, 1), ("ZVD", 1.0, 0.0, 1), ("MZV", 0.75, 0.0, 1),
+    ("EI", 1.0, 0.05, 2), ("2-hump EI", 1.5, 0.0, 3), ("3-hump EI", 2.0, 0.05, 4),
+])
+def test_undamped_shapers_have_their_defining_curves(kind, length, at_design, zeros):
+    """Length in periods; V at the design frequency; the EI family: between its zeros, humps of V_tol."""
+    A, ts = C.shaper(kind, 2.0)
+    assert ts[-1] == pytest.approx(length * math.pi, rel=1e-14)
+    assert C.residual_vibration(A, ts, 2.0)[0] == pytest.approx(at_design, abs=1e-12)
+    w = np.linspace(1.0, 3.0, 40001)
+    V = C.residual_vibration(A, ts, w)
+    minima = np.flatnonzero((V[1:-1] < V[:-2]) & (V[1:-1] < V[2:]) & (V[1:-1] < 1e-3)) + 1
+    assert len(minima) == zeros
+    if zeros > 1:
+        assert V[minima[0]:minima[-1]].max() == pytest.approx(0.05, rel=1e-3)
+
+
+def test_damped_shaper_times_stretch_with_the_damped_period():
+    A0, t0 = C.shaper("ZVD", 5.0)
+    A1, t1 = C.shaper("ZVD", 5.0, zeta=0.3)
+    np.testing.assert_allclose(t1, t0 / math.sqrt(1 - 0.09), rtol=1e-14)
+    K = math.exp(-0.3 * math.pi / math.sqrt(1 - 0.09))
+    np.testing.assert_allclose(A1, np.array([1, 2 * K, K * K]) / (1 + K) ** 2, rtol=1e-14)
+
+
+@pytest.mark.parametrize("zeta, match", [(1.0, r"damping ratio must be in \[0, 1\)"),
+                                         (-0.1, "damping ratio"), (float("nan"), "damping ratio")])
+def test_shaper_rejects_bad_damping(zeta, match):
+    with pytest.raises(PlanInputError, match=match):
+        C.shaper("ZV", 1.0, zeta=zeta)
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.1])
+def test_convolved_shapers_multiply_their_vibration(zeta):
+    a, b = C.shaper("ZV", 2.0, zeta=zeta), C.shaper("ZVD", 9.0, zeta=zeta)
+    A, ts = C.convolve([a, b])
+    assert A.size == 6 and A.sum() == pytest.approx(1.0) and np.all(np.diff(ts) > 0)
+    w = np.linspace(0.5, 15.0, 50)
+    np.testing.assert_allclose(C.residual_vibration(A, ts, w, zeta),
+                               C.residual_vibration(*a, w, zeta) * C.residual_vibration(*b, w, zeta), rtol=1e-9,
+                               atol=1e-14)
+    same = C.convolve([C.shaper("ZV", 2.0), C.shaper("ZV", 2.0)])  # coinciding impulses are merged
+    np.testing.assert_allclose(same[0], [0.25, 0.5, 0.25], atol=1e-15)
+
+
+def test_si_covers_damped_modes_over_a_damping_range():
+    pts = [C.Mode(4.0, z) for z in np.linspace(0.0, 0.3, 30)]
+    A, ts = C.si_shaper(4.0, 4.0, 0.05, points=pts)
+    V = [C.residual_vibration(A, ts, 4.0, z)[0] for z in np.linspace(0.0, 0.3, 301)]
+    assert max(V) <= 0.05 * (1 + 2e-2)
+
+
+# --- models beyond the paper: a damped belt drive, a crane with two modes (not built in) ------------------
+
+_ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+def _belt(c: float):
+    from robust_planner.config import load_config
+    cfg = load_config(_ROOT / "test" / "models" / "belt_drive.yaml")
+    return cfg.model, {**cfg.model.parameter_values(), "c": c}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("c", [0.2, 0.0])
+def test_shapers_of_a_damped_belt_drive_cancel_its_mode(c):
+    """The belt drive is linear: a zero-vibration shaper designed for the damped mode leaves no residual energy
+    (independent simulation of the shaped command), and none of the rigid body's rounding is taken for a mode."""
+    m, p = _belt(c)
+    start, goal = np.zeros(4), np.array([0.2, 0.2, 0.0, 0.0])
+    designs = CC.shaper_designs(m, goal, p, "torque", ("k", 32.0, 48.0))
+    assert list(designs) == list(C.SHAPERS)
+    base = C.rigid_profile(m, start, goal, p, 0.8)
+    unshaped = residual(base, None, "torque").residual_energy
+    for kind, (A, ts, note) in designs.items():
+        assert ts[-1] < 2.01 * 2 * math.pi / 10.3246, (kind, ts[-1])  # at most 2 periods: no shaper of 1.2e8 s
+        assert ("9.2376-11.3137 rad/s" if kind == "SI" else "at 10.3280 rad/s") in note
+        e = residual(C.shaped_profile(base, A, ts), None, "torque").residual_energy
+        bound = {"ZV": 1e-12, "ZVD": 1e-12, "MZV": 1e-12, "2-hump EI": 1e-12}.get(kind, 0.05**2 * (1 + 1e-3))
+        assert e <= bound * unshaped, (kind, e / unshaped)
+    if c > 0:
+        A, ts = C.shaper("ZVD", C.natural_frequency(m, goal, p, "torque"))  # the undamped design leaves some
+        assert residual(C.shaped_profile(base, A, ts), None, "torque").residual_energy > 1e-7 * unshaped
+
+
+@pytest.mark.slow
+def test_the_double_pendulum_crane_gets_one_shaper_per_mode():
+    from robust_planner.config import load_config
+    cfg = load_config(_ROOT / "examples" / "double_pendulum_crane.yaml")
+    m, p = cfg.model, cfg.model.parameter_values()
+    start, goal = np.zeros(6), np.array([1.0, 0, 0, 0, 0, 0])
+    designs = CC.shaper_designs(m, goal, p, "torque", None)
+    A, ts, note = designs["ZVD"]
+    assert note.startswith("designed at 2 modes: ") and A.size == 9
+    base = C.rigid_profile(m, start, goal, p, 2.0)
+    both = residual(C.shaped_profile(base, A, ts), None, "torque").residual_energy
+    first = residual(C.shaped_profile(base, *C.shaper("ZVD", C.natural_frequency(m, goal, p, "torque"))), None,
+                     "torque").residual_energy
+    assert both < 1e-3 * first  # the second mode, left alone, dominates the single-mode shaper's residual
