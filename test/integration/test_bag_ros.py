@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from robust_planner.bag.cdr import exact  # noqa: E402
-from robust_planner.ros.launcher import DEMO_COUNTS, DEMO_NOISE  # noqa: E402
+from robust_planner.ros.launcher import DEMO_COUNTS, DEMO_NOISE, DEMO_VELOCITY_NOISE  # noqa: E402
 from robust_planner.bag.reader import BagReader, header_timeline  # noqa: E402
 from robust_planner.bag.recover import recover  # noqa: E402
 from robust_planner.bag.writer import BagWriter, default_qos  # noqa: E402
@@ -483,13 +483,16 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
     assert moves[3]["plan"].startswith("robust k=")
     assert [m["params"]["k"] for m in moves] == [1.3] * 4
     # the bag holds what the sensors measured (2 000 counts per revolution, 1e-4 rad of noise), the plant's
-    # report the true state: they agree to two counts and six sigmas in p2p, a few per cent in energy
+    # report the true state: they agree to two counts and six sigmas in p2p, and in energy to a few per cent
+    # plus the sensor's noise floor, the energy that its errors alone carry: (1/2) sum_j J_j sigma_v^2 in the
+    # velocities and (1/2) k var(q2 - q1) in the spring, var(q) = sigma_q^2 + quantum^2 / 12 (J = 1, k = 1.3)
     quantum = 2 * math.pi / DEMO_COUNTS
+    floor = 0.5 * 2 * DEMO_VELOCITY_NOISE**2 + 0.5 * 1.3 * 2 * (DEMO_NOISE**2 + quantum**2 / 12)
     for m in moves:
         reported = m["plant_reported"]
         assert m["peak_to_peak"]["link"] == pytest.approx(float(reported["peak_to_peak.link"]),
                                                           abs=2 * quantum + 6 * DEMO_NOISE)
-        assert m["residual_energy"] == pytest.approx(float(reported["residual_energy"]), rel=5e-2, abs=1e-7)
+        assert m["residual_energy"] == pytest.approx(float(reported["residual_energy"]), rel=5e-2, abs=1.5 * floor)
         assert m["peak_effort"] <= 2.5 + 1e-3
     assert moves[1]["peak_to_peak"]["link"] < moves[0]["peak_to_peak"]["link"] / 3
     for i in (1, 2, 3, 4):

@@ -86,8 +86,8 @@ def test_evaluate_refusals_are_one_line_and_write_nothing(plans, capsys, tmp_pat
     (["--goal", "1,1"], r"goal_positions cart = 1 m, rope = 1 rad is not a rest state of model 'gantry_crane': "
                         r"no F holds it still: .*rope would accelerate"),
     (["--goal", "1"], r"one position for the 2 joints of model 'gantry_crane' is ambiguous .*cart \[m\], rope \[rad\]"),
-    (["--set", "L=0"], r"model_parameters.L must be finite and > 0 \(declared so in model 'gantry_crane'\)"),
-    (["--set", "g=-9.81"], r"model_parameters.g must be finite and > 0"),
+    (["--set", "L=0"], r"--set L must be finite and > 0 \(declared so in model 'gantry_crane'\), got 0.0"),
+    (["--set", "g=-9.81"], r"--set g must be finite and > 0"),
     (["--robust", "L@-1"], r"the copy's L must be finite and > 0"),
     (["--set", "q=1"], r"model 'gantry_crane' has no parameter 'q'"),
 ])
