@@ -105,6 +105,7 @@ def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray
     """Natural frequencies (Hz) of the oscillatory modes of ``model`` linearised at ``goal`` (with the position
     loop ``(kp, kd)`` closed on the actuated joint, when given), ascending."""
     from .minimax import _jacobians
+    from .modal import OSCILLATORY_RTOL, flexible_eigenvalues
     from .rest import holding_input
 
     u_h = np.nan_to_num(holding_input(model, goal, params)[0])
@@ -115,9 +116,8 @@ def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray
         K[model.effort_index, model.state_index(act.position)] = -loop[0]
         K[model.effort_index, model.state_index(act.velocity)] = -loop[1]
         A = A + B @ K
-    lam = np.linalg.eigvals(A)
-    scale = max(float(np.abs(lam).max()), 1e-300)
-    osc = lam[(lam.imag > 1e-6 * scale)]
+    lam = flexible_eigenvalues(A)  # the one mode analysis: rigid bodies removed first
+    osc = lam[lam.imag > OSCILLATORY_RTOL * np.abs(lam)]
     return np.sort(np.abs(osc) / (2 * math.pi))
 
 

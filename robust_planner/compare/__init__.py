@@ -1,6 +1,6 @@
 """The robustness comparison: nominal plan, robust plans and input shapers over a parameter range.
 
-Modules: :mod:`.modal` (the linearised plant's modes), :mod:`.shapers` (ZV, ZVD, MZV, the EI family, SI), :mod:`.commands` (what is compared, at equal duration or equal
+Modules: :mod:`robust_planner.modal` (the linearised plant's modes), :mod:`.shapers` (ZV, ZVD, MZV, the EI family, SI), :mod:`.commands` (what is compared, at equal duration or equal
 peak), :mod:`.findings` (metrics and findings), :mod:`.tables` (markdown). :func:`run_comparison` runs it all.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ from ..models.base import Model
 from ..sensitivity import parse_terms
 from .commands import BASES, Command, _Plans, _sets, build_commands, effort_trace
 from .findings import INSENSITIVE, CommandMetrics, Comparison, compare_commands, statements
-from .modal import Mode, mode_samples, modes
+from ..modal import Mode, mode_samples, modes
 from .shapers import (SHAPERS, band, convolve, natural_frequency, residual_vibration, retarget, rigid_profile,
                       shaped_profile, shaper, si_shaper)
 from .tables import to_markdown

@@ -16,7 +16,7 @@ from ..search import shortest
 from ..profile import Profile
 from ..solver import plan, shortest_duration
 
-from .modal import Mode, mode_samples, modes
+from ..modal import Mode, mode_samples, modes
 from .shapers import SHAPERS, SI_VTOL, convolve, retarget, rigid_profile, shaped_profile, shaper
 
 BASES = ("equal duration", "equal peak")

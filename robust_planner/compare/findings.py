@@ -173,7 +173,7 @@ class Comparison:
     metrics: list[CommandMetrics]
     commands: list[Command] = field(repr=False, default_factory=list)
     modes: list[str] = field(default_factory=list)
-    """The nominal plant's oscillatory modes in ``mode`` (:meth:`.modal.Mode.text`), slowest first."""
+    """The nominal plant's oscillatory modes in ``mode`` (:meth:`robust_planner.modal.Mode.text`), slowest first."""
 
     @property
     def lo(self) -> float:

@@ -17,7 +17,7 @@ before their amplitudes are scaled to sum to 1:
   ``[a_1, (1-V) K/4, ((1+V)/2 - 2 a_1) K^2, (1-V) K^3/4, a_1 K^4]`` at ``[0, T_d/2, ..., 2 T_d]``;
 * SI, specified insensitivity (Singhose, Seering and Singer 1997): the shortest positive shaper whose
   residual vibration stays at most ``V`` over the modes a parameter range implies (their frequencies
-  and damping ratios, :func:`.modal.mode_samples`). Designed by linear programming (:func:`si_shaper`):
+  and damping ratios, :func:`robust_planner.modal.mode_samples`). Designed by linear programming (:func:`si_shaper`):
   impulses on a fine grid of times ``t_i`` in ``[0, T]``, amplitudes ``A_i >= 0`` summing to 1, and for
   each sampled mode and 16 directions ``theta`` the projection
   ``sum_i A_i exp(-zeta omega (T - t_i)) cos(omega_d t_i - theta) <= V cos(pi / 16)``, which bounds the
@@ -33,7 +33,7 @@ A shaped command is the convolution of the shaper with a smooth nominal
 command, here the nominal minimum-effort plan of duration ``T0``:
 ``u(t) = sum_i A_i u0(t - t_i)`` (torque mode) or, for a position drive,
 ``a(t) = sum_i A_i a0(t - t_i)`` for the actuated joint's acceleration. The
-shaper is designed on the linearised plant at the goal (:mod:`.modal`): in torque mode the
+shaper is designed on the linearised plant at the goal (:mod:`robust_planner.modal`): in torque mode the
 modes of ``dx/dt = M x + G u``; in position mode the modes left when the
 actuated joint is imposed, ``M - G M_v / G_v``.
 """
@@ -50,7 +50,7 @@ from ..models.base import A_REF, Q_REF, Model
 from ..drive import position_input
 from ..profile import Profile, hold_input
 from ..solver import plan
-from .modal import Mode, mode_samples, modes
+from ..modal import Mode, mode_samples, modes
 
 
 SHAPERS = ("ZV", "ZVD", "MZV", "EI", "2-hump EI", "3-hump EI", "SI")

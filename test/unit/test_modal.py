@@ -1,4 +1,4 @@
-"""The linearised plant's modes (compare/modal.py): closed forms, an independent eigenproblem, rigid bodies."""
+"""The linearised plant's modes (modal.py): closed forms, an independent eigenproblem, rigid bodies."""
 import math
 from pathlib import Path
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from robust_planner.compare import modal as M
+from robust_planner import modal as M
 from robust_planner.config import load_config
 from robust_planner.errors import PlanInputError
 
@@ -57,7 +57,7 @@ def test_the_double_pendulum_crane_has_two_modes(mode, L2):
     assert all(m.zeta == 0.0 for m in found)
 
 
-@pytest.mark.parametrize("slow", [1e-1, 1e-3, 1e-4])
+@pytest.mark.parametrize("slow", [1e-1, 1e-3, 1e-5])
 def test_rigid_bodies_are_removed_and_slow_modes_kept(slow):
     """Two free bodies (two Jordan chains at 0), a fast mode at 100 rad/s and a slow one, mixed by a rotation."""
     blocks = [np.array([[0.0, 1.0], [0.0, 0.0]])] * 2 + [np.array([[0.0, 1.0], [-w**2, -0.02 * w]])

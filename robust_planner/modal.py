@@ -8,10 +8,9 @@ of the actuated joints' velocities).
 The rigid-body modes come first and are removed, not thresholded: a joint that moves freely (the
 actuated joints of a drive train, a cart) gives ``M`` a zero eigenvalue with a Jordan chain of length
 two (position and velocity), which floating point returns as ``+-1e-8 i`` or so, indistinguishable from
-a very slow mode by its imaginary part alone. ``range(M^2)`` is the invariant subspace of every other
-eigenvalue (the chains of the zero eigenvalue have length at most two in a mechanical model), so the
-flexible eigenvalues are those of ``M`` restricted to it, ``Q^T M Q`` with ``Q`` an orthonormal basis
-of ``range(M^2)`` (rank decided relative to its largest singular value). An eigenvalue
+a very slow mode by its imaginary part alone. The rigid-body subspace, the generalised null space of
+``M``, is found with singular values instead (:func:`flexible_eigenvalues`), and the flexible eigenvalues
+are those of ``M`` on the rest of the space. An eigenvalue
 ``lambda = -zeta omega + i omega sqrt(1 - zeta^2)`` with ``Im lambda > 0`` is an oscillatory mode:
 natural frequency ``omega = |lambda|`` (rad/s) and damping ratio ``zeta = -Re lambda / |lambda|``.
 Overdamped (real) eigenvalues are not modes a shaper could cancel.
@@ -24,15 +23,15 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import PlanInputError
-from ..linear import linearize
-from ..models.base import Model
-from ..pmp import derive
+from .errors import PlanInputError
+from .linear import linearize
+from .models.base import Model
+from .pmp import derive
 
 __all__ = ["Mode", "modes", "mode_samples", "plant_matrix", "flexible_eigenvalues"]
 
-RIGID_RTOL = 1e-10
-"""Singular values of ``M^2`` below this fraction of its largest belong to the rigid-body subspace."""
+RIGID_RTOL = 1e-12
+"""Singular values below this fraction of ``||M||`` span the rigid-body subspace (rounding is ~1e-16)."""
 
 OSCILLATORY_RTOL = 1e-6
 """Eigenvalues with ``Im lambda <= OSCILLATORY_RTOL |lambda|`` are not oscillatory."""
@@ -85,14 +84,31 @@ def plant_matrix(model: Model, goal: Sequence[float] | np.ndarray, parameters: d
 
 
 def flexible_eigenvalues(M: np.ndarray) -> np.ndarray:
-    """Eigenvalues of ``M`` without its rigid-body (zero) eigenvalues (see the module doc), shape (r,)."""
+    """Eigenvalues of ``M`` without its rigid-body (zero) eigenvalues (see the module doc), shape (r,).
+
+    The rigid-body subspace ``R`` is the generalised null space of ``M``, grown one Jordan level at a time:
+    ``R_1 = null(M)``, ``R_{k+1} = null((I - R_k R_k^T) M)`` (the vectors that ``M`` maps into ``R_k``), each
+    rank decided on the singular values of a matrix of ``M``'s own scale (never of ``M^2``, whose square
+    would swamp a slow mode beside a stiff one). ``R`` is invariant, so in an orthonormal basis
+    ``[R, Q]`` ``M`` is block triangular and the other eigenvalues are those of ``Q^T M Q``.
+    """
     M = np.asarray(M, dtype=float)
     if not np.isfinite(M).all():
         raise PlanInputError("the linearised plant has non-finite entries: check the model at the goal")
-    U, s, _ = np.linalg.svd(M @ M)
-    if s.size == 0 or s[0] == 0.0:
+    n = M.shape[0]
+    scale = float(np.linalg.norm(M, 2)) if n else 0.0
+    if scale == 0.0:
         return np.zeros(0, dtype=complex)
-    Q = U[:, : int(np.sum(s > RIGID_RTOL * s[0]))]
+    R = np.zeros((n, 0))
+    while R.shape[1] < n:
+        _, s, Vt = np.linalg.svd((np.eye(n) - R @ R.T) @ M)
+        null = Vt[s <= RIGID_RTOL * scale].T
+        grown = np.linalg.svd(np.hstack([R, null]), full_matrices=False)
+        basis = grown[0][:, grown[1] > 0.5]  # R and null overlap in R itself: keep independent directions
+        if basis.shape[1] <= R.shape[1]:
+            break
+        R = basis
+    Q = np.linalg.svd(R, full_matrices=True)[0][:, R.shape[1]:] if R.shape[1] else np.eye(n)
     return np.linalg.eigvals(Q.T @ M @ Q)
 
 
