@@ -39,11 +39,16 @@ def shell(args: list[str]) -> str:
     return "robust-planner " + " ".join(a if " " not in a else repr(a) for a in args)
 
 
+def num(value, spec: str) -> str:
+    """A number of compare.json (null: a command that could not be built) as a table cell."""
+    return "—" if value is None else format(value, spec)
+
+
 def table(comp: dict) -> list[str]:
     rows = ["| command | duration (s) | peak effort | worst residual energy | at | note |", "|---|---|---|---|---|---|"]
     for c in comp["commands"]:
-        rows.append(f"| {c['name']} | {c['duration']:.3f} | {c['peak_effort']:.3f} | {c['worst_energy']:.3e} | "
-                    f"{c['worst_at']:g} | {c['note']} |")
+        rows.append(f"| {c['name']} | {num(c['duration'], '.3f')} | {num(c['peak_effort'], '.3f')} | "
+                    f"{num(c['worst_energy'], '.3e')} | {num(c['worst_at'], 'g')} | {c['note']} |")
     return rows
 
 
