@@ -273,12 +273,13 @@ def shaped_profile(base: Profile, amplitudes: np.ndarray, times: np.ndarray) -> 
 
     def window(fn, t, before, after):
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        tt = (t[:, None] - np.asarray(times, dtype=float)[None, :]).ravel()  # every impulse's time, one call
+        inside = ((tt >= 0) & (tt <= T0))[:, None]
+        held = np.where((tt < 0)[:, None], before[None, :], after[None, :])
+        shifted = np.where(inside, fn(np.clip(tt, 0, T0)), held).reshape(t.size, len(times), -1)
         out = 0.0
-        for a, ti in zip(amplitudes, times):
-            tt = t - ti
-            inside = ((tt >= 0) & (tt <= T0))[:, None]
-            held = np.where((tt < 0)[:, None], before[None, :], after[None, :])
-            out = out + a * np.where(inside, fn(np.clip(tt, 0, T0)), held)
+        for i, a in enumerate(amplitudes):  # summed in impulse order, as the convolution's definition
+            out = out + a * shifted[:, i]
         return out
 
     zero_a = np.zeros(len(base.model.joints))
