@@ -213,12 +213,18 @@ def test_equal_duration_comparison_flexible_joint(fj):
                              5.0, None, settle=6.0)
     (c,) = comps
     names = [m.name for m in c.metrics]
-    assert names == ["nominal", "robust k (torque plan)", "robust k (position plan)", "ZV", "ZVD", "EI", "SI"]
+    assert names == ["nominal", "robust k (torque plan)", "robust k (position plan)", *C.SHAPERS]
+    # 1.5 and 2 periods of the 1.414 rad/s mode (6.7 s, 8.9 s) are longer than the move: reported, not built
+    assert {m.name for m in c.metrics if m.note.startswith("does not fit")} == {"2-hump EI", "3-hump EI"}
     for m in c.metrics:
+        if m.note.startswith("does not fit"):
+            assert math.isnan(m.duration)
+            continue
         assert m.duration == pytest.approx(5.0, abs=1e-9)
-        # plans are vibration free on the nominal plant; ZV / ZVD leave the cubic spring term's share;
-        # EI leaves its tolerable 5 % by design
-        bound = {"EI": 1e-4, "SI": 1e-4, "ZV": 1e-7, "ZVD": 1e-7}.get(m.name, 1e-11)
+        # plans are vibration free on the nominal plant; ZV / ZVD / MZV / 2-hump EI leave the cubic spring
+        # term's share; EI and 3-hump EI leave their tolerable 5 % by design
+        bound = {"EI": 1e-4, "3-hump EI": 1e-4, "SI": 1e-4, "ZV": 1e-7, "ZVD": 1e-7, "MZV": 1e-7,
+                 "2-hump EI": 1e-7}.get(m.name, 1e-11)
         assert m.residual_energy[1] < bound, m.name
     assert c.metric("robust k (torque plan)").worst_energy < 0.2 * c.metric("nominal").worst_energy
 
@@ -233,8 +239,11 @@ def test_compare_cli_writes_tables_and_plots(tmp_path, capsys):
     assert [(c["basis"], c["mode"]) for c in data["comparisons"]] == [("equal duration", "torque"),
                                                                        ("equal duration", "position")]
     torque = {m["name"]: m for m in data["comparisons"][0]["commands"]}
-    assert set(torque) == {"nominal", "robust k", "ZV", "ZVD", "EI", "SI"}
-    assert all(torque[n]["duration"] == pytest.approx(7.0) for n in torque)
+    assert set(torque) == {"nominal", "robust k", *C.SHAPERS}
+    unfit = {n for n in torque if torque[n]["note"].startswith("does not fit")}
+    assert unfit == {"2-hump EI", "3-hump EI"}  # 1.5 and 2 periods of the 1 rad/s mode: longer than 7 s
+    assert all(torque[n]["duration"] == pytest.approx(7.0) for n in torque if n not in unfit)
+    assert all(torque[n]["duration"] is None for n in unfit)  # NaN in the table, null in the JSON
     assert len(torque["ZVD"]["residual"]) == 3
     md = (out / "compare.md").read_text()
     assert "| ZVD | 7.000 |" in md and "## Findings" in md
