@@ -27,6 +27,10 @@ __all__ = ["ResidualMode", "residual_modes", "map_to_parameter", "mode_frequenci
 MIN_PEAK_BIN = 3
 """A PSD peak in a lower bin (fewer than about 3 periods in the window) is no frequency estimate."""
 
+MIN_PERIODS = 1.5
+"""A window holding fewer periods of the estimated frequency gives no estimate (a fit to less than a period
+can put the frequency anywhere near the truth, and its damping at either sign)."""
+
 
 @dataclass(frozen=True)
 class ResidualMode:
@@ -42,8 +46,10 @@ def _psd_peak(t: np.ndarray, q: np.ndarray) -> tuple[float, float, int]:
     from scipy.signal import welch
 
     fs = 1.0 / float(np.median(np.diff(t)))
-    f, pxx = welch(q - q.mean(), fs=fs, nperseg=min(q.size, 1024), detrend="linear")
-    k = int(np.argmax(pxx[1:])) + 1
+    nperseg = min(q.size, 1024)
+    # zero-padded 8x: the peak (the fit's start) between the segment's own bins, which a short window has few of
+    f, pxx = welch(q - q.mean(), fs=fs, nperseg=nperseg, nfft=8 * nperseg, detrend="linear")
+    k = int(np.argmax(pxx[8:])) + 8
     half = pxx[k] / 2
     lo = k
     while lo > 0 and pxx[lo] > half:
@@ -51,7 +57,7 @@ def _psd_peak(t: np.ndarray, q: np.ndarray) -> tuple[float, float, int]:
     hi = k
     while hi < pxx.size - 1 and pxx[hi] > half:
         hi += 1
-    return float(f[k]), float((f[hi] - f[lo]) / (2 * f[k])) if f[k] > 0 else math.nan, k
+    return float(f[k]), float((f[hi] - f[lo]) / (2 * f[k])) if f[k] > 0 else math.nan, k // 8
 
 
 def _damped_fit(t: np.ndarray, q: np.ndarray, f0: float) -> tuple[float, float] | None:
@@ -89,7 +95,15 @@ def residual_modes(mv: Any, window: float) -> list[ResidualMode]:
             continue
         f0, z0, bins = _psd_peak(t[sel], q)
         fit = _damped_fit(t[sel], q, f0)
-        if fit is None and bins < MIN_PEAK_BIN:
+        if fit is not None and fit[1] < -0.005:  # a growing oscillation: not this window's residual vibration
+            fit = None
+        span = float(t[sel][-1] - t[sel][0])
+        periods = span * (fit[0] if fit is not None else f0)
+        if periods < MIN_PERIODS and (fit is not None or bins >= MIN_PEAK_BIN):
+            out.append(ResidualMode(name, math.nan, math.nan, f"no frequency estimate: the {span:.1f} s of free "
+                                    f"vibration hold {periods:.2f} periods of {periods / span:.3g} Hz (at least "
+                                    f"{MIN_PERIODS:g} needed): record a longer settle_time"))
+        elif fit is None and bins < MIN_PEAK_BIN:
             out.append(ResidualMode(name, math.nan, math.nan, f"no clear residual mode (the fit fails and the PSD "
                                                               f"peak is in bin {bins}: too little vibration, or "
                                                               "too short a window)"))

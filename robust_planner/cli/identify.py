@@ -25,7 +25,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="the other parameters' values (default: the model's nominal ones)")
     p.add_argument("--coverage", type=float, default=0.99, help="coverage of the intervals (default 0.99)")
-    p.add_argument("--window", type=float, default=5.0, help="seconds of each move's free vibration fitted")
+    p.add_argument("--window", type=float, default=None,
+                   help="seconds of each move's free vibration used (default: 5 s for the fit, all of it for "
+                        "--frequency)")
     p.add_argument("--moves", help="the moves to fit, by index I[,I...] (default: all)")
     p.add_argument("--joint-names", help="the model's joints as /joint_states names them, J[,J...]")
     p.add_argument("--frequency", action="store_true",
@@ -52,7 +54,7 @@ def _names(model: Any, text: str | None) -> list[str]:
 def _checks(args: argparse.Namespace) -> None:
     if not (math.isfinite(args.coverage) and 0.5 <= args.coverage < 1.0):
         raise PlanInputError(f"--coverage must be in [0.5, 1), got {args.coverage!r}")
-    if not (math.isfinite(args.window) and 0.0 <= args.window <= 600.0):
+    if args.window is not None and not (math.isfinite(args.window) and 0.0 <= args.window <= 600.0):
         raise PlanInputError(f"--window must be in [0, 600] s, got {args.window!r}")
 
 
@@ -88,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     if args.frequency:
         return _frequency(args, model, moves, params)
     names = _names(model, args.param)
-    data = [move_data(model, mv, args.window, joint_names) for mv in moves]
+    data = [move_data(model, mv, 5.0 if args.window is None else args.window, joint_names) for mv in moves]
     missing = missing_joints(model, data)
     if missing:
         print(f"note: /joint_states has no {', '.join(missing)}: fitted to the other joints only")
@@ -141,7 +143,7 @@ def _frequency(args: argparse.Namespace, model: Any, moves: list, params: dict) 
     if args.param and len(_names(model, args.param)) != 1:
         raise PlanInputError("--frequency maps the mode to one parameter: give one --param NAME")
     for mv in moves:
-        for mode in residual_modes(mv, args.window or 5.0):
+        for mode in residual_modes(mv, math.inf if args.window is None else args.window):
             if not math.isfinite(mode.frequency):
                 print(f"move {mv.index} ({mv.plan_type}) {mode.joint}: {mode.method}")
                 continue

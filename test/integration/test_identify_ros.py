@@ -32,7 +32,8 @@ def _cli(*argv, timeout=600):
 def demo(tmp_path_factory):
     """The demo on a plant of a drawn k: its three moves, then its identified worst-case move."""
     folder = tmp_path_factory.mktemp("identify") / "session"
-    res = _cli("demo", "--bag", folder, "--settle", "4", "--true-k", f"{TRUE_K}", timeout=600)
+    # 10 s of settle: the link rings at about 0.18 Hz, and --frequency needs 1.5 periods of it
+    res = _cli("demo", "--bag", folder, "--settle", "10", "--true-k", f"{TRUE_K}", timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
     return folder, res.stdout
 

@@ -1,5 +1,6 @@
 """robust_planner.frequency: the residual vibration's frequency and damping, against closed forms."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -49,3 +50,17 @@ def test_position_mode_closes_the_loop():
     m = get_model("flexible_joint")
     (f,) = mode_frequencies(m, {"J1": 1.0, "J2": 1.0, "k": 1.3}, np.zeros(4), (1e7, 1e5))
     assert f == pytest.approx(math.sqrt(1.3) / (2 * math.pi), rel=1e-3)
+
+
+@pytest.mark.parametrize("f, window", [(0.18, 4.0), (0.3, 4.0)])
+def test_less_than_one_and_a_half_periods_gives_no_estimate(f, window):
+    """The demo's case: 4 s of a 0.18 Hz ringing (0.7 periods) once fitted to 0.1796 Hz with a negative damping."""
+    (mode,) = residual_modes(_ringing(f, 0.0, t_end=window), window)
+    assert math.isnan(mode.frequency) and math.isnan(mode.damping)
+    assert re.search(r"no frequency estimate: the 4\.0 s of free vibration hold \d\.\d\d periods of [\d.]+ Hz "
+                     r"\(at least 1\.5 needed\)", mode.method), mode.method
+
+
+def test_one_and_a_half_periods_are_enough():
+    (mode,) = residual_modes(_ringing(0.4, 0.0, t_end=4.0), 4.0)  # 1.6 periods
+    assert mode.frequency == pytest.approx(0.4, rel=1e-2)
