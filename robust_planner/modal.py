@@ -134,13 +134,14 @@ def modes(model: Model, goal: Sequence[float] | np.ndarray, parameters: dict[str
     return found
 
 
-def mode_samples(model: Model, goal: Sequence[float] | np.ndarray, parameters: dict[str, float], mode: str, param: str,
-                 lo: float, hi: float, count: int = 60) -> list[list[Mode]]:
-    """Each mode's frequency and damping over ``param`` in ``[lo, hi]`` (``count`` values).
+def mode_samples(model: Model, goal: Sequence[float] | np.ndarray, parameters: dict[str, float], mode: str,
+                 span: tuple[str, float, float], count: int = 60) -> list[list[Mode]]:
+    """Each mode's frequency and damping over a parameter's range, ``span = (name, low, high)`` (``count`` values).
 
     Modes are matched by their order (slowest first). Returns one list per mode of the nominal plant,
     each of ``count`` :class:`Mode` (the values where that mode exists).
     """
+    param, lo, hi = span
     nominal = modes(model, goal, parameters, mode)
     out: list[list[Mode]] = [[] for _ in nominal]
     for v in np.linspace(lo, hi, count):

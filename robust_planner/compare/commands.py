@@ -194,7 +194,7 @@ def shaper_designs(model: Model, goal, params: dict[str, float], mode: str,
     """
     found = modes(model, goal, params, mode)
     if design_range is not None:
-        samples = mode_samples(model, goal, params, mode, *design_range)
+        samples = mode_samples(model, goal, params, mode, design_range)
     else:
         samples = [[Mode(float(w), m.zeta) for w in np.linspace(0.8 * m.omega, 1.2 * m.omega, 60)] for m in found]
     covered = "; ".join(m.text() for m in found)

@@ -133,7 +133,7 @@ def si_shaper(w_lo: float, w_hi: float, vtol: float = SI_VTOL, impulses: int = 4
 def band(model: Model, goal: Sequence[float], parameters: dict[str, float], mode: str, param: str,
          lo: float, hi: float) -> tuple[float, float]:
     """The lowest mode's natural frequency (rad/s) over ``param`` in ``[lo, hi]``: its least and largest value."""
-    ws = [m.omega for m in mode_samples(model, goal, parameters, mode, param, lo, hi, 5)[0]]
+    ws = [m.omega for m in mode_samples(model, goal, parameters, mode, (param, lo, hi), 5)[0]]
     return min(ws), max(ws)
 
 

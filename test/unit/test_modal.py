@@ -79,7 +79,7 @@ def test_natural_frequency_is_the_slowest_mode():
 
 def test_mode_samples_follow_the_parameter():
     p = BELT.parameter_values()
-    samples = M.mode_samples(BELT, BELT_GOAL, p, "torque", "k", 30.0, 50.0, 5)
+    samples = M.mode_samples(BELT, BELT_GOAL, p, "torque", ("k", 30.0, 50.0), 5)
     assert len(samples) == 1 and len(samples[0]) == 5
     np.testing.assert_allclose([m.omega for m in samples[0]], np.sqrt(np.linspace(30, 50, 5) / 0.375), rtol=1e-12)
 
