@@ -193,8 +193,8 @@ def shaper_designs(model: Model, goal, params: dict[str, float], mode: str,
     the modes it covers.
     """
     found = modes(model, goal, params, mode)
-    if design_range is not None:
-        samples = mode_samples(model, goal, params, mode, design_range)
+    if design_range is not None:  # a mode that the whole range damps out (zeta >= 1) keeps its nominal design
+        samples = [pts or [m] for m, pts in zip(found, mode_samples(model, goal, params, mode, design_range))]
     else:
         samples = [[Mode(float(w), m.zeta) for w in np.linspace(0.8 * m.omega, 1.2 * m.omega, 60)] for m in found]
     covered = "; ".join(m.text() for m in found)

@@ -450,3 +450,11 @@ def test_the_double_pendulum_crane_gets_one_shaper_per_mode():
     first = residual(C.shaped_profile(base, *C.shaper("ZVD", C.natural_frequency(m, goal, p, "torque"))), None,
                      "torque").residual_energy
     assert both < 1e-3 * first  # the second mode, left alone, dominates the single-mode shaper's residual
+
+
+def test_a_range_that_damps_the_mode_out_keeps_the_nominal_design():
+    """c from 40 to 60 N s/m makes the belt overdamped (zeta > 5): SI falls back to the nominal mode."""
+    m, p = _belt(0.2)
+    designs = CC.shaper_designs(m, np.array([0.2, 0.2, 0.0, 0.0]), p, "torque", ("c", 40.0, 60.0))
+    A, ts, note = designs["SI"]
+    assert "10.3280-10.3280 rad/s, zeta 0.0258-0.0258" in note and A.sum() == pytest.approx(1.0)
