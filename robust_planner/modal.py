@@ -79,7 +79,11 @@ def plant_matrix(model: Model, goal: Sequence[float] | np.ndarray, parameters: d
     if mode == "position":
         v = [model.state_index(j.velocity) for j in model.actuated_joints]
         G = lin.G[:, [model.effort_index]] if len(v) == 1 else lin.G
-        M = M - G @ np.linalg.solve(G[v], M[v])
+        try:
+            M = M - G @ np.linalg.solve(G[v], M[v])
+        except np.linalg.LinAlgError:
+            raise PlanInputError(f"{model.name} in position mode: the input does not drive the actuated joints' "
+                                 "velocities at the goal (singular), so they cannot be imposed") from None
     return M
 
 
