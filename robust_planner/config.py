@@ -29,7 +29,7 @@ import array
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import yaml
 
@@ -354,10 +354,12 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
             raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
         age = check("max_state_age", _number(_default(params, "max_state_age"), "max_state_age"))
         delay = check("start_delay", _number(_default(params, "start_delay"), "start_delay"))
-        limits_file, mapping = _limits_mapping(params, base_dir)
+        limits_file, mapping = _limits_mapping(params, base_dir, model, joint_names)
         joint_limits = parse_joint_limits(model, joint_names, mapping)
         _check_goal(model, goal_state, parameters, joint_limits.effort_limit(limit if limit > 0 else None),
                     _joint_text(model, joint_names, goal))
+    except _LimitsFileError:
+        raise  # it names its own file
     except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
     return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,
@@ -365,14 +367,26 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
                          joint_limits, limits_file, mapping, source)
 
 
-def _limits_mapping(params: Mapping[str, Any], base_dir: str | Path | None) -> tuple[str, dict[str, Any]]:
-    """``joint_limits_file``'s mapping with the config's ``joint_limits`` merged on top, joint by joint."""
+class _LimitsFileError(ConfigError):
+    """A joint limits file's own error: it names that file, not the config that points to it."""
+
+
+def _limits_mapping(params: Mapping[str, Any], base_dir: str | Path | None, model: Any,
+                    joint_names: Sequence[str]) -> tuple[str, dict[str, Any]]:
+    """``joint_limits_file``'s mapping with the config's ``joint_limits`` merged on top, joint by joint.
+
+    The file's limits are checked on the model first, so that an error in them names the file.
+    """
     path = check("joint_limits_file", _default(params, "joint_limits_file"))
     merged: dict[str, Any] = {}
     full = Path(path)
     if path:
         full = Path(path) if Path(path).is_absolute() or base_dir is None else Path(base_dir) / path
         merged = {str(k): dict(v) if isinstance(v, dict) else v for k, v in read_joint_limits_file(full).items()}
+        try:
+            parse_joint_limits(model, joint_names, merged)
+        except (ConfigError, ModelError) as exc:
+            raise _LimitsFileError(f"{full}: {exc}") from None
     own = params.get("joint_limits") or {}
     if not isinstance(own, dict):
         raise ConfigError(f"joint_limits must be a mapping of joint names to limits, got {_short(own)}")

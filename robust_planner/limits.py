@@ -362,8 +362,11 @@ def limit_overrides(base: Mapping[str, Any], field_name: str, texts: Sequence[st
                 entry.update(has_position_limits=True, min_position=_float(lo, option),
                              max_position=_float(hi, option))
             else:
-                entry.update({f"has_{_OVERRIDE_FIELDS[field_name]}_limits": True,
-                              field_name: _float(value, option)})
+                magnitude = _float(value, option)
+                if magnitude <= 0:
+                    raise ConfigError(f"{option} {item.strip()}: {field_name} must be > 0 (a magnitude), "
+                                      f"got {magnitude:g}")
+                entry.update({f"has_{_OVERRIDE_FIELDS[field_name]}_limits": True, field_name: magnitude})
     return out
 
 

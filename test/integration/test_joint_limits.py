@@ -38,7 +38,7 @@ def test_plan_reports_each_limits_peak_use(tmp_path):
 
 @pytest.mark.parametrize("extra, match", [
     (["--max-velocity", "elbow=1"], "unknown joint 'elbow'"),
-    (["--max-velocity", "motor=-0.5"], "max_velocity: must be > 0 (a magnitude), got -0.5"),
+    (["--max-velocity", "motor=-0.5"], "--max-velocity motor=-0.5: max_velocity must be > 0 (a magnitude), got -0.5"),
     (["--max-effort", "load=1"], "'load' is not an actuated joint"),
     (["--joint-limits", "missing.yaml"], "joint limits file"),
 ])
@@ -49,6 +49,19 @@ def test_refusals_are_one_line_exit_2_and_write_nothing(tmp_path, extra, match):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and match in lines[0], r.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("limits, match", [
+    ("elbow: {has_velocity_limits: true, max_velocity: 1.0}", "joint_limits.elbow: unknown joint 'elbow'"),
+    ("motor: {has_velocity_limits: true, max_velocity: -1.0}", "joint_limits.motor.max_velocity: must be > 0"),
+])
+def test_a_bad_joint_limits_file_is_named_not_the_config(tmp_path, limits, match):
+    bad = tmp_path / "joint_limits.yaml"
+    bad.write_text("joint_limits:\n  " + limits + "\n")
+    r = _run("plan", BELT, "--joint-limits", bad, "--out", tmp_path / "plan.json", cwd=tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.startswith(f"robust-planner: error: {bad}: ") and r.stderr.count("\n") == 1, r.stderr
+    assert match in r.stderr and "belt_drive.yaml" not in r.stderr, r.stderr
 
 
 def test_an_infeasible_duration_is_exit_1_naming_the_binding_limit(tmp_path):
