@@ -142,6 +142,8 @@ def _frequency(args: argparse.Namespace, model: Any, moves: list, params: dict) 
     name = _names(model, args.param)[0] if args.param else None
     if args.param and len(_names(model, args.param)) != 1:
         raise PlanInputError("--frequency maps the mode to one parameter: give one --param NAME")
+    if args.window is not None and args.window <= 0:
+        raise PlanInputError(f"--frequency needs free vibration to look at: --window must be > 0 s, got {args.window:g}")
     for mv in moves:
         for mode in residual_modes(mv, math.inf if args.window is None else args.window):
             if not math.isfinite(mode.frequency):

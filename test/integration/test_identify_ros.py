@@ -86,6 +86,7 @@ def test_identify_the_demos_bag_writes_a_fragment_that_plan_and_the_node_take(de
     (["--param", "q"], "model 'flexible_joint' has no parameter 'q'"),
     (["--param", "k", "--moves", "9"], "the bag has no move 9"),
     (["--param", "k", "--coverage", "1.5"], "--coverage must be in [0.5, 1)"),
+    (["--frequency", "--window", "0"], "--frequency needs free vibration to look at: --window must be > 0 s, got 0"),
 ])
 def test_identify_refusals_are_one_line_and_exit_2(demo, tmp_path, argv, match):
     folder, _ = demo
