@@ -98,10 +98,10 @@ def residual_modes(mv: Any, window: float) -> list[ResidualMode]:
         if fit is not None and fit[1] < -0.005:  # a growing oscillation: not this window's residual vibration
             fit = None
         span = float(t[sel][-1] - t[sel][0])
-        periods = span * (fit[0] if fit is not None else f0)
-        if periods < MIN_PERIODS and (fit is not None or bins >= MIN_PEAK_BIN):
+        f = fit[0] if fit is not None else f0
+        if span * f < MIN_PERIODS and (fit is not None or bins >= MIN_PEAK_BIN):
             out.append(ResidualMode(name, math.nan, math.nan, f"no frequency estimate: the {span:.1f} s of free "
-                                    f"vibration hold {periods:.2f} periods of {periods / span:.3g} Hz (at least "
+                                    f"vibration hold {span * f:.2f} periods of {f:.3g} Hz (at least "
                                     f"{MIN_PERIODS:g} needed): record a longer settle_time"))
         elif fit is None and bins < MIN_PEAK_BIN:
             out.append(ResidualMode(name, math.nan, math.nan, f"no clear residual mode (the fit fails and the PSD "
@@ -119,7 +119,7 @@ def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray
     """Natural frequencies (Hz) of the oscillatory modes of ``model`` linearised at ``goal`` (with the position
     loop ``(kp, kd)`` closed on the actuated joint, when given), ascending."""
     from .minimax import _jacobians
-    from .modal import OSCILLATORY_RTOL, flexible_eigenvalues
+    from .modal import matrix_modes
     from .rest import holding_input
 
     u_h = np.nan_to_num(holding_input(model, goal, params)[0])
@@ -130,9 +130,7 @@ def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray
         K[model.effort_index, model.state_index(act.position)] = -loop[0]
         K[model.effort_index, model.state_index(act.velocity)] = -loop[1]
         A = A + B @ K
-    lam = flexible_eigenvalues(A)  # the one mode analysis: rigid bodies removed first
-    osc = lam[lam.imag > OSCILLATORY_RTOL * np.abs(lam)]
-    return np.sort(np.abs(osc) / (2 * math.pi))
+    return np.array([m.omega / (2 * math.pi) for m in matrix_modes(A)])  # the one mode analysis
 
 
 def map_to_parameter(model: Model, mv: Any, name: str, params: Mapping[str, float], frequency: float) -> float | None:

@@ -28,7 +28,7 @@ from .linear import linearize
 from .models.base import Model
 from .pmp import derive
 
-__all__ = ["Mode", "modes", "mode_samples", "plant_matrix", "flexible_eigenvalues"]
+__all__ = ["Mode", "modes", "matrix_modes", "mode_samples", "plant_matrix", "flexible_eigenvalues"]
 
 RIGID_RTOL = 1e-12
 """Singular values below this fraction of ``||M||`` span the rigid-body subspace (rounding is ~1e-16)."""
@@ -122,6 +122,13 @@ def _ratio(z: complex) -> float:
     return 0.0 if zeta < ZETA_ATOL else float(min(zeta, 1.0 - 1e-12))
 
 
+def matrix_modes(M: np.ndarray) -> list[Mode]:
+    """The oscillatory modes of ``dx/dt = M x``, rigid bodies removed, slowest first (none: an empty list)."""
+    lam = flexible_eigenvalues(M)
+    return sorted((Mode(float(abs(z)), _ratio(z)) for z in lam if z.imag > OSCILLATORY_RTOL * abs(z)),
+                  key=lambda m: m.omega)
+
+
 def modes(model: Model, goal: Sequence[float] | np.ndarray, parameters: dict[str, float], mode: str) -> list[Mode]:
     """The oscillatory modes of the plant linearised at ``goal`` in ``mode``, slowest first.
 
@@ -130,9 +137,7 @@ def modes(model: Model, goal: Sequence[float] | np.ndarray, parameters: dict[str
     PlanInputError
         When the linearisation has no oscillatory mode.
     """
-    lam = flexible_eigenvalues(plant_matrix(model, goal, parameters, mode))
-    found = sorted((Mode(float(abs(z)), _ratio(z)) for z in lam if z.imag > OSCILLATORY_RTOL * abs(z)),
-                   key=lambda m: m.omega)
+    found = matrix_modes(plant_matrix(model, goal, parameters, mode))
     if not found:
         raise PlanInputError(f"the linearised {model.name} has no oscillatory mode in {mode} mode")
     return found

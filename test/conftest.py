@@ -53,6 +53,15 @@ def paper_iii(ms):
     }
 
 
+def run_cli(capsys, *argv):
+    """``robust-planner ARGV...`` in this process: its exit code, stdout and stderr (capsys captures them)."""
+    from robust_planner.cli import main
+
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
 def wait_for(pred, timeout=30.0):
     """Poll ``pred`` every 20 ms until it is true (True) or ``timeout`` s pass (False)."""
     end = time.monotonic() + timeout

@@ -199,16 +199,16 @@ def shaper_designs(model: Model, goal, params: dict[str, float], mode: str,
         samples = [[Mode(float(w), m.zeta) for w in np.linspace(0.8 * m.omega, 1.2 * m.omega, 60)] for m in found]
     covered = "; ".join(m.text() for m in found)
     where = f"{len(found)} modes: " if len(found) > 1 else ""
+    bands = [(min(x.omega for x in pts), max(x.omega for x in pts)) for pts in samples]
+    zetas = [(min(x.zeta for x in pts), max(x.zeta for x in pts)) for pts in samples]
     out = {}
     for kind in SHAPERS:
         if kind == "SI":
-            parts = [shaper(kind, m.omega, SI_VTOL, band=(min(x.omega for x in pts), max(x.omega for x in pts)),
-                            points=pts) for m, pts in zip(found, samples)]
-            bands = "; ".join(f"{min(x.omega for x in pts):.4f}-{max(x.omega for x in pts):.4f} rad/s"
-                              + (f", zeta {min(x.zeta for x in pts):.3g}-{max(x.zeta for x in pts):.3g}"
-                                 if max(x.zeta for x in pts) > 0 else "") for pts in samples)
-            A, ts = convolve(parts)
-            out[kind] = (A, ts, f"designed for {where}{bands}, V <= {SI_VTOL:g} ({mode} mode, {ts.size} impulses)")
+            A, ts = convolve([shaper(kind, m.omega, SI_VTOL, band=b, points=pts)
+                              for m, b, pts in zip(found, bands, samples)])
+            text = "; ".join(f"{lo:.4f}-{hi:.4f} rad/s" + (f", zeta {z0:.3g}-{z1:.3g}" if z1 > 0 else "")
+                             for (lo, hi), (z0, z1) in zip(bands, zetas))
+            out[kind] = (A, ts, f"designed for {where}{text}, V <= {SI_VTOL:g} ({mode} mode, {ts.size} impulses)")
         else:
             A, ts = convolve([shaper(kind, m.omega, zeta=m.zeta) for m in found])
             out[kind] = (A, ts, f"designed at {where}{covered} ({mode} mode)")

@@ -5,17 +5,11 @@ from pathlib import Path
 
 import pytest
 
-from robust_planner.cli import main
+from conftest import run_cli as _run
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 BELT = EXAMPLES / "belt_drive.yaml"
 CRANE = EXAMPLES / "double_pendulum_crane.yaml"
-
-
-def _run(capsys, *argv):
-    rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def test_compare_over_the_belts_damping_ratio(capsys, tmp_path):

@@ -8,17 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import run_cli as _run
 from robust_planner.cli import main
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 CRANE_PY = MODELS / "gantry_crane.py"
 CRANE_YAML = MODELS / "gantry_crane.yaml"
-
-
-def _run(capsys, *argv):
-    rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 @pytest.fixture(scope="module")
