@@ -54,6 +54,9 @@ BACK_OFF = 8e-4
 RANGE_BACK_OFF = 1e-2
 """The back-off of a worst-case plan's limits on its copies: the plants between the copies use a little more."""
 MIN_INTERVALS = 120
+LBFGS_ABOVE = 200_000
+"""Operations of the NLP's dynamics (instructions of ``F`` x steps x plants) above which IPOPT uses a
+limited-memory Hessian approximation."""
 """Fewest input intervals (a limited plan's input has corners where a limit becomes active)."""
 RANGE_CHECK_POINTS = (9, 5)
 """Plants of a worst-case plan's range whose limits are checked: for one parameter, per axis of a box."""
@@ -200,11 +203,15 @@ def _build(model: Model, prob: LimitedProblem, N: int, substeps: int, plants: in
 
     F, nz = _dynamics(model, prob)
     n, nu, npar = model.n, len(model.inputs), len(model.params)
+    # A large plant's exact Hessian of the Lagrangian (the RK4 chain's operations above LBFGS_ABOVE) costs
+    # minutes to form symbolically: IPOPT approximates it then (limited-memory BFGS), as CasADi users do.
+    large = F.n_instructions() * N * substeps * plants > LBFGS_ABOVE
+    Sym = ca.MX if large else ca.SX
     step = _interval(F, nz, nu, npar, substeps).map(N)
     c = _limit_function(model, prob.limits)
-    W, h = ca.SX.sym("w", nu, N + 1), ca.SX.sym("h")
-    Zs = [ca.SX.sym(f"z{j}", nz, N + 1) for j in range(plants)]
-    Ps = ca.SX.sym("p", npar, plants)
+    W, h = Sym.sym("w", nu, N + 1), Sym.sym("h")
+    Zs = [Sym.sym(f"z{j}", nz, N + 1) for j in range(plants)]
+    Ps = Sym.sym("p", npar, plants)
     du = (W[:, 1:] - W[:, :-1]) / h
     r = np.arange(substeps) / substeps
     u_pts = ca.kron(W[:, :-1], ca.DM(1 - r).T) + ca.kron(W[:, 1:], ca.DM(r).T)
@@ -226,14 +233,15 @@ def _build(model: Model, prob: LimitedProblem, N: int, substeps: int, plants: in
     if prob.worst_case is None:
         obj = effort * h
     else:
-        s, scale, uh, reg = ca.SX.sym("s"), ca.SX.sym("scale"), ca.SX.sym("uh", nu), ca.SX.sym("reg")
-        C = ca.SX.sym("C", n_eq, n)
+        s, scale, uh, reg = Sym.sym("s"), Sym.sym("scale"), Sym.sym("uh", nu), Sym.sym("reg")
+        C = Sym.sym("C", n_eq, n)
         E = _energy_function(model)
         g = ca.vertcat(g, *[E(Z[:n, -1], uh, Ps[:, j]) / scale - s for j, Z in enumerate(Zs)],
                        ca.mtimes(C, Zs[0][:n, -1]))
         x_vec, par = ca.vertcat(x_vec, s), ca.vertcat(par, scale, uh, reg, ca.vec(C))
         obj = s + reg * effort * h
-    solver = ca.nlpsol("limited", "ipopt", {"x": x_vec, "p": par, "f": obj, "g": g}, _IPOPT)
+    options = {**_IPOPT, "ipopt.hessian_approximation": "limited-memory"} if large else _IPOPT
+    solver = ca.nlpsol("limited", "ipopt", {"x": x_vec, "p": par, "f": obj, "g": g}, options)
     chain = _interval(F, nz, nu, npar, substeps).mapaccum("chain", N)
     fine = _interval(F, nz, nu, npar, FINE_SUBSTEPS).mapaccum("fine", N)
     w_m, p_m, h_m, z_m = ca.MX.sym("w", nu, N + 1), ca.MX.sym("p", npar), ca.MX.sym("h"), ca.MX.sym("z0", nz)

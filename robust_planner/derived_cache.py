@@ -7,7 +7,7 @@ is Python source (:mod:`robust_planner.codegen`). This module keeps that source 
 planned before without any symbolic work.
 
 Key: the SHA-256 of the model's dynamics (``srepr`` of ``f``, its states, inputs, parameters and
-effort input), the terms, the constrained flag and the source of the modules that generate the code
+effort inputs and input weights), the terms, the constrained flag and the source of the modules that generate the code
 (a changed generator never reuses old code). Folder: ``$ROBUST_PLANNER_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/robust_planner/derived``, else ``~/.cache/robust_planner/derived``; an empty
 ``ROBUST_PLANNER_CACHE_DIR`` turns the cache off.
@@ -74,10 +74,18 @@ def key(model: Model, robust: Sequence[str], constrained: bool) -> str:
     """The content key of one derived system (hex SHA-256)."""
     h = hashlib.sha256()
     for part in (FORMAT, _generators_digest(), sp.srepr(model.f), sp.srepr(model.states), sp.srepr(model.inputs),
-                 sp.srepr(model.params), model.effort_input, repr(tuple(robust)), repr(bool(constrained))):
+                 sp.srepr(model.params), _efforts(model), repr(tuple(robust)), repr(bool(constrained))):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()
+
+
+def _efforts(model: Model) -> str:
+    """The effort inputs and weights in the key (one name and unit weights: the name, as before)."""
+    text = ",".join(model.effort_inputs)
+    if any(r != 1.0 for r in model.weights):
+        text += "|" + repr(model.weights)
+    return text
 
 
 def load(digest: str) -> dict[str, str] | None:

@@ -83,6 +83,17 @@ def _listed(limits: JointLimits) -> str:
     return ", ".join(lim.describe() for lim in limits.limits)
 
 
+def within_limits(res: PlanResult, limits: JointLimits) -> PlanResult | None:
+    """``res`` (a successful plan solved without its state limits) with their use, when it keeps every one of
+    them on the validation grid (the limits are inactive, so ``res`` is the limited problem's optimum too);
+    None when it breaks one."""
+    used = with_use(res, limits)
+    if any(u.use > 1.0 for u in used.limit_use if not u.label.endswith(" effort")):
+        return None
+    return replace(used, message=f"{used.message}; the joint limits are not active (peak use "
+                                 f"{max(u.use for u in used.limit_use):.3g}): the plan without them meets them")
+
+
 def with_use(res: PlanResult, limits: JointLimits) -> PlanResult:
     """``res`` with the peak use of ``limits`` (and of its effort limit) on a 1 ms grid of the plan."""
     if res.trajectory is not None:

@@ -256,7 +256,7 @@ def _effort(model: Model, joint_names: Sequence[str], name: str, fields: dict[st
     if name not in actuated:
         raise ConfigError(f"{where}.max_effort: {name!r} is not an actuated joint of model {model.name!r} "
                           f"(actuated: {', '.join(actuated)}); an effort limit bounds its input "
-                          f"{model.effort_input!r}")
+                          f"{model.effort_label}")
     return value
 
 
@@ -426,8 +426,8 @@ def limit_use(model: Model, limits: JointLimits, x: np.ndarray, u: np.ndarray, d
         i = int(np.argmax(np.abs(v))) if v.size else 0
         out.append(LimitUse(lim.label, lim.describe(), float(v[i]) if v.size else 0.0, lim.use(v)))
     if effort_limit is not None:
-        e = u[:, model.effort_index]
-        peak = float(np.abs(e).max()) if e.size else 0.0
-        out.append(LimitUse(f"{model.effort_input} effort", f"|{model.effort_input}| <= {effort_limit:g}", peak,
-                            peak / effort_limit))
+        for name, idx in zip(model.effort_inputs, model.effort_indices):
+            e = u[:, idx]
+            peak = float(np.abs(e).max()) if e.size else 0.0
+            out.append(LimitUse(f"{name} effort", f"|{name}| <= {effort_limit:g}", peak, peak / effort_limit))
     return tuple(out)

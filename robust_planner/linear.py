@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -117,14 +118,14 @@ def lq_solution(
 
 
 def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
-                    effort_index: int, intervals: int = 200) -> float:
+                    effort_index: int | Sequence[int], intervals: int = 200) -> float:
     """Smallest ``max |u_e|`` of the linear problem in ``tf``: :func:`min_peak_input`'s ``gamma_min``."""
     return min_peak_input(lin, z0, z_target, keep, tf, effort_index, intervals)[0]
 
 
 def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
-                   effort_index: int, intervals: int = 200) -> tuple[float, np.ndarray | None]:
-    """Smallest ``max |u_e|`` with which the *linear* problem meets its kept end conditions in ``tf``.
+                   effort_index: int | Sequence[int], intervals: int = 200) -> tuple[float, np.ndarray | None]:
+    """Smallest ``max_e max |u_e|`` (over the effort inputs ``effort_index``: one index or several) with which the *linear* problem meets its kept end conditions in ``tf``.
 
     The input is piecewise linear on ``intervals`` equal intervals (first-order hold, exact
     discretisation by the block exponential of ``[[M, G, 0, d], [0, 0, I, 0], 0, 0]``), so that the
@@ -179,7 +180,7 @@ def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, kee
     nU = A.shape[1]
     c = np.zeros(nU + 1)
     c[-1] = 1.0
-    e_cols = np.arange(effort_index, nU, nu)
+    e_cols = np.concatenate([np.arange(e, nU, nu) for e in np.atleast_1d(effort_index)])
     ub_rows = np.zeros((2 * e_cols.size, nU + 1))
     ub_rows[np.arange(e_cols.size), e_cols] = 1.0
     ub_rows[e_cols.size + np.arange(e_cols.size), e_cols] = -1.0

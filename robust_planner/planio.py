@@ -169,6 +169,6 @@ def csv_text(samples: Samples, actuated_only: bool = True, actuated: list[bool] 
         row = [f"{tk:.9f}"]
         for i in cols:
             row += [repr(float(samples.positions[k, i])), repr(float(samples.velocities[k, i])),
-                    repr(float(samples.accelerations[k, i])), repr(float(samples.effort[k]))]
+                    repr(float(samples.accelerations[k, i])), repr(float(samples.joint_efforts[k, i]))]
         w.writerow(row)
     return buf.getvalue()

@@ -2,7 +2,8 @@
 
 The plant node wraps this class. It integrates the model with classical RK4
 at a fixed step (1 ms by default) with the input held over each step, and
-executes a sampled trajectory of the actuated joint in one of two modes:
+executes a sampled trajectory of the actuated joints (every one at once, each by its own input) in one
+of two modes:
 
 * ``torque``: the effort samples are applied open loop (linear interpolation,
   evaluated at every RK4 stage);
@@ -25,6 +26,7 @@ from .errors import PlanInputError
 from .models.base import Model
 from .metrics import peak_to_peak, residual_energy
 from .pmp import derive
+from .rest import rest_violation
 
 __all__ = ["Move", "MoveReport", "PlantSimulator", "END_SLACK"]
 
@@ -34,14 +36,15 @@ END_SLACK = 1e-9
 
 @dataclass
 class Move:
-    """A sampled trajectory of the actuated joint.
+    """A sampled trajectory of the actuated joints.
 
     Attributes
     ----------
     t : ndarray, shape (K,)
         Times from the start of the move (s), strictly increasing.
-    position, velocity : ndarray, shape (K,)
-    effort : ndarray, shape (K,) or None
+    position, velocity : ndarray, shape (K,) or (K, n_act)
+        One column per actuated joint, in the model's order ((K,): a model with one).
+    effort : ndarray, shape (K,) or (K, n_act), or None
     """
 
     t: np.ndarray
@@ -100,9 +103,10 @@ class PlantSimulator:
         self._params = self.model.parameter_values(dict(self.parameters))
         self._p = np.array([self._params[n] for n in self.model.param_names])
         self._sys = derive(self.model, (), False)
-        act = self.model.actuated_joints[0]
-        self._qi = self.model.state_index(act.position)
-        self._vi = self.model.state_index(act.velocity)
+        act = self.model.actuated_joints
+        self._qi = np.array([self.model.state_index(j.position) for j in act])
+        self._vi = np.array([self.model.state_index(j.velocity) for j in act])
+        self._ui = np.array([self.model.effort_of(j) for j in act])
         self._vel = np.array([self.model.state_index(j.velocity) for j in self.model.joints])
         if self.x.size == 0:
             self.x = np.zeros(self.model.n)
@@ -131,6 +135,12 @@ class PlantSimulator:
         if self.mode == "torque" and move.effort is None:
             raise PlanInputError("torque mode needs effort in the trajectory (set the planner's publish_effort, "
                                  "or run the plant in position mode)")
+        n_act = self._qi.size
+        for name in ("position", "velocity", "effort"):
+            a = getattr(move, name)
+            if a is not None and np.asarray(a).reshape(move.t.size, -1).shape[1] != n_act:
+                raise PlanInputError(f"the trajectory's {name} must have one column per actuated joint ({n_act}), "
+                                     f"got shape {np.shape(a)}")
 
     def start(self, move: Move) -> None:
         """Begin executing ``move`` now (replaces any move in progress); :meth:`check` first."""
@@ -138,31 +148,50 @@ class PlantSimulator:
         self._move, self._t0 = move, self.t
         self._window, self._peak_effort, self._x_end = [], 0.0, None
 
-    def _reference(self, tm: float) -> tuple[float, float, float]:
+    def _reference(self, tm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and effort references of the actuated joints at ``tm``, shape (n_act,) each."""
         m = self._move
         assert m is not None
-        ff = 0.0 if m.effort is None else float(np.interp(tm, m.t, m.effort))
+        n = self._qi.size
+        ff = np.zeros(n) if m.effort is None else _interp(tm, m.t, m.effort, n)
         if tm >= m.t[-1]:
-            return float(m.position[-1]), 0.0, ff
-        return float(np.interp(tm, m.t, m.position)), float(np.interp(tm, m.t, m.velocity)), ff
+            return _columns(m.position, m.t.size, n)[-1], np.zeros(n), ff
+        return _interp(tm, m.t, m.position, n), _interp(tm, m.t, m.velocity, n), ff
 
     def _control(self, t: float, x: np.ndarray) -> np.ndarray:
         """Input at time ``t`` in state ``x`` (continuous-time controller model)."""
         u = np.zeros(len(self.model.inputs))
         if self._move is None:
-            if self.mode == "position":  # hold the motor where it is
-                u[self.model.effort_index] = -self.kd * x[self._vi]
+            if self.mode == "position":  # hold the motors where they are
+                u[self._ui] = -self.kd * x[self._vi]
             return u
         tm = t - self._t0
         q_ref, v_ref, ff = self._reference(tm)
         # a stage at the end of the move, up to rounding of the plant clock, still belongs to the move
         during = tm <= self._move.t[-1] + END_SLACK
         if self.mode == "torque":
-            u[self.model.effort_index] = ff if during else 0.0
+            u[self._ui] = ff if during else 0.0
         else:
             fb = self.kp * (q_ref - x[self._qi]) + self.kd * (v_ref - x[self._vi])
-            u[self.model.effort_index] = (ff if during else 0.0) + fb
+            u[self._ui] = (ff if during else 0.0) + fb
         return u
+
+    def _goal(self, q_end: np.ndarray) -> np.ndarray:
+        """The rest state with the actuated joints at ``q_end`` (shape (n_act,)) the residual is measured against.
+
+        With one actuated joint every joint at its position when that is a rest state (a spring relaxed, as
+        the flexible joint and the belt rest); else the actuated joints at theirs and the others at 0 (a load
+        hanging still, as configs give the goals of cranes).
+        """
+        goal = np.zeros(self.model.n)
+        if q_end.size == 1:
+            for j in self.model.joints:
+                goal[self.model.state_index(j.position)] = q_end[0]
+            if rest_violation(self.model, goal, self._params) is None:
+                return goal
+            goal[:] = 0.0
+        goal[self._qi] = q_end
+        return goal
 
     def _f(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
         dx = np.array(self._sys.F(x, u, p), dtype=float)
@@ -219,7 +248,7 @@ class PlantSimulator:
             return None
         tm = self.t - self._t0
         end = float(self._move.t[-1])
-        self._peak_effort = max(self._peak_effort, abs(float(self.u[self.model.effort_index])))
+        self._peak_effort = max(self._peak_effort, float(np.max(np.abs(self.u[self._ui]))))
         if tm >= end:
             if self._x_end is None:
                 self._x_end = self.x.copy()
@@ -227,12 +256,21 @@ class PlantSimulator:
         if tm >= end + self.settle:
             w = np.array(self._window)
             p2p = peak_to_peak(self.model, w.T)
-            goal = np.zeros(self.model.n)
-            for j in self.model.joints:
-                goal[self.model.state_index(j.position)] = self._move.position[-1]
+            goal = self._goal(_columns(self._move.position, self._move.t.size, self._qi.size)[-1])
             assert self._x_end is not None  # set at tf, before the settle window ends
             e_res = float(residual_energy(self.model, self._x_end, goal, self._params))
             report = MoveReport(self._move.label, end, self._peak_effort, p2p, e_res, self.mode)
             self._move = None
             return report
         return None
+
+
+def _columns(a: np.ndarray, k: int, n: int) -> np.ndarray:
+    """``a`` as shape (k, n): one column per actuated joint."""
+    return np.asarray(a, dtype=float).reshape(k, n)
+
+
+def _interp(tm: float, t: np.ndarray, a: np.ndarray, n: int) -> np.ndarray:
+    """Every column of ``a`` (samples at ``t``) interpolated linearly at ``tm``, shape (n,)."""
+    cols = _columns(a, t.size, n)
+    return np.array([np.interp(tm, t, cols[:, i]) for i in range(n)])

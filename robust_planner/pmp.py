@@ -4,15 +4,16 @@ Problem (paper eq. 16, on the augmented state ``z = [x; S]`` of
 :mod:`robust_planner.sensitivity`):
 
 .. math::
-    \\min_u J = \\int_0^{t_f} \\tfrac12 u^T u \\, dt
+    \\min_u J = \\int_0^{t_f} \\tfrac12 u^T R u \\, dt
     \\quad\\text{s.t.}\\quad \\dot z = F(z, u, p),\\ z(0) = z_0,\\ z(t_f) = z_f,
     \\ |u_e| \\le \\gamma,
 
-where ``u_e`` is the model's effort input. With costates ``lambda`` (same
-size as ``z``) the Hamiltonian is ``H = u^T u / 2 + lambda^T F``. Because
+where ``u_e`` runs over the model's effort inputs and ``R = diag(r_i)`` holds its input weights
+(the identity unless the model declares ``input_weights``). With costates ``lambda`` (same
+size as ``z``) the Hamiltonian is ``H = u^T R u / 2 + lambda^T F``. Because
 ``F`` is affine in ``u``, ``dH/du = 0`` has the unique solution
-``u_free = -(dF/du)^T lambda``; the effort limit replaces the effort component
-by the smooth saturation of eq. 29,
+``u_free = -R^{-1} (dF/du)^T lambda``; the effort limit replaces each effort component
+by the smooth saturation of eq. 29 (``H`` is separable in the inputs),
 
 .. math:: \\mathrm{SAT}(s, \\gamma, \\nu) = \\frac{\\gamma}{2}\\left(
           \\sqrt{\\nu + (s/\\gamma + 1)^2} - \\sqrt{\\nu + (s/\\gamma - 1)^2}\\right),
@@ -161,11 +162,15 @@ def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matr
     model = aug.model
     lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
     u = sp.Matrix(model.inputs)
-    H = (u.T * u)[0] / 2 + (lam.T * aug.F)[0]
+    r = model.weights
+    R = sp.diag(*[sp.Float(ri) if ri != 1.0 else sp.S.One for ri in r])
+    H = (u.T * R * u)[0] / 2 + (lam.T * aug.F)[0]
     G = aug.F.jacobian(u)
     if not (G.free_symbols & set(model.inputs)):
-        # affine in u (the models' contract): dH/du = u + G^T lam = 0 has the one solution u = -G^T lam
+        # affine in u (the models' contract): dH/du = R u + G^T lam = 0 has the one solution u = -R^-1 G^T lam
         u_free = -(G.T * lam)
+        if any(ri != 1.0 for ri in r):
+            u_free = sp.Matrix([u_free[i] / sp.Float(ri) for i, ri in enumerate(r)])
     else:
         grad_u = [sp.diff(H, ui) for ui in model.inputs]
         sols = sp.solve(grad_u, list(model.inputs), dict=True)
@@ -173,9 +178,9 @@ def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matr
             raise ModelError(f"model {model.name!r}: dH/du = 0 has no unique solution for the inputs")
         u_free = sp.Matrix([sols[0][ui] for ui in model.inputs])
     u_star = u_free.copy()
-    if constrained:
-        e = model.effort_index
-        u_star[e] = sat_smooth(u_free[e], GAMMA, NU)
+    if constrained:  # every effort input saturated at the one limit gamma
+        for e in model.effort_indices:
+            u_star[e] = sat_smooth(u_free[e], GAMMA, NU)
     return H, u_free, u_star
 
 

@@ -153,7 +153,9 @@ class Samples:
     joint_names : list of str
     positions, velocities, accelerations : ndarray, shape (K, n_joints)
     effort : ndarray, shape (K,)
-        The effort input.
+        The (first) effort input: the one of a single-axis model.
+    joint_efforts : ndarray, shape (K, n_joints)
+        Each joint's effort (its driving input for an actuated joint, 0 for the others).
     """
 
     t: np.ndarray
@@ -162,6 +164,7 @@ class Samples:
     velocities: np.ndarray
     accelerations: np.ndarray
     effort: np.ndarray
+    joint_efforts: np.ndarray
 
 
 END_STEP = 1e-6
@@ -191,17 +194,17 @@ def sample(profile: Profile, period: float, joint_names: list[str] | None = None
     pos = np.array([x[:, model.state_index(j.position)] for j in model.joints]).T
     vel = np.array([x[:, model.state_index(j.velocity)] for j in model.joints]).T
     acc = profile.accelerations(t)
-    eff = profile.u_many(t)[:, model.effort_index]
+    per_joint = model.joint_efforts(profile.u_many(t))
     after = t > profile.duration
     after[-1] = True  # the last point is the rest state a controller holds, whatever tf is against the period
-    u_hold = hold_input(model, profile.goal, profile.parameters)[model.effort_index]
-    eff[after] = u_hold
+    per_joint[after] = model.joint_efforts(hold_input(model, profile.goal, profile.parameters))[0]
+    eff = per_joint[:, model.joints.index(model.actuated_joints[0])].copy()
     goal_pos = np.array([profile.goal[model.state_index(j.position)] for j in model.joints])
     pos[after] = goal_pos
     vel[after] = 0.0
     acc[after] = 0.0
     names = joint_names or [j.name for j in model.joints]
-    return Samples(t, list(names), pos, vel, acc, eff)
+    return Samples(t, list(names), pos, vel, acc, eff, per_joint)
 
 
 def knot_input(knots: np.ndarray, u: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:

@@ -60,10 +60,11 @@ def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, fl
         names = {model.state_index(j.velocity): j.name for j in model.joints}
         parts = [f"{names.get(int(i), model.state_names[int(i)])} would accelerate "
                  f"(d{model.state_names[int(i)]}/dt = {r[i]:.3g} {_rate(model.state_units[int(i)])})" for i in bad]
-        return f"no {model.effort_input} holds it still: {', '.join(parts)}"
-    e = float(u[model.effort_index])
-    if effort_limit is not None and abs(e) > effort_limit:
-        return f"holding it needs {model.effort_input} = {e:.4g}, beyond the effort limit {effort_limit:g}"
+        return f"no {model.effort_label} holds it still: {', '.join(parts)}"
+    for name, i in zip(model.effort_inputs, model.effort_indices):
+        e = float(u[i])
+        if effort_limit is not None and abs(e) > effort_limit:
+            return f"holding it needs {name} = {e:.4g}, beyond the effort limit {effort_limit:g}"
     return None
 
 

@@ -361,8 +361,14 @@ def plan(
     x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
     req = Request(model, x0, xf, float(duration), robust, effort_limit, params, nu, goal_tol, limits, guess, t_start)
     if limits is not None and limits.limits:
-        from .limited import plan_limited
+        from .limited import plan_limited, within_limits
 
+        if not worst_case_terms(parse_terms(model, robust)):
+            # limits that the unconstrained optimum keeps are inactive: it is the limited problem's optimum too
+            free = _plan_unlimited(req, tol, max_nodes)
+            held = within_limits(free, limits) if free.success else None
+            if held is not None:
+                return held
         return plan_limited(req)
     res = _plan_unlimited(req, tol, max_nodes)
     if limits is not None and res.success:
@@ -521,12 +527,12 @@ def _out_of_reach(prob: _Problem, t_start: float) -> PlanResult | None:
     """A failed plan, at once, when the limit is far below what the linearised problem needs; else None."""
     if prob.effort_limit is None:
         return None
-    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, prob.model.effort_index,
+    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, prob.model.effort_indices,
                            intervals=FEASIBILITY_INTERVALS)
     if need <= prob.effort_limit * (1 + FEASIBILITY_MARGIN):
         return None
     return prob.result(False, STATUS_NOT_CONVERGED,
-                       f"infeasible: in {prob.tf:g} s the end conditions need |{prob.model.effort_input}| up to "
+                       f"infeasible: in {prob.tf:g} s the end conditions need |{prob.model.effort_label}| up to "
                        f"{need:.4g} on the linearised plant, far above the effort limit {prob.effort_limit:g}; "
                        "give a longer duration or a larger limit", solve_time_s=time.perf_counter() - t_start,
                        conditions=prob.report)
@@ -581,7 +587,7 @@ def _staged(prob: _Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray
     mesh = np.concatenate([x[:-1, None] + np.diff(x)[:, None] * np.arange(split)[None, :] / split, [[1.0]]],
                           axis=None)
     if system.constrained:
-        mesh = _cluster_mesh(mesh, first.sol, system, prob.p, c, prob.model.effort_index)
+        mesh = _cluster_mesh(mesh, first.sol, system, prob.p, c, prob.model.effort_indices)
     fine = _attempt(prob, system, c, mesh, first.sol(mesh), prob.tol)
     if not fine.success:  # Newton on the prepared mesh failed: let solve_bvp refine itself
         fine = _attempt(prob, system, c, first.x, first.y, prob.tol)
@@ -638,8 +644,8 @@ def _validated(prob: _Problem, system: PMPSystem, sol: Any, continuation: tuple[
                                                 "could be imposed (each is implied by the others or out of reach of "
                                                 "the input)" for label in not_imposed),
         mesh_size=int(sol.x.size), max_bc_residual=float(np.max(np.abs(prob.bc(sol.y[:, 0], sol.y[:, -1])))),
-        max_rms_residual=float(np.max(sol.rms_residuals)), cost=float(_simpson(0.5 * np.sum(u**2, axis=1), tt)),
-        peak_effort=float(np.max(np.abs(u[:, prob.model.effort_index]))), goal_error=goal_error,
+        max_rms_residual=float(np.max(sol.rms_residuals)), cost=float(_simpson(prob.model.cost_density(u), tt)),
+        peak_effort=float(np.max(np.abs(u[:, list(prob.model.effort_indices)]))), goal_error=goal_error,
         solve_time_s=time.perf_counter() - t_start)
 
 
@@ -668,22 +674,25 @@ def _cluster_mesh(
     system: PMPSystem,
     p: np.ndarray,
     c: np.ndarray,
-    effort_index: int,
+    effort_indices: Sequence[int],
 ) -> np.ndarray:
-    """Add nodes geometrically clustered where ``|u_free| = gamma`` (the saturation kinks).
+    """Add nodes geometrically clustered where ``|u_free| = gamma`` (the saturation kinks of every effort input).
 
     With ``nu = 1e-9`` the saturated control turns a corner within about
     ``gamma sqrt(nu)`` of effort; solve_bvp would otherwise find those
     corners by halving intervals two nodes per iteration.
     """
     fine = np.linspace(0.0, 1.0, 4001)
-    s = system.control_free(sol(fine), p, c)[effort_index]
-    g = np.abs(s) - c[0]
-    idx = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
-    if idx.size == 0:
+    free = system.control_free(sol(fine), p, c)
+    crossings = []
+    for e in effort_indices:
+        g = np.abs(free[e]) - c[0]
+        idx = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
+        # linear interpolation of the crossing
+        crossings.append(fine[idx] - g[idx] * (fine[idx + 1] - fine[idx]) / (g[idx + 1] - g[idx]))
+    t_cross = np.concatenate(crossings)
+    if t_cross.size == 0:
         return mesh
-    # linear interpolation of the crossing
-    t_cross = fine[idx] - g[idx] * (fine[idx + 1] - fine[idx]) / (g[idx + 1] - g[idx])
     offsets = np.geomspace(1e-7, 2e-2, 16)
     extra = (t_cross[:, None] + np.concatenate([-offsets, [0.0], offsets])[None, :]).ravel()
     new = np.unique(np.concatenate([mesh, extra[(extra > 0) & (extra < 1)]]))
@@ -867,7 +876,7 @@ def _least_peak_input(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, t
     analysed at ``tf``)."""
     x0, xf, params = check_request(model, start, goal, tf, robust, None, parameters, DEFAULT_NU)
     prob = _setup(model, x0, xf, tf, robust, None, params, DEFAULT_NU, DEFAULT_TOL, DEFAULT_GOAL_TOL, 1000)
-    need, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, model.effort_index)
+    need, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, model.effort_indices)
     return need, U, prob
 
 
@@ -925,6 +934,8 @@ def _switching_plan(model: Model, start: npt.ArrayLike, goal: npt.ArrayLike, eff
         return None, "at rest"
     if U is None:
         return None, "the linearised problem has no least-peak input"
+    if len(model.effort_inputs) > 1:
+        return None, f"the switching-time method handles one effort input, {model.name!r} has {len(model.effort_inputs)}"
 
     def attempt(gamma: float, arcs: tuple[Sequence[int], np.ndarray] | None) -> mintime.MinTimeOutcome:
         """The switching-time plan at the limit ``gamma``, from ``arcs`` or the LP's structure there."""

@@ -93,17 +93,23 @@ class Model:
     f : sympy.Matrix, shape (n, 1)
         Right-hand side of the dynamics.
     joints : tuple of Joint
-    effort_input : str
+    effort_input : str or tuple of str
         Name of the input that is the actuator effort (the one an effort
-        limit ``|u| <= gamma`` applies to).
+        limit ``|u| <= gamma`` applies to); with several actuated joints,
+        one effort input per actuated joint, in the order of
+        :attr:`actuated_joints` (the ``k``-th drives the ``k``-th). The
+        limit ``gamma`` bounds each of them: ``|u_e| <= gamma``.
+    input_weights : tuple of float, length n_u, or ()
+        Weights ``r_i > 0`` of the cost ``J = 1/2 int sum_i r_i u_i^2 dt``
+        (``()``: every weight 1, the paper's ``1/2 int u^T u dt``).
     energy : sympy.Expr
         Energy of the plant in ``x``, ``p`` and, optionally, the effort input
         (held constant after the move: this makes the energy conserved for a
         holding force). The residual energy of a move is
         ``energy(x(tf)) - energy(x_goal)``.
     description : str
-    rigid_effort : sympy.Expr or None
-        Effort that moves the plant as a rigid body along a reference with
+    rigid_effort : sympy.Expr, tuple of sympy.Expr, or None
+        (A tuple: one per effort input, each in its own actuated joint's reference.) Effort that moves the plant as a rigid body along a reference with
         actuated-joint position ``Q_REF`` and acceleration ``A_REF`` (its
         flexibility ignored), in the parameters: the smooth command an input
         shaper is convolved with, e.g. ``(J1 + J2) a_ref``. None: the
@@ -128,12 +134,13 @@ class Model:
     param_units: tuple[str, ...]
     f: sp.Matrix
     joints: tuple[Joint, ...]
-    effort_input: str
+    effort_input: str | tuple[str, ...]
     energy: sp.Expr
     description: str = ""
-    rigid_effort: sp.Expr | None = None
+    rigid_effort: sp.Expr | tuple[sp.Expr, ...] | None = None
     position_variant: str = ""
     limit_expressions: Mapping[str, sp.Expr] = field(default_factory=dict, compare=False)
+    input_weights: tuple[float, ...] = ()
     source: Any = field(default=None, compare=False, repr=False)
     """:class:`~robust_planner.models.ModelSource`, set by the registry when the model is loaded."""
     _index: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
@@ -176,16 +183,12 @@ class Model:
             raise ModelError(
                 f"model {self.name!r}: energy uses undeclared symbols {sorted(map(str, extra))}"
             )
-        if self.rigid_effort is not None:
-            extra = sp.sympify(self.rigid_effort).free_symbols - set(self.params) - {Q_REF, A_REF}
+        for rigid in self.rigid_efforts or ():
+            extra = sp.sympify(rigid).free_symbols - set(self.params) - {Q_REF, A_REF}
             if extra:
                 raise ModelError(f"model {self.name!r}: rigid_effort may use parameters, q_ref and a_ref only, "
                                  f"not {sorted(map(str, extra))}")
-        if self.effort_input not in self.input_names:
-            raise ModelError(
-                f"model {self.name!r}: effort_input {self.effort_input!r} is not an input "
-                f"(inputs: {', '.join(self.input_names)})"
-            )
+        self._check_inputs()
         for j in self.joints:
             for s in (j.position, j.velocity):
                 if s not in self.state_names:
@@ -194,8 +197,32 @@ class Model:
             raise ModelError(f"model {self.name!r}: at least one joint must be actuated")
         self._check_limit_expressions()
         u = sp.Matrix(self.inputs)
-        if any(sp.simplify(e) != 0 for e in self.f.jacobian(u).jacobian(u)):
+        second = (sp.diff(e, ui) for e in self.f.jacobian(u) for ui in self.inputs)
+        if any(e != 0 and sp.simplify(e) != 0 for e in second):
             raise ModelError(f"model {self.name!r}: the dynamics must be affine in the inputs")
+
+    def _check_inputs(self) -> None:
+        efforts = self.effort_inputs
+        if not efforts or len(set(efforts)) != len(efforts):
+            raise ModelError(f"model {self.name!r}: effort_input must name one input or several distinct ones, "
+                             f"got {self.effort_input!r}")
+        for name in efforts:
+            if name not in self.input_names:
+                raise ModelError(f"model {self.name!r}: effort_input {name!r} is not an input "
+                                 f"(inputs: {', '.join(self.input_names)})")
+        n_act = sum(j.actuated for j in self.joints)
+        if len(efforts) > 1 and len(efforts) != n_act:
+            raise ModelError(f"model {self.name!r}: {len(efforts)} effort inputs need as many actuated joints "
+                             f"(one each, in order), got {n_act}")
+        rigid = self.rigid_efforts
+        if rigid is not None and len(rigid) != len(efforts):
+            raise ModelError(f"model {self.name!r}: rigid_effort must have one expression per effort input "
+                             f"({len(efforts)}), got {len(rigid)}")
+        w = self.input_weights
+        if w and (len(w) != len(self.inputs) or not all(
+                isinstance(r, (int, float)) and not isinstance(r, bool) and math.isfinite(r) and r > 0 for r in w)):
+            raise ModelError(f"model {self.name!r}: input_weights must be {len(self.inputs)} finite numbers > 0 "
+                             f"(one per input), got {_short(w)}")
 
     def _check_limit_expressions(self) -> None:
         taken = set(self.state_names) | {j.name for j in self.joints}
@@ -227,8 +254,63 @@ class Model:
         return tuple(str(s) for s in self.params)
 
     @property
+    def effort_inputs(self) -> tuple[str, ...]:
+        """The effort inputs' names (one per actuated joint when there are several)."""
+        e = self.effort_input
+        return (e,) if isinstance(e, str) else tuple(e)
+
+    @property
+    def effort_indices(self) -> tuple[int, ...]:
+        """Indices of the effort inputs in :attr:`inputs`."""
+        return tuple(self.input_names.index(e) for e in self.effort_inputs)
+
+    @property
     def effort_index(self) -> int:
-        return self.input_names.index(self.effort_input)
+        """Index of the (first) effort input: the one of a single-axis model."""
+        return self.effort_indices[0]
+
+    @property
+    def effort_label(self) -> str:
+        """``"u"`` or ``"Fx, Fy"``: the effort inputs in messages."""
+        return ", ".join(self.effort_inputs)
+
+    @property
+    def weights(self) -> tuple[float, ...]:
+        """The cost weights ``r_i`` (shape (n_u,)): :attr:`input_weights`, or every one 1."""
+        return tuple(float(r) for r in self.input_weights) or (1.0,) * len(self.inputs)
+
+    @property
+    def rigid_efforts(self) -> tuple[sp.Expr, ...] | None:
+        """:attr:`rigid_effort` as a tuple (one per effort input), None when the model has none."""
+        r = self.rigid_effort
+        if r is None:
+            return None
+        return tuple(r) if isinstance(r, (tuple, list)) else (r,)
+
+    def effort_of(self, joint: Joint) -> int:
+        """Index of the input driving the actuated ``joint`` (in :attr:`inputs`)."""
+        act = self.actuated_joints
+        if len(self.effort_inputs) == 1:
+            return self.effort_index
+        return self.effort_indices[act.index(joint)]
+
+    def joint_efforts(self, u: Any) -> Any:
+        """Each joint's effort, shape (K, n_joints), from inputs ``u`` of shape (K, n_u): an actuated joint's
+        is the input driving it (:meth:`effort_of`), the others' 0 (as a JointState carries them)."""
+        import numpy as np
+
+        uu = np.atleast_2d(np.asarray(u, dtype=float))
+        out = np.zeros((uu.shape[0], len(self.joints)))
+        for i, j in enumerate(self.joints):
+            if j.actuated:
+                out[:, i] = uu[:, self.effort_of(j)]
+        return out
+
+    def cost_density(self, u: Any) -> Any:
+        """``1/2 sum_i r_i u_i^2`` of inputs ``u`` of shape (K, n_u): shape (K,)."""
+        import numpy as np
+
+        return 0.5 * np.asarray(u, dtype=float) ** 2 @ np.asarray(self.weights)
 
     @property
     def actuated_joints(self) -> tuple[Joint, ...]:

@@ -1,6 +1,8 @@
 """Conversions between core arrays and standard ROS messages."""
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -31,8 +33,8 @@ def samples_to_trajectory(samples: Samples, joints: list[int], effort: bool, sta
 
     ``header.stamp`` is ``stamp_ns`` (0: "start on receipt", JTC's rule; else the time the first point
     applies, on the controller's clock); ``header.frame_id`` is ``plan:<plan_id>``; ``time_from_start``
-    is ``k * period``; ``effort`` is filled only when ``effort`` is true (the effort input belongs to
-    the actuated joint; other joints get 0).
+    is ``k * period``; ``effort`` is filled only when ``effort`` is true (each actuated joint's effort
+    input; other joints get 0).
     """
     msg = JointTrajectory()
     msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp_ns) // 1_000_000_000, int(stamp_ns) % 1_000_000_000
@@ -47,7 +49,7 @@ def samples_to_trajectory(samples: Samples, joints: list[int], effort: bool, sta
         pt.velocities = vel[k].tolist()
         pt.accelerations = acc[k].tolist()
         if effort:
-            pt.effort = [float(samples.effort[k]) if i == 0 else 0.0 for i in range(len(joints))]
+            pt.effort = [float(v) for v in samples.joint_efforts[k, joints]]
         pt.time_from_start = duration_msg(float(tk))
         points.append(pt)
     msg.points = points
@@ -58,16 +60,19 @@ MAX_TRAJECTORY_POINTS = 100_000
 """Most points a trajectory may have to be executed (JTC has no cap; a plant must not stall on one)."""
 
 
-def trajectory_to_move(msg: JointTrajectory, joint: str, label: str = "",
+def trajectory_to_move(msg: JointTrajectory, joint: str | Sequence[str], label: str = "",
                        max_effort: float = float("inf")) -> Move:
-    """The samples of ``joint`` in ``msg`` as a :class:`~robust_planner.plant.Move`.
+    """The samples of ``joint`` in ``msg`` as a :class:`~robust_planner.plant.Move` (several joints: one
+    column each, in the order given).
 
     Checks what JTC checks (points, sizes, strictly increasing times) plus finiteness, a point cap and
     ``|effort| <= max_effort``; raises ``ValueError`` with the reason.
     """
     names = list(msg.joint_names)
-    if joint not in names:
-        raise ValueError(f"trajectory has no joint {joint!r} (joints: {names[:8]})")
+    wanted = [joint] if isinstance(joint, str) else list(joint)
+    for jn in wanted:
+        if jn not in names:
+            raise ValueError(f"trajectory has no joint {jn!r} (joints: {names[:8]})")
     if not 2 <= len(msg.points) <= MAX_TRAJECTORY_POINTS:
         raise ValueError(f"trajectory must have 2 to {MAX_TRAJECTORY_POINTS} points, got {len(msg.points)}")
     for k, p in enumerate(msg.points):
@@ -75,13 +80,13 @@ def trajectory_to_move(msg: JointTrajectory, joint: str, label: str = "",
                 len(p.effort) not in (0, len(names)):
             raise ValueError(f"point {k}: positions, velocities and effort must have one entry per joint "
                              f"({len(names)}), got {len(p.positions)}, {len(p.velocities)}, {len(p.effort)}")
-    i = names.index(joint)
+    cols = [names.index(jn) for jn in wanted]
     t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
-    pos = np.array([p.positions[i] for p in msg.points])
-    vel = np.array([p.velocities[i] if len(p.velocities) > i else 0.0 for p in msg.points])
+    pos = np.array([[p.positions[i] for i in cols] for p in msg.points])
+    vel = np.array([[p.velocities[i] if len(p.velocities) > i else 0.0 for i in cols] for p in msg.points])
     eff = None
-    if msg.points and all(len(p.effort) > i for p in msg.points):
-        eff = np.array([p.effort[i] for p in msg.points])
+    if msg.points and all(len(p.effort) == len(names) for p in msg.points):
+        eff = np.array([[p.effort[i] for i in cols] for p in msg.points])
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
             and (eff is None or np.all(np.isfinite(eff)))):
         raise ValueError("trajectory holds non-finite times, positions, velocities or efforts")
@@ -89,4 +94,6 @@ def trajectory_to_move(msg: JointTrajectory, joint: str, label: str = "",
         raise ValueError("time_from_start must increase strictly")
     if eff is not None and np.max(np.abs(eff)) > max_effort:
         raise ValueError(f"effort {np.max(np.abs(eff)):.4g} exceeds the plant's max_effort {max_effort:g}")
+    if isinstance(joint, str):  # one joint: 1-D samples
+        pos, vel, eff = pos[:, 0], vel[:, 0], None if eff is None else eff[:, 0]
     return Move(t, pos, vel, eff, label)

@@ -133,7 +133,9 @@ class PlantNode(Node):
                     self._publish_rate = value
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
-        act = self._names[[j.actuated for j in self._model.joints].index(True)]
+        flags = [j.actuated for j in self._model.joints]
+        acts = [n for n, a in zip(self._names, flags) if a]
+        act: str | list[str] = acts[0] if len(acts) == 1 else acts  # every actuated joint, each its own column
         self._count += 1
         try:
             move = trajectory_to_move(msg, act, f"move {self._count}", self._max_effort)
@@ -241,7 +243,7 @@ class PlantNode(Node):
         q, v = self._sensor.measure(self._sim.t, x[self._pos_i], x[self._vel_i])
         msg.position = [float(val) for val in q]
         msg.velocity = [float(val) for val in v]
-        msg.effort = [float(u[m.effort_index]) if j.actuated else 0.0 for j in m.joints]
+        msg.effort = [float(v) for v in m.joint_efforts(u)[0]]
         self._js_pub.publish(msg)
 
     def _report(self, r: MoveReport) -> None:
