@@ -226,7 +226,8 @@ def _build(model: Model, prob: LimitedProblem, N: int, substeps: int, plants: in
             # the end of each interval, with that interval's rate (a jerk jumps at the knots)
             g_lim.append(ca.vec(c.map(N)(Z[:n, 1:], W[:, 1:], du, ca.repmat(Ps[:, j], 1, N))))
     q = _gram(N)
-    effort = 0.5 * sum(ca.mtimes([W[i, :], ca.DM(q), W[i, :].T]) for i in range(nu))  # per unit of h
+    effort = 0.5 * sum(r * ca.mtimes([W[i, :], ca.DM(q), W[i, :].T])  # per unit of h
+                       for i, r in enumerate(model.weights))
     x_vec = ca.vertcat(ca.vec(W), *[ca.vec(Z) for Z in Zs])
     par = ca.vertcat(h, ca.vec(Ps))
     g = ca.vertcat(*g_dyn, *g_lim)
@@ -302,7 +303,7 @@ def _start(prob: LimitedProblem, nlp: _Nlp, knots: np.ndarray, u_h: np.ndarray,
     else:
         u = _guess(prob.model, prob.x0, prob.xf, u_h, prob.params, knots)
     if prob.effort_limit is not None:
-        e = prob.model.effort_index
+        e = list(prob.model.effort_indices)
         u[:, e] = np.clip(u[:, e], -prob.effort_limit, prob.effort_limit)
     return np.asarray(u, dtype=float)
 
@@ -318,7 +319,8 @@ def _bounds(prob: LimitedProblem, nlp: _Nlp, starts: Sequence[np.ndarray], C: np
     model, nu, N, nz = prob.model, len(prob.model.inputs), nlp.N, nlp.nz
     lbw, ubw = np.full((N + 1, nu), -np.inf), np.full((N + 1, nu), np.inf)
     if prob.effort_limit is not None:
-        lbw[:, model.effort_index], ubw[:, model.effort_index] = -prob.effort_limit, prob.effort_limit
+        e = list(model.effort_indices)
+        lbw[:, e], ubw[:, e] = -prob.effort_limit, prob.effort_limit
     lbx, ubx = [lbw.ravel()], [ubw.ravel()]
     for z0 in starts:
         lo, hi = np.full((nz, N + 1), -np.inf), np.full((nz, N + 1), np.inf)
@@ -449,8 +451,8 @@ def _validated(prob: LimitedProblem, nlp: _Nlp, knots: np.ndarray, w: np.ndarray
                                                              for u in over)
     else:
         message = f"the limited direct method leaves the end conditions {end_error:.3g} off (tolerance {prob.goal_tol:g})"
-    return LimitedOutcome(ok, False, message, traj, goal_error, end_error, effort_of(w, h),
-                          float(np.abs(w[:, model.effort_index]).max()), use, validation, nlp.N,
+    return LimitedOutcome(ok, False, message, traj, goal_error, end_error, effort_of(w, h, model.weights),
+                          float(np.abs(w[:, list(model.effort_indices)]).max()), use, validation, nlp.N,
                           time.perf_counter() - t0, extra)
 
 

@@ -134,7 +134,7 @@ def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, p
     if not ok:
         message = f"the direct method leaves a plant {goal_error:.3g} from the goal (tolerance {goal_tol:g})"
     traj = _trajectory(model, x0a, knots, u, params) if ok else None
-    return DirectOutcome(ok, message, traj, goal_error, effort_of(u, h),
-                         float(np.abs(u[:, model.effort_index]).max()), N, iterations, time.perf_counter() - t0)
+    return DirectOutcome(ok, message, traj, goal_error, effort_of(u, h, model.weights),
+                         float(np.abs(u[:, list(model.effort_indices)]).max()), N, iterations, time.perf_counter() - t0)
 
 

@@ -117,7 +117,7 @@ def residual_modes(mv: Any, window: float) -> list[ResidualMode]:
 def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray, loop: tuple[float, float] | None
                      ) -> np.ndarray:
     """Natural frequencies (Hz) of the oscillatory modes of ``model`` linearised at ``goal`` (with the position
-    loop ``(kp, kd)`` closed on the actuated joint, when given), ascending."""
+    loop ``(kp, kd)`` closed on every actuated joint, when given), ascending."""
     from .minimax import _jacobians
     from .modal import matrix_modes
     from .rest import holding_input
@@ -125,10 +125,10 @@ def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray
     u_h = np.nan_to_num(holding_input(model, goal, params)[0])
     A, B = _jacobians(model, goal, u_h, params)
     if loop is not None:
-        act = model.actuated_joints[0]
         K = np.zeros((B.shape[1], model.n))
-        K[model.effort_index, model.state_index(act.position)] = -loop[0]
-        K[model.effort_index, model.state_index(act.velocity)] = -loop[1]
+        for act in model.actuated_joints:  # each actuated joint's loop closed by its own input
+            K[model.effort_of(act), model.state_index(act.position)] = -loop[0]
+            K[model.effort_of(act), model.state_index(act.velocity)] = -loop[1]
         A = A + B @ K
     return np.array([m.omega / (2 * math.pi) for m in matrix_modes(A)])  # the one mode analysis
 

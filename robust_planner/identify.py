@@ -182,6 +182,9 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
     its end; :class:`IdentifyError` (one line) when it has too few samples or lacks a joint."""
     meas = mv.measured
     label = f"move {mv.index} ({mv.plan_type})"
+    if len(model.effort_inputs) > 1:
+        raise IdentifyError(f"identification fits models with one effort input; {model.name!r} has "
+                            f"{len(model.effort_inputs)} ({model.effort_label})")
     if not meas or len(meas["t"]) < MIN_SAMPLES:
         got = len(meas["t"]) if meas else 0
         raise IdentifyError(f"{label}: {got} /joint_states samples recorded, at least {MIN_SAMPLES} needed")

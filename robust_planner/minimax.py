@@ -569,7 +569,7 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
     t0 = time.perf_counter()
     x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
     n, nu = model.n, len(model.inputs)
-    e_idx = model.effort_index
+    e_idx = list(model.effort_indices)
     nw = nu * 0  # set below, once N is known
     u_h = np.nan_to_num(holding_input(model, xfa, params)[0])
     null = _null_directions(model, xfa, params, u_h)
@@ -586,7 +586,7 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
         w = _guess(model, x0a, xfa, u_h, params, knots)
     lo_b = np.full((N + 1, nu), -np.inf)
     hi_b = np.full((N + 1, nu), np.inf)
-    lo_b[:, e_idx], hi_b[:, e_idx] = -effort_limit, effort_limit
+    lo_b[:, e_idx], hi_b[:, e_idx] = -effort_limit, effort_limit  # every effort input
     w = np.clip(w, lo_b, hi_b)
     copies = _copies(wc, params)
     names = model.param_names
@@ -674,7 +674,7 @@ def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_
                 copies.append(pp)
         delta = max(delta, 0.05 * effort_limit)
     traj = _trajectory(model, x0a, knots, w, params)
-    cost = effort_of(w, h)
+    cost = effort_of(w, h, model.weights)
     tol = goal_tolerance(np.asarray(x0, dtype=float), xfa)
     ok = validation.unseen_goal_error <= tol
     message = (f"{wc.describe()}: worst residual energy {validation.worst_energy:.4g} at "
@@ -703,9 +703,11 @@ def goal_tolerance(x0: np.ndarray, xf: np.ndarray) -> float:
     return max(GOAL_ATOL, GOAL_RTOL * move)
 
 
-def effort_of(u: np.ndarray, h: float) -> float:
-    """``J = 1/2 int u^T u dt`` of a piecewise-linear input, exactly (knots ``u``, shape (N + 1, n_u), spacing ``h``)."""
-    return float(0.5 * ((u[:-1] ** 2 + u[:-1] * u[1:] + u[1:] ** 2) * h / 3.0).sum())
+def effort_of(u: np.ndarray, h: float, weights: Sequence[float] | None = None) -> float:
+    """``J = 1/2 int u^T R u dt`` of a piecewise-linear input, exactly (knots ``u``, shape (N + 1, n_u), spacing
+    ``h``; ``R = diag(weights)``, the identity by default)."""
+    per = ((u[:-1] ** 2 + u[:-1] * u[1:] + u[1:] ** 2) * h / 3.0).sum(axis=0)
+    return float(0.5 * (per @ (np.ones(per.size) if weights is None else np.asarray(weights, dtype=float))))
 
 
 def _trajectory(model: Model, x0: np.ndarray, knots: np.ndarray, w: np.ndarray,

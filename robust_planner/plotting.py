@@ -28,7 +28,8 @@ def position_unit(model) -> str:
 
 def effort_label(model) -> str:
     """``u [N m]``: the effort input with its unit."""
-    return f"{model.effort_input} [{model.input_units[model.effort_index]}]"
+    units = list(dict.fromkeys(model.input_units[i] for i in model.effort_indices))
+    return f"{model.effort_label} [{' / '.join(units)}]"
 
 
 def param_label(model, name: str) -> str:
@@ -61,7 +62,8 @@ def plot_plan(profile, path: str | Path, title: str = "") -> None:
     for j in model.joints:
         ax1.plot(t, profile.states[:, model.state_index(j.position)], label=f"{j.name} [{joint_unit(model, j)}]")
     ax1.set_ylabel(f"position [{position_unit(model)}]")
-    ax2.plot(t, profile.inputs[:, model.effort_index], color="C3", label=f"{model.effort_input} (planned effort)")
+    for k, (name, i) in enumerate(zip(model.effort_inputs, model.effort_indices)):
+        ax2.plot(t, profile.inputs[:, i], color=f"C{3 + k}", label=f"{name} (planned effort)")
     ax2.set_ylabel(effort_label(model))
     ax2.set_xlabel("t [s]")
     for ax in (ax1, ax2):
@@ -119,12 +121,16 @@ def plot_residuals(axis: tuple[str, Sequence[float] | np.ndarray], energy: dict[
 
 
 def plot_efforts(traces: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path, ylabel: str = "effort",
-                 title: str = "") -> None:
-    """Effort against time, one curve per command."""
+                 title: str = "", names: list[str] | None = None) -> None:
+    """Effort against time, one curve per command (and per effort input, ``names``, when ``u`` has columns)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4))
-    for label, (t, u) in traces.items():
-        ax.plot(t, u, label=label)
+    for k, (label, (t, u)) in enumerate(traces.items()):
+        if np.ndim(u) == 1:
+            ax.plot(t, u, label=label)
+            continue
+        for i, name in enumerate(names or [str(i) for i in range(np.shape(u)[1])]):  # one style per input
+            ax.plot(t, u[:, i], color=f"C{k % 10}", ls=["-", "--", ":", "-."][i % 4], label=f"{label}: {name}")
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)

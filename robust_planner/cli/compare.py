@@ -84,8 +84,9 @@ def run(args: argparse.Namespace) -> int:
             band=(c.lo, c.hi), unit=position_unit(model)))
         traces = {label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile}
         files.add(out / f"effort_{slug}.png", functools.partial(
-            plot_efforts, traces, ylabel=f"{model.effort_input} [{unit}]",
-            title=f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant"))
+            plot_efforts, traces, ylabel=f"{model.effort_label} [{unit}]",
+            title=f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant",
+            names=list(model.effort_inputs)))
     files.commit()
     for c in comps:
         best = min((m for m in c.metrics if m.duration == m.duration), key=lambda m: m.worst_energy)

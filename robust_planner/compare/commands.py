@@ -55,21 +55,26 @@ def effort_trace(profile: Profile, mode: str) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    t, u : ndarray, shape (K,)
-        Times (s) and effort (model units).
+    t : ndarray, shape (K,)
+        Times (s).
+    u : ndarray, shape (K,) or (K, n_e)
+        The effort (model units); one column per effort input when the model has several.
     """
+    idx = list(profile.model.effort_indices) if len(profile.model.effort_inputs) > 1 else profile.model.effort_index
     if mode == "torque":
         t = np.linspace(0.0, profile.duration, int(math.ceil(profile.duration / 2.5e-4)) + 1)
-        return t, profile.u_many(t)[:, profile.model.effort_index]
+        return t, profile.u_many(t)[:, idx]
     r = simulate(profile, None, mode, settle=1e-3, n_samples=8001)
     move = r.t <= profile.duration
-    return r.t[move], r.inputs[move, profile.model.effort_index]
+    return r.t[move], r.inputs[move][:, idx]
 
 
 def _peak(profile: Profile, mode: str) -> tuple[float, float]:
-    """Peak effort and cost ``int u^2/2 dt`` of executing ``profile`` on the nominal plant in ``mode``."""
+    """Peak effort (of every effort input) and cost ``int sum_e u_e^2/2 dt`` of executing ``profile`` on the
+    nominal plant in ``mode``."""
     t, u = effort_trace(profile, mode)
-    return float(np.max(np.abs(u))), float(np.trapezoid(0.5 * u**2, t))
+    u2 = u**2 if u.ndim == 1 else np.sum(u**2, axis=1)
+    return float(np.max(np.abs(u))), float(np.trapezoid(0.5 * u2, t))
 
 
 def _stretch(make: Callable[[float], Profile], mode: str, limit: float, t_lo: float) -> Profile:

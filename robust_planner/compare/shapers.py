@@ -220,7 +220,8 @@ def rigid_profile(model: Model, start: np.ndarray, goal: np.ndarray, parameters:
     ``q_j(t) = q_j0 + (q_jg - q_j0) (3 s^2 - 2 s^3)``, ``s = t / T0``
     (acceleration linear in time); the effort is the model's
     :attr:`~Model.rigid_effort` along it, e.g. ``(J1 + J2) a(t)`` for the
-    flexible joint. Without ``rigid_effort`` the nominal minimum-effort plan
+    flexible joint (with several effort inputs, each along its own actuated
+    joint's reference). Without ``rigid_effort`` the nominal minimum-effort plan
     of duration ``T0`` is used instead.
     """
     if model.rigid_effort is None:
@@ -228,12 +229,12 @@ def rigid_profile(model: Model, start: np.ndarray, goal: np.ndarray, parameters:
         if not res.success:
             raise InfeasibleError(f"nominal base command of {duration:.3f} s failed: {res.message}")
         return res.profile()
-    act = model.actuated_joints[0]
+    axes = [(model.state_index(j.position), model.effort_of(j), sp.lambdify((Q_REF, A_REF) + tuple(model.params),
+                                                                           r, "numpy"))
+            for j, r in zip(model.actuated_joints, model.rigid_efforts or ())]
     pos = [model.state_index(j.position) for j in model.joints]
     vel = [model.state_index(j.velocity) for j in model.joints]
     d = goal[pos] - start[pos]
-    ia = model.state_index(act.position)
-    eff = sp.lambdify((Q_REF, A_REF) + tuple(model.params), model.rigid_effort, "numpy")
     p = [parameters[n] for n in model.param_names]
 
     def shape(t: np.ndarray, order: int) -> np.ndarray:
@@ -251,8 +252,8 @@ def rigid_profile(model: Model, start: np.ndarray, goal: np.ndarray, parameters:
 
     def u_fn(t: np.ndarray) -> np.ndarray:
         u = np.zeros((np.atleast_1d(t).size, len(model.inputs)))
-        u[:, model.effort_index] = eff(start[ia] + shape(t, 0) * (goal[ia] - start[ia]),
-                                       shape(t, 2) * (goal[ia] - start[ia]), *p)
+        for ia, iu, eff in axes:  # each actuated joint's rigid effort along its own reference
+            u[:, iu] = eff(start[ia] + shape(t, 0) * (goal[ia] - start[ia]), shape(t, 2) * (goal[ia] - start[ia]), *p)
         return u
 
     t = np.linspace(0.0, duration, max(2, int(math.ceil(duration / 1e-3)) + 1))

@@ -138,3 +138,59 @@ def test_two_parameter_mass_spring_plan(ms):
     res = plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k", "m"))
     assert res.success, res.message
     assert res.goal_error < 1e-6
+
+
+def _two_input_mass(weights, two_axes=False):
+    """A unit mass driven by two inputs at once (``x'' = u1 + u2``), or two masses each by its own input."""
+    import sympy as sp
+
+    from robust_planner.models.base import Joint, Model
+
+    if two_axes:
+        x, y, vx, vy, u1, u2 = sp.symbols("x y vx vy u1 u2", real=True)
+        return Model(name="two_masses", states=(x, y, vx, vy), state_units=("m", "m", "m/s", "m/s"),
+                     inputs=(u1, u2), input_units=("N", "N"), params=(), nominal=(), param_units=(),
+                     f=sp.Matrix([vx, vy, u1, u2]), joints=(Joint("a", "x", "vx", True), Joint("b", "y", "vy", True)),
+                     effort_input=("u1", "u2"), energy=(vx**2 + vy**2) / 2, input_weights=weights)
+    x, v, u1, u2 = sp.symbols("x v u1 u2", real=True)
+    return Model(name="two_input_mass", states=(x, v), state_units=("m", "m/s"), inputs=(u1, u2),
+                 input_units=("N", "N"), params=(), nominal=(), param_units=(), f=sp.Matrix([v, u1 + u2]),
+                 joints=(Joint("a", "x", "v", True),), effort_input="u1", energy=v**2 / 2, input_weights=weights)
+
+
+@pytest.mark.parametrize("weights", [(), (1.0, 4.0), (9.0, 0.5)])
+def test_weighted_inputs_share_the_effort_as_the_closed_form(weights):
+    # min 1/2 int (r1 u1^2 + r2 u2^2) dt with u1 + u2 = a: u_i = a r_eff / r_i, r_eff = r1 r2 / (r1 + r2), and the
+    # double integrator's a(t) = 6 d (1 - 2 t / T) / T^2: J = 6 d^2 r_eff / T^3 (d = 0.4 m, T = 1.5 s)
+    r1, r2 = weights or (1.0, 1.0)
+    model = _two_input_mass(weights)
+    res = plan(model, [0.0, 0.0], [0.4, 0.0], 1.5)
+    assert res.success, res.message
+    r_eff = r1 * r2 / (r1 + r2)
+    assert res.cost == pytest.approx(6 * 0.4**2 * r_eff / 1.5**3, rel=1e-7)
+    t = np.linspace(0.05, 1.45, 15)
+    u = res.inputs(t)
+    a = 6 * 0.4 * (1 - 2 * t / 1.5) / 1.5**2
+    np.testing.assert_allclose(u[:, 0], a * r_eff / r1, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(u[:, 1], a * r_eff / r2, rtol=1e-6, atol=1e-7)
+
+
+def test_every_effort_input_meets_the_limit():
+    # two masses moved 1 m and 0.2 m in 2 s under |u_i| <= 1.2: the long move saturates (its unconstrained peak
+    # is 6 d / T^2 = 1.5), the short one does not (0.3); both arrive, the peak is the limit
+    model = _two_input_mass((), two_axes=True)
+    free = plan(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0)
+    res = plan(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0, effort_limit=1.2)
+    assert free.success and res.success, res.message
+    u = res.inputs(np.linspace(0, 2.0, 2001))
+    assert np.max(np.abs(u[:, 0])) == pytest.approx(1.2, rel=1e-3) and np.max(np.abs(u[:, 1])) < 0.31
+    assert res.peak_effort == pytest.approx(1.2, rel=1e-3) and free.peak_effort == pytest.approx(1.5, rel=1e-4)
+    assert res.goal_error < 1e-6 and res.cost > free.cost
+
+
+def test_duration_auto_with_two_effort_inputs_is_the_bang_bang_time():
+    # each double integrator's minimum time under |u| <= 1 is 2 sqrt(d): the longer axis (1 m: 2 s) sets it
+    model = _two_input_mass((), two_axes=True)
+    res = shortest_duration(model, [0, 0, 0, 0], [1.0, 0.25, 0, 0], 1.0, resolution=1e-3)
+    assert res.success, res.message
+    assert res.duration == pytest.approx(2.0, abs=2e-3)

@@ -1,0 +1,141 @@
+"""Several actuated joints, with the XY gantry crane example (examples/xy_crane.py: two carts, a load swinging
+in two directions, robust to the rope length), through the CLI and the nodes: synchronised plans of both carts
+under effort and velocity limits, re-simulated by an integrator of our own here; `--duration auto` with the
+velocity limits binding; the planner publishing both joints and the plant executing them."""
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+from conftest import run_cli as _run
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+XY = EXAMPLES / "xy_crane.yaml"
+XY_PY = EXAMPLES / "xy_crane.py"
+GOAL = {"cart_x": 1.0, "cart_y": 0.5}
+
+
+def _resimulate(csv_path, L, tf):
+    """The CSV's efforts (linear between samples, the last extrapolated to tf) on the crane's equations, integrated by scipy (DOP853), with
+    the rope length ``L``, over the move ``[0, tf]``: the end state and the residual energy ``T + V`` (which the
+    zero holding force keeps after the move)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("xy_oracle", XY_PY)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    m = mod.MODEL
+    f = sp.lambdify((m.states, m.inputs, m.params), list(m.f), "numpy")
+    E = sp.lambdify((m.states, m.params), m.energy, "numpy")
+    rows = list(csv.DictReader(open(csv_path)))
+    t = np.array([float(r["t"]) for r in rows])
+    F = np.array([[float(r["cart_x_effort"]), float(r["cart_y_effort"])] for r in rows])
+    # the last row is the rest the controller holds after tf (effort 0); the move's own effort runs up to tf
+    F[-1] = 2 * F[-2] - F[-3]
+    p = [1.0, 2.0, 0.5, L, 9.81]
+    sol = solve_ivp(lambda tt, x: f(x, [np.interp(tt, t, F[:, 0]), np.interp(tt, t, F[:, 1])], p), (0, tf),
+                    np.zeros(8), method="DOP853", rtol=1e-10, atol=1e-12)
+    x = sol.y[:, -1]
+    return x, float(E(x, p))
+
+
+@pytest.fixture(scope="module")
+def robust_plan(tmp_path_factory):
+    d = tmp_path_factory.mktemp("xy")
+    from robust_planner.cli import main
+
+    assert main(["plan", str(XY), "--sample-period", "0.001", "--out", str(d / "plan.json"),
+                 "--csv", str(d / "plan.csv")]) == 0
+    return d
+
+
+def test_both_carts_arrive_together_and_the_limits_hold(robust_plan):
+    plan = json.loads((robust_plan / "plan.json").read_text())
+    assert plan["success"] and plan["duration"] == pytest.approx(4.0)
+    use = {u["limit"]: u for u in plan["limit_use"]}
+    assert set(use) == {"cart_x velocity", "cart_y velocity", "Fx effort", "Fy effort"}
+    assert all(u["use"] <= 1.0 for u in use.values())
+    x, energy = _resimulate(robust_plan / "plan.csv", 1.0, 4.0)
+    np.testing.assert_allclose(x[:2], [GOAL["cart_x"], GOAL["cart_y"]], atol=1e-5)
+    assert np.max(np.abs(x[2:])) < 1e-4 and energy < 1e-8
+
+
+@pytest.mark.parametrize("L", [0.8, 1.2])
+def test_the_robust_plan_leaves_less_swing_than_the_nominal_at_the_ends_of_the_range(robust_plan, tmp_path, L):
+    from robust_planner.cli import main
+
+    assert main(["plan", str(XY), "--robust", "", "--sample-period", "0.001", "--out", str(tmp_path / "n.json"),
+                 "--csv", str(tmp_path / "n.csv")]) == 0
+    _, robust = _resimulate(robust_plan / "plan.csv", L, 4.0)
+    _, nominal = _resimulate(tmp_path / "n.csv", L, 4.0)
+    assert robust < 0.2 * nominal, (robust, nominal)
+
+
+def test_evaluate_agrees_with_the_independent_simulation(robust_plan, capsys):
+    rc, out, err = _run(capsys, "evaluate", robust_plan / "plan.json", "--model", XY_PY, "--param", "L",
+                        "--range", "0.8:1.2:3", "--out", robust_plan / "eval.json")
+    assert rc == 0, err
+    results = json.loads((robust_plan / "eval.json").read_text())["results"]
+    for r in results:
+        _, energy = _resimulate(robust_plan / "plan.csv", r["value"], 4.0)
+        assert r["residual_energy"] == pytest.approx(energy, rel=2e-2, abs=1e-9), r
+
+
+def test_duration_auto_binds_the_velocity_limits(tmp_path, capsys):
+    rc, out, err = _run(capsys, "plan", XY, "--duration", "auto", "--out", tmp_path / "auto.json",
+                        "--csv", tmp_path / "auto.csv", "--sample-period", "0.001")
+    assert rc == 0, err
+    plan = json.loads((tmp_path / "auto.json").read_text())
+    use = {u["limit"]: u["use"] for u in plan["limit_use"]}
+    assert 2.0 < plan["duration"] < 4.0
+    assert max(use["cart_x velocity"], use["cart_y velocity"]) > 0.98  # the minimum time presses a limit
+    assert all(v <= 1.0 + 1e-3 for v in use.values())
+    x, _ = _resimulate(tmp_path / "auto.csv", 1.0, plan["duration"])
+    np.testing.assert_allclose(x[:2], [GOAL["cart_x"], GOAL["cart_y"]], atol=1e-4)
+
+
+@pytest.mark.parametrize("mode", ["torque", "position"])
+def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, mode):
+    pytest.importorskip("rclpy")
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import JointTrajectory
+
+    from conftest import wait_for
+    from robust_planner.ros.client import PlannerClient
+    from robust_planner.ros.launcher import start_node, stop_all
+
+    monkeypatch.chdir(tmp_path)
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    effort = "true" if mode == "torque" else "false"
+    nodes = [start_node("planner_node", ["--params-file", str(XY), "-p", "start_from:=parameter",
+                                         "-p", f"publish_effort:={effort}"], domain, tmp_path / "planner.log"),
+             start_node("plant_node", ["--params-file", str(XY), "-p", f"mode:={mode}", "-p", "settle_time:=3.0",
+                                       "-p", "use_sim_time:=true"], domain, tmp_path / "plant.log")]
+    client = PlannerClient()
+    try:
+        got: list = []
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, qos)
+        assert client._params.wait_for_service(timeout_sec=60.0), (tmp_path / "planner.log").read_text()
+        ok, message = client.plan(timeout=300.0)
+        assert ok, message
+        assert wait_for(lambda: bool(got), 30.0)
+        traj = got[-1]
+        assert list(traj.joint_names) == ["cart_x", "cart_y"]  # both actuated joints, as JTC drives them
+        assert list(traj.points[-1].positions) == pytest.approx([1.0, 0.5], abs=1e-12)
+        assert len(traj.points[0].effort) == (2 if mode == "torque" else 0)
+        report = client.wait_report(1, timeout=300.0)
+    finally:
+        client.close()
+        codes = stop_all(nodes)
+    assert codes == [0, 0], (tmp_path / "plant.log").read_text()
+    assert report["mode"] == mode
+    # the nominal plant (L = 1): in torque mode the plan's own residual; the position loop without feedforward
+    # lags its reference, a swing of millimetres
+    bound = 1e-6 if mode == "torque" else 1e-3
+    assert float(report["residual_energy"]) < bound, report
