@@ -476,17 +476,24 @@ def _use_on_grid(model: Model, limits: JointLimits, traj: Trajectory, params: Ma
 def _range_use(prob: LimitedProblem, knots: np.ndarray, w: np.ndarray
                ) -> list[tuple[dict[str, float], tuple[LimitUse, ...]]]:
     """Peak use of the limits on a grid of the worst-case range's plants (their fine re-simulations)."""
+    assert prob.worst_case is not None
+    return range_use(prob.model, prob.x0, prob.params, prob.worst_case, prob.limits, prob.effort_limit, (knots, w))
+
+
+def range_use(model: Model, x0: np.ndarray, params: Mapping[str, float], wc: WorstCase, limits: JointLimits,
+              effort_limit: float | None, knots_u: tuple[np.ndarray, np.ndarray]
+              ) -> list[tuple[dict[str, float], tuple[LimitUse, ...]]]:
+    """Peak use of ``limits`` by the input ``knots_u`` (knots (K,), values (K, n_u)) from ``x0`` on a grid of the
+    range's plants (:data:`RANGE_CHECK_POINTS` per range), each re-simulated finely: ``[(plant, uses)]``."""
     from itertools import product
 
-    wc = prob.worst_case
-    assert wc is not None
+    knots, w = knots_u
     per = RANGE_CHECK_POINTS[0] if len(wc.ranges) == 1 else RANGE_CHECK_POINTS[1]
     out = []
     for point in product(*[np.linspace(r.lo, r.hi, per) for r in wc.ranges]):
-        pp = dict(prob.params)
+        pp = dict(params)
         pp.update({r.param: float(v) for r, v in zip(wc.ranges, point)})
-        out.append((pp, _use_on_grid(prob.model, prob.limits, _trajectory(prob.model, prob.x0, knots, w, pp), pp,
-                                     prob.effort_limit)))
+        out.append((pp, _use_on_grid(model, limits, _trajectory(model, x0, knots, w, pp), pp, effort_limit)))
     return out
 
 

@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import constrained
+from . import constrained, minimax
 from .errors import InfeasibleError
 from .limits import JointLimits, limit_use
 from .search import shortest
@@ -30,15 +30,20 @@ from .solver import (DEFAULT_TOL, STATUS_INFEASIBLE, STATUS_NOT_CONVERGED, STATU
 __all__ = ["plan_limited", "with_use", "shortest_limited", "diagnose"]
 
 
+def _worst_case(res: PlanResult | Request) -> minimax.WorstCase | None:
+    """The worst-case ranges of a request's robustness terms (None when it has none)."""
+    robust = res.robust if isinstance(res, Request) else res.robust_terms
+    terms = parse_terms(res.model, robust)
+    if not worst_case_terms(terms):
+        return None
+    return minimax.WorstCase(tuple(minimax.Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
+                                   for t in terms if t.kind == "range"), exact=any(t.kind == "exact" for t in terms))
+
+
 def _problem(req: Request, limits: JointLimits) -> constrained.LimitedProblem | PlanResult:
     """The limited problem of ``req`` (or the trivial plan when the start is the goal, at rest)."""
-    from . import minimax
-
-    terms = parse_terms(req.model, req.robust)
-    if worst_case_terms(terms):
-        wc = minimax.WorstCase(tuple(minimax.Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
-                                     for t in terms if t.kind == "range"),
-                               exact=any(t.kind == "exact" for t in terms))
+    wc = _worst_case(req)
+    if wc is not None:
         minimax.check(req.model, wc, req.effort_limit, req.params)
         return constrained.LimitedProblem(req.model, req.x0, req.xf, req.duration, req.params, limits,
                                           req.effort_limit, None, wc, minimax.goal_tolerance(req.x0, req.xf))
@@ -53,9 +58,27 @@ def _problem(req: Request, limits: JointLimits) -> constrained.LimitedProblem | 
                                       None, req.goal_tol)
 
 
+def too_short(req: Request) -> PlanResult | None:
+    """The infeasible result, at once, when a velocity limit cannot cover the move in ``req.duration`` (the
+    change of its joint's position over its largest speed, :meth:`~robust_planner.limits.Limit.shortest_move`);
+    None otherwise."""
+    assert req.limits is not None
+    bound, lim = max(((lim.shortest_move(req.model, req.x0, req.xf, req.params), lim) for lim in req.limits.limits),
+                     key=lambda b: b[0])
+    if bound < req.duration:
+        return None
+    return PlanResult(False, STATUS_INFEASIBLE, f"no plan of {req.duration:g} s meets the limits: {lim.describe()} "
+                      f"needs at least {bound:.4g} s for this move", req.model, req.params, req.robust, req.x0,
+                      req.xf, req.duration, req.effort_limit, req.nu, limits=req.limits,
+                      solve_time_s=time.perf_counter() - req.t_start)
+
+
 def plan_limited(req: Request) -> PlanResult:
     """The plan of ``req`` (which has state limits) by the limited direct method; never raises for a failed solve."""
     assert req.limits is not None
+    short = too_short(req)
+    if short is not None:
+        return short
     prob = _problem(req, req.limits)
     if isinstance(prob, PlanResult):
         return with_use(prob, req.limits)
@@ -85,9 +108,17 @@ def _listed(limits: JointLimits) -> str:
 
 def within_limits(res: PlanResult, limits: JointLimits) -> PlanResult | None:
     """``res`` (a successful plan solved without its state limits) with their use, when it keeps every one of
-    them on the validation grid (the limits are inactive, so ``res`` is the limited problem's optimum too);
-    None when it breaks one."""
+    them on the validation grid (the limits are inactive, so ``res`` is the limited problem's optimum too; a
+    worst-case plan must keep them on every plant of its range, re-simulated); None when it breaks one."""
     used = with_use(res, limits)
+    wc = _worst_case(res)
+    if wc is not None:
+        if res.trajectory is None:
+            return None
+        traj = res.trajectory
+        on_range = constrained.range_use(res.model, res.start, res.parameters, wc, limits, res.effort_limit,
+                                         (traj.knots, traj.u))
+        used = replace(used, limit_use=constrained._worst_use(used.limit_use, [u for _, u in on_range]))
     if any(u.use > 1.0 for u in used.limit_use if not u.label.endswith(" effort")):
         return None
     return replace(used, message=f"{used.message}; the joint limits are not active (peak use "
@@ -143,6 +174,10 @@ def diagnose(res: PlanResult, t_max: float = 60.0) -> str:
     limits = res.limits
     if limits is None or not limits.limits:
         return res.message
+    short = [lim for lim in limits.limits
+             if lim.shortest_move(res.model, res.start, res.goal, res.parameters) >= res.duration]
+    if short:  # a speed limit alone rules the duration out: no plan needed to say so
+        return f"{res.message}; binding: {'; '.join(lim.describe() for lim in short)}"
     binding = []
     for lim in limits.limits:
         rest = limits.without(lim.label)

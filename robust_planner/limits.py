@@ -84,6 +84,9 @@ class Limit:
     unit : str
     expr : sympy.Expr
         In the model's states, inputs, parameters and :func:`rate_symbols`.
+    base : sympy.Expr or None
+        The position-level quantity whose rate a velocity limit bounds (in states and parameters), None
+        otherwise: a move changing it by ``d`` needs at least ``|d| / hi`` s (:meth:`shortest_move`).
     """
 
     name: str
@@ -92,6 +95,7 @@ class Limit:
     hi: float
     unit: str
     expr: sp.Expr
+    base: sp.Expr | None = None
 
     @property
     def label(self) -> str:
@@ -106,6 +110,15 @@ class Limit:
         if self.kind == "position":
             return f"{self.label} in [{self.lo:g}, {self.hi:g}] {self.unit}"
         return f"|{self.label}| <= {self.hi:g} {self.unit}"
+
+    def shortest_move(self, model: Model, x0: np.ndarray, xf: np.ndarray, params: Mapping[str, float]) -> float:
+        """(s) A lower bound of the duration of a move from ``x0`` to ``xf``: the change of :attr:`base` at the
+        largest speed the limit allows (0 for other limits); no move of this duration or shorter meets it."""
+        if self.kind != "velocity" or self.base is None:
+            return 0.0
+        fn = sp.lambdify((model.states, model.params), self.base, "numpy")
+        p = [params[nm] for nm in model.param_names]
+        return float(abs(fn(xf, p) - fn(x0, p)) / self.hi)
 
     def use(self, values: np.ndarray) -> float:
         """Peak use of the limit by ``values``: the largest ``v / hi`` (``hi > 0``) or ``v / lo`` (``lo < 0``)."""
@@ -227,6 +240,7 @@ def _joint_limits(model: Model, joint_names: Sequence[str], name: str, fields: d
                   where: str) -> list[Limit]:
     """The path limits one joint's fields declare (``max_effort`` is read by :func:`parse_joint_limits`)."""
     expr, unit = _position(model, joint_names, name, where)
+    base = expr
     out: list[Limit] = []
     for kind in KINDS:
         if kind != "position":
@@ -242,7 +256,8 @@ def _joint_limits(model: Model, joint_names: Sequence[str], name: str, fields: d
             if hi <= 0:
                 raise ConfigError(f"{where}.{_MAGNITUDES[kind]}: must be > 0 (a magnitude), got {hi:g}")
             lo = -hi
-        out.append(Limit(name, kind, lo, hi, unit + _RATE_UNITS.get(kind, ""), expr))
+        out.append(Limit(name, kind, lo, hi, unit + _RATE_UNITS.get(kind, ""), expr,
+                         base if kind == "velocity" else None))
     return out
 
 
@@ -278,7 +293,7 @@ def parse_joint_limits(model: Model, joint_names: Sequence[str], mapping: Any,
         fields = _check_fields(raw, at)
         limits.extend(_joint_limits(model, joint_names, str(name), fields, at))
         value = _effort(model, joint_names, str(name), fields, at)
-        if value is not None:
+        if value is not None and (effort is None or value < effort):  # several carts: the tightest bounds all
             effort, effort_name = value, str(name)
     return JointLimits(tuple(limits), effort, effort_name)
 

@@ -361,15 +361,16 @@ def plan(
     x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
     req = Request(model, x0, xf, float(duration), robust, effort_limit, params, nu, goal_tol, limits, guess, t_start)
     if limits is not None and limits.limits:
-        from .limited import plan_limited, within_limits
+        from .limited import plan_limited, too_short, within_limits
 
-        if not worst_case_terms(parse_terms(model, robust)):
-            # limits that the unconstrained optimum keeps are inactive: it is the limited problem's optimum too
-            free = _plan_unlimited(req, tol, max_nodes)
-            held = within_limits(free, limits) if free.success else None
-            if held is not None:
-                return held
-        return plan_limited(req)
+        short = too_short(req)
+        if short is not None:
+            return short
+        # limits that the unconstrained optimum keeps (on every plant of a worst-case range) are inactive: it is
+        # the limited problem's optimum too
+        free = _plan_unlimited(req, tol, max_nodes)
+        held = within_limits(free, limits) if free.success else None
+        return held if held is not None else plan_limited(req)
     res = _plan_unlimited(req, tol, max_nodes)
     if limits is not None and res.success:
         from .limited import with_use

@@ -1,4 +1,6 @@
 """robust_planner.limits: ros2_control's joint-limit fields, their checks, and the limited quantities."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -146,3 +148,29 @@ def test_a_model_declares_its_limit_expressions_with_checked_names():
     with pytest.raises(Exception, match="may use states and parameters only"):
         Model(**common, limit_expressions={"push": u})
     assert Model(**common, limit_expressions={"twice": 2 * q}).limit_expressions == {"twice": 2 * q}
+
+
+@pytest.mark.parametrize("joint, limit, move, expected", [
+    ("cart_x", 0.5, (1.0, 0.5), 2.0),     # 1 m at 0.5 m/s
+    ("cart_y", 0.3, (1.0, 0.5), 0.5 / 0.3),
+    ("cart_y", 0.3, (1.0, 0.0), 0.0),     # the cart that does not move needs no time
+])
+def test_a_speed_limit_bounds_the_duration_from_below(joint, limit, move, expected):
+    from robust_planner.models import get_model
+
+    model = get_model(str(Path(__file__).resolve().parents[2] / "examples" / "xy_crane.py"))
+    names = [j.name for j in model.joints]
+    lims = parse_joint_limits(model, names, {joint: {"has_velocity_limits": True, "max_velocity": limit}}, "x")
+    (lim,) = lims.limits
+    x0, xf = model.rest_state([0, 0, 0, 0]), model.rest_state([*move, 0, 0])
+    assert lim.shortest_move(model, np.array(x0), np.array(xf), model.parameter_values()) == pytest.approx(expected)
+
+
+def test_the_tightest_max_effort_of_several_carts_bounds_them_all():
+    from robust_planner.models import get_model
+
+    model = get_model(str(Path(__file__).resolve().parents[2] / "examples" / "xy_crane.py"))
+    names = [j.name for j in model.joints]
+    lims = parse_joint_limits(model, names, {"cart_x": {"has_effort_limits": True, "max_effort": 4.0},
+                                             "cart_y": {"has_effort_limits": True, "max_effort": 2.5}}, "x")
+    assert lims.max_effort == 2.5 and lims.effort_limit(3.0) == 2.5

@@ -84,3 +84,49 @@ def test_the_plants_report_agrees_with_an_offline_reference_to_half_a_percent(pl
     while rep is None:
         rep = sim.step()
     assert rep.residual_energy == pytest.approx(_reference_energy(prof, s, k), rel=5e-3)
+
+
+def _two_carts():
+    """Two masses (1 kg, 2 kg), each driven by its own force, and a third state-free check: the simplest plant
+    with two actuated joints."""
+    import sympy as sp
+
+    from robust_planner.models.base import Joint, Model
+
+    x, y, vx, vy, fx, fy = sp.symbols("x y vx vy fx fy", real=True)
+    return Model(name="two_carts", states=(x, y, vx, vy), state_units=("m", "m", "m/s", "m/s"), inputs=(fx, fy),
+                 input_units=("N", "N"), params=(), nominal=(), param_units=(), f=sp.Matrix([vx, vy, fx, fy / 2]),
+                 joints=(Joint("a", "x", "vx", True), Joint("b", "y", "vy", True)), effort_input=("fx", "fy"),
+                 energy=(vx**2 + 2 * vy**2) / 2)
+
+
+@pytest.mark.parametrize("mode", ["torque", "position"])
+def test_every_actuated_joint_is_driven_by_its_own_input(mode):
+    import numpy as np
+
+    from robust_planner.solver import plan
+
+    model = _two_carts()
+    res = plan(model, [0, 0, 0, 0], [0.3, -0.2, 0, 0], 1.0)
+    assert res.success, res.message
+    s = sample(res.profile(), 0.001, exact_end=True)
+    np.testing.assert_allclose(s.joint_efforts[10], res.inputs(np.array([s.t[10]]))[0], rtol=1e-12)
+    sim = PlantSimulator(model, {}, mode=mode, settle=0.5)
+    sim.reset([0, 0, 0, 0])
+    # the position loop gets the efforts as feedforward: each cart tracks its own reference
+    sim.start(Move(s.t, s.positions[:, :2], s.velocities[:, :2], s.joint_efforts[:, :2], label="m"))
+    rep = None
+    while rep is None:
+        rep = sim.step()
+    np.testing.assert_allclose(sim.x[:2], [0.3, -0.2], atol=2e-6)
+    assert rep.residual_energy < 1e-9
+    assert rep.peak_effort == pytest.approx(np.max(np.abs(s.joint_efforts[:-1])), rel=0.05)
+
+
+def test_a_move_with_the_wrong_number_of_joints_is_refused():
+    import numpy as np
+
+    sim = PlantSimulator(_two_carts(), {}, mode="torque")
+    t = np.linspace(0, 1, 5)
+    with pytest.raises(PlanInputError, match=r"position must have one column per actuated joint \(2\)"):
+        sim.check(Move(t, t, t, t))
