@@ -206,7 +206,7 @@ def _build(model: Model, prob: LimitedProblem, N: int, substeps: int, plants: in
     # A large plant's exact Hessian of the Lagrangian (the RK4 chain's operations above LBFGS_ABOVE) costs
     # minutes to form symbolically: IPOPT approximates it then (limited-memory BFGS), as CasADi users do.
     large = F.n_instructions() * N * substeps * plants > LBFGS_ABOVE
-    Sym = ca.MX if large else ca.SX
+    Sym: Any = ca.MX if large else ca.SX
     step = _interval(F, nz, nu, npar, substeps).map(N)
     c = _limit_function(model, prob.limits)
     W, h = Sym.sym("w", nu, N + 1), Sym.sym("h")

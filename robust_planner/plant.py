@@ -187,7 +187,7 @@ class PlantSimulator:
         if q_end.size == 1:
             for j in self.model.joints:
                 goal[self.model.state_index(j.position)] = q_end[0]
-            if rest_violation(self.model, goal, self._params) is None:
+            if rest_violation(self.model, goal.tolist(), self._params) is None:
                 return goal
             goal[:] = 0.0
         goal[self._qi] = q_end

@@ -361,22 +361,27 @@ def plan(
     x0, xf, params = check_request(model, start, goal, duration, robust, effort_limit, parameters, nu)
     req = Request(model, x0, xf, float(duration), robust, effort_limit, params, nu, goal_tol, limits, guess, t_start)
     if limits is not None and limits.limits:
-        from .limited import plan_limited, too_short, within_limits
-
-        short = too_short(req)
-        if short is not None:
-            return short
-        # limits that the unconstrained optimum keeps (on every plant of a worst-case range) are inactive: it is
-        # the limited problem's optimum too
-        free = _plan_unlimited(req, tol, max_nodes)
-        held = within_limits(free, limits) if free.success else None
-        return held if held is not None else plan_limited(req)
+        return _plan_with_limits(req, tol, max_nodes)
     res = _plan_unlimited(req, tol, max_nodes)
     if limits is not None and res.success:
         from .limited import with_use
 
         return with_use(res, limits)
     return res
+
+
+def _plan_with_limits(req: "Request", tol: float, max_nodes: int) -> PlanResult:
+    """:func:`plan` with state limits: refused at once when a speed limit rules the duration out; the plan
+    without them when it keeps them (on every plant of a worst-case range: the limits are inactive, so it is
+    the limited problem's optimum too); else the limited direct method."""
+    from .limited import plan_limited, too_short, within_limits
+
+    short = too_short(req)
+    if short is not None:
+        return short
+    free = _plan_unlimited(req, tol, max_nodes)
+    held = within_limits(free, req.limits) if free.success and req.limits is not None else None
+    return held if held is not None else plan_limited(req)
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from ..compare import run_comparison, statements, to_markdown, effort_trace
     from ..evaluation import parse_range
     from ..outputs import Outputs
-    from ..plotting import param_label, plot_efforts, plot_residuals, position_unit
+    from ..plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
 
     cfg = load_config(args.config)
     if args.set:
@@ -73,7 +73,6 @@ def run(args: argparse.Namespace) -> int:
                                       "values": values.tolist(), "findings": findings,
                                       "comparisons": [c.to_dict() for c in comps]})
     files.text(out / "compare.md", to_markdown(comps, findings, title))
-    unit = model.input_units[model.effort_index]
     for c in comps:
         slug = f"{c.basis.replace(' ', '-')}_{c.mode}"
         ok = [m for m in c.metrics if m.duration == m.duration]
@@ -84,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
             band=(c.lo, c.hi), unit=position_unit(model)))
         traces = {label[cmd.name]: effort_trace(cmd.profile, c.mode) for cmd in c.commands if cmd.profile}
         files.add(out / f"effort_{slug}.png", functools.partial(
-            plot_efforts, traces, ylabel=f"{model.effort_label} [{unit}]",
+            plot_efforts, traces, ylabel=effort_label(model),
             title=f"{model.name}, {c.mode} mode, {c.basis}: effort on the nominal plant",
             names=list(model.effort_inputs)))
     files.commit()
