@@ -26,7 +26,7 @@ from .errors import PlanInputError
 from .models.base import Model
 from .metrics import peak_to_peak, residual_energy
 from .pmp import derive
-from .rest import rest_violation
+from .rest import rest_goal
 
 __all__ = ["Move", "MoveReport", "PlantSimulator", "END_SLACK"]
 
@@ -176,23 +176,6 @@ class PlantSimulator:
             u[self._ui] = (ff if during else 0.0) + fb
         return u
 
-    def _goal(self, q_end: np.ndarray) -> np.ndarray:
-        """The rest state with the actuated joints at ``q_end`` (shape (n_act,)) the residual is measured against.
-
-        With one actuated joint every joint at its position when that is a rest state (a spring relaxed, as
-        the flexible joint and the belt rest); else the actuated joints at theirs and the others at 0 (a load
-        hanging still, as configs give the goals of cranes).
-        """
-        goal = np.zeros(self.model.n)
-        if q_end.size == 1:
-            for j in self.model.joints:
-                goal[self.model.state_index(j.position)] = q_end[0]
-            if rest_violation(self.model, goal.tolist(), self._params) is None:
-                return goal
-            goal[:] = 0.0
-        goal[self._qi] = q_end
-        return goal
-
     def _f(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
         dx = np.array(self._sys.F(x, u, p), dtype=float)
         if self.damping:
@@ -256,7 +239,8 @@ class PlantSimulator:
         if tm >= end + self.settle:
             w = np.array(self._window)
             p2p = peak_to_peak(self.model, w.T)
-            goal = self._goal(_columns(self._move.position, self._move.t.size, self._qi.size)[-1])
+            goal = rest_goal(self.model, _columns(self._move.position, self._move.t.size, self._qi.size)[-1],
+                             self._params)
             assert self._x_end is not None  # set at tf, before the settle window ends
             e_res = float(residual_energy(self.model, self._x_end, goal, self._params))
             report = MoveReport(self._move.label, end, self._peak_effort, p2p, e_res, self.mode)

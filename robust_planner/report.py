@@ -29,6 +29,7 @@ from .bag.reader import BagReader
 from .errors import BagError, PlannerError
 from .metrics import residual_energy
 from .models import model_for_record
+from .rest import rest_goal
 from .ros.keys import KEY_PLAN_ID, KEY_STARTED_AT, PLAN_ID_PREFIX, PLAN_STATUS, RESIDUAL_STATUS
 
 __all__ = ["RecordedMove", "find_moves", "analyse", "format_table", "plot_move", "move_label", "MOTION_NOTE"]
@@ -58,7 +59,8 @@ class RecordedMove:
     joint_names : list of str
         Joints of the trajectory (the actuated ones).
     t, positions, effort : ndarray
-        Planned trajectory: times (s), shape (K,); positions, shape (K, n_act); effort, shape (K,) or empty.
+        Planned trajectory: times (s), shape (K,); positions, shape (K, n_act); effort, shape (K,) (one joint),
+        (K, n_act) (several) or empty.
     planned : dict
         Full planned state (``planned_states``): ``{"t", "names", "positions"}`` or empty.
     measured : dict
@@ -137,7 +139,9 @@ def _recorded_move(d: dict[str, Any], log_time: int, index: int, planner: dict[s
     pts = d["points"]
     t = np.array([_dur(p["time_from_start"]) for p in pts])
     pos = np.array([p["positions"] for p in pts], dtype=float)
-    eff = np.array([p["effort"][0] if p["effort"] else np.nan for p in pts], dtype=float)
+    ncols = pos.shape[1] if pos.ndim == 2 else 1
+    eff = np.array([p["effort"] if p["effort"] else [np.nan] * ncols for p in pts], dtype=float)
+    eff = eff[:, 0] if eff.ndim == 2 and eff.shape[1] == 1 else eff  # one joint: (K,); several: (K, n_act)
     fid = str(d["header"]["frame_id"])
     pid = fid[len(PLAN_ID_PREFIX):] if fid.startswith(PLAN_ID_PREFIX) else ""
     desc = described.get(pid)
@@ -289,13 +293,13 @@ def _energy(mv: RecordedMove, win: np.ndarray, model_file: str | None = None) ->
     params = model.parameter_values({k: v for k, v in mv.params.items() if k in model.param_names})
     x = np.zeros((model.n, int(win.sum())))
     names = mv.measured["names"]
-    goal = np.zeros(model.n)
     act_goal = dict(zip(mv.joint_names, mv.positions[-1]))
     for j in model.joints:
         k = names.index(j.name) if j.name in names else model.joints.index(j)
         x[model.state_index(j.position)] = mv.measured["positions"][win, k]
         x[model.state_index(j.velocity)] = mv.measured["velocities"][win, k]
-        goal[model.state_index(j.position)] = act_goal.get(j.name, next(iter(act_goal.values())))
+    goal = rest_goal(model, [act_goal.get(j.name, mv.positions[-1][i]) for i, j in enumerate(model.actuated_joints)],
+                     params)
     return float(np.median(residual_energy(model, x, goal, params)))
 
 

@@ -20,7 +20,7 @@ from .models.base import Model
 from .drive import affine_parts, hold
 from .pmp import derive
 
-__all__ = ["holding_input", "rest_violation", "coast"]
+__all__ = ["holding_input", "rest_violation", "coast", "rest_goal"]
 
 REST_TOL = 1e-9
 """Relative tolerance on ``|f(x, u_h)|`` (scaled by ``1 + |a(x)|``)."""
@@ -66,6 +66,26 @@ def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, fl
         if effort_limit is not None and abs(e) > effort_limit:
             return f"holding it needs {name} = {e:.4g}, beyond the effort limit {effort_limit:g}"
     return None
+
+
+def rest_goal(model: Model, q_end: Sequence[float], parameters: Mapping[str, float]) -> np.ndarray:
+    """The rest state (shape (n,)) with the actuated joints at ``q_end`` (one each, in the model's order): the
+    goal a move to those positions is measured against when only they are known (a trajectory, a recording).
+
+    With one actuated joint every joint at its position when that is a rest state (a spring relaxed, as the
+    flexible joint and the belt rest); otherwise (a crane's rope angle, several carts) the actuated joints at
+    theirs and the other joints at 0 (a load hanging still), as configs give the goals of cranes.
+    """
+    goal = np.zeros(model.n)
+    if len(q_end) == 1:
+        for j in model.joints:
+            goal[model.state_index(j.position)] = float(q_end[0])
+        if rest_violation(model, goal.tolist(), parameters) is None:
+            return goal
+        goal[:] = 0.0
+    for j, q in zip(model.actuated_joints, q_end):
+        goal[model.state_index(j.position)] = float(q)
+    return goal
 
 
 def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], duration: float,

@@ -100,7 +100,7 @@ def test_duration_auto_binds_the_velocity_limits(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("mode", ["torque", "position"])
-def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, mode):
+def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, capsys, mode):
     pytest.importorskip("rclpy")
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory
@@ -116,12 +116,20 @@ def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, mode):
                                          "-p", f"publish_effort:={effort}"], domain, tmp_path / "planner.log"),
              start_node("plant_node", ["--params-file", str(XY), "-p", f"mode:={mode}", "-p", "settle_time:=3.0",
                                        "-p", "use_sim_time:=true"], domain, tmp_path / "plant.log")]
+    bag = tmp_path / "bag"
+    if mode == "torque":  # recorded, for `report`
+        nodes.append(start_node("recorder_node", ["-p", f"output:={bag}", "-p", "use_sim_time:=true"], domain,
+                                tmp_path / "recorder.log"))
     client = PlannerClient()
     try:
         got: list = []
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, qos)
         assert client._params.wait_for_service(timeout_sec=60.0), (tmp_path / "planner.log").read_text()
+        if mode == "torque":
+            from robust_planner.ros.launcher import _wait_for_recorder
+
+            _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory"])
         ok, message = client.plan(timeout=300.0)
         assert ok, message
         assert wait_for(lambda: bool(got), 30.0)
@@ -133,9 +141,15 @@ def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, mode):
     finally:
         client.close()
         codes = stop_all(nodes)
-    assert codes == [0, 0], (tmp_path / "plant.log").read_text()
+    assert codes == [0] * len(nodes), (tmp_path / "plant.log").read_text()
     assert report["mode"] == mode
     # the nominal plant (L = 1): in torque mode the plan's own residual; the position loop without feedforward
     # lags its reference, a swing of millimetres
     bound = 1e-6 if mode == "torque" else 1e-3
     assert float(report["residual_energy"]) < bound, report
+    if mode == "torque":  # the recording's report: both carts' efforts, the plant's energy recomputed
+        rc, out, err = _run(capsys, "report", bag, "--model", XY_PY, "--out", tmp_path / "rep", "--settle", "3")
+        assert rc == 0, err
+        (move,) = json.loads((tmp_path / "rep" / "report.json").read_text())["moves"]
+        assert move["peak_effort"] == pytest.approx(float(report["peak_effort"]), rel=1e-3)
+        assert move["residual_energy"] == pytest.approx(float(report["residual_energy"]), rel=5e-2, abs=1e-9)
