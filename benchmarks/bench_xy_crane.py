@@ -99,8 +99,12 @@ def main() -> None:
                 "whole commands (a fresh process each, the derived system from the cache after the first).", ""]
         body += plan_row("Plan at the config's 4 s", ["plan", XY], d, "fixed")
         body += plan_row("Minimum time under the limits", ["plan", XY, "--duration", "auto"], d, "auto")
+        # the sensitivity and multi-model methods: the worst-case method under active velocity limits is the
+        # limited direct method over several plant copies of this 8-state model, which IPOPT's limited-memory
+        # Hessian does not bring to convergence within its 500 iterations (minutes per probe)
         body += plan_row("Spec mode over L +-20 %", ["plan", XY, "--spec-param", "L", "--spec-range", "0.8:1.2",
-                                                     "--spec-max-energy", "1e-4", "--duration", "auto"], d, "spec")
+                                                     "--spec-max-energy", "1e-4", "--duration", "auto",
+                                                     "--spec-methods", "multi-model,second,first,nominal"], d, "spec")
         body += compare_section("Compare over L in [0.8, 1.2]", ["compare", XY, "--param", "L", "--range",
                                                                  "0.8:1.2:5"], d / "cmp")
         body += ["### The node and plant demo, both carts", "",

@@ -54,10 +54,10 @@ BACK_OFF = 8e-4
 RANGE_BACK_OFF = 1e-2
 """The back-off of a worst-case plan's limits on its copies: the plants between the copies use a little more."""
 MIN_INTERVALS = 120
+"""Fewest input intervals (a limited plan's input has corners where a limit becomes active)."""
 LBFGS_ABOVE = 200_000
 """Operations of the NLP's dynamics (instructions of ``F`` x steps x plants) above which IPOPT uses a
 limited-memory Hessian approximation."""
-"""Fewest input intervals (a limited plan's input has corners where a limit becomes active)."""
 RANGE_CHECK_POINTS = (9, 5)
 """Plants of a worst-case plan's range whose limits are checked: for one parameter, per axis of a box."""
 _IPOPT: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9,

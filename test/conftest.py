@@ -72,6 +72,19 @@ def wait_for(pred, timeout=30.0):
     return False
 
 
+def listen_for_trajectories(client, log):
+    """Subscribe ``client`` (a PlannerClient) to the planner's latched JointTrajectory and wait for the planner's
+    services (``log``: its log file, shown when it never comes up): the list the messages arrive in."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import JointTrajectory
+
+    got: list = []
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, qos)
+    assert client._params.wait_for_service(timeout_sec=60.0), log.read_text() if log.exists() else "no log"
+    return got
+
+
 def pytest_collection_modifyitems(config, items):
     """Everything in test/integration/ runs across processes or installs (DDS graphs, colcon, a fresh venv,
     solve processes): marked ``integration``, so that ``scripts/test.sh --unit`` leaves it out."""

@@ -76,10 +76,8 @@ def test_an_infeasible_duration_is_exit_1_naming_the_binding_limit(tmp_path):
 
 def test_the_planner_node_reads_joint_limits_file(tmp_path, monkeypatch):
     pytest.importorskip("rclpy")
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from trajectory_msgs.msg import JointTrajectory
 
-    from conftest import wait_for
+    from conftest import listen_for_trajectories, wait_for
     from robust_planner.ros.client import PlannerClient
     from robust_planner.ros.launcher import start_node, stop_all
 
@@ -88,10 +86,7 @@ def test_the_planner_node_reads_joint_limits_file(tmp_path, monkeypatch):
                       int(os.environ["ROS_DOMAIN_ID"]), tmp_path / "planner.log")
     client = PlannerClient()
     try:
-        got: list = []
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, qos)
-        assert client._params.wait_for_service(timeout_sec=60.0), (tmp_path / "planner.log").read_text()
+        got = listen_for_trajectories(client, tmp_path / "planner.log")
         ok, message = client.plan(timeout=300.0)
         assert ok, message
         assert wait_for(lambda: bool(got), 30.0)

@@ -184,10 +184,8 @@ def test_planner_node_plans_with_a_model_file_named_relative_to_its_params_file(
     import os
 
     pytest.importorskip("rclpy")
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from trajectory_msgs.msg import JointTrajectory
 
-    from conftest import wait_for
+    from conftest import listen_for_trajectories, wait_for
     from robust_planner.ros.client import PlannerClient
     from robust_planner.ros.launcher import start_node, stop_all
 
@@ -197,10 +195,7 @@ def test_planner_node_plans_with_a_model_file_named_relative_to_its_params_file(
                       tmp_path / "planner.log")
     client = PlannerClient()
     try:
-        got: list = []
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, qos)
-        assert client._params.wait_for_service(timeout_sec=60.0), (tmp_path / "planner.log").read_text()
+        got = listen_for_trajectories(client, tmp_path / "planner.log")
         ok, reason = client.set_parameters({"model_parameters.L": -1.0})
         assert not ok and "model_parameters.L must be finite and > 0" in reason
         ok, reason = client.set_parameters({"goal_positions": [1.0, 1.0]})

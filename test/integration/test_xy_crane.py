@@ -102,10 +102,8 @@ def test_duration_auto_binds_the_velocity_limits(tmp_path, capsys):
 @pytest.mark.parametrize("mode", ["torque", "position"])
 def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, capsys, mode):
     pytest.importorskip("rclpy")
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from trajectory_msgs.msg import JointTrajectory
 
-    from conftest import wait_for
+    from conftest import listen_for_trajectories, wait_for
     from robust_planner.ros.client import PlannerClient
     from robust_planner.ros.launcher import start_node, stop_all
 
@@ -122,10 +120,7 @@ def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, capsys,
                                 tmp_path / "recorder.log"))
     client = PlannerClient()
     try:
-        got: list = []
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        client.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, qos)
-        assert client._params.wait_for_service(timeout_sec=60.0), (tmp_path / "planner.log").read_text()
+        got = listen_for_trajectories(client, tmp_path / "planner.log")
         if mode == "torque":
             from robust_planner.ros.launcher import _wait_for_recorder
 
