@@ -87,7 +87,8 @@ def test_evaluate_agrees_with_the_independent_simulation(robust_plan, capsys):
 
 
 def test_duration_auto_binds_the_velocity_limits(tmp_path, capsys):
-    rc, out, err = _run(capsys, "plan", XY, "--duration", "auto", "--out", tmp_path / "auto.json",
+    # nominal (8 states, an exact Hessian): the robust search is the benchmark's (BENCHMARKS.md, minutes)
+    rc, out, err = _run(capsys, "plan", XY, "--duration", "auto", "--robust", "", "--out", tmp_path / "auto.json",
                         "--csv", tmp_path / "auto.csv", "--sample-period", "0.001")
     assert rc == 0, err
     plan = json.loads((tmp_path / "auto.json").read_text())
