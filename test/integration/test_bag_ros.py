@@ -492,7 +492,8 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
         reported = m["plant_reported"]
         assert m["peak_to_peak"]["link"] == pytest.approx(float(reported["peak_to_peak.link"]),
                                                           abs=2 * quantum + 6 * DEMO_NOISE)
-        assert m["residual_energy"] == pytest.approx(float(reported["residual_energy"]), rel=5e-2, abs=1.5 * floor)
+        want = float(reported["residual_energy"])  # a few per cent *plus* the noise floor (approx takes the larger)
+        assert abs(m["residual_energy"] - want) <= 5e-2 * want + 1.5 * floor, (m["plan"], m["residual_energy"], want)
         assert m["peak_effort"] <= 2.5 + 1e-3
     assert moves[1]["peak_to_peak"]["link"] < moves[0]["peak_to_peak"]["link"] / 3
     for i in (1, 2, 3, 4):
