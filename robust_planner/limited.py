@@ -21,7 +21,8 @@ import numpy as np
 
 from . import constrained, minimax
 from .errors import InfeasibleError
-from .limits import JointLimits, limit_use
+from .limits import JointLimits, Limit, limit_use
+from .models.base import Model
 from .search import shortest
 from .sensitivity import parse_terms, worst_case_terms
 from .solver import (DEFAULT_TOL, STATUS_INFEASIBLE, STATUS_NOT_CONVERGED, STATUS_SUCCESS, STATUS_VALIDATION_FAILED,
@@ -63,14 +64,21 @@ def too_short(req: Request) -> PlanResult | None:
     change of its joint's position over its largest speed, :meth:`~robust_planner.limits.Limit.shortest_move`);
     None otherwise."""
     assert req.limits is not None
-    bound, lim = max(((lim.shortest_move(req.model, req.x0, req.xf, req.params), lim) for lim in req.limits.limits),
-                     key=lambda b: b[0])
-    if bound < req.duration:
+    short = _too_slow(req.limits, req.model, req.x0, req.xf, req.params, req.duration)
+    if not short:
         return None
+    bound, lim = max(short, key=lambda b: b[0])
     return PlanResult(False, STATUS_INFEASIBLE, f"no plan of {req.duration:g} s meets the limits: {lim.describe()} "
                       f"needs at least {bound:.4g} s for this move", req.model, req.params, req.robust, req.x0,
                       req.xf, req.duration, req.effort_limit, req.nu, limits=req.limits,
                       solve_time_s=time.perf_counter() - req.t_start)
+
+
+def _too_slow(limits: JointLimits, model: Model, x0: np.ndarray, xf: np.ndarray, params: dict[str, float],
+              duration: float) -> list[tuple[float, Limit]]:
+    """``(bound, limit)`` of every speed limit whose lower bound on the move's duration rules ``duration`` out."""
+    bounds = ((lim.shortest_move(model, x0, xf, params), lim) for lim in limits.limits)
+    return [(b, lim) for b, lim in bounds if b >= duration]
 
 
 def plan_limited(req: Request) -> PlanResult:
@@ -174,10 +182,9 @@ def diagnose(res: PlanResult, t_max: float = 60.0) -> str:
     limits = res.limits
     if limits is None or not limits.limits:
         return res.message
-    short = [lim for lim in limits.limits
-             if lim.shortest_move(res.model, res.start, res.goal, res.parameters) >= res.duration]
+    short = _too_slow(limits, res.model, res.start, res.goal, res.parameters, res.duration)
     if short:  # a speed limit alone rules the duration out: no plan needed to say so
-        return f"{res.message}; binding: {'; '.join(lim.describe() for lim in short)}"
+        return f"{res.message}; binding: {'; '.join(lim.describe() for _, lim in short)}"
     binding = []
     for lim in limits.limits:
         rest = limits.without(lim.label)
