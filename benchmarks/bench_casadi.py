@@ -34,8 +34,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_core import write_section  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.sensitivity import augment  # noqa: E402
-from robust_planner.solver import DEFAULT_TOL, plan  # noqa: E402
+from robust_planner.dynamics.sensitivity import augment  # noqa: E402
+from robust_planner.methods.solver import DEFAULT_TOL, plan  # noqa: E402
 
 J_REF = 3.5227293
 EQUAL_TOL = 1e-4

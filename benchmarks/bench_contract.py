@@ -29,9 +29,9 @@ import numpy as np  # noqa: E402
 from bench_core import write_section  # noqa: E402
 
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.profile import sample  # noqa: E402
+from robust_planner.dynamics.profile import sample  # noqa: E402
 from robust_planner.ros.messages import samples_to_trajectory  # noqa: E402
-from robust_planner.solver import plan, shortest_duration  # noqa: E402
+from robust_planner.methods.solver import plan, shortest_duration  # noqa: E402
 
 
 def main() -> None:

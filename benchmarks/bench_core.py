@@ -23,10 +23,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robust_planner.evaluation import residual  # noqa: E402
+from robust_planner.methods.evaluation import residual  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.plotting import plot_sweep  # noqa: E402
-from robust_planner.solver import DEFAULT_TOL, plan  # noqa: E402
+from robust_planner.analysis.plotting import plot_sweep  # noqa: E402
+from robust_planner.methods.solver import DEFAULT_TOL, plan  # noqa: E402
 
 FJ_S, FJ_G = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 MS_S, MS_G = [1.0, 0.0], [0.0, 0.0]
@@ -44,7 +44,7 @@ import json, sys, time
 sys.path.insert(0, {root!r})
 t0 = time.perf_counter()
 from robust_planner.models import get_model
-from robust_planner.solver import plan
+from robust_planner.methods.solver import plan
 t1 = time.perf_counter()
 r = plan(get_model({model!r}), {s!r}, {g!r}, {tf!r}, {rob!r}, {lim!r})
 print(json.dumps({{"plan_s": time.perf_counter() - t1, "import_s": t1 - t0, "ok": r.success}}))

@@ -64,10 +64,10 @@ def compare_section(title: str, args: list[str], out: Path) -> list[str]:
 
 
 def crane_modes() -> list[str]:
-    from robust_planner import compare as C
-    from robust_planner.compare.commands import shaper_designs
-    from robust_planner.config import load_config
-    from robust_planner.evaluation import residual
+    from robust_planner.analysis import compare as C
+    from robust_planner.analysis.compare.commands import shaper_designs
+    from robust_planner.files.config import load_config
+    from robust_planner.methods.evaluation import residual
 
     cfg = load_config(ROOT / "examples" / "double_pendulum_crane.yaml")
     m, p = cfg.model, cfg.model.parameter_values()

@@ -29,13 +29,13 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_core import write_section  # noqa: E402
 
-from robust_planner.config import load_config  # noqa: E402
-from robust_planner.identify import IdentifyError, MoveData, _held, identify  # noqa: E402
-from robust_planner.plant import Move, PlantSimulator  # noqa: E402
-from robust_planner.profile import sample  # noqa: E402
-from robust_planner.resources import config_file  # noqa: E402
+from robust_planner.files.config import load_config  # noqa: E402
+from robust_planner.analysis.identify import IdentifyError, MoveData, _held, identify  # noqa: E402
+from robust_planner.analysis.plant import Move, PlantSimulator  # noqa: E402
+from robust_planner.dynamics.profile import sample  # noqa: E402
+from robust_planner.files.resources import config_file  # noqa: E402
 from robust_planner.ros import confined_env  # noqa: E402
-from robust_planner.sensing import Sensor  # noqa: E402
+from robust_planner.analysis.sensing import Sensor  # noqa: E402
 
 CLI = [sys.executable, "-m", "robust_planner.cli"]
 

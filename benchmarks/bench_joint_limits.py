@@ -25,12 +25,12 @@ sys.path.insert(0, str(ROOT / "test"))
 from bench_core import write_section  # noqa: E402
 
 import jtc  # noqa: E402
-from robust_planner.limited import diagnose  # noqa: E402
-from robust_planner.limits import parse_joint_limits  # noqa: E402
+from robust_planner.methods.limited import diagnose  # noqa: E402
+from robust_planner.methods.limits import parse_joint_limits  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.profile import sample  # noqa: E402
+from robust_planner.dynamics.profile import sample  # noqa: E402
 from robust_planner.ros.messages import samples_to_trajectory  # noqa: E402
-from robust_planner.solver import plan, shortest_duration  # noqa: E402
+from robust_planner.methods.solver import plan, shortest_duration  # noqa: E402
 
 M = get_model("flexible_joint")
 X0, XF = M.rest_state([0.1]), M.rest_state([0.0])

@@ -26,9 +26,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_core import cli, generated_by, write_section  # noqa: E402
-from robust_planner.evaluation import end_energies, residual  # noqa: E402
+from robust_planner.methods.evaluation import end_energies, residual  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.solver import plan  # noqa: E402
+from robust_planner.methods.solver import plan  # noqa: E402
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 CRANE = str(ROOT / "test" / "models" / "gantry_crane.py")

@@ -32,9 +32,9 @@ DOMAIN = random.randint(201, 230)
 os.environ.update(confined_env(os.environ, DOMAIN, short_lease=True))  # the benchmark keeps DDS here
 
 from bench_core import cli, generated_by, startup_wall, write_section  # noqa: E402
-from robust_planner import mintime  # noqa: E402
+from robust_planner.methods import mintime  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.solver import shortest_duration  # noqa: E402
+from robust_planner.methods.solver import shortest_duration  # noqa: E402
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 CRANE = str(ROOT / "test" / "models" / "gantry_crane.py")
@@ -113,7 +113,7 @@ def cli_rows() -> list[str]:
 
 def node_rows() -> list[str]:
     from robust_planner.ros.client import PlannerClient
-    from robust_planner.resources import config_file
+    from robust_planner.files.resources import config_file
     from robust_planner.ros.launcher import start_node, stop_all
 
     CONFIG = config_file("flexible_joint.yaml")

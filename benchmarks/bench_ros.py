@@ -28,7 +28,7 @@ os.environ.update(confined_env(os.environ, DOMAIN, short_lease=True))  # the ben
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_core import write_section  # noqa: E402
 from robust_planner.ros.client import PlannerClient  # noqa: E402
-from robust_planner.resources import config_file  # noqa: E402
+from robust_planner.files.resources import config_file  # noqa: E402
 from robust_planner.ros.launcher import start_node, stop_all  # noqa: E402
 
 CONFIG = config_file("flexible_joint.yaml")

@@ -32,10 +32,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 os.environ["ROBUST_PLANNER_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench-scaling-")  # cold derivations
 
 from bench_core import write_section  # noqa: E402
-from robust_planner import minimax  # noqa: E402
+from robust_planner.methods import minimax  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.models.base import A_REF, Joint, Model  # noqa: E402
-from robust_planner.solver import plan  # noqa: E402
+from robust_planner.methods.solver import plan  # noqa: E402
 
 
 def chain(masses: int) -> Model:

@@ -25,13 +25,13 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_core import write_section  # noqa: E402
-from robust_planner.compare.commands import _peak  # noqa: E402
-from robust_planner.compare import band, natural_frequency, rigid_profile, shaped_profile, shaper  # noqa: E402
-from robust_planner.evaluation import end_energies  # noqa: E402
+from robust_planner.analysis.compare.commands import _peak  # noqa: E402
+from robust_planner.analysis.compare import band, natural_frequency, rigid_profile, shaped_profile, shaper  # noqa: E402
+from robust_planner.methods.evaluation import end_energies  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.solver import plan, shortest_duration  # noqa: E402
-from robust_planner.spec import (SEARCH_KW, WORST_CASE, MethodResult, Spec, _worst_case_method,  # noqa: E402
-                                 lengthen, methods, search, worst_case)
+from robust_planner.methods.solver import plan, shortest_duration  # noqa: E402
+from robust_planner.methods.spec import (SEARCH_KW, WORST_CASE, MethodResult, Spec, _worst_case_method,  # noqa: E402
+                                         lengthen, methods, search, worst_case)
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 SPECS = (1e-4, 3e-5, 1e-5, 3e-6)

@@ -24,7 +24,7 @@ M, m1, m2, L1, L2, g = sp.symbols("M m1 m2 L1 L2 g", positive=True)
 D = th1 - th2
 # The Lagrangian's M(q) ddq + h(q, dq) = (F, 0, 0) solved for ddq by hand (Cramer's rule, then
 # sin^2 + cos^2 = 1): compact expressions keep the robust derivation short. A test checks them against
-# the Lagrangian derived symbolically (test/unit/test_example_models.py).
+# the Lagrangian derived symbolically (test/unit/models/test_example_models.py).
 den = M * m1 + M * m2 * sp.sin(D) ** 2 + m1 * (m1 + m2) * sp.sin(th1) ** 2
 xdd = (F * (m1 + m2 * sp.sin(D) ** 2) + L1 * m1 * (m1 + m2) * w1**2 * sp.sin(th1)
        + L2 * m1 * m2 * w2**2 * (sp.sin(th2) + sp.sin(2 * th1 - th2)) / 2

@@ -18,7 +18,7 @@ import time  # noqa: E402
 import pytest  # noqa: E402
 
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.solver import plan  # noqa: E402
+from robust_planner.methods.solver import plan  # noqa: E402
 
 FJ_START = [0.1, 0.1, 0.0, 0.0]
 FJ_GOAL = [0.0, 0.0, 0.0, 0.0]

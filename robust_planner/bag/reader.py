@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 from zstandard import ZstdError
 
 from ..errors import BagError
-from ..inputs import MAX_BAG_FILE_BYTES, read_text, regular_file
+from ..util.inputs import MAX_BAG_FILE_BYTES, read_text, regular_file
 from .cdr import decode
 from .integrity import MAGIC, CorruptChunk, verify
 from .writer import TopicInfo, recording_of

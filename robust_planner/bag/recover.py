@@ -29,7 +29,7 @@ from mcap.records import Channel, Chunk, Header, McapRecord, Message, Schema
 from mcap.writer import CompressionType, Writer
 
 from ..errors import BagError
-from ..outputs import current_umask
+from ..util.outputs import current_umask
 from .integrity import MAGIC, CorruptChunk, FileWalk, Gap, _next_chunk, _record_at, chunk_records, walk
 from .reader import bag_files
 from .writer import DEFAULT_CHUNK, INDEXES, TopicInfo, metadata_dict, recording_of, write_metadata

@@ -177,9 +177,9 @@ def recording_of(library: str) -> str:
 
 
 def write_metadata(folder: Path, info: dict[str, Any]) -> None:
-    """Write ``folder/metadata.yaml`` atomically (through :class:`~robust_planner.outputs.Outputs`)."""
+    """Write ``folder/metadata.yaml`` atomically (through :class:`~robust_planner.util.outputs.Outputs`)."""
     from ..errors import PlanFileError
-    from ..outputs import Outputs
+    from ..util.outputs import Outputs
 
     out = Outputs()
     out.text(folder / "metadata.yaml", yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))

@@ -29,7 +29,7 @@ import argparse
 import sys
 from typing import Sequence
 
-from .._text import MAX_MESSAGE
+from ..util.text import MAX_MESSAGE
 from ..errors import InfeasibleError, PlannerError
 from . import bag, call, compare, dds, demo, evaluate, identify, plan, replay, report
 from .common import Parser
@@ -95,7 +95,7 @@ def _run_budgeted(args: argparse.Namespace) -> int:
     bars when stderr is a terminal."""
     import math
 
-    from ..budget import TimeBudgetError, budget, close_tickers, set_model_timeout, set_progress
+    from ..util.budget import TimeBudgetError, budget, close_tickers, set_model_timeout, set_progress
     from ..errors import PlanInputError
 
     timeout = getattr(args, "timeout", 0.0) if args.command != "call" else 0.0

@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.timeout) and 0 < args.timeout <= 3600):
         raise PlanInputError(f"--timeout must be in (0, 3600] s, got {args.timeout!r}")
-    from ..parameters import PLANNER_BY_NAME, parse_text
+    from ..files.parameters import PLANNER_BY_NAME, parse_text
 
     settings = {}
     for item in args.set:

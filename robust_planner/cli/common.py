@@ -35,8 +35,8 @@ class Parser(argparse.ArgumentParser):
 
 
 def add_budget_options(parser: argparse.ArgumentParser) -> None:
-    """``--timeout`` and ``--model-timeout`` (see :mod:`robust_planner.budget`)."""
-    from ..budget import MODEL_TIMEOUT
+    """``--timeout`` and ``--model-timeout`` (see :mod:`robust_planner.util.budget`)."""
+    from ..util.budget import MODEL_TIMEOUT
 
     parser.add_argument("--timeout", type=float, default=0.0, metavar="S",
                         help="end the command after S seconds with one line and exit 1, writing nothing "

@@ -5,7 +5,7 @@ import argparse
 import functools
 from typing import Any
 
-from ..config import load_config
+from ..files.config import load_config
 from ..errors import PlanInputError
 from .common import add_budget_options, check_settle, check_values, optional_number, overrides
 
@@ -38,10 +38,10 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..compare import run_comparison, statements, to_markdown, effort_trace
-    from ..evaluation import parse_range
-    from ..outputs import Outputs
-    from ..plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
+    from ..analysis.compare import run_comparison, statements, to_markdown, effort_trace
+    from ..methods.evaluation import parse_range
+    from ..util.outputs import Outputs
+    from ..analysis.plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
 
     cfg = load_config(args.config)
     if args.set:

@@ -29,10 +29,10 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..evaluation import parse_range, sweep
-    from ..outputs import Outputs
-    from ..planio import read_plan
-    from ..plotting import param_label, plot_sweep
+    from ..methods.evaluation import parse_range, sweep
+    from ..util.outputs import Outputs
+    from ..files.planio import read_plan
+    from ..analysis.plotting import param_label, plot_sweep
 
     Outputs.precheck(args.out, args.plot)
     prof = read_plan(args.plan, args.model)

@@ -75,10 +75,10 @@ def _selected(moves: list, text: str | None, bag: str) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..identify import identify, missing_joints, move_data
+    from ..analysis.identify import identify, missing_joints, move_data
     from ..models import get_model
-    from ..outputs import Outputs
-    from ..report import find_moves
+    from ..util.outputs import Outputs
+    from ..analysis.report import find_moves
     from .common import overrides_for
 
     _checks(args)
@@ -137,7 +137,7 @@ def _plot(result: Any, model: Any, path: Any) -> None:
 
 
 def _frequency(args: argparse.Namespace, model: Any, moves: list, params: dict) -> int:
-    from ..frequency import map_to_parameter, residual_modes
+    from ..analysis.frequency import map_to_parameter, residual_modes
 
     name = _names(model, args.param)[0] if args.param else None
     if args.param and len(_names(model, args.param)) != 1:

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..config import MAX_DURATION, MAX_SAMPLES, load_config, overlay, parse_duration
+from ..files.config import MAX_DURATION, MAX_SAMPLES, load_config, overlay, parse_duration
 from ..errors import InfeasibleError, PlanInputError
 from .common import add_budget_options, check_values, floats, optional_number, overrides, MAX_SPEC_GRID
 
@@ -57,8 +57,8 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..outputs import Outputs
-    from ..planio import plan_to_dict
+    from ..util.outputs import Outputs
+    from ..files.planio import plan_to_dict
 
     Outputs.precheck(args.out, args.csv, args.plot)
     cfg = load_config(args.config)
@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _limit_changes(args: argparse.Namespace, cfg) -> dict | None:
     """``--joint-limits`` and the limit options as config changes (None when none is given)."""
-    from ..limits import limit_overrides
+    from ..methods.limits import limit_overrides
 
     opts = (("max_velocity", args.max_velocity, "--max-velocity"), ("max_acceleration", args.max_acceleration,
             "--max-acceleration"), ("max_jerk", args.max_jerk, "--max-jerk"), ("max_effort", args.max_effort,
@@ -132,8 +132,8 @@ def _method_dict(r) -> dict:
 
 def _plan_spec(args: argparse.Namespace, cfg) -> int:
     """``plan --spec-...``: the shortest plan whose worst case over the range meets the spec."""
-    from ..planio import plan_to_dict
-    from ..spec import Spec, search
+    from ..files.planio import plan_to_dict
+    from ..methods.spec import Spec, search
 
     if args.spec_param is None or args.spec_range is None or args.spec_max_energy is None:
         raise PlanInputError("spec mode needs --spec-param, --spec-range LO:HI and --spec-max-energy together")
@@ -186,10 +186,10 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
 
 def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
     """PLAN.json, and for a successful plan the CSV and the PNG, all or nothing."""
-    from ..outputs import Outputs
-    from ..planio import csv_text
-    from ..plotting import plot_plan
-    from ..profile import sample
+    from ..util.outputs import Outputs
+    from ..files.planio import csv_text
+    from ..analysis.plotting import plot_plan
+    from ..dynamics.profile import sample
 
     out = Outputs()
     out.json(args.out, data)

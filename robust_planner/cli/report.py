@@ -26,8 +26,8 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..outputs import Outputs
-    from ..report import analyse, find_moves, format_table
+    from ..util.outputs import Outputs
+    from ..analysis.report import analyse, find_moves, format_table
 
     check_settle(args.settle)
     out = Path(args.out) if args.out else None
@@ -52,6 +52,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _plot(mv: Any, settle: float, tmp: Any) -> None:
-    from ..report import plot_move
+    from ..analysis.report import plot_move
 
     plot_move(mv, tmp, settle)

@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 import sympy as sp
 
 from ..errors import ModelError
-from .._text import short as _short
+from ..util.text import short as _short
 
 __all__ = ["Joint", "Model", "Q_REF", "A_REF"]
 
@@ -120,7 +120,7 @@ class Model:
         plans with it for position-mode execution.
     limit_expressions : mapping of str to sympy.Expr
         Position-level state expressions a joint limit may bound under a name of its own, as a joint
-        (:mod:`robust_planner.limits`): e.g. ``{"deflection": q2 - q1}``, a rope angle. In states and
+        (:mod:`robust_planner.methods.limits`): e.g. ``{"deflection": q2 - q1}``, a rope angle. In states and
         parameters only.
     """
 

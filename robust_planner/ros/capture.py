@@ -2,7 +2,7 @@
 
 The demo's identification step (``robust-planner demo``) fits the plant to the moves before it while the
 session runs, without reading a bag that is still being written: this node-side capture keeps the same
-messages the recorder keeps and turns them into :class:`~robust_planner.report.RecordedMove` objects, paired
+messages the recorder keeps and turns them into :class:`~robust_planner.analysis.report.RecordedMove` objects, paired
 with the plant's residual reports (their ``started_at`` and plan id), as ``report`` pairs them offline.
 """
 from __future__ import annotations
@@ -44,7 +44,7 @@ class Capture:
 
     def moves(self, reports: list[dict[str, str]]) -> list[Any]:
         """The moves with a plant report, in order; each measured until the next one starts."""
-        from ..report import RecordedMove
+        from ..analysis.report import RecordedMove
 
         with self._lock:
             states, trajs = list(self._states), list(self._trajectories)

@@ -20,7 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from .keys import RESIDUAL_STATUS
+from ..bag.keys import RESIDUAL_STATUS
 
 __all__ = ["PlannerClient", "parameter_msg"]
 

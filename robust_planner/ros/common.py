@@ -24,7 +24,7 @@ def fp_range(lo: float, hi: float) -> list[FloatingPointRange]:
 
 
 def declare_table(node: Node, params: Any, defaults: dict[str, Any] | None = None) -> None:
-    """Declare every :class:`~robust_planner.parameters.Param` of ``params`` with its descriptor.
+    """Declare every :class:`~robust_planner.files.parameters.Param` of ``params`` with its descriptor.
 
     The descriptor carries the doc (and unit), read-only, the range of a number (``floating_point_range`` or
     ``integer_range``: rclpy refuses a set outside it, with the reason), and the accepted values of a string
@@ -56,7 +56,7 @@ def table_values(node: Node, params: Any, where: str) -> dict[str, Any]:
     params file) is not valid: used once, at start.
     """
     from ..errors import ConfigError
-    from ..parameters import check_value
+    from ..files.parameters import check_value
 
     out = {}
     for p in params:
@@ -73,7 +73,7 @@ def refused(params: list, table: dict[str, Any]) -> str | None:
     For ``on_set`` callbacks: the check only, nothing is applied (a rejected set changes nothing).
     """
     from ..errors import ConfigError
-    from ..parameters import check_value
+    from ..files.parameters import check_value
 
     for p in params:
         spec = table.get(p.name)
@@ -140,7 +140,7 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
 
     SIGINT and SIGTERM end the spin; the node is destroyed before the context.
     """
-    from .._process import die_with_launcher
+    from ..util.process import die_with_launcher
 
     die_with_launcher()  # started by our launcher: stop with it
     rclpy.init(args=argv if argv is not None else sys.argv)

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..resources import config_file
+from ..files.resources import config_file
 
 
 __all__ = ["ros_env", "start_node", "stop_all", "demo"]
@@ -30,7 +30,7 @@ def ros_env(domain_id: int | None) -> dict[str, str]:
     Discovery range and Fast DDS profile are inherited: confining DDS is the caller's choice
     (the test harness, the demo), made in its own environment.
     """
-    from .._process import PARENT_ENV
+    from ..util.process import PARENT_ENV
 
     env = dict(os.environ)
     if domain_id is not None:
@@ -126,7 +126,7 @@ DEMO_MOVES = [(True, {"robust_parameters": "", "duration": "2.0", "goal_position
               (True, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.0]}),
               (False, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
 """The demo's moves: (from rest after a reset, planner parameters); each is labelled as the report labels it
-(:func:`robust_planner.report.move_label`). Every plan starts from the measured
+(:func:`robust_planner.analysis.report.move_label`). Every plan starts from the measured
 state; the first two start at rest, for a fair nominal-against-robust comparison; the third starts where the
 second ended, still vibrating, with no reset, and goes back up to 0.1 rad."""
 
@@ -144,7 +144,7 @@ def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[
     from std_srvs.srv import Trigger
 
     from ..errors import PlannerError
-    from ..identify import identify, move_data
+    from ..analysis.identify import identify, move_data
     from ..models import get_model
 
     model = get_model("flexible_joint")
@@ -223,7 +223,7 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
     reset = client.node.create_client(Trigger, "/plant_node/reset")
     at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL, vtol=REST_VTOL)
     rows = []
-    from ..report import move_label
+    from ..analysis.report import move_label
 
     for i, (from_rest, params) in enumerate(DEMO_MOVES, start=1):
         label = move_label(str(params["robust_parameters"]), from_rest)
@@ -243,7 +243,7 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
 
 
 def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: float, codes: list) -> None:
-    from ..report import MOTION_NOTE
+    from ..analysis.report import MOTION_NOTE
 
     head = f"{'move':>4}  {'plan':<12} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
     print()

@@ -7,9 +7,9 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..plant import Move
-from ..profile import Samples
-from .keys import PLAN_ID_PREFIX
+from ..analysis.plant import Move
+from ..dynamics.profile import Samples
+from ..bag.keys import PLAN_ID_PREFIX
 
 __all__ = ["samples_to_trajectory", "trajectory_to_move", "duration_msg", "plan_id_of", "PLAN_ID_PREFIX"]
 
@@ -62,7 +62,7 @@ MAX_TRAJECTORY_POINTS = 100_000
 
 def trajectory_to_move(msg: JointTrajectory, joint: str | Sequence[str], label: str = "",
                        max_effort: float = float("inf")) -> Move:
-    """The samples of ``joint`` in ``msg`` as a :class:`~robust_planner.plant.Move` (several joints: one
+    """The samples of ``joint`` in ``msg`` as a :class:`~robust_planner.analysis.plant.Move` (several joints: one
     column each, in the order given).
 
     Checks what JTC checks (points, sizes, strictly increasing times) plus finiteness, a point cap and

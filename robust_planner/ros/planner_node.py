@@ -8,7 +8,7 @@ Interfaces (see ``msg_docs/planner_node.md``):
 * topic ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient_local);
 * topic ``~/planned_states`` (trajectory_msgs/JointTrajectory): all joints, for monitoring.
 
-Solves run in a separate process (:class:`~robust_planner.worker.SolveWorker`) with a time and a
+Solves run in a separate process (:class:`~robust_planner.ros.worker.SolveWorker`) with a time and a
 memory budget (``solve_timeout``, ``solve_memory_limit``); the executor keeps answering parameter
 and other requests, and SIGTERM ends the node at once, also mid-solve (the process is killed).
 Requests are served one at a time, first come first served: up to ``queue_depth`` wait their turn,
@@ -22,6 +22,7 @@ from pathlib import Path
 import threading
 import time
 import uuid
+from dataclasses import dataclass
 from typing import Any
 
 
@@ -39,15 +40,15 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ..config import PlannerConfig, from_parameters
-from ..parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME
+from ..files.config import PlannerConfig, from_parameters
+from ..files.parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME
 from ..errors import PlanInputError, PlannerError
-from ..measured import measured_start
-from ..worker import SolveOutcome, SolveWorker
-from .common import declare_model_parameters, declare_table, log_environment, model_base_dir, refused, run_node, \
-    table_values
+from ..analysis.measured import measured_start
+from .worker import SolveOutcome, SolveWorker
+from .common import (declare_model_parameters, declare_table, log_environment, model_base_dir, refused,
+    run_node, table_values)
 from .messages import samples_to_trajectory
-from .keys import KEY_PLAN_ID, PLAN_STATUS
+from ..bag.keys import KEY_PLAN_ID, PLAN_STATUS
 
 __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
 
@@ -57,6 +58,27 @@ TRAJECTORY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 def _ours(name: str) -> bool:
     return name in CONFIG_KEYS or name.startswith("model_parameters.")
+
+
+@dataclass(frozen=True)
+class _Reply:
+    """What the solve thread hands back for one request: the solve's outcome, or why there is none."""
+
+    outcome: SolveOutcome | None
+    """The solve process's answer (a failed plan too); None when the request never reached it."""
+    error: str = ""
+    """Why there is no outcome: a refused measured start, a solve that raised."""
+    from_measured: bool = False
+    """The start was the measured state (else ``start_positions``)."""
+    stamp_ns: int = 0
+    """Stamp of the measurement the start was read from (0 without one)."""
+
+    @property
+    def message(self) -> str:
+        """The reason of a failure, or the outcome's summary."""
+        if self.outcome is None:
+            return self.error
+        return self.outcome.message or self.outcome.summary
 
 
 class _Planner(Node):
@@ -148,11 +170,10 @@ class _Planner(Node):
         t0 = time.monotonic()
 
         def report(fut: Future) -> None:
-            value = fut.result()
-            ok = isinstance(value, tuple) and value[2].success
+            reply: _Reply = fut.result()
+            ok = reply.outcome is not None and reply.outcome.success
             self.get_logger().info(f"model derived and solve process warm in {time.monotonic() - t0:.2f} s" if ok
-                                   else f"warm-up plan did not succeed ({value if isinstance(value, str) else value[2].message}); "
-                                        "the model is derived")
+                                   else f"warm-up plan did not succeed ({reply.message}); the model is derived")
 
         done.add_done_callback(report)
         self._queue.put((self._config.with_(start_from="parameter"), False, done, turn_over))
@@ -238,17 +259,15 @@ class _Planner(Node):
         turn_over = threading.Event()
         self._queue.put((cfg, measured, done, turn_over))
         try:
-            value = await done
-            if isinstance(value, str):
-                return False, value
-            start_used, stamp_ns, outcome = value
-            if not outcome.success:
-                return False, outcome.message or outcome.summary
+            reply: _Reply = await done
+            outcome = reply.outcome
+            if outcome is None or not outcome.success:
+                return False, reply.message
             self._plans += 1
             plan_id = f"{self._session}-{self._plans}"
-            self._publish(cfg, outcome, stamp_ns, plan_id)
+            self._publish(cfg, outcome, reply.stamp_ns, plan_id)
             self._held = outcome.holding
-            origin = "measured state" if start_used else "start_positions"
+            origin = "measured state" if reply.from_measured else "start_positions"
             return True, f"plan {plan_id} from the {origin}: {outcome.summary}"
         except Exception as exc:  # never let one request take the node down
             return False, f"plan failed: {type(exc).__name__}: {exc}"
@@ -264,19 +283,19 @@ class _Planner(Node):
             if item is None:
                 return
             cfg, measured, done, turn_over = item
-            value: Any
+            value: _Reply
             try:
                 start, stamp_ns = None, 0
                 if measured:  # read now, right before the solve: the state may have moved while it waited
                     start, stamp_ns = self._measured_start(cfg)
                 outcome = self._worker.solve(cfg.as_parameters(), start, self.get_parameter("solve_timeout").value)
-                value = (start is not None, stamp_ns, outcome)
+                value = _Reply(outcome, from_measured=start is not None, stamp_ns=stamp_ns)
             except PlanInputError as exc:
-                value = f"plan refused: {exc}"
+                value = _Reply(None, f"plan refused: {exc}")
             except PlannerError as exc:
-                value = f"plan failed: {exc}"
+                value = _Reply(None, f"plan failed: {exc}")
             except Exception as exc:  # noqa: BLE001 - reported to the caller, never raised here
-                value = f"plan failed: {type(exc).__name__}: {exc}"
+                value = _Reply(None, f"plan failed: {type(exc).__name__}: {exc}")
             try:
                 assert self.executor is not None  # spinning: the node is in an executor
                 self.executor.create_task(done.set_result, value)

@@ -32,12 +32,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..errors import PlannerError
 from ..models import get_model
-from ..plant import MoveReport, PlantSimulator
-from ..sensing import Sensor
-from ..parameters import PLANT, check_value
-from .common import declare_model_parameters, declare_table, log_environment, model_base_dir, refused, run_node, \
-    table_values
-from .keys import KEY_PLAN_ID, KEY_STARTED_AT, REJECTED_STATUS, RESIDUAL_STATUS
+from ..analysis.plant import MoveReport, PlantSimulator
+from ..analysis.sensing import Sensor
+from ..files.parameters import PLANT, check_value
+from .common import (declare_model_parameters, declare_table, log_environment, model_base_dir, refused,
+    run_node, table_values)
+from ..bag.keys import KEY_PLAN_ID, KEY_STARTED_AT, REJECTED_STATUS, RESIDUAL_STATUS
 from .messages import plan_id_of, trajectory_to_move
 from .planner_node import TRAJECTORY_QOS
 
@@ -47,7 +47,7 @@ PLANT_BY_NAME = {p.name: p for p in PLANT}
 
 
 class PlantNode(Node):
-    """The simulated plant: parameters from :data:`~robust_planner.parameters.PLANT`, the model's true values."""
+    """The simulated plant: parameters from :data:`~robust_planner.files.parameters.PLANT`, the model's true values."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("plant_node", **kwargs)

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from ..bag.cdr import exact
 from ..bag.writer import BagWriter
 from ..errors import BagError, PlannerError
-from ..parameters import DEFAULT_BAG, DEFAULT_TOPICS, RECORDER
+from ..files.parameters import DEFAULT_BAG, DEFAULT_TOPICS, RECORDER
 from .common import declare_table, log_environment, run_node, table_values
 from .qos import qos_to_dict, subscription_qos
 

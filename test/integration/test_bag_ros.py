@@ -515,7 +515,7 @@ def test_demo_bag_is_on_the_simulated_timeline(demo_bag):
 
 def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
     """The recorder joins after a plan was published and executed: moves are paired with their own reports."""
-    from robust_planner.resources import config_file
+    from robust_planner.files.resources import config_file
     from robust_planner.ros.client import PlannerClient
     from robust_planner.ros.launcher import _wait_for_recorder
 

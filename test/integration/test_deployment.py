@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
-from robust_planner.resources import config_file  # noqa: E402
+from robust_planner.files.resources import config_file  # noqa: E402
 from robust_planner.ros.client import PlannerClient  # noqa: E402
 from robust_planner.ros.launcher import start_node, stop_all  # noqa: E402
 from robust_planner.ros.planner_node import TRAJECTORY_QOS  # noqa: E402

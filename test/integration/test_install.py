@@ -57,7 +57,7 @@ def test_colcon_build_installs_a_complete_ros2_package(tmp_path, symlink):
     run = tmp_path / "elsewhere"
     run.mkdir()
     where = subprocess.run(["bash", "-c", f". {ws}/install/setup.sh && python -c "
-                            "'import robust_planner.bag.reader, robust_planner.resources as r, robust_planner as p;"
+                            "'import robust_planner.bag.reader, robust_planner.files.resources as r, robust_planner as p;"
                             "print(p.__file__); print(r.share_dir())'"],
                            cwd=run, env=_env(), capture_output=True, text=True, timeout=60)
     assert where.returncode == 0, where.stderr

@@ -11,9 +11,9 @@ pytest.importorskip("trajectory_msgs")
 from builtin_interfaces.msg import Duration, Time  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
-from robust_planner.profile import sample  # noqa: E402
+from robust_planner.dynamics.profile import sample  # noqa: E402
 from robust_planner.ros.messages import samples_to_trajectory  # noqa: E402
-from robust_planner.solver import plan, shortest_duration  # noqa: E402
+from robust_planner.methods.solver import plan, shortest_duration  # noqa: E402
 
 JOINTS = ["motor"]
 POSITION, EFFORT = {"position"}, {"effort"}
@@ -118,7 +118,7 @@ def test_the_nodes_trajectories_meet_the_contract(tmp_path, plans):
     rclpy = pytest.importorskip("rclpy")  # noqa: F841
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    from robust_planner.resources import config_file
+    from robust_planner.files.resources import config_file
     from robust_planner.ros.client import PlannerClient
     from robust_planner.ros.launcher import start_node, stop_all
 

@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from robust_planner.ros.client import PlannerClient  # noqa: E402
-from robust_planner.resources import config_file  # noqa: E402
+from robust_planner.files.resources import config_file  # noqa: E402
 from robust_planner.ros.launcher import start_node, stop_all  # noqa: E402
 
 CONFIG = config_file("flexible_joint.yaml")

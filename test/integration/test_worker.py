@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from conftest import wait_for
 
-from robust_planner.config import load_config
+from robust_planner.files.config import load_config
 from robust_planner.errors import PlannerError
-from robust_planner.resources import config_file
-from robust_planner.worker import BudgetError, SolveWorker, solve
+from robust_planner.files.resources import config_file
+from robust_planner.ros.worker import BudgetError, SolveWorker, solve
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,62 @@
+"""A plan's start from a measurement: the state vector from joint positions and velocities, checked.
+
+The planner node hands in what ``/joint_states`` said (names, positions, velocities and the age of the
+sample); this module refuses what a plan must not start from and predicts the state forward when the
+plan is to start later than the measurement (:func:`robust_planner.dynamics.rest.coast`).
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+from ..errors import PlanInputError
+from ..models.base import Model
+from ..dynamics.rest import coast
+
+__all__ = ["measured_start"]
+
+
+def measured_start(model: Model, joint_names: Sequence[str], names: Sequence[str], positions: Sequence[float],
+                   velocities: Sequence[float], age: float, max_age: float, parameters: Mapping[str, float],
+                   delay: float = 0.0, topic: str = "/joint_states",
+                   held: Sequence[float] | None = None) -> list[float]:
+    """The model state (shape (n,)) at ``delay`` s after a measurement ``age`` s old.
+
+    Parameters
+    ----------
+    joint_names : sequence of str
+        The planner's joint names, in the model's joint order.
+    names, positions, velocities : sequences
+        The measurement (sensor_msgs/JointState fields; rad or m, rad/s or m/s).
+    age, max_age : float
+        (s) How old the measurement is, and the oldest accepted.
+    delay : float
+        (s) Predict the state this long past the measurement, under the input ``held``
+        (shape (n_u,); default 0): what the controller applies meanwhile, e.g. the holding effort
+        of the previous plan's goal.
+
+    Raises
+    ------
+    PlanInputError
+        Stale, missing a joint, without a velocity per joint, or not finite; the message says which.
+    """
+    if age > max_age:
+        raise PlanInputError(f"the latest {topic} is {age:.2f} s old (max_state_age {max_age:g} s)")
+    names = list(names)
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise PlanInputError(f"{topic} names joint(s) {', '.join(twice)} more than once: which value is meant?")
+    missing = [n for n in joint_names if n not in names]
+    if missing:
+        raise PlanInputError(f"{topic} lacks joint(s) {', '.join(missing)} (it has {', '.join(names) or 'none'})")
+    if len(positions) != len(names) or len(velocities) != len(names):
+        raise PlanInputError(f"{topic} is incomplete: a plan needs the position and velocity of every joint "
+                             f"({len(names)} names, {len(positions)} positions, {len(velocities)} velocities)")
+    x = [0.0] * model.n
+    for j, n in zip(model.joints, joint_names):
+        k = names.index(n)
+        x[model.state_index(j.position)] = float(positions[k])
+        x[model.state_index(j.velocity)] = float(velocities[k])
+    if not all(math.isfinite(v) for v in x):
+        raise PlanInputError(f"{topic} holds non-finite positions or velocities: {x}")
+    return list(coast(model, x, parameters, delay, held)) if delay > 0 else x

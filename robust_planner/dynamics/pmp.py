@@ -1,0 +1,224 @@
+"""Pontryagin conditions of the robust minimum-effort problem.
+
+Problem (paper eq. 16, on the augmented state ``z = [x; S]`` of
+:mod:`robust_planner.dynamics.sensitivity`):
+
+.. math::
+    \\min_u J = \\int_0^{t_f} \\tfrac12 u^T R u \\, dt
+    \\quad\\text{s.t.}\\quad \\dot z = F(z, u, p),\\ z(0) = z_0,\\ z(t_f) = z_f,
+    \\ |u_e| \\le \\gamma,
+
+where ``u_e`` runs over the model's effort inputs and ``R = diag(r_i)`` holds its input weights
+(the identity unless the model declares ``input_weights``). With costates ``lambda`` (same
+size as ``z``) the Hamiltonian is ``H = u^T R u / 2 + lambda^T F``. Because
+``F`` is affine in ``u``, ``dH/du = 0`` has the unique solution
+``u_free = -R^{-1} (dF/du)^T lambda``; the effort limit replaces each effort component
+by the smooth saturation of eq. 29 (``H`` is separable in the inputs),
+
+.. math:: \\mathrm{SAT}(s, \\gamma, \\nu) = \\frac{\\gamma}{2}\\left(
+          \\sqrt{\\nu + (s/\\gamma + 1)^2} - \\sqrt{\\nu + (s/\\gamma - 1)^2}\\right),
+
+which tends to the exact minimiser of ``H`` over ``|u_e| <= gamma``
+(``sat(s)``) as ``nu -> 0``. The canonical system is
+
+.. math:: \\dot z = F(z, u^*, p), \\qquad
+          \\dot\\lambda = -\\left.\\frac{\\partial H}{\\partial z}\\right|_{u = u^*}
+
+(the partial derivative at fixed ``u`` equals the total derivative of the
+minimised Hamiltonian: envelope theorem). Everything, including the Jacobian
+of this right-hand side with the chain rule through ``u*``, is derived here
+symbolically and compiled with :func:`robust_planner.dynamics.codegen.vectorize`.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import sympy as sp
+
+from . import derived_cache
+from .codegen import compile_source, source_of, vectorize
+from ..errors import ModelError
+from ..models.base import Model
+from ..util.budget import model_budget
+from .sensitivity import AugmentedSystem, augment
+
+__all__ = ["PMPSystem", "derive", "generate", "FUNCTIONS", "sat_smooth", "GAMMA", "NU"]
+
+GAMMA, NU = sp.symbols("gamma nu", positive=True)
+
+ArrayFun = Callable[..., np.ndarray]
+
+
+def sat_smooth(s: Any, gamma: Any, nu: Any) -> Any:
+    """Smooth saturation of eq. 29 (works on sympy expressions and numpy arrays)."""
+    sqrt = sp.sqrt if isinstance(s, sp.Basic) else np.sqrt
+    return gamma / 2 * (sqrt(nu + (s / gamma + 1) ** 2) - sqrt(nu + (s / gamma - 1) ** 2))
+
+
+@dataclass(frozen=True)
+class PMPSystem:
+    """Compiled canonical system of one (model, robust set, constrained) triple.
+
+    All functions are vectorised over a mesh of ``M`` points. ``p`` is the
+    full parameter vector of the model (shape (n_p,)), ``c = [gamma, nu]``.
+
+    Attributes
+    ----------
+    aug : AugmentedSystem
+    constrained : bool
+        Whether the effort input is saturated.
+    hamiltonian : sympy.Expr
+        ``H(z, lambda, u)`` (derived when asked for).
+    u_star : sympy.Matrix, shape (n_u, 1)
+        Optimal control in ``(z, lambda, gamma, nu)`` (derived when asked for).
+    rhs : callable
+        ``rhs(y, p, c) -> dy/dt``, ``y`` of shape ``(2N, M)``.
+    jac : callable
+        ``jac(y, p, c) -> d(dy/dt)/dy``, shape ``(2N, 2N, M)``.
+    control : callable
+        ``control(y, p, c) -> u*``, shape ``(n_u, M)``.
+    control_free : callable
+        ``control_free(y, p, c) -> -(dF/du)^T lambda`` before saturation,
+        shape ``(n_u, M)`` (locates the switching times of the limit).
+    F : callable
+        ``F(z, u, p) -> dz/dt``, shape ``(N, M)``: augmented dynamics for a
+        given input (forward simulation of sensitivities).
+    F_z, F_u : callable
+        Jacobians of ``F``: shapes ``(N, N, M)`` and ``(N, n_u, M)``.
+    """
+
+    aug: AugmentedSystem
+    constrained: bool
+    rhs: ArrayFun
+    jac: ArrayFun
+    control: ArrayFun
+    control_free: ArrayFun
+    F: ArrayFun
+    F_z: ArrayFun
+    F_u: ArrayFun
+
+    @property
+    def hamiltonian(self) -> sp.Expr:
+        return _symbolic(self.aug, self.constrained)[0]
+
+    @property
+    def u_star(self) -> sp.Matrix:
+        return _symbolic(self.aug, self.constrained)[2]
+
+    @property
+    def N(self) -> int:
+        return self.aug.N
+
+
+_cache: dict[tuple[int, tuple[str, ...], bool], tuple[Model, PMPSystem]] = {}
+_lock = threading.Lock()
+
+
+def derive(model: Model, robust: Sequence[str] = (), constrained: bool = False) -> PMPSystem:
+    """Derive and compile the canonical system; cached per model and robust set.
+
+    A second call with the same model, robust parameters and ``constrained``
+    flag returns the cached :class:`PMPSystem` and does no symbolic work.
+    Parameter values, ``gamma`` and ``nu`` are runtime arguments, so they do
+    not invalidate the cache.
+    """
+    key = (id(model), tuple(robust), bool(constrained))
+    with _lock:
+        hit = _cache.get(key)
+        if hit is not None and hit[0] is model:
+            return hit[1]
+        system = _derive(model, tuple(robust), bool(constrained))
+        _cache[key] = (model, system)
+        return system
+
+
+FUNCTIONS = ("rhs", "jac", "control", "control_free", "F", "F_z", "F_u")
+
+
+def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSystem:
+    """The compiled system, from the derived-code cache when it has it (:mod:`robust_planner.dynamics.derived_cache`)."""
+    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"):
+        aug = augment(model, robust)
+    digest = derived_cache.key(model, robust, constrained)
+    sources = derived_cache.load(digest)
+    if sources is not None and set(sources) == set(FUNCTIONS):
+        try:
+            funcs = {name: compile_source(src, name, (0, 0)) for name, src in sources.items()}
+            return PMPSystem(aug=aug, constrained=constrained, **funcs)
+        except SyntaxError:  # a damaged entry: derive again
+            pass
+    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"):
+        system = generate(aug, constrained)
+    derived_cache.store(digest, {name: source_of(getattr(system, name)) for name in FUNCTIONS}, model.name)
+    return system
+
+
+def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matrix, sp.Matrix]:
+    """``H``, ``u_free`` and ``u*`` of the augmented system."""
+    model = aug.model
+    lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
+    u = sp.Matrix(model.inputs)
+    r = model.weights
+    R = sp.diag(*[sp.Float(ri) if ri != 1.0 else sp.S.One for ri in r])
+    H = (u.T * R * u)[0] / 2 + (lam.T * aug.F)[0]
+    G = aug.F.jacobian(u)
+    if not (G.free_symbols & set(model.inputs)):
+        # affine in u (the models' contract): dH/du = R u + G^T lam = 0 has the one solution u = -R^-1 G^T lam
+        u_free = -(G.T * lam)
+        if any(ri != 1.0 for ri in r):
+            u_free = sp.Matrix([u_free[i] / sp.Float(ri) for i, ri in enumerate(r)])
+    else:
+        grad_u = [sp.diff(H, ui) for ui in model.inputs]
+        sols = sp.solve(grad_u, list(model.inputs), dict=True)
+        if len(sols) != 1 or set(sols[0]) != set(model.inputs):
+            raise ModelError(f"model {model.name!r}: dH/du = 0 has no unique solution for the inputs")
+        u_free = sp.Matrix([sols[0][ui] for ui in model.inputs])
+    u_star = u_free.copy()
+    if constrained:  # every effort input saturated at the one limit gamma
+        for e in model.effort_indices:
+            u_star[e] = sat_smooth(u_free[e], GAMMA, NU)
+    return H, u_free, u_star
+
+
+def generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
+    """Derive the canonical system symbolically and compile it (the slow path)."""
+    model = aug.model
+    z = sp.Matrix(aug.z)
+    lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
+    u = sp.Matrix(model.inputs)
+    _, u_free, u_star = _symbolic(aug, constrained)
+    y = list(aug.z) + list(lam)
+    N = aug.N
+    # H = |u|^2/2 + lam^T F: dH/dz = F_z^T lam, so lam' = -F_z^T lam (in y and the inputs u)
+    F_z, F_u = aug.F.jacobian(z), aug.F.jacobian(u)
+    H_z = F_z.T * lam
+    ydot = sp.Matrix.vstack(aug.F, -H_z)
+    # u = u*(y) is computed first in the generated code; the Jacobian by the chain rule,
+    # d/dy f(y, u*(y)) = f_y + f_u du*/dy (differentiating f with u* substituted would repeat u*'s
+    # derivative in every entry: minutes of sympy for a 4-state model with two parameters).
+    # f_y by blocks: [[F_z, 0], [-H_zz, -F_z^T]], with the Hessian H_zz symmetric (half of it differentiated);
+    # f_u = [F_u; -H_zu]
+    H_zz = sp.zeros(N, N)
+    for i in range(N):
+        for j in range(i, N):
+            H_zz[i, j] = H_zz[j, i] = sp.diff(H_z[i], z[j])
+    f_y = sp.Matrix.vstack(sp.Matrix.hstack(F_z, sp.zeros(N, N)), sp.Matrix.hstack(-H_zz, -F_z.T))
+    f_u = sp.Matrix.vstack(F_u, -H_z.jacobian(u))
+    J = f_y + f_u * u_star.jacobian(sp.Matrix(y))
+    defs = list(zip(model.inputs, u_star))
+    groups_y = (y, model.params, (GAMMA, NU))
+    groups_f = (aug.z, model.inputs, model.params)
+    return PMPSystem(
+        aug=aug,
+        constrained=constrained,
+        rhs=vectorize(groups_y, ydot, "rhs", defs=defs),
+        jac=vectorize(groups_y, J, "jac", matrix=True, defs=defs),
+        control=vectorize(groups_y, u_star, "control"),
+        control_free=vectorize(groups_y, u_free, "control_free"),
+        F=vectorize(groups_f, aug.F, "F"),
+        F_z=vectorize(groups_f, F_z, "F_z", matrix=True),
+        F_u=vectorize(groups_f, F_u, "F_u", matrix=True),
+    )

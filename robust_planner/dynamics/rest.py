@@ -1,0 +1,108 @@
+"""Rest states of a model: the holding input, and whether a state can be held still.
+
+A state ``x`` is a rest state when every joint velocity is zero and some
+constant input holds it there:
+
+.. math:: f(x, u_h, p) = a(x, p) + G(x, p)\\, u_h = 0,
+
+with ``u_h`` the least-squares solution of ``G u = -a`` (shape (n_u,)). A goal
+must be a rest state, and its holding effort must lie within the effort
+limit; a start need not be (a deflected spring is physically possible).
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from ..models.base import Model
+from .drive import affine_parts, hold
+from .pmp import derive
+
+__all__ = ["holding_input", "rest_violation", "coast", "rest_goal"]
+
+REST_TOL = 1e-9
+"""Relative tolerance on ``|f(x, u_h)|`` (scaled by ``1 + |a(x)|``)."""
+
+
+def _rate(unit: str) -> str:
+    """Unit of the time derivative: ``m/s`` -> ``m/s^2``."""
+    return unit[:-2] + "/s^2" if unit.endswith("/s") else f"{unit}/s"
+
+
+def _affine_parts(model: Model, x: np.ndarray, parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """``a(x, p)`` and ``G(x, p)`` of ``f = a + G u`` (:func:`robust_planner.dynamics.drive.affine_parts`), by name."""
+    return affine_parts(model, x, np.array([parameters[n] for n in model.param_names]))
+
+
+def holding_input(model: Model, x: npt.ArrayLike, parameters: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """``(u_h, r)``: the input that best holds ``x`` still (shape (n_u,)) and ``r = f(x, u_h)`` (shape (n,)).
+
+    Both are NaN where the dynamics are not finite at ``x``.
+    """
+    return hold(*_affine_parts(model, np.asarray(x, dtype=float), parameters))
+
+
+def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, float],
+                   effort_limit: float | None = None) -> str | None:
+    """None when ``x`` is a rest state held within ``effort_limit``; otherwise the reason, naming joints."""
+    xx = np.asarray(x, dtype=float)
+    moving = [j.name for j in model.joints if xx[model.state_index(j.velocity)] != 0.0]
+    if moving:
+        return f"joint(s) {', '.join(moving)} not at rest (velocity is not 0)"
+    a, G = _affine_parts(model, xx, parameters)
+    u, r = hold(a, G)
+    if not np.all(np.isfinite(r)):
+        return "the dynamics are not finite there"
+    bad = np.flatnonzero(np.abs(r) > REST_TOL * (1.0 + float(np.max(np.abs(a)))))
+    if bad.size:
+        names = {model.state_index(j.velocity): j.name for j in model.joints}
+        parts = [f"{names.get(int(i), model.state_names[int(i)])} would accelerate "
+                 f"(d{model.state_names[int(i)]}/dt = {r[i]:.3g} {_rate(model.state_units[int(i)])})" for i in bad]
+        return f"no {model.effort_label} holds it still: {', '.join(parts)}"
+    for name, i in zip(model.effort_inputs, model.effort_indices):
+        e = float(u[i])
+        if effort_limit is not None and abs(e) > effort_limit:
+            return f"holding it needs {name} = {e:.4g}, beyond the effort limit {effort_limit:g}"
+    return None
+
+
+def rest_goal(model: Model, q_end: Sequence[float], parameters: Mapping[str, float]) -> np.ndarray:
+    """The rest state (shape (n,)) with the actuated joints at ``q_end`` (one each, in the model's order): the
+    goal a move to those positions is measured against when only they are known (a trajectory, a recording).
+
+    With one actuated joint every joint at its position when that is a rest state (a spring relaxed, as the
+    flexible joint and the belt rest); otherwise (a crane's rope angle, several carts) the actuated joints at
+    theirs and the other joints at 0 (a load hanging still), as configs give the goals of cranes.
+    """
+    goal = np.zeros(model.n)
+    if len(q_end) == 1:
+        for j in model.joints:
+            goal[model.state_index(j.position)] = float(q_end[0])
+        if rest_violation(model, goal.tolist(), parameters) is None:
+            return goal
+        goal[:] = 0.0
+    for j, q in zip(model.actuated_joints, q_end):
+        goal[model.state_index(j.position)] = float(q)
+    return goal
+
+
+def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], duration: float,
+          u: Sequence[float] | None = None) -> np.ndarray:
+    """``x(duration)`` from ``x0`` (shape (n,)) under the constant input ``u`` (shape (n_u,); default 0):
+    what the plant does while a controller holds its last command and the next plan is computed.
+
+    Used to predict a measured state forward to the planned start time.
+    """
+    from scipy.integrate import solve_ivp
+
+    xx = np.asarray(x0, dtype=float)
+    if duration <= 0:
+        return xx.copy()
+    uu = np.zeros(len(model.inputs)) if u is None else np.asarray(u, dtype=float)
+    nominal = derive(model, (), False)
+    p = np.array([parameters[n] for n in model.param_names])
+    sol = solve_ivp(lambda _t, x: nominal.F(x, uu, p), (0.0, float(duration)), xx, method="DOP853",
+                    rtol=1e-10, atol=1e-12)
+    return np.asarray(sol.y[:, -1], dtype=float)

@@ -1,0 +1,140 @@
+"""Direct minimum-effort plans for plant copies: the fallback where the boundary value problem fails.
+
+Multi-model robustness (terms ``p@v``, :mod:`robust_planner.dynamics.sensitivity`) asks every copy of the plant
+to end at rest at the goal under one input. Where the two-point boundary value problem cannot be
+solved (short moves that need large, fast inputs: the copies' costates grow steeply and the
+collocation mesh explodes), the same problem is solved directly:
+
+.. math::
+    \\min_w \\tfrac12 \\int_0^{t_f} u^T u\\,dt = \\tfrac12 w^T Q w \\quad\\text{s.t.}\\quad
+    x_j(t_f; w) = x_f \\ \\text{for the nominal plant and every copy } j
+
+with the input piecewise linear on ``N`` intervals (knots ``w``; ``Q`` is the exact Gram matrix of the
+hat functions, ``h/6 [1 2 1]``), the end states by RK4 (CasADi, exact derivatives, the kernel of
+:mod:`robust_planner.methods.minimax`). Gauss-Newton on the KKT system: each step solves the equality
+constrained quadratic program of the linearised end states (least squares where end conditions are
+redundant, e.g. the copies' common centre of mass), with a backtracking line search on the end-state
+error. Without an effort limit only; the plan is validated by re-simulation (RK4 at 16 steps per
+interval) like every other plan.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from .minimax import (FINE_SUBSTEPS, Trajectory, _discretisation_for, _kernel, _simulate, _trajectory,
+    effort_of)
+from ..models.base import Model
+from ..dynamics.rest import holding_input
+
+__all__ = ["DirectOutcome", "copies_plan", "MAX_ITERATIONS"]
+
+MAX_ITERATIONS = 40
+
+
+@dataclass(frozen=True)
+class DirectOutcome:
+    """Result of :func:`copies_plan`.
+
+    Attributes
+    ----------
+    success : bool
+        Converged, and every plant ends at the goal to ``goal_tol`` when re-simulated.
+    message : str
+    trajectory : Trajectory or None
+    goal_error : float
+        Largest re-simulated end-state error over the nominal plant and the copies.
+    cost : float
+        ``J = 1/2 int u^T u dt`` (exact for the piecewise-linear input).
+    peak_effort : float
+    intervals : int
+    iterations : int
+    seconds : float
+    """
+
+    success: bool
+    message: str
+    trajectory: Trajectory | None
+    goal_error: float
+    cost: float
+    peak_effort: float
+    intervals: int
+    iterations: int
+    seconds: float
+
+
+def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, params: Mapping[str, float],
+                copies: Sequence[Mapping[str, float]], goal_tol: float = 1e-6) -> DirectOutcome:
+    """The minimum-effort input bringing the nominal plant and the ``copies`` (full parameter sets) to ``xf``."""
+    t0 = time.perf_counter()
+    x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
+    n, nu = model.n, len(model.inputs)
+    plants = [dict(params)] + [dict(c) for c in copies]
+    u_h = np.nan_to_num(holding_input(model, xfa, params)[0])
+    N, substeps = _discretisation_for(model, xfa, u_h, plants, tf, per_period=40)
+    kern = _kernel(model, N, substeps)
+    h = tf / N
+    nw = nu * (N + 1)
+    P = np.array([[pl[nm] for nm in model.param_names] for pl in plants]).T
+    M = P.shape[1]
+    lin = kern.lin.map(M)
+    # exact Gram matrix of the piecewise-linear input, per input channel
+    q = np.zeros((N + 1, N + 1))
+    i = np.arange(N)
+    q[i, i] += h / 3
+    q[i + 1, i + 1] += h / 3
+    q[i, i + 1] += h / 6
+    q[i + 1, i] += h / 6
+    Q = np.kron(q, np.eye(nu))
+
+    def residual(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xT, J = lin(w, P, h, x0a)
+        r = (np.asarray(xT) - xfa[:, None]).T.reshape(-1)  # plant by plant
+        A = np.asarray(J).reshape(n, M, nw).transpose(1, 0, 2).reshape(M * n, nw)
+        return r, A
+
+    w = np.zeros(nw)
+    r, A = residual(w)
+    scale = max(float(np.abs(x0a - xfa).max()), 1e-12)
+    iterations = 0
+    for iterations in range(1, MAX_ITERATIONS + 1):
+        # KKT of min 1/2 (w + d)^T Q (w + d) s.t. A d = -r; lstsq absorbs redundant (dependent) rows
+        K = np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
+        rhs = np.concatenate([-Q @ w, -r])
+        d = np.linalg.lstsq(K, rhs, rcond=1e-12)[0][:nw]
+        step, err0 = 1.0, float(np.abs(r).max())
+        while True:
+            r_new, A_new = residual(w + step * d)
+            if float(np.abs(r_new).max()) <= max(err0, 1e-9 * scale) * (1 - 1e-4 * step) or step < 1e-3:
+                break
+            step *= 0.5
+        w, r, A = w + step * d, r_new, A_new
+        if float(np.abs(r).max()) <= 1e-3 * goal_tol and step == 1.0 and float(np.abs(d).max()) < 1e-8 * (
+                1 + float(np.abs(w).max())):
+            break
+    knots = np.linspace(0.0, tf, N + 1)
+    # defect correction: the end states of the fine re-simulation, driven to the goal with the coarse Jacobian
+    fine = _kernel(model, N, FINE_SUBSTEPS).end.map(M)
+    K = np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
+    for _ in range(3):
+        r_fine = (np.asarray(fine(w, P, h, x0a)) - xfa[:, None]).T.reshape(-1)
+        if float(np.abs(r_fine).max()) <= 1e-3 * goal_tol:
+            break
+        w = w + np.linalg.lstsq(K, np.concatenate([np.zeros(nw), -r_fine]), rcond=1e-12)[0][:nw]
+    u = w.reshape(N + 1, nu)
+    XT = _simulate(model, x0a, knots, u, P.T)
+    goal_error = float(np.abs(XT - xfa[:, None]).max())
+    ok = bool(np.isfinite(goal_error) and goal_error <= goal_tol)
+    message = (f"solved by the direct method ({N} input intervals, {iterations} Gauss-Newton steps; re-simulated "
+               f"with RK4 at {FINE_SUBSTEPS} steps per interval: every plant within {goal_error:.2g} of the goal)")
+    if not ok:
+        message = f"the direct method leaves a plant {goal_error:.3g} from the goal (tolerance {goal_tol:g})"
+    traj = _trajectory(model, x0a, knots, u, params) if ok else None
+    return DirectOutcome(ok, message, traj, goal_error, effort_of(u, h, model.weights),
+                         float(np.abs(u[:, list(model.effort_indices)]).max()), N, iterations, time.perf_counter() - t0)
+
+

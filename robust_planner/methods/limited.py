@@ -1,0 +1,202 @@
+"""Plans under joint limits, end to end: the request, the shortest feasible duration, the diagnosis.
+
+:func:`plan_limited` is what :func:`robust_planner.methods.solver.plan` calls when a request carries state limits
+(:mod:`robust_planner.methods.limits`). It sets up the problem of the request's kind, nominal or robust
+(sensitivities, plant copies: the augmented plant and its imposed end conditions, as the collocation
+method has them) or worst case (``NAME=LO:HI``: the plant copies over the range), solves it with the
+limits as constraints (:mod:`robust_planner.methods.constrained`) and returns a :class:`~robust_planner.methods.solver.PlanResult`.
+
+:func:`shortest_limited` is ``--duration auto`` under limits: the one duration search
+(:func:`robust_planner.methods.search.shortest`) on limited plans, from the effort limit's linear minimum time
+(a lower bound: limits only lengthen a move). :func:`diagnose` says why a fixed duration failed: which
+limit binds (without it alone, a plan exists) and the shortest feasible duration.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from . import constrained, minimax
+from ..errors import InfeasibleError
+from .limits import JointLimits, Limit, limit_use
+from ..models.base import Model
+from .search import shortest
+from ..dynamics.sensitivity import parse_terms, worst_case_terms
+from .solver import (DEFAULT_TOL, STATUS_INFEASIBLE, STATUS_NOT_CONVERGED, STATUS_SUCCESS,
+    STATUS_VALIDATION_FAILED, PlanResult, Request, _at_rest, _setup, plan)
+
+__all__ = ["plan_limited", "with_use", "shortest_limited", "diagnose"]
+
+
+def _worst_case(res: PlanResult | Request) -> minimax.WorstCase | None:
+    """The worst-case ranges of a request's robustness terms (None when it has none)."""
+    robust = res.robust if isinstance(res, Request) else res.robust_terms
+    terms = parse_terms(res.model, robust)
+    if not worst_case_terms(terms):
+        return None
+    return minimax.WorstCase(tuple(minimax.Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
+                                   for t in terms if t.kind == "range"), exact=any(t.kind == "exact" for t in terms))
+
+
+def _problem(req: Request, limits: JointLimits) -> constrained.LimitedProblem | PlanResult:
+    """The limited problem of ``req`` (or the trivial plan when the start is the goal, at rest)."""
+    wc = _worst_case(req)
+    if wc is not None:
+        minimax.check(req.model, wc, req.effort_limit, req.params)
+        return constrained.LimitedProblem(req.model, req.x0, req.xf, req.duration, req.params, limits,
+                                          req.effort_limit, None, wc, minimax.goal_tolerance(req.x0, req.xf))
+    prob = _setup(req.model, req.x0, req.xf, req.duration, req.robust, req.effort_limit, req.params, req.nu,
+                  DEFAULT_TOL, req.goal_tol, 1000)
+    trivial = _at_rest(prob, req.t_start)
+    if trivial is not None:
+        return trivial
+    aug = prob.base.aug
+    return constrained.LimitedProblem(req.model, req.x0, req.xf, req.duration, req.params, limits,
+                                      req.effort_limit, (aug.z, aug.F, prob.z0, prob.zf, prob.report.keep),
+                                      None, req.goal_tol)
+
+
+def too_short(req: Request) -> PlanResult | None:
+    """The infeasible result, at once, when a velocity limit cannot cover the move in ``req.duration`` (the
+    change of its joint's position over its largest speed, :meth:`~robust_planner.methods.limits.Limit.shortest_move`);
+    None otherwise."""
+    assert req.limits is not None
+    short = _too_slow(req.limits, req.model, req.x0, req.xf, req.params, req.duration)
+    if not short:
+        return None
+    bound, lim = max(short, key=lambda b: b[0])
+    return PlanResult(False, STATUS_INFEASIBLE, f"no plan of {req.duration:g} s meets the limits: {lim.describe()} "
+                      f"needs at least {bound:.4g} s for this move", req.model, req.params, req.robust, req.x0,
+                      req.xf, req.duration, req.effort_limit, req.nu, limits=req.limits,
+                      solve_time_s=time.perf_counter() - req.t_start)
+
+
+def _too_slow(limits: JointLimits, model: Model, x0: np.ndarray, xf: np.ndarray, params: dict[str, float],
+              duration: float) -> list[tuple[float, Limit]]:
+    """``(bound, limit)`` of every speed limit whose lower bound on the move's duration rules ``duration`` out."""
+    bounds = ((lim.shortest_move(model, x0, xf, params), lim) for lim in limits.limits)
+    return [(b, lim) for b, lim in bounds if b >= duration]
+
+
+def plan_limited(req: Request) -> PlanResult:
+    """The plan of ``req`` (which has state limits) by the limited direct method; never raises for a failed solve."""
+    assert req.limits is not None
+    short = too_short(req)
+    if short is not None:
+        return short
+    prob = _problem(req, req.limits)
+    if isinstance(prob, PlanResult):
+        return with_use(prob, req.limits)
+    warm = req.guess.trajectory if req.guess is not None else None
+    out = constrained.solve(prob, warm)
+    base = PlanResult(False, STATUS_NOT_CONVERGED, out.message, req.model, req.params, req.robust, req.x0, req.xf,
+                      req.duration, req.effort_limit, req.nu, mesh_size=out.intervals, limits=req.limits,
+                      solve_time_s=time.perf_counter() - req.t_start)
+    if out.trajectory is None:
+        if out.infeasible:
+            return replace(base, status=STATUS_INFEASIBLE,
+                           message=f"no plan of {req.duration:g} s meets the limits ({_listed(req.limits)}) and the "
+                                   f"end conditions ({out.message})")
+        return base
+    v = out.validation
+    return replace(base, success=out.success, status=STATUS_SUCCESS if out.success else STATUS_VALIDATION_FAILED,
+                   cost=out.cost, peak_effort=out.peak_effort, goal_error=out.goal_error,
+                   max_bc_residual=out.end_error, trajectory=out.trajectory, limit_use=out.use,
+                   worst_energy=v.worst_energy if v else math.nan,
+                   worst_at=tuple(v.worst_at.items()) if v else (),
+                   unseen_goal_error=v.unseen_goal_error if v else math.nan)
+
+
+def _listed(limits: JointLimits) -> str:
+    return ", ".join(lim.describe() for lim in limits.limits)
+
+
+def within_limits(res: PlanResult, limits: JointLimits) -> PlanResult | None:
+    """``res`` (a successful plan solved without its state limits) with their use, when it keeps every one of
+    them on the validation grid (the limits are inactive, so ``res`` is the limited problem's optimum too; a
+    worst-case plan must keep them on every plant of its range, re-simulated); None when it breaks one."""
+    used = with_use(res, limits)
+    wc = _worst_case(res)
+    if wc is not None:
+        if res.trajectory is None:
+            return None
+        traj = res.trajectory
+        on_range = constrained.range_use(res.model, res.start, res.parameters, wc, limits, res.effort_limit,
+                                         (traj.knots, traj.u))
+        used = replace(used, limit_use=constrained._worst_use(used.limit_use, [u for _, u in on_range]))
+    if any(u.use > 1.0 for u in used.limit_use if not u.label.endswith(" effort")):
+        return None
+    return replace(used, message=f"{used.message}; the joint limits are not active (peak use "
+                                 f"{max(u.use for u in used.limit_use):.3g}): the plan without them meets them")
+
+
+def with_use(res: PlanResult, limits: JointLimits) -> PlanResult:
+    """``res`` with the peak use of ``limits`` (and of its effort limit) on a 1 ms grid of the plan."""
+    if res.trajectory is not None:
+        _, x, u, du = constrained.grid_samples(res.trajectory)
+    else:
+        t = np.linspace(0.0, res.duration, max(2, int(math.ceil(res.duration / 1e-3)) + 1))
+        x, u = res.states(t), res.inputs(t)
+        du = np.gradient(u, t, axis=0)
+    p = np.array([res.parameters[nm] for nm in res.model.param_names])
+    return replace(res, limits=limits, limit_use=limit_use(res.model, limits, x, u, du, p, res.effort_limit))
+
+
+def _request(res: PlanResult, duration: float, guess: PlanResult | None = None,
+             limits: JointLimits | None = None) -> Request:
+    return Request(res.model, res.start, res.goal, duration, res.robust_terms, res.effort_limit, res.parameters,
+                   res.nu, 1e-6, res.limits if limits is None else limits, guess, time.perf_counter())
+
+
+def shortest_limited(template: PlanResult, lower: float, resolution: float, t_max: float) -> PlanResult:
+    """The shortest duration whose limited plan succeeds (``template``: the request as a plan; ``lower``
+    (s) a duration no plan meets, e.g. the effort limit's linear minimum time).
+
+    Raises :class:`InfeasibleError` when no plan up to ``t_max`` meets the limits.
+    """
+    t0 = time.perf_counter()
+    warm: list[PlanResult | None] = [None]
+
+    def probe(tf: float) -> tuple[bool, PlanResult]:
+        res = plan_limited(_request(template, tf, warm[0]))
+        if res.success:
+            warm[0] = res
+        return res.success, res
+
+    lo = max(resolution, round(0.95 * lower, 6))
+    found = shortest(probe, max(lo * 1.05, lo + resolution), resolution, t_max, grow=1.05, lo=lo,
+                     snap=lambda t: round(t, 6))
+    if found.value is None:
+        raise InfeasibleError(f"no plan up to {t_max:g} s meets the limits ({_listed(template.limits or JointLimits())})")
+    best = found.value
+    return replace(best, solve_time_s=time.perf_counter() - t0,
+                   message=f"{best.message} (shortest feasible duration under the limits, to {resolution:g} s, "
+                           f"{found.probes} plans)")
+
+
+def diagnose(res: PlanResult, t_max: float = 60.0) -> str:
+    """Why the limited plan ``res`` failed: the binding limits and the shortest feasible duration (one line)."""
+    limits = res.limits
+    if limits is None or not limits.limits:
+        return res.message
+    short = _too_slow(limits, res.model, res.start, res.goal, res.parameters, res.duration)
+    if short:  # a speed limit alone rules the duration out: no plan needed to say so
+        return f"{res.message}; binding: {'; '.join(lim.describe() for _, lim in short)}"
+    binding = []
+    for lim in limits.limits:
+        rest = limits.without(lim.label)
+        trial = plan(res.model, res.start, res.goal, res.duration, res.robust_terms, res.effort_limit,
+                     res.parameters, res.nu, limits=rest if rest.limits else None)
+        if trial.success:
+            binding.append(lim.describe())
+    which = ("binding: " + "; ".join(binding)) if binding else f"binding together: {_listed(limits)}"
+    if res.effort_limit is None:
+        return f"{res.message}; {which}"
+    try:
+        best = shortest_limited(res, res.duration, 1e-3, t_max)
+    except InfeasibleError as exc:
+        return f"{res.message}; {which}; {exc}"
+    return f"{res.message}; {which}; shortest feasible duration {best.duration:.4f} s"

@@ -1,0 +1,723 @@
+"""Worst-case (minimax) robust plans: the smallest largest residual energy over a parameter range.
+
+For uncertain parameters ``p`` in a box ``P = [lo_1, hi_1] x ...`` (one or two of the model's
+parameters), an effort limit ``gamma`` and a duration ``tf``, the plan solves
+
+.. math::
+    \\min_{u}\\ \\max_{p \\in P}\\ E_p(x_p(t_f)) \\quad \\text{s.t.}\\quad
+    \\dot x_p = f(x_p, u, p),\\ x_p(0) = x_0,\\ |u_e(t)| \\le \\gamma,\\
+    N^T (x_{\\bar p}(t_f) - x_f) = 0
+
+where ``E_p(x) = E(x, u_h, p) - E(x_f, u_h, p)`` is the residual energy of
+:func:`robust_planner.dynamics.metrics.residual_energy` (the one metric of the project), ``\\bar p`` the
+nominal parameters and ``N`` the directions of the state the energy does not see at the goal (the
+null space of its Hessian: a flexible joint's common angle, a crane's cart position), so that the
+move still goes where it is asked. With ``exact`` the nominal plant must end exactly at the goal,
+``x_{\\bar p}(t_f) = x_f``.
+
+Method (a direct method; validated on the nonlinear plant, never trusted as solved):
+
+1. The input is piecewise linear on ``N`` equal intervals (knots ``w``, shape (N + 1, n_u)); within
+   the limit at the knots it is within the limit everywhere.
+2. The semi-infinite max over ``P`` is replaced by a finite set of plant copies (an even grid of
+   the box plus the nominal plant), each integrated with RK4 (CasADi, exact derivatives).
+3. Sequential convex programming with a trust region: each copy's end state is linearised in
+   ``w``, ``x_p(t_f) ~ y_p + A_p dw``, and the subproblem ``min s`` s.t. ``E_p(y_p + A_p dw) <= s``
+   (the energy itself, not a model of it), the end conditions and ``|dw| <= Delta`` is solved by
+   IPOPT; steps are accepted by the ratio of actual to predicted decrease of an l1 merit function.
+4. Exchange: the plan is re-simulated (DOP853, rtol 1e-10) on a fine grid of the box, local maxima
+   are refined (bounded scalar search, or Nelder-Mead on a box), and a maximum above the copies'
+   worst case becomes a new copy; repeated until the copies' worst case is the true one to
+   ``EXCHANGE_RTOL``.
+
+The reported worst case is always that of the re-simulation, never the optimiser's.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from itertools import product
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import numpy.typing as npt
+import sympy as sp
+
+from ..dynamics.codegen import vectorize
+from ..errors import PlanInputError
+from ..dynamics.metrics import residual_energy
+from ..models.base import Model
+from ..dynamics.rest import holding_input
+
+__all__ = ["Range", "WorstCase", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
+           "EXCHANGE_RTOL", "GRID_PER_AXIS"]
+
+EXCHANGE_RTOL = 1e-2
+"""The copies' worst case must be the re-simulated one to this relative tolerance."""
+GRID_PER_AXIS = 7
+"""Plant copies per uncertain parameter (an even grid, ends included; 5 per axis on a box)."""
+VALIDATION_POINTS = (81, 25)
+"""Re-simulated plants on the validation grid: for one parameter, per axis of a box."""
+MAX_EXCHANGES = 5
+MAX_SCP_ITERATIONS = 40
+SCP_RTOL = 1e-4
+STALL_STEPS, STALL_RTOL = 4, 2e-3
+"""The iteration also stops when the last ``STALL_STEPS`` steps lowered the worst case by less than
+``STALL_RTOL`` (relative) together: the worst case is then known to a fraction of a per cent."""
+"""A convex step stops the iteration when it predicts less than this relative decrease."""
+_TRACE = False
+
+
+@dataclass(frozen=True)
+class Range:
+    """One uncertain parameter ``param`` in ``[lo, hi]`` (plant values, model units)."""
+
+    param: str
+    lo: float
+    hi: float
+
+    @property
+    def label(self) -> str:
+        return f"{self.param}={self.lo:g}:{self.hi:g}"
+
+
+@dataclass(frozen=True)
+class WorstCase:
+    """What a worst-case plan is robust to: one or two :class:`Range` (a box), and ``exact`` at nominal."""
+
+    ranges: tuple[Range, ...]
+    exact: bool = False
+
+    @property
+    def params(self) -> tuple[str, ...]:
+        return tuple(r.param for r in self.ranges)
+
+    def describe(self) -> str:
+        box = " x ".join(f"{r.param} in [{r.lo:g}, {r.hi:g}]" for r in self.ranges)
+        return f"worst case over {box}" + (", exact at the nominal plant" if self.exact else "")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A direct plan as data (picklable): piecewise-linear input and its re-simulated states.
+
+    Attributes
+    ----------
+    knots : ndarray, shape (N + 1,)
+        Input knot times (s), ``0 .. tf``.
+    u : ndarray, shape (N + 1, n_u)
+        Input at the knots (linear in between).
+    t : ndarray, shape (K,)
+        Sample times of the nominal re-simulation (s).
+    x, dx : ndarray, shape (K, n)
+        Nominal states and their derivatives there (a cubic Hermite interpolant between samples).
+    """
+
+    knots: np.ndarray
+    u: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    dx: np.ndarray
+
+    def inputs(self, t: npt.ArrayLike) -> np.ndarray:
+        """Input at ``t`` (s), shape (len(t), n_u); zero outside ``[0, tf]``."""
+        from ..dynamics.profile import knot_input
+
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        out = knot_input(self.knots, self.u)(tt)
+        out[(tt < 0) | (tt > self.knots[-1])] = 0.0
+        return out
+
+    def states(self, t: npt.ArrayLike) -> np.ndarray:
+        """Nominal states at ``t`` (s), shape (len(t), n) (clamped to ``[0, tf]``)."""
+        from scipy.interpolate import CubicHermiteSpline
+
+        tt = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.t[0], self.t[-1])
+        return np.asarray(CubicHermiteSpline(self.t, self.x, self.dx, axis=0)(tt))
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Worst case of a plan on the nonlinear plant, by re-simulation.
+
+    Attributes
+    ----------
+    worst_energy : float
+        Largest residual energy found over the box (model energy unit).
+    worst_at : dict of str to float
+        Where.
+    grid : ndarray, shape (G, d)
+        Parameter values re-simulated (d uncertain parameters), refinements included.
+    energies : ndarray, shape (G,)
+    nominal_energy : float
+    goal_error : float
+        The nominal plant's true end error, ``max |x(tf) - x_f|`` over every state.
+    unseen_goal_error : float
+        The end error the plan enforces: ``max |N^T (x(tf) - x_f)|`` over the states the residual energy
+        does not see (``N``: a crane's cart position, a belt's mean position); with ``exact``, ``goal_error``.
+    """
+
+    worst_energy: float
+    worst_at: dict[str, float]
+    grid: np.ndarray
+    energies: np.ndarray
+    nominal_energy: float
+    goal_error: float
+    unseen_goal_error: float = math.nan
+
+
+@dataclass(frozen=True)
+class MinimaxOutcome:
+    """Result of :func:`solve` (scipy's result-object pattern).
+
+    Attributes
+    ----------
+    success : bool
+        The optimiser converged and the re-simulated plan meets its end conditions.
+    message : str
+    trajectory : Trajectory or None
+    validation : Validation or None
+    copies : tuple of dict
+        The plant copies of the last subproblem (parameter values by name).
+    iterations : int
+        Convex subproblems solved (all exchange rounds).
+    exchanges : int
+    knots : int
+        Input intervals ``N``.
+    """
+
+    success: bool
+    message: str
+    trajectory: Trajectory | None = None
+    validation: Validation | None = None
+    copies: tuple[dict[str, float], ...] = ()
+    iterations: int = 0
+    exchanges: int = 0
+    knots: int = 0
+    cost: float = math.nan
+    peak_effort: float = math.nan
+    seconds: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+# --- symbolic pieces, derived once per model --------------------------------------------------------
+
+_CASADI_FUNCS = ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "sinh", "cosh", "atan", "asin", "acos",
+                 "atan2", "fabs", "sign", "floor", "ceil", "fmin", "fmax")
+
+
+def _casadi_modules() -> list[Any]:
+    import casadi as ca
+
+    mods: dict[str, Any] = {name: getattr(ca, name) for name in _CASADI_FUNCS}
+    mods.update({"Abs": ca.fabs, "Min": ca.fmin, "Max": ca.fmax, "pi": math.pi, "E": math.e,
+                 "asinh": ca.asinh, "acosh": ca.acosh, "atanh": ca.atanh})
+    return [mods]
+
+
+@dataclass
+class _Kernel:
+    """CasADi functions of one model and discretisation (built once, reused for every copy)."""
+
+    model: Model
+    N: int
+    substeps: int
+    lin: Any  # (w (N+1, n_u) flattened, p, h, x0) -> (x(tf), dx(tf)/dw)
+    energy: Any  # (x, u, p) -> E
+    end: Any  # (w, p, h, x0) -> x(tf)
+    fine: Any  # (w, p, h, x0) -> x after every substep, (n, N * substeps + 1)
+    subproblems: dict[tuple[int, int], Any] = field(default_factory=dict)
+
+
+_kernels: dict[tuple[int, str, int, int], _Kernel] = {}
+
+
+def _kernel(model: Model, N: int, substeps: int) -> _Kernel:
+    key = (id(model), model.name, N, substeps)
+    hit = _kernels.get(key)
+    if hit is not None and hit.model is model:
+        return hit
+    import casadi as ca
+
+    n, nu, npar = model.n, len(model.inputs), len(model.params)
+    X, U, P = ca.SX.sym("x", n), ca.SX.sym("u", nu), ca.SX.sym("p", npar)
+    args = ([X[i] for i in range(n)], [U[i] for i in range(nu)], [P[i] for i in range(npar)])
+    groups = (model.states, model.inputs, model.params)
+    fl = sp.lambdify(groups, list(model.f), modules=_casadi_modules())
+    el = sp.lambdify(groups, model.energy, modules=_casadi_modules())
+    f = ca.Function("f", [X, U, P], [ca.vertcat(*[ca.SX(v) if not isinstance(v, ca.SX) else v
+                                                  for v in fl(*args)])])
+    energy = ca.Function("E", [X, U, P], [ca.SX(el(*args))])
+    xa, ua, ub, h = ca.SX.sym("xa", n), ca.SX.sym("ua", nu), ca.SX.sym("ub", nu), ca.SX.sym("h")
+    xx, dt = xa, h / substeps
+    for j in range(substeps):
+        xx = _rk4(f, xx, ua + (ub - ua) * (j / substeps), ua + (ub - ua) * ((j + 1) / substeps), P, dt)
+    step = ca.Function("step", [xa, ua, ub, P, h], [xx])
+    chain = step.mapaccum("chain", N)
+    w = ca.MX.sym("w", nu, N + 1)
+    pm, hm, x0m = ca.MX.sym("p", npar), ca.MX.sym("h"), ca.MX.sym("x0", n)
+    xT = chain(x0m, w[:, :-1], w[:, 1:], pm, hm)[:, -1]
+    lin = ca.Function("lin", [ca.vec(w), pm, hm, x0m], [xT, ca.jacobian(xT, ca.vec(w))])
+    end = ca.Function("end", [ca.vec(w), pm, hm, x0m], [xT])
+    # every substep of the chain: the intervals' substeps unrolled as a chain of N * substeps steps
+    sub_step = ca.Function("sub", [xa, ua, ub, P, h], [_rk4(f, xa, ua, ub, P, h)])
+    r = np.arange(substeps) / substeps
+    wa = ca.kron(w[:, :-1], ca.DM(1 - r).T) + ca.kron(w[:, 1:], ca.DM(r).T)
+    wb = ca.kron(w[:, :-1], ca.DM(1 - r - 1 / substeps).T) + ca.kron(w[:, 1:], ca.DM(r + 1 / substeps).T)
+    states = sub_step.mapaccum("fine_chain", N * substeps)(x0m, wa, wb, pm, hm / substeps)
+    fine = ca.Function("fine", [ca.vec(w), pm, hm, x0m], [ca.horzcat(x0m, states)])
+    kern = _Kernel(model, N, substeps, lin, energy, end, fine)
+    _kernels[key] = kern
+    return kern
+
+
+def _rk4(f: Any, x: Any, ua: Any, ub: Any, p: Any, dt: Any) -> Any:
+    """One RK4 step of ``dt`` with the input linear from ``ua`` to ``ub`` over it."""
+    um = (ua + ub) / 2
+    k1 = f(x, ua, p)
+    k2 = f(x + dt / 2 * k1, um, p)
+    k3 = f(x + dt / 2 * k2, um, p)
+    k4 = f(x + dt * k3, ub, p)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _subproblem(kern: _Kernel, copies: int, n_eq: int) -> Any:
+    """IPOPT on the convex step: ``min s + reg |w + d|^2`` over ``(d, y_1..y_M, s)`` subject to
+
+    ``y_j = Y_j + A_j d`` (the linearised end states, lifted so that the Hessian is block diagonal),
+    ``on_j (E_j(y_j) / scale - s) <= on_j E_j(x_f) / scale``, ``C y_1 = 0`` and the bounds on ``d``.
+    NLP parameters: ``Y`` (n, M), the ``A_j`` (n x nw each), parameters (n_p, M), holding input (n_u,),
+    ``C`` (n_eq, n), energy scale, knots ``w`` (nw,), ``reg``, ``on`` (M,).
+    """
+    key = (copies, n_eq)
+    if key in kern.subproblems:
+        return kern.subproblems[key]
+    import casadi as ca
+
+    model = kern.model
+    n, nu, npar = model.n, len(model.inputs), len(model.params)
+    nw = nu * (kern.N + 1)
+    d, s, ys = ca.SX.sym("d", nw), ca.SX.sym("s"), ca.SX.sym("ys", n, copies)
+    Y = ca.SX.sym("y", n, copies)
+    A = [ca.SX.sym(f"A{j}", n, nw) for j in range(copies)]
+    Pp = ca.SX.sym("pp", npar, copies)
+    uh, C = ca.SX.sym("uh", nu), ca.SX.sym("C", n_eq, n)
+    scale, wv, reg = ca.SX.sym("scale"), ca.SX.sym("w", nw), ca.SX.sym("reg")
+    on = ca.SX.sym("on", copies)  # 1 for a copy in use, 0 for a free slot
+    g_lin = [ys[:, j] - Y[:, j] - ca.mtimes(A[j], d) for j in range(copies)]
+    g_e = [on[j] * (kern.energy(ys[:, j], uh, Pp[:, j]) / scale - s) for j in range(copies)]
+    g = ca.vertcat(*g_lin, *g_e, ca.mtimes(C, ys[:, 0]))
+    # a vanishing effort term makes the optimum unique where the worst case does not care
+    obj = s + reg * ca.sumsqr(wv + d)
+    par = ca.vertcat(ca.vec(Y), *[ca.vec(a) for a in A], ca.vec(Pp), uh, ca.vec(C), scale, wv, reg, on)
+    nlp = {"x": ca.vertcat(d, ca.vec(ys), s), "p": par, "f": obj, "g": g}
+    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
+            "ipopt.max_iter": 300}
+    solver = ca.nlpsol("minimax_step", "ipopt", nlp, opts)
+    kern.subproblems[key] = solver
+    return solver
+
+
+_hessians: dict[int, tuple[Model, Callable[..., Any]]] = {}
+
+
+def _null_directions(model: Model, xf: np.ndarray, params: Mapping[str, float], u_h: np.ndarray) -> np.ndarray:
+    """Rows spanning the states the energy does not see at the goal (null space of its Hessian), (r, n)."""
+    hit = _hessians.get(id(model))
+    if hit is None or hit[0] is not model:
+        hit = (model, vectorize((model.states, model.inputs, model.params),
+                                sp.hessian(model.energy, model.states), "energy_hessian", matrix=True))
+        _hessians[id(model)] = hit
+    hess = hit[1]
+    p = np.array([params[nm] for nm in model.param_names])
+    H = np.asarray(hess(xf, u_h, p), dtype=float).reshape(model.n, model.n)
+    _, sv, vt = np.linalg.svd(H)
+    tol = 1e-9 * max(1.0, float(sv.max()))
+    return vt[sv <= tol]
+
+
+def _jacobians(model: Model, x: np.ndarray, u: np.ndarray, params: Mapping[str, float]
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``df/dx`` (n, n) and ``df/du`` (n, n_u) at ``(x, u)`` (the nominal system's compiled Jacobians)."""
+    from ..dynamics.pmp import derive
+
+    nominal = derive(model, (), False)
+    p = np.array([params[nm] for nm in model.param_names])
+    n, nu = model.n, len(model.inputs)
+    xa, ua = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+    return (np.asarray(nominal.F_z(xa, ua, p), dtype=float).reshape(n, n),
+            np.asarray(nominal.F_u(xa, ua, p), dtype=float).reshape(n, nu))
+
+
+def _discretisation(model: Model, xf: np.ndarray, u_h: np.ndarray, params: Mapping[str, float],
+                    wc: WorstCase, tf: float) -> tuple[int, int]:
+    """Knot intervals ``N`` and RK4 substeps from the fastest mode over the box's corners."""
+    corners = []
+    for corner in product(*[(r.lo, r.hi) for r in wc.ranges]):
+        pp = dict(params)
+        pp.update(zip(wc.params, corner))
+        corners.append(pp)
+    return _discretisation_for(model, xf, u_h, corners, tf)
+
+
+def _discretisation_for(model: Model, xf: np.ndarray, u_h: np.ndarray, plants: Sequence[Mapping[str, float]],
+                        tf: float, per_period: int = 30) -> tuple[int, int]:
+    """``N`` (``per_period`` intervals per period of the fastest mode of ``plants``, 60 to 200) and the
+    RK4 substeps that keep ``h omega <= 0.25`` (2 to 8), from the plants linearised at the goal."""
+    omega = 0.0
+    for pp in plants:
+        A, _ = _jacobians(model, xf, u_h, pp)
+        omega = max(omega, float(np.abs(np.linalg.eigvals(A)).max()))
+    periods = tf * omega / (2 * math.pi)
+    N = int(min(200, max(60, math.ceil(per_period * periods))))
+    h = tf / N
+    substeps = int(min(8, max(2, math.ceil(h * omega / 0.25))))
+    return N, substeps
+
+
+def _guess(model: Model, x0: np.ndarray, xf: np.ndarray, u_h: np.ndarray, params: Mapping[str, float],
+           knots: np.ndarray) -> np.ndarray:
+    """The minimum-effort rest-to-rest input of the plant linearised at the goal, shape (N + 1, n_u).
+
+    ``du(t) = -B^T exp(A^T (tf - t)) W^+ exp(A tf) (x0 - xf)`` with the Gramian
+    ``W = int_0^tf exp(A s) B B^T exp(A^T s) ds`` (pseudo-inverse: uncontrollable directions get none).
+    """
+    from scipy.linalg import expm
+
+    A, B = _jacobians(model, xf, u_h, params)
+    n = model.n
+    tf = float(knots[-1])
+    block = np.zeros((2 * n, 2 * n))
+    block[:n, :n], block[:n, n:], block[n:, n:] = -A, B @ B.T, A.T
+    E = expm(block * tf)
+    W = E[n:, n:].T @ E[:n, n:]
+    c = np.linalg.pinv((W + W.T) / 2) @ (expm(A * tf) @ (x0 - xf))
+    return np.array([u_h - B.T @ expm(A.T * (tf - t)) @ c for t in knots])
+
+
+def _copies(wc: WorstCase, params: Mapping[str, float]) -> list[dict[str, float]]:
+    """The nominal plant first, then an even grid over the box."""
+    per = GRID_PER_AXIS if len(wc.ranges) == 1 else 5
+    axes = [np.linspace(r.lo, r.hi, per) for r in wc.ranges]
+    out = [dict(params)]
+    for point in product(*axes):
+        pp = dict(params)
+        pp.update({nm: float(v) for nm, v in zip(wc.params, point)})
+        if not all(math.isclose(pp[nm], params[nm], rel_tol=1e-12) for nm in wc.params):
+            out.append(pp)
+    return out
+
+
+# --- re-simulation --------------------------------------------------------------------------------------
+
+FINE_SUBSTEPS = 16
+"""RK4 steps per input interval of the re-simulation (8x finer than the optimiser's at least)."""
+
+
+def _simulate(model: Model, x0: np.ndarray, knots: np.ndarray, u: np.ndarray, plist: np.ndarray,
+              every: bool = False) -> np.ndarray:
+    """Re-simulate the plants of ``plist`` (shape (G, n_p)) under the input, all at once.
+
+    RK4 with :data:`FINE_SUBSTEPS` steps per input interval (at least 8 times finer than the
+    optimiser's copies; compiled by CasADi). Returns the end states, shape (n, G), or with ``every``
+    the states after every fine step of the first plant, shape (n, N * FINE_SUBSTEPS + 1).
+    """
+    N = knots.size - 1
+    kern = _kernel(model, N, FINE_SUBSTEPS)
+    h = float(knots[1] - knots[0])
+    flat = np.asarray(u, dtype=float).reshape(-1)
+    if every:
+        return np.asarray(kern.fine(flat, plist[0], h, np.asarray(x0, dtype=float)))
+    G = plist.shape[0]
+    out = kern.end.map(G)(flat, plist.T, h, np.asarray(x0, dtype=float))
+    return np.asarray(out).reshape(model.n, G)
+
+
+def _energies(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u: np.ndarray,
+              params: Mapping[str, float], names: Sequence[str], points: np.ndarray) -> np.ndarray:
+    """Re-simulated residual energy at each row of ``points`` (values of ``names``), shape (G,)."""
+    plist = np.array([[float(params[nm]) for nm in model.param_names] for _ in range(points.shape[0])])
+    for j, nm in enumerate(names):
+        plist[:, model.param_names.index(nm)] = points[:, j]
+    XT = _simulate(model, x0, knots, u, plist)
+    out = np.empty(points.shape[0])
+    for g in range(points.shape[0]):
+        pp = dict(params)
+        pp.update({nm: float(points[g, j]) for j, nm in enumerate(names)})
+        out[g] = float(residual_energy(model, XT[:, g], xf, pp))
+    return out
+
+
+def validate(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u: np.ndarray,
+             params: Mapping[str, float], wc: WorstCase, null: np.ndarray | None = None) -> Validation:
+    """Worst residual energy of the input over the box, on the nonlinear plant (see the module doc).
+
+    A fine grid (:data:`VALIDATION_POINTS`) is re-simulated; around each of the three largest local
+    maxima the maximum is refined (bounded Brent search in one parameter, Nelder-Mead clipped to the
+    box in two), so that a peak between grid points is not missed.
+    """
+    from scipy.optimize import minimize, minimize_scalar
+
+    names = wc.params
+    lo = np.array([r.lo for r in wc.ranges])
+    hi = np.array([r.hi for r in wc.ranges])
+    if len(names) == 1:
+        axis = np.linspace(lo[0], hi[0], VALIDATION_POINTS[0])
+        grid = axis[:, None]
+    else:
+        axes = [np.linspace(lo[j], hi[j], VALIDATION_POINTS[1]) for j in range(len(names))]
+        grid = np.array(list(product(*axes)))
+    energies = _energies(model, x0, xf, knots, u, params, names, grid)
+
+    def one(point: np.ndarray) -> float:
+        pt = np.clip(np.asarray(point, dtype=float), lo, hi)[None, :]
+        return float(_energies(model, x0, xf, knots, u, params, names, pt)[0])
+
+    extra_pts, extra_e = [], []
+    for i in _local_maxima(energies, grid, len(names))[:3]:
+        if len(names) == 1:
+            step = (hi[0] - lo[0]) / (VALIDATION_POINTS[0] - 1)
+            a, b = max(lo[0], grid[i, 0] - step), min(hi[0], grid[i, 0] + step)
+            if b <= a:
+                continue
+            r = minimize_scalar(lambda v: -one(np.array([v])), bounds=(a, b), method="bounded",
+                                options={"xatol": 1e-6 * max(1.0, abs(grid[i, 0]))})
+            extra_pts.append([float(r.x)])
+            extra_e.append(-float(r.fun))
+        else:
+            r = minimize(lambda v: -one(v), grid[i], method="Nelder-Mead",
+                         options={"xatol": 1e-5, "fatol": 1e-3 * max(energies[i], 1e-300), "maxiter": 60})
+            extra_pts.append(list(np.clip(r.x, lo, hi)))
+            extra_e.append(-float(r.fun))
+    if extra_pts:
+        grid = np.vstack([grid, np.array(extra_pts)])
+        energies = np.concatenate([energies, np.array(extra_e)])
+    k = int(np.argmax(energies))
+    xT = _simulate(model, x0, knots, u, np.array([[params[nm] for nm in model.param_names]]))[:, 0]
+    nominal_e = float(residual_energy(model, xT, xf, params))
+    err = xT - xf
+    goal_error = float(np.abs(err).max())
+    unseen = goal_error if wc.exact else (float(np.abs(null @ err).max()) if null is not None and null.size else 0.0)
+    return Validation(float(energies[k]), {nm: float(grid[k, j]) for j, nm in enumerate(names)}, grid,
+                      energies, nominal_e, goal_error, unseen)
+
+
+def _local_maxima(values: np.ndarray, grid: np.ndarray, dims: int) -> list[int]:
+    """Indices of the grid's local maxima, largest first."""
+    if dims == 2:  # the refinements appended after the square grid are not grid points
+        side = int(math.isqrt(values.size))
+        while side * side > values.size:
+            side -= 1
+        values = values[: side * side]
+    G = values.size
+    if dims == 1:
+        idx = [i for i in range(G) if (i == 0 or values[i] >= values[i - 1]) and
+               (i == G - 1 or values[i] >= values[i + 1])]
+    else:
+        side = int(math.isqrt(G))
+        V = values.reshape(side, side)
+        idx = []
+        for a in range(side):
+            for b in range(side):
+                nb = V[max(0, a - 1):a + 2, max(0, b - 1):b + 2]
+                if V[a, b] >= nb.max():
+                    idx.append(a * side + b)
+    return sorted(idx, key=lambda i: -values[i])
+
+
+# --- the solve -----------------------------------------------------------------------------------------
+
+def check(model: Model, wc: WorstCase, effort_limit: float | None, params: Mapping[str, float]) -> None:
+    """Input checks before any solving (:class:`PlanInputError` with what was expected and what came)."""
+    if effort_limit is None:
+        raise PlanInputError("worst-case terms (NAME=LO:HI) need an effort limit: without one the worst case "
+                             "falls without bound as the effort grows")
+    if not 1 <= len(wc.ranges) <= 2:
+        raise PlanInputError(f"worst-case plans take one or two ranges (a box), got {len(wc.ranges)}")
+    for r in wc.ranges:
+        if not params[r.param] or not (r.lo <= params[r.param] <= r.hi):
+            raise PlanInputError(f"the range {r.label} must contain the planned value {r.param}="
+                                 f"{params[r.param]:g}")
+
+
+def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_limit: float,
+          params: Mapping[str, float], wc: WorstCase, warm: Trajectory | None = None,
+          max_seconds: float = math.inf) -> MinimaxOutcome:
+    """The worst-case plan of the module doc at duration ``tf``.
+
+    Parameters
+    ----------
+    model : Model
+    x0, xf : array_like, shape (n,)
+        Start and goal (rest) states.
+    tf : float
+        Duration (s).
+    effort_limit : float
+        ``gamma``, ``|u_e| <= gamma`` (effort units).
+    params : mapping of str to float
+        The nominal (planned) parameters, all of them.
+    wc : WorstCase
+    warm : Trajectory, optional
+        A plan to start from (its input is rescaled to ``tf``), e.g. at a neighbouring duration.
+
+    Returns
+    -------
+    MinimaxOutcome
+        Its ``validation`` is the re-simulated worst case.
+    """
+    t0 = time.perf_counter()
+    x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
+    n, nu = model.n, len(model.inputs)
+    e_idx = list(model.effort_indices)
+    nw = nu * 0  # set below, once N is known
+    u_h = np.nan_to_num(holding_input(model, xfa, params)[0])
+    null = _null_directions(model, xfa, params, u_h)
+    C = np.eye(n) if wc.exact else (null if null.size else np.zeros((0, n)))
+    N, substeps = _discretisation(model, xfa, u_h, params, wc, tf)
+    kern = _kernel(model, N, substeps)
+    nw = nu * (N + 1)
+    h = tf / N
+    knots = np.linspace(0.0, tf, N + 1)
+    if warm is not None:
+        tau = warm.knots / warm.knots[-1]
+        w = np.stack([np.interp(knots / tf, tau, warm.u[:, j]) for j in range(nu)], axis=1)
+    else:
+        w = _guess(model, x0a, xfa, u_h, params, knots)
+    lo_b = np.full((N + 1, nu), -np.inf)
+    hi_b = np.full((N + 1, nu), np.inf)
+    lo_b[:, e_idx], hi_b[:, e_idx] = -effort_limit, effort_limit  # every effort input
+    w = np.clip(w, lo_b, hi_b)
+    copies = _copies(wc, params)
+    names = model.param_names
+    iterations = exchanges = 0
+    validation: Validation | None = None
+    flat = lambda a: np.asarray(a, dtype=float).reshape(-1)  # (N+1, nu) -> vec of casadi's (nu, N+1)  # noqa: E731
+    unflat = lambda v: np.asarray(v).reshape(N + 1, nu)  # noqa: E731
+    delta = 0.5 * effort_limit
+    mu = 0.0
+    reg = 1e-9 / (N * effort_limit ** 2)
+    while True:
+        M = len(copies)
+        slots = M + (-M) % 4  # subproblems come in sizes of 4 copies: few builds, little waste
+        sub = _subproblem(kern, slots, C.shape[0])
+        Pv = np.array([[c[nm] for nm in names] for c in copies] +
+                      [[params[nm] for nm in names]] * (slots - M)).T  # (n_p, slots): free slots nominal
+        on = np.r_[np.ones(M), np.zeros(slots - M)]
+        e_goal = np.array([float(kern.energy(xfa, u_h, Pv[:, j])) for j in range(slots)])
+
+        lin_m = kern.lin.map(M)
+
+        def linearise(wk: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+            xT, J = lin_m(flat(wk), Pv[:, :M], h, x0a)
+            Y = np.zeros((n, slots))
+            A = np.zeros((n, slots, nw))
+            Y[:, :M] = np.asarray(xT) - xfa[:, None]
+            A[:, :M] = np.asarray(J).reshape(n, M, nw)
+            e = [float(kern.energy(Y[:, j] + xfa, u_h, Pv[:, j])) - e_goal[j] for j in range(M)]
+            return Y, A, max(e)
+
+        Y, A, cur = linearise(w)
+        history = [cur]
+        for _ in range(MAX_SCP_ITERATIONS):
+            if time.perf_counter() - t0 > max_seconds:
+                return MinimaxOutcome(False, f"over the time budget of {max_seconds:g} s", knots=N,
+                                      iterations=iterations, seconds=time.perf_counter() - t0)
+            scale = max(cur, 1e-300)
+            pv = np.concatenate([Y.reshape(-1, order="F")] + [A[:, j, :].reshape(-1, order="F")
+                                                              for j in range(slots)] +
+                                [Pv.reshape(-1, order="F"), u_h, C.reshape(-1, order="F"), [scale],
+                                 flat(w), [reg], on])
+            free = np.full(n * slots, np.inf)
+            lbx = np.concatenate([np.maximum(flat(lo_b - w), -delta), -free, [-np.inf]])
+            ubx = np.concatenate([np.minimum(flat(hi_b - w), delta), free, [np.inf]])
+            lbg = np.concatenate([np.zeros(n * slots), -np.inf * np.ones(slots), np.zeros(C.shape[0])])
+            ubg = np.concatenate([np.zeros(n * slots), on * e_goal / scale, np.zeros(C.shape[0])])
+            x_init = np.concatenate([np.zeros(nw), Y.reshape(-1, order="F"), [1.0]])
+            r = sub(x0=x_init, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            iterations += 1
+            sol = np.asarray(r["x"]).ravel()
+            dw = unflat(sol[:nw])
+            pred = float(sol[-1]) * scale
+            lam = np.abs(np.asarray(r["lam_g"]).ravel()[n * slots + slots:]) * scale
+            mu = max(mu, 2.0 * float(lam.max()) if lam.size else 0.0)
+            phi0 = cur + mu * float(np.abs(C @ Y[:, 0]).sum())
+            wn = np.clip(w + dw, lo_b, hi_b)
+            Yn, An, new = linearise(wn)
+            phi1 = new + mu * float(np.abs(C @ Yn[:, 0]).sum())
+            predicted = phi0 - pred
+            rho = (phi0 - phi1) / predicted if predicted > 0 else -1.0
+            step = float(np.abs(dw).max())
+            if _TRACE:
+                print(f"scp pred {pred:.6e} cur {cur:.6e} new {new:.6e} mu {mu:.2e} rho {rho:.3f} "
+                      f"delta {delta:.2e} step {step:.2e} {sub.stats()['return_status']}")
+            if rho > 0.1:
+                w, Y, A, cur = wn, Yn, An, new
+            if rho > 0.75 and step > 0.9 * delta:
+                delta = min(2 * delta, 2 * effort_limit)
+            elif rho < 0.25:
+                delta *= 0.25
+            history.append(cur)
+            stalled = len(history) > STALL_STEPS and history[-STALL_STEPS - 1] - cur <= STALL_RTOL * cur
+            if predicted <= SCP_RTOL * phi0 or delta < 1e-7 * effort_limit or stalled:
+                break
+        validation = validate(model, x0a, xfa, knots, w, params, wc, null)
+        e_copies = cur
+        if validation.worst_energy <= e_copies * (1 + EXCHANGE_RTOL) or exchanges >= MAX_EXCHANGES:
+            break
+        exchanges += 1
+        # every re-simulated local maximum above the copies' worst case becomes a copy
+        for i in _local_maxima(validation.energies, validation.grid, len(wc.ranges))[:3]:
+            if validation.energies[i] > e_copies * (1 + EXCHANGE_RTOL):
+                pp = dict(params)
+                pp.update({nm: float(validation.grid[i, j]) for j, nm in enumerate(wc.params)})
+                copies.append(pp)
+        delta = max(delta, 0.05 * effort_limit)
+    traj = _trajectory(model, x0a, knots, w, params)
+    cost = effort_of(w, h, model.weights)
+    tol = goal_tolerance(np.asarray(x0, dtype=float), xfa)
+    ok = validation.unseen_goal_error <= tol
+    message = (f"{wc.describe()}: worst residual energy {validation.worst_energy:.4g} at "
+               + ", ".join(f"{k}={v:.4g}" for k, v in validation.worst_at.items())
+               + f" (re-simulated, {validation.grid.shape[0]} plants), {len(copies)} plant copies, "
+               f"{iterations} convex steps")
+    if not ok:
+        message = (f"the nominal plant misses its end conditions by {validation.unseen_goal_error:.3g} (tolerance "
+                   f"{tol:.3g}: {GOAL_RTOL:g} of the move, at least {GOAL_ATOL:g}); a longer duration, or the range "
+                   "with `exact` (the nominal plant brought exactly to the goal), meets them; " + message)
+    return MinimaxOutcome(ok, message, traj, validation, tuple(copies), iterations, exchanges, N, cost,
+                          float(np.abs(w[:, e_idx]).max()), time.perf_counter() - t0,
+                          {"substeps": substeps, "copies_worst": float(e_copies)})
+
+
+GOAL_ATOL = 1e-6
+"""(state units) The end-condition tolerance of a worst-case plan for a small move ..."""
+GOAL_RTOL = 1e-5
+"""... and its part of the move ``max |x_f - x_0|`` for a large one: it scales with the model's units."""
+
+
+def goal_tolerance(x0: np.ndarray, xf: np.ndarray) -> float:
+    """The end-condition tolerance of a move from ``x0`` to ``xf`` (shape (n,)): :data:`GOAL_ATOL`, or
+    :data:`GOAL_RTOL` of the move when that is larger."""
+    move = float(np.max(np.abs(np.asarray(xf, dtype=float) - np.asarray(x0, dtype=float)))) if len(xf) else 0.0
+    return max(GOAL_ATOL, GOAL_RTOL * move)
+
+
+def effort_of(u: np.ndarray, h: float, weights: Sequence[float] | None = None) -> float:
+    """``J = 1/2 int u^T R u dt`` of a piecewise-linear input, exactly (knots ``u``, shape (N + 1, n_u), spacing
+    ``h``; ``R = diag(weights)``, the identity by default)."""
+    per = ((u[:-1] ** 2 + u[:-1] * u[1:] + u[1:] ** 2) * h / 3.0).sum(axis=0)
+    return float(0.5 * (per @ (np.ones(per.size) if weights is None else np.asarray(weights, dtype=float))))
+
+
+def _trajectory(model: Model, x0: np.ndarray, knots: np.ndarray, w: np.ndarray,
+                params: Mapping[str, float]) -> Trajectory:
+    """The nominal re-simulation at every fine step, with its derivatives (Hermite data)."""
+    p = np.array([[params[nm] for nm in model.param_names]])
+    x = _simulate(model, x0, knots, w, p, every=True).T  # (K, n)
+    t = np.linspace(0.0, float(knots[-1]), x.shape[0])
+    uu = np.stack([np.interp(t, knots, w[:, j]) for j in range(w.shape[1])], axis=0)
+    from ..dynamics.pmp import derive
+
+    dx = np.asarray(derive(model, (), False).F(x.T, uu, p[0])).T
+    return Trajectory(knots.copy(), w.copy(), t, x, dx)

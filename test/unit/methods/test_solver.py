@@ -1,0 +1,198 @@
+"""Solver: closed-form oracle, the paper's cases, validation and failure paths."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import FJ_GOAL, FJ_START
+from robust_planner.errors import ModelError, PlanInputError
+from robust_planner.methods.evaluation import residual
+from robust_planner.models import get_model
+from robust_planner.methods.solver import plan, shortest_duration
+
+HERE = Path(__file__).resolve().parents[2] / "models"
+
+
+def _closed_form(q0, T):
+    """Minimum-effort rest-to-rest move of q'' = -q + u from (q0, 0) to (0, 0).
+
+    x = [q, v], e^{As} B = [sin s, cos s]^T, W(T) = int_0^T e^{As} B B^T e^{A^T s} ds,
+    u(t) = B^T e^{A^T (T - t)} W^{-1} d with d = x_f - e^{AT} x0, J = d^T W^{-1} d / 2.
+    """
+    W = np.array([[T / 2 - np.sin(2 * T) / 4, np.sin(T) ** 2 / 2],
+                  [np.sin(T) ** 2 / 2, T / 2 + np.sin(2 * T) / 4]])
+    d = -np.array([q0 * np.cos(T), -q0 * np.sin(T)])
+    nu = np.linalg.solve(W, d)
+
+    def u(t):
+        s = T - t
+        return np.sin(s) * nu[0] + np.cos(s) * nu[1]
+
+    return u, 0.5 * d @ nu
+
+
+@pytest.mark.parametrize("q0, T", [(1.0, 2.0), (0.3, 5.0), (-2.0, 1.2)])
+def test_linear_oscillator_matches_closed_form(q0, T):
+    model = get_model(str(HERE / "linear_oscillator_model.py"))
+    res = plan(model, [q0, 0.0], [0.0, 0.0], T)
+    assert res.success, res.message
+    u_exact, J_exact = _closed_form(q0, T)
+    t = np.linspace(0, T, 401)
+    np.testing.assert_allclose(res.inputs(t)[:, 0], u_exact(t), rtol=1e-5, atol=1e-6 * abs(q0))
+    assert res.cost == pytest.approx(J_exact, rel=1e-6)
+
+
+@pytest.mark.slow
+def test_paper_iii_robust_beats_nominal_everywhere(paper_iii):
+    """Section III: lower peak residual at every k in [0.3, 1.7]; both reach the goal to 1e-6."""
+    for res in paper_iii.values():
+        assert res.success and res.goal_error < 1e-6
+    nominal, robust = (paper_iii[k].profile() for k in ("nominal", "robust"))
+    for k in np.linspace(0.3, 1.7, 15):
+        if abs(k - 1.0) < 1e-9:
+            continue
+        rn, rr = residual(nominal, {"k": k}), residual(robust, {"k": k})
+        assert rr.peak["mass"] < rn.peak["mass"], k
+
+
+def test_paper_iv_constrained_plans_respect_the_limit(paper_iv):
+    for name in ("nominal_constrained", "robust_constrained"):
+        res = paper_iv[name]
+        assert res.success, res.message
+        u = res.inputs(np.linspace(0, res.duration, 200001))[:, 0]
+        assert np.max(np.abs(u)) <= 2.5 + 1e-3
+        assert np.max(np.abs(u)) > 2.5 - 1e-3  # the limit is active
+    assert paper_iv["nominal"].peak_effort > 2.5
+    assert paper_iv["robust"].peak_effort > 2.5
+
+
+def test_paper_iv_residual_at_k_1_3(paper_iv):
+    """Nominal constrained ~0.056 rad peak-to-peak (paper); robust constrained >= 3.4x less."""
+    nom = residual(paper_iv["nominal_constrained"].profile(), {"k": 1.3})
+    rob = residual(paper_iv["robust_constrained"].profile(), {"k": 1.3})
+    assert nom.peak_to_peak["link"] == pytest.approx(0.056, rel=0.05)
+    assert nom.peak_to_peak["link"] / rob.peak_to_peak["link"] >= 3.4
+
+
+@pytest.mark.parametrize("name", ["nominal", "nominal_constrained", "robust", "robust_constrained"])
+def test_every_plan_reaches_the_goal_on_the_nominal_model(paper_iv, name):
+    res = paper_iv[name]
+    assert res.success and res.goal_error < 1e-6 and res.max_bc_residual < 1e-9
+    assert residual(res.profile(), None).end_error < 1e-6
+
+
+def test_robust_plan_zeroes_its_sensitivities(paper_iv):
+    res = paper_iv["robust_constrained"]
+    S_end = res.sensitivities([res.duration])[0, :, 0]
+    np.testing.assert_allclose(S_end, 0.0, atol=1e-8)
+
+
+def test_start_equal_to_goal_is_the_trivial_plan(fj):
+    res = plan(fj, FJ_GOAL, FJ_GOAL, 2.0, ("k",), effort_limit=2.5)
+    assert res.success and res.cost == 0.0 and res.peak_effort == 0.0
+    assert np.all(res.inputs(np.linspace(0, 2, 5)) == 0.0)
+
+
+def test_effort_limit_too_small_fails_clearly(fj):
+    res = plan(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=0.05)
+    assert not res.success and res.status in (1, 2)
+    assert "far above the effort limit 0.05" in res.message
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        (dict(duration=0.0), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
+        (dict(duration=-1.0), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
+        (dict(duration=float("nan")), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
+        (dict(start=[0.1, 0.1, 0.0]), PlanInputError, r"start state must have shape \(4,\)"),
+        (dict(goal=[0.0, float("inf"), 0.0, 0.0]), PlanInputError, "goal state must be finite"),
+        (dict(robust=("c",)), ModelError, "has no parameter 'c'"),
+        (dict(effort_limit=-1.0), PlanInputError, "effort limit must be"),
+        (dict(nu=0.0), PlanInputError, "nu must be in"),
+        (dict(parameters={"k": float("nan")}), PlanInputError, "parameter k must be finite"),
+    ],
+)
+def test_bad_requests_raise_before_solving(fj, kwargs, exc, match):
+    args = dict(start=FJ_START, goal=FJ_GOAL, duration=2.0)
+    args.update(kwargs)
+    with pytest.raises(exc, match=match):
+        plan(fj, args.pop("start"), args.pop("goal"), args.pop("duration"), **args)
+
+
+def test_non_convergence_is_reported_not_raised(fj):
+    res = plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",), effort_limit=2.5, max_nodes=60)
+    assert not res.success and res.status == 1
+    assert "did not converge" in res.message
+
+
+@pytest.mark.slow
+def test_shortest_duration_is_resolved_to_a_millisecond(fj):
+    best = shortest_duration(fj, FJ_START, FJ_GOAL, 2.5)
+    assert best.success
+    shorter = plan(fj, FJ_START, FJ_GOAL, best.duration - 1e-3, effort_limit=2.5)
+    assert not shorter.success
+    assert best.peak_effort <= 2.5
+
+
+def test_two_parameter_mass_spring_plan(ms):
+    res = plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k", "m"))
+    assert res.success, res.message
+    assert res.goal_error < 1e-6
+
+
+def _two_input_mass(weights, two_axes=False):
+    """A unit mass driven by two inputs at once (``x'' = u1 + u2``), or two masses each by its own input."""
+    import sympy as sp
+
+    from robust_planner.models.base import Joint, Model
+
+    if two_axes:
+        x, y, vx, vy, u1, u2 = sp.symbols("x y vx vy u1 u2", real=True)
+        return Model(name="two_masses", states=(x, y, vx, vy), state_units=("m", "m", "m/s", "m/s"),
+                     inputs=(u1, u2), input_units=("N", "N"), params=(), nominal=(), param_units=(),
+                     f=sp.Matrix([vx, vy, u1, u2]), joints=(Joint("a", "x", "vx", True), Joint("b", "y", "vy", True)),
+                     effort_input=("u1", "u2"), energy=(vx**2 + vy**2) / 2, input_weights=weights)
+    x, v, u1, u2 = sp.symbols("x v u1 u2", real=True)
+    return Model(name="two_input_mass", states=(x, v), state_units=("m", "m/s"), inputs=(u1, u2),
+                 input_units=("N", "N"), params=(), nominal=(), param_units=(), f=sp.Matrix([v, u1 + u2]),
+                 joints=(Joint("a", "x", "v", True),), effort_input="u1", energy=v**2 / 2, input_weights=weights)
+
+
+@pytest.mark.parametrize("weights", [(), (1.0, 4.0), (9.0, 0.5)])
+def test_weighted_inputs_share_the_effort_as_the_closed_form(weights):
+    # min 1/2 int (r1 u1^2 + r2 u2^2) dt with u1 + u2 = a: u_i = a r_eff / r_i, r_eff = r1 r2 / (r1 + r2), and the
+    # double integrator's a(t) = 6 d (1 - 2 t / T) / T^2: J = 6 d^2 r_eff / T^3 (d = 0.4 m, T = 1.5 s)
+    r1, r2 = weights or (1.0, 1.0)
+    model = _two_input_mass(weights)
+    res = plan(model, [0.0, 0.0], [0.4, 0.0], 1.5)
+    assert res.success, res.message
+    r_eff = r1 * r2 / (r1 + r2)
+    assert res.cost == pytest.approx(6 * 0.4**2 * r_eff / 1.5**3, rel=1e-7)
+    t = np.linspace(0.05, 1.45, 15)
+    u = res.inputs(t)
+    a = 6 * 0.4 * (1 - 2 * t / 1.5) / 1.5**2
+    np.testing.assert_allclose(u[:, 0], a * r_eff / r1, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(u[:, 1], a * r_eff / r2, rtol=1e-6, atol=1e-7)
+
+
+def test_every_effort_input_meets_the_limit():
+    # two masses moved 1 m and 0.2 m in 2 s under |u_i| <= 1.2: the long move saturates (its unconstrained peak
+    # is 6 d / T^2 = 1.5), the short one does not (0.3); both arrive, the peak is the limit
+    model = _two_input_mass((), two_axes=True)
+    free = plan(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0)
+    res = plan(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0, effort_limit=1.2)
+    assert free.success and res.success, res.message
+    u = res.inputs(np.linspace(0, 2.0, 2001))
+    assert np.max(np.abs(u[:, 0])) == pytest.approx(1.2, rel=1e-3) and np.max(np.abs(u[:, 1])) < 0.31
+    assert res.peak_effort == pytest.approx(1.2, rel=1e-3) and free.peak_effort == pytest.approx(1.5, rel=1e-4)
+    assert res.goal_error < 1e-6 and res.cost > free.cost
+
+
+@pytest.mark.slow
+def test_duration_auto_with_two_effort_inputs_is_the_bang_bang_time():
+    # each double integrator's minimum time under |u| <= 1 is 2 sqrt(d): the longer axis (1 m: 2 s) sets it
+    model = _two_input_mass((), two_axes=True)
+    res = shortest_duration(model, [0, 0, 0, 0], [1.0, 0.25, 0, 0], 1.0, resolution=1e-3)
+    assert res.success, res.message
+    assert res.duration == pytest.approx(2.0, abs=2e-3)
