@@ -1,23 +1,8 @@
 """``robust-planner``: machine-readable command line.
 
-Subcommands::
-
-    robust-planner plan CONFIG.yaml [--set NAME=VALUE ...] [--start Q[,Q...]]
-        [--goal Q[,Q...]] [--robust NAME[,NAME...]] [--effort-limit X|none]
-        [--duration T|auto] --out PLAN.json [--csv PROFILE.csv --sample-period 0.004]
-        [--plot PLAN.png]
-    robust-planner evaluate PLAN.json --param NAME --range LO:HI:N
-        [--mode torque|position] [--settle S] --out EVAL.json [--plot EVAL.png]
-    robust-planner compare CONFIG.yaml --param NAME --range LO:HI:N
-        [--mode torque|position|both] [--robust NAME[,NAME...]] [--duration T]
-        [--effort-limit X] [--set NAME=VALUE ...] [--settle S] --out DIR
-    robust-planner report BAG [--out DIR] [--settle S]
-    robust-planner replay BAG [--rate R] [--start-offset S] [--loop] [--topics T,...]
-        [--remap FROM:=TO ...] [--clock [HZ]] [--delay S]
-    robust-planner bag info|recover BAG
-    robust-planner demo [--mode torque|position] [--true-k K] [--settle S] [--bag DIR]
-    robust-planner call plan [--set NAME=VALUE ...]
-    robust-planner dds-profile
+Subcommands: ``plan``, ``evaluate``, ``compare``, ``report``, ``identify``, ``replay``, ``bag info``, ``bag recover``,
+``demo``, ``call plan`` and ``dds-profile`` (:data:`COMMANDS`). Their synopsis is in the README, checked against
+this parser by ``test/unit/cli/test_synopsis.py``; ``robust-planner COMMAND --help`` gives every option's default.
 
 Exit codes: 0 success; 1 the plan failed (infeasible, not converged or not validated), the result file
 saying why where the command writes one; 2 invalid input, known before any work (one-line error on
