@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_core import write_section  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.dynamics.sensitivity import augment  # noqa: E402
-from robust_planner.methods.solver import DEFAULT_TOL, plan  # noqa: E402
+from robust_planner.methods.planning import DEFAULT_TOL, plan, PlanOptions, PlanRequest  # noqa: E402
 
 J_REF = 3.5227293
 EQUAL_TOL = 1e-4
@@ -110,7 +110,7 @@ def main() -> None:
     fj = get_model("flexible_joint")
 
     def ours(tol: float = DEFAULT_TOL) -> float:
-        res = plan(fj, START, [0, 0, 0, 0], TF, ("k",), GAMMA, tol=tol)
+        res = plan(PlanRequest(fj, START, [0, 0, 0, 0], TF, ("k",), GAMMA, options=PlanOptions(tol=tol)))
         assert res.success, res.message
         return res.cost
 

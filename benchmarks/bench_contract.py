@@ -31,16 +31,16 @@ from bench_core import write_section  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.dynamics.profile import sample  # noqa: E402
 from robust_planner.ros.messages import samples_to_trajectory  # noqa: E402
-from robust_planner.methods.solver import plan, shortest_duration  # noqa: E402
+from robust_planner.methods.planning import AUTO, plan, PlanRequest  # noqa: E402
 
 
 def main() -> None:
     fj = get_model("flexible_joint")
     x0, xf = [0.1, 0.1, 0.0, 0.0], [0.0] * 4
-    plans = {"nominal, tf 2 s": plan(fj, x0, xf, 2.0),
-             "robust k, tf 3.75 s": plan(fj, x0, xf, 3.75, ("k",)),
-             "robust k, u ≤ 2.5, tf 3.75 s": plan(fj, x0, xf, 3.75, ("k",), effort_limit=2.5),
-             "nominal, u ≤ 2.5, duration auto": shortest_duration(fj, x0, xf, 2.5)}
+    plans = {"nominal, tf 2 s": plan(PlanRequest(fj, x0, xf, 2.0)),
+             "robust k, tf 3.75 s": plan(PlanRequest(fj, x0, xf, 3.75, ("k",))),
+             "robust k, u ≤ 2.5, tf 3.75 s": plan(PlanRequest(fj, x0, xf, 3.75, ("k",), 2.5)),
+             "nominal, u ≤ 2.5, duration auto": plan(PlanRequest(fj, x0, xf, AUTO, effort_limit=2.5))}
     rows = ["| plan | tf (s) | interface | publish_effort | JTC verdict | max spline error at 1 ms (rad) "
             "| held after the end (q, v, a, effort) |", "|---|---|---|---|---|---|---|"]
     for name, res in plans.items():

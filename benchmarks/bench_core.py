@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from robust_planner.methods.evaluation import residual  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.analysis.plotting import plot_sweep  # noqa: E402
-from robust_planner.methods.solver import DEFAULT_TOL, plan  # noqa: E402
+from robust_planner.methods.planning import DEFAULT_TOL, plan, PlanOptions, PlanRequest  # noqa: E402
 
 FJ_S, FJ_G = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 MS_S, MS_G = [1.0, 0.0], [0.0, 0.0]
@@ -44,16 +44,16 @@ import json, sys, time
 sys.path.insert(0, {root!r})
 t0 = time.perf_counter()
 from robust_planner.models import get_model
-from robust_planner.methods.solver import plan
+from robust_planner.methods.planning import PlanRequest, plan
 t1 = time.perf_counter()
-r = plan(get_model({model!r}), {s!r}, {g!r}, {tf!r}, {rob!r}, {lim!r})
+r = plan(PlanRequest(get_model({model!r}), {s!r}, {g!r}, {tf!r}, {rob!r}, {lim!r}))
 print(json.dumps({{"plan_s": time.perf_counter() - t1, "import_s": t1 - t0, "ok": r.success}}))
 """
 
 
 def run(case):
     model, s, g, tf, rob, lim = case
-    return plan(get_model(model), s, g, tf, rob, lim)
+    return plan(PlanRequest(get_model(model), s, g, tf, rob, lim))
 
 
 def latency(repeats: int) -> list[str]:
@@ -81,17 +81,17 @@ def latency(repeats: int) -> list[str]:
 def accuracy() -> list[str]:
     case = CASES["IV robust k, u≤2.5 (tf=3.75)"]
     model, s, g, tf, rob, lim = case
-    ref = plan(get_model(model), s, g, tf, rob, lim, tol=1e-7, max_nodes=200000)
+    ref = plan(PlanRequest(get_model(model), s, g, tf, rob, lim, options=PlanOptions(tol=1e-7, max_nodes=200000)))
     rows = [f"Reference: tol = 1e-7, mesh {ref.mesh_size}, J = {ref.cost:.12f}, goal error {ref.goal_error:.1e}.",
             "", "| solve_bvp tol | J | rel. error of J | goal error | mesh |", "|---|---|---|---|---|"]
     for tol in (1e-3, 1e-4, 3e-5, DEFAULT_TOL, 1e-6):
-        r = plan(get_model(model), s, g, tf, rob, lim, tol=tol)
+        r = plan(PlanRequest(get_model(model), s, g, tf, rob, lim, options=PlanOptions(tol=tol)))
         mark = " (default)" if tol == DEFAULT_TOL else ""
         rel = f"{abs(r.cost - ref.cost) / ref.cost:.1e}" if r.success else "failed"
         rows.append(f"| {tol:g}{mark} | {r.cost:.10f} | {rel} | {r.goal_error:.1e} | {r.mesh_size} |")
     nus = []
     for nu in (1e-6, 1e-9, 1e-10):
-        r = plan(get_model(model), s, g, tf, rob, lim, tol=1e-7, nu=nu, max_nodes=200000)
+        r = plan(PlanRequest(get_model(model), s, g, tf, rob, lim, options=PlanOptions(nu=nu, tol=1e-7, max_nodes=200000)))
         nus.append(f"nu = {nu:g}: J = {r.cost:.10f}")
     rows += ["", "Effect of the saturation smoothing at tol = 1e-7: " + "; ".join(nus) + "."]
     return rows
@@ -131,7 +131,7 @@ def tables(outdir: Path) -> list[str]:
     for name, r in (("nominal", nom), ("robust k", rob)):
         lines.append(f"| {name} | {r.goal_error:.1e} | " + " | ".join(
             f"{residual(r.profile(), {'k': float(k)}).peak['mass']:.4f}" for k in ks3) + " |")
-    both = plan(ms, MS_S, MS_G, 2.0, ("k", "m"))
+    both = plan(PlanRequest(ms, MS_S, MS_G, 2.0, ("k", "m")))
     lines += ["", f"Mass-spring robust to k and m: {both.summary()}", ""]
     for d in both.conditions.dropped:
         lines.append(f"- {d.kind}: {d.reason}")
@@ -144,7 +144,7 @@ def tables(outdir: Path) -> list[str]:
             b = residual(both.profile(), {"k": k, "m": m}).peak["mass"]
             cells.append(f"{a:.4f} / {b:.4f}")
         lines.append(f"| k={k:g} | " + " | ".join(cells) + " |")
-    kj = plan(fj, FJ_S, FJ_G, 3.75, ("k", "J2"), 2.5)
+    kj = plan(PlanRequest(fj, FJ_S, FJ_G, 3.75, ("k", "J2"), 2.5))
     lines += ["", f"Flexible joint asked to be robust to k and J2: {kj.summary()}", ""]
     for d in kj.conditions.dropped:
         lines.append(f"- {d.kind}: {d.reason}")

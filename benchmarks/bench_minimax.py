@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_core import cli, generated_by, write_section  # noqa: E402
 from robust_planner.methods.evaluation import end_energies, residual  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.methods.solver import plan  # noqa: E402
+from robust_planner.methods.planning import plan, PlanRequest  # noqa: E402
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 CRANE = str(ROOT / "test" / "models" / "gantry_crane.py")
@@ -44,10 +44,10 @@ def fj_rows() -> list[str]:
     for label, terms in [("first order (the paper)", ("k",)), ("minimax, nominal free", ("k=0.7:1.3",)),
                          ("minimax, exact at nominal", ("k=0.7:1.3", "exact"))]:
         t = time.perf_counter()
-        res = plan(fj, START, GOAL, 3.75, terms, 2.5)
+        res = plan(PlanRequest(fj, START, GOAL, 3.75, terms, 2.5))
         cold = time.perf_counter() - t
         t = time.perf_counter()
-        res = plan(fj, START, GOAL, 3.75, terms, 2.5)
+        res = plan(PlanRequest(fj, START, GOAL, 3.75, terms, 2.5))
         warm = time.perf_counter() - t
         offline = max(residual(res.profile(), {"k": float(v)}).residual_energy for v in grid)
         worst = res.worst_energy if res.worst_at else offline
@@ -67,7 +67,7 @@ def box_rows() -> list[str]:
         (crane, [0, 0, 0, 0], [1, 0, 0, 0], 4.0, ("L=0.8:1.2", "m=0.3:0.7"), 2.0),
     ]:
         t = time.perf_counter()
-        res = plan(model, x0, xf, tf, terms, lim)
+        res = plan(PlanRequest(model, x0, xf, tf, terms, lim))
         wall = time.perf_counter() - t
         at = ", ".join(f"{k}={v:.4g}" for k, v in res.worst_at)
         rows.append(f"| {model.name} | `{','.join(terms)}` | {tf:g} | {lim:g} | {res.worst_energy:.4g} | {at} | "

@@ -2,7 +2,7 @@
 
 Run:  .venv/bin/python benchmarks/bench_mintime.py
 
-* in process: ``shortest_duration`` (robust k and nominal flexible joint, |u| <= 2.5; the user's crane,
+* in process: ``plan`` with ``duration="auto"`` (robust k and nominal flexible joint, |u| <= 2.5; the user's crane,
   |F| <= 2, nominal and robust L), the median of 5 warm calls, and once the collocation search it
   replaces (the switching-time method declined), for its duration and time;
 * the command line: a fixed-duration plan (3.75 s) and ``--duration auto`` in the same run (median of
@@ -34,7 +34,7 @@ os.environ.update(confined_env(os.environ, DOMAIN, short_lease=True))  # the ben
 from bench_core import cli, generated_by, startup_wall, write_section  # noqa: E402
 from robust_planner.methods import mintime  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.methods.solver import shortest_duration  # noqa: E402
+from robust_planner.methods.planning import AUTO, PlanRequest, plan  # noqa: E402
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
 CRANE = str(ROOT / "test" / "models" / "gantry_crane.py")
@@ -55,12 +55,12 @@ def in_process_rows() -> list[str]:
              ("crane, copies L@0.8, L@1.2, \\|F\\| ≤ 2", crane, [0, 0, 0, 0], [1, 0, 0, 0], 2.0, ("L@0.8", "L@1.2"))]
     for label, m, a, b, lim, robust in cases:
         t = time.perf_counter()
-        res = shortest_duration(m, a, b, lim, robust)
+        res = plan(PlanRequest(m, a, b, AUTO, robust, lim))
         first = time.perf_counter() - t
         warm = []
         for _ in range(5):
             t = time.perf_counter()
-            res = shortest_duration(m, a, b, lim, robust)
+            res = plan(PlanRequest(m, a, b, AUTO, robust, lim))
             warm.append(time.perf_counter() - t)
         rows.append(f"| {label} | {res.duration:.6f} | {res.mesh_size - 1 if res.trajectory is not None else '-'} | "
                     f"{res.goal_error:.1e} | {first:.2f} | {statistics.median(warm):.3f} |")
@@ -68,7 +68,7 @@ def in_process_rows() -> list[str]:
 
     t = time.perf_counter()
     try:
-        shortest_duration(fj, START, GOAL, 1e-4, ("k",))
+        plan(PlanRequest(fj, START, GOAL, AUTO, ("k",), 1e-4))
         verdict = "planned?"
     except InfeasibleError:
         verdict = "refused (InfeasibleError)"
@@ -79,7 +79,7 @@ def in_process_rows() -> list[str]:
     mintime.solve = lambda *a, **k: mintime.MinTimeOutcome(False, "declined for the benchmark")  # type: ignore
     try:
         t = time.perf_counter()
-        old = shortest_duration(fj, START, GOAL, 2.5, ("k",))
+        old = plan(PlanRequest(fj, START, GOAL, AUTO, ("k",), 2.5))
         wall = time.perf_counter() - t
     finally:
         mintime.solve = real  # type: ignore
@@ -147,7 +147,7 @@ def main() -> None:
     t0 = time.perf_counter()
     body = [generated_by("bench_mintime.py"), "",
             "## Duration auto: the minimum time by switching times", "",
-            "In process (`solver.shortest_duration`; bang-bang plans re-integrated by DOP853 at rtol 1e-11):", "",
+            "In process (`plan` with `duration=\"auto\"`; bang-bang plans re-integrated by DOP853 at rtol 1e-11):", "",
             *in_process_rows(), "", "Through the command line:", "", *cli_rows(), "",
             "Through `~/plan` (request to response, the trajectory published):", "", *node_rows(), "",
             f"(whole benchmark: {time.perf_counter() - t0:.0f} s)"]

@@ -35,7 +35,7 @@ from bench_core import write_section  # noqa: E402
 from robust_planner.methods import minimax  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.models.base import A_REF, Joint, Model  # noqa: E402
-from robust_planner.methods.solver import plan  # noqa: E402
+from robust_planner.methods.planning import plan, PlanRequest  # noqa: E402
 
 
 def chain(masses: int) -> Model:
@@ -72,10 +72,10 @@ def chain(masses: int) -> Model:
 
 def timed(model: Model, x0, xf, tf, terms, limit):
     t = time.perf_counter()
-    cold = plan(model, x0, xf, tf, terms, limit)
+    cold = plan(PlanRequest(model, x0, xf, tf, terms, limit))
     t_cold = time.perf_counter() - t
     t = time.perf_counter()
-    warm = plan(model, x0, xf, tf, terms, limit)
+    warm = plan(PlanRequest(model, x0, xf, tf, terms, limit))
     return cold, t_cold, warm, time.perf_counter() - t
 
 

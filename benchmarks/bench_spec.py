@@ -16,6 +16,7 @@ import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +30,9 @@ from robust_planner.analysis.compare.commands import _peak  # noqa: E402
 from robust_planner.analysis.compare import band, natural_frequency, rigid_profile, shaped_profile, shaper  # noqa: E402
 from robust_planner.methods.evaluation import end_energies  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.methods.solver import plan, shortest_duration  # noqa: E402
-from robust_planner.methods.spec import (SEARCH_KW, WORST_CASE, MethodResult, Spec, _worst_case_method,  # noqa: E402
+from robust_planner.methods.planning import AUTO, PlanRequest, plan  # noqa: E402
+from robust_planner.methods.spec import (SEARCH_OPTIONS, WORST_CASE, MethodResult, Spec, SpecTask,  # noqa: E402
+                                         _worst_case_method,
                                          lengthen, methods, search, worst_case)
 
 START, GOAL = [0.1, 0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
@@ -46,10 +48,10 @@ def method_row(args: tuple[str, tuple[str, ...]]) -> tuple[str, list[float], lis
     name, terms = args
     m = get_model("flexible_joint")
     p = m.parameter_values()
-    first = shortest_duration(m, START, GOAL, 2.5, terms, p, resolution=5e-3, t_max=T_MAX, **SEARCH_KW)
+    first = plan(PlanRequest(m, START, GOAL, AUTO, terms, 2.5, p, options=replace(SEARCH_OPTIONS, resolution=5e-3, t_max=T_MAX)))
     durations, worsts = [], []
     for level in SPECS:  # loosest first: each search starts from the previous level's plan
-        r = lengthen(m, START, GOAL, p, spec_of(level), MethodResult(name, terms), first, T_MAX)
+        r = lengthen(SpecTask(m, START, GOAL, p, spec_of(level)), MethodResult(name, terms), first, T_MAX)
         durations.append(r.duration)
         worsts.append(r.worst_energy)
         if not r.met:  # a tighter spec cannot be met either
@@ -119,7 +121,8 @@ def worst_case_row() -> tuple[str, list[float], list[float]]:
     durations, worsts = [], []
     for level in SPECS:
         spec = spec_of(level)
-        r = _worst_case_method(m, START, GOAL, p, spec, WORST_CASE, (f"k={spec.lo:g}:{spec.hi:g}",), spec.t_max)
+        r = _worst_case_method(SpecTask(m, START, GOAL, p, spec), WORST_CASE, (f"k={spec.lo:g}:{spec.hi:g}",),
+                               spec.t_max)
         durations.append(r.duration)
         worsts.append(r.worst_energy)
     return "worst case (minimax, spec mode's choice)", durations, worsts
@@ -157,7 +160,7 @@ def main() -> None:
 
     m = get_model("flexible_joint")
     t1 = time.perf_counter()
-    res = search(m, START, GOAL, m.parameter_values(), Spec("k", 0.7, 1.3, 1e-5, 2.5))
+    res = search(SpecTask(m, START, GOAL, m.parameter_values(), Spec("k", 0.7, 1.3, 1e-5, 2.5)))
     lines += ["### Spec search: `robust-planner plan config/flexible_joint.yaml --spec-param k --spec-range 0.7:1.3 "
               "--spec-max-energy 1e-5 --effort-limit 2.5 --duration auto`", "",
               f"Result: **{res.message}** (peak effort {res.plan.peak_effort:.4f}), searched in "
@@ -173,7 +176,7 @@ def main() -> None:
               "|---|---|---|---|---|---|"]
     for name, terms in ms[:3]:  # the multi-model and second-order methods
         t = time.perf_counter()
-        r = plan(m, START, GOAL, 5.5, terms, 2.5)
+        r = plan(PlanRequest(m, START, GOAL, 5.5, terms, 2.5))
         dt = time.perf_counter() - t
         w, at = worst_case(r, spec_of(1e-5)) if r.success else (math.nan, math.nan)
         lines.append(f"| {name} | `{','.join(terms)}` | {w:.3e} | {at:g} | {r.peak_effort:.4f} | {dt:.2f} |")

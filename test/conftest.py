@@ -18,7 +18,7 @@ import time  # noqa: E402
 import pytest  # noqa: E402
 
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.methods.solver import plan  # noqa: E402
+from robust_planner.methods.planning import plan, PlanRequest  # noqa: E402
 
 FJ_START = [0.1, 0.1, 0.0, 0.0]
 FJ_GOAL = [0.0, 0.0, 0.0, 0.0]
@@ -38,18 +38,18 @@ def ms():
 def paper_iv(fj):
     """The four plans of paper section IV."""
     return {
-        "nominal": plan(fj, FJ_START, FJ_GOAL, 2.0),
-        "nominal_constrained": plan(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=2.5),
-        "robust": plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",)),
-        "robust_constrained": plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",), effort_limit=2.5),
+        "nominal": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0)),
+        "nominal_constrained": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=2.5)),
+        "robust": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",))),
+        "robust_constrained": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",), 2.5)),
     }
 
 
 @pytest.fixture(scope="session")
 def paper_iii(ms):
     return {
-        "nominal": plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0),
-        "robust": plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k",)),
+        "nominal": plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0)),
+        "robust": plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k",))),
     }
 
 

@@ -133,7 +133,7 @@ def _method_dict(r) -> dict:
 def _plan_spec(args: argparse.Namespace, cfg) -> int:
     """``plan --spec-...``: the shortest plan whose worst case over the range meets the spec."""
     from ..files.planio import plan_to_dict
-    from ..methods.spec import Spec, search
+    from ..methods.spec import Spec, SpecTask, search
 
     if args.spec_param is None or args.spec_range is None or args.spec_max_energy is None:
         raise PlanInputError("spec mode needs --spec-param, --spec-range LO:HI and --spec-max-energy together")
@@ -159,7 +159,7 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
     only = [m.strip() for m in args.spec_methods.split(",")] if args.spec_methods else None
     spec = Spec(args.spec_param, lo, hi, float(args.spec_max_energy), cfg.limit, args.spec_mode,
                 args.spec_grid, float(args.spec_max_duration), limits=cfg.joint_limits or None)
-    result = search(cfg.model, cfg.start_state, cfg.goal_state, cfg.parameters, spec, only,
+    result = search(SpecTask(cfg.model, cfg.start_state, cfg.goal_state, cfg.parameters, spec), only,
                     duration=cfg.duration)
     report = {"param": spec.param, "range": [spec.lo, spec.hi], "max_energy": spec.max_energy,
               "effort_limit": spec.effort_limit, "mode": spec.mode, "grid": spec.grid, "max_duration": spec.t_max,

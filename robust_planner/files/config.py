@@ -45,7 +45,7 @@ from ..models.base import Model
 from .parameters import CONFIG_KEYS, PLANNER_BY_NAME, check
 
 if TYPE_CHECKING:
-    from ..methods.solver import PlanResult
+    from ..methods.planning import Plan, PlanRequest
 
 __all__ = ["PlannerConfig", "load_config", "from_parameters", "parse_duration", "model_ref", "overlay"]
 
@@ -128,29 +128,34 @@ class PlannerConfig:
     def goal_state(self) -> list[float]:
         return self.model.rest_state(self.goal_positions)
 
-    def plan(self, start: list[float] | None = None) -> "PlanResult":
-        """Solve this problem: a fixed duration, or the shortest one when ``duration`` is auto.
+    def request(self, start: list[float] | None = None) -> "PlanRequest":
+        """This problem as a :class:`~robust_planner.methods.request.PlanRequest`; ``start`` (shape (n,))
+        replaces the rest start state, e.g. a measured state.
 
-        ``start`` (shape (n,)) replaces the rest start state, e.g. a measured state.
         Raises :class:`ConfigError` when auto is asked without an effort limit.
         """
-        from ..methods.solver import STATUS_INFEASIBLE, plan, shortest_duration
+        from ..methods.planning import AUTO, PlanOptions, PlanRequest
 
+        if self.duration is None and self.limit is None:
+            raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit, or max_effort in "
+                              "joint_limits)")
+        return PlanRequest(self.model, start if start is not None else self.start_state, self.goal_state,
+                           AUTO if self.duration is None else self.duration, self.robust_terms, self.limit,
+                           self.parameters, self.joint_limits if self.joint_limits else None,
+                           PlanOptions(nu=self.nu))
+
+    def plan(self, start: list[float] | None = None) -> "Plan":
+        """Solve this problem (:meth:`request`): a fixed duration, or the shortest one when ``duration`` is auto;
+        a plan the joint limits make infeasible says which limits bind."""
+        from ..methods.planning import Status, plan
+
+        request = self.request(start)
         x0 = start if start is not None else self.start_state
-        limits = self.joint_limits if self.joint_limits else None
-        if self.duration is None:
-            if self.limit is None:
-                raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit, or max_effort in "
-                                  "joint_limits)")
-            res = shortest_duration(self.model, x0, self.goal_state, self.limit, robust=self.robust_terms,
-                                    parameters=self.parameters, nu=self.nu, limits=limits)
-        else:
-            res = plan(self.model, x0, self.goal_state, self.duration, robust=self.robust_terms,
-                       effort_limit=self.limit, parameters=self.parameters, nu=self.nu, limits=limits)
-            if not res.success and res.status == STATUS_INFEASIBLE:
-                from ..methods.limited import diagnose
+        res = plan(request)
+        if not request.auto and not res.success and res.status is Status.INFEASIBLE:
+            from ..methods.limited import diagnose
 
-                res = replace(res, message=diagnose(res))
+            res = replace(res, message=diagnose(res))
         why = None if start is not None else rest_violation(self.model, x0, self.parameters)
         if why:
             res = replace(res, warnings=res.warnings + (

@@ -20,7 +20,8 @@ from ..errors import ModelError, PlanFileError
 from ..models import model_for_record
 from ..util.outputs import clean_json
 from ..dynamics.profile import Profile, Samples, jumps, knot_input
-from ..methods.solver import MAX_DURATION, PlanResult
+from ..methods.request import MAX_DURATION
+from ..methods.result import Plan
 
 __all__ = ["plan_to_dict", "read_plan", "csv_text", "profile_from_dict"]
 
@@ -29,7 +30,7 @@ MAX_PLAN_POINTS = 10_000_001
 """Most points a PLAN.json may hold (a plan is written on a 1 ms grid: MAX_DURATION s)."""
 
 
-def plan_to_dict(res: PlanResult, period: float = 1e-3) -> dict[str, Any]:
+def plan_to_dict(res: Plan, period: float = 1e-3) -> dict[str, Any]:
     """PLAN.json content. Arrays are on a uniform grid of step <= ``period`` s."""
     model = res.model
     d: dict[str, Any] = {

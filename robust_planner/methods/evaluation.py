@@ -29,7 +29,7 @@ from ..dynamics.drive import position_input
 from ..dynamics.metrics import residual_energy
 from ..dynamics.pmp import derive
 from ..dynamics.profile import Profile, hold_input
-from .solver import input_segments, simulate_input
+from ..dynamics.simulation import input_segments, simulate_input
 
 __all__ = ["MODES", "Residual", "simulate", "residual", "sweep", "parse_range"]
 

@@ -1,10 +1,10 @@
 """Plans under joint limits, end to end: the request, the shortest feasible duration, the diagnosis.
 
-:func:`plan_limited` is what :func:`robust_planner.methods.solver.plan` calls when a request carries state limits
+:func:`plan_limited` is what :func:`robust_planner.methods.planning.plan` calls when a request carries state limits
 (:mod:`robust_planner.methods.limits`). It sets up the problem of the request's kind, nominal or robust
 (sensitivities, plant copies: the augmented plant and its imposed end conditions, as the collocation
 method has them) or worst case (``NAME=LO:HI``: the plant copies over the range), solves it with the
-limits as constraints (:mod:`robust_planner.methods.constrained`) and returns a :class:`~robust_planner.methods.solver.PlanResult`.
+limits as constraints (:mod:`robust_planner.methods.constrained`) and returns a :class:`~robust_planner.methods.result.Plan`.
 
 :func:`shortest_limited` is ``--duration auto`` under limits: the one duration search
 (:func:`robust_planner.methods.search.shortest`) on limited plans, from the effort limit's linear minimum time
@@ -25,15 +25,17 @@ from .limits import JointLimits, Limit, limit_use
 from ..models.base import Model
 from .search import shortest
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
-from .solver import (DEFAULT_TOL, STATUS_INFEASIBLE, STATUS_NOT_CONVERGED, STATUS_SUCCESS,
-    STATUS_VALIDATION_FAILED, PlanResult, Request, _at_rest, _setup, plan)
+from .collocation import at_rest, setup
+from .planning import plan
+from .request import DEFAULT_TOL, CheckedRequest, PlanOptions, check
+from .result import Plan, Status, outcome
 
 __all__ = ["plan_limited", "with_use", "shortest_limited", "diagnose"]
 
 
-def _worst_case(res: PlanResult | Request) -> minimax.WorstCase | None:
+def _worst_case(res: Plan | CheckedRequest) -> minimax.WorstCase | None:
     """The worst-case ranges of a request's robustness terms (None when it has none)."""
-    robust = res.robust if isinstance(res, Request) else res.robust_terms
+    robust = res.robust if isinstance(res, CheckedRequest) else res.robust_terms
     terms = parse_terms(res.model, robust)
     if not worst_case_terms(terms):
         return None
@@ -41,16 +43,15 @@ def _worst_case(res: PlanResult | Request) -> minimax.WorstCase | None:
                                    for t in terms if t.kind == "range"), exact=any(t.kind == "exact" for t in terms))
 
 
-def _problem(req: Request, limits: JointLimits) -> constrained.LimitedProblem | PlanResult:
+def _problem(req: CheckedRequest, limits: JointLimits) -> constrained.LimitedProblem | Plan:
     """The limited problem of ``req`` (or the trivial plan when the start is the goal, at rest)."""
     wc = _worst_case(req)
     if wc is not None:
         minimax.check(req.model, wc, req.effort_limit, req.params)
         return constrained.LimitedProblem(req.model, req.x0, req.xf, req.duration, req.params, limits,
                                           req.effort_limit, None, wc, minimax.goal_tolerance(req.x0, req.xf))
-    prob = _setup(req.model, req.x0, req.xf, req.duration, req.robust, req.effort_limit, req.params, req.nu,
-                  DEFAULT_TOL, req.goal_tol, 1000)
-    trivial = _at_rest(prob, req.t_start)
+    prob = setup(replace(req, request=req.request.with_options(tol=DEFAULT_TOL, max_nodes=1000)))
+    trivial = at_rest(prob, req.t_start)
     if trivial is not None:
         return trivial
     aug = prob.base.aug
@@ -59,7 +60,7 @@ def _problem(req: Request, limits: JointLimits) -> constrained.LimitedProblem | 
                                       None, req.goal_tol)
 
 
-def too_short(req: Request) -> PlanResult | None:
+def too_short(req: CheckedRequest) -> Plan | None:
     """The infeasible result, at once, when a velocity limit cannot cover the move in ``req.duration`` (the
     change of its joint's position over its largest speed, :meth:`~robust_planner.methods.limits.Limit.shortest_move`);
     None otherwise."""
@@ -68,10 +69,9 @@ def too_short(req: Request) -> PlanResult | None:
     if not short:
         return None
     bound, lim = max(short, key=lambda b: b[0])
-    return PlanResult(False, STATUS_INFEASIBLE, f"no plan of {req.duration:g} s meets the limits: {lim.describe()} "
-                      f"needs at least {bound:.4g} s for this move", req.model, req.params, req.robust, req.x0,
-                      req.xf, req.duration, req.effort_limit, req.nu, limits=req.limits,
-                      solve_time_s=time.perf_counter() - req.t_start)
+    return outcome(req, Status.INFEASIBLE, f"no plan of {req.duration:g} s meets the limits: {lim.describe()} "
+                   f"needs at least {bound:.4g} s for this move", limits=req.limits,
+                   solve_time_s=time.perf_counter() - req.t_start)
 
 
 def _too_slow(limits: JointLimits, model: Model, x0: np.ndarray, xf: np.ndarray, params: dict[str, float],
@@ -81,28 +81,27 @@ def _too_slow(limits: JointLimits, model: Model, x0: np.ndarray, xf: np.ndarray,
     return [(b, lim) for b, lim in bounds if b >= duration]
 
 
-def plan_limited(req: Request) -> PlanResult:
+def plan_limited(req: CheckedRequest) -> Plan:
     """The plan of ``req`` (which has state limits) by the limited direct method; never raises for a failed solve."""
     assert req.limits is not None
     short = too_short(req)
     if short is not None:
         return short
     prob = _problem(req, req.limits)
-    if isinstance(prob, PlanResult):
+    if isinstance(prob, Plan):
         return with_use(prob, req.limits)
     warm = req.guess.trajectory if req.guess is not None else None
     out = constrained.solve(prob, warm)
-    base = PlanResult(False, STATUS_NOT_CONVERGED, out.message, req.model, req.params, req.robust, req.x0, req.xf,
-                      req.duration, req.effort_limit, req.nu, mesh_size=out.intervals, limits=req.limits,
-                      solve_time_s=time.perf_counter() - req.t_start)
+    base = outcome(req, Status.NOT_CONVERGED, out.message, mesh_size=out.intervals, limits=req.limits,
+                   solve_time_s=time.perf_counter() - req.t_start)
     if out.trajectory is None:
         if out.infeasible:
-            return replace(base, status=STATUS_INFEASIBLE,
+            return replace(base, status=Status.INFEASIBLE,
                            message=f"no plan of {req.duration:g} s meets the limits ({_listed(req.limits)}) and the "
                                    f"end conditions ({out.message})")
         return base
     v = out.validation
-    return replace(base, success=out.success, status=STATUS_SUCCESS if out.success else STATUS_VALIDATION_FAILED,
+    return replace(base, success=out.success, status=Status.SUCCESS if out.success else Status.VALIDATION_FAILED,
                    cost=out.cost, peak_effort=out.peak_effort, goal_error=out.goal_error,
                    max_bc_residual=out.end_error, trajectory=out.trajectory, limit_use=out.use,
                    worst_energy=v.worst_energy if v else math.nan,
@@ -114,7 +113,7 @@ def _listed(limits: JointLimits) -> str:
     return ", ".join(lim.describe() for lim in limits.limits)
 
 
-def within_limits(res: PlanResult, limits: JointLimits) -> PlanResult | None:
+def within_limits(res: Plan, limits: JointLimits) -> Plan | None:
     """``res`` (a successful plan solved without its state limits) with their use, when it keeps every one of
     them on the validation grid (the limits are inactive, so ``res`` is the limited problem's optimum too; a
     worst-case plan must keep them on every plant of its range, re-simulated); None when it breaks one."""
@@ -133,7 +132,7 @@ def within_limits(res: PlanResult, limits: JointLimits) -> PlanResult | None:
                                  f"{max(u.use for u in used.limit_use):.3g}): the plan without them meets them")
 
 
-def with_use(res: PlanResult, limits: JointLimits) -> PlanResult:
+def with_use(res: Plan, limits: JointLimits) -> Plan:
     """``res`` with the peak use of ``limits`` (and of its effort limit) on a 1 ms grid of the plan."""
     if res.trajectory is not None:
         _, x, u, du = constrained.grid_samples(res.trajectory)
@@ -145,22 +144,21 @@ def with_use(res: PlanResult, limits: JointLimits) -> PlanResult:
     return replace(res, limits=limits, limit_use=limit_use(res.model, limits, x, u, du, p, res.effort_limit))
 
 
-def _request(res: PlanResult, duration: float, guess: PlanResult | None = None,
-             limits: JointLimits | None = None) -> Request:
-    return Request(res.model, res.start, res.goal, duration, res.robust_terms, res.effort_limit, res.parameters,
-                   res.nu, 1e-6, res.limits if limits is None else limits, guess, time.perf_counter())
+def _request(res: Plan, duration: float, guess: Plan | None = None) -> CheckedRequest:
+    """The request of ``res`` at ``duration``, warm-started from ``guess``."""
+    return check(res.as_request(duration=duration, options=PlanOptions(nu=res.nu, guess=guess)))
 
 
-def shortest_limited(template: PlanResult, lower: float, resolution: float, t_max: float) -> PlanResult:
+def shortest_limited(template: Plan, lower: float, resolution: float, t_max: float) -> Plan:
     """The shortest duration whose limited plan succeeds (``template``: the request as a plan; ``lower``
     (s) a duration no plan meets, e.g. the effort limit's linear minimum time).
 
     Raises :class:`InfeasibleError` when no plan up to ``t_max`` meets the limits.
     """
     t0 = time.perf_counter()
-    warm: list[PlanResult | None] = [None]
+    warm: list[Plan | None] = [None]
 
-    def probe(tf: float) -> tuple[bool, PlanResult]:
+    def probe(tf: float) -> tuple[bool, Plan]:
         res = plan_limited(_request(template, tf, warm[0]))
         if res.success:
             warm[0] = res
@@ -177,7 +175,7 @@ def shortest_limited(template: PlanResult, lower: float, resolution: float, t_ma
                            f"{found.probes} plans)")
 
 
-def diagnose(res: PlanResult, t_max: float = 60.0) -> str:
+def diagnose(res: Plan, t_max: float = 60.0) -> str:
     """Why the limited plan ``res`` failed: the binding limits and the shortest feasible duration (one line)."""
     limits = res.limits
     if limits is None or not limits.limits:
@@ -188,8 +186,7 @@ def diagnose(res: PlanResult, t_max: float = 60.0) -> str:
     binding = []
     for lim in limits.limits:
         rest = limits.without(lim.label)
-        trial = plan(res.model, res.start, res.goal, res.duration, res.robust_terms, res.effort_limit,
-                     res.parameters, res.nu, limits=rest if rest.limits else None)
+        trial = plan(res.as_request(limits=rest if rest.limits else None))
         if trial.success:
             binding.append(lim.describe())
     which = ("binding: " + "; ".join(binding)) if binding else f"binding together: {_listed(limits)}"

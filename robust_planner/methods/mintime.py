@@ -10,7 +10,7 @@ its arc durations ``d = (d_1, ..., d_m)`` (``t_f = sum d_i``) the same problem i
     \\min_{d \\ge 0}\\ \\sum_i d_i \\quad\\text{s.t.}\\quad z(t_f; d)_K = z_{f,K}
 
 for the kept end conditions ``K`` of the augmented state ``z`` (plant and sensitivities or copies,
-:mod:`robust_planner.dynamics.sensitivity`; the conditions analysis of :mod:`robust_planner.methods.solver` decides
+:mod:`robust_planner.dynamics.sensitivity`; the conditions analysis of :mod:`robust_planner.methods.collocation` decides
 ``K``).
 
 Method:

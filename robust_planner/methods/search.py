@@ -16,7 +16,7 @@ The probe keeps what it wants between calls (a warm start from the last passing 
 :func:`step_up` then solves the answer again at full accuracy, stepping up by the resolution when a
 loose search probe passed where the accurate solve does not.
 
-Used by :func:`robust_planner.methods.solver.shortest_duration` (effort limit), :mod:`robust_planner.methods.spec`
+Used by :func:`robust_planner.methods.duration.shortest_duration` (effort limit), :mod:`robust_planner.methods.spec`
 (worst-case spec) and :mod:`robust_planner.analysis.compare` (shapers' effort limit).
 """
 from __future__ import annotations

@@ -49,7 +49,7 @@ from ..errors import InfeasibleError, PlanInputError
 from ..models.base import A_REF, Q_REF, Model
 from ..dynamics.drive import position_input
 from ..dynamics.profile import Profile, hold_input
-from .solver import plan
+from .planning import PlanRequest, plan
 from ..dynamics.modal import Mode, mode_samples, modes
 
 
@@ -225,7 +225,7 @@ def rigid_profile(model: Model, start: np.ndarray, goal: np.ndarray, parameters:
     of duration ``T0`` is used instead.
     """
     if model.rigid_effort is None:
-        res = plan(model, start, goal, duration, (), None, parameters)
+        res = plan(PlanRequest(model, start, goal, duration, parameters=parameters))
         if not res.success:
             raise InfeasibleError(f"nominal base command of {duration:.3f} s failed: {res.message}")
         return res.profile()

@@ -17,7 +17,7 @@ residual energy at most ``E_max`` on every plant of that range, effort within
 * ``nominal``;
 
 the search finds the shortest duration at which the planner delivers a
-validated plan within the effort limit (:func:`~robust_planner.methods.solver.shortest_duration`),
+validated plan within the effort limit (:func:`~robust_planner.methods.duration.shortest_duration`),
 evaluates its worst-case residual energy on a fine grid of the nonlinear
 plant (``grid`` values of ``p`` evenly over ``[lo, hi]``), and, while the spec is
 missed, lengthens the move (steps of 5 %, then bisection to ``resolution``).
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
@@ -37,13 +37,14 @@ from .search import log_crossing, shortest, step_up
 from ..errors import InfeasibleError, ModelError, PlanInputError, PlannerError
 from .evaluation import MODES, end_energies, residual
 from ..models.base import Model
-from .solver import PlanResult, plan, shortest_duration
+from .planning import AUTO, Plan, PlanOptions, PlanRequest, plan
 
 
 if TYPE_CHECKING:
     from .limits import JointLimits
 
-__all__ = ["Spec", "MethodResult", "SpecResult", "methods", "worst_case", "search", "lengthen", "SEARCH_KW",
+__all__ = ["Spec", "SpecTask", "MethodResult", "SpecResult", "methods", "worst_case", "search", "lengthen",
+           "SEARCH_OPTIONS",
            "WORST_CASE", "slowest_period"]
 
 
@@ -111,6 +112,34 @@ class Spec:
         return np.linspace(self.lo, self.hi, self.grid)
 
 
+@dataclass(frozen=True)
+class SpecTask:
+    """One spec search's problem: the model, its move and parameter values, and the spec.
+
+    Attributes
+    ----------
+    model : Model
+        (In a worker process's arguments: the reference of :func:`_portable` until it is resolved.)
+    start, goal : list of float, shape (n,)
+        Start and goal states (model units).
+    params : dict of str to float
+        The model's parameter values.
+    spec : Spec
+    """
+
+    model: Any
+    start: list[float]
+    goal: list[float]
+    params: dict[str, float]
+    spec: Spec
+
+    def request(self, duration: float | str, terms: Sequence[str], options: PlanOptions | None = None
+                ) -> PlanRequest:
+        """The plan request of a method's ``terms`` at ``duration`` (the spec's effort and joint limits)."""
+        return PlanRequest(self.model, self.start, self.goal, duration, tuple(terms), self.spec.effort_limit,
+                           self.params, self.spec.limits, options or PlanOptions())
+
+
 @dataclass
 class MethodResult:
     """Outcome of one method.
@@ -126,7 +155,7 @@ class MethodResult:
         Worst residual energy on the grid and where, at ``duration`` (or at the
         last duration tried).
     peak_effort : float
-    plan : PlanResult or None
+    plan : Plan or None
     probes : int
         Plans solved.
     message : str
@@ -138,7 +167,7 @@ class MethodResult:
     worst_energy: float = math.nan
     worst_at: float = math.nan
     peak_effort: float = math.nan
-    plan: PlanResult | None = field(default=None, repr=False)
+    plan: Plan | None = field(default=None, repr=False)
     probes: int = 0
     message: str = ""
 
@@ -173,7 +202,7 @@ class SpecResult:
     solve_time_s: float
 
     @property
-    def plan(self) -> PlanResult | None:
+    def plan(self) -> Plan | None:
         return self.method.plan if self.method else None
 
 
@@ -191,7 +220,7 @@ def methods(spec: Spec) -> list[tuple[str, tuple[str, ...]]]:
     ]
 
 
-def worst_case(res: PlanResult, spec: Spec) -> tuple[float, float]:
+def worst_case(res: Plan, spec: Spec) -> tuple[float, float]:
     """Worst residual energy of ``res`` over the spec's grid of plants, and the parameter value there."""
     prof = res.profile()
     if spec.mode == "torque":  # the energy at tf is the residual: all plants at once
@@ -217,19 +246,20 @@ def slowest_period(model: Model, goal: Sequence[float], params: dict[str, float]
         return math.inf
 
 
-def _worst_case_method(model: Model, start, goal, params, spec: Spec, name: str, terms: tuple[str, ...],
-                       limit_t: float, duration: float | None = None) -> MethodResult:
-    """The shortest duration (or, with ``duration``, that one) whose minimax plan meets ``spec``."""
+def _worst_case_method(task: SpecTask, name: str, terms: tuple[str, ...], limit_t: float,
+                       duration: float | None = None) -> MethodResult:
+    """The shortest duration (or, with ``duration``, that one) whose minimax plan meets the spec."""
+    model, goal, params, spec = task.model, task.goal, task.params, task.spec
     out = MethodResult(name, terms)
-    warm: list[PlanResult | None] = [None]
+    warm: list[Plan | None] = [None]
 
-    def worst_of(res: PlanResult) -> tuple[float, float]:
+    def worst_of(res: Plan) -> tuple[float, float]:
         if spec.mode == "torque":  # the plan's own validation: a finer grid with refined maxima
             return res.worst_energy, dict(res.worst_at)[spec.param]
         return worst_case(res, spec)
 
-    def probe(T: float) -> tuple[bool, PlanResult]:
-        res = plan(model, start, goal, T, terms, spec.effort_limit, params, guess=warm[0], limits=spec.limits)
+    def probe(T: float) -> tuple[bool, Plan]:
+        res = plan(task.request(T, terms, PlanOptions(guess=warm[0])))
         out.probes += 1
         if not res.success:
             return False, res
@@ -238,7 +268,7 @@ def _worst_case_method(model: Model, start, goal, params, spec: Spec, name: str,
         out.peak_effort = res.peak_effort
         return out.worst_energy <= spec.max_energy, res
 
-    def split(lo: float, lo_res: PlanResult | None, hi: float, hi_res: PlanResult) -> float:
+    def split(lo: float, lo_res: Plan | None, hi: float, hi_res: Plan) -> float:
         e_lo = worst_of(lo_res)[0] if lo_res is not None and lo_res.success else math.nan
         return log_crossing(lo, e_lo, hi, worst_of(hi_res)[0], spec.max_energy)
 
@@ -268,21 +298,22 @@ def _worst_case_method(model: Model, start, goal, params, spec: Spec, name: str,
     return out
 
 
-#: Loose solves inside the search (like :func:`~robust_planner.methods.solver.shortest_duration`'s probes):
-#: near the minimum time the control is nearly bang-bang and full-accuracy solves need tens of thousands of nodes.
-SEARCH_KW: dict[str, Any] = dict(tol=1e-4, max_nodes=3000)
+SEARCH_OPTIONS = PlanOptions(tol=1e-4, max_nodes=3000)
+"""Loose solves inside the search (like the probes of :func:`~robust_planner.methods.duration.shortest_duration`):
+near the minimum time the control is nearly bang-bang and full-accuracy solves need tens of thousands of nodes."""
 
 
-def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tuple[str, ...],
-            limit_t: float, check_first: bool = False) -> MethodResult:
+def _method(task: SpecTask, name: str, terms: tuple[str, ...], limit_t: float,
+            check_first: bool = False) -> MethodResult:
     """Shortest duration of one method meeting ``spec``, below ``limit_t`` (loose solves; no plan kept).
 
     With ``check_first``, the method is first tried at ``limit_t``: if it misses the spec there it cannot
     beat ``limit_t`` (the worst case falls as the move lengthens) and is abandoned after one plan.
     """
+    spec = task.spec
     out = MethodResult(name, terms)
     if check_first:
-        res = plan(model, start, goal, limit_t, terms, spec.effort_limit, params, limits=spec.limits, **SEARCH_KW)
+        res = plan(task.request(limit_t, terms, SEARCH_OPTIONS))
         out.probes += 1
         if res.success:
             out.worst_energy, out.worst_at = worst_case(res, spec)
@@ -295,9 +326,7 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
             out.message = f"cannot beat {limit_t:.3f} s: no plan within the effort limit there ({res.message})"
             return out
     try:
-        first = shortest_duration(model, start, goal, spec.effort_limit, terms, params, resolution=spec.resolution,
-                                  limits=spec.limits,
-                                  t_max=limit_t, **SEARCH_KW)
+        first = plan(task.request(AUTO, terms, replace(SEARCH_OPTIONS, resolution=spec.resolution, t_max=limit_t)))
     except InfeasibleError as exc:
         out.message = f"no plan within the effort limit below {limit_t:.3f} s ({exc})"
         return out
@@ -305,17 +334,18 @@ def _method(model: Model, start, goal, params, spec: Spec, name: str, terms: tup
     if not first.success or first.duration >= limit_t:
         out.message = f"shortest feasible plan {first.duration:.3f} s is not shorter than {limit_t:.3f} s"
         return out
-    return lengthen(model, start, goal, params, spec, out, first, limit_t)
+    return lengthen(task, out, first, limit_t)
 
 
-def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,
-             first: PlanResult, limit_t: float) -> MethodResult:
+def lengthen(task: SpecTask, out: MethodResult, first: Plan, limit_t: float) -> MethodResult:
     """From ``first`` (the shortest plan within the effort limit), the shortest duration meeting ``spec``.
 
     The move is lengthened by 5 % steps until the worst case meets the spec, then
     bisected to ``spec.resolution``; fills and returns ``out``.
     """
-    def judge(res: PlanResult) -> bool:
+    spec = task.spec
+
+    def judge(res: Plan) -> bool:
         out.worst_energy, out.worst_at = worst_case(res, spec)
         out.peak_effort = res.peak_effort
         return out.worst_energy <= spec.max_energy
@@ -326,9 +356,8 @@ def lengthen(model: Model, start, goal, params, spec: Spec, out: MethodResult,
         return out
     warm = [first]  # the last plan that solved (passing the spec or not): each probe starts from it
 
-    def probe(T: float) -> tuple[bool, PlanResult]:
-        res = plan(model, start, goal, T, out.terms, spec.effort_limit, params, guess=warm[0], limits=spec.limits,
-                   **SEARCH_KW)
+    def probe(T: float) -> tuple[bool, Plan]:
+        res = plan(task.request(T, out.terms, replace(SEARCH_OPTIONS, guess=warm[0])))
         if res.success:
             warm[0] = res
         return res.success and judge(res), res
@@ -383,14 +412,16 @@ def _resolve_model(ref: Any) -> Model:
 
 def _run_portable(args: tuple) -> MethodResult:
     """:func:`_run` in a worker process, the model loaded from its :func:`_portable` reference."""
-    return _run((_resolve_model(args[0]),) + args[1:])
+    task = args[0]
+    return _run((replace(task, model=_resolve_model(task.model)),) + args[1:])
 
 
-def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> MethodResult:
+def _final(task: SpecTask, r: MethodResult) -> MethodResult:
     """The chosen method's plan at its duration (stepping up by the resolution if needed), re-checked."""
-    def attempt(T: float) -> tuple[bool, PlanResult]:
-        res = plan(model, start, goal, T, r.terms, spec.effort_limit, params, tol=SEARCH_KW["tol"],
-                   limits=spec.limits)
+    spec = task.spec
+
+    def attempt(T: float) -> tuple[bool, Plan]:
+        res = plan(task.request(T, r.terms, PlanOptions(tol=SEARCH_OPTIONS.tol)))
         r.probes += 1
         if not res.success:
             return False, res
@@ -407,8 +438,8 @@ def _final(model: Model, start, goal, params, spec: Spec, r: MethodResult) -> Me
     return r
 
 
-def search(model: Model, start: Sequence[float], goal: Sequence[float], params: dict[str, float], spec: Spec,
-           only: Sequence[str] | None = None, workers: int = 2, duration: float | None = None) -> SpecResult:
+def search(task: SpecTask, only: Sequence[str] | None = None, workers: int = 2,
+           duration: float | None = None) -> SpecResult:
     """Shortest plan meeting ``spec`` over the methods of :func:`methods` (or those named in ``only``).
 
     The worst-case (minimax) method is searched first, in this process; the other
@@ -423,16 +454,17 @@ def search(model: Model, start: Sequence[float], goal: Sequence[float], params: 
     robust validated plan there, a success when it meets the spec.
     """
     t0 = time.perf_counter()
-    spec.check(model)
+    spec = task.spec
+    spec.check(task.model)
     todo = [m for m in methods(spec) if only is None or m[0] in only or m[0].split(" ")[0] in only]
     if not todo:
         raise PlanInputError(f"no method named {list(only or [])}; methods: {[m[0] for m in methods(spec)]}")
-    start_a, goal_a = list(map(float, start)), list(map(float, goal))
-    base = (model, start_a, goal_a, dict(params), spec)
+    base = replace(task, start=[float(v) for v in task.start], goal=[float(v) for v in task.goal],
+                   params=dict(task.params))
     results: list[MethodResult] = []
     if duration is not None:
         name, terms = methods(spec)[0]
-        r = _worst_case_method(*base, name, terms, spec.t_max, duration=duration)
+        r = _worst_case_method(base, name, terms, spec.t_max, duration=duration)
         dt = time.perf_counter() - t0
         if not r.met:
             return SpecResult(False, 1, r.message, spec, None, [r], dt)
@@ -441,18 +473,18 @@ def search(model: Model, start: Sequence[float], goal: Sequence[float], params: 
     if todo[0][0] == WORST_CASE:
         if workers > 1 and len(todo) > 1:
             _start_workers()  # their interpreter starts while the worst case is searched here
-        first = _worst_case_method(*base, todo[0][0], todo[0][1], spec.t_max)
+        first = _worst_case_method(base, todo[0][0], todo[0][1], spec.t_max)
         results.append(first)
         todo = todo[1:]
         if first.met:
             results += _run_batch(base, todo, first.duration, True, workers, budget=RUNNERS_UP_BUDGET)
-            return _chosen(model, start_a, goal_a, params, spec, results, t0)
+            return _chosen(base, results, t0)
 
     results += _run_batch(base, todo[:2], spec.t_max, False, workers)
     best_t = min([r.duration for r in results if r.met], default=spec.t_max)
     if todo[2:]:
         results += _run_batch(base, todo[2:], best_t, best_t < spec.t_max, workers)
-    return _chosen(model, start_a, goal_a, params, spec, results, t0)
+    return _chosen(base, results, t0)
 
 
 def _start_workers() -> Any:
@@ -476,14 +508,14 @@ RUNNERS_UP_BUDGET = 20.0
 then is reported as not decided (its process is stopped)."""
 
 
-def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: float, check: bool,
+def _run_batch(base: SpecTask, batch: list[tuple[str, tuple[str, ...]]], limit_t: float, check: bool,
                workers: int, budget: float | None = None) -> list[MethodResult]:
     """The sensitivity and copy methods of ``batch`` below ``limit_t`` (in ``workers`` processes).
 
     With ``budget`` (s), the methods still running when it is spent are stopped and reported as
     undecided (``duration`` NaN, the reason in ``message``).
     """
-    args = [base + (name, terms, limit_t, check) for name, terms in batch]
+    args = [(base, name, terms, limit_t, check) for name, terms in batch]
     if not args:
         return []
     if (workers <= 1 or len(args) <= 1) and budget is None:
@@ -493,8 +525,8 @@ def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: f
     deadline = time.perf_counter() + (math.inf if budget is None else budget)
     pool = _start_workers().Pool(max(1, min(workers, len(args))))
     try:
-        model = _portable(base[0])  # once: every method plans the same model
-        pending = [pool.apply_async(_run_portable, ((model,) + a[1:],)) for a in args]
+        portable = replace(base, model=_portable(base.model))  # once: every method plans the same model
+        pending = [pool.apply_async(_run_portable, ((portable,) + a[1:],)) for a in args]
         out = []
         from ..util.budget import progress
 
@@ -511,17 +543,16 @@ def _run_batch(base: tuple, batch: list[tuple[str, tuple[str, ...]]], limit_t: f
         pool.join()
 
 
-def _chosen(model: Model, start_a: list[float], goal_a: list[float], params: dict[str, float], spec: Spec,
-            results: list[MethodResult], t0: float) -> SpecResult:
+def _chosen(task: SpecTask, results: list[MethodResult], t0: float) -> SpecResult:
     """The shortest method that meets the spec (and survives its final solve), with the runners-up."""
     met = sorted((r for r in results if r.met), key=lambda r: r.duration)
     chosen = None
     for r in met:  # the shortest one that survives the final solve
-        chosen = r if r.name == WORST_CASE else _final(model, start_a, goal_a, params, spec, r)
+        chosen = r if r.name == WORST_CASE else _final(task, r)
         if chosen.met:
             break
         chosen = None
-    dt = time.perf_counter() - t0
+    dt, spec = time.perf_counter() - t0, task.spec
     if chosen is None:
         return SpecResult(False, 1, f"no method keeps the residual energy <= {spec.max_energy:g} for "
                                     f"{spec.param} in [{spec.lo:g}, {spec.hi:g}] within {spec.t_max:g} s at "

@@ -57,7 +57,7 @@ class SolveOutcome:
     message : str
         Why it failed ("" on success).
     summary : str
-        :meth:`PlanResult.summary`.
+        :meth:`Plan.summary`.
     robust_terms : tuple of str
     duration : float
         (s) tf.
@@ -261,7 +261,7 @@ def _serve(memory_mib: int) -> None:
     os.dup2(2, 1)
     stdin, stdout = sys.stdin.buffer, wire
     import numpy  # noqa: F401  - load the core before the first request
-    from ..methods import solver  # noqa: F401
+    from ..methods import planning  # noqa: F401
 
     while True:
         try:

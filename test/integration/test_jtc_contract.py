@@ -13,7 +13,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 
 from robust_planner.dynamics.profile import sample  # noqa: E402
 from robust_planner.ros.messages import samples_to_trajectory  # noqa: E402
-from robust_planner.methods.solver import plan, shortest_duration  # noqa: E402
+from robust_planner.methods.planning import AUTO, plan, PlanRequest  # noqa: E402
 
 JOINTS = ["motor"]
 POSITION, EFFORT = {"position"}, {"effort"}
@@ -76,10 +76,10 @@ def test_sampling_reproduces_a_quintic_exactly_with_all_fields(fields, exact):
 
 def _plans(fj):
     return {
-        "nominal": plan(fj, FJ_START, FJ_GOAL, 2.0),
-        "robust": plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",)),
-        "constrained": plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",), effort_limit=2.5),
-        "duration auto": shortest_duration(fj, FJ_START, FJ_GOAL, 2.5),
+        "nominal": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0)),
+        "robust": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",))),
+        "constrained": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",), 2.5)),
+        "duration auto": plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, effort_limit=2.5)),
     }
 
 

@@ -14,7 +14,7 @@ from ...models import get_model
 from ...models.base import Model
 from ...methods.search import shortest
 from ...dynamics.profile import Profile
-from ...methods.solver import plan, shortest_duration
+from ...methods.planning import AUTO, PlanRequest, plan
 
 from ...dynamics.modal import Mode, mode_samples, modes
 from ...methods.shapers import SHAPERS, SI_VTOL, convolve, retarget, rigid_profile, shaped_profile, shaper
@@ -102,11 +102,9 @@ class _Plans:
     def torque_plan(self, robust: tuple[str, ...], duration: float | None, limit: float | None) -> Profile:
         key = ("torque", robust, duration, limit)
         if key not in self.memo:
-            if duration is None:
-                assert limit is not None
-                res = shortest_duration(self.model, self.start, self.goal, limit, robust, self.params)
-            else:
-                res = plan(self.model, self.start, self.goal, duration, robust, limit, self.params)
+            assert duration is not None or limit is not None
+            res = plan(PlanRequest(self.model, self.start, self.goal, AUTO if duration is None else duration, robust,
+                                   limit, self.params))
             if not res.success:
                 raise InfeasibleError(f"{'robust' if robust else 'nominal'} plan failed: {res.message}")
             self.memo[key] = res.profile()
@@ -122,7 +120,7 @@ class _Plans:
             pp = {n: self.params[n] for n in pm.param_names if n in self.params}
 
             def make(T: float) -> Profile:
-                res = plan(pm, self.start, self.goal, T, robust, None, pp)
+                res = plan(PlanRequest(pm, self.start, self.goal, T, robust, None, pp))
                 if not res.success:
                     raise InfeasibleError(f"{pm.name} robust plan of {T:.3f} s failed: {res.message}")
                 return retarget(res.profile(), self.model)

@@ -14,7 +14,7 @@ from robust_planner.errors import PlanInputError, PlannerError
 from robust_planner.methods.evaluation import residual, simulate
 from robust_planner.models import get_model
 from robust_planner.models.base import A_REF, Joint, Model
-from robust_planner.methods.solver import plan
+from robust_planner.methods.planning import plan, PlanRequest
 
 START, GOAL = np.array(FJ_START), np.array(FJ_GOAL)
 P = {"J1": 1.0, "J2": 1.0, "k": 1.0}
@@ -122,7 +122,7 @@ def test_equal_peak_zvd_duration_matches_closed_form(fj):
 @pytest.mark.slow
 def test_retarget_position_plan_to_torque_model(fj):
     pm = get_model("flexible_joint_position")
-    res = plan(pm, FJ_START, FJ_GOAL, 4.0, ("k",))
+    res = plan(PlanRequest(pm, FJ_START, FJ_GOAL, 4.0, ("k",)))
     assert res.success, res.message
     prof = C.retarget(res.profile(), fj)
     assert prof.model is fj
@@ -138,7 +138,7 @@ def test_retarget_position_plan_to_torque_model(fj):
 
 
 def test_retarget_rejects_other_states(fj, ms):
-    prof = plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0).profile()
+    prof = plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0)).profile()
     with pytest.raises(PlanInputError, match="cannot express a mass_spring plan as a flexible_joint plan"):
         C.retarget(prof, fj)
 

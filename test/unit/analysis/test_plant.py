@@ -105,10 +105,10 @@ def _two_carts():
 def test_every_actuated_joint_is_driven_by_its_own_input(mode):
     import numpy as np
 
-    from robust_planner.methods.solver import plan
+    from robust_planner.methods.planning import plan, PlanRequest
 
     model = _two_carts()
-    res = plan(model, [0, 0, 0, 0], [0.3, -0.2, 0, 0], 1.0)
+    res = plan(PlanRequest(model, [0, 0, 0, 0], [0.3, -0.2, 0, 0], 1.0))
     assert res.success, res.message
     s = sample(res.profile(), 0.001, exact_end=True)
     np.testing.assert_allclose(s.joint_efforts[10], res.inputs(np.array([s.t[10]]))[0], rtol=1e-12)

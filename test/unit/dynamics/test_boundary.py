@@ -2,7 +2,7 @@
 import pytest
 
 from conftest import FJ_GOAL, FJ_START
-from robust_planner.methods.solver import plan
+from robust_planner.methods.planning import plan, PlanRequest
 
 
 @pytest.mark.parametrize(
@@ -15,7 +15,7 @@ from robust_planner.methods.solver import plan
     ],
 )
 def test_flexible_joint_conditions(fj, robust, redundant, unreachable):
-    res = plan(fj, FJ_START, FJ_GOAL, 3.75, robust, effort_limit=2.5)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, robust, 2.5))
     assert res.success, res.message
     assert [d.name for d in res.conditions.redundant] == redundant
     assert [d.name for d in res.conditions.unreachable] == unreachable
@@ -33,7 +33,7 @@ def test_k_redundancy_is_the_momentum_and_centre_of_mass(fj, paper_iv):
 
 def test_unreachable_j2_condition_is_the_travel(fj):
     """With J2 uncertain, J1 S_q1 + J2 S_q2 + q2 is conserved: S_q2(tf) must carry the travel."""
-    res = plan(fj, FJ_START, FJ_GOAL, 3.75, ("J2",))
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("J2",)))
     assert res.success, res.message
     (miss,) = res.conditions.unreachable
     assert miss.name == "d(q2)/d(J2)"

@@ -22,10 +22,10 @@ from robust_planner.dynamics import pmp
 calls = []
 orig = pmp.generate
 pmp.generate = lambda *a: calls.append(1) or orig(*a)
-from robust_planner.methods.solver import plan
+from robust_planner.methods.planning import PlanRequest, plan
 m = get_model(sys.argv[1])
 t = time.perf_counter()
-r = plan(m, [0, 0, 0, 0], [1, 0, 0, 0], 4.0, ("L",), 2.0)
+r = plan(PlanRequest(m, [0, 0, 0, 0], [1, 0, 0, 0], 4.0, ("L",), 2.0))
 print(len(calls), r.success, repr(r.cost), time.perf_counter() - t)
 """
 
@@ -128,8 +128,8 @@ def test_the_generators_emit_the_shipped_code_under_their_version(name, terms, c
 def test_a_built_in_plans_without_symbolic_work_on_an_empty_cache(tmp_path):
     code = ("from robust_planner.dynamics import pmp\ncalls = []\norig = pmp.generate\n"
             "pmp.generate = lambda *a: calls.append(1) or orig(*a)\n"
-            "from robust_planner.models import get_model\nfrom robust_planner.methods.solver import plan\n"
-            "r = plan(get_model('flexible_joint'), [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, ('k',), 2.5)\n"
+            "from robust_planner.models import get_model\nfrom robust_planner.methods.planning import PlanRequest, plan\n"
+            "r = plan(PlanRequest(get_model('flexible_joint'), [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, ('k',), 2.5))\n"
             "print(len(calls), r.success)")
     env = dict(os.environ, ROBUST_PLANNER_CACHE_DIR=str(tmp_path / "empty"))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout

@@ -7,7 +7,7 @@ import pytest
 from conftest import FJ_GOAL, FJ_START
 from robust_planner.models import get_model
 from robust_planner.dynamics.profile import sample
-from robust_planner.methods.solver import plan
+from robust_planner.methods.planning import plan, PlanRequest
 
 OSC = str(Path(__file__).resolve().parents[2] / "models" / "linear_oscillator_model.py")
 
@@ -19,7 +19,7 @@ OSC = str(Path(__file__).resolve().parents[2] / "models" / "linear_oscillator_mo
     (3.75, 2.5),
 ])
 def test_last_point_is_the_rest_state_whatever_tf_is(fj, tf, limit):
-    res = plan(fj, FJ_START, FJ_GOAL, tf, effort_limit=limit)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, tf, effort_limit=limit))
     assert res.success, res.message
     s = sample(res.profile(), 0.004)
     assert s.t[-1] >= tf - 1e-12 and s.t[-1] - tf < 0.004
@@ -33,7 +33,7 @@ def test_last_point_is_the_rest_state_whatever_tf_is(fj, tf, limit):
 
 def test_last_point_holds_the_goal_of_a_model_that_needs_holding_effort():
     osc = get_model(OSC)  # m q'' = -k q + u: holding q = 0.5 needs u = k q = 0.5
-    res = plan(osc, [0.0, 0.0], [0.5, 0.0], 2.0)
+    res = plan(PlanRequest(osc, [0.0, 0.0], [0.5, 0.0], 2.0))
     assert res.success
     s = sample(res.profile(), 0.01)
     assert s.positions[-1, 0] == 0.5 and s.velocities[-1, 0] == 0.0 and s.accelerations[-1, 0] == 0.0
@@ -41,7 +41,7 @@ def test_last_point_holds_the_goal_of_a_model_that_needs_holding_effort():
 
 
 def test_samples_follow_the_plan(fj):
-    res = plan(fj, FJ_START, FJ_GOAL, 2.0)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0))
     s = sample(res.profile(), 0.004)
     np.testing.assert_allclose(s.t, np.arange(501) * 0.004, rtol=0, atol=1e-12)
     x = res.states(s.t[:-1])
@@ -55,14 +55,14 @@ def test_samples_follow_the_plan(fj):
 
 @pytest.mark.parametrize("period, match", [(0.0, "must be > 0"), (float("nan"), "must be > 0"), (-1.0, "must be > 0")])
 def test_bad_period(fj, period, match):
-    res = plan(fj, FJ_START, FJ_GOAL, 2.0)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0))
     with pytest.raises(ValueError, match=match):
         sample(res.profile(), period)
 
 
 @pytest.mark.parametrize("tf", [2.0, 2.0013, 3.75])
 def test_exact_end_keeps_the_final_impulse_and_ends_at_rest(fj, tf):
-    res = plan(fj, FJ_START, FJ_GOAL, tf, effort_limit=2.5)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, tf, effort_limit=2.5))
     prof = res.profile()
     s = sample(prof, 0.004, exact_end=True)
     assert np.all(np.diff(s.t) > 0)                                      # JTC: strictly increasing

@@ -6,7 +6,7 @@ import sympy as sp
 from robust_planner.errors import ModelError
 from robust_planner.dynamics.pmp import derive
 from robust_planner.dynamics.sensitivity import augment
-from robust_planner.methods.solver import simulate_input
+from robust_planner.dynamics.simulation import simulate_input
 
 
 def test_flexible_joint_sensitivity_equations_derived_correctly(fj):

@@ -11,7 +11,8 @@ from scipy.integrate import solve_ivp
 from robust_planner.files.config import load_config
 from robust_planner.methods.constrained import LIMIT_RTOL
 from robust_planner.methods.limited import diagnose
-from robust_planner.methods.solver import STATUS_INFEASIBLE, plan, shortest_duration
+from robust_planner.methods.result import STATUS_INFEASIBLE
+from robust_planner.methods.planning import AUTO, plan, PlanRequest
 
 ROOT = Path(__file__).resolve().parents[3]
 BELT = ROOT / "test" / "models" / "belt_drive.yaml"
@@ -96,8 +97,7 @@ def test_duration_auto_finds_the_shortest_feasible_plan(belt):
     res = belt.with_(duration="auto").plan()
     assert res.success, res.message
     assert max(u.use for u in res.limit_use if "effort" not in u.label) > 0.99
-    below = plan(belt.model, belt.start_state, belt.goal_state, res.duration - 0.01, belt.robust_terms, belt.limit,
-                 belt.parameters, limits=belt.joint_limits)
+    below = plan(PlanRequest(belt.model, belt.start_state, belt.goal_state, res.duration - 0.01, belt.robust_terms, belt.limit, belt.parameters, belt.joint_limits))
     assert not below.success
 
 
@@ -111,10 +111,10 @@ def test_the_flexible_joint_acceptance_case():
                                                    "deflection": {"has_position_limits": True,
                                                                   "min_position": -0.12, "max_position": 0.12}})
     x0, xf = m.rest_state([0.1]), m.rest_state([0.0])
-    at = plan(m, x0, xf, 3.75, ("k",), 2.5, limits=jl)
+    at = plan(PlanRequest(m, x0, xf, 3.75, ("k",), 2.5, limits=jl))
     assert at.status == STATUS_INFEASIBLE
     assert "binding: deflection position" in diagnose(at, t_max=5.0)
-    auto = shortest_duration(m, x0, xf, 2.5, ("k",), limits=jl)
+    auto = plan(PlanRequest(m, x0, xf, AUTO, ("k",), 2.5, limits=jl))
     assert auto.success and 3.8 < auto.duration < 3.95, auto.message
 
 
@@ -124,7 +124,7 @@ def test_a_worst_case_plan_meets_the_limits_on_every_plant_of_its_range():
 
     m = get_model("flexible_joint")
     jl = parse_joint_limits(m, ["motor", "link"], {"motor": {"has_velocity_limits": True, "max_velocity": 0.5}})
-    res = plan(m, m.rest_state([0.1]), m.rest_state([0.0]), 3.75, ("k=0.7:1.3",), 2.5, limits=jl)
+    res = plan(PlanRequest(m, m.rest_state([0.1]), m.rest_state([0.0]), 3.75, ("k=0.7:1.3",), 2.5, limits=jl))
     assert res.success, res.message
     t = np.linspace(0.0, res.duration, 3751)
     for k in (0.7, 0.85, 1.0, 1.15, 1.3):

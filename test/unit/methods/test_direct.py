@@ -5,7 +5,7 @@ import pytest
 from conftest import FJ_GOAL, FJ_START
 from robust_planner.methods.direct import copies_plan
 from robust_planner.methods.evaluation import residual
-from robust_planner.methods.solver import plan
+from robust_planner.methods.planning import plan, PlanRequest
 
 
 def _copies(fj, *ks):
@@ -18,7 +18,7 @@ def test_direct_copies_match_the_pmp_optimum(fj, tf):
     """Where the boundary value problem solves, both methods agree: the direct J within 1e-3 above it."""
     p, copies = _copies(fj, 0.7, 1.3)
     out = copies_plan(fj, FJ_START, FJ_GOAL, tf, p, copies)
-    ref = plan(fj, FJ_START, FJ_GOAL, tf, ("k@0.7", "k@1.3"), None)
+    ref = plan(PlanRequest(fj, FJ_START, FJ_GOAL, tf, ("k@0.7", "k@1.3"), None))
     assert out.success and ref.success
     assert ref.cost <= out.cost <= ref.cost * (1 + 1e-3)
 
@@ -43,7 +43,7 @@ def test_direct_copies_where_the_bvp_fails(fj, tf):
 
 @pytest.mark.slow
 def test_the_planner_falls_back_to_the_direct_method(fj):
-    res = plan(fj, FJ_START, FJ_GOAL, 4.0, ("k@0.7", "k@1.3"), None)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 4.0, ("k@0.7", "k@1.3"), None))
     assert res.success and res.trajectory is not None
     assert "solved by the direct method" in res.message and "boundary value problem had failed" in res.message
     assert res.goal_error <= 1e-6

@@ -6,7 +6,7 @@ from conftest import FJ_GOAL, FJ_START
 from robust_planner.errors import PlanInputError
 from robust_planner.methods.evaluation import parse_range, residual, simulate, sweep
 from robust_planner.models import get_model
-from robust_planner.methods.solver import plan
+from robust_planner.methods.planning import plan, PlanRequest
 
 
 @pytest.mark.parametrize("mode", ["torque", "position"])
@@ -34,7 +34,7 @@ def test_position_mode_motor_follows_the_plan_exactly(paper_iv):
 
 def test_position_model_torque_and_position_modes_agree():
     m = get_model("flexible_joint_position")
-    res = plan(m, FJ_START, FJ_GOAL, 3.0, ("k",))
+    res = plan(PlanRequest(m, FJ_START, FJ_GOAL, 3.0, ("k",)))
     assert res.success, res.message
     prof = res.profile()
     a, b = residual(prof, {"k": 1.2}, "torque"), residual(prof, {"k": 1.2}, "position")

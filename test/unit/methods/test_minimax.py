@@ -10,7 +10,7 @@ from robust_planner.methods import minimax
 from robust_planner.errors import ModelError, PlanInputError
 from robust_planner.methods.evaluation import end_energies, residual
 from robust_planner.models import get_model
-from robust_planner.methods.solver import plan, shortest_duration
+from robust_planner.methods.planning import AUTO, plan, PlanOptions, PlanRequest
 
 CRANE = str(Path(__file__).resolve().parents[2] / "models" / "gantry_crane.py")
 
@@ -18,7 +18,7 @@ CRANE = str(Path(__file__).resolve().parents[2] / "models" / "gantry_crane.py")
 @pytest.fixture(scope="module")
 def fj_plans(fj):
     """The issue's case: flexible joint 0.1 -> 0 rad, tf 3.75 s, |u| <= 2.5, k in [0.7, 1.3]."""
-    return {exact: plan(fj, FJ_START, FJ_GOAL, 3.75, ("k=0.7:1.3",) + (("exact",) if exact else ()), 2.5)
+    return {exact: plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k=0.7:1.3",) + (("exact",) if exact else ()), 2.5))
             for exact in (False, True)}
 
 
@@ -42,7 +42,7 @@ def test_worst_case_reaches_the_physical_limit(fj_plans, exact, bound):
 
 
 def test_worst_case_beats_the_first_order_plan(fj, fj_plans):
-    first = plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",), 2.5)
+    first = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",), 2.5))
     e_first = end_energies(first.profile(), "k", np.linspace(0.7, 1.3, 61)).max()
     assert e_first > 4 * fj_plans[False].worst_energy  # 1.136e-4 against 2.46e-5
 
@@ -77,7 +77,7 @@ def test_states_are_the_nominal_re_simulation(fj, fj_plans):
 
 @pytest.mark.slow
 def test_a_box_of_two_parameters(fj):
-    res = plan(fj, FJ_START, FJ_GOAL, 4.0, ("k=0.8:1.2", "J2=0.9:1.1"), 2.5)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 4.0, ("k=0.8:1.2", "J2=0.9:1.1"), 2.5))
     assert res.success, res.message
     at = dict(res.worst_at)
     assert set(at) == {"k", "J2"} and 0.8 <= at["k"] <= 1.2 and 0.9 <= at["J2"] <= 1.1
@@ -89,9 +89,9 @@ def test_a_box_of_two_parameters(fj):
 @pytest.mark.slow
 def test_a_user_model_the_crane():
     crane = get_model(CRANE)
-    res = plan(crane, [0, 0, 0, 0], [1, 0, 0, 0], 4.0, ("L=0.8:1.2",), 2.0)
+    res = plan(PlanRequest(crane, [0, 0, 0, 0], [1, 0, 0, 0], 4.0, ("L=0.8:1.2",), 2.0))
     assert res.success, res.message
-    nominal = plan(crane, [0, 0, 0, 0], [1, 0, 0, 0], 4.0, (), 2.0)
+    nominal = plan(PlanRequest(crane, [0, 0, 0, 0], [1, 0, 0, 0], 4.0, (), 2.0))
     grid = np.linspace(0.8, 1.2, 21)
     assert end_energies(res.profile(), "L", grid).max() <= res.worst_energy * (1 + 1e-3)
     assert res.worst_energy < 0.2 * end_energies(nominal.profile(), "L", grid).max()
@@ -110,22 +110,22 @@ def test_a_user_model_the_crane():
 ])
 def test_bad_worst_case_requests(fj, terms, limit, match, error):
     with pytest.raises(error, match=match):
-        plan(fj, FJ_START, FJ_GOAL, 3.75, terms, limit)
+        plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, terms, limit))
 
 
 def test_duration_auto_points_to_spec_mode(fj):
     with pytest.raises(PlanInputError, match="ask spec mode"):
-        shortest_duration(fj, FJ_START, FJ_GOAL, 2.5, ("k=0.7:1.3",))
+        plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, ("k=0.7:1.3",), 2.5))
 
 
 def test_a_duration_too_short_fails_with_the_reason(fj):
-    res = plan(fj, FJ_START, FJ_GOAL, 0.5, ("k=0.7:1.3", "exact"), 2.5)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 0.5, ("k=0.7:1.3", "exact"), 2.5))
     assert not res.success and "misses its end conditions" in res.message
     assert math.isfinite(res.worst_energy) or res.trajectory is None
 
 
 def test_warm_start_from_a_neighbouring_duration(fj, fj_plans):
-    warm = plan(fj, FJ_START, FJ_GOAL, 3.8, ("k=0.7:1.3",), 2.5, guess=fj_plans[False])
+    warm = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.8, ("k=0.7:1.3",), 2.5, options=PlanOptions(guess=fj_plans[False])))
     assert warm.success and warm.worst_energy < fj_plans[False].worst_energy * 1.01
 
 

@@ -7,12 +7,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from conftest import FJ_GOAL, FJ_START
-from robust_planner.methods import mintime, solver
+from robust_planner.methods import mintime
 from robust_planner.errors import InfeasibleError
 from robust_planner.dynamics.linear import min_peak_effort
 from robust_planner.models import get_model
-from robust_planner.methods.solver import (DEFAULT_GOAL_TOL, DEFAULT_NU, DEFAULT_TOL, _setup, check_request,
-    plan, shortest_duration)
+from robust_planner.methods.collocation import setup
+from robust_planner.methods.planning import AUTO, PlanOptions, PlanRequest, plan
+from robust_planner.methods.request import check
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 
@@ -54,7 +55,7 @@ def _oscillator_minimum_time(D, gamma):
 
 @pytest.mark.parametrize("D, gamma", [(0.5, 1.0), (1.0, 1.0), (0.2, 0.5)])
 def test_oscillator_minimum_time_is_the_closed_form(osc, D, gamma):
-    res = shortest_duration(osc, [D, 0.0], [0.0, 0.0], gamma)
+    res = plan(PlanRequest(osc, [D, 0.0], [0.0, 0.0], AUTO, effort_limit=gamma))
     T, switch = _oscillator_minimum_time(D, gamma)
     assert res.success and res.trajectory is not None, res.message
     assert res.duration == pytest.approx(T, rel=1e-7)
@@ -85,7 +86,7 @@ def _resimulated_end(model, res, params):
 def test_flexible_joint_minimum_time(fj, robust, switches):
     """Bang-bang within the limit, at the goal by an independent re-simulation, and no longer than the
     shortest duration at which the collocation planner succeeds (2 ms later it does)."""
-    res = shortest_duration(fj, FJ_START, FJ_GOAL, 2.5, robust)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, robust, 2.5))
     assert res.success and res.trajectory is not None, res.message
     assert res.mesh_size == switches + 1
     t = np.linspace(0.0, res.duration, 20001)
@@ -94,7 +95,7 @@ def test_flexible_joint_minimum_time(fj, robust, switches):
     x_end = _resimulated_end(fj, res, fj.parameter_values())
     np.testing.assert_allclose(x_end, FJ_GOAL, rtol=0, atol=1e-6)
     assert res.solve_time_s > 0
-    later = plan(fj, FJ_START, FJ_GOAL, res.duration + 2e-3, robust, effort_limit=2.5)
+    later = plan(PlanRequest(fj, FJ_START, FJ_GOAL, res.duration + 2e-3, robust, 2.5))
     assert later.success and later.peak_effort <= 2.5 + 1e-6
     # the minimum-effort plan just after the minimum time costs a little less than the bang-bang one
     assert later.cost < res.cost < later.cost * 1.1
@@ -103,7 +104,7 @@ def test_flexible_joint_minimum_time(fj, robust, switches):
 @pytest.mark.slow
 def test_robust_sensitivities_vanish_at_the_end(fj):
     """S(tf) = dx(tf)/dk by central differences of the re-simulated end state: zero to first order."""
-    res = shortest_duration(fj, FJ_START, FJ_GOAL, 2.5, ("k",))
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, ("k",), 2.5))
     p = fj.parameter_values()
     dk = 1e-4
     hi = _resimulated_end(fj, res, {**p, "k": p["k"] + dk})
@@ -116,12 +117,11 @@ def test_robust_sensitivities_vanish_at_the_end(fj):
 def test_linear_plant_agrees_with_the_linear_program(osc):
     """For a linear plant the least-peak LP is the same problem: at the minimum time it needs the limit,
     and 1 % earlier more than the limit."""
-    res = shortest_duration(osc, [0.5, 0.0], [0.0, 0.0], 1.0, ("k",))
+    res = plan(PlanRequest(osc, [0.5, 0.0], [0.0, 0.0], AUTO, ("k",), 1.0))
     assert res.success and res.trajectory is not None, res.message
-    x0, xf, params = check_request(osc, [0.5, 0.0], [0.0, 0.0], res.duration, ("k",), None, None, DEFAULT_NU)
 
     def need(T):
-        prob = _setup(osc, x0, xf, T, ("k",), None, params, DEFAULT_NU, DEFAULT_TOL, DEFAULT_GOAL_TOL, 100)
+        prob = setup(check(PlanRequest(osc, [0.5, 0.0], [0.0, 0.0], T, ("k",), options=PlanOptions(max_nodes=100))))
         return min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, T, 0, intervals=2000)
 
     assert need(res.duration * 1.001) <= 1.0 + 1e-3
@@ -129,8 +129,8 @@ def test_linear_plant_agrees_with_the_linear_program(osc):
 
 
 def _problem(fj, robust, T):
-    x0, xf, params = check_request(fj, FJ_START, FJ_GOAL, T, robust, None, None, DEFAULT_NU)
-    return _setup(fj, x0, xf, T, robust, None, params, DEFAULT_NU, DEFAULT_TOL, DEFAULT_GOAL_TOL, 100), params
+    req = check(PlanRequest(fj, FJ_START, FJ_GOAL, T, robust, options=PlanOptions(max_nodes=100)))
+    return setup(req), req.params
 
 
 def _alternating(first, arcs, T, knots=201):
@@ -148,7 +148,7 @@ def _alternating(first, arcs, T, knots=201):
 @pytest.mark.slow
 def test_any_start_gives_the_minimum_or_declines(fj, first, arcs, found):
     """From a poor structure the method finds the one minimum time or says it failed: never a longer plan."""
-    best = shortest_duration(fj, FJ_START, FJ_GOAL, 2.5, ("k",))
+    best = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, ("k",), 2.5))
     prob, params = _problem(fj, ("k",), 4.5)
     out = mintime.solve(fj, ("k",), prob.z0, prob.zf, prob.report.keep, params, 2.5, _alternating(first, arcs, 4.5),
                         4.5)
@@ -191,17 +191,17 @@ def test_unsuitable_requests_are_declined(fj, change, match):
 
 def test_infeasible_limit_is_refused_at_once(fj):
     with pytest.raises(InfeasibleError, match="linearised plant needs"):
-        shortest_duration(fj, FJ_START, FJ_GOAL, 1e-4, ("k",), t_max=10.0)
+        plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, ("k",), 1e-4, options=PlanOptions(t_max=10.0)))
 
 
 @pytest.mark.slow
 def test_the_collocation_search_remains_the_fallback(fj, monkeypatch):
     """Where the switching-time method declines, duration auto still answers by its collocation search."""
     monkeypatch.setattr(mintime, "solve", lambda *a, **k: mintime.MinTimeOutcome(False, "declined for the test"))
-    res = solver.shortest_duration(fj, FJ_START, FJ_GOAL, 2.5)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, effort_limit=2.5))
     assert res.success and res.trajectory is None and res.sol is not None
     monkeypatch.undo()
-    bang = solver.shortest_duration(fj, FJ_START, FJ_GOAL, 2.5)
+    bang = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, effort_limit=2.5))
     assert bang.duration <= res.duration <= bang.duration + 2e-3
 
 
@@ -211,7 +211,7 @@ def test_large_limits_by_continuation_in_the_limit(fj, limit, T):
     """Large deflections stiffen the spring: the minimum time is well below the linearised one (LP: 2.21 s at
     50), out of reach from the linear structure; continuation gets there. Checked by an independent
     re-simulation (Radau) and the limit on a fine grid."""
-    res = shortest_duration(fj, FJ_START, FJ_GOAL, limit, ("k",))
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, ("k",), limit))
     assert res.success and res.trajectory is not None, res.message
     assert res.duration == pytest.approx(T, rel=1e-5)
     t = np.linspace(0.0, res.duration, 20001)
@@ -253,6 +253,6 @@ def test_continuation_in_the_limit(lp_ok, ok, expected_calls):
 
 
 def test_nothing_to_move_is_the_shortest_zero_effort_plan(fj):
-    res = shortest_duration(fj, FJ_GOAL, FJ_GOAL, 2.5, ("k",))
+    res = plan(PlanRequest(fj, FJ_GOAL, FJ_GOAL, AUTO, ("k",), 2.5))
     assert res.success and res.duration == pytest.approx(1e-3) and res.cost == 0.0
     assert "start equals goal" in res.message

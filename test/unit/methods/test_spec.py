@@ -8,8 +8,8 @@ from conftest import FJ_GOAL, FJ_START
 from robust_planner.cli import main
 from robust_planner.errors import PlanInputError, PlannerError
 from robust_planner.methods.evaluation import residual
-from robust_planner.methods.solver import plan
-from robust_planner.methods.spec import Spec, methods, search, worst_case
+from robust_planner.methods.planning import plan, PlanOptions, PlanRequest
+from robust_planner.methods.spec import Spec, SpecTask, methods, search, worst_case
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -40,7 +40,7 @@ def test_methods_cover_multi_model_second_first_nominal():
 def test_search_finds_the_shortest_method_meeting_a_loose_spec(fj):
     """Narrow range, loose spec, two methods: the chosen plan is the shortest that meets the spec."""
     spec = Spec("k", 0.9, 1.1, 2e-4, 2.5, grid=5, resolution=0.02)
-    res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, only=["first", "nominal"])
+    res = search(SpecTask(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec), only=["first", "nominal"])
     assert res.success and res.status == 0, res.message
     assert res.method.name in ("first order", "nominal") and res.method.worst_energy <= 2e-4
     for other in res.runners_up:
@@ -51,21 +51,21 @@ def test_search_finds_the_shortest_method_meeting_a_loose_spec(fj):
     assert worst <= 2.2e-4
     assert res.plan.peak_effort <= 2.5 + 1e-3 and res.plan.duration == pytest.approx(res.method.duration)
     # one step shorter, the chosen method misses the spec or the limit
-    shorter = plan(fj, FJ_START, FJ_GOAL, res.method.duration - 0.05, res.method.terms, 2.5, tol=1e-4)
+    shorter = plan(PlanRequest(fj, FJ_START, FJ_GOAL, res.method.duration - 0.05, res.method.terms, 2.5, options=PlanOptions(tol=1e-4)))
     assert not shorter.success or worst_case(shorter, spec)[0] > 2e-4 * 0.999
 
 
 @pytest.mark.slow
 def test_search_fails_clearly_when_no_method_reaches_the_spec(fj):
     spec = Spec("k", 0.7, 1.3, 1e-12, 2.5, grid=3, t_max=2.5)
-    res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, only=["nominal"], workers=1)
+    res = search(SpecTask(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec), only=["nominal"], workers=1)
     assert not res.success and res.status == 1 and res.plan is None
     assert "no method keeps the residual energy <= 1e-12 for k in [0.7, 1.3] within 2.5 s" in res.message
 
 
 def test_search_rejects_unknown_methods(fj):
     with pytest.raises(PlanInputError, match="no method named"):
-        search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), Spec("k", 0.7, 1.3, 1e-5, 2.5), only=["magic"])
+        search(SpecTask(fj, FJ_START, FJ_GOAL, fj.parameter_values(), Spec("k", 0.7, 1.3, 1e-5, 2.5)), only=["magic"])
 
 
 @pytest.mark.parametrize("extra, match", [
@@ -110,7 +110,7 @@ def test_spec_cli_writes_the_chosen_plan(tmp_path, capsys):
 ])
 def test_spec_at_a_fixed_duration_gives_the_most_robust_plan(fj, duration, max_energy, met):
     spec = Spec("k", 0.7, 1.3, max_energy, 2.5)
-    res = search(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec, duration=duration)
+    res = search(SpecTask(fj, FJ_START, FJ_GOAL, fj.parameter_values(), spec), duration=duration)
     assert res.success is met
     if met:
         assert res.plan.duration == duration and res.plan.worst_energy <= max_energy

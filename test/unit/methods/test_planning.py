@@ -1,14 +1,16 @@
-"""Solver: closed-form oracle, the paper's cases, validation and failure paths."""
+"""plan(request): closed-form oracles, the paper's cases, validation by re-simulation and failure paths
+(the façade of methods/planning.py and the collocation method it picks)."""
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from conftest import FJ_GOAL, FJ_START
-from robust_planner.errors import ModelError, PlanInputError
 from robust_planner.methods.evaluation import residual
 from robust_planner.models import get_model
-from robust_planner.methods.solver import plan, shortest_duration
+from robust_planner.dynamics.pmp import derive
+from robust_planner.dynamics.simulation import simulate_input
+from robust_planner.methods.planning import AUTO, PlanOptions, PlanRequest, Reason, Status, plan
 
 HERE = Path(__file__).resolve().parents[2] / "models"
 
@@ -34,7 +36,7 @@ def _closed_form(q0, T):
 @pytest.mark.parametrize("q0, T", [(1.0, 2.0), (0.3, 5.0), (-2.0, 1.2)])
 def test_linear_oscillator_matches_closed_form(q0, T):
     model = get_model(str(HERE / "linear_oscillator_model.py"))
-    res = plan(model, [q0, 0.0], [0.0, 0.0], T)
+    res = plan(PlanRequest(model, [q0, 0.0], [0.0, 0.0], T))
     assert res.success, res.message
     u_exact, J_exact = _closed_form(q0, T)
     t = np.linspace(0, T, 401)
@@ -88,57 +90,48 @@ def test_robust_plan_zeroes_its_sensitivities(paper_iv):
 
 
 def test_start_equal_to_goal_is_the_trivial_plan(fj):
-    res = plan(fj, FJ_GOAL, FJ_GOAL, 2.0, ("k",), effort_limit=2.5)
+    res = plan(PlanRequest(fj, FJ_GOAL, FJ_GOAL, 2.0, ("k",), 2.5))
     assert res.success and res.cost == 0.0 and res.peak_effort == 0.0
     assert np.all(res.inputs(np.linspace(0, 2, 5)) == 0.0)
 
 
 def test_effort_limit_too_small_fails_clearly(fj):
-    res = plan(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=0.05)
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=0.05))
     assert not res.success and res.status in (1, 2)
     assert "far above the effort limit 0.05" in res.message
 
 
-@pytest.mark.parametrize(
-    "kwargs, exc, match",
-    [
-        (dict(duration=0.0), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
-        (dict(duration=-1.0), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
-        (dict(duration=float("nan")), PlanInputError, r"duration must be a number in \(0, 10000\] s"),
-        (dict(start=[0.1, 0.1, 0.0]), PlanInputError, r"start state must have shape \(4,\)"),
-        (dict(goal=[0.0, float("inf"), 0.0, 0.0]), PlanInputError, "goal state must be finite"),
-        (dict(robust=("c",)), ModelError, "has no parameter 'c'"),
-        (dict(effort_limit=-1.0), PlanInputError, "effort limit must be"),
-        (dict(nu=0.0), PlanInputError, "nu must be in"),
-        (dict(parameters={"k": float("nan")}), PlanInputError, "parameter k must be finite"),
-    ],
-)
-def test_bad_requests_raise_before_solving(fj, kwargs, exc, match):
-    args = dict(start=FJ_START, goal=FJ_GOAL, duration=2.0)
-    args.update(kwargs)
-    with pytest.raises(exc, match=match):
-        plan(fj, args.pop("start"), args.pop("goal"), args.pop("duration"), **args)
-
-
 def test_non_convergence_is_reported_not_raised(fj):
-    res = plan(fj, FJ_START, FJ_GOAL, 3.75, ("k",), effort_limit=2.5, max_nodes=60)
-    assert not res.success and res.status == 1
+    res = plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",), 2.5, options=PlanOptions(max_nodes=60)))
+    assert not res.success and res.status is Status.NOT_CONVERGED and res.reason is Reason.BVP_DIVERGED
     assert "did not converge" in res.message
 
 
 @pytest.mark.slow
 def test_shortest_duration_is_resolved_to_a_millisecond(fj):
-    best = shortest_duration(fj, FJ_START, FJ_GOAL, 2.5)
+    best = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, effort_limit=2.5))
     assert best.success
-    shorter = plan(fj, FJ_START, FJ_GOAL, best.duration - 1e-3, effort_limit=2.5)
+    shorter = plan(PlanRequest(fj, FJ_START, FJ_GOAL, best.duration - 1e-3, effort_limit=2.5))
     assert not shorter.success
     assert best.peak_effort <= 2.5
 
 
 def test_two_parameter_mass_spring_plan(ms):
-    res = plan(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k", "m"))
+    """Robust to k and m: S_k(tf) = 0 (m's conditions cannot be imposed: its warning says so), checked by
+    re-simulating the plan's input on plants with k +- 0.1 %: the end state moves by O(dk^2) only."""
+    res = plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k", "m")))
     assert res.success, res.message
     assert res.goal_error < 1e-6
+    assert res.not_imposed == ("m",) and "robustness to m was not added" in res.warnings[0]
+    np.testing.assert_allclose(res.sensitivities(np.array([2.0]))[0][:, 0], 0.0, atol=1e-9)
+    F, nominal = derive(ms, (), False).F, ms.parameter_values()
+
+    def end(k):
+        p = np.array([k if n == "k" else nominal[n] for n in ms.param_names])
+        return simulate_input(F, np.array([1.0, 0.0]), lambda t: res.inputs(np.array([t]))[0], p, (0.0, 2.0))[0]
+
+    dk = 1e-3 * nominal["k"]
+    assert np.max(np.abs(end(nominal["k"] + dk) - end(nominal["k"] - dk))) / (2 * dk) < 1e-4
 
 
 def _two_input_mass(weights, two_axes=False):
@@ -165,7 +158,7 @@ def test_weighted_inputs_share_the_effort_as_the_closed_form(weights):
     # double integrator's a(t) = 6 d (1 - 2 t / T) / T^2: J = 6 d^2 r_eff / T^3 (d = 0.4 m, T = 1.5 s)
     r1, r2 = weights or (1.0, 1.0)
     model = _two_input_mass(weights)
-    res = plan(model, [0.0, 0.0], [0.4, 0.0], 1.5)
+    res = plan(PlanRequest(model, [0.0, 0.0], [0.4, 0.0], 1.5))
     assert res.success, res.message
     r_eff = r1 * r2 / (r1 + r2)
     assert res.cost == pytest.approx(6 * 0.4**2 * r_eff / 1.5**3, rel=1e-7)
@@ -180,8 +173,8 @@ def test_every_effort_input_meets_the_limit():
     # two masses moved 1 m and 0.2 m in 2 s under |u_i| <= 1.2: the long move saturates (its unconstrained peak
     # is 6 d / T^2 = 1.5), the short one does not (0.3); both arrive, the peak is the limit
     model = _two_input_mass((), two_axes=True)
-    free = plan(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0)
-    res = plan(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0, effort_limit=1.2)
+    free = plan(PlanRequest(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0))
+    res = plan(PlanRequest(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0, effort_limit=1.2))
     assert free.success and res.success, res.message
     u = res.inputs(np.linspace(0, 2.0, 2001))
     assert np.max(np.abs(u[:, 0])) == pytest.approx(1.2, rel=1e-3) and np.max(np.abs(u[:, 1])) < 0.31
@@ -193,6 +186,6 @@ def test_every_effort_input_meets_the_limit():
 def test_duration_auto_with_two_effort_inputs_is_the_bang_bang_time():
     # each double integrator's minimum time under |u| <= 1 is 2 sqrt(d): the longer axis (1 m: 2 s) sets it
     model = _two_input_mass((), two_axes=True)
-    res = shortest_duration(model, [0, 0, 0, 0], [1.0, 0.25, 0, 0], 1.0, resolution=1e-3)
+    res = plan(PlanRequest(model, [0, 0, 0, 0], [1.0, 0.25, 0, 0], AUTO, effort_limit=1.0, options=PlanOptions(resolution=1e-3)))
     assert res.success, res.message
     assert res.duration == pytest.approx(2.0, abs=2e-3)

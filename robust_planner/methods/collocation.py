@@ -1,0 +1,423 @@
+"""Collocation: the two-point boundary value problem of Pontryagin's principle and its solution.
+
+The canonical system of :mod:`robust_planner.dynamics.pmp` is solved on the normalised
+time ``tau = t / tf`` in ``[0, 1]`` with :func:`scipy.integrate.solve_bvp` and
+analytic Jacobians:
+
+.. math::
+    \\frac{dy}{d\\tau} = t_f\\, g(y), \\quad y = [z; \\lambda], \\qquad
+    z(0) = [x_0; 0], \\quad z_i(t_f) = z_{f,i}\\ (i \\in K), \\quad
+    \\lambda_i(t_f) = 0\\ (i \\notin K),
+
+where ``K`` is the set of independent, reachable end conditions found by
+:mod:`robust_planner.dynamics.boundary`. The initial guess is the exact solution of
+the linearised problem (:mod:`robust_planner.dynamics.linear`); an effort limit is
+reached by continuation in ``nu`` from the unconstrained solution.
+
+Every plan is validated: its input is integrated on the nominal model with an
+independent integrator (DOP853, rtol 1e-11) and the end state is compared
+with the goal. A plan that misses the goal by more than ``goal_tol`` is not a
+success.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from bisect import bisect_right
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from scipy.integrate import solve_bvp, solve_ivp
+
+from ..dynamics.boundary import ConditionReport, analyse_conditions, confirm_conditions
+from ..dynamics.linear import gramian, linearize, lq_solution, min_peak_effort
+from ..dynamics.pmp import PMPSystem, derive
+from ..dynamics.sensitivity import parse_terms
+from ..dynamics.simulation import simulate_input
+from ..models.base import Model
+from .request import CheckedRequest
+from .result import Plan, Reason, Status, outcome
+
+__all__ = ["solve", "setup", "at_rest", "validate", "Problem", "COARSE_TOL", "FEASIBILITY_MARGIN",
+           "FEASIBILITY_INTERVALS"]
+
+COARSE_TOL = 1e-3
+"""Tolerance of the first, loose solve that locates the switching times."""
+FEASIBILITY_MARGIN = 0.3
+"""A request is refused at once when its linearised problem needs a peak effort above
+``(1 + FEASIBILITY_MARGIN)`` times the limit (:func:`robust_planner.dynamics.linear.min_peak_effort`): the
+nonlinear plants here need within a few per cent of the linear peak, and near the minimum time the
+peak changes by 30 % for a few per cent of the duration."""
+FEASIBILITY_INTERVALS = 60
+"""Input intervals of that check (a few ms; the coarser input only raises the peak it finds)."""
+
+
+def solve(req: CheckedRequest) -> Plan:
+    """The collocation plan of a checked request without joint limits or worst-case terms.
+
+    A pipeline of named steps: derive and analyse the end conditions (:func:`setup`), answer a trivial
+    request (:func:`at_rest`) or one far out of reach (:func:`_out_of_reach`), guess (:func:`_initial_guess`),
+    solve with continuation in ``nu`` (:func:`_continue`), validate by re-simulation (:func:`_validated`).
+    Plant copies whose boundary value problem does not converge are planned by the direct method
+    (:func:`_direct_fallback`). Never raises for a numerical failure: the plan says why it failed.
+    """
+    try:
+        prob = setup(req)
+        res = at_rest(prob, req.t_start) or _out_of_reach(prob, req.t_start)
+        if res is None:
+            tau, y_guess = _initial_guess(prob, req.guess)
+            system, sol, continuation = _continue(prob, tau, y_guess)
+            res = _validated(prob, system, sol, continuation, req.t_start)
+        if res.reason is Reason.BVP_DIVERGED:
+            return _direct_fallback(res, req.goal_tol, req.t_start)
+        return res
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as exc:
+        # the request passed its checks, yet the numbers broke down (extreme parameters): a failed plan
+        return outcome(req, Status.NOT_CONVERGED, f"numerical failure: {type(exc).__name__}: {exc}",
+                       solve_time_s=time.perf_counter() - req.t_start)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A checked request with its derived system and analysed end conditions: the pipeline's input."""
+
+    model: Model
+    x0: np.ndarray
+    xf: np.ndarray
+    tf: float
+    robust: tuple[str, ...]
+    effort_limit: float | None
+    params: dict[str, float]
+    p: np.ndarray
+    nu: float
+    tol: float
+    goal_tol: float
+    max_nodes: int
+    base: PMPSystem
+    """The system of the set-up (``F``, ``F_z``, ``F_u``, the augmentation): the constrained one when there is
+    an effort limit (the same dynamics, so the unconstrained system is derived only if a solve needs it)."""
+    z0: np.ndarray
+    zf: np.ndarray
+    lin_goal: Any
+    report: ConditionReport
+
+    @property
+    def N(self) -> int:
+        return self.base.N
+
+    @property
+    def free(self) -> PMPSystem:
+        """The unconstrained system (derived on first use when there is an effort limit; cached by ``derive``)."""
+        return self.base if not self.base.constrained else derive(self.model, self.robust, constrained=False)
+
+    def bc(self, ya: np.ndarray, yb: np.ndarray) -> np.ndarray:
+        """``z(0) = z0``; ``z_K(tf) = zf_K`` for the kept conditions, ``lambda_i(tf) = 0`` for the others."""
+        N, keep = self.N, self.report.keep
+        return np.concatenate([ya[:N] - self.z0, yb[:N][keep] - self.zf[keep], yb[N:][~keep]])
+
+    def bc_jac(self, ya: np.ndarray, yb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        N, keep = self.N, self.report.keep
+        bc_a, bc_b = np.zeros((2 * N, 2 * N)), np.zeros((2 * N, 2 * N))
+        bc_a[np.arange(N), np.arange(N)] = 1.0
+        kept = np.flatnonzero(keep)
+        bc_b[N + np.arange(kept.size), kept] = 1.0
+        bc_b[N + kept.size + np.arange(N - kept.size), N + np.flatnonzero(~keep)] = 1.0
+        return bc_a, bc_b
+
+    def result(self, status: Status, message: str, **fields: Any) -> Plan:
+        """A plan of this problem (``success`` when ``status`` is :attr:`Status.SUCCESS`)."""
+        return Plan(status is Status.SUCCESS, status, message, self.model, self.params, self.robust, self.x0,
+                    self.xf, self.tf, self.effort_limit, self.nu, **fields)
+
+
+def setup(req: CheckedRequest) -> Problem:
+    """Derive the augmented system and decide which end conditions to impose (independent, reachable)."""
+    model, x0, xf, duration = req.model, req.x0, req.xf, req.duration
+    p = np.array([req.params[nm] for nm in model.param_names])
+    base = derive(model, req.robust, constrained=req.effort_limit is not None)
+    z0, zf = base.aug.initial(x0), base.aug.target(xf)
+    lin_goal, lin_start = linearize(base, zf, p), linearize(base, z0, p)
+    report = analyse_conditions([gramian(lin_goal, duration), gramian(lin_start, duration)],
+                                _free_motion(base, z0, p, float(duration)), zf, base.aug.z_names)
+    return Problem(model, x0, xf, float(duration), req.robust, req.effort_limit, req.params, p, req.nu,
+                   req.options.tol, req.goal_tol, req.options.max_nodes, base, z0, zf, lin_goal, report)
+
+
+def at_rest(prob: Problem, t_start: float) -> Plan | None:
+    """The zero-effort plan when the start is the goal and at rest; None otherwise."""
+    at_rest = np.allclose(prob.base.F(prob.z0, np.zeros(len(prob.model.inputs)), prob.p), 0.0, atol=1e-14)
+    if not (np.array_equal(prob.x0, prob.xf) and at_rest):
+        return None
+    return prob.result(Status.SUCCESS, "start equals goal: zero-effort plan", cost=0.0, peak_effort=0.0,
+                       goal_error=0.0, max_bc_residual=0.0, max_rms_residual=0.0,
+                       conditions=ConditionReport(np.ones(prob.N, bool)), solve_time_s=time.perf_counter() - t_start)
+
+
+def _out_of_reach(prob: Problem, t_start: float) -> Plan | None:
+    """A failed plan, at once, when the limit is far below what the linearised problem needs; else None."""
+    if prob.effort_limit is None:
+        return None
+    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, prob.model.effort_indices,
+                           intervals=FEASIBILITY_INTERVALS)
+    if need <= prob.effort_limit * (1 + FEASIBILITY_MARGIN):
+        return None
+    return prob.result(Status.NOT_CONVERGED,
+                       f"infeasible: in {prob.tf:g} s the end conditions need |{prob.model.effort_label}| up to "
+                       f"{need:.4g} on the linearised plant, far above the effort limit {prob.effort_limit:g}; "
+                       "give a longer duration or a larger limit", solve_time_s=time.perf_counter() - t_start,
+                       conditions=prob.report)
+
+
+def _initial_guess(prob: Problem, guess: Plan | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(tau, y)``: a previous plan rescaled to this duration, else the linearised problem's exact solution."""
+    if guess is not None and guess.sol is not None and guess.system.N == prob.N:
+        tau = guess.mesh if guess.mesh is not None else np.linspace(0.0, 1.0, 41)
+        y = guess.sol(tau).copy()
+        y[prob.N:] *= (guess.duration / prob.tf) ** 2  # costates scale like effort ~ 1/tf^2
+        return tau, y
+    tau = np.linspace(0.0, 1.0, 41)
+    return tau, lq_solution(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, tau.size)
+
+
+def _attempt(prob: Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray,
+             tol: float) -> Any:
+    """One solve_bvp call on ``tau`` in [0, 1] with analytic Jacobians; a :class:`_Failure` when it breaks."""
+    tf, p = prob.tf, prob.p
+
+    def fun(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        out = tf * system.rhs(y, p, c)
+        if not np.all(np.isfinite(out)):
+            raise FloatingPointError("the iterate left the domain (non-finite right-hand side)")
+        return out
+
+    def jac(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return tf * system.jac(y, p, c)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return solve_bvp(fun, prob.bc, x_mesh, y_mesh, fun_jac=jac, bc_jac=prob.bc_jac, tol=tol,
+                             max_nodes=prob.max_nodes, bc_tol=tol)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError, MemoryError) as exc:
+            return _Failure(str(exc))
+
+
+def _staged(prob: Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray) -> Any:
+    """Loose solve, then a mesh clustered at the limit's switching times, then ``tol``."""
+    coarse_tol = max(prob.tol, COARSE_TOL)
+    first = _attempt(prob, system, c, x_mesh, y_mesh, coarse_tol)
+    if not first.success or coarse_tol == prob.tol:
+        return first
+    # 4th-order collocation: the node count needed grows like (1/tol)^(1/4); two nodes more per interval
+    # than that estimate, because solve_bvp's residual test is stricter than the error model: with the
+    # estimate alone the fine stage needed a second mesh pass on every problem of the paper and the crane
+    # (this split: one pass, 5-25 % less time in `plan`, J closer to the reference)
+    split = int(np.ceil((coarse_tol / prob.tol) ** 0.25)) + 2
+    x = first.x
+    mesh = np.concatenate([x[:-1, None] + np.diff(x)[:, None] * np.arange(split)[None, :] / split, [[1.0]]],
+                          axis=None)
+    if system.constrained:
+        mesh = _cluster_mesh(mesh, first.sol, system, prob.p, c, prob.model.effort_indices)
+    fine = _attempt(prob, system, c, mesh, first.sol(mesh), prob.tol)
+    if not fine.success:  # Newton on the prepared mesh failed: let solve_bvp refine itself
+        fine = _attempt(prob, system, c, first.x, first.y, prob.tol)
+    return fine
+
+
+def _continue(prob: Problem, tau: np.ndarray, y_guess: np.ndarray) -> tuple[PMPSystem, Any, tuple[float, ...]]:
+    """Solve; with an effort limit, directly or else by continuation from the unconstrained solution,
+    ``nu`` from 1e-1 down to the target. Returns the system solved, solve_bvp's result, the ``nu`` ladder."""
+    if prob.effort_limit is None:
+        return prob.free, _staged(prob, prob.free, np.array([1.0, prob.nu]), tau, y_guess), ()
+    system = derive(prob.model, prob.robust, constrained=True)
+    c = np.array([prob.effort_limit, prob.nu])
+    sol = _staged(prob, system, c, tau, y_guess)
+    if sol.success:
+        return system, sol, (prob.nu,)
+    loose = max(prob.tol, COARSE_TOL)
+    step = _attempt(prob, prob.free, np.array([1.0, prob.nu]), tau, y_guess, loose)
+    ladder: list[float] = []
+    for nu_k in (v for v in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8) if v > prob.nu):
+        if not step.success:
+            break
+        step = _attempt(prob, system, np.array([prob.effort_limit, nu_k]), step.x, step.y, loose)
+        ladder.append(nu_k)
+    if not step.success:
+        return system, step, tuple(ladder)
+    return system, _staged(prob, system, c, step.x, step.y), tuple(ladder) + (prob.nu,)
+
+
+def _validated(prob: Problem, system: PMPSystem, sol: Any, continuation: tuple[float, ...],
+               t_start: float) -> Plan:
+    """The result: its end conditions confirmed, cost and peak on a fine grid, and validation by re-simulation."""
+    if not sol.success:
+        return prob.result(Status.NOT_CONVERGED, f"boundary value problem did not converge "
+                           f"({sol.message.rstrip('.')})" + _hint(prob.effort_limit), conditions=prob.report,
+                           continuation=continuation, solve_time_s=time.perf_counter() - t_start,
+                           reason=Reason.BVP_DIVERGED)
+    N = prob.N
+    report = confirm_conditions(prob.report, sol.y[:N, -1], prob.zf, z_scale=_block_scale(prob.base, sol.y[:N]))
+    not_imposed = tuple(_not_imposed(prob.base, report.keep))
+    provisional = prob.result(Status.VALIDATION_FAILED, "", conditions=report, continuation=continuation,
+                              sol=sol.sol, mesh=sol.x)
+    tt = np.linspace(0.0, prob.tf, 20001)
+    u = provisional.inputs(tt)
+    goal_error = validate(provisional)
+    ok = goal_error <= prob.goal_tol
+    if ok:
+        message = "converged and validated on the nominal model" + (f"; {report.summary()}" if report.dropped else "")
+    else:
+        message = (f"the plan misses the goal on the nominal model by {goal_error:.3g} (tolerance {prob.goal_tol:g})"
+                   + _hint(prob.effort_limit))
+    return replace(
+        provisional, success=ok, status=Status.SUCCESS if ok else Status.VALIDATION_FAILED, message=message,
+        not_imposed=not_imposed, warnings=tuple(f"robustness to {label} was not added: none of its end conditions "
+                                                "could be imposed (each is implied by the others or out of reach of "
+                                                "the input)" for label in not_imposed),
+        mesh_size=int(sol.x.size), max_bc_residual=float(np.max(np.abs(prob.bc(sol.y[:, 0], sol.y[:, -1])))),
+        max_rms_residual=float(np.max(sol.rms_residuals)), cost=float(_simpson(prob.model.cost_density(u), tt)),
+        peak_effort=float(np.max(np.abs(u[:, list(prob.model.effort_indices)]))), goal_error=goal_error,
+        solve_time_s=time.perf_counter() - t_start)
+
+
+def _block_scale(system: PMPSystem, z: np.ndarray) -> np.ndarray:
+    """Per augmented state (shape (N,)): the largest ``|z_j(t)|`` of its robustness term's block
+    during the move (of the state itself for the model's states), from ``z`` of shape (N, K)."""
+    peak = np.max(np.abs(z), axis=1)
+    scale = peak.copy()
+    blocks = sorted(system.aug.blocks, key=lambda b: b.start)
+    ends = [b.start for b in blocks[1:]] + [system.N]
+    for b, end in zip(blocks, ends):
+        scale[b.start:end] = peak[b.start:end].max()
+    return np.asarray(scale, dtype=float)
+
+
+def _not_imposed(system: PMPSystem, keep: np.ndarray) -> list[str]:
+    """Labels of the robustness terms none of whose end conditions is imposed."""
+    blocks = sorted(system.aug.blocks, key=lambda b: b.start)
+    ends = [b.start for b in blocks[1:]] + [system.N]
+    return [b.term.label for b, end in zip(blocks, ends) if not keep[b.start:end].any()]
+
+
+def _cluster_mesh(
+    mesh: np.ndarray,
+    sol: Callable[[np.ndarray], np.ndarray],
+    system: PMPSystem,
+    p: np.ndarray,
+    c: np.ndarray,
+    effort_indices: Sequence[int],
+) -> np.ndarray:
+    """Add nodes geometrically clustered where ``|u_free| = gamma`` (the saturation kinks of every effort input).
+
+    With ``nu = 1e-9`` the saturated control turns a corner within about
+    ``gamma sqrt(nu)`` of effort; solve_bvp would otherwise find those
+    corners by halving intervals two nodes per iteration.
+    """
+    fine = np.linspace(0.0, 1.0, 4001)
+    free = system.control_free(sol(fine), p, c)
+    crossings = []
+    for e in effort_indices:
+        g = np.abs(free[e]) - c[0]
+        idx = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
+        # linear interpolation of the crossing
+        crossings.append(fine[idx] - g[idx] * (fine[idx + 1] - fine[idx]) / (g[idx + 1] - g[idx]))
+    t_cross = np.concatenate(crossings)
+    if t_cross.size == 0:
+        return mesh
+    offsets = np.geomspace(1e-7, 2e-2, 16)
+    extra = (t_cross[:, None] + np.concatenate([-offsets, [0.0], offsets])[None, :]).ravel()
+    new = np.unique(np.concatenate([mesh, extra[(extra > 0) & (extra < 1)]]))
+    return np.asarray(new[np.concatenate([[True], np.diff(new) > 1e-12])], dtype=float)
+
+
+class _Failure:
+    success = False
+
+    def __init__(self, message: str) -> None:
+        self.message = message
+
+
+def _hint(effort_limit: float | None) -> str:
+    if effort_limit is not None:
+        return f"; the effort limit {effort_limit:g} may be too small for this duration"
+    return ""
+
+
+def _simpson(values: np.ndarray, t: np.ndarray) -> float:
+    """Simpson's rule on a uniform odd-sized grid (exact for cubics)."""
+    h = t[1] - t[0]
+    return float(h / 3 * (values[0] + values[-1] + 4 * values[1:-1:2].sum() + 2 * values[2:-1:2].sum()))
+
+
+def _free_motion(system: PMPSystem, z0: np.ndarray, p: np.ndarray, tf: float) -> np.ndarray:
+    """``z(tf)`` of the augmented system with zero input from ``z0``."""
+    u0 = np.zeros(len(system.aug.model.inputs))
+    sol = solve_ivp(lambda _t, z: system.F(z, u0, p), (0.0, tf), z0, method="DOP853", rtol=1e-10, atol=1e-12)
+    return np.asarray(sol.y[:, -1], dtype=float)
+
+
+def validate(res: Plan) -> float:
+    """Re-integrate the plan's input on the nominal model; ``max |x(tf) - goal|``.
+
+    The input ``u*(y(t))`` is evaluated from the collocation solution at each
+    integrator stage; the nominal model is integrated independently of the
+    collocation equations (DOP853, rtol 1e-11, atol 1e-13).
+    """
+    nominal = derive(res.model, (), constrained=False)
+    p, c = res._p(), res._c()
+    assert res.sol is not None
+    control, tf = res.system.control, res.duration
+    y_at = _point_evaluator(res.sol)
+
+    def u_of_t(t: float) -> np.ndarray:
+        return np.asarray(control(y_at(t / tf), p, c), dtype=float).reshape(-1)
+
+    z_end, _, _ = simulate_input(nominal.F, res.start, u_of_t, p, (0.0, tf))
+    return float(np.max(np.abs(z_end - res.goal)))
+
+
+def _point_evaluator(sol: Callable[[np.ndarray], np.ndarray]) -> Callable[[float], np.ndarray]:
+    """``y(tau)`` at one point, shape (2N,): Horner on the pieces of a piecewise polynomial (solve_bvp's
+    cubic, a scipy ``PPoly``: the same values as ``sol``, without its per-call array handling)."""
+    coef, breaks = getattr(sol, "c", None), getattr(sol, "x", None)
+    if not (isinstance(coef, np.ndarray) and isinstance(breaks, np.ndarray) and coef.ndim == 3
+            and breaks.ndim == 1 and coef.shape[1] == breaks.size - 1):
+        return lambda tau: np.asarray(sol(np.array([tau])), dtype=float)[:, 0]
+    pieces = [np.ascontiguousarray(coef[:, i, :]) for i in range(coef.shape[1])]
+    knots = breaks.tolist()
+    last = len(pieces) - 1
+
+    def y_at(tau: float) -> np.ndarray:
+        i = min(max(bisect_right(knots, tau) - 1, 0), last)
+        d = tau - knots[i]
+        ci = pieces[i]
+        y: np.ndarray = ci[0]
+        for row in ci[1:]:
+            y = y * d + row
+        return y
+
+    return y_at
+
+
+def _direct_fallback(failed: Plan, goal_tol: float, t_start: float) -> Plan:
+    """Plant copies without an effort limit whose boundary value problem failed: the direct method.
+
+    (:mod:`robust_planner.methods.direct`); ``failed`` is returned when the request is not of that kind or the
+    direct method fails too.
+    """
+    terms = parse_terms(failed.model, failed.robust_terms)
+    if failed.effort_limit is not None or not terms or any(t.kind != "copy" for t in terms):
+        return failed
+    from .direct import copies_plan
+
+    copies = [{**failed.parameters, t.param: float(t.value or 0.0)} for t in terms]
+    out = copies_plan(failed.model, failed.start, failed.goal, failed.duration, failed.parameters, copies,
+                      goal_tol)
+    if not out.success or out.trajectory is None:
+        return replace(failed, message=f"{failed.message}; {out.message}",
+                       solve_time_s=time.perf_counter() - t_start)
+    return replace(failed, success=True, status=Status.SUCCESS,
+                   message=f"{out.message}; the boundary value problem had failed: {failed.message}",
+                   cost=out.cost, peak_effort=out.peak_effort, goal_error=out.goal_error, mesh_size=out.intervals,
+                   trajectory=out.trajectory, solve_time_s=time.perf_counter() - t_start)

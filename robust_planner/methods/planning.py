@@ -1,0 +1,115 @@
+"""The one planning interface: ``plan(request) -> Plan``, whichever method the request needs.
+
+.. math:: \\min_u \\tfrac12 \\int_0^{t_f} \\sum_i r_i u_i^2 \\,dt,\\quad x(0)=x_0,\\ x(t_f)=x_f,
+          \\ S(0)=S(t_f)=0,\\ |u_e| \\le \\gamma
+
+The method follows from the request (:class:`~robust_planner.methods.request.PlanRequest`):
+
+============================================  ==============================================================
+request                                       method
+============================================  ==============================================================
+``duration="auto"``                           the minimum-time search (:mod:`~robust_planner.methods.duration`)
+joint limits that the free optimum breaks     the limited direct method (:mod:`~robust_planner.methods.limited`)
+worst-case terms (``k=0.7:1.3``)              the minimax method (:mod:`~robust_planner.methods.minimax`)
+anything else                                 collocation (:mod:`~robust_planner.methods.collocation`), plant
+                                              copies falling back to the direct method
+============================================  ==============================================================
+
+Every plan is validated by re-simulation; a failed one says why (``success``, ``status``, ``reason``,
+``message``) and is never to be published.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from ..dynamics.sensitivity import parse_terms, worst_case_terms
+from . import collocation
+from .duration import shortest_duration
+from .request import (AUTO, DEFAULT_GOAL_TOL, DEFAULT_NU, DEFAULT_TOL, CheckedRequest, PlanOptions, PlanRequest,
+                      check)
+from .result import Plan, Reason, Status, outcome
+
+__all__ = ["plan", "solve_checked", "PlanRequest", "PlanOptions", "Plan", "Status", "Reason", "AUTO",
+           "DEFAULT_TOL", "DEFAULT_NU", "DEFAULT_GOAL_TOL"]
+
+
+def plan(request: PlanRequest) -> Plan:
+    """Plan ``request`` by the method it needs (see the module); the one entry point.
+
+    Returns
+    -------
+    Plan
+        Never raises for a numerical failure: ``success`` is False and ``message`` says why.
+
+    Raises
+    ------
+    PlanInputError, ModelError
+        For invalid input, before any solving.
+    InfeasibleError
+        ``duration="auto"`` when no plan meets the limits below ``options.t_max``.
+    """
+    req = check(request)
+    if request.auto:
+        return shortest_duration(req, solve_checked)
+    return solve_checked(req)
+
+
+def solve_checked(req: CheckedRequest) -> Plan:
+    """:func:`plan` of a checked request of a fixed duration."""
+    limits = req.limits
+    if limits is not None and limits.limits:
+        return _with_limits(req)
+    res = _without_limits(req)
+    if limits is not None and res.success:
+        from .limited import with_use
+
+        return with_use(res, limits)
+    return res
+
+
+def _with_limits(req: CheckedRequest) -> Plan:
+    """With state limits: refused at once when a speed limit rules the duration out; the plan without them
+    when it keeps them (on every plant of a worst-case range: the limits are inactive, so it is the limited
+    problem's optimum too); else the limited direct method."""
+    from .limited import plan_limited, too_short, within_limits
+
+    short = too_short(req)
+    if short is not None:
+        return short
+    free = _without_limits(req)
+    held = within_limits(free, req.limits) if free.success and req.limits is not None else None
+    return held if held is not None else plan_limited(req)
+
+
+def _without_limits(req: CheckedRequest) -> Plan:
+    """Without state limits: the minimax method for worst-case terms, else collocation."""
+    if worst_case_terms(parse_terms(req.model, req.robust)):
+        return plan_worst_case(req)
+    return collocation.solve(req)
+
+
+def plan_worst_case(req: CheckedRequest) -> Plan:
+    """A worst-case (minimax) plan for the range terms of the request (:mod:`robust_planner.methods.minimax`).
+
+    Raises :class:`PlanInputError` when the terms need what the request lacks (an effort limit, a range holding
+    the planned value).
+    """
+    from . import minimax
+
+    terms = parse_terms(req.model, req.robust)
+    wc = minimax.WorstCase(tuple(minimax.Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
+                                 for t in terms if t.kind == "range"),
+                           exact=any(t.kind == "exact" for t in terms))
+    minimax.check(req.model, wc, req.effort_limit, req.params)
+    assert req.effort_limit is not None
+    warm = req.guess.trajectory if req.guess is not None else None
+    out = minimax.solve(req.model, req.x0, req.xf, req.duration, req.effort_limit, req.params, wc, warm=warm)
+    fields: dict[str, Any] = dict(solve_time_s=time.perf_counter() - req.t_start, mesh_size=out.knots)
+    if out.trajectory is None or out.validation is None:
+        return outcome(req, Status.NOT_CONVERGED, out.message, **fields)
+    v = out.validation
+    return outcome(req, Status.SUCCESS if out.success else Status.VALIDATION_FAILED, out.message, cost=out.cost,
+                   peak_effort=out.peak_effort, goal_error=v.goal_error, trajectory=out.trajectory,
+                   worst_energy=v.worst_energy, worst_at=tuple(v.worst_at.items()),
+                   unseen_goal_error=v.unseen_goal_error, **fields)
