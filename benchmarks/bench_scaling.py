@@ -108,9 +108,10 @@ def minimax_rows() -> list[str]:
         for per in (3, 5, 7, 9, 13):
             minimax.GRID_PER_AXIS = per
             wc = minimax.WorstCase((minimax.Range("k", 0.7, 1.3),))
-            minimax.solve(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, 2.5, p, wc)  # builds the subproblem
+            problem = minimax.MinimaxProblem(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, 2.5, p, wc)
+            minimax.solve(problem)  # builds the subproblem
             t = time.perf_counter()
-            out = minimax.solve(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], 3.75, 2.5, p, wc)
+            out = minimax.solve(problem)
             rows.append(f"| {len(out.copies)} | {out.iterations} | {time.perf_counter() - t:.2f} | "
                         f"{out.validation.worst_energy:.4g} |")
     finally:

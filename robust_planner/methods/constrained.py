@@ -40,7 +40,7 @@ import numpy as np
 import sympy as sp
 
 from .limits import JointLimits, LimitUse, limit_use, rate_symbols
-from .minimax import (FINE_SUBSTEPS, Trajectory, Validation, WorstCase, _casadi_modules, _copies,
+from .minimax import (FINE_SUBSTEPS, MinimaxProblem, Trajectory, Validation, WorstCase, _casadi_modules, _copies,
     _discretisation_for, _guess, _null_directions, _rk4, _trajectory, effort_of, validate)
 from ..models.base import Model
 from ..dynamics.rest import holding_input
@@ -433,7 +433,8 @@ def _validated(prob: LimitedProblem, nlp: _Nlp, knots: np.ndarray, w: np.ndarray
     use = _use_on_grid(model, prob.limits, traj, prob.params, prob.effort_limit)
     extra: dict[str, Any] = {}
     if prob.worst_case is not None:
-        validation = validate(model, prob.x0, prob.xf, knots, w, prob.params, prob.worst_case)
+        validation = validate(MinimaxProblem(model, prob.x0, prob.xf, prob.tf, prob.effort_limit or math.inf,
+                                             prob.params, prob.worst_case), knots, w)
         end_error = validation.unseen_goal_error
         on_range = _range_use(prob, knots, w)
         use = _worst_use(use, [u for _, u in on_range])

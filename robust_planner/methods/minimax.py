@@ -50,7 +50,7 @@ from ..dynamics.metrics import residual_energy
 from ..models.base import Model
 from ..dynamics.rest import holding_input
 
-__all__ = ["Range", "WorstCase", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
+__all__ = ["Range", "WorstCase", "MinimaxProblem", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
            "EXCHANGE_RTOL", "GRID_PER_AXIS"]
 
 EXCHANGE_RTOL = 1e-2
@@ -434,23 +434,22 @@ def _simulate(model: Model, x0: np.ndarray, knots: np.ndarray, u: np.ndarray, pl
     return np.asarray(out).reshape(model.n, G)
 
 
-def _energies(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u: np.ndarray,
-              params: Mapping[str, float], names: Sequence[str], points: np.ndarray) -> np.ndarray:
-    """Re-simulated residual energy at each row of ``points`` (values of ``names``), shape (G,)."""
+def _energies(prob: MinimaxProblem, knots: np.ndarray, u: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Re-simulated residual energy at each row of ``points`` (values of ``prob.wc.params``), shape (G,)."""
+    model, params, names = prob.model, prob.params, prob.wc.params
     plist = np.array([[float(params[nm]) for nm in model.param_names] for _ in range(points.shape[0])])
     for j, nm in enumerate(names):
         plist[:, model.param_names.index(nm)] = points[:, j]
-    XT = _simulate(model, x0, knots, u, plist)
+    XT = _simulate(model, prob.x0, knots, u, plist)
     out = np.empty(points.shape[0])
     for g in range(points.shape[0]):
         pp = dict(params)
         pp.update({nm: float(points[g, j]) for j, nm in enumerate(names)})
-        out[g] = float(residual_energy(model, XT[:, g], xf, pp))
+        out[g] = float(residual_energy(model, XT[:, g], prob.xf, pp))
     return out
 
 
-def validate(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u: np.ndarray,
-             params: Mapping[str, float], wc: WorstCase, null: np.ndarray | None = None) -> Validation:
+def validate(prob: MinimaxProblem, knots: np.ndarray, u: np.ndarray, null: np.ndarray | None = None) -> Validation:
     """Worst residual energy of the input over the box, on the nonlinear plant (see the module doc).
 
     A fine grid (:data:`VALIDATION_POINTS`) is re-simulated; around each of the three largest local
@@ -459,6 +458,7 @@ def validate(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u:
     """
     from scipy.optimize import minimize, minimize_scalar
 
+    model, x0, xf, params, wc = prob.model, prob.x0, prob.xf, prob.params, prob.wc
     names = wc.params
     lo = np.array([r.lo for r in wc.ranges])
     hi = np.array([r.hi for r in wc.ranges])
@@ -468,11 +468,11 @@ def validate(model: Model, x0: np.ndarray, xf: np.ndarray, knots: np.ndarray, u:
     else:
         axes = [np.linspace(lo[j], hi[j], VALIDATION_POINTS[1]) for j in range(len(names))]
         grid = np.array(list(product(*axes)))
-    energies = _energies(model, x0, xf, knots, u, params, names, grid)
+    energies = _energies(prob, knots, u, grid)
 
     def one(point: np.ndarray) -> float:
         pt = np.clip(np.asarray(point, dtype=float), lo, hi)[None, :]
-        return float(_energies(model, x0, xf, knots, u, params, names, pt)[0])
+        return float(_energies(prob, knots, u, pt)[0])
 
     extra_pts, extra_e = [], []
     for i in _local_maxima(energies, grid, len(names))[:3]:
@@ -541,153 +541,258 @@ def check(model: Model, wc: WorstCase, effort_limit: float | None, params: Mappi
                                  f"{params[r.param]:g}")
 
 
-def solve(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, effort_limit: float,
-          params: Mapping[str, float], wc: WorstCase, warm: Trajectory | None = None,
-          max_seconds: float = math.inf) -> MinimaxOutcome:
-    """The worst-case plan of the module doc at duration ``tf``.
+@dataclass(frozen=True)
+class MinimaxProblem:
+    """A worst-case plan to make (the module doc's problem).
 
-    Parameters
+    Attributes
     ----------
     model : Model
-    x0, xf : array_like, shape (n,)
+    x0, xf : ndarray, shape (n,)
         Start and goal (rest) states.
     tf : float
         Duration (s).
     effort_limit : float
-        ``gamma``, ``|u_e| <= gamma`` (effort units).
+        ``gamma``, ``|u_e| <= gamma`` on every effort input (effort units).
     params : mapping of str to float
         The nominal (planned) parameters, all of them.
     wc : WorstCase
-    warm : Trajectory, optional
-        A plan to start from (its input is rescaled to ``tf``), e.g. at a neighbouring duration.
+    """
 
-    Returns
-    -------
-    MinimaxOutcome
-        Its ``validation`` is the re-simulated worst case.
+    model: Model
+    x0: np.ndarray
+    xf: np.ndarray
+    tf: float
+    effort_limit: float
+    params: Mapping[str, float]
+    wc: WorstCase
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x0", np.asarray(self.x0, dtype=float))
+        object.__setattr__(self, "xf", np.asarray(self.xf, dtype=float))
+
+
+@dataclass(frozen=True)
+class _Discrete:
+    """The problem on its grid: ``N`` RK4 intervals (``substeps`` each) with the input at the knots, the
+    kernel, the input bounds, the holding input at the goal and the directions the residual energy misses."""
+
+    N: int
+    substeps: int
+    kern: _Kernel
+    knots: np.ndarray
+    lo_b: np.ndarray
+    hi_b: np.ndarray
+    u_h: np.ndarray
+    null: np.ndarray
+    C: np.ndarray
+    """Rows of the end conditions imposed on the nominal plant (all states with ``exact``, else ``null``)."""
+
+    @property
+    def h(self) -> float:
+        return float(self.knots[-1] / self.N)
+
+    @property
+    def nw(self) -> int:
+        return int(self.lo_b.size)
+
+    def flat(self, a: np.ndarray) -> np.ndarray:
+        """(N+1, n_u) -> casadi's (n_u, N+1) as a vector."""
+        return np.asarray(a, dtype=float).reshape(-1)
+
+    def unflat(self, v: Any) -> np.ndarray:
+        return np.asarray(v).reshape(self.lo_b.shape)
+
+
+@dataclass
+class _Scp:
+    """The sequential convex programme's iterate: the input at the knots, the trust region ``delta`` (effort
+    units), the exact-penalty weight ``mu`` of the end conditions, the convex steps taken."""
+
+    w: np.ndarray
+    delta: float
+    mu: float = 0.0
+    iterations: int = 0
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """The plant copies of one exchange round, in a subproblem of ``slots`` copies (free slots nominal)."""
+
+    M: int
+    slots: int
+    sub: Any
+    Pv: np.ndarray
+    on: np.ndarray
+    e_goal: np.ndarray
+    lin_m: Any
+
+
+def solve(prob: MinimaxProblem, warm: Trajectory | None = None, max_seconds: float = math.inf) -> MinimaxOutcome:
+    """The worst-case plan of ``prob`` (the module doc): sequential convex programming on plant copies, the
+    re-simulated worst case over the box exchanged into the copies until it agrees with theirs.
+
+    ``warm``: a plan to start from (its input is rescaled to ``tf``), e.g. at a neighbouring duration.
+    Its ``validation`` is the re-simulated worst case.
     """
     t0 = time.perf_counter()
-    x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
-    n, nu = model.n, len(model.inputs)
-    e_idx = list(model.effort_indices)
-    nw = nu * 0  # set below, once N is known
-    u_h = np.nan_to_num(holding_input(model, xfa, params)[0])
-    null = _null_directions(model, xfa, params, u_h)
-    C = np.eye(n) if wc.exact else (null if null.size else np.zeros((0, n)))
-    N, substeps = _discretisation(model, xfa, u_h, params, wc, tf)
-    kern = _kernel(model, N, substeps)
-    nw = nu * (N + 1)
-    h = tf / N
-    knots = np.linspace(0.0, tf, N + 1)
-    if warm is not None:
-        tau = warm.knots / warm.knots[-1]
-        w = np.stack([np.interp(knots / tf, tau, warm.u[:, j]) for j in range(nu)], axis=1)
-    else:
-        w = _guess(model, x0a, xfa, u_h, params, knots)
-    lo_b = np.full((N + 1, nu), -np.inf)
-    hi_b = np.full((N + 1, nu), np.inf)
-    lo_b[:, e_idx], hi_b[:, e_idx] = -effort_limit, effort_limit  # every effort input
-    w = np.clip(w, lo_b, hi_b)
-    copies = _copies(wc, params)
-    names = model.param_names
-    iterations = exchanges = 0
-    validation: Validation | None = None
-    flat = lambda a: np.asarray(a, dtype=float).reshape(-1)  # (N+1, nu) -> vec of casadi's (nu, N+1)  # noqa: E731
-    unflat = lambda v: np.asarray(v).reshape(N + 1, nu)  # noqa: E731
-    delta = 0.5 * effort_limit
-    mu = 0.0
-    reg = 1e-9 / (N * effort_limit ** 2)
+    d = _discrete(prob)
+    state = _Scp(w=_start(prob, d, warm), delta=0.5 * prob.effort_limit)
+    copies = _copies(prob.wc, prob.params)
+    exchanges = 0
     while True:
-        M = len(copies)
-        slots = M + (-M) % 4  # subproblems come in sizes of 4 copies: few builds, little waste
-        sub = _subproblem(kern, slots, C.shape[0])
-        Pv = np.array([[c[nm] for nm in names] for c in copies] +
-                      [[params[nm] for nm in names]] * (slots - M)).T  # (n_p, slots): free slots nominal
-        on = np.r_[np.ones(M), np.zeros(slots - M)]
-        e_goal = np.array([float(kern.energy(xfa, u_h, Pv[:, j])) for j in range(slots)])
-
-        lin_m = kern.lin.map(M)
-
-        def linearise(wk: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-            xT, J = lin_m(flat(wk), Pv[:, :M], h, x0a)
-            Y = np.zeros((n, slots))
-            A = np.zeros((n, slots, nw))
-            Y[:, :M] = np.asarray(xT) - xfa[:, None]
-            A[:, :M] = np.asarray(J).reshape(n, M, nw)
-            e = [float(kern.energy(Y[:, j] + xfa, u_h, Pv[:, j])) - e_goal[j] for j in range(M)]
-            return Y, A, max(e)
-
-        Y, A, cur = linearise(w)
-        history = [cur]
-        for _ in range(MAX_SCP_ITERATIONS):
-            if time.perf_counter() - t0 > max_seconds:
-                return MinimaxOutcome(False, f"over the time budget of {max_seconds:g} s", knots=N,
-                                      iterations=iterations, seconds=time.perf_counter() - t0)
-            scale = max(cur, 1e-300)
-            pv = np.concatenate([Y.reshape(-1, order="F")] + [A[:, j, :].reshape(-1, order="F")
-                                                              for j in range(slots)] +
-                                [Pv.reshape(-1, order="F"), u_h, C.reshape(-1, order="F"), [scale],
-                                 flat(w), [reg], on])
-            free = np.full(n * slots, np.inf)
-            lbx = np.concatenate([np.maximum(flat(lo_b - w), -delta), -free, [-np.inf]])
-            ubx = np.concatenate([np.minimum(flat(hi_b - w), delta), free, [np.inf]])
-            lbg = np.concatenate([np.zeros(n * slots), -np.inf * np.ones(slots), np.zeros(C.shape[0])])
-            ubg = np.concatenate([np.zeros(n * slots), on * e_goal / scale, np.zeros(C.shape[0])])
-            x_init = np.concatenate([np.zeros(nw), Y.reshape(-1, order="F"), [1.0]])
-            r = sub(x0=x_init, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-            iterations += 1
-            sol = np.asarray(r["x"]).ravel()
-            dw = unflat(sol[:nw])
-            pred = float(sol[-1]) * scale
-            lam = np.abs(np.asarray(r["lam_g"]).ravel()[n * slots + slots:]) * scale
-            mu = max(mu, 2.0 * float(lam.max()) if lam.size else 0.0)
-            phi0 = cur + mu * float(np.abs(C @ Y[:, 0]).sum())
-            wn = np.clip(w + dw, lo_b, hi_b)
-            Yn, An, new = linearise(wn)
-            phi1 = new + mu * float(np.abs(C @ Yn[:, 0]).sum())
-            predicted = phi0 - pred
-            rho = (phi0 - phi1) / predicted if predicted > 0 else -1.0
-            step = float(np.abs(dw).max())
-            if _TRACE:
-                print(f"scp pred {pred:.6e} cur {cur:.6e} new {new:.6e} mu {mu:.2e} rho {rho:.3f} "
-                      f"delta {delta:.2e} step {step:.2e} {sub.stats()['return_status']}")
-            if rho > 0.1:
-                w, Y, A, cur = wn, Yn, An, new
-            if rho > 0.75 and step > 0.9 * delta:
-                delta = min(2 * delta, 2 * effort_limit)
-            elif rho < 0.25:
-                delta *= 0.25
-            history.append(cur)
-            stalled = len(history) > STALL_STEPS and history[-STALL_STEPS - 1] - cur <= STALL_RTOL * cur
-            if predicted <= SCP_RTOL * phi0 or delta < 1e-7 * effort_limit or stalled:
-                break
-        validation = validate(model, x0a, xfa, knots, w, params, wc, null)
-        e_copies = cur
-        if validation.worst_energy <= e_copies * (1 + EXCHANGE_RTOL) or exchanges >= MAX_EXCHANGES:
+        cur = _convex_steps(prob, d, _batch(prob, d, copies), state, t0 + max_seconds)
+        if cur is None:
+            return MinimaxOutcome(False, f"over the time budget of {max_seconds:g} s", knots=d.N,
+                                  iterations=state.iterations, seconds=time.perf_counter() - t0)
+        validation = validate(prob, d.knots, state.w, d.null)
+        if validation.worst_energy <= cur * (1 + EXCHANGE_RTOL) or exchanges >= MAX_EXCHANGES:
             break
         exchanges += 1
-        # every re-simulated local maximum above the copies' worst case becomes a copy
-        for i in _local_maxima(validation.energies, validation.grid, len(wc.ranges))[:3]:
-            if validation.energies[i] > e_copies * (1 + EXCHANGE_RTOL):
-                pp = dict(params)
-                pp.update({nm: float(validation.grid[i, j]) for j, nm in enumerate(wc.params)})
-                copies.append(pp)
-        delta = max(delta, 0.05 * effort_limit)
-    traj = _trajectory(model, x0a, knots, w, params)
-    cost = effort_of(w, h, model.weights)
-    tol = goal_tolerance(np.asarray(x0, dtype=float), xfa)
+        copies += _exchanged(prob, validation, cur)
+        state.delta = max(state.delta, 0.05 * prob.effort_limit)
+    return _outcome(prob, d, state, validation, (tuple(copies), exchanges, cur), t0)
+
+
+def _discrete(prob: MinimaxProblem) -> _Discrete:
+    model, xfa, params = prob.model, prob.xf, prob.params
+    n, nu = model.n, len(model.inputs)
+    u_h = np.nan_to_num(holding_input(model, xfa, params)[0])
+    null = _null_directions(model, xfa, params, u_h)
+    C = np.eye(n) if prob.wc.exact else (null if null.size else np.zeros((0, n)))
+    N, substeps = _discretisation(model, xfa, u_h, params, prob.wc, prob.tf)
+    lo_b, hi_b = np.full((N + 1, nu), -np.inf), np.full((N + 1, nu), np.inf)
+    e_idx = list(model.effort_indices)
+    lo_b[:, e_idx], hi_b[:, e_idx] = -prob.effort_limit, prob.effort_limit  # every effort input
+    return _Discrete(N, substeps, _kernel(model, N, substeps), np.linspace(0.0, prob.tf, N + 1), lo_b, hi_b, u_h,
+                     null, C)
+
+
+def _start(prob: MinimaxProblem, d: _Discrete, warm: Trajectory | None) -> np.ndarray:
+    """The first iterate: ``warm``'s input rescaled to ``tf``, else the guess; within the bounds."""
+    nu = len(prob.model.inputs)
+    if warm is not None:
+        tau = warm.knots / warm.knots[-1]
+        w = np.stack([np.interp(d.knots / prob.tf, tau, warm.u[:, j]) for j in range(nu)], axis=1)
+    else:
+        w = _guess(prob.model, prob.x0, prob.xf, d.u_h, prob.params, d.knots)
+    return np.asarray(np.clip(w, d.lo_b, d.hi_b), dtype=float)
+
+
+def _batch(prob: MinimaxProblem, d: _Discrete, copies: Sequence[Mapping[str, float]]) -> _Batch:
+    """The subproblem of ``copies``: they come in sizes of 4 (few builds, little waste)."""
+    names = prob.model.param_names
+    M = len(copies)
+    slots = M + (-M) % 4
+    Pv = np.array([[c[nm] for nm in names] for c in copies] +
+                  [[prob.params[nm] for nm in names]] * (slots - M)).T  # (n_p, slots): free slots nominal
+    e_goal = np.array([float(d.kern.energy(prob.xf, d.u_h, Pv[:, j])) for j in range(slots)])
+    return _Batch(M, slots, _subproblem(d.kern, slots, d.C.shape[0]), Pv, np.r_[np.ones(M), np.zeros(slots - M)],
+                  e_goal, d.kern.lin.map(M))
+
+
+def _linearise(prob: MinimaxProblem, d: _Discrete, b: _Batch, wk: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, float]:
+    """End-state errors ``Y`` (n, slots), their Jacobians ``A`` (n, slots, nw) and the copies' worst energy."""
+    n = prob.model.n
+    xT, J = b.lin_m(d.flat(wk), b.Pv[:, :b.M], d.h, prob.x0)
+    Y = np.zeros((n, b.slots))
+    A = np.zeros((n, b.slots, d.nw))
+    Y[:, :b.M] = np.asarray(xT) - prob.xf[:, None]
+    A[:, :b.M] = np.asarray(J).reshape(n, b.M, d.nw)
+    e = [float(d.kern.energy(Y[:, j] + prob.xf, d.u_h, b.Pv[:, j])) - b.e_goal[j] for j in range(b.M)]
+    return Y, A, max(e)
+
+
+def _convex_steps(prob: MinimaxProblem, d: _Discrete, b: _Batch, state: _Scp, deadline: float) -> float | None:
+    """Trust-region steps on the copies of ``b`` until the predicted decrease is negligible, the region
+    collapses or the worst case stalls; the copies' worst energy at ``state.w`` (None past ``deadline``)."""
+    limit = prob.effort_limit
+    Y, A, cur = _linearise(prob, d, b, state.w)
+    history = [cur]
+    for _ in range(MAX_SCP_ITERATIONS):
+        if time.perf_counter() > deadline:
+            return None
+        dw, pred = _convex_step(prob, d, b, state, (Y, A, cur))
+        phi0 = cur + state.mu * float(np.abs(d.C @ Y[:, 0]).sum())
+        wn = np.clip(state.w + dw, d.lo_b, d.hi_b)
+        Yn, An, new = _linearise(prob, d, b, wn)
+        phi1 = new + state.mu * float(np.abs(d.C @ Yn[:, 0]).sum())
+        predicted = phi0 - pred
+        rho = (phi0 - phi1) / predicted if predicted > 0 else -1.0
+        step = float(np.abs(dw).max())
+        if _TRACE:
+            print(f"scp pred {pred:.6e} cur {cur:.6e} new {new:.6e} mu {state.mu:.2e} rho {rho:.3f} "
+                  f"delta {state.delta:.2e} step {step:.2e} {b.sub.stats()['return_status']}")
+        if rho > 0.1:
+            state.w, Y, A, cur = wn, Yn, An, new
+        if rho > 0.75 and step > 0.9 * state.delta:
+            state.delta = min(2 * state.delta, 2 * limit)
+        elif rho < 0.25:
+            state.delta *= 0.25
+        history.append(cur)
+        stalled = len(history) > STALL_STEPS and history[-STALL_STEPS - 1] - cur <= STALL_RTOL * cur
+        if predicted <= SCP_RTOL * phi0 or state.delta < 1e-7 * limit or stalled:
+            break
+    return cur
+
+
+def _convex_step(prob: MinimaxProblem, d: _Discrete, b: _Batch, state: _Scp,
+                 lin: tuple[np.ndarray, np.ndarray, float]) -> tuple[np.ndarray, float]:
+    """One convex subproblem at the linearisation ``lin = (Y, A, cur)``: the step ``dw`` and the predicted
+    worst energy; raises the penalty ``state.mu`` to twice the end conditions' multipliers."""
+    Y, A, cur = lin
+    n, slots, nw = prob.model.n, b.slots, d.nw
+    scale = max(cur, 1e-300)
+    reg = 1e-9 / (d.N * prob.effort_limit ** 2)
+    pv = np.concatenate([Y.reshape(-1, order="F")] + [A[:, j, :].reshape(-1, order="F") for j in range(slots)] +
+                        [b.Pv.reshape(-1, order="F"), d.u_h, d.C.reshape(-1, order="F"), [scale],
+                         d.flat(state.w), [reg], b.on])
+    free = np.full(n * slots, np.inf)
+    lbx = np.concatenate([np.maximum(d.flat(d.lo_b - state.w), -state.delta), -free, [-np.inf]])
+    ubx = np.concatenate([np.minimum(d.flat(d.hi_b - state.w), state.delta), free, [np.inf]])
+    lbg = np.concatenate([np.zeros(n * slots), -np.inf * np.ones(slots), np.zeros(d.C.shape[0])])
+    ubg = np.concatenate([np.zeros(n * slots), b.on * b.e_goal / scale, np.zeros(d.C.shape[0])])
+    x_init = np.concatenate([np.zeros(nw), Y.reshape(-1, order="F"), [1.0]])
+    r = b.sub(x0=x_init, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    state.iterations += 1
+    sol = np.asarray(r["x"]).ravel()
+    lam = np.abs(np.asarray(r["lam_g"]).ravel()[n * slots + slots:]) * scale
+    state.mu = max(state.mu, 2.0 * float(lam.max()) if lam.size else 0.0)
+    return d.unflat(sol[:nw]), float(sol[-1]) * scale
+
+
+def _exchanged(prob: MinimaxProblem, validation: Validation, e_copies: float) -> list[dict[str, float]]:
+    """Every re-simulated local maximum above the copies' worst case ``e_copies`` becomes a copy (three at most)."""
+    out = []
+    for i in _local_maxima(validation.energies, validation.grid, len(prob.wc.ranges))[:3]:
+        if validation.energies[i] > e_copies * (1 + EXCHANGE_RTOL):
+            pp = dict(prob.params)
+            pp.update({nm: float(validation.grid[i, j]) for j, nm in enumerate(prob.wc.params)})
+            out.append(pp)
+    return out
+
+
+def _outcome(prob: MinimaxProblem, d: _Discrete, state: _Scp, validation: Validation,
+             rounds: tuple[tuple[dict[str, float], ...], int, float], t0: float) -> MinimaxOutcome:
+    """The outcome of the final iterate; ``rounds``: the copies, the exchanges and the copies' worst energy."""
+    copies, exchanges, e_copies = rounds
+    model, wc, w = prob.model, prob.wc, state.w
+    traj = _trajectory(model, prob.x0, d.knots, w, prob.params)
+    tol = goal_tolerance(prob.x0, prob.xf)
     ok = validation.unseen_goal_error <= tol
     message = (f"{wc.describe()}: worst residual energy {validation.worst_energy:.4g} at "
                + ", ".join(f"{k}={v:.4g}" for k, v in validation.worst_at.items())
                + f" (re-simulated, {validation.grid.shape[0]} plants), {len(copies)} plant copies, "
-               f"{iterations} convex steps")
+               f"{state.iterations} convex steps")
     if not ok:
         message = (f"the nominal plant misses its end conditions by {validation.unseen_goal_error:.3g} (tolerance "
                    f"{tol:.3g}: {GOAL_RTOL:g} of the move, at least {GOAL_ATOL:g}); a longer duration, or the range "
                    "with `exact` (the nominal plant brought exactly to the goal), meets them; " + message)
-    return MinimaxOutcome(ok, message, traj, validation, tuple(copies), iterations, exchanges, N, cost,
-                          float(np.abs(w[:, e_idx]).max()), time.perf_counter() - t0,
-                          {"substeps": substeps, "copies_worst": float(e_copies)})
+    e_idx = list(model.effort_indices)
+    return MinimaxOutcome(ok, message, traj, validation, copies, state.iterations, exchanges, d.N,
+                          effort_of(w, d.h, model.weights), float(np.abs(w[:, e_idx]).max()),
+                          time.perf_counter() - t0, {"substeps": d.substeps, "copies_worst": float(e_copies)})
 
 
 GOAL_ATOL = 1e-6

@@ -104,7 +104,8 @@ def plan_worst_case(req: CheckedRequest) -> Plan:
     minimax.check(req.model, wc, req.effort_limit, req.params)
     assert req.effort_limit is not None
     warm = req.guess.trajectory if req.guess is not None else None
-    out = minimax.solve(req.model, req.x0, req.xf, req.duration, req.effort_limit, req.params, wc, warm=warm)
+    out = minimax.solve(minimax.MinimaxProblem(req.model, req.x0, req.xf, req.duration, req.effort_limit, req.params, wc),
+                        warm=warm)
     fields: dict[str, Any] = dict(solve_time_s=time.perf_counter() - req.t_start, mesh_size=out.knots)
     if out.trajectory is None or out.validation is None:
         return outcome(req, Status.NOT_CONVERGED, out.message, **fields)
