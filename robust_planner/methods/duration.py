@@ -220,7 +220,8 @@ def _attempt_at(req: CheckedRequest, lp: LeastPeak, at_max: LeastPeak
             if lp_u is None:
                 return mintime.MinTimeOutcome(False, f"no least-peak input at the limit {gamma:g}")
             inp = lp_u[:, model.effort_index]
-        return mintime.solve(model, req.robust, prob.z0, prob.zf, prob.report.keep, req.params, gamma, inp, T,
-                             goal_tol=req.goal_tol, arcs=arcs)
+        problem = mintime.SwitchingProblem(model, req.robust, prob.z0, prob.zf, prob.report.keep, req.params, gamma,
+                                           req.goal_tol)
+        return mintime.solve_from_input(problem, inp, T) if arcs is None else mintime.solve(problem, arcs)
 
     return attempt

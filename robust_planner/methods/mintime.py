@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -47,7 +47,8 @@ import numpy.typing as npt
 from ..models.base import Model
 from .minimax import Trajectory, _casadi_modules
 
-__all__ = ["MinTimeOutcome", "arcs_from_input", "solve", "continued", "violations", "ARC_STEPS"]
+__all__ = ["MinTimeOutcome", "SwitchingProblem", "arcs_from_input", "solve", "solve_from_input", "continued", "violations",
+           "ARC_STEPS"]
 
 ARC_STEPS = 24
 """RK4 steps per arc in the optimiser (the accurate re-integration corrects what they miss)."""
@@ -223,18 +224,71 @@ def _kernel(model: Model, robust: tuple[str, ...], arcs: int, keep: np.ndarray) 
     return kern
 
 
-def _accurate_end(F: Any, z0: np.ndarray, signs: Sequence[int], d: np.ndarray, gamma: float, nu: int,
-                  e_idx: int, p: np.ndarray, samples: int = 0) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+@dataclass(frozen=True)
+class SwitchingProblem:
+    """A minimum-time bang-bang plan to find (the module doc's problem).
+
+    Attributes
+    ----------
+    model : Model
+        One input (else an unsuccessful outcome says so).
+    robust : tuple of str
+        The robustness terms (first- or second-order sensitivities, plant copies).
+    z0, zf : ndarray, shape (N,)
+        Augmented start and target (:meth:`~robust_planner.dynamics.sensitivity.AugmentedSystem.initial`, ``target``).
+    keep : ndarray of bool, shape (N,)
+        The end conditions to impose.
+    params : mapping of str to float
+    effort_limit : float
+        ``gamma`` (effort units).
+    goal_tol : float
+        The accurate end state must meet every kept condition to this (absolute).
+    """
+
+    model: Any
+    robust: tuple[str, ...]
+    z0: np.ndarray
+    zf: np.ndarray
+    keep: np.ndarray
+    params: Mapping[str, float]
+    effort_limit: float
+    goal_tol: float = 1e-6
+
+    @property
+    def gamma(self) -> float:
+        return float(self.effort_limit)
+
+    @property
+    def p(self) -> np.ndarray:
+        return np.array([self.params[nm] for nm in self.model.param_names])
+
+    @property
+    def rows(self) -> np.ndarray:
+        return np.flatnonzero(self.keep)
+
+    def F(self) -> Any:
+        """The augmented right-hand side ``F(z, u, p)``."""
+        from ..dynamics.pmp import derive
+
+        return derive(self.model, tuple(self.robust), False).F
+
+    def kernel(self, arcs: int) -> _Kernel:
+        return _kernel(self.model, tuple(self.robust), arcs, self.keep)
+
+
+def _accurate_end(prob: SwitchingProblem, signs: Sequence[int], d: np.ndarray, samples: int = 0
+                  ) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """``z(tf)`` by DOP853 (rtol 1e-11), restarted at every switch; with ``samples``, also the
     states at ``samples`` points per arc (ends included), as lists per arc of (t, z (N, samples))."""
     from scipy.integrate import solve_ivp
 
-    z = np.asarray(z0, dtype=float)
+    F, p = prob.F(), prob.p
+    z = np.asarray(prob.z0, dtype=float)
     t0 = 0.0
     ts, zs = [], []
     for s, di in zip(signs, d):
-        u = np.zeros(nu)
-        u[e_idx] = s * gamma
+        u = np.zeros(len(prob.model.inputs))
+        u[prob.model.effort_index] = s * prob.gamma
         if di <= 0.0:
             continue
         te = np.linspace(t0, t0 + di, samples) if samples else None
@@ -250,103 +304,91 @@ def _accurate_end(F: Any, z0: np.ndarray, signs: Sequence[int], d: np.ndarray, g
     return z, ts, zs
 
 
-def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, keep: np.ndarray,
-          params: Mapping[str, float], effort_limit: float, lp_input: npt.ArrayLike, lp_duration: float,
-          goal_tol: float = 1e-6, max_seconds: float = 30.0,
-          arcs: tuple[Sequence[int], npt.ArrayLike] | None = None) -> MinTimeOutcome:
-    """The minimum-time bang-bang plan of the module doc.
-
-    Parameters
-    ----------
-    model : Model
-        One input (else an unsuccessful outcome says so).
-    robust : sequence of str
-        The robustness terms (first- or second-order sensitivities, plant copies).
-    z0, zf : ndarray, shape (N,)
-        Augmented start and target (:meth:`~robust_planner.dynamics.sensitivity.AugmentedSystem.initial`, ``target``).
-    keep : ndarray of bool, shape (N,)
-        The end conditions to impose.
-    params : mapping of str to float
-    effort_limit : float
-        ``gamma`` (effort units).
-    lp_input : array_like, shape (K + 1,) or (K + 1, 1)
-        The linearised problem's least-peak input at ``lp_duration`` (its knots, uniform).
-    lp_duration : float
-        (s).
-    goal_tol : float
-        The accurate end state must meet every kept condition to this (absolute).
-    arcs : (signs, durations), optional
-        A starting structure instead of ``lp_input`` (e.g. the plan at a neighbouring limit, see
-        :func:`continued`).
-    """
-    t_start = time.perf_counter()
-    from ..dynamics.pmp import derive
-
-    robust = tuple(robust)
-    if len(model.inputs) != 1:
+def solve_from_input(prob: SwitchingProblem, lp_input: npt.ArrayLike, lp_duration: float,
+                     max_seconds: float = 30.0) -> MinTimeOutcome:
+    """:func:`solve` from the structure of the linearised problem's least-peak input ``lp_input`` (shape
+    (K + 1,) or (K + 1, 1), its knots uniform over ``lp_duration`` s)."""
+    if len(prob.model.inputs) != 1:
         return MinTimeOutcome(False, "switching times are for one input")
-    if arcs is not None:
-        signs, d = list(arcs[0]), np.asarray(arcs[1], dtype=float)
-    else:
-        signs, d = arcs_from_input(np.asarray(lp_input, dtype=float).reshape(-1), lp_duration)
+    signs, d = arcs_from_input(np.asarray(lp_input, dtype=float).reshape(-1), lp_duration)
     if not signs:
         return MinTimeOutcome(False, "the linearised least-peak input has no sign")
-    F = derive(model, robust, False).F
-    p = np.array([params[nm] for nm in model.param_names])
-    rows = np.flatnonzero(keep)
-    z0a, zfa = np.asarray(z0, dtype=float), np.asarray(zf, dtype=float)
-    gamma, e_idx = float(effort_limit), model.effort_index
-    iterations = 0
-    kern = _kernel(model, robust, len(signs), keep)
-    U = np.repeat(np.asarray(signs, dtype=float) * gamma, ARC_STEPS)
-    # rows scaled by their sensitivity to the durations at the guess
-    J = np.asarray(kern.jac_d(d, U, p, z0a)[1])[rows]
-    scale = 1.0 / np.maximum(np.abs(J).max(axis=1), 1e-12)
-    shift = np.zeros(rows.size)
-    x, miss = _feasible_start(kern, d, U, p, z0a, rows, zfa[rows], scale)
-    if miss > FEASIBLE_START_TOL:
-        return MinTimeOutcome(False, f"no arc durations of this structure meet the end conditions (least squares "
-                              f"leave {miss:.2g} s)", seconds=time.perf_counter() - t_start)
-    lam = np.zeros(rows.size)
-    err = math.inf
-    for _ in range(MAX_CORRECTIONS):
-        if time.perf_counter() - t_start > max_seconds:
-            return MinTimeOutcome(False, f"over the time budget of {max_seconds:g} s", iterations=iterations,
-                                  seconds=time.perf_counter() - t_start)
-        par = np.concatenate([U, p, z0a, zfa[rows], shift, scale])
-        r = kern.nlp(x0=x, p=par, lbx=0.0, ubx=np.inf, lbg=0.0, ubg=0.0, lam_g0=lam)
-        iterations += 1
-        if not kern.nlp.stats()["success"]:
-            return MinTimeOutcome(False, f"IPOPT: {kern.nlp.stats()['return_status']}",
-                                  iterations=iterations, seconds=time.perf_counter() - t_start)
-        x = np.asarray(r["x"]).ravel()
-        lam = np.asarray(r["lam_g"]).ravel()
-        z_rk4 = np.asarray(kern.end(x, U, p, z0a)).ravel()
-        z_acc, _, _ = _accurate_end(F, z0a, signs, x, gamma, 1, e_idx, p)
-        err = float(np.abs(z_acc[rows] - zfa[rows]).max())
-        if err <= goal_tol:
-            break
-        shift = z_acc[rows] - z_rk4[rows]
-    if err > goal_tol:
-        return MinTimeOutcome(False, f"the switching-time plan misses its end conditions by {err:.3g}",
-                              iterations=iterations, seconds=time.perf_counter() - t_start)
-    multipliers = lam * scale
-    bad = violations(model, robust, keep, signs, x, gamma, params, z0a, multipliers)
+    return solve(prob, (signs, d), max_seconds)
+
+
+def solve(prob: SwitchingProblem, arcs: tuple[Sequence[int], npt.ArrayLike],
+          max_seconds: float = 30.0) -> MinTimeOutcome:
+    """The minimum-time bang-bang plan of the module doc from the starting structure ``arcs`` = (signs,
+    durations), e.g. of the linearised problem (:func:`solve_from_input`) or of the plan at a neighbouring
+    limit (:func:`continued`): IPOPT on the arc durations with defect correction, then Pontryagin's check."""
+    t_start = time.perf_counter()
+    if len(prob.model.inputs) != 1:
+        return MinTimeOutcome(False, "switching times are for one input")
+    signs, d = list(arcs[0]), np.asarray(arcs[1], dtype=float)
+    if not signs:
+        return MinTimeOutcome(False, "the starting structure has no arc")
+    found = _corrected(prob, signs, d, t_start, max_seconds)
+    if isinstance(found, MinTimeOutcome):
+        return replace(found, seconds=time.perf_counter() - t_start)
+    x, multipliers, iterations = found
+    bad = violations(prob, signs, x, multipliers)
     if bad.size:
         return MinTimeOutcome(False, f"not the minimum time: the switching function disagrees with the arcs' "
                               f"signs on {bad.size} of {x.size * ARC_STEPS} steps (a switch is missing)",
                               iterations=iterations, seconds=time.perf_counter() - t_start)
-    # arcs IPOPT shrank to nothing (an interior point leaves ~1e-9 s) are dropped, unless that costs accuracy
+    return _finished(prob, (signs, x), multipliers, iterations, t_start)
+
+
+def _corrected(prob: SwitchingProblem, signs: list[int], d: np.ndarray, t_start: float, max_seconds: float
+               ) -> tuple[np.ndarray, np.ndarray, int] | MinTimeOutcome:
+    """Arc durations whose accurate end state meets the kept conditions: IPOPT on RK4 (the end conditions'
+    rows scaled by their sensitivity to the durations at the guess), the RK4 defect corrected by the accurate
+    re-integration's. Returns (durations, multipliers of the scaled conditions, IPOPT runs) or the failure."""
+    kern, rows, p, z0, target = prob.kernel(len(signs)), prob.rows, prob.p, prob.z0, prob.zf[prob.rows]
+    U = np.repeat(np.asarray(signs, dtype=float) * prob.gamma, ARC_STEPS)
+    J = np.asarray(kern.jac_d(d, U, p, z0)[1])[rows]
+    scale = 1.0 / np.maximum(np.abs(J).max(axis=1), 1e-12)
+    shift = np.zeros(rows.size)
+    x, miss = _feasible_start(prob, kern, (d, U), scale)
+    if miss > FEASIBLE_START_TOL:
+        return MinTimeOutcome(False, f"no arc durations of this structure meet the end conditions (least squares "
+                              f"leave {miss:.2g} s)")
+    lam, err, iterations = np.zeros(rows.size), math.inf, 0
+    for _ in range(MAX_CORRECTIONS):
+        if time.perf_counter() - t_start > max_seconds:
+            return MinTimeOutcome(False, f"over the time budget of {max_seconds:g} s", iterations=iterations)
+        r = kern.nlp(x0=x, p=np.concatenate([U, p, z0, target, shift, scale]), lbx=0.0, ubx=np.inf, lbg=0.0,
+                     ubg=0.0, lam_g0=lam)
+        iterations += 1
+        if not kern.nlp.stats()["success"]:
+            return MinTimeOutcome(False, f"IPOPT: {kern.nlp.stats()['return_status']}", iterations=iterations)
+        x, lam = np.asarray(r["x"]).ravel(), np.asarray(r["lam_g"]).ravel()
+        z_rk4 = np.asarray(kern.end(x, U, p, z0)).ravel()
+        z_acc = _accurate_end(prob, signs, x)[0]
+        err = float(np.abs(z_acc[rows] - target).max())
+        if err <= prob.goal_tol:
+            return x, lam * scale, iterations
+        shift = z_acc[rows] - z_rk4[rows]
+    return MinTimeOutcome(False, f"the switching-time plan misses its end conditions by {err:.3g}",
+                          iterations=iterations)
+
+
+def _finished(prob: SwitchingProblem, arcs: tuple[list[int], np.ndarray], multipliers: np.ndarray,
+              iterations: int, t_start: float) -> MinTimeOutcome:
+    """The outcome of the corrected arcs: those IPOPT shrank to nothing (an interior point leaves ~1e-9 s)
+    dropped unless that costs accuracy, the trajectory sampled by the accurate re-integration."""
+    signs, x = arcs
+    rows, zfa = prob.rows, prob.zf
     keep_arcs = x > SHORTEST_ARC * float(x.sum())
     kept_signs, kept_x = _merge_equal([s for s, k in zip(signs, keep_arcs) if k], x[keep_arcs])
-    z_end, ts, zs = _accurate_end(F, z0a, kept_signs, kept_x, gamma, 1, e_idx, p, samples=SAMPLES_PER_ARC)
-    if float(np.abs(z_end[rows] - zfa[rows]).max()) <= goal_tol:
+    z_end, ts, zs = _accurate_end(prob, kept_signs, kept_x, samples=SAMPLES_PER_ARC)
+    if float(np.abs(z_end[rows] - zfa[rows]).max()) <= prob.goal_tol:
         signs, x = kept_signs, kept_x
     else:
         signs, x = _merge_equal(signs, x)
-        z_end, ts, zs = _accurate_end(F, z0a, signs, x, gamma, 1, e_idx, p, samples=SAMPLES_PER_ARC)
-    n = model.n
-    traj = _trajectory(model, F, signs, x, gamma, ts, zs, p)
+        z_end, ts, zs = _accurate_end(prob, signs, x, samples=SAMPLES_PER_ARC)
+    n = prob.model.n
+    traj = _trajectory(prob, signs, x, (ts, zs))
     goal_error = float(np.abs(z_end[:n] - zfa[:n]).max())
     end_error = float(np.abs(z_end[rows] - zfa[rows]).max())
     T = float(x.sum())
@@ -358,13 +400,16 @@ def solve(model: Model, robust: Sequence[str], z0: np.ndarray, zf: np.ndarray, k
                           tuple(float(v) for v in multipliers), iterations, time.perf_counter() - t_start)
 
 
-def _feasible_start(kern: _Kernel, d: np.ndarray, U: np.ndarray, p: np.ndarray, z0: np.ndarray, rows: np.ndarray,
-                    target: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, float]:
-    """Arc durations meeting the end conditions, near ``d``: bounded least squares on the scaled residual
-    (trust-region reflective, ``d >= 0``), so that IPOPT starts feasible (where the structure is far from
-    the plant's, IPOPT's own restoration phase spends seconds before it gives up). Returns the durations
+def _feasible_start(prob: SwitchingProblem, kern: _Kernel, guess: tuple[np.ndarray, np.ndarray],
+                    scale: np.ndarray) -> tuple[np.ndarray, float]:
+    """Arc durations meeting the end conditions, near ``guess = (d, U)``: bounded least squares on the scaled
+    residual (trust-region reflective, ``d >= 0``), so that IPOPT starts feasible (where the structure is far
+    from the plant's, IPOPT's own restoration phase spends seconds before it gives up). Returns the durations
     and the largest scaled residual left there (s: each row divided by its largest slope)."""
     from scipy.optimize import least_squares
+
+    d, U = guess
+    rows, p, z0, target = prob.rows, prob.p, prob.z0, prob.zf[prob.rows]
 
     def res(x: np.ndarray) -> np.ndarray:
         return (np.asarray(kern.end(x, U, p, z0)).ravel()[rows] - target) * scale
@@ -381,8 +426,7 @@ def _feasible_start(kern: _Kernel, d: np.ndarray, U: np.ndarray, p: np.ndarray, 
     return x, float(np.abs(res(x)).max())
 
 
-def violations(model: Model, robust: Sequence[str], keep: np.ndarray, signs: Sequence[int], d: np.ndarray,
-               gamma: float, params: Mapping[str, float], z0: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
+def violations(prob: SwitchingProblem, signs: Sequence[int], d: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
     """The RK4 steps on which Pontryagin's condition fails, shape (k,) (indices ``arc * ARC_STEPS + step``).
 
     With the multipliers ``nu`` of the kept end conditions (the Lagrangian ``t_f + nu^T (z(t_f)_K -
@@ -391,10 +435,9 @@ def violations(model: Model, robust: Sequence[str], keep: np.ndarray, signs: Seq
     (beyond ``1e-3`` of the largest slope) wants the other sign: a switch is missing there. Arcs of zero
     length are not checked.
     """
-    p = np.array([params[nm] for nm in model.param_names])
-    kern = _kernel(model, tuple(robust), len(signs), keep)
-    U = np.repeat(np.asarray(signs, dtype=float) * gamma, ARC_STEPS)
-    slope = np.asarray(kern.grad_u(d, U, p, z0, multipliers)).ravel()
+    kern = prob.kernel(len(signs))
+    U = np.repeat(np.asarray(signs, dtype=float) * prob.gamma, ARC_STEPS)
+    slope = np.asarray(kern.grad_u(d, U, prob.p, prob.z0, multipliers)).ravel()
     wrong = np.repeat(np.asarray(signs, dtype=float), ARC_STEPS) * slope
     live = np.repeat(np.asarray(d) > 1e-9, ARC_STEPS)
     tol = 1e-3 * float(np.abs(slope).max()) if slope.size else 0.0
@@ -414,14 +457,17 @@ def _merge_equal(signs: Sequence[int], d: np.ndarray) -> tuple[list[int], np.nda
     return out_s, np.array(out_d)
 
 
-def _trajectory(model: Model, F: Any, signs: Sequence[int], d: np.ndarray, gamma: float,
-                ts: list[np.ndarray], zs: list[np.ndarray], p: np.ndarray) -> Trajectory:
+def _trajectory(prob: SwitchingProblem, signs: Sequence[int], d: np.ndarray,
+                samples: tuple[list[np.ndarray], list[np.ndarray]]) -> Trajectory:
     """The bang-bang input as knots (doubled at each switch) and the nominal states' Hermite data.
 
-    The states' samples are the accurate re-integration's. At a switch the states are continuous and
-    their derivatives are not: both arcs keep their sample there, the later one moved by ``1e-9`` of
-    the duration (the interpolant jumps its derivative over that interval, with an error of that order).
+    The states' samples (``samples`` = (ts, zs) per arc) are the accurate re-integration's. At a switch the
+    states are continuous and their derivatives are not: both arcs keep their sample there, the later one moved
+    by ``1e-9`` of the duration (the interpolant jumps its derivative over that interval, with an error of that
+    order).
     """
+    model, F, p, gamma = prob.model, prob.F(), prob.p, prob.gamma
+    ts, zs = samples
     n = model.n
     edges = np.r_[0.0, np.cumsum(d)]
     knots = np.repeat(edges, 2)[1:-1]

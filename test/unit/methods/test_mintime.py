@@ -133,6 +133,10 @@ def _problem(fj, robust, T):
     return setup(req), req.params
 
 
+def _switching(model, prob, params):
+    return mintime.SwitchingProblem(model, ("k",), prob.z0, prob.zf, prob.report.keep, params, 2.5)
+
+
 def _alternating(first, arcs, T, knots=201):
     t = np.linspace(0.0, T, knots)
     return first * 2.5 * (-1.0) ** np.searchsorted(np.linspace(0.0, T, arcs + 1)[1:-1], t)
@@ -150,8 +154,7 @@ def test_any_start_gives_the_minimum_or_declines(fj, first, arcs, found):
     """From a poor structure the method finds the one minimum time or says it failed: never a longer plan."""
     best = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, ("k",), 2.5))
     prob, params = _problem(fj, ("k",), 4.5)
-    out = mintime.solve(fj, ("k",), prob.z0, prob.zf, prob.report.keep, params, 2.5, _alternating(first, arcs, 4.5),
-                        4.5)
+    out = mintime.solve_from_input(_switching(fj, prob, params), _alternating(first, arcs, 4.5), 4.5)
     assert out.success == found, out.message
     if found:
         assert out.duration == pytest.approx(best.duration, rel=1e-6)
@@ -164,10 +167,11 @@ def test_the_switching_function_check_can_fail(fj):
     """At the minimum the switching function agrees with every arc; with the multipliers negated (the
     stationary point of the *longest* time) it disagrees almost everywhere."""
     prob, params = _problem(fj, ("k",), 4.5)
-    out = mintime.solve(fj, ("k",), prob.z0, prob.zf, prob.report.keep, params, 2.5, _alternating(-1, 6, 4.5), 4.5)
+    problem = _switching(fj, prob, params)
+    out = mintime.solve_from_input(problem, _alternating(-1, 6, 4.5), 4.5)
     assert out.success
     d = np.diff(np.r_[0.0, out.switches, out.duration])
-    args = (fj, ("k",), prob.report.keep, list(out.signs), d, 2.5, params, prob.z0)
+    args = (problem, list(out.signs), d)
     assert mintime.violations(*args, np.array(out.multipliers)).size == 0
     assert mintime.violations(*args, -np.array(out.multipliers)).size > 0.5 * d.size * mintime.ARC_STEPS
 
@@ -184,7 +188,7 @@ def test_unsuitable_requests_are_declined(fj, change, match):
 
         model = SimpleNamespace(inputs=("u", "extra"))
     lp = change.get("lp", np.ones(201))
-    out = mintime.solve(model, ("k",), prob.z0, prob.zf, prob.report.keep, params, 2.5, lp, 3.6)
+    out = mintime.solve_from_input(_switching(model, prob, params), lp, 3.6)
     assert not out.success
     assert match in out.message
 
