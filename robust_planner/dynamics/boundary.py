@@ -130,25 +130,9 @@ def analyse_conditions(
         Absolute threshold on ``c^T (z_free(tf) - z_f)`` for "redundant".
     """
     N = len(names)
-    W = np.zeros((N, N))
-    for g in gramians:
-        scale = np.linalg.norm(g, 2)
-        if scale > 0:
-            W += g / scale
-    # Symmetric diagonal scaling so that the rank test does not depend on units.
-    dscale = np.sqrt(np.clip(np.diag(W), 0, None))
-    dscale[dscale == 0] = 1.0
-    Wn = W / np.outer(dscale, dscale)
-    evals, evecs = np.linalg.eigh(Wn)
-    order = np.argsort(evals)[::-1]
-    evals, evecs = evals[order], evecs[:, order]
-    top = max(evals[0], 0.0) if N else 0.0
-    r = int(np.sum(evals > rank_tol * top)) if top > 0 else 0
-    # Rows of a square-root factor of Wn restricted to its range: Wn ~ R R^T,
-    # so row i has norm sqrt(Wn_ii) = 1 where z_i is reachable and ~0 where not.
-    R = evecs[:, :r] * np.sqrt(np.clip(evals[:r], 0, None))
+    R, dscale, evals = _range_factor(gramians, N, rank_tol)
     keep = np.zeros(N, dtype=bool)
-    basis = np.zeros((0, r))
+    basis = np.zeros((0, R.shape[1]))
     dropped: list[DroppedCondition] = []
     for i in range(N):
         row = R[i]
@@ -164,23 +148,52 @@ def analyse_conditions(
         c[i] = 1.0
         c[kept_idx] -= a
         c[np.abs(c) < 1e-10] = 0.0
-        comb = {names[int(j)]: float(c[j]) for j in np.flatnonzero(c)}
-        value = float(c @ (z_free_end - z_target))
-        expr = _format_combination(comb)
-        if abs(value) <= value_tol * max(1.0, np.abs(c).sum()):
-            kind = "redundant"
-            reason = (
-                f"{names[i]}(tf) = {z_target[i]:g} follows from the other conditions: "
-                f"the input cannot change {expr}, which the free motion already brings to its target"
-            )
-        else:
-            kind = "unreachable"
-            reason = (
-                f"{names[i]}(tf) = {z_target[i]:g} cannot be met by any input: "
-                f"{expr} is fixed by the motion and misses its target by {value:.6g}"
-            )
-        dropped.append(DroppedCondition(i, names[i], kind, comb, value if kind == "unreachable" else 0.0, reason))
+        dropped.append(_dropped(i, c, names, float(c @ (z_free_end - z_target)), (z_target[i], value_tol)))
     return ConditionReport(keep=keep, dropped=dropped, singular_values=evals)
+
+
+def _range_factor(gramians: Sequence[np.ndarray], N: int, rank_tol: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(R, d, evals)``: rows of a square-root factor ``R`` (N, r) of the normalised sum of the Gramians on its
+    range (``Wn ~ R R^T``: row i has norm 1 where ``z_i`` is reachable and ~0 where not), the diagonal scaling
+    ``d`` that normalised it (the rank test does not depend on units) and its eigenvalues, largest first."""
+    W = np.zeros((N, N))
+    for g in gramians:
+        scale = np.linalg.norm(g, 2)
+        if scale > 0:
+            W += g / scale
+    dscale = np.sqrt(np.clip(np.diag(W), 0, None))
+    dscale[dscale == 0] = 1.0
+    Wn = W / np.outer(dscale, dscale)
+    evals, evecs = np.linalg.eigh(Wn)
+    order = np.argsort(evals)[::-1]
+    evals, evecs = evals[order], evecs[:, order]
+    top = max(evals[0], 0.0) if N else 0.0
+    r = int(np.sum(evals > rank_tol * top)) if top > 0 else 0
+    R = evecs[:, :r] * np.sqrt(np.clip(evals[:r], 0, None))
+    return R, dscale, evals
+
+
+def _dropped(i: int, c: np.ndarray, names: Sequence[str], value: float,
+             target_tol: tuple[float, float]) -> DroppedCondition:
+    """Condition ``i``, not imposed: redundant when the combination ``c`` (the input cannot change it) of the
+    free motion's end already meets its target (``value`` within ``value_tol``), else unreachable."""
+    target, value_tol = target_tol
+    comb = {names[int(j)]: float(c[j]) for j in np.flatnonzero(c)}
+    expr = _format_combination(comb)
+    if abs(value) <= value_tol * max(1.0, np.abs(c).sum()):
+        kind = "redundant"
+        reason = (
+            f"{names[i]}(tf) = {target:g} follows from the other conditions: "
+            f"the input cannot change {expr}, which the free motion already brings to its target"
+        )
+    else:
+        kind = "unreachable"
+        reason = (
+            f"{names[i]}(tf) = {target:g} cannot be met by any input: "
+            f"{expr} is fixed by the motion and misses its target by {value:.6g}"
+        )
+    return DroppedCondition(i, names[i], kind, comb, value if kind == "unreachable" else 0.0, reason)
 
 
 def confirm_conditions(report: ConditionReport, z_end: np.ndarray, z_target: np.ndarray,

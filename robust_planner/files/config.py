@@ -303,37 +303,16 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
     A relative model file path is taken relative to ``base_dir`` (the config file's folder).
     """
     pre = f"{source}: "
-    params = dict(params)
-    # ROS flattens nested maps to dotted names: model_parameters.k
-    nested = {k.split(".", 1)[1]: params.pop(k) for k in list(params) if k.startswith("model_parameters.")}
-    for k in [k for k in params if k == "identified" or k.startswith("identified.")]:
-        params.pop(k)  # identify's record of the estimates: model_parameters carries them
-    flat_limits = {k: params.pop(k) for k in list(params) if k.startswith("joint_limits.")}
-    if flat_limits:  # ROS flattens joint_limits.motor.max_velocity too
-        params["joint_limits"] = _nested_limits(params.get("joint_limits"), flat_limits)
+    params = _flattened(params)
     unknown = set(params) - KNOWN_KEYS
     if unknown:
         raise ConfigError(pre + f"unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(KNOWN_KEYS))}")
     try:
         model = get_model(params.get("model", ""), base_dir)
-    except ModelError as exc:
+        parameters = model.parameter_values(_model_overrides(model, params))
+    except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
-    raw_overrides = params.get("model_parameters") or {}
-    if not isinstance(raw_overrides, dict):
-        raise ConfigError(pre + f"model_parameters must be a mapping of name: value, got {_short(raw_overrides)}")
-    overrides = {**raw_overrides, **nested}
-    values = {}
-    for key, val in overrides.items():
-        if key not in model.param_names:
-            raise ConfigError(pre + f"model {model.name!r} has no parameter {key!r} "
-                              f"(parameters: {', '.join(model.param_names)})")
-        values[key] = _number(val, f"model_parameters.{key}")
-        try:
-            model.check_parameter(key, values[key], f"model_parameters.{key}")
-        except ModelError as exc:
-            raise ConfigError(pre + str(exc)) from None
     try:
-        parameters = model.parameter_values(values)
         joint_names = _names(params.get("joint_names", [j.name for j in model.joints]), "joint_names")
         if len(joint_names) != len(model.joints) or len(set(joint_names)) != len(joint_names):
             raise ConfigError(f"joint_names must be {len(model.joints)} distinct names, got {list(joint_names)}")
@@ -347,18 +326,8 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
         duration = parse_duration(_default(params, "duration"))
         robust = _names(_default(params, "robust_parameters"), "robust_parameters")
         parse_terms(model, robust)  # NAME (first order), NAME^2 (second order), NAME@VALUE (plant copy)
-        limit = check("effort_limit", _number(_default(params, "effort_limit"), "effort_limit"))
-        nu = check("smoothing_nu", _number(_default(params, "smoothing_nu"), "smoothing_nu"))
-        period = check("sample_period", _number(_default(params, "sample_period"), "sample_period"))
-        if duration is not None and duration < period:
-            raise ConfigError(f"duration must be at least one sample_period ({period:g} s), got {duration:g} s")
-        effort = check("publish_effort", _default(params, "publish_effort"))
-        start_from = check("start_from", _default(params, "start_from"))
-        topic = params.get("joint_states_topic", "/joint_states")
-        if not (isinstance(topic, str) and topic.startswith("/") and len(topic) > 1):
-            raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
-        age = check("max_state_age", _number(_default(params, "max_state_age"), "max_state_age"))
-        delay = check("start_delay", _number(_default(params, "start_delay"), "start_delay"))
+        settings = _settings(params, duration)
+        limit = settings["effort_limit"]
         limits_file, mapping = _limits_mapping(params, base_dir, model, joint_names)
         joint_limits = parse_joint_limits(model, joint_names, mapping)
         _check_goal(model, goal_state, parameters, joint_limits.effort_limit(limit if limit > 0 else None),
@@ -368,8 +337,61 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
     except (ConfigError, ModelError) as exc:
         raise ConfigError(pre + str(exc)) from None
     return PlannerConfig(model, parameters, joint_names, start, goal, duration, robust,
-                         limit if limit > 0 else None, nu, period, effort, start_from, topic, age, delay,
-                         joint_limits, limits_file, mapping, source)
+                         limit if limit > 0 else None, settings["smoothing_nu"], settings["sample_period"],
+                         settings["publish_effort"], settings["start_from"], settings["joint_states_topic"],
+                         settings["max_state_age"], settings["start_delay"], joint_limits, limits_file, mapping,
+                         source)
+
+
+def _flattened(params: Mapping[str, Any]) -> dict[str, Any]:
+    """``params`` with ROS's dotted names gathered: ``model_parameters.k`` into ``model_parameters``,
+    ``joint_limits.motor.max_velocity`` into ``joint_limits``; identify's record of its estimates dropped
+    (``model_parameters`` carries them)."""
+    params = dict(params)
+    nested = {k.split(".", 1)[1]: params.pop(k) for k in list(params) if k.startswith("model_parameters.")}
+    if nested:
+        raw = params.get("model_parameters") or {}
+        params["model_parameters"] = {**raw, **nested} if isinstance(raw, dict) else raw
+    for k in [k for k in params if k == "identified" or k.startswith("identified.")]:
+        params.pop(k)
+    flat_limits = {k: params.pop(k) for k in list(params) if k.startswith("joint_limits.")}
+    if flat_limits:
+        params["joint_limits"] = _nested_limits(params.get("joint_limits"), flat_limits)
+    return params
+
+
+def _model_overrides(model: Model, params: Mapping[str, Any]) -> dict[str, float]:
+    """The checked ``model_parameters`` overrides: names of the model's, values finite and in its domain."""
+    raw = params.get("model_parameters") or {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f"model_parameters must be a mapping of name: value, got {_short(raw)}")
+    values = {}
+    for key, val in raw.items():
+        if key not in model.param_names:
+            raise ConfigError(f"model {model.name!r} has no parameter {key!r} "
+                              f"(parameters: {', '.join(model.param_names)})")
+        values[key] = _number(val, f"model_parameters.{key}")
+        model.check_parameter(key, values[key], f"model_parameters.{key}")
+    return values
+
+
+def _settings(params: Mapping[str, Any], duration: float | None) -> dict[str, Any]:
+    """The planner's scalar settings, each checked against the parameter table."""
+    out: dict[str, Any] = {}
+    for key in ("effort_limit", "smoothing_nu", "sample_period"):
+        out[key] = check(key, _number(_default(params, key), key))
+    if duration is not None and duration < out["sample_period"]:
+        raise ConfigError(f"duration must be at least one sample_period ({out['sample_period']:g} s), "
+                          f"got {duration:g} s")
+    out["publish_effort"] = check("publish_effort", _default(params, "publish_effort"))
+    out["start_from"] = check("start_from", _default(params, "start_from"))
+    topic = params.get("joint_states_topic", "/joint_states")
+    if not (isinstance(topic, str) and topic.startswith("/") and len(topic) > 1):
+        raise ConfigError(f"joint_states_topic must be an absolute topic name, got {_short(topic)}")
+    out["joint_states_topic"] = topic
+    for key in ("max_state_age", "start_delay"):
+        out[key] = check(key, _number(_default(params, key), key))
+    return out
 
 
 class _LimitsFileError(ConfigError):

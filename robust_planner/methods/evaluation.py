@@ -19,7 +19,7 @@ simulation runs for a settle window. Metrics, per joint ``j``:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -100,29 +100,8 @@ def simulate(
     model = profile.model
     params = model.parameter_values({**profile.parameters, **(parameters or {})})
     p = np.array([params[n] for n in model.param_names])
-    nominal = derive(model, (), False)
     tf = profile.duration
-    u_hold = hold_input(model, profile.goal, params)
-
-    if mode == "torque":
-        def u_of_t(t: float) -> np.ndarray:
-            return profile.u(t) if t <= tf else u_hold
-
-        def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:
-            return nominal.F(x, u, pp)
-    else:
-        act = model.actuated_joints
-        jidx = [model.joints.index(j) for j in act]
-        acc_fn = profile.acceleration_fn()
-
-        def u_of_t(t: float) -> np.ndarray:  # carries the planned accelerations
-            if t > tf:
-                return np.zeros(len(act))
-            return acc_fn(t)[jidx]
-
-        def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:  # u: accelerations
-            return nominal.F(x, position_input(model, x, u, pp), pp)
-
+    u_of_t, rhs = _drive(profile, params, mode)
     t_move = np.linspace(0.0, tf, max(2, n_samples // 2))
     x_tf, t_m, x_m = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf), t_eval=t_move,
                                     breakpoints=profile.breakpoints)
@@ -132,23 +111,61 @@ def simulate(
             x_tf[model.state_index(j.velocity)] = 0.0
     t_win = np.linspace(tf, tf + settle, n_samples)
     _, t_s, x_s = simulate_input(rhs, x_tf, u_of_t, p, (tf, tf + settle), t_eval=t_win)
-    peak, p2p = {}, {}
-    for j in model.joints:
-        q = x_s[model.state_index(j.position)]
-        qg = profile.goal[model.state_index(j.position)]
-        peak[j.name] = float(np.max(np.abs(q - qg)))
-        p2p[j.name] = float(np.max(q) - np.min(q))
+    peak, p2p = _swing(profile, x_s)
     e_res = float(residual_energy(model, x_tf, profile.goal, params))
+    miss = float(np.max(np.abs(x_tf - profile.goal)))
     if not trajectory:
-        return Residual(params, mode, e_res, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))))
+        return Residual(params, mode, e_res, peak, p2p, miss)
     t_all = np.concatenate([t_m, t_s[1:]])
     x_all = np.hstack([x_m, x_s[:, 1:]])
     if mode == "position":
         inputs = np.array([position_input(model, x, u_of_t(t), p) for t, x in zip(t_all, x_all.T)])
     else:
         inputs = np.array([u_of_t(t) for t in t_all])
-    return Residual(params, mode, e_res, peak, p2p, float(np.max(np.abs(x_tf - profile.goal))),
-                    t_all, x_all.T, inputs)
+    return Residual(params, mode, e_res, peak, p2p, miss, t_all, x_all.T, inputs)
+
+
+def _drive(profile: Profile, params: dict[str, float], mode: str
+           ) -> tuple[Callable[[float], np.ndarray], Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]]:
+    """``(u_of_t, rhs)`` of the execution ``mode``: in torque mode the planned effort (then the holding
+    effort), in position mode the planned accelerations of the actuated joints imposed by the drive."""
+    model, tf = profile.model, profile.duration
+    nominal = derive(model, (), False)
+    if mode == "torque":
+        u_hold = hold_input(model, profile.goal, params)
+
+        def u_of_t(t: float) -> np.ndarray:
+            return profile.u(t) if t <= tf else u_hold
+
+        def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:
+            return nominal.F(x, u, pp)
+
+        return u_of_t, rhs
+    act = model.actuated_joints
+    jidx = [model.joints.index(j) for j in act]
+    acc_fn = profile.acceleration_fn()
+
+    def acc_of_t(t: float) -> np.ndarray:  # carries the planned accelerations
+        if t > tf:
+            return np.zeros(len(act))
+        return acc_fn(t)[jidx]
+
+    def rhs_pos(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:  # u: accelerations
+        return nominal.F(x, position_input(model, x, u, pp), pp)
+
+    return acc_of_t, rhs_pos
+
+
+def _swing(profile: Profile, x_s: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
+    """Each joint's peak deviation from its goal and peak-to-peak swing over the settle window's states."""
+    model = profile.model
+    peak, p2p = {}, {}
+    for j in model.joints:
+        q = x_s[model.state_index(j.position)]
+        qg = profile.goal[model.state_index(j.position)]
+        peak[j.name] = float(np.max(np.abs(q - qg)))
+        p2p[j.name] = float(np.max(q) - np.min(q))
+    return peak, p2p
 
 
 def end_energies(profile: Profile, param: str, values: Iterable[float]) -> np.ndarray:
