@@ -34,7 +34,7 @@ from . import mintime
 from .collocation import FEASIBILITY_MARGIN, Problem, _block_scale, _not_imposed, at_rest, setup
 from .request import CheckedRequest, PlanOptions, check
 from .result import Plan, Status, outcome
-from .search import log_crossing, shortest, step_up
+from .search import Bracket, log_crossing, shortest, step_up
 
 __all__ = ["shortest_duration", "least_peak_input", "linear_minimum_time"]
 
@@ -85,11 +85,11 @@ def linear_minimum_time(req: CheckedRequest, limit: float, at_max: LeastPeak, re
     guess = t_max * math.sqrt(at_max.need / limit) if at_max.need > 0 else t_max
     guess = min(t_max, max(guess, resolution))
     if guess >= t_max or need(guess) <= limit:  # no failing end yet: halve down from the pass
-        found = shortest(probe, guess, max(resolution, 2e-3 * guess), t_max, grow=1.5, split=split)
+        found = shortest(probe, guess, Bracket(max(resolution, 2e-3 * guess), t_max, grow=1.5, split=split))
     else:
         estimate = split(guess, need(guess), t_max, at_max.need)
-        found = shortest(probe, t_max, max(resolution, 2e-3 * estimate), t_max, lo=guess, lo_value=need(guess),
-                         split=split)
+        found = shortest(probe, t_max, Bracket(max(resolution, 2e-3 * estimate), t_max, split=split), lo=guess,
+                         lo_value=need(guess))
     T = float(found.duration if found.duration is not None else t_max)
     return peaks[T]
 
@@ -159,7 +159,7 @@ def _collocation_search(req: CheckedRequest, hi: float, why: str, plan: Callable
         return res.success, res
 
     # below 0.95 of the linear estimate a probe is taken to fail (the nonlinear plants here need within 2 %)
-    found = shortest(probe, hi, opts.resolution, opts.t_max, grow=1.02, lo=round(0.95 * hi, 6))
+    found = shortest(probe, hi, Bracket(opts.resolution, opts.t_max, grow=1.02), lo=round(0.95 * hi, 6))
     if found.value is None:
         raise InfeasibleError(f"no plan meets effort limit {req.effort_limit:g} within {opts.t_max:g} s")
     best = found.value

@@ -23,7 +23,7 @@ from . import constrained, minimax
 from ..errors import InfeasibleError
 from .limits import JointLimits, Limit, limit_use
 from ..models.base import Model
-from .search import shortest
+from .search import Bracket, shortest
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from .collocation import at_rest, setup
 from .planning import plan
@@ -165,8 +165,7 @@ def shortest_limited(template: Plan, lower: float, resolution: float, t_max: flo
         return res.success, res
 
     lo = max(resolution, round(0.95 * lower, 6))
-    found = shortest(probe, max(lo * 1.05, lo + resolution), resolution, t_max, grow=1.05, lo=lo,
-                     snap=lambda t: round(t, 6))
+    found = shortest(probe, max(lo * 1.05, lo + resolution), Bracket(resolution, t_max, grow=1.05, snap=lambda t: round(t, 6)), lo=lo)
     if found.value is None:
         raise InfeasibleError(f"no plan up to {t_max:g} s meets the limits ({_listed(template.limits or JointLimits())})")
     best = found.value

@@ -23,11 +23,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Generic, TypeVar
+from typing import Any, Callable, Generic, TypeVar
 
 from ..util.budget import tick, ticking
 
-__all__ = ["Found", "shortest", "step_up", "log_crossing"]
+__all__ = ["Found", "Bracket", "shortest", "step_up", "log_crossing"]
 
 V = TypeVar("V")
 
@@ -55,11 +55,36 @@ class Found(Generic[V]):
 
 
 @ticking("duration search")
-def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: float, t_max: float,
-             grow: float = 1.5, lo: float | None = None, snap: Callable[[float], float] = float,
-             split: Callable[[float, V | None, float, V], float] | None = None,
+@dataclass(frozen=True)
+class Bracket:
+    """How :func:`shortest` brackets and narrows.
+
+    Attributes
+    ----------
+    resolution : float
+        (s) Width of the final bracket.
+    t_max : float
+        (s) Longest duration tried.
+    grow : float
+        Factor of the geometric growth (> 1).
+    snap : callable
+        Rounds each duration tried (e.g. to whole microseconds).
+    split : callable, optional
+        ``split(lo, lo_value, hi, hi_value) -> T`` picks the next duration inside the bracket from
+        the probes' values at its ends (e.g. by interpolation); kept at least ``resolution / 2`` inside
+        each end. Default: the midpoint (bisection).
+    """
+
+    resolution: float
+    t_max: float
+    grow: float = 1.5
+    snap: Callable[[float], float] = float
+    split: Callable[[float, Any, float, Any], float] | None = None
+
+
+def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, how: Bracket, lo: float | None = None,
              lo_value: V | None = None) -> Found[V]:
-    """The shortest duration at which ``probe`` passes, to ``resolution`` s (see the module doc).
+    """The shortest duration at which ``probe`` passes, to ``how.resolution`` s (see the module doc).
 
     Parameters
     ----------
@@ -67,22 +92,11 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
         ``probe(T) -> (passed, value)``; monotone in T.
     hi : float
         (s) First duration tried.
-    resolution : float
-        (s) Width of the final bracket.
-    t_max : float
-        (s) Longest duration tried.
-    grow : float
-        Factor of the geometric growth (> 1).
+    how : Bracket
     lo : float, optional
         (s) A duration known to fail; None: found by halving below the first pass.
-    snap : callable
-        Rounds each duration tried (e.g. to whole microseconds).
-    split : callable, optional
-        ``split(lo, lo_value, hi, hi_value) -> T`` picks the next duration inside the bracket from
-        the probes' values at its ends (e.g. by interpolation); kept at least ``resolution / 2`` inside
-        each end. Default: the midpoint (bisection).
     lo_value : V, optional
-        The probe's value at ``lo`` when the caller tried it (for ``split``).
+        The probe's value at ``lo`` when the caller tried it (for ``how.split``).
     """
     probes = 0
 
@@ -92,12 +106,13 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
         tick("duration search", f"tf = {T:.4g} s")
         return probe(T)
 
-    hi = snap(min(hi, t_max))
+    snap, resolution = how.snap, how.resolution
+    hi = snap(min(hi, how.t_max))
     passed, value = test(hi)
     while not passed:
-        if hi >= t_max:
+        if hi >= how.t_max:
             return Found(None, None, hi, probes)
-        lo, lo_value, hi = hi, value, snap(min(hi * grow, t_max))
+        lo, lo_value, hi = hi, value, snap(min(hi * how.grow, how.t_max))
         passed, value = test(hi)
     best = value
     if lo is None:
@@ -113,9 +128,9 @@ def shortest(probe: Callable[[float], tuple[bool, V]], hi: float, resolution: fl
                 return Found(hi, best, None, probes)
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
-        if split is not None:
+        if how.split is not None:
             margin = min(0.5 * resolution, 0.25 * (hi - lo))
-            mid = min(max(split(lo, lo_value, hi, best), lo + margin), hi - margin)
+            mid = min(max(how.split(lo, lo_value, hi, best), lo + margin), hi - margin)
         mid = snap(mid)
         if not lo < mid < hi:  # the snapping leaves nothing between the ends
             break

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from .search import log_crossing, shortest, step_up
+from .search import Bracket, log_crossing, shortest, step_up
 from ..errors import InfeasibleError, ModelError, PlanInputError, PlannerError
 from .evaluation import MODES, end_energies, residual
 from ..models.base import Model
@@ -285,7 +285,7 @@ def _worst_case_method(task: SpecTask, name: str, terms: tuple[str, ...], limit_
         return out
     start_t = slowest_period(model, goal, params)
     start_t = min(limit_t, start_t if math.isfinite(start_t) else 1.0)
-    found = shortest(probe, start_t, spec.resolution, limit_t, grow=1.25, snap=lambda T: round(T, 6), split=split)
+    found = shortest(probe, start_t, Bracket(spec.resolution, limit_t, grow=1.25, snap=lambda T: round(T, 6), split=split))
     if found.value is None:
         out.message = (f"worst residual energy {out.worst_energy:.3g} at {spec.param}={out.worst_at:g} "
                        f"still above {spec.max_energy:g}; stopped at {limit_t:.3f} s")
@@ -362,8 +362,7 @@ def lengthen(task: SpecTask, out: MethodResult, first: Plan, limit_t: float) -> 
             warm[0] = res
         return res.success and judge(res), res
 
-    found = shortest(probe, round(first.duration * 1.05, 6), spec.resolution, limit_t, grow=1.05,
-                     lo=first.duration, snap=lambda T: round(T, 6))
+    found = shortest(probe, round(first.duration * 1.05, 6), Bracket(spec.resolution, limit_t, grow=1.05, snap=lambda T: round(T, 6)), lo=first.duration)
     out.probes += found.probes
     best = found.value
     if best is None:

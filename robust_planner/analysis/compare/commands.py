@@ -12,7 +12,7 @@ from ...errors import InfeasibleError, PlanInputError
 from ...methods.evaluation import simulate
 from ...models import get_model
 from ...models.base import Model
-from ...methods.search import shortest
+from ...methods.search import Bracket, shortest
 from ...dynamics.profile import Profile
 from ...methods.planning import AUTO, PlanRequest, plan
 
@@ -86,7 +86,7 @@ def _stretch(make: Callable[[float], Profile], mode: str, limit: float, t_lo: fl
         cmd = make(T)
         return _peak(cmd, mode)[0] <= limit * (1 + 1e-9), cmd
 
-    found = shortest(probe, max(2 * t_lo, 0.5), 1e-3, 120.0, grow=1.5, lo=t_lo)
+    found = shortest(probe, max(2 * t_lo, 0.5), Bracket(1e-3, 120.0, grow=1.5), lo=t_lo)
     if found.value is None:
         raise InfeasibleError(f"no command meets effort limit {limit:g} within 120 s")
     return found.value

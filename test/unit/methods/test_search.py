@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from robust_planner.methods.search import shortest, step_up
+from robust_planner.methods.search import Bracket, shortest, step_up
 
 
 @pytest.mark.parametrize("threshold, hi, lo", [
@@ -19,20 +19,20 @@ def test_finds_the_threshold_to_the_resolution(threshold, hi, lo):
         calls.append(T)
         return T >= threshold, T
 
-    found = shortest(probe, hi, 1e-3, 120.0, grow=1.5, lo=lo)
+    found = shortest(probe, hi, Bracket(1e-3, 120.0, grow=1.5), lo=lo)
     assert threshold <= found.duration <= threshold + 1e-3 and found.value == found.duration
     assert found.probes == len(calls) and found.probes < 60
     assert found.failed_at is None or found.failed_at < threshold
 
 
 def test_nothing_passes_up_to_t_max():
-    found = shortest(lambda T: (False, None), 1.0, 1e-3, 10.0)
+    found = shortest(lambda T: (False, None), 1.0, Bracket(1e-3, 10.0))
     assert found.duration is None and found.value is None and found.failed_at == 10.0
 
 
 def test_snap_rounds_every_duration_tried():
     tried = []
-    shortest(lambda T: (tried.append(T) or T >= 2.3456789, T), 1.0, 1e-6, 10.0, snap=lambda T: round(T, 6))
+    shortest(lambda T: (tried.append(T) or T >= 2.3456789, T), 1.0, Bracket(1e-6, 10.0, snap=lambda T: round(T, 6)))
     assert all(T == round(T, 6) for T in tried)
 
 
@@ -56,15 +56,15 @@ def test_an_interpolating_split_finds_the_threshold_in_fewer_probes(threshold):
         f_lo, f_hi = math.log(energy(lo)), math.log(energy(hi))
         return lo + (hi - lo) * f_lo / (f_lo - f_hi)
 
-    plain = shortest(probe, 1.0, 5e-3, 20.0, grow=1.25)
-    fast = shortest(probe, 1.0, 5e-3, 20.0, grow=1.25, split=split)
+    plain = shortest(probe, 1.0, Bracket(5e-3, 20.0, grow=1.25))
+    fast = shortest(probe, 1.0, Bracket(5e-3, 20.0, grow=1.25, split=split))
     for found in (plain, fast):
         assert threshold <= found.duration <= threshold + 5e-3
     assert fast.probes < plain.probes
 
 
 def test_a_split_outside_the_bracket_is_kept_inside():
-    found = shortest(lambda T: (T >= 3.0, T), 1.0, 1e-3, 10.0, split=lambda lo, lv, hi, hv: 1e9)
+    found = shortest(lambda T: (T >= 3.0, T), 1.0, Bracket(1e-3, 10.0, split=lambda lo, lv, hi, hv: 1e9))
     assert 3.0 <= found.duration <= 3.001
 
 
