@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -69,43 +69,85 @@ class DirectOutcome:
 
 def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, params: Mapping[str, float],
                 copies: Sequence[Mapping[str, float]], goal_tol: float = 1e-6) -> DirectOutcome:
-    """The minimum-effort input bringing the nominal plant and the ``copies`` (full parameter sets) to ``xf``."""
+    """The minimum-effort input bringing the nominal plant and the ``copies`` (full parameter sets) to ``xf``.
+
+    Gauss-Newton on the KKT system of ``min 1/2 w^T Q w`` (``Q`` the exact Gram matrix of the piecewise-linear
+    input) subject to every plant's RK4 end state at ``xf``, then a defect correction by the fine
+    re-simulation; validated by re-simulation of every plant.
+    """
     t0 = time.perf_counter()
     x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
-    n, nu = model.n, len(model.inputs)
     plants = [dict(params)] + [dict(c) for c in copies]
     u_h = np.nan_to_num(holding_input(model, xfa, params)[0])
     N, substeps = _discretisation_for(model, xfa, u_h, plants, tf, per_period=40)
-    kern = _kernel(model, N, substeps)
-    h = tf / N
-    nw = nu * (N + 1)
-    P = np.array([[pl[nm] for nm in model.param_names] for pl in plants]).T
-    M = P.shape[1]
-    lin = kern.lin.map(M)
-    # exact Gram matrix of the piecewise-linear input, per input channel
+    grid = _Grid(model, x0a, xfa, N, tf / N, np.array([[pl[nm] for nm in model.param_names] for pl in plants]).T)
+    Q = np.kron(_gram(N, grid.h), np.eye(len(model.inputs)))
+    w, A, iterations = _gauss_newton(grid, _kernel(model, N, substeps).lin.map(grid.M), Q, goal_tol)
+    w = _defect_corrected(grid, w, np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]]), goal_tol)
+    knots = np.linspace(0.0, tf, N + 1)
+    u = w.reshape(N + 1, len(model.inputs))
+    XT = _simulate(model, x0a, knots, u, grid.P.T)
+    goal_error = float(np.abs(XT - xfa[:, None]).max())
+    ok = bool(np.isfinite(goal_error) and goal_error <= goal_tol)
+    message = (f"solved by the direct method ({N} input intervals, {iterations} Gauss-Newton steps; re-simulated "
+               f"with RK4 at {FINE_SUBSTEPS} steps per interval: every plant within {goal_error:.2g} of the goal)")
+    if not ok:
+        message = f"the direct method leaves a plant {goal_error:.3g} from the goal (tolerance {goal_tol:g})"
+    traj = _trajectory(model, x0a, knots, u, params) if ok else None
+    return DirectOutcome(ok, message, traj, goal_error, effort_of(u, grid.h, model.weights),
+                         float(np.abs(u[:, list(model.effort_indices)]).max()), N, iterations, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """The plants on the input grid: ``N`` intervals of ``h`` s, the parameter columns ``P`` (n_p, M)."""
+
+    model: Model
+    x0: np.ndarray
+    xf: np.ndarray
+    N: int
+    h: float
+    P: np.ndarray
+
+    @property
+    def M(self) -> int:
+        return int(self.P.shape[1])
+
+    @property
+    def nw(self) -> int:
+        return len(self.model.inputs) * (self.N + 1)
+
+
+def _gram(N: int, h: float) -> np.ndarray:
+    """The exact Gram matrix ``int phi_i phi_j dt`` of the hat functions of one input channel, (N+1, N+1)."""
     q = np.zeros((N + 1, N + 1))
     i = np.arange(N)
     q[i, i] += h / 3
     q[i + 1, i + 1] += h / 3
     q[i, i + 1] += h / 6
     q[i + 1, i] += h / 6
-    Q = np.kron(q, np.eye(nu))
+    return q
+
+
+def _gauss_newton(g: _Grid, lin: Any, Q: np.ndarray, goal_tol: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Damped Gauss-Newton steps on the KKT system from ``w = 0``; returns ``w``, the end states' Jacobian
+    there (M n, nw) and the steps taken."""
+    n, nw = g.model.n, g.nw
 
     def residual(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        xT, J = lin(w, P, h, x0a)
-        r = (np.asarray(xT) - xfa[:, None]).T.reshape(-1)  # plant by plant
-        A = np.asarray(J).reshape(n, M, nw).transpose(1, 0, 2).reshape(M * n, nw)
+        xT, J = lin(w, g.P, g.h, g.x0)
+        r = (np.asarray(xT) - g.xf[:, None]).T.reshape(-1)  # plant by plant
+        A = np.asarray(J).reshape(n, g.M, nw).transpose(1, 0, 2).reshape(g.M * n, nw)
         return r, A
 
     w = np.zeros(nw)
     r, A = residual(w)
-    scale = max(float(np.abs(x0a - xfa).max()), 1e-12)
+    scale = max(float(np.abs(g.x0 - g.xf).max()), 1e-12)
     iterations = 0
     for iterations in range(1, MAX_ITERATIONS + 1):
         # KKT of min 1/2 (w + d)^T Q (w + d) s.t. A d = -r; lstsq absorbs redundant (dependent) rows
         K = np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
-        rhs = np.concatenate([-Q @ w, -r])
-        d = np.linalg.lstsq(K, rhs, rcond=1e-12)[0][:nw]
+        d = np.linalg.lstsq(K, np.concatenate([-Q @ w, -r]), rcond=1e-12)[0][:nw]
         step, err0 = 1.0, float(np.abs(r).max())
         while True:
             r_new, A_new = residual(w + step * d)
@@ -116,25 +158,18 @@ def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, p
         if float(np.abs(r).max()) <= 1e-3 * goal_tol and step == 1.0 and float(np.abs(d).max()) < 1e-8 * (
                 1 + float(np.abs(w).max())):
             break
-    knots = np.linspace(0.0, tf, N + 1)
-    # defect correction: the end states of the fine re-simulation, driven to the goal with the coarse Jacobian
-    fine = _kernel(model, N, FINE_SUBSTEPS).end.map(M)
-    K = np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
+    return w, A, iterations
+
+
+def _defect_corrected(g: _Grid, w: np.ndarray, K: np.ndarray, goal_tol: float) -> np.ndarray:
+    """The end states of the fine re-simulation driven to the goal with the coarse KKT matrix ``K``."""
+    fine = _kernel(g.model, g.N, FINE_SUBSTEPS).end.map(g.M)
     for _ in range(3):
-        r_fine = (np.asarray(fine(w, P, h, x0a)) - xfa[:, None]).T.reshape(-1)
+        r_fine = (np.asarray(fine(w, g.P, g.h, g.x0)) - g.xf[:, None]).T.reshape(-1)
         if float(np.abs(r_fine).max()) <= 1e-3 * goal_tol:
             break
-        w = w + np.linalg.lstsq(K, np.concatenate([np.zeros(nw), -r_fine]), rcond=1e-12)[0][:nw]
-    u = w.reshape(N + 1, nu)
-    XT = _simulate(model, x0a, knots, u, P.T)
-    goal_error = float(np.abs(XT - xfa[:, None]).max())
-    ok = bool(np.isfinite(goal_error) and goal_error <= goal_tol)
-    message = (f"solved by the direct method ({N} input intervals, {iterations} Gauss-Newton steps; re-simulated "
-               f"with RK4 at {FINE_SUBSTEPS} steps per interval: every plant within {goal_error:.2g} of the goal)")
-    if not ok:
-        message = f"the direct method leaves a plant {goal_error:.3g} from the goal (tolerance {goal_tol:g})"
-    traj = _trajectory(model, x0a, knots, u, params) if ok else None
-    return DirectOutcome(ok, message, traj, goal_error, effort_of(u, h, model.weights),
-                         float(np.abs(u[:, list(model.effort_indices)]).max()), N, iterations, time.perf_counter() - t0)
+        w = w + np.linalg.lstsq(K, np.concatenate([np.zeros(g.nw), -r_fine]), rcond=1e-12)[0][:g.nw]
+    return w
+
 
 
