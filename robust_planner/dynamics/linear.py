@@ -148,29 +148,8 @@ def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, kee
     """
     from scipy.optimize import linprog
 
-    M, G, d = lin.M, lin.G, lin.d
-    N, nu = M.shape[0], G.shape[1]
-    h = tf / intervals
-    blk = np.zeros((N + 2 * nu + 1, N + 2 * nu + 1))
-    blk[:N, :N], blk[:N, N:N + nu], blk[:N, -1] = M, G, d
-    blk[N:N + nu, N + nu:N + 2 * nu] = np.eye(nu)
-    E = sla.expm(blk * h)
-    Phi, Gam0, Gam1, delta = E[:N, :N], E[:N, N:N + nu], E[:N, N + nu:N + 2 * nu] / h, E[:N, -1]
-    # z_{k+1} = Phi z_k + Gam0 u_k + Gam1 (u_{k+1} - u_k) + delta
-    A = np.zeros((N, (intervals + 1) * nu))
-    b = z0.astype(float).copy()
-    P = np.eye(N)  # Phi^(intervals - 1 - k), built from the last interval back
-    for k in range(intervals - 1, -1, -1):
-        A[:, k * nu:(k + 1) * nu] += P @ (Gam0 - Gam1)
-        A[:, (k + 1) * nu:(k + 2) * nu] += P @ Gam1
-        P = P @ Phi
-    b = P @ z0  # Phi^intervals z0
-    Q = np.eye(N)
-    drift = np.zeros(N)
-    for _ in range(intervals):
-        drift = drift + Q @ delta
-        Q = Q @ Phi
-    b = b + drift
+    nu = lin.G.shape[1]
+    A, b = _end_map(lin, z0, tf, intervals)
     rows = np.flatnonzero(keep)
     if rows.size == 0:
         return 0.0, None
@@ -190,3 +169,30 @@ def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, kee
     if res.status != 0:
         return math.inf, None
     return float(res.x[-1]), np.asarray(res.x[:-1], dtype=float).reshape(intervals + 1, nu)
+
+
+def _end_map(lin: Linearization, z0: np.ndarray, tf: float, intervals: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, b)`` with ``z(tf) = A U + b`` for the first-order-hold input with knots ``U`` (flattened, shape
+    ((intervals + 1) n_u,)) on ``intervals`` equal intervals: the exact discretisation
+    ``z_{k+1} = Phi z_k + Gam0 u_k + Gam1 (u_{k+1} - u_k) + delta`` by the block exponential."""
+    M, G, d = lin.M, lin.G, lin.d
+    N, nu = M.shape[0], G.shape[1]
+    h = tf / intervals
+    blk = np.zeros((N + 2 * nu + 1, N + 2 * nu + 1))
+    blk[:N, :N], blk[:N, N:N + nu], blk[:N, -1] = M, G, d
+    blk[N:N + nu, N + nu:N + 2 * nu] = np.eye(nu)
+    E = sla.expm(blk * h)
+    Phi, Gam0, Gam1, delta = E[:N, :N], E[:N, N:N + nu], E[:N, N + nu:N + 2 * nu] / h, E[:N, -1]
+    A = np.zeros((N, (intervals + 1) * nu))
+    P = np.eye(N)  # Phi^(intervals - 1 - k), built from the last interval back
+    for k in range(intervals - 1, -1, -1):
+        A[:, k * nu:(k + 1) * nu] += P @ (Gam0 - Gam1)
+        A[:, (k + 1) * nu:(k + 2) * nu] += P @ Gam1
+        P = P @ Phi
+    b = P @ z0  # Phi^intervals z0
+    Q = np.eye(N)
+    drift = np.zeros(N)
+    for _ in range(intervals):
+        drift = drift + Q @ delta
+        Q = Q @ Phi
+    return A, b + drift
