@@ -38,7 +38,7 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..analysis.compare import run_comparison, statements, to_markdown, effort_trace
+    from ..analysis.compare import CompareRequest, run_comparison, statements, to_markdown, effort_trace
     from ..methods.evaluation import parse_range
     from ..util.outputs import Outputs
     from ..analysis.plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
@@ -62,8 +62,8 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise PlanInputError(f"--out {out} exists and is not a folder")
     Outputs.precheck(out / "compare.json", folder=out)
-    comps = run_comparison(model, cfg.start_state, cfg.goal_state, cfg.parameters, args.param, values, modes,
-                           robust, duration, limit, args.settle)
+    comps = run_comparison(CompareRequest(model, cfg.start_state, cfg.goal_state, cfg.parameters, args.param, values,
+                                          modes, robust, duration, limit, args.settle))
     findings = statements(comps)
     files = Outputs(out)
     title = (f"{model.name}: robust {' / '.join(','.join(r) for r in robust)} against nominal and input shapers "

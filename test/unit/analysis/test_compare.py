@@ -204,14 +204,14 @@ def test_run_comparison_rejects_bad_input(fj, kwargs, match):
                 effort_limit=None)
     args.update(kwargs)
     with pytest.raises(PlannerError, match=match):
-        C.run_comparison(fj, FJ_START, FJ_GOAL, P, **args)
+        C.run_comparison(C.CompareRequest(fj, FJ_START, FJ_GOAL, P, **args))
 
 
 @pytest.mark.slow
 def test_equal_duration_comparison_flexible_joint(fj):
     """All commands last 5 s; the robust plan beats the nominal plan over +-30 %; ZVD/EI fit in torque mode."""
-    comps = C.run_comparison(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",), ("k",),
-                             5.0, None, settle=6.0)
+    comps = C.run_comparison(C.CompareRequest(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",),
+                                              ("k",), 5.0, None, settle=6.0))
     (c,) = comps
     names = [m.name for m in c.metrics]
     assert names == ["nominal", "robust k (torque plan)", "robust k (position plan)", *C.SHAPERS]
@@ -273,8 +273,8 @@ def test_compare_cli_errors_are_one_line(tmp_path, capsys, extra, match):
 @pytest.mark.slow
 def test_several_robust_methods_compared(fj):
     """compare takes several robust methods (first order, second order, plant copies) side by side."""
-    comps = C.run_comparison(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",),
-                             [("k",), ("k^2",), ("k@0.7", "k@1.3")], 6.0, None, settle=4.0)
+    comps = C.run_comparison(C.CompareRequest(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.7, 1.0, 1.3]), ("torque",),
+                                              [("k",), ("k^2",), ("k@0.7", "k@1.3")], 6.0, None, settle=4.0))
     names = [m.name for m in comps[0].metrics]
     for label in ("k", "k^2", "k@0.7,k@1.3"):
         assert f"robust {label} (torque plan)" in names
