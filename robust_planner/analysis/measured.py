@@ -7,42 +7,72 @@ plan is to start later than the measurement (:func:`robust_planner.dynamics.rest
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 from ..errors import PlanInputError
 from ..models.base import Model
 from ..dynamics.rest import coast
 
-__all__ = ["measured_start"]
+__all__ = ["Measurement", "StartRule", "measured_start"]
 
 
-def measured_start(model: Model, joint_names: Sequence[str], names: Sequence[str], positions: Sequence[float],
-                   velocities: Sequence[float], age: float, max_age: float, parameters: Mapping[str, float],
-                   delay: float = 0.0, topic: str = "/joint_states",
-                   held: Sequence[float] | None = None) -> list[float]:
-    """The model state (shape (n,)) at ``delay`` s after a measurement ``age`` s old.
+@dataclass(frozen=True)
+class Measurement:
+    """One measured joint state (sensor_msgs/JointState fields).
 
-    Parameters
+    Attributes
     ----------
-    joint_names : sequence of str
-        The planner's joint names, in the model's joint order.
-    names, positions, velocities : sequences
-        The measurement (sensor_msgs/JointState fields; rad or m, rad/s or m/s).
-    age, max_age : float
-        (s) How old the measurement is, and the oldest accepted.
+    names : sequence of str
+    positions, velocities : sequence of float
+        (rad or m, rad/s or m/s), one per name.
+    age : float
+        (s) How old the measurement is.
+    """
+
+    names: Sequence[str]
+    positions: Sequence[float]
+    velocities: Sequence[float]
+    age: float
+
+
+@dataclass(frozen=True)
+class StartRule:
+    """How a measurement becomes a start state.
+
+    Attributes
+    ----------
+    max_age : float
+        (s) The oldest measurement accepted.
     delay : float
-        (s) Predict the state this long past the measurement, under the input ``held``
-        (shape (n_u,); default 0): what the controller applies meanwhile, e.g. the holding effort
-        of the previous plan's goal.
+        (s) Predict the state this long past the measurement, under the input ``held`` (shape (n_u,);
+        default 0): what the controller applies meanwhile, e.g. the holding effort of the previous plan's goal.
+    topic : str
+        The topic the measurement came on (for the messages).
+    held : sequence of float or None
+    """
+
+    max_age: float
+    delay: float = 0.0
+    topic: str = "/joint_states"
+    held: Sequence[float] | None = None
+
+
+def measured_start(model: Model, joint_names: Sequence[str], meas: Measurement, parameters: Mapping[str, float],
+                   rule: StartRule) -> list[float]:
+    """The model state (shape (n,)) at ``rule.delay`` s after the measurement ``meas``.
+
+    ``joint_names``: the planner's joint names, in the model's joint order.
 
     Raises
     ------
     PlanInputError
         Stale, missing a joint, without a velocity per joint, or not finite; the message says which.
     """
+    names, positions, velocities, age = list(meas.names), meas.positions, meas.velocities, meas.age
+    max_age, delay, topic, held = rule.max_age, rule.delay, rule.topic, rule.held
     if age > max_age:
         raise PlanInputError(f"the latest {topic} is {age:.2f} s old (max_state_age {max_age:g} s)")
-    names = list(names)
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise PlanInputError(f"{topic} names joint(s) {', '.join(twice)} more than once: which value is meant?")

@@ -43,7 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..files.config import PlannerConfig, from_parameters
 from ..files.parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME
 from ..errors import PlanInputError, PlannerError
-from ..analysis.measured import measured_start
+from ..analysis.measured import Measurement, StartRule, measured_start
 from .worker import SolveOutcome, SolveWorker
 from .common import (declare_model_parameters, declare_table, log_environment, model_base_dir, refused,
     run_node, table_values)
@@ -239,9 +239,9 @@ class _Planner(Node):
             raise PlanInputError(f"no {topic} received yet to start from (start_from is 'measured'; "
                                  "set start_from:=parameter to plan from start_positions)")
         msg, at = self._measured
-        x = measured_start(cfg.model, cfg.joint_names, msg.name, msg.position, msg.velocity,
-                           time.monotonic() - at, cfg.max_state_age, cfg.parameters, cfg.start_delay, topic,
-                           self._held)
+        x = measured_start(cfg.model, cfg.joint_names,
+                           Measurement(msg.name, msg.position, msg.velocity, time.monotonic() - at), cfg.parameters,
+                           StartRule(cfg.max_state_age, cfg.start_delay, topic, self._held))
         if cfg.start_delay <= 0:
             return x, 0
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

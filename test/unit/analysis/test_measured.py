@@ -6,14 +6,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from robust_planner.errors import PlanInputError
-from robust_planner.analysis.measured import measured_start
+from robust_planner.analysis.measured import Measurement, StartRule, measured_start
 
 P = {"J1": 1.0, "J2": 1.0, "k": 1.0}
 J = ["motor", "link"]
 
 
 def test_state_from_positions_and_velocities_in_any_order(fj):
-    x = measured_start(fj, J, ["link", "motor"], [0.2, 0.1], [-0.5, 0.3], 0.01, 0.5, P)
+    x = measured_start(fj, J, Measurement(["link", "motor"], [0.2, 0.1], [-0.5, 0.3], 0.01), P, StartRule(0.5))
     assert x == [0.1, 0.2, 0.3, -0.5]  # q1, q2, w1, w2
 
 
@@ -28,12 +28,12 @@ def test_state_from_positions_and_velocities_in_any_order(fj):
 ])
 def test_refusals(fj, names, pos, vel, age, match):
     with pytest.raises(PlanInputError, match=match):
-        measured_start(fj, J, names, pos, vel, age, 0.5, P)
+        measured_start(fj, J, Measurement(names, pos, vel, age), P, StartRule(0.5))
 
 
 def test_prediction_forward_matches_an_independent_integration(fj):
     x0 = [0.1, 0.05, 0.0, 0.2]
-    got = measured_start(fj, J, J, x0[:2], x0[2:], 0.0, 0.5, P, delay=0.7)
+    got = measured_start(fj, J, Measurement(J, x0[:2], x0[2:], 0.0), P, StartRule(0.5, delay=0.7))
 
     def f(_t, x):  # the flexible joint written out by hand (oracle), no input: holding effort 0 here
         d = x[1] - x[0]
