@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from robust_planner.bag import cdr
-from robust_planner.bag.writer import BagWriter, default_qos
+from robust_planner.bag.writer import BagOptions, BagWriter, default_qos
 
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 from mcap.reader import make_reader  # noqa: E402
@@ -52,7 +52,7 @@ def js_bytes(i: int, stale: bool = True) -> bytes:
 
 
 def write_bag(folder: Path, n: int = 200, **kw) -> BagWriter:
-    w = BagWriter(folder, **kw)
+    w = BagWriter(folder, BagOptions(**kw))
     w.add_topic("/joint_states", JS, [default_qos()])
     w.add_topic("/clock", "rosgraph_msgs/msg/Clock", [default_qos("best_effort")])
     clock = TS.types["rosgraph_msgs/msg/Clock"](clock=TS.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0))

@@ -41,7 +41,7 @@ from .. import __version__
 from ..errors import BagError
 from .msgdef import full_text, normalize
 
-__all__ = ["INDEXES", "BagWriter", "TopicInfo", "default_qos", "metadata_dict", "write_metadata"]
+__all__ = ["INDEXES", "BagOptions", "BagWriter", "TopicInfo", "default_qos", "metadata_dict", "write_metadata"]
 
 METADATA_VERSION = 9
 DEFAULT_CHUNK = 256 * 1024
@@ -189,6 +189,36 @@ def write_metadata(folder: Path, info: dict[str, Any]) -> None:
         raise BagError(str(exc)) from None
 
 
+@dataclass(frozen=True)
+class BagOptions:
+    """How a :class:`BagWriter` writes.
+
+    Attributes
+    ----------
+    overwrite : bool
+        Replace a bag folder that is not empty (else it is refused).
+    max_bytes : int or None
+        Split to a new MCAP file past this size (B, >= 1024); None: one file.
+    max_duration : float or None
+        Split past this span of message times (s); None: no split by time.
+    chunk_size : int
+        (B) Uncompressed size at which a chunk is written.
+    flush_period : float or None
+        (s) Write the open chunk when its first message is this old, so that a killed recorder loses at most
+        this much; None: only by size.
+    flush_tick : float
+        (s) The caller's polling period of :meth:`BagWriter.tick`, in [0, flush_period): the chunk is written
+        that much early, so that it is never older than ``flush_period``.
+    """
+
+    overwrite: bool = False
+    max_bytes: int | None = None
+    max_duration: float | None = None
+    chunk_size: int = DEFAULT_CHUNK
+    flush_period: float | None = None
+    flush_tick: float = 0.0
+
+
 class BagWriter:
     """Write a rosbag2 MCAP bag.
 
@@ -218,10 +248,11 @@ class BagWriter:
     Thread safe: :meth:`write` may be called from several threads.
     """
 
-    def __init__(self, path: str | Path, overwrite: bool = False, max_bytes: int | None = None,
-                 max_duration: float | None = None, chunk_size: int = DEFAULT_CHUNK,
-                 flush_period: float | None = None, clock: Callable[[], float] = time.monotonic,
-                 flush_tick: float = 0.0) -> None:
+    def __init__(self, path: str | Path, options: BagOptions | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        opts = options or BagOptions()
+        overwrite, max_bytes, max_duration = opts.overwrite, opts.max_bytes, opts.max_duration
+        chunk_size, flush_period, flush_tick = opts.chunk_size, opts.flush_period, opts.flush_tick
         if flush_period is not None and not (math.isfinite(flush_period) and flush_period > 0):
             raise BagError(f"flush period must be > 0 s, got {flush_period!r}")
         if flush_period is not None and not 0.0 <= flush_tick < flush_period:

@@ -19,7 +19,7 @@ from typing import Any
 from rclpy.node import Node
 
 from ..bag.cdr import exact
-from ..bag.writer import BagWriter
+from ..bag.writer import BagOptions, BagWriter
 from ..errors import BagError, PlannerError
 from ..files.parameters import DEFAULT_BAG, DEFAULT_TOPICS, RECORDER
 from .common import declare_table, log_environment, run_node, table_values
@@ -54,9 +54,10 @@ class RecorderNode(Node):
         flush = v["flush_period"]
         tick = min(0.1, flush / 10)
         try:
-            self.writer = BagWriter(out, overwrite=v["overwrite"], max_bytes=v["max_bag_size"] or None,
-                                    max_duration=v["max_bag_duration"] or None, chunk_size=v["chunk_size"],
-                                    flush_period=flush or None, flush_tick=tick if flush else 0.0)
+            self.writer = BagWriter(out, BagOptions(overwrite=v["overwrite"], max_bytes=v["max_bag_size"] or None,
+                                                    max_duration=v["max_bag_duration"] or None,
+                                                    chunk_size=v["chunk_size"], flush_period=flush or None,
+                                                    flush_tick=tick if flush else 0.0))
         except PlannerError as exc:
             raise SystemExit(f"recorder_node: {exc}") from None
         self.wanted = list(dict.fromkeys(gp("topics").value))

@@ -13,7 +13,7 @@ import pytest
 from robust_planner.bag import cdr, msgdef
 from robust_planner.bag.reader import BagReader
 from robust_planner.bag.recover import recover
-from robust_planner.bag.writer import BagWriter, default_qos
+from robust_planner.bag.writer import BagOptions, BagWriter, default_qos
 from robust_planner.cli import main
 from robust_planner.errors import BagError
 
@@ -392,7 +392,7 @@ def test_flush_by_time_makes_a_killed_recording_lose_at_most_the_flush_period(tm
     from robust_planner.bag.recover import recover
 
     now = [0.0]
-    w = BagWriter(tmp_path / "slow", chunk_size=1 << 20, flush_period=1.0, clock=lambda: now[0])
+    w = BagWriter(tmp_path / "slow", BagOptions(chunk_size=1 << 20, flush_period=1.0), clock=lambda: now[0])
     w.add_topic("/joint_states", JS, [default_qos()])
     for i in range(50):  # 4.9 s at 10 Hz: one 1 MiB chunk would hold all of them
         now[0] = i * 0.1
@@ -429,7 +429,7 @@ def test_a_failed_write_finishes_the_bag_up_to_its_last_complete_chunk(tmp_path,
         return real(self, data)
 
     monkeypatch.setattr(W._Flushing, "write", write)
-    w = BagWriter(tmp_path / "full", chunk_size=4096)
+    w = BagWriter(tmp_path / "full", BagOptions(chunk_size=4096))
     w.add_topic("/joint_states", JS, [default_qos()])
     with pytest.raises(BagError, match=r"write failed \(No space left on device\); stopped, the bag is finished"):
         for i in range(100_000):
