@@ -40,8 +40,9 @@ from robust_planner.analysis.sensing import Sensor  # noqa: E402
 CLI = [sys.executable, "-m", "robust_planner.cli"]
 
 
-def record(res, params, mode, seed, joints=("motor", "link"), kp=400.0, kd=40.0, settle=4.0):
-    """One move in the plant simulator, measured at 100 Hz through the sensor model."""
+def record(res, params, mode, seed, joints=("motor", "link"), gains=(400.0, 40.0), settle=4.0):
+    """One move in the plant simulator, measured at 100 Hz through the sensor model (``gains``: kp, kd)."""
+    kp, kd = gains
     m = res.model
     s = sample(res.profile(), 0.004, list(joints), exact_end=True)
     sim = PlantSimulator(m, params, mode=mode, kp=kp, kd=kd, settle=settle)
@@ -92,7 +93,7 @@ def crane() -> list[str]:
     cfg = load_config(ROOT / "test" / "models" / "gantry_crane.yaml")
     res = cfg.with_(effort_limit=1.0, robust_parameters="L").plan()
     true_l = 1.137
-    data = [record(res, {"L": true_l}, "position", 11, ("cart", "rope"), kp=200.0)]
+    data = [record(res, {"L": true_l}, "position", 11, ("cart", "rope"), gains=(200.0, 40.0))]
     t0 = time.perf_counter()
     e = identify(cfg.model, data, ["L"]).estimates[0]
     wall = time.perf_counter() - t0

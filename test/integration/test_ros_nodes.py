@@ -582,54 +582,63 @@ def test_a_double_accepts_an_integer_at_start(tmp_path, node, args, expected):
         assert stop_all([proc]) == [0], log.read_text()
 
 
+_STORM_CHOICES = {"duration": ["2.0", "3.0", "-1", "auto"], "effort_limit": [0.0, 2.5, -1.0],
+                  "queue_depth": [1, 2, 4, 16, 0], "solve_memory_limit": [600, 1024, 4096, 10],
+                  "solve_timeout": [0.1, 20.0, 20.0, 20.0], "robust_parameters": ["", "k", "zzz"],
+                  "sample_period": [0.004, 0.01]}
+
+
+def _parameter_storm(rng, stop, changes):
+    """Up to 2000 parameter sets of two random names each (valid and rejected), counted in ``changes``."""
+    from robust_planner.ros.client import PlannerClient
+
+    c = PlannerClient()
+    try:
+        for _ in range(2000):
+            if stop.is_set():
+                break
+            values = {name: rng.choice(_STORM_CHOICES[name]) for name in rng.sample(sorted(_STORM_CHOICES), 2)}
+            ok, _ = c.set_parameters(values, timeout=30.0)
+            changes["ok" if ok else "rejected"] += 1
+    finally:
+        c.close()
+
+
+def _plan_calls(answers, lock):
+    """Ten ~/plan calls, each answer (ok or None when it timed out, message, seconds) appended to ``answers``."""
+    from robust_planner.ros.client import PlannerClient
+
+    c = PlannerClient()
+    try:
+        for _ in range(10):
+            t0 = time.monotonic()
+            try:
+                ok, msg = c.plan(timeout=20.0 + 30.0)  # the solve budget, and a margin
+            except TimeoutError as exc:
+                ok, msg = None, str(exc)
+            with lock:
+                answers.append((ok, msg, time.monotonic() - t0))
+    finally:
+        c.close()
+
+
 def test_every_plan_call_is_answered_during_parameter_changes(graph):
     """50 ~/plan calls from 5 clients while another changes parameters 2000 times (valid sets and rejected
     ones, budgets and queue depth included): every call is answered (plan, failure or busy) within its solve
     budget plus a margin, and the node keeps serving afterwards."""
     import random
 
-    from robust_planner.ros.client import PlannerClient
-
     assert graph.set_parameters({"robust_parameters": "", "duration": "2.0", "effort_limit": 0.0,
                                  "solve_timeout": 20.0})[0]
-    rng = random.Random(7)
-    choices = {"duration": ["2.0", "3.0", "-1", "auto"], "effort_limit": [0.0, 2.5, -1.0],
-               "queue_depth": [1, 2, 4, 16, 0], "solve_memory_limit": [600, 1024, 4096, 10],
-               "solve_timeout": [0.1, 20.0, 20.0, 20.0], "robust_parameters": ["", "k", "zzz"],
-               "sample_period": [0.004, 0.01]}
-
-    def random_set():
-        return {name: rng.choice(choices[name]) for name in rng.sample(sorted(choices), 2)}
-
     stop = threading.Event()
     changes = {"ok": 0, "rejected": 0}
-
-    def storm():
-        c = PlannerClient()
-        try:
-            for i in range(2000):
-                if stop.is_set():
-                    break
-                ok, _ = c.set_parameters(random_set(), timeout=30.0)
-                changes["ok" if ok else "rejected"] += 1
-        finally:
-            c.close()
-
     answers, lock = [], threading.Lock()
 
+    def storm():
+        _parameter_storm(random.Random(7), stop, changes)
+
     def caller():
-        c = PlannerClient()
-        try:
-            for _ in range(10):
-                t0 = time.monotonic()
-                try:
-                    ok, msg = c.plan(timeout=20.0 + 30.0)  # the solve budget, and a margin
-                except TimeoutError as exc:
-                    ok, msg = None, str(exc)
-                with lock:
-                    answers.append((ok, msg, time.monotonic() - t0))
-        finally:
-            c.close()
+        _plan_calls(answers, lock)
 
     threads = [threading.Thread(target=storm)] + [threading.Thread(target=caller) for _ in range(5)]
     for t in threads:

@@ -1,6 +1,8 @@
 """robust_planner.analysis.identify: parameters fitted to measured moves. The data come from the plant simulator
 with the sensor model (quantisation, noise), with true values drawn by a seeded generator and not given to
 the fit; the oracle is that truth."""
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
@@ -22,8 +24,23 @@ def plan():
                      goal_positions=[0.0]).plan()
 
 
-def record(res, params, mode, seed, counts=2000, noise=1e-4, settle=4.0, period=0.01, delay=0.0, damping=0.0):
+@dataclass(frozen=True)
+class Bench:
+    """The test bench of a recorded move: the encoder counts, the noise (rad; 10x on the velocity), the settle
+    window and sample period (s), the sensor's delay (s) and the damping the model lacks (1/s)."""
+
+    counts: int = 2000
+    noise: float = 1e-4
+    settle: float = 4.0
+    period: float = 0.01
+    delay: float = 0.0
+    damping: float = 0.0
+
+
+def record(res, params, mode, seed, bench=Bench()):
     """One move executed by the plant simulator, measured at 100 Hz through the sensor model."""
+    counts, noise, settle, period, delay, damping = (bench.counts, bench.noise, bench.settle, bench.period,
+                                                     bench.delay, bench.damping)
     s = sample(res.profile(), 0.004, ["motor", "link"], exact_end=True)
     sim = PlantSimulator(res.model, params, mode=mode, settle=settle, damping=damping)
     sim.reset(res.start)
@@ -65,7 +82,7 @@ def test_the_true_stiffness_lies_in_the_interval(plan, k, mode, seed):
 def test_a_measurement_delay_is_estimated_with_the_parameters(plan):
     """The sensor shows the state 15 ms late: the fit finds the delay, and k stays in its interval."""
     k = 1.2
-    found = identify(plan.model, [record(plan, {"k": k}, "torque", 11, delay=0.015)], ["k"])
+    found = identify(plan.model, [record(plan, {"k": k}, "torque", 11, Bench(delay=0.015))], ["k"])
     assert found.delay == pytest.approx(0.015, abs=1e-3)
     assert found.estimates[0].lo <= k <= found.estimates[0].hi
 
@@ -75,7 +92,7 @@ def test_damping_the_model_lacks_widens_the_interval_and_keeps_the_truth(plan):
     """The plant has viscous damping (0.05 1/s on each joint) that the model has not: the misfit is slow and
     correlated, and the interval (Newey-West) grows with it rather than missing the true value."""
     k = 1.2
-    found = identify(plan.model, [record(plan, {"k": k}, "torque", 3, damping=0.05)], ["k"])
+    found = identify(plan.model, [record(plan, {"k": k}, "torque", 3, Bench(damping=0.05))], ["k"])
     assert found.estimates[0].lo <= k <= found.estimates[0].hi
 
 
