@@ -37,7 +37,7 @@ from ..dynamics.sensitivity import parse_terms
 from ..dynamics.simulation import simulate_input
 from ..models.base import Model
 from .request import CheckedRequest
-from .result import Plan, Reason, Status, outcome
+from .result import CollocationDetails, DirectDetails, Plan, Reason, Status, outcome
 
 __all__ = ["solve", "setup", "at_rest", "validate", "Problem", "COARSE_TOL", "FEASIBILITY_MARGIN",
            "FEASIBILITY_INTERVALS"]
@@ -127,8 +127,9 @@ class Problem:
 
     def result(self, status: Status, message: str, **fields: Any) -> Plan:
         """A plan of this problem (``success`` when ``status`` is :attr:`Status.SUCCESS`)."""
-        return Plan(status is Status.SUCCESS, status, message, self.model, self.params, self.robust, self.x0,
-                    self.xf, self.tf, self.effort_limit, self.nu, **fields)
+        return Plan(success=status is Status.SUCCESS, status=status, message=message, model=self.model,
+                    parameters=self.params, robust_terms=self.robust, start=self.x0, goal=self.xf, duration=self.tf,
+                    effort_limit=self.effort_limit, nu=self.nu, **fields)
 
 
 def setup(req: CheckedRequest) -> Problem:
@@ -150,7 +151,7 @@ def at_rest(prob: Problem, t_start: float) -> Plan | None:
     if not (np.array_equal(prob.x0, prob.xf) and at_rest):
         return None
     return prob.result(Status.SUCCESS, "start equals goal: zero-effort plan", cost=0.0, peak_effort=0.0,
-                       goal_error=0.0, max_bc_residual=0.0, max_rms_residual=0.0,
+                       goal_error=0.0, max_bc_residual=0.0, details=CollocationDetails(max_rms_residual=0.0),
                        conditions=ConditionReport(np.ones(prob.N, bool)), solve_time_s=time.perf_counter() - t_start)
 
 
@@ -254,13 +255,14 @@ def _validated(prob: Problem, system: PMPSystem, sol: Any, continuation: tuple[f
     if not sol.success:
         return prob.result(Status.NOT_CONVERGED, f"boundary value problem did not converge "
                            f"({sol.message.rstrip('.')})" + _hint(prob.effort_limit), conditions=prob.report,
-                           continuation=continuation, solve_time_s=time.perf_counter() - t_start,
+                           details=CollocationDetails(continuation=continuation),
+                           solve_time_s=time.perf_counter() - t_start,
                            reason=Reason.BVP_DIVERGED)
     N = prob.N
     report = confirm_conditions(prob.report, sol.y[:N, -1], prob.zf, z_scale=_block_scale(prob.base, sol.y[:N]))
     not_imposed = tuple(_not_imposed(prob.base, report.keep))
-    provisional = prob.result(Status.VALIDATION_FAILED, "", conditions=report, continuation=continuation,
-                              sol=sol.sol, mesh=sol.x)
+    details = CollocationDetails(sol.sol, sol.x, continuation, float(np.max(sol.rms_residuals)))
+    provisional = prob.result(Status.VALIDATION_FAILED, "", conditions=report, details=details)
     tt = np.linspace(0.0, prob.tf, 20001)
     u = provisional.inputs(tt)
     goal_error = validate(provisional)
@@ -276,7 +278,7 @@ def _validated(prob: Problem, system: PMPSystem, sol: Any, continuation: tuple[f
                                                 "could be imposed (each is implied by the others or out of reach of "
                                                 "the input)" for label in not_imposed),
         mesh_size=int(sol.x.size), max_bc_residual=float(np.max(np.abs(prob.bc(sol.y[:, 0], sol.y[:, -1])))),
-        max_rms_residual=float(np.max(sol.rms_residuals)), cost=float(_simpson(prob.model.cost_density(u), tt)),
+        cost=float(_simpson(prob.model.cost_density(u), tt)),
         peak_effort=float(np.max(np.abs(u[:, list(prob.model.effort_indices)]))), goal_error=goal_error,
         solve_time_s=time.perf_counter() - t_start)
 
@@ -420,4 +422,4 @@ def _direct_fallback(failed: Plan, goal_tol: float, t_start: float) -> Plan:
     return replace(failed, success=True, status=Status.SUCCESS,
                    message=f"{out.message}; the boundary value problem had failed: {failed.message}",
                    cost=out.cost, peak_effort=out.peak_effort, goal_error=out.goal_error, mesh_size=out.intervals,
-                   trajectory=out.trajectory, solve_time_s=time.perf_counter() - t_start)
+                   details=DirectDetails(out.trajectory), solve_time_s=time.perf_counter() - t_start)

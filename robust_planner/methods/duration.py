@@ -33,7 +33,7 @@ from ..errors import InfeasibleError, PlanInputError
 from . import mintime
 from .collocation import FEASIBILITY_MARGIN, Problem, _block_scale, _not_imposed, at_rest, setup
 from .request import CheckedRequest, PlanOptions, check
-from .result import Plan, Status, outcome
+from .result import DirectDetails, Plan, Status, outcome
 from .search import Bracket, log_crossing, shortest, step_up
 
 __all__ = ["shortest_duration", "least_peak_input", "linear_minimum_time"]
@@ -197,7 +197,7 @@ def _switching_plan(req: CheckedRequest, lp: LeastPeak, at_max: LeastPeak) -> tu
                   out.message + (f"; {report.summary()}" if report.dropped else ""),
                   cost=0.5 * limit ** 2 * out.duration, peak_effort=limit, mesh_size=len(out.signs),
                   goal_error=out.goal_error, max_bc_residual=out.end_error, conditions=report,
-                  not_imposed=not_imposed, warnings=_not_added(not_imposed), trajectory=out.trajectory)
+                  not_imposed=not_imposed, warnings=_not_added(not_imposed), details=DirectDetails(out.trajectory))
     return res, ""
 
 

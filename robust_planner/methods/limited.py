@@ -28,7 +28,7 @@ from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from .collocation import at_rest, setup
 from .planning import plan
 from .request import DEFAULT_TOL, CheckedRequest, PlanOptions, check
-from .result import Plan, Status, outcome
+from .result import DirectDetails, Plan, Status, WorstCaseDetails, outcome
 
 __all__ = ["plan_limited", "with_use", "shortest_limited", "diagnose"]
 
@@ -103,10 +103,9 @@ def plan_limited(req: CheckedRequest) -> Plan:
     v = out.validation
     return replace(base, success=out.success, status=Status.SUCCESS if out.success else Status.VALIDATION_FAILED,
                    cost=out.cost, peak_effort=out.peak_effort, goal_error=out.goal_error,
-                   max_bc_residual=out.end_error, trajectory=out.trajectory, limit_use=out.use,
-                   worst_energy=v.worst_energy if v else math.nan,
-                   worst_at=tuple(v.worst_at.items()) if v else (),
-                   unseen_goal_error=v.unseen_goal_error if v else math.nan)
+                   max_bc_residual=out.end_error, limit_use=out.use,
+                   details=WorstCaseDetails(out.trajectory, v.worst_energy, tuple(v.worst_at.items()),
+                                            v.unseen_goal_error) if v else DirectDetails(out.trajectory))
 
 
 def _listed(limits: JointLimits) -> str:

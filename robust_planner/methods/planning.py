@@ -28,7 +28,7 @@ from . import collocation
 from .duration import shortest_duration
 from .request import (AUTO, DEFAULT_GOAL_TOL, DEFAULT_NU, DEFAULT_TOL, CheckedRequest, PlanOptions, PlanRequest,
                       check)
-from .result import Plan, Reason, Status, outcome
+from .result import Plan, Reason, Status, WorstCaseDetails, outcome
 
 __all__ = ["plan", "solve_checked", "PlanRequest", "PlanOptions", "Plan", "Status", "Reason", "AUTO",
            "DEFAULT_TOL", "DEFAULT_NU", "DEFAULT_GOAL_TOL"]
@@ -111,6 +111,6 @@ def plan_worst_case(req: CheckedRequest) -> Plan:
         return outcome(req, Status.NOT_CONVERGED, out.message, **fields)
     v = out.validation
     return outcome(req, Status.SUCCESS if out.success else Status.VALIDATION_FAILED, out.message, cost=out.cost,
-                   peak_effort=out.peak_effort, goal_error=v.goal_error, trajectory=out.trajectory,
-                   worst_energy=v.worst_energy, worst_at=tuple(v.worst_at.items()),
-                   unseen_goal_error=v.unseen_goal_error, **fields)
+                   peak_effort=out.peak_effort, goal_error=v.goal_error,
+                   details=WorstCaseDetails(out.trajectory, v.worst_energy, tuple(v.worst_at.items()),
+                                            v.unseen_goal_error), **fields)

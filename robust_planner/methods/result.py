@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from .minimax import Trajectory
     from .request import CheckedRequest, PlanRequest
 
-__all__ = ["Plan", "PlanResult", "Status", "Reason", "STATUS_SUCCESS", "STATUS_NOT_CONVERGED",
+__all__ = ["Plan", "PlanResult", "Status", "Reason", "CollocationDetails", "DirectDetails", "WorstCaseDetails", "STATUS_SUCCESS", "STATUS_NOT_CONVERGED",
            "STATUS_VALIDATION_FAILED", "STATUS_INFEASIBLE", "outcome"]
 
 
@@ -54,6 +54,51 @@ STATUS_SUCCESS = Status.SUCCESS
 STATUS_NOT_CONVERGED = Status.NOT_CONVERGED
 STATUS_VALIDATION_FAILED = Status.VALIDATION_FAILED
 STATUS_INFEASIBLE = Status.INFEASIBLE
+
+
+@dataclass(frozen=True)
+class CollocationDetails:
+    """What a collocation plan (:mod:`robust_planner.methods.collocation`) has of its own.
+
+    Attributes
+    ----------
+    sol : callable or None
+        ``sol(tau) -> y`` (augmented state and costates on the normalised time ``tau = t / tf``),
+        shape (2N, len(tau)): solve_bvp's cubic interpolant (data, picklable); None for the trivial plan at rest.
+    mesh : ndarray or None
+        The final collocation mesh in ``tau``.
+    continuation : tuple of float
+        The ``nu`` values solved in turn.
+    max_rms_residual : float
+        Largest relative collocation residual (solve_bvp's ``rms_residuals``).
+    """
+
+    sol: Callable[[np.ndarray], np.ndarray] | None = None
+    mesh: np.ndarray | None = None
+    continuation: tuple[float, ...] = ()
+    max_rms_residual: float = math.nan
+
+
+@dataclass(frozen=True)
+class DirectDetails:
+    """What a direct plan has of its own: its piecewise-linear input (a knot given twice is a jump) and
+    re-simulated states. Plant copies (:mod:`robust_planner.methods.direct`), minimum-time bang-bang plans
+    (:mod:`robust_planner.methods.mintime`), limited plans (:mod:`robust_planner.methods.constrained`); for
+    those ``mesh_size`` counts the input intervals (arcs)."""
+
+    trajectory: "Trajectory"
+
+
+@dataclass(frozen=True)
+class WorstCaseDetails(DirectDetails):
+    """A worst-case plan's (:mod:`robust_planner.methods.minimax`): its trajectory, its largest residual energy
+    over its range (re-simulated), where that is, and its end error in the states the residual energy does not
+    see (the end condition it enforces, within :func:`robust_planner.methods.minimax.goal_tolerance`; its
+    ``goal_error`` is the nominal plant's true end error)."""
+
+    worst_energy: float = math.nan
+    worst_at: tuple[tuple[str, float], ...] = ()
+    unseen_goal_error: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -91,37 +136,18 @@ class Plan:
         Nodes of the final collocation mesh.
     max_bc_residual : float
         Largest boundary-condition residual of the collocation solution.
-    max_rms_residual : float
-        Largest relative collocation residual (solve_bvp's ``rms_residuals``).
     goal_error : float
         ``max |x(tf) - goal|`` over every state, of the input re-integrated on the nominal model.
     conditions : ConditionReport
-    continuation : tuple of float
-        The ``nu`` values solved in turn.
     warnings : tuple of str
         What the user should know of a successful plan: a start that is not a rest state, a
         robustness parameter none of whose conditions could be imposed.
     not_imposed : tuple of str
         The robustness terms none of whose end conditions could be imposed (they add nothing).
-    sol : callable or None
-        ``sol(tau) -> y`` (augmented state and costates on the normalised time ``tau = t / tf``),
-        shape (2N, len(tau)): solve_bvp's cubic interpolant (data, picklable).
-    mesh : ndarray or None
-        The final collocation mesh in ``tau``.
-    trajectory : minimax.Trajectory or None
-        A direct plan's piecewise-linear input (a knot given twice is a jump) and re-simulated
-        states: worst-case plans (:mod:`robust_planner.methods.minimax`; ``goal_error`` is the nominal
-        plant's true end error, ``unseen_goal_error`` the part the plan enforces), plant copies by
-        :mod:`robust_planner.methods.direct`, and the
-        minimum-time bang-bang plans of :func:`shortest_duration` (:mod:`robust_planner.methods.mintime`).
-        For those plans ``sol`` is None and ``mesh_size`` counts the input intervals (arcs).
-    worst_energy : float
-        A worst-case plan's largest residual energy over its range (re-simulated); NaN otherwise.
-    worst_at : tuple of (str, float)
-        Where that worst case is.
-    unseen_goal_error : float
-        A worst-case plan's end error in the states its residual energy does not see (the end condition it
-        enforces, within :func:`robust_planner.methods.minimax.goal_tolerance`); NaN otherwise.
+    details : CollocationDetails, DirectDetails, WorstCaseDetails or None
+        What only the method that made the plan has (see each class); :attr:`sol`, :attr:`mesh`,
+        :attr:`continuation`, :attr:`max_rms_residual`, :attr:`trajectory`, :attr:`worst_energy`,
+        :attr:`worst_at` and :attr:`unseen_goal_error` read it (None or NaN where the method has none).
     limits : JointLimits or None
         The joint limits the plan was asked to meet (:mod:`robust_planner.methods.limits`).
     limit_use : tuple of LimitUse
@@ -145,21 +171,49 @@ class Plan:
     solve_time_s: float = 0.0
     mesh_size: int = 0
     max_bc_residual: float = math.nan
-    max_rms_residual: float = math.nan
     goal_error: float = math.nan
     conditions: ConditionReport | None = None
-    continuation: tuple[float, ...] = ()
     warnings: tuple[str, ...] = ()
     not_imposed: tuple[str, ...] = ()
-    sol: Callable[[np.ndarray], np.ndarray] | None = None
-    mesh: np.ndarray | None = None
-    trajectory: Trajectory | None = None
-    worst_energy: float = math.nan
-    worst_at: tuple[tuple[str, float], ...] = ()
-    unseen_goal_error: float = math.nan
+    details: "CollocationDetails | DirectDetails | WorstCaseDetails | None" = None
     limits: "JointLimits | None" = None
     limit_use: "tuple[LimitUse, ...]" = ()
     reason: Reason = Reason.NONE
+
+    # --- the method's own data ---------------------------------------------
+    @property
+    def sol(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """A collocation plan's ``sol(tau) -> y`` (:class:`CollocationDetails`); None otherwise."""
+        return self.details.sol if isinstance(self.details, CollocationDetails) else None
+
+    @property
+    def mesh(self) -> np.ndarray | None:
+        return self.details.mesh if isinstance(self.details, CollocationDetails) else None
+
+    @property
+    def continuation(self) -> tuple[float, ...]:
+        return self.details.continuation if isinstance(self.details, CollocationDetails) else ()
+
+    @property
+    def max_rms_residual(self) -> float:
+        return self.details.max_rms_residual if isinstance(self.details, CollocationDetails) else math.nan
+
+    @property
+    def trajectory(self) -> "Trajectory | None":
+        """A direct plan's input and states (:class:`DirectDetails`); None for a collocation plan."""
+        return self.details.trajectory if isinstance(self.details, DirectDetails) else None
+
+    @property
+    def worst_energy(self) -> float:
+        return self.details.worst_energy if isinstance(self.details, WorstCaseDetails) else math.nan
+
+    @property
+    def worst_at(self) -> tuple[tuple[str, float], ...]:
+        return self.details.worst_at if isinstance(self.details, WorstCaseDetails) else ()
+
+    @property
+    def unseen_goal_error(self) -> float:
+        return self.details.unseen_goal_error if isinstance(self.details, WorstCaseDetails) else math.nan
 
     def as_request(self, **changes: Any) -> "PlanRequest":
         """The request of this plan (its model, start, goal, duration, terms, limits and ``nu``), with
@@ -266,5 +320,6 @@ PlanResult = Plan
 def outcome(req: "CheckedRequest", status: Status, message: str, **fields: Any) -> Plan:
     """A plan of the checked request ``req`` (``success`` when ``status`` is :attr:`Status.SUCCESS`); ``fields``
     are the other :class:`Plan` fields (cost, trajectory, ...)."""
-    return Plan(status is Status.SUCCESS, status, message, req.model, req.params, req.robust, req.x0, req.xf,
-                req.duration, req.effort_limit, req.nu, **fields)
+    return Plan(success=status is Status.SUCCESS, status=status, message=message, model=req.model,
+                parameters=req.params, robust_terms=req.robust, start=req.x0, goal=req.xf, duration=req.duration,
+                effort_limit=req.effort_limit, nu=req.nu, **fields)
