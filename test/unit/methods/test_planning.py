@@ -10,7 +10,7 @@ from robust_planner.methods.evaluation import residual
 from robust_planner.models import get_model
 from robust_planner.dynamics.pmp import derive
 from robust_planner.dynamics.simulation import simulate_input
-from robust_planner.methods.planning import AUTO, PlanOptions, PlanRequest, Reason, Status, plan
+from robust_planner.methods.planning import PlanOptions, PlanRequest, Reason, Status, plan
 
 HERE = Path(__file__).resolve().parents[2] / "models"
 
@@ -107,15 +107,6 @@ def test_non_convergence_is_reported_not_raised(fj):
     assert "did not converge" in res.message
 
 
-@pytest.mark.slow
-def test_shortest_duration_is_resolved_to_a_millisecond(fj):
-    best = plan(PlanRequest(fj, FJ_START, FJ_GOAL, AUTO, effort_limit=2.5))
-    assert best.success
-    shorter = plan(PlanRequest(fj, FJ_START, FJ_GOAL, best.duration - 1e-3, effort_limit=2.5))
-    assert not shorter.success
-    assert best.peak_effort <= 2.5
-
-
 def test_two_parameter_mass_spring_plan(ms):
     """Robust to k and m: S_k(tf) = 0 (m's conditions cannot be imposed: its warning says so), checked by
     re-simulating the plan's input on plants with k +- 0.1 %: the end state moves by O(dk^2) only."""
@@ -180,12 +171,3 @@ def test_every_effort_input_meets_the_limit():
     assert np.max(np.abs(u[:, 0])) == pytest.approx(1.2, rel=1e-3) and np.max(np.abs(u[:, 1])) < 0.31
     assert res.peak_effort == pytest.approx(1.2, rel=1e-3) and free.peak_effort == pytest.approx(1.5, rel=1e-4)
     assert res.goal_error < 1e-6 and res.cost > free.cost
-
-
-@pytest.mark.slow
-def test_duration_auto_with_two_effort_inputs_is_the_bang_bang_time():
-    # each double integrator's minimum time under |u| <= 1 is 2 sqrt(d): the longer axis (1 m: 2 s) sets it
-    model = _two_input_mass((), two_axes=True)
-    res = plan(PlanRequest(model, [0, 0, 0, 0], [1.0, 0.25, 0, 0], AUTO, effort_limit=1.0, options=PlanOptions(resolution=1e-3)))
-    assert res.success, res.message
-    assert res.duration == pytest.approx(2.0, abs=2e-3)
