@@ -73,10 +73,17 @@ def test_exact_cdr_matches_an_independent_serializer(typename, build):
     padded = bytearray(ref + b"\x55" * 9)
     assert cdr.cdr_size(padded, typename) == len(ref)
     assert cdr.exact(padded, typename) == ref
-    d = cdr.decode(ref, typename)
-    again = TS.deserialize_cdr(ref, typename)
-    first = next(iter(d))
-    assert first in again.__dataclass_fields__
+    assert _same(cdr.decode(ref, typename), TS.deserialize_cdr(ref, typename))
+
+
+def _same(ours, theirs):
+    """Our decoded value (nested dicts and lists) equals rosbags' (dataclasses, numpy arrays), field by field."""
+    if hasattr(theirs, "__dataclass_fields__"):
+        names = [f for f in theirs.__dataclass_fields__ if f != "__msgtype__"]
+        return sorted(ours) == sorted(names) and all(_same(ours[f], getattr(theirs, f)) for f in names)
+    if isinstance(theirs, (list, tuple, np.ndarray)):
+        return len(ours) == len(theirs) and all(_same(a, b) for a, b in zip(ours, theirs))
+    return ours == theirs
 
 
 def test_decode_values():
@@ -535,3 +542,10 @@ def test_the_split_open_when_the_recorder_was_killed_is_this_bags_file(tmp_path)
     assert len(listed) >= 2 and w.recording_id in (a / "metadata.yaml").read_text()
     rep = recover(a, out=tmp_path / "r")
     assert rep.messages == 440 and BagReader(tmp_path / "r").message_count == 440
+
+
+def test_the_field_comparison_sees_a_changed_or_missing_field():
+    msg = TS.types["rosgraph_msgs/msg/Clock"](clock=TS.types["builtin_interfaces/msg/Time"](sec=3, nanosec=5))
+    assert _same({"clock": {"sec": 3, "nanosec": 5}}, msg)
+    assert not _same({"clock": {"sec": 4, "nanosec": 5}}, msg)
+    assert not _same({"clock": {"sec": 3}}, msg)
