@@ -49,8 +49,11 @@ from ..errors import PlanInputError
 from ..dynamics.metrics import residual_energy
 from ..models.base import Model
 from ..dynamics.rest import holding_input
+from ..dynamics.sensitivity import parse_terms
+from .request import CheckedRequest
+from .result import Plan, Status, WorstCaseDetails, outcome
 
-__all__ = ["Range", "WorstCase", "MinimaxProblem", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
+__all__ = ["Range", "WorstCase", "MinimaxProblem", "solve_request", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
            "EXCHANGE_RTOL", "GRID_PER_AXIS"]
 
 EXCHANGE_RTOL = 1e-2
@@ -793,6 +796,30 @@ def _outcome(prob: MinimaxProblem, d: _Discrete, state: _Scp, validation: Valida
     return MinimaxOutcome(ok, message, traj, validation, copies, state.iterations, exchanges, d.N,
                           effort_of(w, d.h, model.weights), float(np.abs(w[:, e_idx]).max()),
                           time.perf_counter() - t0, {"substeps": d.substeps, "copies_worst": float(e_copies)})
+
+
+def solve_request(req: CheckedRequest) -> Plan:
+    """The worst-case (minimax) plan of a checked request with range terms, as a :class:`Plan`.
+
+    Raises :class:`PlanInputError` when the terms need what the request lacks (an effort limit, a range holding
+    the planned value).
+    """
+    terms = parse_terms(req.model, req.robust)
+    wc = WorstCase(tuple(Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
+                                 for t in terms if t.kind == "range"),
+                           exact=any(t.kind == "exact" for t in terms))
+    check(req.model, wc, req.effort_limit, req.params)
+    assert req.effort_limit is not None
+    warm = req.guess.trajectory if req.guess is not None else None
+    out = solve(MinimaxProblem(req.model, req.x0, req.xf, req.duration, req.effort_limit, req.params, wc), warm=warm)
+    fields: dict[str, Any] = dict(solve_time_s=time.perf_counter() - req.t_start, mesh_size=out.knots)
+    if out.trajectory is None or out.validation is None:
+        return outcome(req, Status.NOT_CONVERGED, out.message, **fields)
+    v = out.validation
+    return outcome(req, Status.SUCCESS if out.success else Status.VALIDATION_FAILED, out.message, cost=out.cost,
+                   peak_effort=out.peak_effort, goal_error=v.goal_error,
+                   details=WorstCaseDetails(out.trajectory, v.worst_energy, tuple(v.worst_at.items()),
+                                            v.unseen_goal_error), **fields)
 
 
 GOAL_ATOL = 1e-6

@@ -20,15 +20,12 @@ Every plan is validated by re-simulation; a failed one says why (``success``, ``
 """
 from __future__ import annotations
 
-import time
-from typing import Any
-
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from . import collocation
 from .duration import shortest_duration
 from .request import (AUTO, DEFAULT_GOAL_TOL, DEFAULT_NU, DEFAULT_TOL, CheckedRequest, PlanOptions, PlanRequest,
                       check)
-from .result import Plan, Reason, Status, WorstCaseDetails, outcome
+from .result import Plan, Reason, Status
 
 __all__ = ["plan", "solve_checked", "PlanRequest", "PlanOptions", "Plan", "Status", "Reason", "AUTO",
            "DEFAULT_TOL", "DEFAULT_NU", "DEFAULT_GOAL_TOL"]
@@ -85,32 +82,7 @@ def _with_limits(req: CheckedRequest) -> Plan:
 def _without_limits(req: CheckedRequest) -> Plan:
     """Without state limits: the minimax method for worst-case terms, else collocation."""
     if worst_case_terms(parse_terms(req.model, req.robust)):
-        return plan_worst_case(req)
+        from . import minimax
+
+        return minimax.solve_request(req)
     return collocation.solve(req)
-
-
-def plan_worst_case(req: CheckedRequest) -> Plan:
-    """A worst-case (minimax) plan for the range terms of the request (:mod:`robust_planner.methods.minimax`).
-
-    Raises :class:`PlanInputError` when the terms need what the request lacks (an effort limit, a range holding
-    the planned value).
-    """
-    from . import minimax
-
-    terms = parse_terms(req.model, req.robust)
-    wc = minimax.WorstCase(tuple(minimax.Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
-                                 for t in terms if t.kind == "range"),
-                           exact=any(t.kind == "exact" for t in terms))
-    minimax.check(req.model, wc, req.effort_limit, req.params)
-    assert req.effort_limit is not None
-    warm = req.guess.trajectory if req.guess is not None else None
-    out = minimax.solve(minimax.MinimaxProblem(req.model, req.x0, req.xf, req.duration, req.effort_limit, req.params, wc),
-                        warm=warm)
-    fields: dict[str, Any] = dict(solve_time_s=time.perf_counter() - req.t_start, mesh_size=out.knots)
-    if out.trajectory is None or out.validation is None:
-        return outcome(req, Status.NOT_CONVERGED, out.message, **fields)
-    v = out.validation
-    return outcome(req, Status.SUCCESS if out.success else Status.VALIDATION_FAILED, out.message, cost=out.cost,
-                   peak_effort=out.peak_effort, goal_error=v.goal_error,
-                   details=WorstCaseDetails(out.trajectory, v.worst_energy, tuple(v.worst_at.items()),
-                                            v.unseen_goal_error), **fields)
