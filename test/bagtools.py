@@ -95,3 +95,8 @@ def _corrupt(folder: Path, chunk: int, how: str) -> int:
         data[at + 300] ^= 0x10
     f.write_bytes(bytes(data))
     return at
+
+
+def _truncate(src: Path, dst: Path, fraction: float) -> None:
+    data = src.read_bytes()
+    dst.write_bytes(data[: int(len(data) * fraction)])

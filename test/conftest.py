@@ -91,3 +91,13 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "/integration/" in str(item.fspath):
             item.add_marker(pytest.mark.integration)
+
+
+@pytest.fixture
+def corrupt_bag(tmp_path):
+    """A bag of 2000 messages in small chunks, for the tests that damage it."""
+    from bagtools import write_bag
+
+    folder = tmp_path / "bad"
+    write_bag(folder, 2000, chunk_size=4096)
+    return folder

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from bagtools import _chunk_offsets, doctor, rosbags_read, write_bag
+from bagtools import _chunk_offsets, _corrupt, _truncate, doctor, rosbags_read, write_bag
 from robust_planner.bag.integrity import walked
 from robust_planner.bag.reader import BagReader
 from robust_planner.bag.recover import recover
@@ -144,3 +144,107 @@ def test_an_interrupted_recover_leaves_nothing_behind(tmp_path, sig, code):
     assert proc.returncode == code, err
     assert list(tmp_path.glob(".r.recovering-*")) == [] and not (tmp_path / "r").exists()
     assert err.strip().count("\n") == 0 and "Traceback" not in err, err
+
+
+# --- moved from the writer's tests: recovering bags cut or corrupted after writing -------------------
+
+
+@pytest.mark.slow
+def test_recover_keeps_every_complete_chunk(tmp_path):
+    full = tmp_path / "full"
+    write_bag(full, 2000, chunk_size=4096)
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    _truncate(full / "full_0.mcap", cut / "cut_0.mcap", 0.6)
+    with pytest.raises(BagError, match="bag recover"):
+        BagReader(cut)
+    # independent count: messages inside the chunks that are whole in the cut file
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    whole = 0
+    try:
+        with open(cut / "cut_0.mcap", "rb") as fh:
+            for rec in StreamReader(fh, emit_chunks=True).records:
+                if isinstance(rec, Chunk):
+                    inner = (zstandard.ZstdDecompressor().decompress(rec.data, max_output_size=rec.uncompressed_size)
+                             if rec.compression == "zstd" else rec.data)
+                    pos = 0  # chunk content: records of opcode (1 byte), length (uint64 LE), body
+                    while pos < len(inner):
+                        whole += inner[pos] == 0x05  # Message
+                        pos += 9 + int.from_bytes(inner[pos + 1:pos + 9], "little")
+    except Exception:  # noqa: BLE001 - the cut chunk ends the scan
+        pass
+    before = (cut / "cut_0.mcap").read_bytes()
+    rep = recover(cut)
+    assert not rep.complete and rep.messages == whole > 0 and rep.cut and not rep.corrupt
+    assert (cut / "cut_0.mcap").read_bytes() == before  # the input is never rewritten unless asked
+    out = tmp_path / "cut_recovered"
+    assert rep.output == str(out) and sorted(p.name for p in out.iterdir()) == ["cut_0.mcap", "metadata.yaml"]
+    doctor(out / "cut_0.mcap")
+    theirs = rosbags_read(out)
+    assert len(theirs) == whole
+    js = [float(m.position[0]) for topic, _, m in theirs if topic == "/joint_states"]
+    assert js == [float(i) for i in range(len(js))]  # a prefix: nothing skipped
+
+
+def test_recover_a_complete_bag_changes_nothing(tmp_path):
+    folder = tmp_path / "ok"
+    write_bag(folder, 50)
+    rep = recover(folder, out=tmp_path / "copy")
+    assert rep.complete and rep.messages == 55 and rep.lost == 0
+    assert len(rosbags_read(tmp_path / "copy")) == 55
+    rep = recover(folder, in_place=True)
+    assert rep.complete and rep.files == [] and not list(folder.glob("*.damaged"))  # nothing to repair
+
+
+@pytest.mark.parametrize("how", ["zeros", "bitflip"])
+@pytest.mark.slow
+def test_recover_drops_corrupt_chunks_and_counts_the_loss(corrupt_bag, tmp_path, how):
+    import hashlib
+
+    _corrupt(corrupt_bag, 3, how)
+    _corrupt(corrupt_bag, 10, how)
+    digest = hashlib.sha256((corrupt_bag / "bad_0.mcap").read_bytes()).hexdigest()
+    rep = recover(corrupt_bag)
+    assert [c.index for c in rep.corrupt] == [3, 10] and not rep.cut and not rep.complete
+    assert hashlib.sha256((corrupt_bag / "bad_0.mcap").read_bytes()).hexdigest() == digest  # input untouched
+    out = Path(rep.output)
+    theirs = rosbags_read(out)  # an independent reader accepts the result
+    assert len(theirs) == rep.messages == 2200 - rep.lost and rep.lost > 0
+    js = [int(m.position[0]) for topic, _, m in theirs if topic == "/joint_states"]
+    assert js == sorted(js) and len(set(range(2000)) - set(js)) > 0  # a gap where the chunks were
+    doctor(out / "bad_0.mcap")
+    assert BagReader(out).verify() == []
+    with pytest.raises(BagError, match="already exists"):
+        recover(corrupt_bag)  # the output of the first run is not overwritten
+
+
+def test_recover_in_place_keeps_the_damaged_original(corrupt_bag):
+    _corrupt(corrupt_bag, 2, "zeros")
+    original = (corrupt_bag / "bad_0.mcap").read_bytes()
+    before = sorted(p.name for p in corrupt_bag.iterdir())
+    # a copy with fewer messages (a corrupt chunk) never replaces the file unless the loss is allowed
+    with pytest.raises(BagError, match=r"bad_0.mcap: its recovered copy would hold 2165 of its 2200 messages; "
+                                       r"--in-place keeps the original unless --allow-loss"):
+        recover(corrupt_bag, in_place=True)
+    assert sorted(p.name for p in corrupt_bag.iterdir()) == before
+    assert (corrupt_bag / "bad_0.mcap").read_bytes() == original
+    rep = recover(corrupt_bag, in_place=True, allow_loss=True)
+    assert rep.output == str(corrupt_bag) and len(rep.corrupt) == 1
+    assert (corrupt_bag / "bad_0.mcap.damaged").read_bytes() == original
+    assert len(rosbags_read(corrupt_bag)) == rep.messages
+
+
+def test_recover_writes_nothing_when_a_later_file_is_garbage(tmp_path):
+    folder = tmp_path / "two"
+    write_bag(folder, 300, chunk_size=2048)
+    (folder / "two_1.mcap").write_bytes(b"garbage, not an MCAP file at all")
+    (folder / "metadata.yaml").unlink()  # as a killed recorder leaves its folder: no file list to go by
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    for kw in ({}, {"in_place": True}):
+        with pytest.raises(BagError, match=r"two_1.mcap: not an MCAP file .*nothing was written"):
+            recover(folder, **kw)
+        assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["two"]
