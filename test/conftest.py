@@ -14,6 +14,7 @@ from robust_planner.ros import confined_env  # noqa: E402 - imports no rclpy
 os.environ.update(confined_env(os.environ, short_lease=True))
 
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
@@ -101,3 +102,16 @@ def corrupt_bag(tmp_path):
     folder = tmp_path / "bad"
     write_bag(folder, 2000, chunk_size=4096)
     return folder
+
+
+@pytest.fixture(scope="module")
+def robust_plan(tmp_path_factory):
+    """The paper's robust plan through the command line, with its CSV and plot (once per test module)."""
+    from robust_planner.cli import main
+
+    d = tmp_path_factory.mktemp("cli")
+    fj = str(Path(__file__).resolve().parents[1] / "config" / "flexible_joint.yaml")
+    rc = main(["plan", fj, "--robust", "k", "--duration", "3.75", "--effort-limit", "2.5",
+               "--out", str(d / "plan.json"), "--csv", str(d / "plan.csv"), "--plot", str(d / "plan.png")])
+    assert rc == 0
+    return d
