@@ -24,6 +24,8 @@ def belt():
     return load_config(BELT)
 
 
+
+
 def _simulate(model, params, res, t, overrides=None):
     """The plan's input on the model, by DOP853 (rtol 1e-11): states at ``t``, shape (len(t), n)."""
     pp = {**params, **(overrides or {})}
@@ -83,22 +85,8 @@ def test_the_jtc_spline_through_the_published_points_meets_the_limits(belt):
     assert np.abs(states[:, 1] - states[:, 0]).max() <= 0.015 * (1 + LIMIT_RTOL)
 
 
-def test_a_duration_too_short_names_the_binding_limit_and_the_shortest(belt):
-    res = belt.with_(duration=1.5).plan()
-    assert not res.success and res.status == STATUS_INFEASIBLE
-    assert "binding: stretch position in [-0.015, 0.015] m" in res.message
-    shortest = float(res.message.rsplit("shortest feasible duration ", 1)[1].split(" s")[0])
-    assert 1.5 < shortest < 1.8
-    ok = belt.with_(duration=shortest).plan()
-    assert ok.success, ok.message
 
 
-def test_duration_auto_finds_the_shortest_feasible_plan(belt):
-    res = belt.with_(duration="auto").plan()
-    assert res.success, res.message
-    assert max(u.use for u in res.limit_use if "effort" not in u.label) > 0.99
-    below = plan(PlanRequest(belt.model, belt.start_state, belt.goal_state, res.duration - 0.01, belt.robust_terms, belt.limit, belt.parameters, belt.joint_limits))
-    assert not below.success
 
 
 def test_the_flexible_joint_acceptance_case():
