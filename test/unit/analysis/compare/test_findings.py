@@ -1,11 +1,10 @@
 """compare's findings: the insensitivity ranges and the plain-words verdict of every command."""
-
 import numpy as np
 import pytest
+
 from robust_planner.analysis import compare as C
 from robust_planner.analysis.compare import findings as CF
 
-P = {"J1": 1.0, "J2": 1.0, "k": 1.0}
 
 def _metric(name, ins, energy=1e-4, values=(0.8, 1.0, 1.2)):
     n = len(values)
@@ -52,3 +51,4 @@ def test_one_mode_still_gives_every_command_a_verdict_over_the_requested_range(v
     for name in ("nominal", "robust k", "ZV", "ZVD", "EI"):
         assert any(f.startswith(f"equal duration, torque mode: {name} (3.000 s) {verdict}") for f in found), found
     assert not any("30 %" in f for f in found)
+
