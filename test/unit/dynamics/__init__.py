@@ -1,0 +1,1 @@
+"""Tests of robust_planner/dynamics (the same folder under the package)."""

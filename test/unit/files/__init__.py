@@ -1,0 +1,1 @@
+"""Tests of robust_planner/files (the same folder under the package)."""

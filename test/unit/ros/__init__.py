@@ -1,0 +1,1 @@
+"""Tests of robust_planner/ros (the same folder under the package)."""
