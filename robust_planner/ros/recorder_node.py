@@ -30,9 +30,11 @@ __all__ = ["RecorderNode", "DEFAULT_TOPICS", "main", "message_class"]
 
 
 def message_class(typename: str) -> Any:
-    """The rclpy message class of ``pkg/msg/Type``."""
-    pkg, _, name = typename.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    """The rclpy message class of ``pkg/msg/Type``; ImportError (or AttributeError) when there is none."""
+    parts = typename.split("/")
+    if len(parts) != 3 or parts[1] != "msg":
+        raise ImportError(f"not a message type name (pkg/msg/Type): {typename!r}")
+    return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
 
 
 class RecorderNode(Node):
