@@ -21,6 +21,10 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..models.base import Model
+from .identify import measured_until
+from ..methods.minimax import _jacobians
+from ..dynamics.modal import matrix_modes
+from ..dynamics.rest import holding_input
 
 __all__ = ["ResidualMode", "residual_modes", "map_to_parameter", "mode_frequencies", "MIN_PEAK_BIN"]
 
@@ -84,7 +88,6 @@ def residual_modes(mv: Any, window: float) -> list[ResidualMode]:
     meas = mv.measured
     if not meas:
         return []
-    from .identify import measured_until
 
     t = np.asarray(meas["t"], dtype=float) - mv.start
     sel = (t >= mv.duration) & (t <= measured_until(mv, window))
@@ -118,9 +121,6 @@ def mode_frequencies(model: Model, params: Mapping[str, float], goal: np.ndarray
                      ) -> np.ndarray:
     """Natural frequencies (Hz) of the oscillatory modes of ``model`` linearised at ``goal`` (with the position
     loop ``(kp, kd)`` closed on every actuated joint, when given), ascending."""
-    from ..methods.minimax import _jacobians
-    from ..dynamics.modal import matrix_modes
-    from ..dynamics.rest import holding_input
 
     u_h = np.nan_to_num(holding_input(model, goal, params)[0])
     A, B = _jacobians(model, goal, u_h, params)

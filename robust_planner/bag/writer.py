@@ -40,6 +40,9 @@ from mcap.writer import CompressionType, IndexType, Writer
 from .. import __version__
 from ..errors import BagError
 from .msgdef import full_text, normalize
+from ..errors import PlanFileError
+from ..util.outputs import Outputs
+from .seal import seal
 
 __all__ = ["INDEXES", "BagOptions", "BagWriter", "TopicInfo", "default_qos", "metadata_dict", "write_metadata"]
 
@@ -178,8 +181,6 @@ def recording_of(library: str) -> str:
 
 def write_metadata(folder: Path, info: dict[str, Any]) -> None:
     """Write ``folder/metadata.yaml`` atomically (through :class:`~robust_planner.util.outputs.Outputs`)."""
-    from ..errors import PlanFileError
-    from ..util.outputs import Outputs
 
     out = Outputs()
     out.text(folder / "metadata.yaml", yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
@@ -322,7 +323,6 @@ class BagWriter:
 
     def _fail(self, exc: OSError) -> BagError:
         """A write failed: finish the bag up to the last complete chunk (see the module doc)."""
-        from .seal import seal
 
         self._closed = True
         self._drop_reserve()

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..models.base import Model
 from .pmp import derive
+from .rest import holding_input
 
 __all__ = ["Profile", "Samples", "sample", "hold_input"]
 
@@ -130,7 +131,6 @@ class Profile:
 
 def hold_input(model: Model, x: np.ndarray, parameters: dict[str, float]) -> np.ndarray:
     """Constant input that keeps ``x`` at rest: least-squares solution of ``f(x, u) = 0``, shape (n_u,)."""
-    from .rest import holding_input
 
     return holding_input(model, x, parameters)[0]
 

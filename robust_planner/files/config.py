@@ -43,6 +43,9 @@ from ..dynamics.rest import rest_violation
 from ..dynamics.sensitivity import parse_terms
 from ..models.base import Model
 from .parameters import CONFIG_KEYS, PLANNER_BY_NAME, check
+from ..methods.planning import AUTO, PlanOptions, PlanRequest
+from ..methods.planning import Status, plan
+from ..methods.limited import diagnose
 
 if TYPE_CHECKING:
     from ..methods.planning import Plan, PlanRequest
@@ -134,7 +137,6 @@ class PlannerConfig:
 
         Raises :class:`ConfigError` when auto is asked without an effort limit.
         """
-        from ..methods.planning import AUTO, PlanOptions, PlanRequest
 
         if self.duration is None and self.limit is None:
             raise ConfigError("duration 'auto' needs an effort limit > 0 (set effort_limit, or max_effort in "
@@ -147,13 +149,11 @@ class PlannerConfig:
     def plan(self, start: list[float] | None = None) -> "Plan":
         """Solve this problem (:meth:`request`): a fixed duration, or the shortest one when ``duration`` is auto;
         a plan the joint limits make infeasible says which limits bind."""
-        from ..methods.planning import Status, plan
 
         request = self.request(start)
         x0 = start if start is not None else self.start_state
         res = plan(request)
         if not request.auto and not res.success and res.status is Status.INFEASIBLE:
-            from ..methods.limited import diagnose
 
             res = replace(res, message=diagnose(res))
         why = None if start is not None else rest_violation(self.model, x0, self.parameters)

@@ -38,6 +38,7 @@ from ..dynamics.simulation import simulate_input
 from ..models.base import Model
 from .request import CheckedRequest
 from .result import CollocationDetails, DirectDetails, Plan, Reason, Status, outcome
+from .direct import copies_plan
 
 __all__ = ["solve", "setup", "at_rest", "validate", "Problem", "COARSE_TOL", "FEASIBILITY_MARGIN",
            "FEASIBILITY_INTERVALS"]
@@ -411,7 +412,6 @@ def _direct_fallback(failed: Plan, goal_tol: float, t_start: float) -> Plan:
     terms = parse_terms(failed.model, failed.robust_terms)
     if failed.effort_limit is not None or not terms or any(t.kind != "copy" for t in terms):
         return failed
-    from .direct import copies_plan
 
     copies = [{**failed.parameters, t.param: float(t.value or 0.0)} for t in terms]
     out = copies_plan(failed.model, failed.start, failed.goal, failed.duration, failed.parameters, copies,

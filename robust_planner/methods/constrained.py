@@ -44,6 +44,7 @@ from .minimax import (FINE_SUBSTEPS, MinimaxProblem, Trajectory, Validation, Wor
     _discretisation_for, _guess, _null_directions, _rk4, _trajectory, effort_of, validate)
 from ..models.base import Model
 from ..dynamics.rest import holding_input
+from ..dynamics.metrics import residual_energy
 
 __all__ = ["LimitedProblem", "LimitedOutcome", "solve", "LIMIT_RTOL", "BACK_OFF", "MIN_INTERVALS"]
 
@@ -414,8 +415,6 @@ def _solve_once(prob: LimitedProblem, plants: list[dict[str, float]], warm: Traj
 
 
 def _energy_scale(prob: LimitedProblem, u_h: np.ndarray) -> float:
-    from ..dynamics.metrics import residual_energy
-
     return max(float(residual_energy(prob.model, prob.x0, prob.xf, prob.params)), 1e-12)
 
 

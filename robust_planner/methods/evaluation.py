@@ -30,6 +30,7 @@ from ..dynamics.metrics import residual_energy
 from ..dynamics.pmp import derive
 from ..dynamics.profile import Profile, hold_input
 from ..dynamics.simulation import input_segments, simulate_input
+from ..util.budget import progress
 
 __all__ = ["MODES", "Residual", "simulate", "residual", "sweep", "parse_range"]
 
@@ -246,7 +247,6 @@ def sweep(profile: Profile, values: Mapping[str, Iterable[float]] | tuple[str, I
     for nm in names:
         profile.model.param(nm)
     grids = np.meshgrid(*[np.asarray(list(values[n]), dtype=float) for n in names], indexing="ij")
-    from ..util.budget import progress
 
     out = []
     combos = list(zip(*[g.ravel() for g in grids]))

@@ -52,6 +52,8 @@ from ..dynamics.rest import holding_input
 from ..dynamics.sensitivity import parse_terms
 from .request import CheckedRequest
 from .result import Plan, Status, WorstCaseDetails, outcome
+from ..dynamics.pmp import derive
+from ..dynamics.profile import knot_input
 
 __all__ = ["Range", "WorstCase", "MinimaxProblem", "solve_request", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
            "EXCHANGE_RTOL", "GRID_PER_AXIS"]
@@ -125,7 +127,6 @@ class Trajectory:
 
     def inputs(self, t: npt.ArrayLike) -> np.ndarray:
         """Input at ``t`` (s), shape (len(t), n_u); zero outside ``[0, tf]``."""
-        from ..dynamics.profile import knot_input
 
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         out = knot_input(self.knots, self.u)(tt)
@@ -343,7 +344,6 @@ def _null_directions(model: Model, xf: np.ndarray, params: Mapping[str, float], 
 def _jacobians(model: Model, x: np.ndarray, u: np.ndarray, params: Mapping[str, float]
                ) -> tuple[np.ndarray, np.ndarray]:
     """``df/dx`` (n, n) and ``df/du`` (n, n_u) at ``(x, u)`` (the nominal system's compiled Jacobians)."""
-    from ..dynamics.pmp import derive
 
     nominal = derive(model, (), False)
     p = np.array([params[nm] for nm in model.param_names])
@@ -849,7 +849,6 @@ def _trajectory(model: Model, x0: np.ndarray, knots: np.ndarray, w: np.ndarray,
     x = _simulate(model, x0, knots, w, p, every=True).T  # (K, n)
     t = np.linspace(0.0, float(knots[-1]), x.shape[0])
     uu = np.stack([np.interp(t, knots, w[:, j]) for j in range(w.shape[1])], axis=0)
-    from ..dynamics.pmp import derive
 
     dx = np.asarray(derive(model, (), False).F(x.T, uu, p[0])).T
     return Trajectory(knots.copy(), w.copy(), t, x, dx)

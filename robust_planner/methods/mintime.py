@@ -46,6 +46,7 @@ import numpy.typing as npt
 
 from ..models.base import Model
 from .minimax import Trajectory, _casadi_modules
+from ..dynamics.pmp import derive
 
 __all__ = ["MinTimeOutcome", "SwitchingProblem", "arcs_from_input", "solve", "solve_from_input", "continued", "violations",
            "ARC_STEPS"]
@@ -179,7 +180,6 @@ def _kernel(model: Model, robust: tuple[str, ...], arcs: int, keep: np.ndarray) 
     import casadi as ca
     import sympy as sp
 
-    from ..dynamics.pmp import derive
 
     key = (id(model), model.name, robust, arcs, tuple(bool(k) for k in keep))
     hit = _kernels.get(key)
@@ -268,7 +268,6 @@ class SwitchingProblem:
 
     def F(self) -> Any:
         """The augmented right-hand side ``F(z, u, p)``."""
-        from ..dynamics.pmp import derive
 
         return derive(self.model, tuple(self.robust), False).F
 

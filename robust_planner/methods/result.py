@@ -19,11 +19,12 @@ from ..dynamics.boundary import ConditionReport
 from ..dynamics.pmp import PMPSystem, derive
 from ..dynamics.profile import Profile, jumps
 from ..models.base import Model
+from .request import PlanOptions, PlanRequest
 
 if TYPE_CHECKING:
     from .limits import JointLimits, LimitUse
     from .minimax import Trajectory
-    from .request import CheckedRequest, PlanRequest
+    from .request import CheckedRequest
 
 __all__ = ["Plan", "PlanResult", "Status", "Reason", "CollocationDetails", "DirectDetails", "WorstCaseDetails", "STATUS_SUCCESS", "STATUS_NOT_CONVERGED",
            "STATUS_VALIDATION_FAILED", "STATUS_INFEASIBLE", "outcome"]
@@ -215,10 +216,9 @@ class Plan:
     def unseen_goal_error(self) -> float:
         return self.details.unseen_goal_error if isinstance(self.details, WorstCaseDetails) else math.nan
 
-    def as_request(self, **changes: Any) -> "PlanRequest":
+    def as_request(self, **changes: Any) -> PlanRequest:
         """The request of this plan (its model, start, goal, duration, terms, limits and ``nu``), with
         ``changes`` to the request's fields."""
-        from .request import PlanOptions, PlanRequest
 
         req = PlanRequest(self.model, self.start, self.goal, self.duration, self.robust_terms, self.effort_limit,
                           self.parameters, self.limits, PlanOptions(nu=self.nu))

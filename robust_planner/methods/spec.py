@@ -38,6 +38,9 @@ from ..errors import InfeasibleError, ModelError, PlanInputError, PlannerError
 from .evaluation import MODES, end_energies, residual
 from ..models.base import Model
 from .planning import AUTO, Plan, PlanOptions, PlanRequest, plan
+from .shapers import natural_frequency
+from ..models import get_model
+from ..util.budget import progress
 
 
 if TYPE_CHECKING:
@@ -238,7 +241,6 @@ WORST_CASE = "worst case"
 
 def slowest_period(model: Model, goal: Sequence[float], params: dict[str, float]) -> float:
     """(s) Period of the slowest oscillating mode of the plant linearised at the goal (inf: none)."""
-    from .shapers import natural_frequency
 
     try:
         return 2 * math.pi / natural_frequency(model, goal, params, "torque")
@@ -385,7 +387,6 @@ def _portable(model: Model) -> Any:
     """What crosses to a worker process for ``model``: where it was loaded from (built-in name, module or
     file with its content hash), so that the worker loads the same model; the model itself when it was
     built in code (it is then pickled)."""
-    from ..models import get_model
 
     src = getattr(model, "source", None)
     if src is None:
@@ -399,7 +400,6 @@ def _portable(model: Model) -> Any:
 
 def _resolve_model(ref: Any) -> Model:
     """The model of a :func:`_portable` reference (loaded here; a file whose content changed is refused)."""
-    from ..models import get_model
 
     if not (isinstance(ref, tuple) and ref[:1] == ("model-ref",)):
         return ref
@@ -527,7 +527,6 @@ def _run_batch(base: SpecTask, batch: list[tuple[str, tuple[str, ...]]], limit_t
         portable = replace(base, model=_portable(base.model))  # once: every method plans the same model
         pending = [pool.apply_async(_run_portable, ((portable,) + a[1:],)) for a in args]
         out = []
-        from ..util.budget import progress
 
         for (name, terms), job in progress(list(zip(batch, pending)), len(pending), "spec mode: methods"):
             left = deadline - time.perf_counter()

@@ -25,6 +25,8 @@ from typing import Any
 from ..errors import ModelError
 from ..util.text import short as _short
 from .base import Joint, Model
+from ..util.inputs import regular_file
+from ..util.budget import model_budget
 
 __all__ = ["Joint", "Model", "ModelSource", "get_model", "builtin_models", "model_for_record", "resolve_model_ref"]
 
@@ -90,7 +92,6 @@ def _load(ref: str) -> Model:
         path = Path(ref)
         if not path.exists():
             raise ModelError(f"model file {ref} does not exist")
-        from ..util.inputs import regular_file
 
         regular_file(path, "a model file", ModelError)
         spec = importlib.util.spec_from_file_location(f"robust_planner_user_model_{path.stem}", path)
@@ -103,7 +104,6 @@ def _load(ref: str) -> Model:
         try:
             source = ModelSource("file", ref, _sha256(path))
             sys.dont_write_bytecode = True  # no __pycache__ left in the user's folder
-            from ..util.budget import model_budget
 
             with model_budget(f"importing model file {ref}"):
                 spec.loader.exec_module(module)

@@ -14,6 +14,7 @@ import numpy as np
 
 from .messages import plan_id_of
 from .planner_node import TRAJECTORY_QOS
+from ..analysis.report import RecordedMove
 
 __all__ = ["Capture"]
 
@@ -44,7 +45,6 @@ class Capture:
 
     def moves(self, reports: list[dict[str, str]]) -> list[Any]:
         """The moves with a plant report, in order; each measured until the next one starts."""
-        from ..analysis.report import RecordedMove
 
         with self._lock:
             states, trajs = list(self._states), list(self._trajectories)

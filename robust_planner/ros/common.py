@@ -13,6 +13,9 @@ import rclpy
 import rclpy.exceptions
 from rcl_interfaces.msg import FloatingPointRange
 from rclpy.node import Node
+from ..errors import ConfigError
+from ..files.parameters import check_value
+from ..util.process import die_with_launcher
 
 __all__ = ["fp_range", "run_node", "declare_model_parameters", "model_base_dir", "declare_table", "table_values",
            "refused", "log_environment"]
@@ -55,8 +58,6 @@ def table_values(node: Node, params: Any, where: str) -> dict[str, Any]:
     Raises ``SystemExit`` with one line naming the parameter when a value (from the command line or a
     params file) is not valid: used once, at start.
     """
-    from ..errors import ConfigError
-    from ..files.parameters import check_value
 
     out = {}
     for p in params:
@@ -72,8 +73,6 @@ def refused(params: list, table: dict[str, Any]) -> str | None:
 
     For ``on_set`` callbacks: the check only, nothing is applied (a rejected set changes nothing).
     """
-    from ..errors import ConfigError
-    from ..files.parameters import check_value
 
     for p in params:
         spec = table.get(p.name)
@@ -140,7 +139,6 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
 
     SIGINT and SIGTERM end the spin; the node is destroyed before the context.
     """
-    from ..util.process import die_with_launcher
 
     die_with_launcher()  # started by our launcher: stop with it
     rclpy.init(args=argv if argv is not None else sys.argv)

@@ -19,6 +19,15 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..files.resources import config_file
+from ..util.process import PARENT_ENV
+from ..errors import PlannerError
+from ..analysis.identify import identify, move_data
+from ..models import get_model
+from ..analysis.report import move_label
+from ..analysis.report import MOTION_NOTE
+from . import confined_env
+from .client import PlannerClient
+from .capture import Capture
 
 
 __all__ = ["ros_env", "start_node", "stop_all", "demo"]
@@ -30,7 +39,6 @@ def ros_env(domain_id: int | None) -> dict[str, str]:
     Discovery range and Fast DDS profile are inherited: confining DDS is the caller's choice
     (the test harness, the demo), made in its own environment.
     """
-    from ..util.process import PARENT_ENV
 
     env = dict(os.environ)
     if domain_id is not None:
@@ -143,9 +151,6 @@ def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[
     """Identify k from the moves so far, then plan the worst case over its interval from rest and run it."""
     from std_srvs.srv import Trigger
 
-    from ..errors import PlannerError
-    from ..analysis.identify import identify, move_data
-    from ..models import get_model
 
     model = get_model("flexible_joint")
     count = len(client.reports)
@@ -223,7 +228,6 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
     reset = client.node.create_client(Trigger, "/plant_node/reset")
     at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL, vtol=REST_VTOL)
     rows = []
-    from ..analysis.report import move_label
 
     for i, (from_rest, params) in enumerate(DEMO_MOVES, start=1):
         label = move_label(str(params["robust_parameters"]), from_rest)
@@ -243,8 +247,6 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
 
 
 def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: float, codes: list) -> None:
-    from ..analysis.report import MOTION_NOTE
-
     head = f"{'move':>4}  {'plan':<12} {'tf (s)':>7} {'peak |u|':>9} {'p2p motor (rad)':>16} {'p2p link (rad)':>15} {'energy (J)':>11}"
     print()
     print(f"residual vibration on the k = {true_k} plant, {settle:g} s after the move:")
@@ -303,7 +305,6 @@ def _demo(mode: str, true_k: float, settle: float, sim_time: bool, log_dir: Path
     if domain is None:
         return 2
     # the demo is a self-contained job: loopback discovery unless the user chose a range
-    from . import confined_env
 
     os.environ.update(confined_env(os.environ, domain, keep_user_choice=True))
     log_dir = log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / f"robust_planner_demo_{domain}"
@@ -314,9 +315,7 @@ def _demo(mode: str, true_k: float, settle: float, sim_time: bool, log_dir: Path
             print(f"robust-planner: error: {bag} already exists; refusing to overwrite it", file=sys.stderr)
             return 2
         bag.parent.mkdir(parents=True, exist_ok=True)
-    from .client import PlannerClient
 
-    from .capture import Capture
 
     client = PlannerClient(handle_signals=False)  # the demo's own handler stops it, in order
     recorder: list[subprocess.Popen] = []

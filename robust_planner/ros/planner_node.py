@@ -49,6 +49,7 @@ from .common import (declare_model_parameters, declare_table, log_environment, m
     run_node, table_values)
 from .messages import samples_to_trajectory
 from ..bag.keys import KEY_PLAN_ID, PLAN_STATUS
+from ..models import get_model, resolve_model_ref
 
 __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
 
@@ -95,7 +96,6 @@ class _Planner(Node):
             declare_table(self, [PLANNER_BY_NAME["model"]])
         model_name = self.get_parameter("model").value
         try:
-            from ..models import get_model, resolve_model_ref
             self._model_ref = resolve_model_ref(model_name, model_base_dir(self.get_name(), model_name))
             model = get_model(self._model_ref)
         except PlannerError as exc:

@@ -34,6 +34,11 @@ from typing import IO, Any
 
 from ..util.process import die_with_parent
 from ..errors import PlannerError
+from ..files.config import from_parameters
+from ..dynamics.profile import sample
+from ..dynamics.rest import holding_input
+from ..util.budget import set_model_timeout
+from ..methods import planning # noqa: F401
 
 __all__ = ["SolveOutcome", "SolveWorker", "BudgetError", "solve"]
 
@@ -83,9 +88,6 @@ class SolveOutcome:
 
 def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome:
     """Plan the configuration ``parameters`` from ``start`` (None: its start positions), and sample it."""
-    from ..files.config import from_parameters
-    from ..dynamics.profile import sample
-    from ..dynamics.rest import holding_input
 
     cfg = from_parameters(parameters, "planner_node parameters")
     res = cfg.plan(start)
@@ -249,7 +251,6 @@ def _serve(memory_mib: int) -> None:
     import resource
 
     _die_with_parent()
-    from ..util.budget import set_model_timeout
 
     set_model_timeout(0)  # the node's solve_timeout bounds a solve, its derivation included
     limit = memory_mib * 2**20
@@ -261,7 +262,6 @@ def _serve(memory_mib: int) -> None:
     os.dup2(2, 1)
     stdin, stdout = sys.stdin.buffer, wire
     import numpy  # noqa: F401  - load the core before the first request
-    from ..methods import planning  # noqa: F401
 
     while True:
         try:

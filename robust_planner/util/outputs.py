@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..errors import PlanFileError
+from .inputs import kind_of
 
 __all__ = ["Outputs", "clean_json", "current_umask"]
 
@@ -92,7 +93,6 @@ class Outputs:
             if p.is_dir():
                 raise PlanFileError(f"{p}: is a folder, not a file")
             if p.exists() and not p.is_file():  # a device, FIFO or socket is never replaced by a file
-                from .inputs import kind_of
 
                 raise PlanFileError(f"{p}: exists and is {kind_of(p.stat().st_mode)}, not a regular file; "
                                     "refusing to replace it (give a file path)")

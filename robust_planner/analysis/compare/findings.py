@@ -12,6 +12,7 @@ from ...dynamics.profile import Profile
 
 from ...methods.shapers import SHAPERS
 from .commands import Command, _peak, BASES
+from ...util.budget import progress
 
 INSENSITIVE = 0.05  # insensitivity: every joint's residual peak below 5 % of its excursion during the move
 
@@ -96,7 +97,6 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
     reference = next((c for c in built if c.name == "nominal"), built[0] if built else None)
     scale = {j: e for j, e in _excursions(reference.profile).items() if e > 0} \
         if reference is not None and reference.profile is not None else {}
-    from ...util.budget import progress
 
     for cmd in progress(commands, len(commands), f"commands over {param}"):
         nan = [math.nan] * len(values)
