@@ -109,3 +109,21 @@ def test_command_line_values_are_typed_by_the_table(name, text, value):
 def test_command_line_values_that_do_not_parse(name, text, match):
     with pytest.raises(ValueError, match=match):
         parse_text(name, text)
+
+
+_RANGED = [(node, p) for node, table in TABLES.items() for p in table
+           if p.type in ("double", "integer") and p.lo is not None and p.hi is not None]
+
+
+@pytest.mark.parametrize("node, p", _RANGED, ids=[f"{n}.{p.name}" for n, p in _RANGED])
+def test_every_documented_range_is_the_one_enforced(node, p):
+    """The msg_docs tables print each range from the table; the same table refuses a value just outside it."""
+    assert f"[{p.lo:g}, {p.hi:g}]" in node_table(node) or p.range_doc() in node_table(node)
+    for inside in (p.lo, p.hi):
+        check_value(p, int(inside) if p.type == "integer" else inside)
+    step = max(abs(p.hi), abs(p.lo), 1.0) * 1e-6  # a relative step: 2**62 + 1 is 2**62 as a double
+    if p.type == "integer":
+        step = max(1, int(step))
+    for outside in (p.lo - step, p.hi + step):
+        with pytest.raises(ConfigError, match=f"{p.name} must be in"):
+            check_value(p, int(outside) if p.type == "integer" else outside)
