@@ -70,6 +70,7 @@ def test_rigid_bodies_are_removed_and_slow_modes_kept(slow):
     np.testing.assert_allclose(np.sort(np.abs(lam)), [100 * slow] * 2 + [100.0] * 2, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_natural_frequency_is_the_slowest_mode():
     from robust_planner.analysis import compare as C
     cfg = load_config(ROOT / "examples" / "double_pendulum_crane.yaml")

@@ -48,7 +48,7 @@ def test_optimal_control_is_minus_lambda_of_motor_speed(fj):
         ("flexible_joint", ("k", "J2"), False),
         ("flexible_joint_position", ("k",), True),
         ("flexible_joint", ("k@0.7", "k@1.3"), True),
-        ("gantry_crane.py", ("L", "m"), True),  # a user's model (trigonometric, rational)
+        pytest.param("gantry_crane.py", ("L", "m"), True, marks=pytest.mark.slow),  # a user's model (trig., rational)
     ],
 )
 def test_rhs_jacobian_matches_finite_differences(model_name, robust, constrained):

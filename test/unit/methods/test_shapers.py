@@ -96,6 +96,7 @@ def test_shapers_cancel_the_mode_of_a_linear_plant(kind):
         assert shaped < 1e-12 * unshaped
 
 
+@pytest.mark.slow
 def test_zvd_is_insensitive_to_second_order():
     m = _linear_two_mass()
     p = m.parameter_values()

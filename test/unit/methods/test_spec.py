@@ -164,6 +164,7 @@ def test_a_model_not_as_loaded_crosses_by_value(fj, change):
     assert _portable(other) is other and _resolve_model(other) is other
 
 
+@pytest.mark.slow
 def test_workers_are_not_forks_of_the_calling_process():
     """Forking a process with other threads (a ROS node's DDS threads) can deadlock the child: the workers come
     from a single-threaded fork server instead."""

@@ -4,10 +4,13 @@ import signal
 import subprocess
 import sys
 
+import pytest
+
 from conftest import wait_for
 from robust_planner.util.process import PARENT_ENV, die_with_parent
 
 
+@pytest.mark.slow
 def test_a_child_that_asked_dies_when_its_parent_is_killed(tmp_path):
     # a middle process starts a sleeper that calls die_with_parent, prints its pid, then is SIGKILLed
     sleeper = ("import sys, time; from robust_planner.util.process import die_with_parent; "
