@@ -115,3 +115,16 @@ def robust_plan(tmp_path_factory):
                "--out", str(d / "plan.json"), "--csv", str(d / "plan.csv"), "--plot", str(d / "plan.png")])
     assert rc == 0
     return d
+
+
+def two_masses(weights=()):
+    """Two unit masses on rails, each driven by its own input (x'' = u1, y'' = u2): a two-axis oracle."""
+    import sympy as sp
+
+    from robust_planner.models.base import Joint, Model
+
+    x, y, vx, vy, u1, u2 = sp.symbols("x y vx vy u1 u2", real=True)
+    return Model(name="two_masses", states=(x, y, vx, vy), state_units=("m", "m", "m/s", "m/s"),
+                 inputs=(u1, u2), input_units=("N", "N"), params=(), nominal=(), param_units=(),
+                 f=sp.Matrix([vx, vy, u1, u2]), joints=(Joint("a", "x", "vx", True), Joint("b", "y", "vy", True)),
+                 effort_input=("u1", "u2"), energy=(vx**2 + vy**2) / 2, input_weights=weights)

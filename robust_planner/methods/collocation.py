@@ -275,13 +275,17 @@ def _validated(prob: Problem, system: PMPSystem, sol: Any, continuation: tuple[f
                    + _hint(prob.effort_limit))
     return replace(
         provisional, success=ok, status=Status.SUCCESS if ok else Status.VALIDATION_FAILED, message=message,
-        not_imposed=not_imposed, warnings=tuple(f"robustness to {label} was not added: none of its end conditions "
-                                                "could be imposed (each is implied by the others or out of reach of "
-                                                "the input)" for label in not_imposed),
+        not_imposed=not_imposed, warnings=not_added(not_imposed),
         mesh_size=int(sol.x.size), max_bc_residual=float(np.max(np.abs(prob.bc(sol.y[:, 0], sol.y[:, -1])))),
         cost=float(_simpson(prob.model.cost_density(u), tt)),
         peak_effort=float(np.max(np.abs(u[:, list(prob.model.effort_indices)]))), goal_error=goal_error,
         solve_time_s=time.perf_counter() - t_start)
+
+
+def not_added(labels: Sequence[str]) -> tuple[str, ...]:
+    """The warning of each robustness term none of whose end conditions could be imposed."""
+    return tuple(f"robustness to {label} was not added: none of its end conditions could be imposed (each is "
+                 "implied by the others or out of reach of the input)" for label in labels)
 
 
 def _block_scale(system: PMPSystem, z: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ from ..dynamics.linear import min_peak_input
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from ..errors import InfeasibleError, PlanInputError
 from . import mintime
-from .collocation import FEASIBILITY_MARGIN, Problem, _block_scale, _not_imposed, at_rest, setup
+from .collocation import FEASIBILITY_MARGIN, Problem, _block_scale, _not_imposed, at_rest, not_added, setup
 from .request import CheckedRequest, PlanOptions, check
 from .result import DirectDetails, Plan, Status, outcome
 from .search import Bracket, log_crossing, shortest, step_up
@@ -197,13 +197,8 @@ def _switching_plan(req: CheckedRequest, lp: LeastPeak, at_max: LeastPeak) -> tu
                   out.message + (f"; {report.summary()}" if report.dropped else ""),
                   cost=0.5 * limit ** 2 * out.duration, peak_effort=limit, mesh_size=len(out.signs),
                   goal_error=out.goal_error, max_bc_residual=out.end_error, conditions=report,
-                  not_imposed=not_imposed, warnings=_not_added(not_imposed), details=DirectDetails(out.trajectory))
+                  not_imposed=not_imposed, warnings=not_added(not_imposed), details=DirectDetails(out.trajectory))
     return res, ""
-
-
-def _not_added(labels: Sequence[str]) -> tuple[str, ...]:
-    return tuple(f"robustness to {label} was not added: none of its end conditions could be "
-                 "imposed (each is implied by the others or out of reach of the input)" for label in labels)
 
 
 def _attempt_at(req: CheckedRequest, lp: LeastPeak, at_max: LeastPeak

@@ -24,7 +24,6 @@ from ..errors import InfeasibleError
 from .limits import JointLimits, Limit, limit_use
 from ..models.base import Model
 from .search import Bracket, shortest
-from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from .collocation import at_rest, setup
 from .planning import plan
 from .request import DEFAULT_TOL, CheckedRequest, PlanOptions, check
@@ -35,12 +34,7 @@ __all__ = ["plan_limited", "with_use", "shortest_limited", "diagnose"]
 
 def _worst_case(res: Plan | CheckedRequest) -> minimax.WorstCase | None:
     """The worst-case ranges of a request's robustness terms (None when it has none)."""
-    robust = res.robust if isinstance(res, CheckedRequest) else res.robust_terms
-    terms = parse_terms(res.model, robust)
-    if not worst_case_terms(terms):
-        return None
-    return minimax.WorstCase(tuple(minimax.Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
-                                   for t in terms if t.kind == "range"), exact=any(t.kind == "exact" for t in terms))
+    return minimax.worst_case_of(res.model, res.robust if isinstance(res, CheckedRequest) else res.robust_terms)
 
 
 def _problem(req: CheckedRequest, limits: JointLimits) -> constrained.LimitedProblem | Plan:

@@ -49,13 +49,13 @@ from ..errors import PlanInputError
 from ..dynamics.metrics import residual_energy
 from ..models.base import Model
 from ..dynamics.rest import holding_input
-from ..dynamics.sensitivity import parse_terms
+from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from .request import CheckedRequest
 from .result import Plan, Status, WorstCaseDetails, outcome
 from ..dynamics.pmp import derive
 from ..dynamics.profile import knot_input
 
-__all__ = ["Range", "WorstCase", "MinimaxProblem", "solve_request", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
+__all__ = ["Range", "WorstCase", "MinimaxProblem", "worst_case_of", "solve_request", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
            "EXCHANGE_RTOL", "GRID_PER_AXIS"]
 
 EXCHANGE_RTOL = 1e-2
@@ -798,16 +798,23 @@ def _outcome(prob: MinimaxProblem, d: _Discrete, state: _Scp, validation: Valida
                           time.perf_counter() - t0, {"substeps": d.substeps, "copies_worst": float(e_copies)})
 
 
+def worst_case_of(model: Model, robust: Sequence[str]) -> WorstCase | None:
+    """The worst-case ranges (``NAME=LO:HI``) and ``exact`` flag of the robustness terms; None without range terms."""
+    terms = parse_terms(model, tuple(robust))
+    if not worst_case_terms(terms):
+        return None
+    return WorstCase(tuple(Range(t.param, float(t.value or 0.0), float(t.hi or 0.0)) for t in terms
+                           if t.kind == "range"), exact=any(t.kind == "exact" for t in terms))
+
+
 def solve_request(req: CheckedRequest) -> Plan:
     """The worst-case (minimax) plan of a checked request with range terms, as a :class:`Plan`.
 
     Raises :class:`PlanInputError` when the terms need what the request lacks (an effort limit, a range holding
     the planned value).
     """
-    terms = parse_terms(req.model, req.robust)
-    wc = WorstCase(tuple(Range(t.param, float(t.value or 0.0), float(t.hi or 0.0))
-                                 for t in terms if t.kind == "range"),
-                           exact=any(t.kind == "exact" for t in terms))
+    wc = worst_case_of(req.model, req.robust)
+    assert wc is not None, "solve_request needs worst-case terms"
     check(req.model, wc, req.effort_limit, req.params)
     assert req.effort_limit is not None
     warm = req.guess.trajectory if req.guess is not None else None

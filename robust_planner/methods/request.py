@@ -190,13 +190,14 @@ def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
     return arr
 
 
-def _check_duration(duration: Any, auto_ok: bool) -> float:
-    if auto_ok and isinstance(duration, str) and duration == AUTO:
+def _check_duration(duration: Any) -> float:
+    """(s) A duration in (0, MAX_DURATION], or NaN for :data:`AUTO`."""
+    if isinstance(duration, str) and duration == AUTO:
         return math.nan
     if not (isinstance(duration, (int, float)) and not isinstance(duration, bool) and math.isfinite(duration)
             and 0 < duration <= MAX_DURATION):
         raise PlanInputError(f"duration must be a number in (0, {MAX_DURATION:g}] s (MAX_DURATION)"
-                             + (" or 'auto'" if auto_ok else "") + f", got {duration!r}")
+                             f" or 'auto', got {duration!r}")
     return float(duration)
 
 
@@ -208,7 +209,7 @@ def check(request: PlanRequest, t_start: float | None = None) -> CheckedRequest:
     model, opts = request.model, request.options
     x0 = _as_vector("start state", request.start, model.n)
     xf = _as_vector("goal state", request.goal, model.n)
-    duration = _check_duration(request.duration, auto_ok=True)
+    duration = _check_duration(request.duration)
     limit = request.effort_limit
     if limit is not None and not (math.isfinite(limit) and limit > 0):
         raise PlanInputError(f"effort limit must be a finite number > 0 or none, got {limit!r}")

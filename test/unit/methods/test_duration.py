@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from conftest import FJ_GOAL, FJ_START
+from conftest import FJ_GOAL, FJ_START, two_masses
 from robust_planner.errors import PlanInputError
 from robust_planner.methods.duration import least_peak_input, linear_minimum_time
 from robust_planner.methods.planning import AUTO, PlanOptions, PlanRequest, plan
@@ -11,14 +11,8 @@ from robust_planner.methods.request import check
 from robust_planner.models.base import Joint, Model
 
 
-def _mass(two_axes=False):
-    """A unit mass on a rail (x'' = u), or two of them, each with its own input."""
-    if two_axes:
-        x, y, vx, vy, u1, u2 = sp.symbols("x y vx vy u1 u2", real=True)
-        return Model(name="two_masses", states=(x, y, vx, vy), state_units=("m", "m", "m/s", "m/s"),
-                     inputs=(u1, u2), input_units=("N", "N"), params=(), nominal=(), param_units=(),
-                     f=sp.Matrix([vx, vy, u1, u2]), joints=(Joint("a", "x", "vx", True), Joint("b", "y", "vy", True)),
-                     effort_input=("u1", "u2"), energy=(vx**2 + vy**2) / 2)
+def _mass():
+    """A unit mass on a rail (x'' = u)."""
     x, v, u = sp.symbols("x v u", real=True)
     return Model(name="mass", states=(x, v), state_units=("m", "m/s"), inputs=(u,), input_units=("N",), params=(),
                  nominal=(), param_units=(), f=sp.Matrix([v, u]), joints=(Joint("a", "x", "v", True),),
@@ -55,7 +49,7 @@ def test_duration_auto_is_resolved_to_a_millisecond(fj):
 @pytest.mark.slow
 def test_duration_auto_with_two_effort_inputs_is_the_bang_bang_time():
     # each double integrator's minimum time under |u| <= 1 is 2 sqrt(d): the longer axis (1 m: 2 s) sets it
-    res = plan(PlanRequest(_mass(two_axes=True), [0, 0, 0, 0], [1.0, 0.25, 0, 0], AUTO, effort_limit=1.0,
+    res = plan(PlanRequest(two_masses(), [0, 0, 0, 0], [1.0, 0.25, 0, 0], AUTO, effort_limit=1.0,
                            options=PlanOptions(resolution=1e-3)))
     assert res.success, res.message
     assert res.duration == pytest.approx(2.0, abs=2e-3)

@@ -1,14 +1,12 @@
 """plan(request): closed-form oracles, the paper's cases, validation by re-simulation and failure paths
 (the façade of methods/planning.py and the collocation method it picks)."""
-
 import numpy as np
 import pytest
 
+from conftest import two_masses
 from robust_planner.dynamics.pmp import derive
 from robust_planner.dynamics.simulation import simulate_input
 from robust_planner.methods.planning import PlanRequest, plan
-
-
 
 
 
@@ -48,18 +46,12 @@ def test_two_parameter_mass_spring_plan(ms):
     assert np.max(np.abs(end(nominal["k"] + dk) - end(nominal["k"] - dk))) / (2 * dk) < 1e-4
 
 
-def _two_input_mass(weights, two_axes=False):
-    """A unit mass driven by two inputs at once (``x'' = u1 + u2``), or two masses each by its own input."""
+def _two_input_mass(weights):
+    """A unit mass driven by two inputs at once (``x'' = u1 + u2``)."""
     import sympy as sp
 
     from robust_planner.models.base import Joint, Model
 
-    if two_axes:
-        x, y, vx, vy, u1, u2 = sp.symbols("x y vx vy u1 u2", real=True)
-        return Model(name="two_masses", states=(x, y, vx, vy), state_units=("m", "m", "m/s", "m/s"),
-                     inputs=(u1, u2), input_units=("N", "N"), params=(), nominal=(), param_units=(),
-                     f=sp.Matrix([vx, vy, u1, u2]), joints=(Joint("a", "x", "vx", True), Joint("b", "y", "vy", True)),
-                     effort_input=("u1", "u2"), energy=(vx**2 + vy**2) / 2, input_weights=weights)
     x, v, u1, u2 = sp.symbols("x v u1 u2", real=True)
     return Model(name="two_input_mass", states=(x, v), state_units=("m", "m/s"), inputs=(u1, u2),
                  input_units=("N", "N"), params=(), nominal=(), param_units=(), f=sp.Matrix([v, u1 + u2]),
@@ -86,7 +78,7 @@ def test_weighted_inputs_share_the_effort_as_the_closed_form(weights):
 def test_every_effort_input_meets_the_limit():
     # two masses moved 1 m and 0.2 m in 2 s under |u_i| <= 1.2: the long move saturates (its unconstrained peak
     # is 6 d / T^2 = 1.5), the short one does not (0.3); both arrive, the peak is the limit
-    model = _two_input_mass((), two_axes=True)
+    model = two_masses()
     free = plan(PlanRequest(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0))
     res = plan(PlanRequest(model, [0, 0, 0, 0], [1.0, 0.2, 0, 0], 2.0, effort_limit=1.2))
     assert free.success and res.success, res.message
