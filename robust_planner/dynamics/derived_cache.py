@@ -37,7 +37,7 @@ import sympy as sp
 
 from ..models.base import Model
 
-__all__ = ["cache_dir", "key", "load", "store", "FORMAT", "GENERATOR_VERSION", "SHIPPED"]
+__all__ = ["cache_dir", "key", "load", "store", "store_file", "trusted", "FORMAT", "GENERATOR_VERSION", "SHIPPED"]
 
 FORMAT = "robust_planner.derived/1"
 """The layout of an entry's JSON file."""
@@ -89,11 +89,21 @@ def load(digest: str) -> dict[str, str] | None:
     return None
 
 
-def _read(path: Path, digest: str, own: bool) -> dict[str, str] | None:
+def trusted(path: Path, own: bool = True) -> bool:
+    """Whether ``path`` is a file that may be run: no one else may write it and, when ``own``, it is this
+    user's (the shipped entries belong to whoever installed the package)."""
     try:
         st = path.stat()
-        if (own and st.st_uid != os.getuid()) or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-            return None
+    except OSError:
+        return False
+    return stat.S_ISREG(st.st_mode) and not (own and st.st_uid != os.getuid()) and not (
+        st.st_mode & (stat.S_IWGRP | stat.S_IWOTH))
+
+
+def _read(path: Path, digest: str, own: bool) -> dict[str, str] | None:
+    if not trusted(path, own):
+        return None
+    try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
@@ -108,20 +118,36 @@ def _read(path: Path, digest: str, own: bool) -> dict[str, str] | None:
 def store(digest: str, sources: Mapping[str, str], model_name: str) -> None:
     """Write the entry atomically (a temporary file renamed); any failure is ignored."""
     folder = cache_dir()
-    if folder is None:
-        return
+    if folder is not None:
+        text = json.dumps({"format": FORMAT, "key": digest, "model": model_name, "sources": dict(sources)})
+        _store_bytes(folder / f"{digest}.json", text.encode("utf-8"))
+
+
+def store_file(path: Path, source: Path) -> bool:
+    """Copy ``source`` to ``path`` in the cache folder atomically (a compiled kernel); False on any failure."""
+    try:
+        data = source.read_bytes()
+    except OSError:
+        return False
+    return _store_bytes(path, data)
+
+
+def _store_bytes(path: Path, data: bytes) -> bool:
+    """Write ``data`` to ``path`` (in a private folder, made if missing) through a temporary file renamed."""
+    folder = path.parent
     tmp = None
     try:
         folder.mkdir(parents=True, exist_ok=True, mode=0o700)
         if folder.stat().st_uid == os.getuid():
             os.chmod(folder, 0o700)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump({"format": FORMAT, "key": digest, "model": model_name, "sources": dict(sources)}, fh)
-        os.replace(tmp, folder / f"{digest}.json")
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=path.suffix)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
         tmp = None
+        return True
     except OSError:
-        pass
+        return False
     finally:
         if tmp is not None:
             try:

@@ -32,7 +32,7 @@ symbolically and compiled with :func:`robust_planner.dynamics.codegen.vectorize`
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -99,6 +99,9 @@ class PMPSystem:
     F: ArrayFun
     F_z: ArrayFun
     F_u: ArrayFun
+    kernel: Any = None
+    """The compiled library of these functions (:class:`robust_planner.dynamics.kernel.Kernel`: they are its
+    C versions then), or None (numpy: no gcc, or ``ROBUST_PLANNER_KERNELS=python``)."""
 
     @property
     def hamiltonian(self) -> sp.Expr:
@@ -114,7 +117,7 @@ class PMPSystem:
 
 
 _cache: dict[tuple[int, tuple[str, ...], bool], tuple[Model, PMPSystem]] = {}
-_lock = threading.Lock()
+_lock = threading.RLock()  # re-entered: a system's kernel needs the nominal system's F
 
 
 def derive(model: Model, robust: Sequence[str] = (), constrained: bool = False) -> PMPSystem:
@@ -130,9 +133,23 @@ def derive(model: Model, robust: Sequence[str] = (), constrained: bool = False) 
         hit = _cache.get(key)
         if hit is not None and hit[0] is model:
             return hit[1]
-        system = _derive(model, tuple(robust), bool(constrained))
+        system = _compiled(_derive(model, tuple(robust), bool(constrained)))
         _cache[key] = (model, system)
         return system
+
+
+def _compiled(system: PMPSystem) -> PMPSystem:
+    """``system`` with its functions in C (:mod:`robust_planner.dynamics.kernel`), when a kernel can be had."""
+    from .kernel import build  # the kernel module knows nothing of this one
+
+    model = system.aug.model
+    nominal = system if not system.aug.robust else derive(model, (), constrained=False)
+    python = {name: getattr(system, name) for name in FUNCTIONS}
+    compiled = build({name: source_of(fun) for name, fun in python.items()}, source_of(nominal.F))
+    if compiled is None:
+        return system
+    functions: dict[str, Any] = {name: compiled.function(name, fun) for name, fun in python.items()}
+    return replace(system, kernel=compiled, **functions)
 
 
 FUNCTIONS = ("rhs", "jac", "control", "control_free", "F", "F_z", "F_u")

@@ -1,7 +1,8 @@
 """Collocation: the two-point boundary value problem of Pontryagin's principle and its solution.
 
 The canonical system of :mod:`robust_planner.dynamics.pmp` is solved on the normalised
-time ``tau = t / tf`` in ``[0, 1]`` with :func:`scipy.integrate.solve_bvp` and
+time ``tau = t / tf`` in ``[0, 1]`` with :func:`robust_planner.methods.bvp.solve` (solve_bvp's method, the
+Newton matrix factored as a band) and
 analytic Jacobians:
 
 .. math::
@@ -28,17 +29,18 @@ from dataclasses import dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from scipy.integrate import solve_bvp, solve_ivp
+from scipy.integrate import solve_ivp
 
 from ..dynamics.boundary import ConditionReport, analyse_conditions, confirm_conditions
 from ..dynamics.linear import gramian, linearize, lq_solution, min_peak_effort
 from ..dynamics.pmp import PMPSystem, derive
 from ..dynamics.sensitivity import parse_terms
-from ..dynamics.simulation import simulate_input
+from ..dynamics.simulation import ATOL, RTOL, simulate_input
 from ..models.base import Model
 from .request import CheckedRequest
 from .result import CollocationDetails, DirectDetails, Plan, Reason, Status, outcome
 from .direct import copies_plan
+from . import bvp
 
 __all__ = ["solve", "setup", "at_rest", "validate", "Problem", "COARSE_TOL", "FEASIBILITY_MARGIN",
            "FEASIBILITY_INTERVALS"]
@@ -184,23 +186,24 @@ def _initial_guess(prob: Problem, guess: Plan | None) -> tuple[np.ndarray, np.nd
 
 def _attempt(prob: Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray,
              tol: float) -> Any:
-    """One solve_bvp call on ``tau`` in [0, 1] with analytic Jacobians; a :class:`_Failure` when it breaks."""
+    """One collocation solve (:func:`robust_planner.methods.bvp.solve`, solve_bvp's method with a banded Newton
+    matrix) on ``tau`` in [0, 1] with analytic Jacobians; a :class:`_Failure` when it breaks."""
     tf, p = prob.tf, prob.p
 
-    def fun(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def fun(y: np.ndarray) -> np.ndarray:
         out = tf * system.rhs(y, p, c)
         if not np.all(np.isfinite(out)):
             raise FloatingPointError("the iterate left the domain (non-finite right-hand side)")
         return out
 
-    def jac(_t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def jac(y: np.ndarray) -> np.ndarray:
         return tf * system.jac(y, p, c)
 
+    fns = bvp.BVPFunctions(fun, jac, prob.bc, prob.bc_jac, n_a=prob.N)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
-            return solve_bvp(fun, prob.bc, x_mesh, y_mesh, fun_jac=jac, bc_jac=prob.bc_jac, tol=tol,
-                             max_nodes=prob.max_nodes, bc_tol=tol)
+            return bvp.solve(fns, x_mesh, y_mesh, tol=tol, max_nodes=prob.max_nodes, bc_tol=tol)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError, MemoryError) as exc:
             return _Failure(str(exc))
 
@@ -359,22 +362,30 @@ def _simpson(values: np.ndarray, t: np.ndarray) -> float:
 
 def _free_motion(system: PMPSystem, z0: np.ndarray, p: np.ndarray, tf: float) -> np.ndarray:
     """``z(tf)`` of the augmented system with zero input from ``z0``."""
+    if system.kernel is not None:
+        return np.asarray(system.kernel.free_motion(z0, p, tf, (1e-10, 1e-12)))
     u0 = np.zeros(len(system.aug.model.inputs))
     sol = solve_ivp(lambda _t, z: system.F(z, u0, p), (0.0, tf), z0, method="DOP853", rtol=1e-10, atol=1e-12)
     return np.asarray(sol.y[:, -1], dtype=float)
 
 
-def validate(res: Plan) -> float:
+def validate(res: Plan, compiled: bool = True) -> float:
     """Re-integrate the plan's input on the nominal model; ``max |x(tf) - goal|``.
 
     The input ``u*(y(t))`` is evaluated from the collocation solution at each
     integrator stage; the nominal model is integrated independently of the
-    collocation equations (DOP853, rtol 1e-11, atol 1e-13).
+    collocation equations (DOP853, rtol 1e-11, atol 1e-13), in compiled code when the system has its
+    kernel and ``compiled`` (:mod:`robust_planner.dynamics.kernel`: the same steps), else in Python.
     """
-    nominal = derive(res.model, (), constrained=False)
     p, c = res._p(), res._c()
     assert res.sol is not None
     control, tf = res.system.control, res.duration
+    kernel = res.system.kernel if compiled else None
+    coef, breaks = getattr(res.sol, "c", None), getattr(res.sol, "x", None)
+    if kernel is not None and isinstance(coef, np.ndarray) and isinstance(breaks, np.ndarray):
+        z_end = kernel.validate(res.start, p, c, (coef, breaks), tf, (RTOL, ATOL))
+        return float(np.max(np.abs(z_end - res.goal)))
+    nominal = derive(res.model, (), constrained=False)
     y_at = _point_evaluator(res.sol)
 
     def u_of_t(t: float) -> np.ndarray:

@@ -266,7 +266,12 @@ class Plan:
             return self.trajectory.inputs(t)
         if self.sol is None:  # trivial plan: at rest
             return np.zeros((t.size, len(self.model.inputs)))
-        u = self.system.control(self.y(t), self._p(), self._c()).T
+        compiled, sol = self.system.kernel, self.sol
+        coef = getattr(sol, "c", None)
+        if compiled is not None and isinstance(coef, np.ndarray) and coef.ndim == 3 and coef.shape[2] == compiled.ny:
+            u = np.asarray(compiled.inputs(self._p(), self._c(), (coef, getattr(sol, "x")), self.duration, t))
+        else:
+            u = self.system.control(self.y(t), self._p(), self._c()).T
         u[(t < 0) | (t > self.duration)] = 0.0
         return u
 
