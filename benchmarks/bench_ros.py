@@ -2,9 +2,9 @@
 
 Run:  .venv/bin/python benchmarks/bench_ros.py [--calls 20]
 
-Starts planner_node as its own process (loopback discovery, a private domain),
-warms it with one plan, then times ``set_parameters_atomically`` and ``~/plan``
-round trips from a client process.
+Starts planner_node as its own process (loopback discovery, a private domain), waits until it offers
+``~/plan`` (it warms its solve process with its configured plan before that), then times the first
+``~/plan`` round trip, the next calls in a row, and ``set_parameters_atomically`` round trips.
 """
 from __future__ import annotations
 
@@ -34,6 +34,14 @@ from robust_planner.ros.launcher import start_node, stop_all  # noqa: E402
 CONFIG = config_file("flexible_joint.yaml")
 
 
+def _timed_plan(client: PlannerClient) -> float:
+    t0 = time.perf_counter()
+    ok, msg = client.plan(timeout=60.0)
+    elapsed = time.perf_counter() - t0
+    assert ok, msg
+    return elapsed
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--calls", type=int, default=20)
@@ -42,27 +50,32 @@ def main() -> None:
                                        "-p", "robust_parameters:=k", "-p", "duration:=3.75"], DOMAIN)
     client = PlannerClient()
     try:
-        ok, msg = client.plan(timeout=60.0)  # cold: derivation
-        assert ok, msg
-        plan_rt, param_rt = [], []
+        if not client._plan.wait_for_service(timeout_sec=120.0):  # the node warms its solve process first
+            raise SystemExit("planner_node did not offer ~/plan within 120 s")
+        first = _timed_plan(client)  # the first call after the start
+        plan_rt = [_timed_plan(client) for _ in range(args.calls)]  # in a row
+        param_rt = []
         for _ in range(args.calls):
-            t0 = time.perf_counter()
-            ok, msg = client.plan(timeout=60.0)
-            plan_rt.append(time.perf_counter() - t0)
-            assert ok, msg
             t0 = time.perf_counter()
             ok, _ = client.set_parameters({"sample_period": 0.004})
             param_rt.append(time.perf_counter() - t0)
+            assert ok
     finally:
         client.close()
         codes = stop_all([proc])
-    body = [f"planner_node on a private domain (ROS_DOMAIN_ID={DOMAIN}, localhost), {args.calls} calls, "
-            f"robust to k, |u| <= 2.5, tf = 3.75 s; generated {time.strftime('%Y-%m-%d')}; node exit code {codes[0]}.",
+    print("calls (ms):", [round(t * 1e3, 1) for t in plan_rt])
+    med = statistics.median(plan_rt)
+    body = [f"planner_node on a private domain (ROS_DOMAIN_ID={DOMAIN}, localhost), robust to k, |u| <= 2.5, "
+            f"tf = 3.75 s; the first `~/plan` once the service is offered (the node plans its configured request "
+            f"once in its solve process at start), then {args.calls} calls in a row; generated "
+            f"{time.strftime('%Y-%m-%d')}; node exit code {codes[0]}.",
             "", "| round trip | median (ms) | min (ms) | max (ms) |", "|---|---|---|---|",
-            f"| `~/plan` (warm robust plan, includes publishing 939 points) | {statistics.median(plan_rt) * 1e3:.1f} | "
+            f"| `~/plan`, first call after the start | {first * 1e3:.1f} | {first * 1e3:.1f} | {first * 1e3:.1f} |",
+            f"| `~/plan` (warm robust plan, includes publishing 939 points) | {med * 1e3:.1f} | "
             f"{min(plan_rt) * 1e3:.1f} | {max(plan_rt) * 1e3:.1f} |",
             f"| `~/set_parameters_atomically` | {statistics.median(param_rt) * 1e3:.1f} | "
-            f"{min(param_rt) * 1e3:.1f} | {max(param_rt) * 1e3:.1f} |"]
+            f"{min(param_rt) * 1e3:.1f} | {max(param_rt) * 1e3:.1f} |", "",
+            f"Slowest of the {args.calls} calls in a row: {max(plan_rt) / med:.2f}x their median."]
     write_section("ros", ["## ROS service round trip", "", *body])
     print("\n".join(body))
 

@@ -2,6 +2,8 @@
 
 PLAN_STATUS = "planner_node: plan"
 """DiagnosticStatus.name of the planner's description of each published plan."""
+PLAN_TIMING_STATUS = "planner_node: plan timing"
+"""DiagnosticStatus.name of where a published plan's time went (after its trajectory: ``time_<phase>_s``)."""
 RESIDUAL_STATUS = "plant_node: residual vibration"
 """DiagnosticStatus.name of the plant's report after each executed move."""
 REJECTED_STATUS = "plant_node: trajectory rejected"

@@ -15,6 +15,8 @@ import numpy as np
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
+from ..util import timing
+
 __all__ = ["vectorize"]
 
 _counter = itertools.count()
@@ -90,8 +92,9 @@ def source_of(fun: Callable[..., np.ndarray]) -> str:
 def compile_source(source: str, name: str, shape: tuple[int, int]) -> Callable[..., np.ndarray]:
     """Compile the source made by :func:`vectorize` (also when read back from the derived-code cache)."""
     namespace: dict[str, object] = {"numpy": np}
-    code = compile(source, f"<robust_planner.dynamics.codegen {name} #{next(_counter)}>", "exec")
-    exec(code, namespace)  # noqa: S102 - source generated from sympy above
+    with timing.phase("compilation"):
+        code = compile(source, f"<robust_planner.dynamics.codegen {name} #{next(_counter)}>", "exec")
+        exec(code, namespace)  # noqa: S102 - source generated from sympy above
     fun = namespace[name]
     fun.__doc__ = f"Generated from sympy; output shape {shape} + mesh shape."
     fun.source = source  # type: ignore[attr-defined]  # kept on the function, for debugging

@@ -42,6 +42,7 @@ from . import derived_cache
 from .codegen import compile_source, source_of, vectorize
 from ..errors import ModelError
 from ..models.base import Model
+from ..util import timing
 from ..util.budget import model_budget
 from .sensitivity import AugmentedSystem, augment
 
@@ -145,7 +146,8 @@ def _compiled(system: PMPSystem) -> PMPSystem:
     model = system.aug.model
     nominal = system if not system.aug.robust else derive(model, (), constrained=False)
     python = {name: getattr(system, name) for name in FUNCTIONS}
-    compiled = build({name: source_of(fun) for name, fun in python.items()}, source_of(nominal.F))
+    with timing.phase("compilation"):
+        compiled = build({name: source_of(fun) for name, fun in python.items()}, source_of(nominal.F))
     if compiled is None:
         return system
     functions: dict[str, Any] = {name: compiled.function(name, fun) for name, fun in python.items()}
@@ -157,7 +159,8 @@ FUNCTIONS = ("rhs", "jac", "control", "control_free", "F", "F_z", "F_u")
 
 def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSystem:
     """The compiled system, from the derived-code cache when it has it (:mod:`robust_planner.dynamics.derived_cache`)."""
-    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"):
+    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"), \
+            timing.phase("derivation"):
         aug = augment(model, robust)
     digest = derived_cache.key(model, robust, constrained)
     sources = derived_cache.load(digest)
@@ -167,7 +170,8 @@ def _derive(model: Model, robust: tuple[str, ...], constrained: bool) -> PMPSyst
             return PMPSystem(aug=aug, constrained=constrained, **funcs)
         except SyntaxError:  # a damaged entry: derive again
             pass
-    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"):
+    with model_budget(f"deriving model {model.name!r} robust to {','.join(robust) or 'nothing'}"), \
+            timing.phase("derivation"):
         system = generate(aug, constrained)
     derived_cache.store(digest, {name: source_of(getattr(system, name)) for name in FUNCTIONS}, model.name)
     return system

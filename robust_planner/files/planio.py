@@ -48,6 +48,7 @@ def plan_to_dict(res: Plan, period: float = 1e-3) -> dict[str, Any]:
         "cost": clean_json(res.cost),
         "peak_effort": clean_json(res.peak_effort),
         "solve_time_s": res.solve_time_s,
+        "time_split_s": dict(res.timings),
         "mesh_size": res.mesh_size,
         "max_bc_residual": clean_json(res.max_bc_residual),
         "max_rms_residual": clean_json(res.max_rms_residual),

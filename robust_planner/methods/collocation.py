@@ -37,6 +37,7 @@ from ..dynamics.pmp import PMPSystem, derive
 from ..dynamics.sensitivity import parse_terms
 from ..dynamics.simulation import ATOL, RTOL, simulate_input
 from ..models.base import Model
+from ..util import timing
 from .request import CheckedRequest
 from .result import CollocationDetails, DirectDetails, Plan, Reason, Status, outcome
 from .direct import copies_plan
@@ -255,7 +256,14 @@ def _continue(prob: Problem, tau: np.ndarray, y_guess: np.ndarray) -> tuple[PMPS
 
 def _validated(prob: Problem, system: PMPSystem, sol: Any, continuation: tuple[float, ...],
                t_start: float) -> Plan:
-    """The result: its end conditions confirmed, cost and peak on a fine grid, and validation by re-simulation."""
+    """The result: its end conditions confirmed, cost and peak on a fine grid, and validation by re-simulation
+    (timed as the ``validation`` phase, :mod:`robust_planner.util.timing`)."""
+    with timing.phase("validation"):
+        return _checked_result(prob, system, sol, continuation, t_start)
+
+
+def _checked_result(prob: Problem, system: PMPSystem, sol: Any, continuation: tuple[float, ...],
+                    t_start: float) -> Plan:
     if not sol.success:
         return prob.result(Status.NOT_CONVERGED, f"boundary value problem did not converge "
                            f"({sol.message.rstrip('.')})" + _hint(prob.effort_limit), conditions=prob.report,

@@ -20,9 +20,12 @@ Every plan is validated by re-simulation; a failed one says why (``success``, ``
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from . import collocation
 from .duration import shortest_duration
+from ..util import timing
 from .request import (AUTO, DEFAULT_GOAL_TOL, DEFAULT_NU, DEFAULT_TOL, CheckedRequest, PlanOptions, PlanRequest,
                       check)
 from .result import Plan, Reason, Status
@@ -46,10 +49,10 @@ def plan(request: PlanRequest) -> Plan:
     InfeasibleError
         ``duration="auto"`` when no plan meets the limits below ``options.t_max``.
     """
-    req = check(request)
-    if request.auto:
-        return shortest_duration(req, solve_checked)
-    return solve_checked(req)
+    with timing.record() as times:
+        req = check(request)
+        res = shortest_duration(req, solve_checked) if request.auto else solve_checked(req)
+    return replace(res, timings=timing.split(times, res.solve_time_s))
 
 
 def solve_checked(req: CheckedRequest) -> Plan:

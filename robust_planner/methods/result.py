@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -154,6 +154,10 @@ class Plan:
     limit_use : tuple of LimitUse
         Peak use of each limit (and of the effort limit) on a 1 ms grid of the re-simulated plan, as a
         fraction of the limit (a worst-case plan: the largest over its range's plants).
+    timings : dict of str to float
+        (s) Where ``solve_time_s`` went (:func:`robust_planner.util.timing.split`): ``derivation``,
+        ``compilation``, ``solve``, ``validation``, in order, summing to ``solve_time_s`` (filled in by
+        :func:`robust_planner.methods.planning.plan`; empty for plans made otherwise).
     """
 
     success: bool
@@ -180,6 +184,7 @@ class Plan:
     limits: "JointLimits | None" = None
     limit_use: "tuple[LimitUse, ...]" = ()
     reason: Reason = Reason.NONE
+    timings: dict[str, float] = field(default_factory=dict)
 
     # --- the method's own data ---------------------------------------------
     @property

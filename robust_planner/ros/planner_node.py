@@ -17,6 +17,7 @@ A measured start is read when the request's turn comes, right before its solve.
 """
 from __future__ import annotations
 
+import gc
 import queue
 from pathlib import Path
 import threading
@@ -48,7 +49,7 @@ from .worker import SolveOutcome, SolveWorker
 from .common import (declare_model_parameters, declare_table, log_environment, model_base_dir, refused,
     run_node, table_values)
 from .messages import samples_to_trajectory
-from ..bag.keys import KEY_PLAN_ID, PLAN_STATUS
+from ..bag.keys import KEY_PLAN_ID, PLAN_STATUS, PLAN_TIMING_STATUS
 from ..models import get_model, resolve_model_ref
 
 __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
@@ -115,6 +116,7 @@ class _Planner(Node):
         node_values = table_values(self, [p for p in PLANNER if p.node_only], "planner_node")
         self._worker = SolveWorker(node_values["solve_memory_limit"])
         self._worker.start()  # loads the numerical core now, not at the first request
+        self._warm_up()
         self._pending_config: PlannerConfig | None = None
         if not getattr(self, "_callbacks_added", False):
             # validate a set in on_set, apply it in post-set: a rejected set changes nothing
@@ -177,6 +179,18 @@ class _Planner(Node):
 
         done.add_done_callback(report)
         self._queue.put((self._config.with_(start_from="parameter"), False, done, turn_over))
+
+    def _warm_up(self) -> None:
+        """Plan the configured request once in the solve process and discard it, so that the first ``~/plan``
+        finds the system derived, compiled and loaded, and is as fast as the next ones."""
+        t0 = time.monotonic()
+        try:
+            self._worker.solve(self._config.as_parameters(), None, self.get_parameter("solve_timeout").value)
+        except PlannerError as exc:
+            self.get_logger().warning(f"the warm-up plan failed ({exc}); the first ~/plan prepares its system")
+            return
+        self.get_logger().info(f"solve process ready: warm-up plan in {time.monotonic() - t0:.2f} s")
+        gc.freeze()  # what is loaded by now stays: the collector no longer scans it while answering
 
     def _stop_worker(self) -> None:
         """Stop the solve process and the solve thread: a node stopped mid-solve exits at once."""
@@ -265,10 +279,14 @@ class _Planner(Node):
                 return False, reply.message
             self._plans += 1
             plan_id = f"{self._session}-{self._plans}"
+            t0 = time.perf_counter()
             self._publish(cfg, outcome, reply.stamp_ns, plan_id)
+            split = {**outcome.timings, "publication": time.perf_counter() - t0}
+            self._publish_timing(cfg, plan_id, split)
             self._held = outcome.holding
             origin = "measured state" if reply.from_measured else "start_positions"
-            return True, f"plan {plan_id} from the {origin}: {outcome.summary}"
+            spent = ", ".join(f"{name} {seconds * 1e3:.1f}" for name, seconds in split.items())
+            return True, f"plan {plan_id} from the {origin}: {outcome.summary}; time split (ms): {spent}"
         except Exception as exc:  # never let one request take the node down
             return False, f"plan failed: {type(exc).__name__}: {exc}"
         finally:
@@ -321,6 +339,15 @@ class _Planner(Node):
         self._traj_pub.publish(samples_to_trajectory(samples, actuated, cfg.publish_effort, stamp_ns, plan_id))
         self._states_pub.publish(samples_to_trajectory(samples, list(range(len(model.joints))), True, stamp_ns,
                                                        plan_id))
+
+    def _publish_timing(self, cfg: PlannerConfig, plan_id: str, split: dict[str, float]) -> None:
+        """Where the plan's time went, on /diagnostics after its trajectory: ``time_<phase>_s`` for derivation,
+        compilation, solve, validation (in the solve process), sampling and publication (here)."""
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=PLAN_TIMING_STATUS, hardware_id=cfg.model.name,
+                              message=f"{sum(split.values()) * 1e3:.1f} ms from the request's turn to its publication")
+        st.values = [KeyValue(key=KEY_PLAN_ID, value=plan_id)] + [
+            KeyValue(key=f"time_{name}_s", value=f"{seconds:.6f}") for name, seconds in split.items()]
+        self._diag_pub.publish(DiagnosticArray(status=[st]))
 
     async def _on_plan(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         cfg = self._config

@@ -20,6 +20,7 @@ module, run by this interpreter: nothing else is ever unpickled).
 """
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import select
@@ -29,7 +30,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import IO, Any
 
 from ..util.process import die_with_parent
@@ -73,6 +74,8 @@ class SolveOutcome:
         Holding input at the goal (one per input).
     goal : list of float or None
         Goal state, shape (n,).
+    timings : dict of str to float
+        (s) The plan's time split (:attr:`Plan.timings`) and ``sampling``, the trajectory sampled.
     """
 
     success: bool
@@ -84,6 +87,7 @@ class SolveOutcome:
     samples: Any = None
     holding: list[float] | None = None
     goal: list[float] | None = None
+    timings: dict[str, float] = field(default_factory=dict)
 
 
 def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome:
@@ -92,11 +96,13 @@ def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome
     cfg = from_parameters(parameters, "planner_node parameters")
     res = cfg.plan(start)
     if not res.success:
-        return SolveOutcome(False, res.message, res.summary())
+        return SolveOutcome(False, res.message, res.summary(), timings=dict(res.timings))
+    t0 = time.perf_counter()
     samples = sample(res.profile(), cfg.sample_period, list(cfg.joint_names), exact_end=True)
     held = holding_input(cfg.model, res.goal, cfg.parameters)[0].tolist()
+    timings = {**res.timings, "sampling": time.perf_counter() - t0}
     return SolveOutcome(True, "", res.summary(), tuple(res.robust_terms), float(res.duration),
-                        res.effort_limit, samples, held, [float(v) for v in res.goal])
+                        res.effort_limit, samples, held, [float(v) for v in res.goal], timings)
 
 
 def _send(fh: IO[bytes], obj: Any) -> None:
@@ -263,6 +269,7 @@ def _serve(memory_mib: int) -> None:
     stdin, stdout = sys.stdin.buffer, wire
     import numpy  # noqa: F401  - load the core before the first request
 
+    frozen = False
     while True:
         try:
             parameters, start = _recv(stdin)
@@ -282,6 +289,9 @@ def _serve(memory_mib: int) -> None:
             _send(stdout, answer)
         except MemoryError:
             _send(stdout, ("memory", None))
+        if not frozen:  # after the first (warm-up) plan: sympy, scipy and the compiled system are for good, so
+            gc.freeze()  # the collector stops scanning them (a full collection took tens of ms in a solve)
+            frozen = True
 
 
 if __name__ == "__main__":

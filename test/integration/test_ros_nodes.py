@@ -68,9 +68,23 @@ def _plan(graph, **params):
 
 
 def test_plan_publishes_a_contract_conforming_trajectory(graph):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from robust_planner.bag.keys import PLAN_TIMING_STATUS
+
+    timings: list[dict[str, str]] = []
+    sub = graph.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: timings.extend(
+        {kv.key: kv.value for kv in st.values} for st in m.status if st.name == PLAN_TIMING_STATUS), 10)
     ok, message, n = _plan(graph, robust_parameters="k", duration="3.75", publish_effort=True, sample_period=0.004)
     assert ok, message
     assert "tf=3.75 s" in message and "peak effort" in message and "cost J" in message and "solve" in message
+    spent = dict(part.rsplit(" ", 1) for part in message.split("; time split (ms): ")[1].split(", "))
+    assert list(spent) == ["derivation", "compilation", "solve", "validation", "sampling", "publication"], message
+    assert float(spent["solve"]) > 0 and float(spent["publication"]) > 0
+    assert wait_for(lambda: timings, timeout=10.0)
+    graph.node.destroy_subscription(sub)
+    assert timings[-1]["plan_id"] in message
+    assert {f"time_{name}_s" for name in spent} <= set(timings[-1])
     assert wait_for(lambda: len(graph.received) > n)
     msg = graph.received[-1]
     assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0

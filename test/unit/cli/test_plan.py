@@ -28,6 +28,14 @@ def test_plan_json_fields(robust_plan):
     assert np.max(np.abs(data["inputs"])) <= 2.5 + 1e-3
 
 
+def test_plan_json_carries_where_the_time_went(robust_plan):
+    data = json.loads((robust_plan / "plan.json").read_text())
+    split = data["time_split_s"]
+    assert list(split) == ["derivation", "compilation", "solve", "validation"]
+    assert sum(split.values()) == pytest.approx(data["solve_time_s"], rel=1e-9, abs=1e-12)
+    assert min(split.values()) >= 0.0 and split["solve"] > 0.0 and split["validation"] > 0.0
+
+
 def test_csv_profile_is_sampled_at_the_period(robust_plan):
     rows = list(csv.reader((robust_plan / "plan.csv").open()))
     assert rows[0] == ["t", "motor_position", "motor_velocity", "motor_acceleration", "motor_effort"]
