@@ -19,7 +19,7 @@ setup(
         ("share/" + package_name + "/msg_docs", glob("msg_docs/*.md")),
     ],
     python_requires=">=3.10",
-    install_requires=["numpy", "scipy", "sympy", "PyYAML", "matplotlib", "mcap", "zstandard", "casadi", "tqdm"],
+    install_requires=["numpy", "scipy", "sympy", "symengine", "PyYAML", "matplotlib", "mcap", "zstandard", "casadi", "tqdm"],
     zip_safe=False,
     maintainer="robust_planner developers",
     maintainer_email="robust-planner@example.com",

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import PlanInputError
 from ..models.base import Model
 from ..dynamics.metrics import peak_to_peak, residual_energy
-from ..dynamics.pmp import derive
+from ..dynamics.pmp import nominal
 from ..dynamics.rest import rest_goal
 
 __all__ = ["Move", "MoveReport", "PlantSimulator", "END_SLACK"]
@@ -102,7 +102,7 @@ class PlantSimulator:
             raise PlanInputError(f"mode must be torque or position, got {self.mode!r}")
         self._params = self.model.parameter_values(dict(self.parameters))
         self._p = np.array([self._params[n] for n in self.model.param_names])
-        self._sys = derive(self.model, (), False)
+        self._sys = nominal(self.model)
         act = self.model.actuated_joints
         self._qi = np.array([self.model.state_index(j.position) for j in act])
         self._vi = np.array([self.model.state_index(j.velocity) for j in act])

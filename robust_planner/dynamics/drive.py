@@ -18,18 +18,18 @@ from __future__ import annotations
 import numpy as np
 
 from ..models.base import Model
-from .pmp import derive
+from .pmp import nominal
 
 __all__ = ["affine_parts", "hold", "position_input", "velocity_rows"]
 
 
 def affine_parts(model: Model, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``a(x, p)`` (shape (n,)) and ``G(x, p)`` (shape (n, n_u)) of ``f = a + G u``; ``p`` by model order."""
-    nominal = derive(model, (), False)
+    dyn = nominal(model)
     u0 = np.zeros(len(model.inputs))
     with np.errstate(all="ignore"):
-        a = np.asarray(nominal.F(x, u0, p), dtype=float).reshape(-1)
-        G = np.asarray(nominal.F_u(x, u0, p), dtype=float).reshape(model.n, len(model.inputs))
+        a = np.asarray(dyn.F(x, u0, p), dtype=float).reshape(-1)
+        G = np.asarray(dyn.F_u(x, u0, p), dtype=float).reshape(model.n, len(model.inputs))
     return a, G
 
 

@@ -375,18 +375,20 @@ def _mesh_loop(t: Translated) -> str:
     return "\n".join(lines)
 
 
-def c_source(sources: Mapping[str, str], model_f: str) -> tuple[str, dict[str, Translated]]:
-    """The library's C source from the system's generated sources (name -> Python source) and the nominal
-    model's ``F``; with the translation of each function."""
+def c_source(sources: Mapping[str, str], model_f: str | None) -> tuple[str, dict[str, Translated]]:
+    """The library's C source from a system's generated sources (name -> Python source) and the nominal
+    model's ``F`` (with them, the validation, the free motion and the inputs; None: the functions alone);
+    with the translation of each function."""
     translated = {name: translate(name, src) for name, src in sources.items()}
-    nominal = translated["model_f"] = translate("model_f", model_f)
-    system_f, control = translated["F"], translated["control"]
-    header = ["#include <math.h>", "#include <stdlib.h>", "#include <string.h>",
-              f"#define NX {nominal.lengths[0]}", f"#define NZ {system_f.lengths[0]}",
-              f"#define NY {control.lengths[0]}", f"#define NU {system_f.lengths[1]}"]
-    parts = header + [t.source for t in translated.values()]
+    parts = ["#include <math.h>", "#include <stdlib.h>", "#include <string.h>"]
+    if model_f is not None:
+        nominal = translated["model_f"] = translate("model_f", model_f)
+        system_f, control = translated["F"], translated["control"]
+        parts += [f"#define NX {nominal.lengths[0]}", f"#define NZ {system_f.lengths[0]}",
+                  f"#define NY {control.lengths[0]}", f"#define NU {system_f.lengths[1]}"]
+    parts += [t.source for t in translated.values()]
     parts += [_mesh_loop(t) for t in translated.values()]
-    return "\n\n".join(parts) + _TEMPLATE, translated
+    return "\n\n".join(parts) + (_TEMPLATE if model_f is not None else "\n"), translated
 
 
 class CompiledFunction:
@@ -498,7 +500,7 @@ _loaded: dict[str, Kernel | None] = {}
 _lock = threading.Lock()
 
 
-def build(sources: Mapping[str, str], model_f: str) -> Kernel | None:
+def build(sources: Mapping[str, str], model_f: str | None) -> Kernel | None:
     """The kernel of a system (its generated sources, name -> Python source, and the nominal model's ``F``),
     from the cache or built; None when kernels are off, the source has a construct the translator does not
     know, or gcc is missing or fails."""
@@ -541,6 +543,8 @@ def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str)
 def _open(path: Path, translated: Mapping[str, Translated]) -> Kernel | None:
     try:
         lib = ctypes.CDLL(str(path))
+        if "model_f" not in translated:  # the functions alone
+            return Kernel(lib, translated, nx=0, nz=0, ny=0, nu=0)
         lib.rp_validate.restype = lib.rp_free_motion.restype = ctypes.c_int
         lib.rp_validate.argtypes = [_DOUBLE_P] * 5 + [ctypes.c_int] + [ctypes.c_double] * 3 + [_DOUBLE_P] * 2
         lib.rp_free_motion.argtypes = [_DOUBLE_P] * 2 + [ctypes.c_double] * 3 + [_DOUBLE_P] * 2

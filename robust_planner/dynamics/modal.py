@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import PlanInputError
 from .linear import linearize
 from ..models.base import Model
-from .pmp import derive
+from .pmp import nominal
 
 __all__ = ["Mode", "modes", "matrix_modes", "mode_samples", "plant_matrix", "flexible_eigenvalues"]
 
@@ -72,7 +72,7 @@ def plant_matrix(model: Model, goal: Sequence[float] | np.ndarray, parameters: d
     -------
     M : ndarray, shape (n, n)
     """
-    system = derive(model, (), False)
+    system = nominal(model)
     p = np.array([parameters[n] for n in model.param_names])
     lin = linearize(system, np.asarray(goal, dtype=float), p)
     M = lin.M

@@ -36,6 +36,7 @@ from dataclasses import dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
+import symengine as se
 import sympy as sp
 
 from . import derived_cache
@@ -46,7 +47,7 @@ from ..util import timing
 from ..util.budget import model_budget
 from .sensitivity import AugmentedSystem, augment
 
-__all__ = ["PMPSystem", "derive", "generate", "FUNCTIONS", "sat_smooth", "GAMMA", "NU"]
+__all__ = ["PMPSystem", "ModelFunctions", "derive", "nominal", "generate", "FUNCTIONS", "sat_smooth", "GAMMA", "NU"]
 
 GAMMA, NU = sp.symbols("gamma nu", positive=True)
 
@@ -143,15 +144,68 @@ def _compiled(system: PMPSystem) -> PMPSystem:
     """``system`` with its functions in C (:mod:`robust_planner.dynamics.kernel`), when a kernel can be had."""
     from .kernel import build  # the kernel module knows nothing of this one
 
-    model = system.aug.model
-    nominal = system if not system.aug.robust else derive(model, (), constrained=False)
     python = {name: getattr(system, name) for name in FUNCTIONS}
     with timing.phase("compilation"):
-        compiled = build({name: source_of(fun) for name, fun in python.items()}, source_of(nominal.F))
+        compiled = build({name: source_of(fun) for name, fun in python.items()},
+                         source_of(_python_nominal(system.aug.model).F))
     if compiled is None:
         return system
     functions: dict[str, Any] = {name: compiled.function(name, fun) for name, fun in python.items()}
     return replace(system, kernel=compiled, **functions)
+
+
+@dataclass(frozen=True)
+class ModelFunctions:
+    """The model's own dynamics, compiled without its canonical system: what a simulation, a holding input
+    or a linearisation needs. ``F(x, u, p)`` (shape (n,) + M), ``F_z`` ((n, n) + M), ``F_u`` ((n, n_u) + M);
+    ``aug`` is the model without robustness terms (``aug.model`` the model)."""
+
+    aug: AugmentedSystem
+    F: ArrayFun
+    F_z: ArrayFun
+    F_u: ArrayFun
+
+    @property
+    def N(self) -> int:
+        return self.aug.N
+
+
+_nominal_cache: dict[int, tuple[Model, ModelFunctions]] = {}
+_python_cache: dict[int, tuple[Model, ModelFunctions]] = {}
+
+
+def nominal(model: Model) -> ModelFunctions:
+    """The model's dynamics (cached per model; in C when a kernel can be built). Costs a Jacobian of ``f``,
+    not the canonical system of :func:`derive` with its Hessians (seconds for a crane)."""
+    from .kernel import build
+
+    with _lock:
+        hit = _nominal_cache.get(id(model))
+        if hit is not None and hit[0] is model:
+            return hit[1]
+        python = _python_nominal(model)
+        with timing.phase("compilation"):
+            compiled = build({name: source_of(getattr(python, name)) for name in ("F", "F_z", "F_u")}, None)
+        fns = python if compiled is None else ModelFunctions(
+            python.aug, *(compiled.function(name, getattr(python, name)) for name in ("F", "F_z", "F_u")))
+        _nominal_cache[id(model)] = (model, fns)
+        return fns
+
+
+def _python_nominal(model: Model) -> ModelFunctions:
+    """The numpy functions of :func:`nominal` (the same source the canonical system's ``F`` has)."""
+    hit = _python_cache.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    with timing.phase("derivation"):
+        aug = augment(model, ())
+        groups = (aug.z, model.inputs, model.params)
+        f = sp.Matrix(aug.F)
+        fns = ModelFunctions(aug, vectorize(groups, f, "F"), vectorize(groups, f.jacobian(sp.Matrix(aug.z)), "F_z",
+                                                                        matrix=True),
+                             vectorize(groups, f.jacobian(sp.Matrix(model.inputs)), "F_u", matrix=True))
+    _python_cache[id(model)] = (model, fns)
+    return fns
 
 
 FUNCTIONS = ("rhs", "jac", "control", "control_free", "F", "F_z", "F_u")
@@ -204,42 +258,91 @@ def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matr
     return H, u_free, u_star
 
 
-def generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
-    """Derive the canonical system symbolically and compile it (the slow path)."""
-    model = aug.model
+@dataclass(frozen=True)
+class _Shared:
+    """What the unconstrained and the constrained system of one augmented model have in common: the canonical
+    right-hand side (in ``y`` and the inputs ``u``), its partial Jacobians and the compiled dynamics."""
+
+    y: list[sp.Symbol]
+    ydot: sp.Matrix
+    f_y: sp.Matrix
+    f_u: sp.Matrix
+    u_free: sp.Matrix
+    functions: dict[str, ArrayFun]
+    """``control_free``, ``F``, ``F_z``, ``F_u``, compiled."""
+
+
+_shared_cache: dict[tuple[int, tuple[str, ...]], tuple[Model, _Shared]] = {}
+
+
+def _shared(aug: AugmentedSystem) -> _Shared:
+    """The parts both systems share, derived once per (model, terms): the effort-limited plan after an
+    unlimited one (or the other way round) does no Hessian or dynamics again."""
+    key = (id(aug.model), tuple(aug.robust))
+    hit = _shared_cache.get(key)
+    if hit is not None and hit[0] is aug.model:
+        return hit[1]
+    model, N = aug.model, aug.N
     z = sp.Matrix(aug.z)
-    lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
+    lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(N)])
     u = sp.Matrix(model.inputs)
-    _, u_free, u_star = _symbolic(aug, constrained)
-    y = list(aug.z) + list(lam)
-    N = aug.N
+    _, u_free, _ = _symbolic(aug, False)
     # H = |u|^2/2 + lam^T F: dH/dz = F_z^T lam, so lam' = -F_z^T lam (in y and the inputs u)
-    F_z, F_u = aug.F.jacobian(z), aug.F.jacobian(u)
+    # f_y by blocks: [[F_z, 0], [-H_zz, -F_z^T]], with the Hessian H_zz symmetric; f_u = [F_u; -H_zu]
+    F_z, F_u, H_zz, H_zu = _derivatives(aug.F, z, u, lam)
     H_z = F_z.T * lam
-    ydot = sp.Matrix.vstack(aug.F, -H_z)
+    y = list(aug.z) + list(lam)
+    groups_y, groups_f = (y, model.params, (GAMMA, NU)), (aug.z, model.inputs, model.params)
+    shared = _Shared(
+        y=y, ydot=sp.Matrix.vstack(aug.F, -H_z),
+        f_y=sp.Matrix.vstack(sp.Matrix.hstack(F_z, sp.zeros(N, N)), sp.Matrix.hstack(-H_zz, -F_z.T)),
+        f_u=sp.Matrix.vstack(F_u, -H_zu), u_free=u_free,
+        functions={"control_free": vectorize(groups_y, u_free, "control_free"), "F": vectorize(groups_f, aug.F, "F"),
+                   "F_z": vectorize(groups_f, F_z, "F_z", matrix=True),
+                   "F_u": vectorize(groups_f, F_u, "F_u", matrix=True)})
+    _shared_cache[key] = (model, shared)
+    return shared
+
+
+def _derivatives(F: sp.Matrix, z: sp.Matrix, u: sp.Matrix, lam: sp.Matrix
+                 ) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
+    """``F_z``, ``F_u`` and the Hessians ``H_zz = d^2 (lam^T F) / dz^2``, ``H_zu``, differentiated in symengine
+    (the same derivatives as sympy's, in C++: 0.03 s against 3 s for the double-pendulum crane robust to a rope
+    length) and brought back to sympy with the original symbols (their assumptions included)."""
+    symbols = {sym.name: sym for sym in F.free_symbols | set(z) | set(u) | set(lam)
+               if isinstance(sym, sp.Symbol)}
+    f = [se.sympify(e) for e in F]
+    zs, us, ls = ([se.Symbol(s.name) for s in v] for v in (z, u, lam))
+    f_z = [[e.diff(s) for s in zs] for e in f]
+    f_u = [[e.diff(s) for s in us] for e in f]
+    h_z = [sum((ls[k] * f_z[k][i] for k in range(len(f)) if f_z[k][i] != 0), se.Integer(0)) for i in range(len(zs))]
+    h_zz = [[h.diff(s) for s in zs] for h in h_z]
+    h_zu = [[h.diff(s) for s in us] for h in h_z]
+    back = {sp.Symbol(name): sym for name, sym in symbols.items()}
+
+    def to_sympy(rows: list[list[Any]]) -> sp.Matrix:
+        return sp.Matrix([[sp.sympify(e).xreplace(back) for e in row] for row in rows])
+
+    return to_sympy(f_z), to_sympy(f_u), to_sympy(h_zz), to_sympy(h_zu)
+
+
+def generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
+    """Derive the canonical system symbolically and compile it (the slow path; the parts that do not depend on
+    the limit are derived once for both, :func:`_shared`)."""
+    model = aug.model
+    shared = _shared(aug)
+    u_star = _symbolic(aug, constrained)[2] if constrained else shared.u_free
     # u = u*(y) is computed first in the generated code; the Jacobian by the chain rule,
     # d/dy f(y, u*(y)) = f_y + f_u du*/dy (differentiating f with u* substituted would repeat u*'s
     # derivative in every entry: minutes of sympy for a 4-state model with two parameters).
-    # f_y by blocks: [[F_z, 0], [-H_zz, -F_z^T]], with the Hessian H_zz symmetric (half of it differentiated);
-    # f_u = [F_u; -H_zu]
-    H_zz = sp.zeros(N, N)
-    for i in range(N):
-        for j in range(i, N):
-            H_zz[i, j] = H_zz[j, i] = sp.diff(H_z[i], z[j])
-    f_y = sp.Matrix.vstack(sp.Matrix.hstack(F_z, sp.zeros(N, N)), sp.Matrix.hstack(-H_zz, -F_z.T))
-    f_u = sp.Matrix.vstack(F_u, -H_z.jacobian(u))
-    J = f_y + f_u * u_star.jacobian(sp.Matrix(y))
+    J = shared.f_y + shared.f_u * u_star.jacobian(sp.Matrix(shared.y))
     defs = list(zip(model.inputs, u_star))
-    groups_y = (y, model.params, (GAMMA, NU))
-    groups_f = (aug.z, model.inputs, model.params)
+    groups_y = (shared.y, model.params, (GAMMA, NU))
     return PMPSystem(
         aug=aug,
         constrained=constrained,
-        rhs=vectorize(groups_y, ydot, "rhs", defs=defs),
+        rhs=vectorize(groups_y, shared.ydot, "rhs", defs=defs),
         jac=vectorize(groups_y, J, "jac", matrix=True, defs=defs),
         control=vectorize(groups_y, u_star, "control"),
-        control_free=vectorize(groups_y, u_free, "control_free"),
-        F=vectorize(groups_f, aug.F, "F"),
-        F_z=vectorize(groups_f, F_z, "F_z", matrix=True),
-        F_u=vectorize(groups_f, F_u, "F_u", matrix=True),
+        **shared.functions,
     )

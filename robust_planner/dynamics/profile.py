@@ -13,7 +13,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..models.base import Model
-from .pmp import derive
+from .pmp import nominal
 from .rest import holding_input
 
 __all__ = ["Profile", "Samples", "sample", "hold_input"]
@@ -114,11 +114,11 @@ class Profile:
             acc = np.array(self.accel_fn(t), dtype=float)
             acc[(t > self.duration) | (t < 0)] = 0.0
             return acc
-        nominal = derive(self.model, (), False)
+        dyn = nominal(self.model)
         x = self.x(t).T
         u = self.u_many(t).T
         p = np.array(list(self.parameters.values()))
-        xdot = nominal.F(x, u, p)
+        xdot = dyn.F(x, u, p)
         acc = np.array([xdot[self.model.state_index(j.velocity)] for j in self.model.joints]).T
         acc[(t > self.duration) | (t < 0)] = 0.0
         return acc

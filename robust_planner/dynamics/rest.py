@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from ..models.base import Model
 from .drive import affine_parts, hold
-from .pmp import derive
+from .pmp import nominal
 
 __all__ = ["holding_input", "rest_violation", "coast", "rest_goal"]
 
@@ -101,8 +101,8 @@ def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], du
     if duration <= 0:
         return xx.copy()
     uu = np.zeros(len(model.inputs)) if u is None else np.asarray(u, dtype=float)
-    nominal = derive(model, (), False)
+    dyn = nominal(model)
     p = np.array([parameters[n] for n in model.param_names])
-    sol = solve_ivp(lambda _t, x: nominal.F(x, uu, p), (0.0, float(duration)), xx, method="DOP853",
+    sol = solve_ivp(lambda _t, x: dyn.F(x, uu, p), (0.0, float(duration)), xx, method="DOP853",
                     rtol=1e-10, atol=1e-12)
     return np.asarray(sol.y[:, -1], dtype=float)

@@ -33,7 +33,7 @@ from scipy.integrate import solve_ivp
 
 from ..dynamics.boundary import ConditionReport, analyse_conditions, confirm_conditions
 from ..dynamics.linear import gramian, linearize, lq_solution, min_peak_effort
-from ..dynamics.pmp import PMPSystem, derive
+from ..dynamics.pmp import PMPSystem, derive, nominal
 from ..dynamics.sensitivity import parse_terms
 from ..dynamics.simulation import ATOL, RTOL, simulate_input
 from ..models.base import Model
@@ -393,13 +393,13 @@ def validate(res: Plan, compiled: bool = True) -> float:
     if kernel is not None and isinstance(coef, np.ndarray) and isinstance(breaks, np.ndarray):
         z_end = kernel.validate(res.start, p, c, (coef, breaks), tf, (RTOL, ATOL))
         return float(np.max(np.abs(z_end - res.goal)))
-    nominal = derive(res.model, (), constrained=False)
+    dyn = nominal(res.model)
     y_at = _point_evaluator(res.sol)
 
     def u_of_t(t: float) -> np.ndarray:
         return np.asarray(control(y_at(t / tf), p, c), dtype=float).reshape(-1)
 
-    z_end, _, _ = simulate_input(nominal.F, res.start, u_of_t, p, (0.0, tf))
+    z_end, _, _ = simulate_input(dyn.F, res.start, u_of_t, p, (0.0, tf))
     return float(np.max(np.abs(z_end - res.goal)))
 
 

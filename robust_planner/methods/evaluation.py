@@ -27,7 +27,7 @@ from scipy.integrate import solve_ivp
 from ..errors import PlanInputError
 from ..dynamics.drive import position_input
 from ..dynamics.metrics import residual_energy
-from ..dynamics.pmp import derive
+from ..dynamics.pmp import nominal
 from ..dynamics.profile import Profile, hold_input
 from ..dynamics.simulation import input_segments, simulate_input
 from ..util.budget import progress
@@ -131,7 +131,7 @@ def _drive(profile: Profile, params: dict[str, float], mode: str
     """``(u_of_t, rhs)`` of the execution ``mode``: in torque mode the planned effort (then the holding
     effort), in position mode the planned accelerations of the actuated joints imposed by the drive."""
     model, tf = profile.model, profile.duration
-    nominal = derive(model, (), False)
+    dyn = nominal(model)
     if mode == "torque":
         u_hold = hold_input(model, profile.goal, params)
 
@@ -139,7 +139,7 @@ def _drive(profile: Profile, params: dict[str, float], mode: str
             return profile.u(t) if t <= tf else u_hold
 
         def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:
-            return nominal.F(x, u, pp)
+            return dyn.F(x, u, pp)
 
         return u_of_t, rhs
     act = model.actuated_joints
@@ -152,7 +152,7 @@ def _drive(profile: Profile, params: dict[str, float], mode: str
         return acc_fn(t)[jidx]
 
     def rhs_pos(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:  # u: accelerations
-        return nominal.F(x, position_input(model, x, u, pp), pp)
+        return dyn.F(x, position_input(model, x, u, pp), pp)
 
     return acc_of_t, rhs_pos
 
@@ -185,7 +185,7 @@ def end_energies(profile: Profile, param: str, values: Iterable[float]) -> np.nd
         params = model.parameter_values({**profile.parameters, param: float(v)})
         plist.append([params[nm] for nm in model.param_names])
     P = np.array(plist).T  # (n_p, G)
-    F = derive(model, (), False).F
+    F = nominal(model).F
     n = model.n
 
     def rhs(t: float, y: np.ndarray, lo: float, hi: float) -> np.ndarray:

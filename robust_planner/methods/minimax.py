@@ -52,7 +52,7 @@ from ..dynamics.rest import holding_input
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from .request import CheckedRequest
 from .result import Plan, Status, WorstCaseDetails, outcome
-from ..dynamics.pmp import derive
+from ..dynamics.pmp import nominal
 from ..dynamics.profile import knot_input
 
 __all__ = ["Range", "WorstCase", "MinimaxProblem", "worst_case_of", "solve_request", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
@@ -345,12 +345,12 @@ def _jacobians(model: Model, x: np.ndarray, u: np.ndarray, params: Mapping[str, 
                ) -> tuple[np.ndarray, np.ndarray]:
     """``df/dx`` (n, n) and ``df/du`` (n, n_u) at ``(x, u)`` (the nominal system's compiled Jacobians)."""
 
-    nominal = derive(model, (), False)
+    dyn = nominal(model)
     p = np.array([params[nm] for nm in model.param_names])
     n, nu = model.n, len(model.inputs)
     xa, ua = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
-    return (np.asarray(nominal.F_z(xa, ua, p), dtype=float).reshape(n, n),
-            np.asarray(nominal.F_u(xa, ua, p), dtype=float).reshape(n, nu))
+    return (np.asarray(dyn.F_z(xa, ua, p), dtype=float).reshape(n, n),
+            np.asarray(dyn.F_u(xa, ua, p), dtype=float).reshape(n, nu))
 
 
 def _discretisation(model: Model, xf: np.ndarray, u_h: np.ndarray, params: Mapping[str, float],
@@ -857,5 +857,5 @@ def _trajectory(model: Model, x0: np.ndarray, knots: np.ndarray, w: np.ndarray,
     t = np.linspace(0.0, float(knots[-1]), x.shape[0])
     uu = np.stack([np.interp(t, knots, w[:, j]) for j in range(w.shape[1])], axis=0)
 
-    dx = np.asarray(derive(model, (), False).F(x.T, uu, p[0])).T
+    dx = np.asarray(nominal(model).F(x.T, uu, p[0])).T
     return Trajectory(knots.copy(), w.copy(), t, x, dx)
