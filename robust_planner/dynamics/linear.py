@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from .pmp import PMPSystem
+from .pmp import ModelFunctions, PMPSystem
 
 __all__ = ["Linearization", "linearize", "gramian", "lq_solution", "min_peak_effort", "min_peak_input"]
 
@@ -41,7 +41,7 @@ class Linearization:
     d: np.ndarray
 
 
-def linearize(system: PMPSystem, z_e: np.ndarray, p: np.ndarray) -> Linearization:
+def linearize(system: "PMPSystem | ModelFunctions", z_e: np.ndarray, p: np.ndarray) -> Linearization:
     """Linearise the augmented dynamics of ``system`` about ``(z_e, u = 0)``."""
     z_e = np.asarray(z_e, dtype=float)
     u0 = np.zeros(len(system.aug.model.inputs))

@@ -37,7 +37,7 @@ class PlannerLifecycleNode(_Planner, LifecycleNode):
         except SystemExit as exc:
             self.get_logger().error(f"configure failed: {exc}")
             return TransitionCallbackReturn.FAILURE
-        self._warm_up()
+        self._warm_up_queued()
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -116,7 +116,6 @@ class _Planner(Node):
         node_values = table_values(self, [p for p in PLANNER if p.node_only], "planner_node")
         self._worker = SolveWorker(node_values["solve_memory_limit"])
         self._worker.start()  # loads the numerical core now, not at the first request
-        self._warm_up()
         self._pending_config: PlannerConfig | None = None
         if not getattr(self, "_callbacks_added", False):
             # validate a set in on_set, apply it in post-set: a rejected set changes nothing
@@ -163,7 +162,7 @@ class _Planner(Node):
                 self.destroy_subscription(entity)
         self._entities = []
 
-    def _warm_up(self) -> None:
+    def _warm_up_queued(self) -> None:
         """Queue one solve of the configured plan from ``start_positions``: the model is derived (and its
         caches filled) now, in the solve process; requests that come meanwhile wait their turn."""
         done: Future = Future()
@@ -180,9 +179,10 @@ class _Planner(Node):
         done.add_done_callback(report)
         self._queue.put((self._config.with_(start_from="parameter"), False, done, turn_over))
 
-    def _warm_up(self) -> None:
+    def _warm_up_now(self) -> None:
         """Plan the configured request once in the solve process and discard it, so that the first ``~/plan``
-        finds the system derived, compiled and loaded, and is as fast as the next ones."""
+        finds the system derived, compiled and loaded, and is as fast as the next ones (before the node
+        spins: it blocks; the lifecycle node, configured from its executor, queues it instead)."""
         t0 = time.monotonic()
         try:
             self._worker.solve(self._config.as_parameters(), None, self.get_parameter("solve_timeout").value)
@@ -395,6 +395,7 @@ class PlannerNode(_Planner):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("planner_node", **kwargs)
         self._configure()
+        self._warm_up_now()  # before ~/plan is offered: the first call is as fast as the next
         self._open()
 
     def destroy_node(self) -> None:
