@@ -79,13 +79,16 @@ def timed(model: Model, x0, xf, tf, terms, limit):
     return cold, t_cold, warm, time.perf_counter() - t
 
 
-def row(label: str, res, t_cold: float, t_warm: float, n_aug: str) -> str:
+def row(label: str, res, t_cold: float, t_warm: float, n_aug: str, cold=None) -> str:
+    """One table row; ``cold``, the first plan, for its derivation and compilation times."""
     ok = "yes" if res.success else f"no: {res.message[:60]}"
-    return f"| {label} | {n_aug} | {t_cold:.2f} | {t_warm:.3f} | {res.mesh_size} | {ok} |"
+    split = (cold or res).timings if cold is not None else {}
+    spent = f"{split.get('derivation', 0.0):.2f} / {split.get('compilation', 0.0):.2f}" if split else "–"
+    return f"| {label} | {n_aug} | {t_cold:.2f} | {spent} | {t_warm:.3f} | {res.mesh_size} | {ok} |"
 
 
-HEAD = ["| case | augmented states | first plan (s, with derivation) | warm plan (s) | mesh | success |",
-        "|---|---|---|---|---|---|"]
+HEAD = ["| case | augmented states | first plan (s, with derivation) | of which derivation / compilation (s) "
+        "| warm plan (s) | mesh | success |", "|---|---|---|---|---|---|---|"]
 
 
 def copies_rows() -> list[str]:
@@ -94,7 +97,8 @@ def copies_rows() -> list[str]:
     for c in range(1, 7):
         terms = tuple(f"k@{v:.4g}" for v in (np.linspace(0.7, 1.3, c) if c > 1 else [1.3]))
         res, tc, warm, tw = timed(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], 6.0, terms, None)
-        rows.append(row(f"{c} cop{'y' if c == 1 else 'ies'} `{','.join(terms)}`", warm, tc, tw, str(4 * (1 + c))))
+        rows.append(row(f"{c} cop{'y' if c == 1 else 'ies'} `{','.join(terms)}`", warm, tc, tw, str(4 * (1 + c)),
+                        res))
     return rows
 
 
@@ -132,7 +136,8 @@ def states_rows() -> list[str]:
         if masses == 1:
             x0 = [1.0, 0.0]
         res, tc, warm, tw = timed(m, x0, xf, tf, ("k",), None)
-        rows.append(row(f"{n} states ({masses} mass{'es' if masses > 1 else ''}), tf {tf:g} s", warm, tc, tw,
+        rows.append(row(f"{n} states ({masses} mass{'es' if masses > 1 else ''}), tf {tf:g} s", warm, tc, tw, cold=res,
+                        n_aug=
                         str(2 * n)))
     return rows
 
@@ -142,7 +147,26 @@ def duration_rows() -> list[str]:
     rows = list(HEAD)
     for tf in (3.6, 3.75, 4.5, 6.0, 10.0):
         res, tc, warm, tw = timed(fj, [0.1, 0.1, 0, 0], [0, 0, 0, 0], tf, ("k",), 2.5)
-        rows.append(row(f"robust k, \\|u\\| ≤ 2.5, tf {tf:g} s", warm, tc, tw, "8"))
+        rows.append(row(f"robust k, \\|u\\| ≤ 2.5, tf {tf:g} s", warm, tc, tw, "8", res))
+    return rows
+
+
+def crane_rows() -> list[str]:
+    """The two cranes of examples/, as a user plans them from their model files (config values)."""
+    from robust_planner.files.config import load_config
+
+    rows = list(HEAD)
+    for path, label, aug, limit in (("xy_crane.yaml", "XY crane, 2 inputs, robust to L, \\|F\\| ≤ 3 N, 4 s", "16", 3.0),
+                                    ("double_pendulum_crane.yaml", "double-pendulum crane, robust to L2, 5 s", "12", None),
+                                    ("double_pendulum_crane.yaml", "the same, \\|F\\| ≤ 0.5 N (after the unlimited)",
+                                     "12", 0.5)):
+        cfg = load_config(ROOT / "examples" / path).with_(effort_limit=limit or 0.0)  # 0: none
+        t = time.perf_counter()
+        cold = cfg.plan()
+        tc = time.perf_counter() - t
+        t = time.perf_counter()
+        warm = cfg.plan()
+        rows.append(row(label, warm, tc, time.perf_counter() - t, aug, cold))
     return rows
 
 
@@ -156,6 +180,7 @@ def main() -> None:
             "", *minimax_rows(), "",
             "### States (chains robust to k, no limit)", "", *states_rows(), "",
             "### Duration (flexible joint robust to k, \\|u\\| ≤ 2.5)", "", *duration_rows(), "",
+            "### Cranes (model files of examples/, robust to a rope length)", "", *crane_rows(), "",
             f"(whole benchmark {time.perf_counter() - t0:.0f} s)"]
     write_section("scaling", body)
     print("\n".join(body))
