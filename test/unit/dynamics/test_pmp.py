@@ -94,3 +94,52 @@ def test_derivation_is_cached(ms):
     second = derive(ms, ("m",), True)
     assert second is first
     assert time.perf_counter() - t0 < 0.01 or second is first
+
+
+@pytest.mark.parametrize("model_name, robust", [("flexible_joint", ("k",)), ("mass_spring", ("k", "m")),
+                                                ("flexible_joint", ("k@0.7", "k@1.3"))])
+def test_the_symengine_derivatives_are_sympys(model_name, robust):
+    """F_z, F_u and the Hessians of lambda^T F from symengine, against sympy's own differentiation."""
+    from robust_planner.dynamics.pmp import _derivatives
+    from robust_planner.dynamics.sensitivity import augment
+
+    model = get_model(model_name)
+    aug = augment(model, robust)
+    z, u = sp.Matrix(aug.z), sp.Matrix(model.inputs)
+    lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(aug.N)])
+    F_z, F_u, H_zz, H_zu = _derivatives(aug.F, z, u, lam)
+    H = (lam.T * aug.F)[0]
+    rng = np.random.default_rng(0)
+    point = {s: rng.normal() for s in list(z) + list(u) + list(lam)}
+    point.update({p: v for p, v in zip(model.params, model.nominal)})
+    for ours, ref in ((F_z, aug.F.jacobian(z)), (F_u, aug.F.jacobian(u)),
+                      (H_zz, sp.hessian(H, list(z))), (H_zu, sp.Matrix([H]).jacobian(z).T.jacobian(u))):
+        assert ours.free_symbols <= set(point), "the symbols keep their assumptions"
+        np.testing.assert_allclose(np.array(ours.subs(point), dtype=float), np.array(ref.subs(point), dtype=float),
+                                   rtol=1e-12, atol=1e-12)
+
+
+def test_the_limited_system_reuses_the_unlimited_ones_derivation(monkeypatch):
+    from robust_planner.dynamics import pmp
+    from robust_planner.dynamics.sensitivity import augment
+
+    model = get_model("mass_spring")
+    calls = []
+    real = pmp._derivatives
+    monkeypatch.setattr(pmp, "_shared_cache", {})  # nothing derived yet
+    monkeypatch.setattr(pmp, "_derivatives", lambda *a: calls.append(1) or real(*a))
+    aug = augment(model, ("k",))
+    free, limited = pmp.generate(aug, False), pmp.generate(aug, True)  # the slow path, past the derived cache
+    assert len(calls) == 1
+    assert limited.F is free.F and limited.control_free is free.control_free
+
+
+def test_the_nominal_dynamics_are_the_canonical_systems(fj):
+    from robust_planner.dynamics.pmp import nominal
+
+    fns, full = nominal(fj), derive(fj, (), False)
+    rng = np.random.default_rng(1)
+    x, u, p = rng.normal(size=(4, 9)), rng.normal(size=(1, 9)), np.array([1.0, 1.2, 0.9])
+    for name in ("F", "F_z", "F_u"):
+        np.testing.assert_allclose(getattr(fns, name)(x, u, p), getattr(full, name)(x, u, p), rtol=1e-14, atol=1e-14)
+    assert fns.aug.model is fj and fns.N == 4
