@@ -391,20 +391,28 @@ def c_source(sources: Mapping[str, str], model_f: str | None) -> tuple[str, dict
     return "\n\n".join(parts) + (_TEMPLATE if model_f is not None else "\n"), translated
 
 
+POINT_LINES = 120
+"""Below this many lines of source a function is called in numpy at a single point: a few microseconds of
+scalar arithmetic there, against about ten of marshalling the call into C."""
+
+
 class CompiledFunction:
     """A generated function in C with the numpy function's signature: ``fun(*args)`` returns shape
     ``(rows,) + M`` (or ``(rows, cols) + M``) for a first argument of shape ``(len, *M)``, ``M`` one mesh
-    axis or none; other shapes go to the numpy function."""
+    axis or none; a small function at a single point (:data:`POINT_LINES`) and other shapes go to the numpy
+    function, which gives the same values."""
 
     def __init__(self, cfun: Any, t: Translated, python: Callable[..., np.ndarray]) -> None:
         self._cfun, self._t, self.python = cfun, t, python
         self.source = getattr(python, "source", "")
         self.__doc__ = python.__doc__
+        self._point_in_numpy = self.source.count("\n") < POINT_LINES
 
     def __call__(self, *args: Any) -> np.ndarray:
         t = self._t
         first = np.asarray(args[0], dtype=float)
-        if len(args) != len(t.lengths) or first.ndim not in (1, 2) or first.shape[0] != t.lengths[0]:
+        if (len(args) != len(t.lengths) or first.ndim not in (1, 2) or first.shape[0] != t.lengths[0]
+                or (first.ndim == 1 and self._point_in_numpy)):
             return self.python(*args)
         m = first.shape[1] if first.ndim == 2 else 1
         call: list[Any] = [m]
@@ -412,14 +420,14 @@ class CompiledFunction:
         for a, length in zip(args, t.lengths):
             arr = np.ascontiguousarray(a, dtype=float)
             if arr.ndim == 1 and arr.shape[0] >= length:
-                call += [arr.ctypes.data_as(_DOUBLE_P), 1, 0]
+                call += [arr.ctypes.data, 1, 0]
             elif arr.ndim == 2 and first.ndim == 2 and arr.shape == (length, m):
-                call += [arr.ctypes.data_as(_DOUBLE_P), m, 1]
+                call += [arr.ctypes.data, m, 1]
             else:
                 return self.python(*args)
             keep.append(arr)
         out = np.empty((t.rows * t.cols, m))
-        self._cfun(*call, out.ctypes.data_as(_DOUBLE_P))
+        self._cfun(*call, out.ctypes.data)
         shape = (t.rows,) if t.flat else (t.rows, t.cols)
         return out.reshape(shape + ((m,) if first.ndim == 2 else ()))
 
@@ -440,7 +448,7 @@ class Kernel:
         cfun = getattr(self.lib, f"rp_{name}")
         t = self.translated[name]
         cfun.restype = None
-        cfun.argtypes = [_LONG] + [_DOUBLE_P, _LONG, _LONG] * len(t.lengths) + [_DOUBLE_P]
+        cfun.argtypes = [_LONG] + [ctypes.c_void_p, _LONG, _LONG] * len(t.lengths) + [ctypes.c_void_p]
         return CompiledFunction(cfun, t, python)
 
     def validate(self, x0: np.ndarray, p: np.ndarray, c: np.ndarray, spline: tuple[np.ndarray, np.ndarray],
