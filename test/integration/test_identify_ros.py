@@ -32,8 +32,9 @@ def _cli(*argv, timeout=600):
 def demo(tmp_path_factory):
     """The demo on a plant of a drawn k: its three moves, then its identified worst-case move."""
     folder = tmp_path_factory.mktemp("identify") / "session"
-    # 10 s of settle: the link rings at about 0.18 Hz, and --frequency needs 1.5 periods of it
-    res = _cli("demo", "--bag", folder, "--settle", "10", "--true-k", f"{TRUE_K}", timeout=600)
+    # 14 s of settle: the link rings at about 0.18 Hz and --frequency needs 1.5 periods (8.2 s) of it; the
+    # margin keeps the estimate when a loaded recorder loses samples at either end of the free vibration
+    res = _cli("demo", "--bag", folder, "--settle", "14", "--true-k", f"{TRUE_K}", timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
     return folder, res.stdout
 
@@ -102,7 +103,8 @@ def test_the_frequency_of_the_demos_residual_vibration_maps_to_k(demo):
     folder, _ = demo
     res = _cli("identify", folder, "--model", "flexible_joint", "--frequency", "--param", "k", "--moves", "1")
     assert res.returncode == 0, res.stderr
-    link = next(x for x in res.stdout.splitlines() if " link: " in x)
+    link = next((x for x in res.stdout.splitlines() if " link: " in x), None)
+    assert link is not None and "; k = " in link, res.stdout  # the line says why when there is no estimate
     k = float(link.split("; k = ")[1].split()[0])
     assert k == pytest.approx(TRUE_K, rel=0.03), link
 
