@@ -375,20 +375,18 @@ def _mesh_loop(t: Translated) -> str:
     return "\n".join(lines)
 
 
-def c_source(sources: Mapping[str, str], model_f: str | None) -> tuple[str, dict[str, Translated]]:
+def c_source(sources: Mapping[str, str], model_f: str) -> tuple[str, dict[str, Translated]]:
     """The library's C source from a system's generated sources (name -> Python source) and the nominal
-    model's ``F`` (with them, the validation, the free motion and the inputs; None: the functions alone);
-    with the translation of each function."""
+    model's ``F`` (for the validation, the free motion and the inputs); with the translation of each function."""
     translated = {name: translate(name, src) for name, src in sources.items()}
-    parts = ["#include <math.h>", "#include <stdlib.h>", "#include <string.h>"]
-    if model_f is not None:
-        nominal = translated["model_f"] = translate("model_f", model_f)
-        system_f, control = translated["F"], translated["control"]
-        parts += [f"#define NX {nominal.lengths[0]}", f"#define NZ {system_f.lengths[0]}",
-                  f"#define NY {control.lengths[0]}", f"#define NU {system_f.lengths[1]}"]
+    nominal = translated["model_f"] = translate("model_f", model_f)
+    system_f, control = translated["F"], translated["control"]
+    parts = ["#include <math.h>", "#include <stdlib.h>", "#include <string.h>",
+             f"#define NX {nominal.lengths[0]}", f"#define NZ {system_f.lengths[0]}",
+             f"#define NY {control.lengths[0]}", f"#define NU {system_f.lengths[1]}"]
     parts += [t.source for t in translated.values()]
     parts += [_mesh_loop(t) for t in translated.values()]
-    return "\n\n".join(parts) + (_TEMPLATE if model_f is not None else "\n"), translated
+    return "\n\n".join(parts) + _TEMPLATE, translated
 
 
 POINT_LINES = 120
@@ -474,6 +472,15 @@ class Kernel:
                            times.ctypes.data_as(_DOUBLE_P), times.size, out.ctypes.data_as(_DOUBLE_P))
         return out
 
+    def spline_of(self, sol: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(coef, knots)`` of a plan's collocation solution when it is a spline of this system (a PPoly of
+        shape (4, pieces, ny)), else None (then the caller evaluates it in Python)."""
+        coef, knots = getattr(sol, "c", None), getattr(sol, "x", None)
+        if (isinstance(coef, np.ndarray) and isinstance(knots, np.ndarray) and coef.ndim == 3
+                and coef.shape[2] == self.ny):
+            return coef, knots
+        return None
+
     def _spline(self, spline: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         coef, knots = (np.ascontiguousarray(a, dtype=float) for a in spline)
         if coef.ndim != 3 or coef.shape[0] != 4 or coef.shape[2] != self.ny or knots.size != coef.shape[1] + 1:
@@ -508,7 +515,7 @@ _loaded: dict[str, Kernel | None] = {}
 _lock = threading.Lock()
 
 
-def build(sources: Mapping[str, str], model_f: str | None) -> Kernel | None:
+def build(sources: Mapping[str, str], model_f: str) -> Kernel | None:
     """The kernel of a system (its generated sources, name -> Python source, and the nominal model's ``F``),
     from the cache or built; None when kernels are off, the source has a construct the translator does not
     know, or gcc is missing or fails."""
@@ -551,8 +558,6 @@ def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str)
 def _open(path: Path, translated: Mapping[str, Translated]) -> Kernel | None:
     try:
         lib = ctypes.CDLL(str(path))
-        if "model_f" not in translated:  # the functions alone
-            return Kernel(lib, translated, nx=0, nz=0, ny=0, nu=0)
         lib.rp_validate.restype = lib.rp_free_motion.restype = ctypes.c_int
         lib.rp_validate.argtypes = [_DOUBLE_P] * 5 + [ctypes.c_int] + [ctypes.c_double] * 3 + [_DOUBLE_P] * 2
         lib.rp_free_motion.argtypes = [_DOUBLE_P] * 2 + [ctypes.c_double] * 3 + [_DOUBLE_P] * 2

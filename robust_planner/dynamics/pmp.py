@@ -119,7 +119,7 @@ class PMPSystem:
 
 
 _cache: dict[tuple[int, tuple[str, ...], bool], tuple[Model, PMPSystem]] = {}
-_lock = threading.RLock()  # re-entered: a system's kernel needs the nominal system's F
+_lock = threading.RLock()  # re-entered: derive() builds a kernel with nominal()'s F
 
 
 def derive(model: Model, robust: Sequence[str] = (), constrained: bool = False) -> PMPSystem:
@@ -146,8 +146,7 @@ def _compiled(system: PMPSystem) -> PMPSystem:
 
     python = {name: getattr(system, name) for name in FUNCTIONS}
     with timing.phase("compilation"):
-        compiled = build({name: source_of(fun) for name, fun in python.items()},
-                         source_of(_python_nominal(system.aug.model).F))
+        compiled = build({name: source_of(fun) for name, fun in python.items()}, source_of(nominal(system.aug.model).F))
     if compiled is None:
         return system
     functions: dict[str, Any] = {name: compiled.function(name, fun) for name, fun in python.items()}
@@ -156,7 +155,7 @@ def _compiled(system: PMPSystem) -> PMPSystem:
 
 @dataclass(frozen=True)
 class ModelFunctions:
-    """The model's own dynamics, compiled without its canonical system: what a simulation, a holding input
+    """The model's own dynamics, generated without its canonical system: what a simulation, a holding input
     or a linearisation needs. ``F(x, u, p)`` (shape (n,) + M), ``F_z`` ((n, n) + M), ``F_u`` ((n, n_u) + M);
     ``aug`` is the model without robustness terms (``aug.model`` the model)."""
 
@@ -171,41 +170,26 @@ class ModelFunctions:
 
 
 _nominal_cache: dict[int, tuple[Model, ModelFunctions]] = {}
-_python_cache: dict[int, tuple[Model, ModelFunctions]] = {}
 
 
 def nominal(model: Model) -> ModelFunctions:
-    """The model's dynamics (cached per model; in C when a kernel can be built). Costs a Jacobian of ``f``,
-    not the canonical system of :func:`derive` with its Hessians (seconds for a crane)."""
-    from .kernel import build
-
+    """The model's dynamics in numpy (cached per model): a Jacobian of ``f``, not the canonical system of
+    :func:`derive` with its Hessians (seconds for a crane). Their callers evaluate them at one point at a time
+    or once on a grid, where numpy is as fast as C, so they get no kernel of their own; the source of ``F`` is
+    the one each system's kernel validates with."""
     with _lock:
         hit = _nominal_cache.get(id(model))
         if hit is not None and hit[0] is model:
             return hit[1]
-        python = _python_nominal(model)
-        with timing.phase("compilation"):
-            compiled = build({name: source_of(getattr(python, name)) for name in ("F", "F_z", "F_u")}, None)
-        fns = python if compiled is None else ModelFunctions(
-            python.aug, *(compiled.function(name, getattr(python, name)) for name in ("F", "F_z", "F_u")))
+        with timing.phase("derivation"):
+            aug = augment(model, ())
+            groups = (aug.z, model.inputs, model.params)
+            f = sp.Matrix(aug.F)
+            fns = ModelFunctions(aug, vectorize(groups, f, "F"),
+                                 vectorize(groups, f.jacobian(sp.Matrix(aug.z)), "F_z", matrix=True),
+                                 vectorize(groups, f.jacobian(sp.Matrix(model.inputs)), "F_u", matrix=True))
         _nominal_cache[id(model)] = (model, fns)
         return fns
-
-
-def _python_nominal(model: Model) -> ModelFunctions:
-    """The numpy functions of :func:`nominal` (the same source the canonical system's ``F`` has)."""
-    hit = _python_cache.get(id(model))
-    if hit is not None and hit[0] is model:
-        return hit[1]
-    with timing.phase("derivation"):
-        aug = augment(model, ())
-        groups = (aug.z, model.inputs, model.params)
-        f = sp.Matrix(aug.F)
-        fns = ModelFunctions(aug, vectorize(groups, f, "F"), vectorize(groups, f.jacobian(sp.Matrix(aug.z)), "F_z",
-                                                                        matrix=True),
-                             vectorize(groups, f.jacobian(sp.Matrix(model.inputs)), "F_u", matrix=True))
-    _python_cache[id(model)] = (model, fns)
-    return fns
 
 
 FUNCTIONS = ("rhs", "jac", "control", "control_free", "F", "F_z", "F_u")

@@ -103,12 +103,12 @@ def solve(fns: BVPFunctions, x: np.ndarray, y: np.ndarray, tol: float, max_nodes
     iteration = 0
     while True:
         h = np.diff(x)
-        y, singular = _newton(fns, h, y, tol, bc_tol)
+        y, ev, singular = _newton(fns, h, y, tol, bc_tol)
         iteration += 1
-        col_res, _, f, f_middle = _collocation(fns.fun, y, h)
-        max_bc_res = float(np.max(np.abs(fns.bc(y[:, 0], y[:, -1]))))
+        max_bc_res = float(np.max(np.abs(ev.bc_res)))
+        f = ev.f
         sol = _spline(y, f, x, h)
-        rms = _rms_residuals(fns.fun, sol, h, 1.5 * col_res / h, f_middle)
+        rms = _rms_residuals(fns.fun, sol, h, 1.5 * ev.col_res / h, ev.f_middle)
         if singular:
             return BVPResult(sol, x, y, f, rms, iteration, 2)
         insert_1 = np.flatnonzero((rms > tol) & (rms < 100 * tol))
@@ -136,72 +136,79 @@ def _check_separated(fns: BVPFunctions, y: np.ndarray) -> None:
                          "the others on y(b) only")
 
 
-def _collocation(fun: Callable[[np.ndarray], np.ndarray], y: np.ndarray,
-                 h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Collocation residuals (n, m - 1), the spline at the midpoints, ``f`` at the nodes and midpoints."""
-    f = fun(y)
+@dataclass(frozen=True)
+class _Evaluation:
+    """The collocation system at one iterate: the residual vector in the band's equation order, the
+    collocation residuals (n, m - 1), the spline at the midpoints, ``f`` at the nodes (n, m) and midpoints,
+    the boundary residuals (n,). The Newton matrix and the mesh pass's residual estimate reuse it."""
+
+    res: np.ndarray
+    col_res: np.ndarray
+    y_middle: np.ndarray
+    f: np.ndarray
+    f_middle: np.ndarray
+    bc_res: np.ndarray
+
+
+def _evaluate(fns: BVPFunctions, y: np.ndarray, h: np.ndarray) -> _Evaluation:
+    """The collocation system at ``y`` (two evaluations of ``f``: at the nodes and the midpoints)."""
+    f = fns.fun(y)
     y_middle = 0.5 * (y[:, 1:] + y[:, :-1]) - 0.125 * h * (f[:, 1:] - f[:, :-1])
-    f_middle = fun(y_middle)
+    f_middle = fns.fun(y_middle)
     col_res = y[:, 1:] - y[:, :-1] - h / 6 * (f[:, :-1] + f[:, 1:] + 4 * f_middle)
-    return col_res, y_middle, f, f_middle
-
-
-def _residual(fns: BVPFunctions, y: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The residual vector in the band's equation order, the collocation residuals and ``f`` at the midpoints."""
-    col_res, _, _, f_middle = _collocation(fns.fun, y, h)
     bc_res = fns.bc(y[:, 0], y[:, -1])
     res = np.concatenate([bc_res[:fns.n_a], col_res.ravel(order="F"), bc_res[fns.n_a:]])
-    return res, col_res, f_middle
+    return _Evaluation(res, col_res, y_middle, f, f_middle, bc_res)
 
 
 def _newton(fns: BVPFunctions, h: np.ndarray, y: np.ndarray, bvp_tol: float,
-            bc_tol: float) -> tuple[np.ndarray, bool]:
-    """solve_bvp's damped Newton iteration on a fixed mesh; returns the iterate and whether the matrix was singular."""
+            bc_tol: float) -> tuple[np.ndarray, _Evaluation, bool]:
+    """solve_bvp's damped Newton iteration on a fixed mesh; returns the iterate, the collocation system there
+    and whether the matrix was singular."""
     n, m = y.shape
     tol_r = 2 / 3 * h * 5e-2 * bvp_tol  # the midpoint residual 1.5 orders below the tolerance
     sigma, tau, n_trial, max_njev, max_iter = 0.2, 0.5, 4, 4, 8
-    res, col_res, f_middle = _residual(fns, y, h)
+    ev = _evaluate(fns, y, h)
     njev, recompute, lu = 0, True, None
-    step, cost = res, 0.0
+    step, cost = ev.res, 0.0
     for _ in range(max_iter):
         if recompute:
-            lu = _factor(fns, y, h)
+            lu = _factor(fns, y, ev, h)
             njev += 1
             if lu is None:
-                return y, True
-            step = lu(res)
+                return y, ev, True
+            step = lu(ev.res)
             cost = float(step @ step)
         assert lu is not None
         y_step = step.reshape((n, m), order="F")
         alpha = 1.0
         for trial in range(n_trial + 1):
             y_new = y - alpha * y_step
-            res, col_res, f_middle = _residual(fns, y_new, h)
-            step_new = lu(res)
+            ev = _evaluate(fns, y_new, h)
+            step_new = lu(ev.res)
             cost_new = float(step_new @ step_new)
             if cost_new < (1 - 2 * alpha * sigma) * cost:
                 break
             if trial < n_trial:
                 alpha *= tau
         y = y_new
-        bc_res = fns.bc(y[:, 0], y[:, -1])
         if njev == max_njev:
             break
-        if np.all(np.abs(col_res) < tol_r * (1 + np.abs(f_middle))) and np.all(np.abs(bc_res) < bc_tol):
+        if np.all(np.abs(ev.col_res) < tol_r * (1 + np.abs(ev.f_middle))) and np.all(np.abs(ev.bc_res) < bc_tol):
             break
         recompute = alpha != 1.0  # after a full step, continue with the same Jacobian (as BVP_SOLVER)
         if not recompute:
             step, cost = step_new, cost_new
-    return y, False
+    return y, ev, False
 
 
-def _factor(fns: BVPFunctions, y: np.ndarray, h: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
-    """The LU factors of the Newton matrix at ``y`` as a solve function; None when it is singular."""
+def _factor(fns: BVPFunctions, y: np.ndarray, ev: _Evaluation,
+            h: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The LU factors of the Newton matrix at ``y`` (``ev``, the collocation system there) as a solve
+    function; None when it is singular."""
     n, m = y.shape
-    f = fns.fun(y)
-    y_middle = 0.5 * (y[:, 1:] + y[:, :-1]) - 0.125 * h * (f[:, 1:] - f[:, :-1])
     jac = np.moveaxis(fns.jac(y), 2, 0)  # (m, n, n)
-    jac_mid = np.moveaxis(fns.jac(y_middle), 2, 0)
+    jac_mid = np.moveaxis(fns.jac(ev.y_middle), 2, 0)
     hh = h[:, None, None]
     eye = np.identity(n)
     d0 = -eye - hh / 6 * (jac[:-1] + 2 * jac_mid) - hh ** 2 / 12 * (jac_mid @ jac[:-1])

@@ -389,9 +389,9 @@ def validate(res: Plan, compiled: bool = True) -> float:
     assert res.sol is not None
     control, tf = res.system.control, res.duration
     kernel = res.system.kernel if compiled else None
-    coef, breaks = getattr(res.sol, "c", None), getattr(res.sol, "x", None)
-    if kernel is not None and isinstance(coef, np.ndarray) and isinstance(breaks, np.ndarray):
-        z_end = kernel.validate(res.start, p, c, (coef, breaks), tf, (RTOL, ATOL))
+    spline = kernel.spline_of(res.sol) if kernel is not None else None
+    if kernel is not None and spline is not None:
+        z_end = kernel.validate(res.start, p, c, spline, tf, (RTOL, ATOL))
         return float(np.max(np.abs(z_end - res.goal)))
     dyn = nominal(res.model)
     y_at = _point_evaluator(res.sol)

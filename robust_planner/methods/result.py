@@ -271,10 +271,10 @@ class Plan:
             return self.trajectory.inputs(t)
         if self.sol is None:  # trivial plan: at rest
             return np.zeros((t.size, len(self.model.inputs)))
-        compiled, sol = self.system.kernel, self.sol
-        coef = getattr(sol, "c", None)
-        if compiled is not None and isinstance(coef, np.ndarray) and coef.ndim == 3 and coef.shape[2] == compiled.ny:
-            u = np.asarray(compiled.inputs(self._p(), self._c(), (coef, getattr(sol, "x")), self.duration, t))
+        compiled = self.system.kernel
+        spline = compiled.spline_of(self.sol) if compiled is not None else None
+        if compiled is not None and spline is not None:
+            u = np.asarray(compiled.inputs(self._p(), self._c(), spline, self.duration, t))
         else:
             u = self.system.control(self.y(t), self._p(), self._c()).T
         u[(t < 0) | (t > self.duration)] = 0.0
