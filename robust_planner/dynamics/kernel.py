@@ -48,7 +48,7 @@ from . import derived_cache
 __all__ = ["Kernel", "CompiledFunction", "build", "translate", "enabled", "KERNEL_VERSION", "ENV",
            "Untranslatable"]
 
-KERNEL_VERSION = 3
+KERNEL_VERSION = 4
 """The version of the C this module writes: raise it with every change to the template or the translator."""
 ENV = "ROBUST_PLANNER_KERNELS"
 """``python`` turns the compiled kernels off (the pure-Python path, the same results)."""
@@ -386,7 +386,52 @@ def c_source(sources: Mapping[str, str], model_f: str) -> tuple[str, dict[str, T
              f"#define NY {control.lengths[0]}", f"#define NU {system_f.lengths[1]}"]
     parts += [t.source for t in translated.values()]
     parts += [_mesh_loop(t) for t in translated.values()]
+    parts.append(_blocks(translated["jac"]))
     return "\n\n".join(parts) + _TEMPLATE, translated
+
+
+def _blocks(jac: Translated) -> str:
+    """``rp_blocks(M, y, y_middle, p, c, tf, h, d0, d1)``: the Newton matrix's blocks of every interval ``i``
+    (row-major ``n x n``, :func:`robust_planner.methods.bvp.newton_blocks` has the formulas) from the Jacobian
+    ``tf * jac(y, p, c)`` at the nodes ``y`` (shape (n, M)) and midpoints ``y_middle`` (shape (n, M - 1)); the
+    product ``J_mid J`` skips the zero entries of ``J_mid``."""
+    n = jac.rows
+    if len(jac.lengths) != 3 or jac.cols != n or jac.lengths[0] != n:
+        raise Untranslatable("jac(y, p, c) of shape (n, n) expected")
+    return f"""int rp_blocks(long M, const double *y, const double *ym, const double *p, const double *c, double tf,
+               const double *h, double *d0, double *d1) {{
+    double b[{n}], *j0 = malloc(sizeof(double) * {5 * n * n});
+    if (!j0) return -2;
+    double *j1 = j0 + {n * n}, *jm = j1 + {n * n}, *p0 = jm + {n * n}, *p1 = p0 + {n * n};
+    for (int i = 0; i < {n}; i++) b[i] = y[i * M];
+    pt_jac(b, p, c, j1);
+    for (long k = 0; k + 1 < M; k++) {{
+        memcpy(j0, j1, sizeof(double) * {n * n});
+        for (int i = 0; i < {n}; i++) b[i] = y[i * M + k + 1];
+        pt_jac(b, p, c, j1);
+        for (int i = 0; i < {n}; i++) b[i] = ym[i * (M - 1) + k];
+        pt_jac(b, p, c, jm);
+        if (k == 0) for (int e = 0; e < {n * n}; e++) j0[e] *= tf;
+        for (int e = 0; e < {n * n}; e++) {{ j1[e] *= tf; jm[e] *= tf; p0[e] = 0.0; p1[e] = 0.0; }}
+        for (int r = 0; r < {n}; r++)
+            for (int q = 0; q < {n}; q++) {{
+                double a = jm[r * {n} + q];
+                if (a == 0.0) continue;
+                for (int e = 0; e < {n}; e++) {{ p0[r * {n} + e] += a * j0[q * {n} + e]; p1[r * {n} + e] += a * j1[q * {n} + e]; }}
+            }}
+        double hk = h[k], h6 = hk / 6, h12 = hk * hk / 12;
+        double *o0 = d0 + k * {n * n}, *o1 = d1 + k * {n * n};
+        for (int r = 0; r < {n}; r++)
+            for (int e = 0; e < {n}; e++) {{
+                int x = r * {n} + e;
+                double eye = r == e ? 1.0 : 0.0;
+                o0[x] = -eye - h6 * (j0[x] + 2 * jm[x]) - h12 * p0[x];
+                o1[x] = eye - h6 * (j1[x] + 2 * jm[x]) + h12 * p1[x];
+            }}
+    }}
+    free(j0);
+    return 0;
+}}"""
 
 
 POINT_LINES = 120
@@ -448,6 +493,25 @@ class Kernel:
         cfun.restype = None
         cfun.argtypes = [_LONG] + [ctypes.c_void_p, _LONG, _LONG] * len(t.lengths) + [ctypes.c_void_p]
         return CompiledFunction(cfun, t, python)
+
+    def blocks(self, y: np.ndarray, y_middle: np.ndarray, p: np.ndarray, c: np.ndarray, tf: float,
+               h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The collocation Newton matrix's blocks ``(d0, d1)``, each of shape (m - 1, n, n), of the system
+        ``dy/dtau = tf F(y)`` on the mesh steps ``h`` (shape (m - 1,)), from the nodes ``y`` (shape (n, m)) and
+        the midpoints ``y_middle`` (shape (n, m - 1)); the formulas are
+        :func:`robust_planner.methods.bvp.newton_blocks`'."""
+        yc, ym = (np.ascontiguousarray(a, dtype=float) for a in (y, y_middle))
+        n, m = yc.shape
+        if n != self.translated["jac"].rows or ym.shape != (n, m - 1) or np.shape(h) != (m - 1,):
+            raise ValueError(f"nodes ({self.translated['jac'].rows}, m), midpoints (n, m - 1) and steps (m - 1,) "
+                             f"expected, got {yc.shape}, {ym.shape} and {np.shape(h)}")
+        keep = [np.ascontiguousarray(a, dtype=float) for a in (p, c, h)]
+        d0, d1 = np.empty((m - 1, n, n)), np.empty((m - 1, n, n))
+        rc = self.lib.rp_blocks(m, yc.ctypes.data, ym.ctypes.data, keep[0].ctypes.data, keep[1].ctypes.data,
+                                float(tf), keep[2].ctypes.data, d0.ctypes.data, d1.ctypes.data)
+        if rc != 0:
+            raise MemoryError("no memory for the Newton matrix's blocks")
+        return d0, d1
 
     def validate(self, x0: np.ndarray, p: np.ndarray, c: np.ndarray, spline: tuple[np.ndarray, np.ndarray],
                  tf: float, tols: tuple[float, float]) -> np.ndarray:
@@ -533,10 +597,19 @@ def build(sources: Mapping[str, str], model_f: str) -> Kernel | None:
 
 
 def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str) -> Kernel | None:
+    lib = library(text, digest)
+    return None if lib is None else _open(lib, translated)
+
+
+def library(text: str, digest: str, optimisation: str = "-O1") -> ctypes.CDLL | None:
+    """The shared library of the C source ``text``, from the derived-code cache (keyed by ``digest``, ownership
+    checked as for the derived code) or built with gcc (``optimisation``: -O1 for the long generated sources,
+    where -O2 takes several times as long to build) and stored there; None without gcc or when the build
+    fails."""
     folder = derived_cache.cache_dir()
     path = folder / f"{digest}.so" if folder is not None else None
     if path is not None and derived_cache.trusted(path):
-        found = _open(path, translated)
+        found = _load(path)
         if found is not None:
             return found
     gcc = shutil.which("gcc")
@@ -546,24 +619,32 @@ def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str)
         src, built = Path(tmp) / "kernel.c", Path(tmp) / "kernel.so"
         src.write_text(text, encoding="utf-8")
         try:
-            subprocess.run([gcc, "-O1", "-shared", "-fPIC", "-o", str(built), str(src), "-lm"], check=True,
+            subprocess.run([gcc, optimisation, "-shared", "-fPIC", "-o", str(built), str(src), "-lm"], check=True,
                            capture_output=True, timeout=600)
         except (OSError, subprocess.SubprocessError):
             return None
         if path is not None and derived_cache.store_file(path, built):
-            return _open(path, translated)
-        return _open(built, translated)  # loaded before the folder goes: the mapping stays
+            return _load(path)
+        return _load(built)  # loaded before the folder goes: the mapping stays
 
 
-def _open(path: Path, translated: Mapping[str, Translated]) -> Kernel | None:
+def _load(path: Path) -> ctypes.CDLL | None:
     try:
-        lib = ctypes.CDLL(str(path))
+        return ctypes.CDLL(str(path))
+    except OSError:
+        return None
+
+
+def _open(lib: ctypes.CDLL, translated: Mapping[str, Translated]) -> Kernel | None:
+    try:
         lib.rp_validate.restype = lib.rp_free_motion.restype = ctypes.c_int
         lib.rp_validate.argtypes = [_DOUBLE_P] * 5 + [ctypes.c_int] + [ctypes.c_double] * 3 + [_DOUBLE_P] * 2
         lib.rp_free_motion.argtypes = [_DOUBLE_P] * 2 + [ctypes.c_double] * 3 + [_DOUBLE_P] * 2
         lib.rp_inputs.restype = None
         lib.rp_inputs.argtypes = [_DOUBLE_P] * 4 + [ctypes.c_int, ctypes.c_double, _DOUBLE_P, _LONG, _DOUBLE_P]
-    except (OSError, AttributeError):
+        lib.rp_blocks.restype = ctypes.c_int
+        lib.rp_blocks.argtypes = [_LONG] + [ctypes.c_void_p] * 4 + [ctypes.c_double] + [ctypes.c_void_p] * 3
+    except AttributeError:
         return None
     return Kernel(lib, translated, nx=translated["model_f"].lengths[0], nz=translated["F"].lengths[0],
                   ny=translated["control"].lengths[0], nu=translated["F"].lengths[1])

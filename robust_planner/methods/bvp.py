@@ -28,7 +28,9 @@ import numpy as np
 from scipy.interpolate import PPoly
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
-__all__ = ["BVPFunctions", "BVPResult", "solve"]
+from . import abd
+
+__all__ = ["BVPFunctions", "BVPResult", "solve", "newton_blocks"]
 
 MESSAGES = {
     0: "The algorithm converged to the desired accuracy.",
@@ -58,6 +60,9 @@ class BVPFunctions:
         ``bc_jac(ya, yb) -> (dbc/dya, dbc/dyb)``, each of shape ``(n, n)``.
     n_a : int
         The number of conditions at ``a``.
+    blocks : callable, optional
+        ``blocks(y, y_middle, h) -> (d0, d1)``, the Newton matrix's interval blocks of
+        :func:`newton_blocks` computed elsewhere (in compiled code); by default from ``jac``.
     """
 
     fun: Callable[[np.ndarray], np.ndarray]
@@ -65,6 +70,7 @@ class BVPFunctions:
     bc: Callable[[np.ndarray, np.ndarray], np.ndarray]
     bc_jac: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
     n_a: int
+    blocks: Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 @dataclass(frozen=True)
@@ -205,15 +211,19 @@ def _newton(fns: BVPFunctions, h: np.ndarray, y: np.ndarray, bvp_tol: float,
 def _factor(fns: BVPFunctions, y: np.ndarray, ev: _Evaluation,
             h: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
     """The LU factors of the Newton matrix at ``y`` (``ev``, the collocation system there) as a solve
-    function; None when it is singular."""
+    function; None when it is singular. The almost-block-diagonal LU (:mod:`robust_planner.methods.abd`) when
+    it can be had, else LAPACK's band LU."""
     n, m = y.shape
-    jac = np.moveaxis(fns.jac(y), 2, 0)  # (m, n, n)
-    jac_mid = np.moveaxis(fns.jac(ev.y_middle), 2, 0)
-    hh = h[:, None, None]
-    eye = np.identity(n)
-    d0 = -eye - hh / 6 * (jac[:-1] + 2 * jac_mid) - hh ** 2 / 12 * (jac_mid @ jac[:-1])
-    d1 = eye - hh / 6 * (jac[1:] + 2 * jac_mid) + hh ** 2 / 12 * (jac_mid @ jac[1:])
+    if fns.blocks is not None:
+        d0, d1 = fns.blocks(y, ev.y_middle, h)
+    else:
+        d0, d1 = newton_blocks(fns.jac(y), fns.jac(ev.y_middle), h)
     bc_a, bc_b = fns.bc_jac(y[:, 0], y[:, -1])
+    blockwise = abd.factor(fns.n_a, d0, d1, bc_a, bc_b)
+    if blockwise is False:
+        return None
+    if blockwise is not None:
+        return blockwise
     kl, ku, ab = _band(n, m, fns.n_a, d0, d1, bc_a, bc_b)
     if not np.all(np.isfinite(ab)):
         return None
@@ -226,6 +236,25 @@ def _factor(fns: BVPFunctions, y: np.ndarray, ev: _Evaluation,
         return np.asarray(out)
 
     return solve_with
+
+
+def newton_blocks(jac: np.ndarray, jac_middle: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The derivatives of interval ``i``'s collocation residual
+    ``y_{i+1} - y_i - h_i (f_i + 4 f(y_m) + f_{i+1}) / 6``, ``y_m = (y_i + y_{i+1}) / 2 - h_i (f_{i+1} - f_i) / 8``,
+    by ``y_i`` and ``y_{i+1}``, each of shape (m - 1, n, n):
+
+    .. math::
+        D^0_i = -I - \\frac{h_i}{6} (J_i + 2 J_m) - \\frac{h_i^2}{12} J_m J_i, \\qquad
+        D^1_i = I - \\frac{h_i}{6} (J_{i+1} + 2 J_m) + \\frac{h_i^2}{12} J_m J_{i+1}
+
+    from ``df/dy`` at the nodes (``jac``, shape (n, n, m)) and midpoints (``jac_middle``, (n, n, m - 1))."""
+    jac = np.moveaxis(jac, 2, 0)  # (m, n, n)
+    jac_mid = np.moveaxis(jac_middle, 2, 0)
+    hh = h[:, None, None]
+    eye = np.identity(jac.shape[1])
+    d0 = -eye - hh / 6 * (jac[:-1] + 2 * jac_mid) - hh ** 2 / 12 * (jac_mid @ jac[:-1])
+    d1 = eye - hh / 6 * (jac[1:] + 2 * jac_mid) + hh ** 2 / 12 * (jac_mid @ jac[1:])
+    return d0, d1
 
 
 def _band(n: int, m: int, n_a: int, d0: np.ndarray, d1: np.ndarray, bc_a: np.ndarray,

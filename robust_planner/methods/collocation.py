@@ -200,7 +200,13 @@ def _attempt(prob: Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray
     def jac(y: np.ndarray) -> np.ndarray:
         return tf * system.jac(y, p, c)
 
-    fns = bvp.BVPFunctions(fun, jac, prob.bc, prob.bc_jac, n_a=prob.N)
+    blocks = None
+    if system.kernel is not None:
+        def blocks(y: np.ndarray, y_middle: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            out: tuple[np.ndarray, np.ndarray] = system.kernel.blocks(y, y_middle, p, c, tf, h)
+            return out
+
+    fns = bvp.BVPFunctions(fun, jac, prob.bc, prob.bc_jac, n_a=prob.N, blocks=blocks)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:

@@ -6,7 +6,7 @@ from scipy.integrate import solve_ivp
 from conftest import FJ_GOAL, FJ_START, two_masses
 from robust_planner.dynamics import kernel
 from robust_planner.dynamics.pmp import FUNCTIONS, _derive, derive
-from robust_planner.methods import collocation
+from robust_planner.methods import bvp, collocation
 from robust_planner.methods.planning import PlanRequest, plan
 from robust_planner.models import get_model
 
@@ -42,6 +42,41 @@ def test_every_compiled_function_gives_the_numpy_values(pair):
         np.testing.assert_allclose(ours, ref, rtol=1e-13, atol=1e-13, err_msg=name)
         one = getattr(compiled, name)(*[a[:, 5] if a.ndim == 2 else a for a in args])  # one point
         np.testing.assert_allclose(one, ref[..., 5], rtol=1e-13, atol=1e-13, err_msg=name)
+
+
+def test_the_compiled_newton_blocks_are_the_numpy_ones(pair):
+    """rp_blocks (the Jacobians at the nodes and midpoints and their products, in C) against
+    bvp.newton_blocks on the numpy Jacobian, on a non-uniform mesh."""
+    compiled, python = pair
+    rng = np.random.default_rng(5)
+    n, m, tf = 2 * compiled.N, 29, 3.75
+    y, y_mid = rng.normal(size=(n, m)), rng.normal(size=(n, m - 1))
+    h = np.diff(np.sort(np.concatenate([[0.0, 1.0], rng.random(m - 2)])))
+    p = np.array(compiled.aug.model.nominal, dtype=float)
+    c = np.array([0.7, 1e-3])
+    ours = compiled.kernel.blocks(y, y_mid, p, c, tf, h)
+    ref = bvp.newton_blocks(tf * python.jac(y, p, c), tf * python.jac(y_mid, p, c), h)
+    for a, b in zip(ours, ref):
+        assert a.shape == b.shape == (m - 1, n, n)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("shapes, match", [
+    (((16, 9), (16, 8), (8,)), None),
+    (((15, 9), (15, 8), (8,)), "nodes \\(16, m\\)"),
+    (((16, 9), (16, 9), (8,)), "midpoints"),
+    (((16, 9), (16, 8), (9,)), "steps"),
+])
+def test_newton_blocks_take_the_shapes_they_document(shapes, match):
+    system = derive(get_model("flexible_joint"), ("k",), False)
+    y, y_mid, h = (np.full(s, 0.1) for s in shapes)
+    p, c = np.array(system.aug.model.nominal, dtype=float), np.array([1.0, 1e-3])
+    if match is None:
+        d0, d1 = system.kernel.blocks(y, y_mid, p, c, 1.0, h)
+        assert d0.shape == d1.shape == (8, 16, 16)
+    else:
+        with pytest.raises(ValueError, match=match):
+            system.kernel.blocks(y, y_mid, p, c, 1.0, h)
 
 
 def test_the_free_motion_is_scipys_dop853():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_bvp
 
-from robust_planner.methods import bvp
+from robust_planner.methods import abd, bvp
 
 
 def _bratu(lam: float = 1.0):
@@ -51,8 +51,18 @@ CASES = [
 ]
 
 
+@pytest.fixture(params=["blockwise", "band"])
+def linear_algebra(request, monkeypatch):
+    """The Newton matrix factored block by block (methods.abd, compiled) or as a band (dgbtrf)."""
+    if request.param == "band":
+        monkeypatch.setattr(abd, "_lib", [None])
+    else:
+        assert abd.available(), "gcc is on this machine: the blockwise LU must build"
+    return request.param
+
+
 @pytest.mark.parametrize("label, funcs, bcs, tol", CASES, ids=[c[0] for c in CASES])
-def test_the_banded_solver_takes_solve_bvps_steps(label, funcs, bcs, tol):
+def test_the_banded_solver_takes_solve_bvps_steps(label, funcs, bcs, tol, linear_algebra):
     fun, jac = funcs
     bc, bc_jac = bcs
     x = np.linspace(0.0, 1.0, 5)
@@ -67,7 +77,7 @@ def test_the_banded_solver_takes_solve_bvps_steps(label, funcs, bcs, tol):
     np.testing.assert_allclose(ours.rms_residuals, ref.rms_residuals, rtol=1e-6, atol=1e-14)
 
 
-def test_the_oscillator_meets_its_closed_form():
+def test_the_oscillator_meets_its_closed_form(linear_algebra):
     w = 3.0
     fun, jac = _oscillator(w)
     bc, bc_jac = _bc(0, 1.0, 1, 0.0)
