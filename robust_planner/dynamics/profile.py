@@ -91,7 +91,7 @@ class Profile:
 
     def u_many(self, t: np.ndarray) -> np.ndarray:
         """Planned inputs at the times ``t`` (clamped to ``[0, tf]``), shape (len(t), n_u)."""
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        t = np.minimum(np.maximum(np.atleast_1d(np.asarray(t, dtype=float)), 0.0), self.duration)  # clip, faster
         if self.input_fn is not None:
             return self.input_fn(t)
         if self._interp is None:

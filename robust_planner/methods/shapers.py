@@ -238,8 +238,12 @@ def rigid_profile(model: Model, start: np.ndarray, goal: np.ndarray, parameters:
     p = [parameters[n] for n in model.param_names]
 
     def shape(t: np.ndarray, order: int) -> np.ndarray:
-        s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / duration, 0.0, 1.0)
-        return [3 * s**2 - 2 * s**3, (6 * s - 6 * s**2) / duration, (6 - 12 * s) / duration**2][order]
+        # the one derivative asked for (a simulation reads the input ~10^5 times); minimum/maximum, not clip:
+        # the same values at a fifth of the overhead on the one-element arrays of those reads
+        s = np.minimum(np.maximum(np.atleast_1d(np.asarray(t, dtype=float)) / duration, 0.0), 1.0)
+        if order == 0:
+            return 3 * s**2 - 2 * s**3
+        return (6 * s - 6 * s**2) / duration if order == 1 else (6 - 12 * s) / duration**2
 
     def x_fn(t: np.ndarray) -> np.ndarray:
         x = np.tile(start, (np.atleast_1d(t).size, 1)).astype(float)
@@ -272,12 +276,18 @@ def shaped_profile(base: Profile, amplitudes: np.ndarray, times: np.ndarray) -> 
     tf = T0 + float(times[-1])
     u_start, u_goal = hold_input(base.model, base.start, base.parameters), hold_input(base.model, base.goal, base.parameters)
 
+    delays = np.asarray(times, dtype=float)[None, :]
+
     def window(fn, t, before, after):
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        tt = (t[:, None] - np.asarray(times, dtype=float)[None, :]).ravel()  # every impulse's time, one call
-        inside = ((tt >= 0) & (tt <= T0))[:, None]
-        held = np.where((tt < 0)[:, None], before[None, :], after[None, :])
-        shifted = np.where(inside, fn(np.clip(tt, 0, T0)), held).reshape(t.size, len(times), -1)
+        tt = (t[:, None] - delays).ravel()  # every impulse's time, one call
+        shifted = np.array(fn(np.minimum(np.maximum(tt, 0), T0)), dtype=float)
+        early, late = tt < 0, tt > T0  # outside the base command: the input that holds its start or goal
+        if early.any():
+            shifted[early] = before
+        if late.any():
+            shifted[late] = after
+        shifted = shifted.reshape(t.size, len(times), -1)
         out = 0.0
         for i, a in enumerate(amplitudes):  # summed in impulse order, as the convolution's definition
             out = out + a * shifted[:, i]
