@@ -41,7 +41,7 @@ __all__ = ["cache_dir", "key", "load", "store", "store_file", "trusted", "FORMAT
 
 FORMAT = "robust_planner.derived/1"
 """The layout of an entry's JSON file."""
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = 4
 """The version of the generated code: raise it whenever :mod:`~robust_planner.dynamics.pmp`,
 :mod:`~robust_planner.dynamics.sensitivity` or :mod:`~robust_planner.dynamics.codegen` emit different source for
 the same model (``test_derived_cache`` regenerates shipped entries and fails when they differ under this number)."""

@@ -48,7 +48,7 @@ from . import derived_cache
 __all__ = ["Kernel", "CompiledFunction", "build", "translate", "enabled", "KERNEL_VERSION", "ENV",
            "Untranslatable"]
 
-KERNEL_VERSION = 4
+KERNEL_VERSION = 5
 """The version of the C this module writes: raise it with every change to the template or the translator."""
 ENV = "ROBUST_PLANNER_KERNELS"
 """``python`` turns the compiled kernels off (the pure-Python path, the same results)."""
@@ -385,6 +385,8 @@ def c_source(sources: Mapping[str, str], model_f: str) -> tuple[str, dict[str, T
              f"#define NX {nominal.lengths[0]}", f"#define NZ {system_f.lengths[0]}",
              f"#define NY {control.lengths[0]}", f"#define NU {system_f.lengths[1]}"]
     parts += [t.source for t in translated.values()]
+    # the loops and the integrator optimised at any level (the point functions above take the library's)
+    parts.append('#pragma GCC optimize ("O1")')
     parts += [_mesh_loop(t) for t in translated.values()]
     parts.append(_blocks(translated["jac"]))
     return "\n\n".join(parts) + _TEMPLATE, translated
@@ -589,15 +591,29 @@ def build(sources: Mapping[str, str], model_f: str) -> Kernel | None:
         text, translated = c_source(sources, model_f)
     except (Untranslatable, SyntaxError, KeyError, IndexError):
         return None
-    digest = hashlib.sha256(f"robust_planner.kernel/{KERNEL_VERSION}\0{text}".encode()).hexdigest()
+    optimisation = optimisation_of(text)
+    digest = hashlib.sha256(f"robust_planner.kernel/{KERNEL_VERSION}\0{optimisation}\0{text}".encode()).hexdigest()
     with _lock:
         if digest not in _loaded:
-            _loaded[digest] = _load_or_build(text, translated, digest)
+            _loaded[digest] = _load_or_build(text, translated, digest, optimisation)
         return _loaded[digest]
 
 
-def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str) -> Kernel | None:
-    lib = library(text, digest)
+LARGE_SOURCE = 100_000
+"""(characters) Above this a library's generated point functions are built at -O0: gcc's register allocation
+at -O1 grows fast with their straight-line length (the XY crane's 240 kB: 5.6 s at -O1, 0.8 s at -O0, for a warm
+plan 15 % slower; the double-pendulum crane's 150 kB: 2.8 s against 0.6 s). The loops and the integrator stay
+at -O1 (``#pragma GCC optimize``)."""
+
+
+def optimisation_of(text: str) -> str:
+    """gcc's optimisation level for the library of the C source ``text`` (:data:`LARGE_SOURCE`)."""
+    return "-O0" if len(text) > LARGE_SOURCE else "-O1"
+
+
+def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str, optimisation: str
+                   ) -> Kernel | None:
+    lib = library(text, digest, optimisation)
     return None if lib is None else _open(lib, translated)
 
 

@@ -55,8 +55,8 @@ ArrayFun = Callable[..., np.ndarray]
 
 
 def sat_smooth(s: Any, gamma: Any, nu: Any) -> Any:
-    """Smooth saturation of eq. 29 (works on sympy expressions and numpy arrays)."""
-    sqrt = sp.sqrt if isinstance(s, sp.Basic) else np.sqrt
+    """Smooth saturation of eq. 29 (works on sympy and symengine expressions and numpy arrays)."""
+    sqrt = sp.sqrt if isinstance(s, sp.Basic) else se.sqrt if isinstance(s, se.Basic) else np.sqrt
     return gamma / 2 * (sqrt(nu + (s / gamma + 1) ** 2) - sqrt(nu + (s / gamma - 1) ** 2))
 
 
@@ -242,16 +242,40 @@ def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matr
     return H, u_free, u_star
 
 
+def _controls(aug: AugmentedSystem, constrained: bool) -> tuple[list[Any], list[Any]]:
+    """``u_free`` and ``u*`` of :func:`_symbolic` in symengine (symbols by name), without its sympy Jacobian
+    (a second of a crane's derivation): for a model affine in ``u``, ``u_free = -R^-1 F_u^T lam``."""
+    model = aug.model
+    lam = [se.Symbol(f"lam_{i}") for i in range(aug.N)]
+    us = [se.Symbol(s.name) for s in model.inputs]
+    F = [se.sympify(e) for e in aug.F]
+    G = [[e.diff(u) for u in us] for e in F]
+    if any(g.free_symbols & set(us) for row in G for g in row):  # not affine in u: sympy's solve
+        _, u_free_sp, u_star_sp = _symbolic(aug, constrained)
+        return [se.sympify(e) for e in u_free_sp], [se.sympify(e) for e in u_star_sp]
+    r = model.weights
+    u_free = []
+    for j in range(len(us)):
+        e = -sum((G[i][j] * lam[i] for i in range(len(F)) if G[i][j] != 0), se.Integer(0))
+        u_free.append(e if r[j] == 1.0 else e / se.RealDouble(r[j]))
+    u_star = list(u_free)
+    if constrained:  # every effort input saturated at the one limit gamma
+        for e in model.effort_indices:
+            u_star[e] = sat_smooth(u_free[e], se.Symbol(GAMMA.name), se.Symbol(NU.name))
+    return u_free, u_star
+
+
 @dataclass(frozen=True)
 class _Shared:
     """What the unconstrained and the constrained system of one augmented model have in common: the canonical
-    right-hand side (in ``y`` and the inputs ``u``), its partial Jacobians and the compiled dynamics."""
+    right-hand side (in ``y`` and the inputs ``u``), its partial Jacobians and the compiled dynamics, the
+    expressions in symengine (symbols by name)."""
 
     y: list[sp.Symbol]
-    ydot: sp.Matrix
-    f_y: sp.Matrix
-    f_u: sp.Matrix
-    u_free: sp.Matrix
+    ydot: se.DenseMatrix
+    f_y: se.DenseMatrix
+    f_u: se.DenseMatrix
+    u_free: list[Any]
     functions: dict[str, ArrayFun]
     """``control_free``, ``F``, ``F_z``, ``F_u``, compiled."""
 
@@ -270,18 +294,19 @@ def _shared(aug: AugmentedSystem) -> _Shared:
     z = sp.Matrix(aug.z)
     lam = sp.Matrix([sp.Symbol(f"lam_{i}", real=True) for i in range(N)])
     u = sp.Matrix(model.inputs)
-    _, u_free, _ = _symbolic(aug, False)
+    u_free, _ = _controls(aug, False)
     # H = |u|^2/2 + lam^T F: dH/dz = F_z^T lam, so lam' = -F_z^T lam (in y and the inputs u)
     # f_y by blocks: [[F_z, 0], [-H_zz, -F_z^T]], with the Hessian H_zz symmetric; f_u = [F_u; -H_zu]
     F_z, F_u, H_zz, H_zu = _derivatives(aug.F, z, u, lam)
-    H_z = F_z.T * lam
+    F = se.DenseMatrix([[se.sympify(e)] for e in aug.F])
+    H_z = F_z.T * se.DenseMatrix([[se.Symbol(s.name)] for s in lam])
     y = list(aug.z) + list(lam)
     groups_y, groups_f = (y, model.params, (GAMMA, NU)), (aug.z, model.inputs, model.params)
     shared = _Shared(
-        y=y, ydot=sp.Matrix.vstack(aug.F, -H_z),
-        f_y=sp.Matrix.vstack(sp.Matrix.hstack(F_z, sp.zeros(N, N)), sp.Matrix.hstack(-H_zz, -F_z.T)),
-        f_u=sp.Matrix.vstack(F_u, -H_zu), u_free=u_free,
-        functions={"control_free": vectorize(groups_y, u_free, "control_free"), "F": vectorize(groups_f, aug.F, "F"),
+        y=y, ydot=F.col_join(-H_z),
+        f_y=F_z.row_join(se.zeros(N, N)).col_join((-H_zz).row_join(-F_z.T)),
+        f_u=F_u.col_join(-H_zu), u_free=u_free,
+        functions={"control_free": vectorize(groups_y, se.DenseMatrix([[e] for e in u_free]), "control_free"), "F": vectorize(groups_f, F, "F"),
                    "F_z": vectorize(groups_f, F_z, "F_z", matrix=True),
                    "F_u": vectorize(groups_f, F_u, "F_u", matrix=True)})
     _shared_cache[key] = (model, shared)
@@ -289,12 +314,10 @@ def _shared(aug: AugmentedSystem) -> _Shared:
 
 
 def _derivatives(F: sp.Matrix, z: sp.Matrix, u: sp.Matrix, lam: sp.Matrix
-                 ) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
+                 ) -> tuple[se.DenseMatrix, se.DenseMatrix, se.DenseMatrix, se.DenseMatrix]:
     """``F_z``, ``F_u`` and the Hessians ``H_zz = d^2 (lam^T F) / dz^2``, ``H_zu``, differentiated in symengine
     (the same derivatives as sympy's, in C++: 0.03 s against 3 s for the double-pendulum crane robust to a rope
-    length) and brought back to sympy with the original symbols (their assumptions included)."""
-    symbols = {sym.name: sym for sym in F.free_symbols | set(z) | set(u) | set(lam)
-               if isinstance(sym, sp.Symbol)}
+    length), and kept there (symbols by name; bringing them back to sympy took seconds of a crane's derivation)."""
     f = [se.sympify(e) for e in F]
     zs, us, ls = ([se.Symbol(s.name) for s in v] for v in (z, u, lam))
     f_z = [[e.diff(s) for s in zs] for e in f]
@@ -302,12 +325,7 @@ def _derivatives(F: sp.Matrix, z: sp.Matrix, u: sp.Matrix, lam: sp.Matrix
     h_z = [sum((ls[k] * f_z[k][i] for k in range(len(f)) if f_z[k][i] != 0), se.Integer(0)) for i in range(len(zs))]
     h_zz = [[h.diff(s) for s in zs] for h in h_z]
     h_zu = [[h.diff(s) for s in us] for h in h_z]
-    back = {sp.Symbol(name): sym for name, sym in symbols.items()}
-
-    def to_sympy(rows: list[list[Any]]) -> sp.Matrix:
-        return sp.Matrix([[sp.sympify(e).xreplace(back) for e in row] for row in rows])
-
-    return to_sympy(f_z), to_sympy(f_u), to_sympy(h_zz), to_sympy(h_zu)
+    return se.DenseMatrix(f_z), se.DenseMatrix(f_u), se.DenseMatrix(h_zz), se.DenseMatrix(h_zu)
 
 
 def generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
@@ -315,18 +333,19 @@ def generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
     the limit are derived once for both, :func:`_shared`)."""
     model = aug.model
     shared = _shared(aug)
-    u_star = _symbolic(aug, constrained)[2] if constrained else shared.u_free
+    u_se = _controls(aug, constrained)[1] if constrained else shared.u_free
     # u = u*(y) is computed first in the generated code; the Jacobian by the chain rule,
     # d/dy f(y, u*(y)) = f_y + f_u du*/dy (differentiating f with u* substituted would repeat u*'s
     # derivative in every entry: minutes of sympy for a 4-state model with two parameters).
-    J = shared.f_y + shared.f_u * u_star.jacobian(sp.Matrix(shared.y))
-    defs = list(zip(model.inputs, u_star))
+    ys = [se.Symbol(s.name) for s in shared.y]
+    J = shared.f_y + shared.f_u * se.DenseMatrix([[e.diff(s) for s in ys] for e in u_se])
+    defs = list(zip(model.inputs, u_se))
     groups_y = (shared.y, model.params, (GAMMA, NU))
     return PMPSystem(
         aug=aug,
         constrained=constrained,
         rhs=vectorize(groups_y, shared.ydot, "rhs", defs=defs),
         jac=vectorize(groups_y, J, "jac", matrix=True, defs=defs),
-        control=vectorize(groups_y, u_star, "control"),
+        control=vectorize(groups_y, se.DenseMatrix([[e] for e in u_se]), "control"),
         **shared.functions,
     )

@@ -19,7 +19,7 @@ simulation runs for a settle window. Metrics, per joint ``j``:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Mapping
+from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -32,7 +32,7 @@ from ..dynamics.profile import Profile, hold_input
 from ..dynamics.simulation import input_segments, simulate_input
 from ..util.budget import progress
 
-__all__ = ["MODES", "Residual", "simulate", "residual", "sweep", "parse_range"]
+__all__ = ["MODES", "Residual", "simulate", "residual", "residuals", "sweep", "parse_range"]
 
 MODES = ("torque", "position")
 DEFAULT_SETTLE = 10.0
@@ -94,52 +94,90 @@ def simulate(
         Return the trajectory (``t``, ``states``, ``inputs``); False keeps
         only the metrics.
     """
+    return _run(profile, [parameters or {}], mode, settle, n_samples, trajectory)[0]
+
+
+def residuals(profile: Profile, plants: Sequence[Mapping[str, float]], mode: str = "torque",
+              settle: float = DEFAULT_SETTLE) -> list[Residual]:
+    """The metrics of :func:`residual` on each plant of ``plants`` (parameter overrides), in their order.
+
+    The plants are integrated together, as one stacked system of ``n * len(plants)`` states that reads
+    the planned input once per step for all of them (the step is the one DOP853 takes for the stack,
+    at :data:`~robust_planner.dynamics.simulation.RTOL`): the same metric as one :func:`residual` per
+    plant, at a fraction of the input evaluations, which dominate a shaped command's simulation. The
+    steps differ from one plant's alone: on a collocation plan, whose input has kinks at its mesh nodes,
+    the energies differ by ~1e-6 relative (the accuracy either integration has there).
+    """
+    return _run(profile, list(plants), mode, settle, 2001, False) if len(plants) else []
+
+
+def _run(profile: Profile, plants: list[Mapping[str, float]], mode: str, settle: float, n_samples: int,
+         trajectory: bool) -> list[Residual]:
+    """:func:`simulate` on the ``G = len(plants)`` plants at once (states stacked column by column)."""
     if mode not in MODES:
         raise PlanInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     if not (np.isfinite(settle) and settle > 0):
         raise PlanInputError(f"settle window must be > 0 s, got {settle!r}")
     model = profile.model
-    params = model.parameter_values({**profile.parameters, **(parameters or {})})
-    p = np.array([params[n] for n in model.param_names])
+    n, G = model.n, len(plants)
+    params = [model.parameter_values({**profile.parameters, **pl}) for pl in plants]
+    P = np.array([[pr[nm] for nm in model.param_names] for pr in params]).T  # (n_p, G)
     tf = profile.duration
     u_of_t, rhs = _drive(profile, params, mode)
-    t_move = np.linspace(0.0, tf, max(2, n_samples // 2))
-    x_tf, t_m, x_m = simulate_input(rhs, profile.start, u_of_t, p, (0.0, tf), t_eval=t_move,
+
+    def stacked(z: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:
+        return rhs(z.reshape(n, G), u, pp).reshape(-1)
+
+    x0 = np.repeat(np.asarray(profile.start, dtype=float)[:, None], G, axis=1).reshape(-1)
+    t_move = np.linspace(0.0, tf, max(2, n_samples // 2)) if trajectory else None
+    z_tf, t_m, z_m = simulate_input(stacked, x0, u_of_t, P, (0.0, tf), t_eval=t_move,
                                     breakpoints=profile.breakpoints)
+    X_tf = z_tf.reshape(n, G).copy()
     if mode == "position":  # the drive holds the actuated joints at their final setpoint
         for j in model.actuated_joints:
-            x_tf[model.state_index(j.position)] = profile.goal[model.state_index(j.position)]
-            x_tf[model.state_index(j.velocity)] = 0.0
+            X_tf[model.state_index(j.position)] = profile.goal[model.state_index(j.position)]
+            X_tf[model.state_index(j.velocity)] = 0.0
     t_win = np.linspace(tf, tf + settle, n_samples)
-    _, t_s, x_s = simulate_input(rhs, x_tf, u_of_t, p, (tf, tf + settle), t_eval=t_win)
-    peak, p2p = _swing(profile, x_s)
-    e_res = float(residual_energy(model, x_tf, profile.goal, params))
-    miss = float(np.max(np.abs(x_tf - profile.goal)))
-    if not trajectory:
-        return Residual(params, mode, e_res, peak, p2p, miss)
-    t_all = np.concatenate([t_m, t_s[1:]])
-    x_all = np.hstack([x_m, x_s[:, 1:]])
-    if mode == "position":
-        inputs = np.array([position_input(model, x, u_of_t(t), p) for t, x in zip(t_all, x_all.T)])
-    else:
-        inputs = np.array([u_of_t(t) for t in t_all])
-    return Residual(params, mode, e_res, peak, p2p, miss, t_all, x_all.T, inputs)
+    _, t_s, z_s = simulate_input(stacked, X_tf.reshape(-1), u_of_t, P, (tf, tf + settle), t_eval=t_win)
+    X_s = z_s.reshape(n, G, -1)
+    out = []
+    for g in range(G):
+        peak, p2p = _swing(profile, X_s[:, g])
+        x_tf = X_tf[:, g]
+        e_res = float(residual_energy(model, x_tf, profile.goal, params[g]))
+        miss = float(np.max(np.abs(x_tf - profile.goal)))
+        if not trajectory:
+            out.append(Residual(params[g], mode, e_res, peak, p2p, miss))
+            continue
+        t_all = np.concatenate([t_m, t_s[1:]])
+        x_all = np.hstack([z_m.reshape(n, G, -1)[:, g], X_s[:, g, 1:]])
+        if mode == "position":
+            inputs = np.array([position_input(model, x, u_of_t(t), P[:, g]) for t, x in zip(t_all, x_all.T)])
+        else:
+            inputs = np.array([u_of_t(t)[:, g] for t in t_all])
+        out.append(Residual(params[g], mode, e_res, peak, p2p, miss, t_all, x_all.T, inputs))
+    return out
 
 
-def _drive(profile: Profile, params: dict[str, float], mode: str
+def _drive(profile: Profile, params: list[dict[str, float]], mode: str
            ) -> tuple[Callable[[float], np.ndarray], Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]]:
-    """``(u_of_t, rhs)`` of the execution ``mode``: in torque mode the planned effort (then the holding
-    effort), in position mode the planned accelerations of the actuated joints imposed by the drive."""
+    """``(u_of_t, rhs)`` of the execution ``mode`` on the ``G = len(params)`` plants: ``rhs(X, u, P)``
+    with ``X`` shape (n, G), ``P`` shape (n_p, G). In torque mode ``u_of_t`` is the planned effort,
+    then each plant's holding effort, shape (n_u, G); in position mode it is the planned accelerations
+    of the actuated joints (shape (n_act,), the same for every plant), imposed by the drive."""
     model, tf = profile.model, profile.duration
     dyn = nominal(model)
+    G = len(params)
     if mode == "torque":
-        u_hold = hold_input(model, profile.goal, params)
+        U_hold = np.array([hold_input(model, profile.goal, pr) for pr in params], dtype=float).T  # (n_u, G)
 
         def u_of_t(t: float) -> np.ndarray:
-            return profile.u(t) if t <= tf else u_hold
+            if t > tf:
+                return U_hold
+            return np.repeat(np.asarray(profile.u(t), dtype=float).reshape(-1, 1), G, axis=1)
 
-        def rhs(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:
-            return dyn.F(x, u, pp)
+        def rhs(X: np.ndarray, U: np.ndarray, P: np.ndarray) -> np.ndarray:
+            return np.asarray(dyn.F(X, U, P), dtype=float)
 
         return u_of_t, rhs
     act = model.actuated_joints
@@ -151,8 +189,9 @@ def _drive(profile: Profile, params: dict[str, float], mode: str
             return np.zeros(len(act))
         return acc_fn(t)[jidx]
 
-    def rhs_pos(x: np.ndarray, u: np.ndarray, pp: np.ndarray) -> np.ndarray:  # u: accelerations
-        return dyn.F(x, position_input(model, x, u, pp), pp)
+    def rhs_pos(X: np.ndarray, acc: np.ndarray, P: np.ndarray) -> np.ndarray:  # acc: accelerations
+        U = np.array([position_input(model, X[:, g], acc, P[:, g]) for g in range(G)], dtype=float).T
+        return np.asarray(dyn.F(X, U, P), dtype=float)
 
     return acc_of_t, rhs_pos
 
@@ -248,8 +287,13 @@ def sweep(profile: Profile, values: Mapping[str, Iterable[float]] | tuple[str, I
         profile.model.param(nm)
     grids = np.meshgrid(*[np.asarray(list(values[n]), dtype=float) for n in names], indexing="ij")
 
-    out = []
-    combos = list(zip(*[g.ravel() for g in grids]))
-    for combo in progress(combos, len(combos), f"plants ({mode} mode)"):
-        out.append(residual(profile, dict(zip(names, map(float, combo))), mode, settle))
+    plants = [dict(zip(names, map(float, combo))) for combo in zip(*[g.ravel() for g in grids])]
+    out: list[Residual] = []
+    batches = [plants[i:i + SWEEP_BATCH] for i in range(0, len(plants), SWEEP_BATCH)]
+    for batch in progress(batches, len(batches), f"batches of {SWEEP_BATCH} plants ({mode} mode)"):
+        out.extend(residuals(profile, batch, mode, settle))
     return out
+
+
+SWEEP_BATCH = 16
+"""Plants integrated together by :func:`sweep` (:func:`residuals`); a batch is one progress step."""

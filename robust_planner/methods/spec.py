@@ -35,7 +35,7 @@ import numpy as np
 
 from .search import Bracket, log_crossing, shortest, step_up
 from ..errors import InfeasibleError, ModelError, PlanInputError, PlannerError
-from .evaluation import MODES, end_energies, residual
+from .evaluation import MODES, end_energies, residuals
 from ..models.base import Model
 from .planning import AUTO, Plan, PlanOptions, PlanRequest, plan
 from .shapers import natural_frequency
@@ -229,8 +229,8 @@ def worst_case(res: Plan, spec: Spec) -> tuple[float, float]:
     if spec.mode == "torque":  # the energy at tf is the residual: all plants at once
         energies = list(end_energies(prof, spec.param, spec.values))
     else:
-        energies = [residual(prof, {spec.param: float(v)}, spec.mode, spec.settle).residual_energy
-                    for v in spec.values]
+        energies = [r.residual_energy for r in residuals(prof, [{spec.param: float(v)} for v in spec.values],
+                                                         spec.mode, spec.settle)]
     i = int(np.argmax(energies))
     return float(energies[i]), float(spec.values[i])
 

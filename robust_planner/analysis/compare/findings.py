@@ -7,7 +7,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ...methods.evaluation import Residual, residual
+from ...methods.evaluation import residuals
 from ...dynamics.profile import Profile
 
 from ...methods.shapers import SHAPERS
@@ -106,15 +106,10 @@ def compare_commands(commands: Sequence[Command], param: str, values: np.ndarray
             continue
         prof = cmd.profile
         nominal_value = prof.parameters[param]
-        cache: dict[float, Residual] = {}
-
-        def run(v: float) -> Residual:
-            key = round(float(v), 12)
-            if key not in cache:
-                cache[key] = residual(prof, {param: float(v)}, cmd.mode, settle)
-            return cache[key]
-
-        runs = [run(v) for v in values]
+        keys = [round(float(v), 12) for v in values]  # each plant once, all of them in one integration
+        distinct = list(dict.fromkeys(keys))
+        once = dict(zip(distinct, residuals(prof, [{param: k} for k in distinct], cmd.mode, settle)))
+        runs = [once[k] for k in keys]
         worst = max(runs, key=lambda r: r.residual_energy)
         peak, cost = _peak(prof, cmd.mode)
         peaks = np.array([max(r.peak.values()) for r in runs])

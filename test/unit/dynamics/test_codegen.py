@@ -10,10 +10,16 @@ EXPRS = [
     sp.Matrix([x * y + sp.sin(a * x), sp.sqrt(1 + x**2) * sp.exp(-y)]),
     sp.Matrix([[x, 0], [x * y, sp.cos(x) ** 3 + a]]),
     sp.Matrix([sp.Abs(x - y) + x**5 - 3 * y**2]),
+    # what the printer of symengine's cse writes: rationals, negative and fractional powers, the constants
+    sp.Matrix([sp.Rational(-3, 7) * x / (1 + y**2) ** 3 + sp.pi * (2 + x**2) ** sp.Rational(-1, 2),
+               (3 + sp.sin(y) ** 2) ** sp.Rational(1, 3) - sp.E ** (x * a) / (a * (4 + x**2)),
+               sp.atan2(y, 1 + x**2) + sp.tanh(x) * sp.sign(y) - 2.5 * sp.asin(x / 3) + sp.log(1 + y**2)]),
+    # a node it does not print itself (through sympy's printer)
+    sp.Matrix([sp.Max(x, y) * (x + y) + sp.Max(x, y) ** 2]),
 ]
 
 
-@pytest.mark.parametrize("expr", EXPRS, ids=["vector", "matrix", "scalar"])
+@pytest.mark.parametrize("expr", EXPRS, ids=["vector", "matrix", "scalar", "printer", "fallback"])
 def test_matches_sympy_at_many_points_at_once(expr):
     matrix = expr.shape[1] > 1
     fun = vectorize(([x, y], [a]), expr, "f", matrix=matrix)
@@ -46,3 +52,13 @@ def test_intermediate_definitions_equal_the_substituted_expression():
     direct = vectorize(([x, y], [a]), expr.subs({w: u + a}).subs({u: x * y}), "h2")
     np.testing.assert_allclose(fun(pts, np.array([0.3])), direct(pts, np.array([0.3])), rtol=1e-14, atol=1e-15)
     assert "u = " in fun.source and "w = " in fun.source
+
+
+def test_the_names_of_the_common_subexpressions_are_not_the_models():
+    """symengine's cse names its subexpressions x0, x1, ...: a model with those symbols keeps its own."""
+    x0, x1, x2 = sp.symbols("x0 x1 x2", real=True)
+    expr = sp.Matrix([sp.sin(x0 + x1) ** 2 + sp.cos(x0 + x1) * x2, sp.exp(x1 + x2) + sp.exp(x1 + x2) ** 2])
+    fun = vectorize(([x0, x1, x2],), expr, "h")
+    v = np.array([0.3, -0.2, 0.9])
+    np.testing.assert_allclose(fun(v), [np.sin(0.1) ** 2 + np.cos(0.1) * 0.9, np.exp(0.7) + np.exp(1.4)], rtol=1e-14)
+    assert "_c0 = " in fun.source

@@ -125,3 +125,26 @@ def test_kernels_off_leave_the_numpy_functions(monkeypatch):
     monkeypatch.setenv(kernel.ENV, "python")
     system = _derive(get_model("mass_spring"), ("k",), False)
     assert kernel.build({n: getattr(system, n).source for n in FUNCTIONS}, system.F.source) is None
+
+
+@pytest.mark.parametrize("length, level", [(100, "-O1"), (kernel.LARGE_SOURCE, "-O1"), (kernel.LARGE_SOURCE + 1, "-O0")])
+def test_long_sources_are_built_without_optimising_their_point_functions(length, level):
+    assert kernel.optimisation_of("x" * length) == level
+
+
+def test_a_library_built_at_o0_gives_the_same_values(monkeypatch):
+    """A long model's library (its point functions at -O0, the loops at -O1 by pragma): the numpy values."""
+    from robust_planner.dynamics import pmp
+    from robust_planner.dynamics.codegen import source_of
+
+    monkeypatch.setattr(kernel, "LARGE_SOURCE", 0)
+    monkeypatch.setattr(kernel, "_loaded", {})
+    python = _derive(get_model("flexible_joint"), ("k",), True)
+    lib = kernel.build({name: source_of(getattr(python, name)) for name in FUNCTIONS},
+                       source_of(pmp.nominal(python.aug.model).F))
+    assert lib is not None
+    rng = np.random.default_rng(7)
+    y, p, c = rng.normal(size=(16, 11)), np.array([1.0, 1.0, 1.1]), np.array([2.5, 1e-3])
+    for name in ("rhs", "jac", "control"):
+        np.testing.assert_allclose(lib.function(name, getattr(python, name))(y, p, c), getattr(python, name)(y, p, c),
+                                   rtol=1e-13, atol=1e-13, err_msg=name)
