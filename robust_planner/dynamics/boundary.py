@@ -100,7 +100,8 @@ class ConditionReport:
 def _format_combination(comb: dict[str, float]) -> str:
     terms = []
     for name, c in comb.items():
-        coef = "" if np.isclose(c, 1.0) else ("-" if np.isclose(c, -1.0) else f"{c:.6g}*")
+        # np.isclose's default test (|c -+ 1| <= 1e-8 + 1e-5), on floats: a plan formats hundreds of these
+        coef = "" if abs(c - 1.0) <= 1.001e-5 else ("-" if abs(c + 1.0) <= 1.001e-5 else f"{c:.6g}*")
         terms.append(f"{coef}{name}")
     return " + ".join(terms).replace("+ -", "- ")
 

@@ -175,6 +175,13 @@ def _newton(fns: BVPFunctions, h: np.ndarray, y: np.ndarray, bvp_tol: float,
     tol_r = 2 / 3 * h * 5e-2 * bvp_tol  # the midpoint residual 1.5 orders below the tolerance
     sigma, tau, n_trial, max_njev, max_iter = 0.2, 0.5, 4, 4, 8
     ev = _evaluate(fns, y, h)
+
+    def converged(ev: _Evaluation) -> bool:
+        return bool(np.all(np.abs(ev.col_res) < tol_r * (1 + np.abs(ev.f_middle)))
+                    and np.all(np.abs(ev.bc_res) < bc_tol))
+
+    if converged(ev):  # a guess that already solves the system (a warm start from the same request): no step
+        return y, ev, False
     njev, recompute, lu = 0, True, None
     step, cost = ev.res, 0.0
     for _ in range(max_iter):
@@ -200,7 +207,7 @@ def _newton(fns: BVPFunctions, h: np.ndarray, y: np.ndarray, bvp_tol: float,
         y = y_new
         if njev == max_njev:
             break
-        if np.all(np.abs(ev.col_res) < tol_r * (1 + np.abs(ev.f_middle))) and np.all(np.abs(ev.bc_res) < bc_tol):
+        if converged(ev):
             break
         recompute = alpha != 1.0  # after a full step, continue with the same Jacobian (as BVP_SOLVER)
         if not recompute:

@@ -41,7 +41,7 @@ from ..util import timing
 from .request import CheckedRequest
 from .result import CollocationDetails, DirectDetails, Plan, Reason, Status, outcome
 from .direct import copies_plan
-from . import bvp
+from . import bvp, warm
 
 __all__ = ["solve", "setup", "at_rest", "validate", "Problem", "COARSE_TOL", "FEASIBILITY_MARGIN",
            "FEASIBILITY_INTERVALS"]
@@ -63,18 +63,23 @@ def solve(req: CheckedRequest) -> Plan:
     A pipeline of named steps: derive and analyse the end conditions (:func:`setup`), answer a trivial
     request (:func:`at_rest`) or one far out of reach (:func:`_out_of_reach`), guess (:func:`_initial_guess`),
     solve with continuation in ``nu`` (:func:`_continue`), validate by re-simulation (:func:`_validated`).
+    Without a ``guess``, the last plan of the same problem class in this process (:mod:`.warm`) is tried
+    first (:func:`_warm`: one solve on its mesh), unless ``options.warm_start`` is off.
     Plant copies whose boundary value problem does not converge are planned by the direct method
     (:func:`_direct_fallback`). Never raises for a numerical failure: the plan says why it failed.
     """
     try:
         prob = setup(req)
         res = at_rest(prob, req.t_start) or _out_of_reach(prob, req.t_start)
+        if res is None and req.guess is None and req.options.warm_start:
+            res = _warm(prob, req.t_start)
         if res is None:
             tau, y_guess = _initial_guess(prob, req.guess)
             system, sol, continuation = _continue(prob, tau, y_guess)
             res = _validated(prob, system, sol, continuation, req.t_start)
         if res.reason is Reason.BVP_DIVERGED:
             return _direct_fallback(res, req.goal_tol, req.t_start)
+        warm.STORE.remember(res)
         return res
     except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as exc:
         # the request passed its checks, yet the numbers broke down (extreme parameters): a failed plan
@@ -185,8 +190,30 @@ def _initial_guess(prob: Problem, guess: Plan | None) -> tuple[np.ndarray, np.nd
     return tau, lq_solution(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, tau.size)
 
 
+WARM_NODES = 2.0
+"""A warm solve may grow its mesh to this many times the previous plan's (then the cold path takes over)."""
+
+
+def _warm(prob: Problem, t_start: float) -> Plan | None:
+    """The plan solved from the last plan of this problem class (:data:`.warm.STORE`), rescaled to this
+    duration: one solve at ``tol`` on its mesh, without the coarse stage or the continuation in ``nu``. None
+    (the cold path) when there is none, or when it does not converge or give a validated plan."""
+    limited = prob.effort_limit is not None
+    guess = warm.STORE.recall(prob.model, prob.robust, limited, prob.nu)
+    if guess is None or guess.sol is None or guess.system.N != prob.N:
+        return None
+    tau, y = _initial_guess(prob, guess)
+    system = derive(prob.model, prob.robust, constrained=True) if limited else prob.free
+    c = np.array([prob.effort_limit if limited else 1.0, prob.nu])
+    sol = _attempt(prob, system, c, tau, y, prob.tol, max_nodes=min(prob.max_nodes, int(WARM_NODES * tau.size)))
+    if not sol.success:
+        return None
+    res = _validated(prob, system, sol, (prob.nu,) if limited else (), t_start)
+    return res if res.success else None
+
+
 def _attempt(prob: Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray, y_mesh: np.ndarray,
-             tol: float) -> Any:
+             tol: float, max_nodes: int | None = None) -> Any:
     """One collocation solve (:func:`robust_planner.methods.bvp.solve`, solve_bvp's method with a banded Newton
     matrix) on ``tau`` in [0, 1] with analytic Jacobians; a :class:`_Failure` when it breaks."""
     tf, p = prob.tf, prob.p
@@ -210,7 +237,7 @@ def _attempt(prob: Problem, system: PMPSystem, c: np.ndarray, x_mesh: np.ndarray
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
-            return bvp.solve(fns, x_mesh, y_mesh, tol=tol, max_nodes=prob.max_nodes, bc_tol=tol)
+            return bvp.solve(fns, x_mesh, y_mesh, tol=tol, max_nodes=max_nodes or prob.max_nodes, bc_tol=tol)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError, MemoryError) as exc:
             return _Failure(str(exc))
 

@@ -66,6 +66,9 @@ class PlanOptions:
         Largest collocation mesh.
     guess : Plan or None
         A previous plan of the same problem class to start from (its solution rescaled to this duration).
+    warm_start : bool
+        Without ``guess``, start from the last plan of the same problem class in this process
+        (:mod:`robust_planner.methods.warm`), falling back to the cold path when that fails.
     resolution : float
         (s) Resolution of a duration search (``duration`` :data:`AUTO`).
     t_max : float
@@ -77,6 +80,7 @@ class PlanOptions:
     goal_tol: float = DEFAULT_GOAL_TOL
     max_nodes: int = DEFAULT_MAX_NODES
     guess: "Plan | None" = None
+    warm_start: bool = True
     resolution: float = 1e-3
     t_max: float = 60.0
 

@@ -112,3 +112,20 @@ def test_too_many_nodes_is_status_1_as_in_solve_bvp():
                     tol=1e-12, max_nodes=20, bc_tol=1e-12)
     assert res.status == 1 and not res.success
     assert res.message == "The maximum number of mesh nodes is exceeded."
+
+
+def test_a_guess_that_solves_the_system_takes_no_newton_step(monkeypatch):
+    """A converged solution as the guess (a warm start from the same request): returned as it is, unfactored."""
+    from robust_planner.methods import bvp as bvp_module
+
+    fun, jac = _oscillator()
+    bc, bc_jac = _bc(0, 1.0, 1, 0.0)
+    fns = bvp_module.BVPFunctions(fun, jac, bc, bc_jac, n_a=1)
+    first = bvp_module.solve(fns, np.linspace(0.0, 1.0, 11), np.zeros((2, 11)), tol=1e-6, max_nodes=1000, bc_tol=1e-6)
+    assert first.success
+    factored = []
+    real = bvp_module._factor
+    monkeypatch.setattr(bvp_module, "_factor", lambda *a: factored.append(1) or real(*a))
+    again = bvp_module.solve(fns, first.x, first.y, tol=1e-6, max_nodes=1000, bc_tol=1e-6)
+    assert again.success and factored == []
+    np.testing.assert_array_equal(again.y, first.y)
