@@ -64,7 +64,9 @@ def solve(req: CheckedRequest) -> Plan:
     request (:func:`at_rest`) or one far out of reach (:func:`_out_of_reach`), guess (:func:`_initial_guess`),
     solve with continuation in ``nu`` (:func:`_continue`), validate by re-simulation (:func:`_validated`).
     Without a ``guess``, the last plan of the same problem class in this process (:mod:`.warm`) is tried
-    first (:func:`_warm`: one solve on its mesh), unless ``options.warm_start`` is off.
+    first (:func:`_warm`: one solve on its mesh), unless ``options.warm_start`` is off. Only plans of the cold
+    path are remembered: a warm solve never removes nodes, and warm plans remembered in turn would grow the
+    class's mesh request after request.
     Plant copies whose boundary value problem does not converge are planned by the direct method
     (:func:`_direct_fallback`). Never raises for a numerical failure: the plan says why it failed.
     """
@@ -73,13 +75,15 @@ def solve(req: CheckedRequest) -> Plan:
         res = at_rest(prob, req.t_start) or _out_of_reach(prob, req.t_start)
         if res is None and req.guess is None and req.options.warm_start:
             res = _warm(prob, req.t_start)
+            if res is not None:  # not remembered: the class keeps a plan on a mesh of its own cold path
+                return res
         if res is None:
             tau, y_guess = _initial_guess(prob, req.guess)
             system, sol, continuation = _continue(prob, tau, y_guess)
             res = _validated(prob, system, sol, continuation, req.t_start)
+            warm.STORE.remember(res)
         if res.reason is Reason.BVP_DIVERGED:
             return _direct_fallback(res, req.goal_tol, req.t_start)
-        warm.STORE.remember(res)
         return res
     except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as exc:
         # the request passed its checks, yet the numbers broke down (extreme parameters): a failed plan

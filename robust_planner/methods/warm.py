@@ -8,8 +8,8 @@ solve on the previous mesh instead of a coarse solve, a fine one and perhaps a c
 (:func:`robust_planner.methods.collocation.solve`). When the warm solve fails or its plan fails validation,
 the request is solved cold, as if there were no store.
 
-The store is per process and holds the last successful collocation plan of each of the :data:`CAPACITY`
-classes used last (a solution on its mesh: ``(2N, m)`` floats, under a megabyte for the crane's).
+The store is per process and holds the last successful collocation plan solved cold (from the linearised
+problem's solution or an explicit guess: on a mesh of its own) of each of the :data:`CAPACITY` classes used last (a solution on its mesh: ``(2N, m)`` floats, under a megabyte for the crane's).
 """
 from __future__ import annotations
 

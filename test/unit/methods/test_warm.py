@@ -78,6 +78,8 @@ def test_a_warm_plan_is_the_cold_plan(store, monkeypatch, limit, start_scale):
     warm_res = plan(PlanRequest(fj, start, FJ_GOAL, 3.75, ("k",), limit))
     assert warm_res.success, warm_res.message
     assert solves == [first.mesh_size], "one solve, on the last plan's mesh"
+    kept = store.recall(fj, ("k",), limit is not None, first.nu)  # the plan before planning() added its timings
+    assert kept.cost == first.cost and kept.mesh_size == first.mesh_size, "a warm plan is not remembered"
     cold = plan(PlanRequest(fj, start, FJ_GOAL, 3.75, ("k",), limit, options=COLD))
     assert warm_res.cost == pytest.approx(cold.cost, rel=1e-7)
     assert warm_res.goal_error < 1e-6  # validated by re-simulation, as every plan
