@@ -166,9 +166,10 @@ def timed(fns, repeats: int = 15) -> list[tuple[float, float, float]]:  # type: 
 
 
 def ours(tol: float = DEFAULT_TOL) -> float:
-    """One plan of the problem from scratch; its J."""
+    """One plan of the problem from scratch (from the linearised problem's solution, as the peers start from
+    theirs: no warm start from the previous plan, methods/warm.py); its J."""
     res = plan(PlanRequest(get_model("flexible_joint"), START, [0, 0, 0, 0], TF, ("k",), GAMMA,
-                           options=PlanOptions(tol=tol)))
+                           options=PlanOptions(tol=tol, warm_start=False)))
     assert res.success, res.message
     return res.cost
 

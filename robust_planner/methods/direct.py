@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from .minimax import (FINE_SUBSTEPS, Trajectory, _discretisation_for, _kernel, _simulate, _trajectory,
+from .minimax import (FINE_SUBSTEPS, Trajectory, _discretisation_for, _kernel, _simulate, _trajectory, mapped,
     effort_of)
 from ..models.base import Model
 from ..dynamics.rest import holding_input
@@ -82,7 +82,7 @@ def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, p
     N, substeps = _discretisation_for(model, xfa, u_h, plants, tf, per_period=40)
     grid = _Grid(model, x0a, xfa, N, tf / N, np.array([[pl[nm] for nm in model.param_names] for pl in plants]).T)
     Q = np.kron(_gram(N, grid.h), np.eye(len(model.inputs)))
-    w, A, iterations = _gauss_newton(grid, _kernel(model, N, substeps).lin.map(grid.M), Q, goal_tol)
+    w, A, iterations = _gauss_newton(grid, mapped(_kernel(model, N, substeps).lin, grid.M), Q, goal_tol)
     w = _defect_corrected(grid, w, np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]]), goal_tol)
     knots = np.linspace(0.0, tf, N + 1)
     u = w.reshape(N + 1, len(model.inputs))
@@ -163,7 +163,7 @@ def _gauss_newton(g: _Grid, lin: Any, Q: np.ndarray, goal_tol: float) -> tuple[n
 
 def _defect_corrected(g: _Grid, w: np.ndarray, K: np.ndarray, goal_tol: float) -> np.ndarray:
     """The end states of the fine re-simulation driven to the goal with the coarse KKT matrix ``K``."""
-    fine = _kernel(g.model, g.N, FINE_SUBSTEPS).end.map(g.M)
+    fine = mapped(_kernel(g.model, g.N, FINE_SUBSTEPS).end, g.M)
     for _ in range(3):
         r_fine = (np.asarray(fine(w, g.P, g.h, g.x0)) - g.xf[:, None]).T.reshape(-1)
         if float(np.abs(r_fine).max()) <= 1e-3 * goal_tol:

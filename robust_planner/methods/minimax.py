@@ -35,6 +35,7 @@ The reported worst case is always that of the re-simulation, never the optimiser
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from itertools import product
@@ -276,6 +277,16 @@ def _kernel(model: Model, N: int, substeps: int) -> _Kernel:
     return kern
 
 
+MAP_THREADS = max(1, min(2, os.cpu_count() or 1))
+"""Threads of CasADi's map over the plant copies (``"thread"`` parallelisation): each copy is computed alone,
+so the results are those of a serial map (the double-pendulum crane's 31 plants: 0.71 s serial, 0.38 s on 2)."""
+
+
+def mapped(fn: Any, count: int) -> Any:
+    """``fn`` mapped over ``count`` columns, on :data:`MAP_THREADS` threads."""
+    return fn.map(count, "thread", MAP_THREADS) if MAP_THREADS > 1 and count > 1 else fn.map(count)
+
+
 def _rk4(f: Any, x: Any, ua: Any, ub: Any, p: Any, dt: Any) -> Any:
     """One RK4 step of ``dt`` with the input linear from ``ua`` to ``ub`` over it."""
     um = (ua + ub) / 2
@@ -433,7 +444,7 @@ def _simulate(model: Model, x0: np.ndarray, knots: np.ndarray, u: np.ndarray, pl
     if every:
         return np.asarray(kern.fine(flat, plist[0], h, np.asarray(x0, dtype=float)))
     G = plist.shape[0]
-    out = kern.end.map(G)(flat, plist.T, h, np.asarray(x0, dtype=float))
+    out = mapped(kern.end, G)(flat, plist.T, h, np.asarray(x0, dtype=float))
     return np.asarray(out).reshape(model.n, G)
 
 
@@ -691,7 +702,7 @@ def _batch(prob: MinimaxProblem, d: _Discrete, copies: Sequence[Mapping[str, flo
                   [[prob.params[nm] for nm in names]] * (slots - M)).T  # (n_p, slots): free slots nominal
     e_goal = np.array([float(d.kern.energy(prob.xf, d.u_h, Pv[:, j])) for j in range(slots)])
     return _Batch(M, slots, _subproblem(d.kern, slots, d.C.shape[0]), Pv, np.r_[np.ones(M), np.zeros(slots - M)],
-                  e_goal, d.kern.lin.map(M))
+                  e_goal, mapped(d.kern.lin, M))
 
 
 def _linearise(prob: MinimaxProblem, d: _Discrete, b: _Batch, wk: np.ndarray
