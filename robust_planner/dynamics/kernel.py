@@ -44,8 +44,9 @@ import numpy as np
 from scipy.integrate._ivp.rk import DOP853
 
 from . import derived_cache
+from ..util import timing
 
-__all__ = ["Kernel", "CompiledFunction", "build", "translate", "enabled", "KERNEL_VERSION", "ENV",
+__all__ = ["Kernel", "CompiledFunction", "build", "compiled", "translate", "enabled", "KERNEL_VERSION", "ENV",
            "Untranslatable"]
 
 KERNEL_VERSION = 5
@@ -609,6 +610,49 @@ at -O1 (``#pragma GCC optimize``)."""
 def optimisation_of(text: str) -> str:
     """gcc's optimisation level for the library of the C source ``text`` (:data:`LARGE_SOURCE`)."""
     return "-O0" if len(text) > LARGE_SOURCE else "-O1"
+
+
+_alone: dict[str, CompiledFunction | None] = {}
+
+
+def compiled(python: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+    """A function of :mod:`robust_planner.dynamics.codegen` built alone in C (its point function and mesh loop,
+    kept in the derived-code cache like a kernel): what a simulation calls 10^5 times, one column per plant,
+    where numpy's overhead per call is 100-150 us against a few in C. ``python`` itself when kernels are off,
+    its source does not translate or gcc fails; the same values either way."""
+    if not enabled():
+        return python
+    source = str(getattr(python, "source", ""))
+    name = source[4:source.find("(")] if source.startswith("def ") else ""
+    if not name.isidentifier():
+        return python
+    with _lock:
+        if source not in _alone:
+            _alone[source] = _build_alone(name, source, python)
+        fun = _alone[source]
+    return python if fun is None else fun
+
+
+def _build_alone(name: str, source: str, python: Callable[..., np.ndarray]) -> CompiledFunction | None:
+    try:
+        t = translate(name, source)
+    except (Untranslatable, SyntaxError, KeyError, IndexError):
+        return None
+    text = "\n\n".join(["#include <math.h>", t.source, '#pragma GCC optimize ("O1")', _mesh_loop(t)])
+    optimisation = optimisation_of(text)
+    digest = hashlib.sha256(f"robust_planner.kernel.alone/{KERNEL_VERSION}\0{optimisation}\0{text}".encode()
+                            ).hexdigest()
+    with timing.phase("compilation"):
+        lib = library(text, digest, optimisation)
+    if lib is None:
+        return None
+    try:
+        cfun = getattr(lib, f"rp_{name}")
+    except AttributeError:
+        return None
+    cfun.restype = None
+    cfun.argtypes = [_LONG] + [ctypes.c_void_p, _LONG, _LONG] * len(t.lengths) + [ctypes.c_void_p]
+    return CompiledFunction(cfun, t, python)
 
 
 def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str, optimisation: str

@@ -16,8 +16,8 @@ Block elimination with partial pivoting inside each block (de Boor and Weiss's S
 square. The back substitution is ``x_i = U_i^{-1} (g_i - G_i x_{i+1})``. The pivots are chosen among the
 same rows as the band LU's (rows of later blocks are zero in block ``i``'s columns), so it is as stable,
 with about 30 % fewer flops (``3.3 n^3`` per node against ``4.5 n^3`` for the band, ``n_a = n / 2``)
-and those in dense level-3 kernels: 8 times faster than ``dgbtrf`` on the 8-state chain's 1 515 nodes
-(see BENCHMARKS.md).
+and those in dense level-3 kernels: about 3 times faster than ``dgbtrf`` on the 8-state chain's 1 515
+nodes (n = 32: 33-40 ms against 103 ms), 2 times on 6 plant copies' 619 (n = 56: 40-57 ms against 103 ms).
 
 The C is built once and kept in the derived-code cache (:func:`robust_planner.dynamics.kernel.library`);
 LAPACK and BLAS are scipy's, found through ``scipy.linalg.cython_lapack`` and ``cython_blas``. Without a

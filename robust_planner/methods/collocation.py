@@ -2,7 +2,7 @@
 
 The canonical system of :mod:`robust_planner.dynamics.pmp` is solved on the normalised
 time ``tau = t / tf`` in ``[0, 1]`` with :func:`robust_planner.methods.bvp.solve` (solve_bvp's method, the
-Newton matrix factored as a band) and
+Newton matrix factored block by block, :mod:`robust_planner.methods.abd`) and
 analytic Jacobians:
 
 .. math::

@@ -26,6 +26,7 @@ from scipy.integrate import solve_ivp
 
 from ..errors import PlanInputError
 from ..dynamics.drive import position_input
+from ..dynamics.kernel import compiled
 from ..dynamics.metrics import residual_energy
 from ..dynamics.pmp import nominal
 from ..dynamics.profile import Profile, hold_input
@@ -167,6 +168,7 @@ def _drive(profile: Profile, params: list[dict[str, float]], mode: str
     of the actuated joints (shape (n_act,), the same for every plant), imposed by the drive."""
     model, tf = profile.model, profile.duration
     dyn = nominal(model)
+    F = compiled(dyn.F)  # the same values in C: called once per step for all the plants
     G = len(params)
     if mode == "torque":
         U_hold = np.array([hold_input(model, profile.goal, pr) for pr in params], dtype=float).T  # (n_u, G)
@@ -177,7 +179,7 @@ def _drive(profile: Profile, params: list[dict[str, float]], mode: str
             return np.repeat(np.asarray(profile.u(t), dtype=float).reshape(-1, 1), G, axis=1)
 
         def rhs(X: np.ndarray, U: np.ndarray, P: np.ndarray) -> np.ndarray:
-            return np.asarray(dyn.F(X, U, P), dtype=float)
+            return np.asarray(F(X, U, P), dtype=float)
 
         return u_of_t, rhs
     act = model.actuated_joints
@@ -191,7 +193,7 @@ def _drive(profile: Profile, params: list[dict[str, float]], mode: str
 
     def rhs_pos(X: np.ndarray, acc: np.ndarray, P: np.ndarray) -> np.ndarray:  # acc: accelerations
         U = np.array([position_input(model, X[:, g], acc, P[:, g]) for g in range(G)], dtype=float).T
-        return np.asarray(dyn.F(X, U, P), dtype=float)
+        return np.asarray(F(X, U, P), dtype=float)
 
     return acc_of_t, rhs_pos
 

@@ -148,3 +148,32 @@ def test_a_library_built_at_o0_gives_the_same_values(monkeypatch):
     for name in ("rhs", "jac", "control"):
         np.testing.assert_allclose(lib.function(name, getattr(python, name))(y, p, c), getattr(python, name)(y, p, c),
                                    rtol=1e-13, atol=1e-13, err_msg=name)
+
+
+def test_a_function_compiled_alone_gives_the_numpy_values_per_column():
+    """kernel.compiled: the model's F for a simulation's stacked plants (a parameter vector per column)."""
+    from robust_planner.dynamics.pmp import nominal
+
+    F = nominal(get_model("flexible_joint")).F
+    fast = kernel.compiled(F)
+    assert isinstance(fast, kernel.CompiledFunction)
+    rng = np.random.default_rng(11)
+    X, U, P = rng.normal(size=(4, 5)), rng.normal(size=(1, 5)), 1 + 0.2 * rng.random((3, 5))
+    np.testing.assert_allclose(fast(X, U, P), F(X, U, P), rtol=1e-14, atol=1e-14)
+    assert kernel.compiled(F) is fast, "built once per source"
+
+
+@pytest.mark.parametrize("case", ["kernels off", "no source", "untranslatable"])
+def test_what_cannot_be_compiled_alone_stays_numpy(monkeypatch, case):
+    from robust_planner.dynamics.codegen import compile_source
+    from robust_planner.dynamics.pmp import nominal
+
+    F = nominal(get_model("mass_spring")).F
+    if case == "kernels off":
+        monkeypatch.setenv(kernel.ENV, "python")
+    elif case == "no source":
+        F = np.sin
+    else:
+        F = compile_source("def odd(_a0):\n    _out = numpy.zeros((1,))\n    _out[0] = numpy.sinc(_a0[0])\n"
+                           "    return _out", "odd", (1, 1))
+    assert kernel.compiled(F) is F
