@@ -495,8 +495,10 @@ def validate(prob: MinimaxProblem, knots: np.ndarray, u: np.ndarray, null: np.nd
             a, b = max(lo[0], grid[i, 0] - step), min(hi[0], grid[i, 0] + step)
             if b <= a:
                 continue
+            # the peak's place to a thousandth of the grid step: its value then to ~1e-6 relative (the energy
+            # is smooth there), in about half the simulations of a place to 1e-6 absolute
             r = minimize_scalar(lambda v: -one(np.array([v])), bounds=(a, b), method="bounded",
-                                options={"xatol": 1e-6 * max(1.0, abs(grid[i, 0]))})
+                                options={"xatol": 1e-3 * step})
             extra_pts.append([float(r.x)])
             extra_e.append(-float(r.fun))
         else:
