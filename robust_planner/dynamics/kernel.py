@@ -661,15 +661,17 @@ def _load_or_build(text: str, translated: Mapping[str, Translated], digest: str,
     return None if lib is None else _open(lib, translated)
 
 
-def library(text: str, digest: str, optimisation: str = "-O1") -> ctypes.CDLL | None:
+def library(text: str, digest: str, optimisation: str = "-O1", load: Callable[[Path], Any] | None = None) -> Any:
     """The shared library of the C source ``text``, from the derived-code cache (keyed by ``digest``, ownership
     checked as for the derived code) or built with gcc (``optimisation``: -O1 for the long generated sources,
     where -O2 takes several times as long to build) and stored there; None without gcc or when the build
-    fails."""
+    fails. ``load(path)`` opens it (None when it cannot): ctypes by default; CasADi's ``external`` for its
+    generated functions."""
+    opener = _load if load is None else load
     folder = derived_cache.cache_dir()
     path = folder / f"{digest}.so" if folder is not None else None
     if path is not None and derived_cache.trusted(path):
-        found = _load(path)
+        found = opener(path)
         if found is not None:
             return found
     gcc = shutil.which("gcc")
@@ -684,8 +686,8 @@ def library(text: str, digest: str, optimisation: str = "-O1") -> ctypes.CDLL | 
         except (OSError, subprocess.SubprocessError):
             return None
         if path is not None and derived_cache.store_file(path, built):
-            return _load(path)
-        return _load(built)  # loaded before the folder goes: the mapping stays
+            return opener(path)
+        return opener(built)  # loaded before the folder goes: the mapping stays
 
 
 def _load(path: Path) -> ctypes.CDLL | None:

@@ -55,6 +55,7 @@ from .request import CheckedRequest
 from .result import Plan, Status, WorstCaseDetails, outcome
 from ..dynamics.pmp import nominal
 from ..dynamics.profile import knot_input
+from .casadi_code import compiled
 
 __all__ = ["Range", "WorstCase", "MinimaxProblem", "worst_case_of", "solve_request", "Trajectory", "Validation", "MinimaxOutcome", "solve", "validate",
            "EXCHANGE_RTOL", "GRID_PER_AXIS"]
@@ -255,22 +256,18 @@ def _kernel(model: Model, N: int, substeps: int) -> _Kernel:
                                                   for v in fl(*args)])])
     energy = ca.Function("E", [X, U, P], [ca.SX(el(*args))])
     xa, ua, ub, h = ca.SX.sym("xa", n), ca.SX.sym("ua", nu), ca.SX.sym("ub", nu), ca.SX.sym("h")
-    xx, dt = xa, h / substeps
-    for j in range(substeps):
-        xx = _rk4(f, xx, ua + (ub - ua) * (j / substeps), ua + (ub - ua) * ((j + 1) / substeps), P, dt)
-    step = ca.Function("step", [xa, ua, ub, P, h], [xx])
-    chain = step.mapaccum("chain", N)
+    # one RK4 step with the input linear over it, compiled (the same for every N and substeps); the N intervals
+    # of ``substeps`` steps each as one chain of N * substeps steps, the input interpolated at their ends
+    sub_step = compiled(ca.Function("rk4_" + "".join(c if c.isalnum() else "_" for c in model.name), [xa, ua, ub, P, h], [_rk4(f, xa, ua, ub, P, h)]))
     w = ca.MX.sym("w", nu, N + 1)
     pm, hm, x0m = ca.MX.sym("p", npar), ca.MX.sym("h"), ca.MX.sym("x0", n)
-    xT = chain(x0m, w[:, :-1], w[:, 1:], pm, hm)[:, -1]
-    lin = ca.Function("lin", [ca.vec(w), pm, hm, x0m], [xT, ca.jacobian(xT, ca.vec(w))])
-    end = ca.Function("end", [ca.vec(w), pm, hm, x0m], [xT])
-    # every substep of the chain: the intervals' substeps unrolled as a chain of N * substeps steps
-    sub_step = ca.Function("sub", [xa, ua, ub, P, h], [_rk4(f, xa, ua, ub, P, h)])
     r = np.arange(substeps) / substeps
     wa = ca.kron(w[:, :-1], ca.DM(1 - r).T) + ca.kron(w[:, 1:], ca.DM(r).T)
     wb = ca.kron(w[:, :-1], ca.DM(1 - r - 1 / substeps).T) + ca.kron(w[:, 1:], ca.DM(r + 1 / substeps).T)
-    states = sub_step.mapaccum("fine_chain", N * substeps)(x0m, wa, wb, pm, hm / substeps)
+    states = sub_step.mapaccum("chain", N * substeps)(x0m, wa, wb, pm, hm / substeps)
+    xT = states[:, -1]
+    lin = ca.Function("lin", [ca.vec(w), pm, hm, x0m], [xT, ca.jacobian(xT, ca.vec(w))])
+    end = ca.Function("end", [ca.vec(w), pm, hm, x0m], [xT])
     fine = ca.Function("fine", [ca.vec(w), pm, hm, x0m], [ca.horzcat(x0m, states)])
     kern = _Kernel(model, N, substeps, lin, energy, end, fine)
     _kernels[key] = kern
@@ -467,48 +464,28 @@ def validate(prob: MinimaxProblem, knots: np.ndarray, u: np.ndarray, null: np.nd
     """Worst residual energy of the input over the box, on the nonlinear plant (see the module doc).
 
     A fine grid (:data:`VALIDATION_POINTS`) is re-simulated; around each of the three largest local
-    maxima the maximum is refined (bounded Brent search in one parameter, Nelder-Mead clipped to the
+    maxima the maximum is refined (:func:`_refine_peaks` in one parameter, Nelder-Mead clipped to the
     box in two), so that a peak between grid points is not missed.
     """
-    from scipy.optimize import minimize, minimize_scalar
-
     model, x0, xf, params, wc = prob.model, prob.x0, prob.xf, prob.params, prob.wc
     names = wc.params
     lo = np.array([r.lo for r in wc.ranges])
     hi = np.array([r.hi for r in wc.ranges])
     if len(names) == 1:
-        axis = np.linspace(lo[0], hi[0], VALIDATION_POINTS[0])
-        grid = axis[:, None]
+        grid = np.linspace(lo[0], hi[0], VALIDATION_POINTS[0])[:, None]
     else:
         axes = [np.linspace(lo[j], hi[j], VALIDATION_POINTS[1]) for j in range(len(names))]
         grid = np.array(list(product(*axes)))
     energies = _energies(prob, knots, u, grid)
-
-    def one(point: np.ndarray) -> float:
-        pt = np.clip(np.asarray(point, dtype=float), lo, hi)[None, :]
-        return float(_energies(prob, knots, u, pt)[0])
-
-    extra_pts, extra_e = [], []
-    for i in _local_maxima(energies, grid, len(names))[:3]:
-        if len(names) == 1:
-            step = (hi[0] - lo[0]) / (VALIDATION_POINTS[0] - 1)
-            a, b = max(lo[0], grid[i, 0] - step), min(hi[0], grid[i, 0] + step)
-            if b <= a:
-                continue
-            # the peak's place to a thousandth of the grid step: its value then to ~1e-6 relative (the energy
-            # is smooth there), in about half the simulations of a place to 1e-6 absolute
-            r = minimize_scalar(lambda v: -one(np.array([v])), bounds=(a, b), method="bounded",
-                                options={"xatol": 1e-3 * step})
-            extra_pts.append([float(r.x)])
-            extra_e.append(-float(r.fun))
-        else:
-            r = minimize(lambda v: -one(v), grid[i], method="Nelder-Mead",
-                         options={"xatol": 1e-5, "fatol": 1e-3 * max(energies[i], 1e-300), "maxiter": 60})
-            extra_pts.append(list(np.clip(r.x, lo, hi)))
-            extra_e.append(-float(r.fun))
-    if extra_pts:
-        grid = np.vstack([grid, np.array(extra_pts)])
-        energies = np.concatenate([energies, np.array(extra_e)])
+    peaks = _local_maxima(energies, grid, len(names))[:3]
+    if len(names) == 1:
+        extra_pts, extra_e = _refine_peaks(lambda pts: _energies(prob, knots, u, pts[:, None]), grid[:, 0],
+                                           energies, peaks)
+    else:
+        extra_pts, extra_e = _refine_box(lambda pts: _energies(prob, knots, u, pts), grid, energies, peaks, lo, hi)
+    if extra_pts.size:
+        grid = np.vstack([grid, extra_pts.reshape(-1, len(names))])
+        energies = np.concatenate([energies, extra_e])
     k = int(np.argmax(energies))
     xT = _simulate(model, x0, knots, u, np.array([[params[nm] for nm in model.param_names]]))[:, 0]
     nominal_e = float(residual_energy(model, xT, xf, params))
@@ -517,6 +494,73 @@ def validate(prob: MinimaxProblem, knots: np.ndarray, u: np.ndarray, null: np.nd
     unseen = goal_error if wc.exact else (float(np.abs(null @ err).max()) if null is not None and null.size else 0.0)
     return Validation(float(energies[k]), {nm: float(grid[k, j]) for j, nm in enumerate(names)}, grid,
                       energies, nominal_e, goal_error, unseen)
+
+
+REFINE_SPREAD = 1.0 / 8.0
+"""The second round of :func:`_refine_peaks` samples the first vertex and this part of a grid step either side."""
+
+
+def _vertex(xs: np.ndarray, es: np.ndarray, a: float, b: float) -> float:
+    """The maximum of the parabola through three samples ``(xs, es)`` (shape (3,)), clipped to ``[a, b]``; the
+    best sample where the parabola has no maximum (it opens upwards, or the samples are equal)."""
+    c2, c1, _ = np.polyfit(xs - xs[1], es, 2)
+    if not c2 < 0:
+        return float(xs[int(np.argmax(es))])
+    return float(np.clip(xs[1] - c1 / (2 * c2), a, b))
+
+
+def _refine_peaks(energy: Callable[[np.ndarray], np.ndarray], axis: np.ndarray, values: np.ndarray,
+                  peaks: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The maxima of a smooth energy near the grid's local maxima ``peaks``, all peaks in each re-simulation.
+
+    ``axis`` (G,) is the even grid of one parameter and ``values`` (G,) the energies there; ``energy(points)``
+    re-simulates points of shape (P,). Each peak's maximum lies within a grid step of its grid point (in the
+    box): the parabola through the grid point and its neighbours (the two nearest to an end of the box) puts
+    it at a vertex ``v1``; ``v1`` and ``v1 +- REFINE_SPREAD`` steps are re-simulated, and the parabola through
+    them gives ``v2``, re-simulated too. Near a smooth maximum the first vertex is off by O(step^2) and the
+    second by far less, so the value is that of the true maximum to ~1e-9 relative (a bounded Brent search
+    to the same place re-simulates one point at a time, ten times as often). Returns the points (R,) and
+    their energies (R,); the caller keeps the largest of grid and refinements, so the refinement never
+    lowers the worst case.
+    """
+    if not peaks:
+        return np.empty(0), np.empty(0)
+    G, step = axis.size, float(axis[1] - axis[0])
+    lo, hi = float(axis[0]), float(axis[-1])
+    bounds, first = [], []
+    for i in peaks:
+        j = min(max(i, 1), G - 2)  # the three grid points around i, inside the grid
+        bounds.append((max(lo, axis[i] - step), min(hi, axis[i] + step)))
+        first.append(_vertex(axis[j - 1:j + 2], values[j - 1:j + 2], *bounds[-1]))
+    spread = REFINE_SPREAD * step
+    trial = np.array([[np.clip(v - spread, *ab), v, np.clip(v + spread, *ab)] for v, ab in zip(first, bounds)])
+    e_trial = energy(trial.reshape(-1)).reshape(trial.shape)
+    second = []
+    for xs, es, ab in zip(trial, e_trial, bounds):
+        distinct = np.unique(xs).size == 3
+        second.append(_vertex(xs, es, *ab) if distinct else float(xs[int(np.argmax(es))]))
+    last = np.array(second)
+    e_last = energy(last)
+    return np.concatenate([trial.reshape(-1), last]), np.concatenate([e_trial.reshape(-1), e_last])
+
+
+def _refine_box(energy: Callable[[np.ndarray], np.ndarray], grid: np.ndarray, values: np.ndarray,
+                peaks: Sequence[int], lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The maxima near the grid's local maxima ``peaks`` of a box (``grid`` (G, 2), ``values`` (G,)), by
+    Nelder-Mead clipped to the box ``[lo, hi]`` (shape (2,)); ``energy(points)`` re-simulates points (P, 2).
+    Returns the points (R, 2) and their energies (R,)."""
+    from scipy.optimize import minimize
+
+    def one(point: np.ndarray) -> float:
+        return float(energy(np.clip(np.asarray(point, dtype=float), lo, hi)[None, :])[0])
+
+    pts, es = [], []
+    for i in peaks:
+        r = minimize(lambda v: -one(v), grid[i], method="Nelder-Mead",
+                     options={"xatol": 1e-5, "fatol": 1e-3 * max(values[i], 1e-300), "maxiter": 60})
+        pts.append(np.clip(r.x, lo, hi))
+        es.append(-float(r.fun))
+    return np.array(pts), np.array(es)
 
 
 def _local_maxima(values: np.ndarray, grid: np.ndarray, dims: int) -> list[int]:

@@ -144,3 +144,45 @@ def test_the_trajectory_pickles(fj_plans):
 def test_local_maxima(values, dims, expected):
     grid = np.zeros((values.size, dims))
     assert minimax._local_maxima(values, grid, dims) == expected
+
+
+def _bump(x):
+    """A smooth energy with two interior maxima (x = 0.3037 exactly, between grid points; the other near 0.72) and a rise to the right end."""
+    return np.exp(-((x - 0.3037) / 0.05) ** 2) + 0.8 * np.exp(-((x - 0.72) / 0.08) ** 2) * (1 + 0.3 * (x - 0.72)) \
+        + 0.6 * np.exp((x - 1.0) / 0.02)
+
+
+@pytest.mark.parametrize("fn, where, rtol", [
+    (_bump, 0.3037, 1e-9),  # an interior maximum between grid points: its value to 1e-9
+    (_bump, None, 1e-9),  # the asymmetric one: the dense maximum is the oracle
+    (lambda x: 1.0 - x, 0.0, 0.0),  # at the box's end, falling inward: the end itself, exactly
+    (lambda x: np.ones_like(x), None, 0.0),  # flat: no vertex, the grid value
+    (lambda x: x ** 2, 1.0, 0.0),  # convex: the end of the box
+])
+def test_refined_peaks_against_a_dense_oracle(fn, where, rtol):
+    axis = np.linspace(0.0, 1.0, 81)
+    values = fn(axis)
+    peaks = minimax._local_maxima(values, axis[:, None], 1)[:3]
+    calls = []
+
+    def energy(points):
+        calls.append(points.size)
+        return fn(points)
+
+    pts, es = minimax._refine_peaks(energy, axis, values, peaks)
+    assert len(calls) == 2 and pts.shape == es.shape == (4 * len(peaks),)  # two batched re-simulations
+    assert np.all((pts >= 0.0) & (pts <= 1.0))
+    np.testing.assert_allclose(es, fn(pts), rtol=0, atol=0)
+    best = max(es.max(), values.max())
+    if where is not None:
+        np.testing.assert_allclose(best, float(fn(np.array([where]))[0]), rtol=rtol, atol=0)
+    for i in peaks:  # against a dense grid around every peak
+        dense = np.linspace(max(0.0, axis[i] - axis[1]), min(1.0, axis[i] + axis[1]), 20001)
+        near = np.abs(pts - axis[i]) <= axis[1]
+        found = max(es[near].max(initial=-np.inf), values[i])
+        np.testing.assert_allclose(found, fn(dense).max(), rtol=max(rtol, 1e-9), atol=0)
+
+
+def test_no_peaks_no_refinement():
+    pts, es = minimax._refine_peaks(lambda p: p, np.linspace(0, 1, 5), np.zeros(5), [])
+    assert pts.size == es.size == 0
