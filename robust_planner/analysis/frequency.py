@@ -67,16 +67,19 @@ def _psd_peak(t: np.ndarray, q: np.ndarray) -> tuple[float, float, int]:
 def _damped_fit(t: np.ndarray, q: np.ndarray, f0: float) -> tuple[float, float] | None:
     from scipy.optimize import curve_fit
 
-    def shape(tt: np.ndarray, c: float, a: float, b: float, sigma: float, wd: float) -> np.ndarray:
-        return np.asarray(c + np.exp(-sigma * tt) * (a * np.cos(wd * tt) + b * np.sin(wd * tt)))
+    # a drift of the rigid-body coordinate (a free plant's common angle, a cart) is a line under the ringing,
+    # as the PSD's linear detrend assumes: without it the fit reads the drift as damping (the demo's link,
+    # 1e-3 rad/s: a damping ratio of -0.019 instead of 0.0006, and 4 times the residual)
+    def shape(tt: np.ndarray, c: float, drift: float, a: float, b: float, sigma: float, wd: float) -> np.ndarray:
+        return np.asarray(c + drift * tt + np.exp(-sigma * tt) * (a * np.cos(wd * tt) + b * np.sin(wd * tt)))
 
     tt = t - t[0]
     amp = float(np.ptp(q)) / 2
     try:
-        p, _ = curve_fit(shape, tt, q, p0=[float(q.mean()), amp, 0.0, 0.01, 2 * math.pi * f0], maxfev=20000)
+        p, _ = curve_fit(shape, tt, q, p0=[float(q.mean()), 0.0, amp, 0.0, 0.01, 2 * math.pi * f0], maxfev=20000)
     except (RuntimeError, ValueError):
         return None
-    sigma, wd = float(p[3]), abs(float(p[4]))
+    sigma, wd = float(p[4]), abs(float(p[5]))
     wn = math.hypot(sigma, wd)
     if not (math.isfinite(wn) and wn > 0 and abs(wd - 2 * math.pi * f0) < 0.5 * 2 * math.pi * f0):
         return None

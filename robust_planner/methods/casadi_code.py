@@ -26,28 +26,37 @@ import numpy as np
 from ..dynamics import kernel
 from ..util import timing
 
-__all__ = ["compiled", "CODE_VERSION", "OPTIMISATION"]
+__all__ = ["compiled", "optimisation_of", "CODE_VERSION", "LONG_SOURCE"]
 
 CODE_VERSION = 1
 """Part of a library's cache key: raise it when the way the code is generated or built changes."""
-OPTIMISATION = "-O2"
-"""gcc's level for the generated steps (the double-pendulum crane's step with its Jacobian, 120 kB of C: 1.2 s
-to build at -O2, which runs it twice as fast as -O1)."""
+LONG_SOURCE = 300_000
+"""(characters) Generated code up to this long is built at -O2, longer code at -O1 (:func:`optimisation_of`)."""
+
+
+def optimisation_of(text: str) -> str:
+    """gcc's level for the generated C ``text``: -O2 up to :data:`LONG_SOURCE` characters (the double-pendulum
+    crane's RK4 step with its Jacobian, 120 kB: 1.2 s to build, twice as fast as at -O1), -O1 above (its step
+    with the sensitivities to L2, 1.1 MB: 6.6 s against 12.2 s at -O2, and as fast; -O0 would build in 2.5 s
+    and run 6 times slower)."""
+    return "-O2" if len(text) <= LONG_SOURCE else "-O1"
 
 _built: dict[str, Any] = {}
 _lock = threading.Lock()
 
 
-def compiled(fn: Any, derivatives: bool = True) -> Any:
+def compiled(fn: Any, derivatives: int = 1) -> Any:
     """``fn`` (a CasADi SX ``Function``) as a compiled ``external`` of the same name, inputs and outputs.
 
     Parameters
     ----------
     fn : casadi.Function
         An SX function (its expression graph is what the code generator prints).
-    derivatives : bool
-        Generate its Jacobian too, so that CasADi can differentiate the compiled function (first derivatives
-        only: a graph that needs second derivatives of it cannot be built on the result).
+    derivatives : int
+        The order of derivatives CasADi can take of the result: 0 the function alone, 1 with its Jacobian
+        (``jac_<name>``: first derivatives, e.g. a Jacobian through a chain of steps), 2 with the Jacobian's
+        Jacobian too (``jac_jac_<name>``: the exact Hessian of an NLP on it). A graph that needs a higher order
+        cannot be built on the result.
 
     Returns
     -------
@@ -60,16 +69,17 @@ def compiled(fn: Any, derivatives: bool = True) -> Any:
 
     gen = ca.CodeGenerator(fn.name(), {"with_header": False})
     gen.add(fn)
-    if derivatives:
-        gen.add(fn.jacobian())
+    order = fn
+    for _ in range(derivatives):
+        order = order.jacobian()
+        gen.add(order)
     text = gen.dump()
-    version = str(getattr(ca, "__version__", ""))
-    digest = hashlib.sha256(f"robust_planner.casadi/{CODE_VERSION}\0{version}\0{OPTIMISATION}\0{text}".encode()
-                            ).hexdigest()
+    version, level = str(getattr(ca, "__version__", "")), optimisation_of(text)
+    digest = hashlib.sha256(f"robust_planner.casadi/{CODE_VERSION}\0{version}\0{level}\0{text}".encode()).hexdigest()
     with _lock:
         if digest not in _built:
             with timing.phase("compilation"):
-                lib = kernel.library(text, digest, OPTIMISATION, load=lambda path: _external(fn, path))
+                lib = kernel.library(text, digest, level, load=lambda path: _external(fn, path))
             _built[digest] = fn if lib is None else lib
         return _built[digest]
 

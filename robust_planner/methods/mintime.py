@@ -18,9 +18,10 @@ Method:
 1. The switching structure (the signs ``s_i`` and first durations) comes from the linearised
    problem's least-peak input at the duration where it meets the limit
    (:func:`robust_planner.dynamics.linear.min_peak_input`, a linear program): it is bang-bang there.
-2. ``z(t_f; d)`` by RK4, ``ARC_STEPS`` steps of ``d_i / ARC_STEPS`` per arc (CasADi, exact first and
-   second derivatives). A feasible start first (bounded least squares on the end conditions), then the
-   program by IPOPT. Arcs may shrink to zero length. For large limits, continuation in the limit
+2. ``z(t_f; d)`` by RK4, ``ARC_STEPS`` steps of ``d_i / ARC_STEPS`` per arc (CasADi, the step compiled
+   to C with its exact first derivatives, :mod:`robust_planner.methods.casadi_code`). A feasible start
+   first (bounded least squares on the end conditions), then the program by IPOPT (a quasi-Newton
+   Hessian). Arcs may shrink to zero length. For large limits, continuation in the limit
    (:func:`continued`).
 3. Defect correction: the end state is re-integrated accurately (DOP853, rtol 1e-11, restarted at every
    switch) and the program solved again with the constraint shifted by the difference, until the
@@ -45,6 +46,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..models.base import Model
+from .casadi_code import compiled
 from .minimax import Trajectory, _casadi_modules
 from ..dynamics.pmp import derive
 
@@ -198,7 +200,7 @@ def _kernel(model: Model, robust: tuple[str, ...], arcs: int, keep: np.ndarray) 
     k3 = f(Z + h / 2 * k2, U1, P)
     k4 = f(Z + h * k3, U1, P)
     step = ca.Function("step", [Z, U1, P, h], [Z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    chain = step.mapaccum("arc", ARC_STEPS)
+    chain = compiled(step).mapaccum("arc", ARC_STEPS)  # in C, with its Jacobian (first derivatives)
     d = ca.MX.sym("d", arcs)
     Um = ca.MX.sym("U", nu, arcs * ARC_STEPS)
     pm, z0 = ca.MX.sym("p", npar), ca.MX.sym("z0", N)
@@ -213,9 +215,12 @@ def _kernel(model: Model, robust: tuple[str, ...], arcs: int, keep: np.ndarray) 
     target, shift, scale = (ca.MX.sym(nm, rows.size) for nm in ("target", "shift", "scale"))
     g = (zK + shift - target) * scale
     par = ca.vertcat(ca.vec(Um), pm, z0, target, shift, scale)
+    # a quasi-Newton Hessian (a few arc durations): the exact one needs the step's second derivatives, which
+    # compiled are megabytes of C (the double-pendulum crane's: 2.5 min of gcc) and on CasADi's virtual machine
+    # were most of a switching-time plan (its `--duration auto` with a limit 46 -> 22 s, the same plan)
     opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
-                            "show_eval_warnings": False,
-                            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 200}
+                            "show_eval_warnings": False, "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 200,
+                            "ipopt.hessian_approximation": "limited-memory"}
     problem: dict[str, Any] = {"x": d, "p": par, "f": ca.sum1(d), "g": g}
     nlp = ca.nlpsol("mintime", "ipopt", problem, opts)
     jac_d = ca.Function("jac_d", [d, ca.vec(Um), pm, z0], [z, ca.jacobian(z, d)])

@@ -10,14 +10,15 @@ from robust_planner.models import get_model
 from robust_planner.analysis.report import RecordedMove
 
 
-def _ringing(f_hz, zeta, t_end=10.0, rate=100.0, noise=1e-4, seed=0):
-    """A move that ends at t = 1 s, then rings at f_hz with damping ratio zeta (and noise)."""
+def _ringing(f_hz, zeta, t_end=10.0, rate=100.0, noise=1e-4, seed=0, drift=0.0):
+    """A move that ends at t = 1 s, then rings at f_hz with damping ratio zeta (and noise), on a line of slope
+    ``drift`` (rad/s) from then on."""
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, 1.0 + t_end, 1.0 / rate)
     wn = 2 * math.pi * f_hz
     wd = wn * math.sqrt(1 - zeta**2)
     tt = np.clip(t - 1.0, 0.0, None)
-    q = 0.01 * np.exp(-zeta * wn * tt) * np.cos(wd * tt) + rng.normal(0, noise, t.size)
+    q = 0.01 * np.exp(-zeta * wn * tt) * np.cos(wd * tt) + drift * tt + rng.normal(0, noise, t.size)
     mv = RecordedMove(1, "nominal", 0, ["motor"], np.array([0.0, 1.0]), np.zeros((2, 1)), np.zeros(0))
     mv.measured = {"t": t, "names": ["link"], "positions": q[:, None], "velocities": np.zeros((t.size, 1))}
     mv.start = 0.0
@@ -30,6 +31,18 @@ def test_frequency_and_damping_of_a_known_ringing(f, zeta):
     assert mode.frequency == pytest.approx(f, rel=5e-3)
     assert mode.damping == pytest.approx(zeta, abs=5e-3)
     assert "damped-sinusoid" in mode.method
+
+
+@pytest.mark.parametrize("f, zeta, drift", [
+    (0.184, 0.0, -3e-4),  # the demo's link: its common angle drifting under an undamped ringing (14 s)
+    (0.5, 0.02, 1e-3),
+])
+def test_a_drift_under_the_ringing_is_not_read_as_damping(f, zeta, drift):
+    """Without the line in the fit, the demo's link read a damping ratio of -0.019 and was refused as growing."""
+    (mode,) = residual_modes(_ringing(f, zeta, t_end=14.0, drift=drift), 14.0)
+    assert "damped-sinusoid" in mode.method, mode.method
+    assert mode.frequency == pytest.approx(f, rel=5e-3)
+    assert mode.damping == pytest.approx(zeta, abs=2e-3)
 
 
 def test_the_flexible_joint_mode_is_the_closed_form():
