@@ -118,7 +118,7 @@ def node_rows() -> list[str]:
 
     CONFIG = config_file("flexible_joint.yaml")
 
-    rows = ["| planner_node `duration` | first `~/plan` (s) | warm median of 5 (s) |", "|---|---|---|"]
+    rows = ["| planner_node `duration` | node start to the first `~/plan` reply (s) | warm median of 5 (s) |", "|---|---|---|"]
     client = PlannerClient()
     try:
         for duration in ("3.75", "auto"):
