@@ -47,7 +47,7 @@ import numpy.typing as npt
 
 from ..models.base import Model
 from .casadi_code import compiled
-from .minimax import Trajectory, _casadi_modules
+from .minimax import Trajectory, _casadi_modules, _rk4
 from ..dynamics.pmp import derive
 
 __all__ = ["MinTimeOutcome", "SwitchingProblem", "arcs_from_input", "solve", "solve_from_input", "continued", "violations",
@@ -195,11 +195,7 @@ def _kernel(model: Model, robust: tuple[str, ...], arcs: int, keep: np.ndarray) 
                                                                           [U1[i] for i in range(nu)],
                                                                           [P[i] for i in range(npar)])])])
     h = ca.SX.sym("h")
-    k1 = f(Z, U1, P)
-    k2 = f(Z + h / 2 * k1, U1, P)
-    k3 = f(Z + h / 2 * k2, U1, P)
-    k4 = f(Z + h * k3, U1, P)
-    step = ca.Function("step", [Z, U1, P, h], [Z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    step = ca.Function("step", [Z, U1, P, h], [_rk4(f, Z, U1, U1, P, h)])  # the input constant on an arc
     chain = compiled(step).mapaccum("arc", ARC_STEPS)  # in C, with its Jacobian (first derivatives)
     d = ca.MX.sym("d", arcs)
     Um = ca.MX.sym("U", nu, arcs * ARC_STEPS)
