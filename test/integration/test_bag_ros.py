@@ -133,19 +133,22 @@ def _flood(pub, stop, counter):
 
 
 def _record_flood(node, tmp_path, topic, stop_recorder, **params):
-    """Record ``topic`` while a thread publishes on it at 1 kHz; stop the recorder mid-flow after 1.5 s."""
+    """Record ``topic`` while a thread publishes on it at 1 kHz; stop the recorder mid-flow once its bag holds
+    over 100 messages."""
     proc, out, log = _recorder(tmp_path, topic, **params)
     pub = node.create_publisher(JointState, topic, RELIABLE)
     assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
     stop, counter = threading.Event(), [0]
     th = threading.Thread(target=_flood, args=(pub, stop, counter))
     th.start()
-    time.sleep(1.5)
-    stop_recorder(proc)  # while messages keep coming
-    proc.wait(15)
-    stop.set()
-    th.join()
-    node.destroy_publisher(pub)
+    try:
+        assert wait_for(lambda: _on_disk(out, tmp_path) > 100, 60.0), log.read_text()
+        stop_recorder(proc)  # while messages keep coming
+        proc.wait(15)
+    finally:
+        stop.set()
+        th.join()
+        node.destroy_publisher(pub)
     return proc, out, log, counter
 
 

@@ -67,6 +67,22 @@ def _plan(graph, **params):
     return ok, message, n
 
 
+def _end_time(msg):
+    """(s) The last point's time_from_start of the JointTrajectory ``msg``."""
+    return msg.points[-1].time_from_start.sec + msg.points[-1].time_from_start.nanosec * 1e-9
+
+
+def _received_through(graph, n, match, timeout=30.0):
+    """The trajectories received after the first ``n``, up to the first that ``match``es, once it has come.
+
+    The topic is reliable and delivers in order, so a trajectory published before the matching one (a request
+    or more earlier, not replaced in the depth-1 histories meanwhile) has arrived by then: a barrier that shows
+    nothing else was published, where waiting a while would only hope so."""
+    assert wait_for(lambda: any(match(m) for m in graph.received[n:]), timeout)
+    new = graph.received[n:]
+    return new[:next(i for i, m in enumerate(new) if match(m)) + 1]
+
+
 def test_plan_publishes_a_contract_conforming_trajectory(graph):
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -129,9 +145,9 @@ def test_bad_parameters_rejected_with_reason(graph, params, reason):
 def test_infeasible_request_publishes_nothing(graph):
     ok, message, n = _plan(graph, robust_parameters="", duration="2.0", effort_limit=0.05)
     assert not ok and "effort limit 0.05" in message
-    time.sleep(0.5)
-    assert len(graph.received) == n
-    assert graph.set_parameters({"effort_limit": 2.5})[0]
+    ok, message, _ = _plan(graph, duration="2.5", effort_limit=2.5)
+    assert ok, message
+    assert len(_received_through(graph, n, lambda m: _end_time(m) == pytest.approx(2.5 + 1e-6))) == 1
 
 
 def test_parameters_answered_during_a_solve_and_a_plan_beyond_the_queue_rejected(graph):
@@ -255,14 +271,10 @@ def test_goal_topic_plans_from_measured_state(graph):
     n = len(graph.received)
     assert wait_for(lambda: pub.get_subscription_count() > 0)
     pub.publish(JointState(name=["nope"], position=[0.0]))
-    time.sleep(0.5)
-    assert len(graph.received) == n  # rejected: unknown joint
+    assert wait_for(lambda: "~/goal rejected: unknown joint names ['nope']" in (graph.logs / "planner.log").read_text())
     pub.publish(JointState(name=["motor", "link"], position=[0.05, 0.05]))
-    assert wait_for(lambda: len(graph.received) > n, 30.0)
-    last = graph.received[-1].points[-1]
-    assert last.positions[0] == pytest.approx(0.05)
-    log = (graph.logs / "planner.log").read_text()
-    assert "~/goal rejected: unknown joint names ['nope']" in log
+    new = _received_through(graph, n, lambda m: m.points[-1].positions[0] == pytest.approx(0.05))
+    assert len(new) == 1  # the rejected goal planned nothing
 
 
 def _rss_kb(pid):
