@@ -77,12 +77,13 @@ def _js(i):
     return m
 
 
-def _on_disk(bag: Path, scratch: Path) -> int:
-    """Messages a running recorder has written to ``bag`` so far: its complete chunks, read by recovery into a
-    scratch folder under ``scratch`` (the open bag is only read)."""
+def _on_disk(bag: Path, scratch: Path, topic: str | None = None) -> int:
+    """Messages a running recorder has written to ``bag`` so far (on ``topic`` only, if given): its complete
+    chunks, read by recovery into a scratch folder under ``scratch`` (the open bag is only read)."""
     dest = Path(tempfile.mkdtemp(dir=scratch)) / "copy"
     try:
-        return recover(bag, dest).messages
+        rep = recover(bag, dest)
+        return rep.messages if topic is None else rep.per_topic.get(topic, 0)
     except BagError:  # nothing written yet
         return 0
     finally:
@@ -542,6 +543,10 @@ def test_report_of_a_bag_whose_recorder_started_late(node, tmp_path):
         recorder = [start_node("recorder_node", ["-p", f"output:={out}", "-p", "use_sim_time:=true"], DOMAIN,
                                tmp_path / "recorder.log")]
         _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory"])
+        # a subscription seen by the client is not yet matched by the planner's writer: the latched plan (depth 1)
+        # would be replaced by the next one before it reached the recorder. Its flushed bag holds it first.
+        assert wait_for(lambda: _on_disk(out, tmp_path, "/planner_node/joint_trajectory") >= 1, 60.0), \
+            (tmp_path / "recorder.log").read_text()
         assert client.set_parameters({"robust_parameters": "k", "duration": "3.75", "start_positions": [0.0],
                                       "goal_positions": [0.1]})[0]
         ok, second = client.plan()
