@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import wait_for
+from jtc import _t  # (s) a builtin_interfaces Duration
 from robust_planner.ros import participant_lease
 
 pytestmark = pytest.mark.integration  # separate processes over DDS
@@ -67,11 +68,6 @@ def _plan(graph, **params):
     return ok, message, n
 
 
-def _end_time(msg):
-    """(s) The last point's time_from_start of the JointTrajectory ``msg``."""
-    return msg.points[-1].time_from_start.sec + msg.points[-1].time_from_start.nanosec * 1e-9
-
-
 def _received_through(graph, n, match, timeout=30.0):
     """The trajectories received after the first ``n``, up to the first that ``match``es, once it has come.
 
@@ -105,7 +101,7 @@ def test_plan_publishes_a_contract_conforming_trajectory(graph):
     msg = graph.received[-1]
     assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
     assert list(msg.joint_names) == ["motor"]
-    t = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
+    t = [_t(p.time_from_start) for p in msg.points]
     assert all(b - a == pytest.approx(0.004, abs=1e-9) for a, b in zip(t[:-2], t[1:-2]))  # the period up to tf
     assert t[-2] == pytest.approx(3.75, abs=1e-9) and t[-1] == pytest.approx(3.75 + 1e-6, abs=1e-9)  # tf, then rest
     assert msg.points[-1].accelerations[0] == 0.0 and msg.points[-1].effort[0] == 0.0
@@ -147,7 +143,7 @@ def test_infeasible_request_publishes_nothing(graph):
     assert not ok and "effort limit 0.05" in message
     ok, message, _ = _plan(graph, duration="2.5", effort_limit=2.5)
     assert ok, message
-    assert len(_received_through(graph, n, lambda m: _end_time(m) == pytest.approx(2.5 + 1e-6))) == 1
+    assert len(_received_through(graph, n, lambda m: _t(m.points[-1].time_from_start) == pytest.approx(2.5 + 1e-6))) == 1
 
 
 def test_parameters_answered_during_a_solve_and_a_plan_beyond_the_queue_rejected(graph):

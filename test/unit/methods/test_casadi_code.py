@@ -70,7 +70,7 @@ def test_a_second_process_loads_the_cached_library(fresh, monkeypatch):
     libraries = list(fresh.glob("*.so"))
     assert len(libraries) == 1
     monkeypatch.setattr(casadi_code, "_built", {})
-    monkeypatch.setattr(kernel.shutil, "which", lambda name: None)  # no gcc: only the cache can answer
+    _no_gcc(monkeypatch)  # only the cache can answer
     again = casadi_code.compiled(_pendulum("pend_cached"))
     assert again.is_a("External") and list(fresh.glob("*.so")) == libraries
 
@@ -115,7 +115,7 @@ def test_without_a_compiler_the_function_itself_is_used(fresh, monkeypatch, setu
     setup(monkeypatch)
     step = _pendulum("pend_plain")
     assert casadi_code.compiled(step) is step
-    assert not any(fresh.glob("*.so")) if fresh.exists() else True
+    assert not fresh.exists() or not any(fresh.glob("*.so"))
 
 
 def test_an_mx_function_is_left_as_it_is(fresh):
