@@ -73,6 +73,20 @@ def wait_for(pred, timeout=30.0):
     return False
 
 
+def children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc): a node's solve process, for instance."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d))
+    return out
+
+
 def listen_for_trajectories(client, log):
     """Subscribe ``client`` (a PlannerClient) to the planner's latched JointTrajectory and wait for the planner's
     services (``log``: its log file, shown when it never comes up): the list the messages arrive in."""

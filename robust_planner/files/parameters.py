@@ -120,8 +120,9 @@ PLANNER: tuple[Param, ...] = (
     Param("start_delay", "double", 0.0, "plan for a start this long after the measurement: the state is "
           "predicted forward on the model and `header.stamp` = measurement stamp + delay; 0 = start on receipt",
           lo=0.0, hi=60.0, unit="s"),
-    Param("queue_depth", "integer", 16, "requests that may wait for their turn (first come, first served); one "
-          "more is rejected as `busy: ...`", lo=1, hi=10000, node_only=True),
+    Param("queue_depth", "integer", 16, "requests that may wait behind the one being solved (first come, first "
+          "served): `queue_depth` + 1 are accepted at once, the next is rejected at once as `busy: ...`", lo=1,
+          hi=10000, node_only=True),
     Param("solve_timeout", "double", 300.0, "time budget of one solve: a solve still running then is stopped "
           "and the request fails", lo=0.1, hi=86400.0, unit="s", node_only=True),
     Param("solve_memory_limit", "integer", 4096, "memory budget of the solve process (address space): a solve "

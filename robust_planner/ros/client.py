@@ -21,6 +21,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from ..bag.keys import RESIDUAL_STATUS
+from .qos import SERVICE_QOS
 
 __all__ = ["PlannerClient", "parameter_msg"]
 
@@ -61,9 +62,12 @@ class PlannerClient:
 
             rclpy.init(signal_handler_options=SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO)
         self.node = Node("robust_planner_client")
-        self._plan = self.node.create_client(Trigger, f"{planner}/plan")
-        self._params = self.node.create_client(SetParametersAtomically, f"{planner}/set_parameters_atomically")
-        self._list = self.node.create_client(ListParameters, f"{planner}/list_parameters")
+        # deep response histories: every client's reader sees every response of the service, so a shallow one
+        # can lose its own when other programs call at the same time (msg_docs/planner_node.md)
+        self._plan = self.node.create_client(Trigger, f"{planner}/plan", qos_profile=SERVICE_QOS)
+        self._params = self.node.create_client(SetParametersAtomically, f"{planner}/set_parameters_atomically",
+                                               qos_profile=SERVICE_QOS)
+        self._list = self.node.create_client(ListParameters, f"{planner}/list_parameters", qos_profile=SERVICE_QOS)
         self._planner = planner
         self.reports: list[dict[str, str]] = []
         self._reports_cv = threading.Condition()

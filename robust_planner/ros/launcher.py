@@ -28,6 +28,7 @@ from ..analysis.report import MOTION_NOTE
 from . import confined_env
 from .client import PlannerClient
 from .capture import Capture
+from .qos import SERVICE_QOS
 
 
 __all__ = ["ros_env", "start_node", "stop_all", "demo"]
@@ -163,7 +164,7 @@ def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[
     k = found.estimates[0]
     print(f"  identified from {len(data)} moves: k = {k.value:.7g}, {k.coverage:.0%} interval [{k.lo:.7g}, "
           f"{k.hi:.7g}] ({found.seconds:.1f} s)")
-    reset = client.node.create_client(Trigger, "/plant_node/reset")
+    reset = client.node.create_client(Trigger, "/plant_node/reset", qos_profile=SERVICE_QOS)
     at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL, vtol=REST_VTOL)
     at_rest.arm()
     client._call(reset, Trigger.Request(), 30.0)
@@ -225,7 +226,7 @@ def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, 
     """Each of :data:`DEMO_MOVES`: reset (when from rest), set, plan, wait for the plant's report."""
     from std_srvs.srv import Trigger
 
-    reset = client.node.create_client(Trigger, "/plant_node/reset")
+    reset = client.node.create_client(Trigger, "/plant_node/reset", qos_profile=SERVICE_QOS)
     at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL, vtol=REST_VTOL)
     rows = []
 

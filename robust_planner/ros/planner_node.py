@@ -49,6 +49,7 @@ from .worker import SolveOutcome, SolveWorker
 from .common import (declare_model_parameters, declare_table, log_environment, model_base_dir, refused,
     run_node, table_values)
 from .messages import samples_to_trajectory
+from .qos import SERVICE_QOS
 from ..bag.keys import KEY_PLAN_ID, PLAN_STATUS, PLAN_TIMING_STATUS
 from ..models import get_model, resolve_model_ref
 
@@ -74,6 +75,8 @@ class _Reply:
     """The start was the measured state (else ``start_positions``)."""
     stamp_ns: int = 0
     """Stamp of the measurement the start was read from (0 without one)."""
+    config: PlannerConfig | None = None
+    """The configuration solved (for a goal request, the goal taken at its turn); None without an outcome."""
 
     @property
     def message(self) -> str:
@@ -125,6 +128,8 @@ class _Planner(Node):
         self._queue: queue.Queue[Any] = queue.Queue()
         self._waiting = 0  # requests accepted and not yet answered (in the queue or being solved)
         self._waiting_lock = threading.Lock()
+        self._latest_goal: PlannerConfig | None = None  # the newest ~/goal not yet taken by a solve
+        self._goal_queued = False  # a goal request waits in the queue (it takes _latest_goal at its turn)
         threading.Thread(target=self._serve, name="solve", daemon=True).start()
         self._measured: tuple[JointState, float] | None = None
         self._session = uuid.uuid4().hex[:8]
@@ -142,7 +147,7 @@ class _Planner(Node):
         solving = ReentrantCallbackGroup()
         self._entities = [
             self._traj_pub, self._states_pub, self._diag_pub,
-            self.create_service(Trigger, "~/plan", self._on_plan, callback_group=solving),
+            self.create_service(Trigger, "~/plan", self._on_plan, qos_profile=SERVICE_QOS, callback_group=solving),
             self.create_subscription(JointState, self._config.joint_states_topic, self._on_joint_states, 10),
             # rclpy annotates callbacks as returning None; a coroutine callback is awaited by the executor
             self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
@@ -261,13 +266,18 @@ class _Planner(Node):
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         return x, stamp + int(round(cfg.start_delay * 1e9))
 
-    async def _plan_async(self, cfg: PlannerConfig, measured: bool) -> tuple[bool, str]:
-        """Queue a request (or refuse it as busy), await its turn and its solve, publish the plan."""
+    async def _plan_async(self, cfg: PlannerConfig | None, measured: bool) -> tuple[bool, str]:
+        """Queue a request (or refuse it as busy), await its turn and its solve, publish the plan.
+
+        One request is solved at a time and up to ``queue_depth`` wait behind it: the one after those is
+        refused at once (``busy: ...``). ``cfg`` None stands for the latest ``~/goal`` (:meth:`_on_goal`), taken
+        when the request's turn comes. Returns (success, the one-line answer).
+        """
         depth = self.get_parameter("queue_depth").value
         with self._waiting_lock:
-            if self._waiting >= depth:
-                return False, (f"busy: {self._waiting} requests are queued or solving (queue_depth {depth}); "
-                               "this one was rejected, retry later")
+            if self._waiting > depth:  # one solving and ``depth`` waiting: the queue is full
+                return False, (f"busy: {self._waiting - 1} requests wait behind the one being solved (queue_depth "
+                               f"{depth}); this one was rejected, retry later")
             self._waiting += 1
         done: Future = Future()
         turn_over = threading.Event()
@@ -277,6 +287,8 @@ class _Planner(Node):
             outcome = reply.outcome
             if outcome is None or not outcome.success:
                 return False, reply.message
+            assert reply.config is not None  # set with every outcome
+            cfg = reply.config
             self._plans += 1
             plan_id = f"{self._session}-{self._plans}"
             t0 = time.perf_counter()
@@ -301,13 +313,16 @@ class _Planner(Node):
             if item is None:
                 return
             cfg, measured, done, turn_over = item
+            if cfg is None:  # the goal request: the latest goal by now, and a later goal queues anew
+                with self._waiting_lock:
+                    cfg, self._latest_goal, self._goal_queued = self._latest_goal, None, False
             value: _Reply
             try:
                 start, stamp_ns = None, 0
                 if measured:  # read now, right before the solve: the state may have moved while it waited
                     start, stamp_ns = self._measured_start(cfg)
                 outcome = self._worker.solve(cfg.as_parameters(), start, self.get_parameter("solve_timeout").value)
-                value = _Reply(outcome, from_measured=start is not None, stamp_ns=stamp_ns)
+                value = _Reply(outcome, from_measured=start is not None, stamp_ns=stamp_ns, config=cfg)
             except PlanInputError as exc:
                 value = _Reply(None, f"plan refused: {exc}")
             except PlannerError as exc:
@@ -385,7 +400,16 @@ class _Planner(Node):
         except PlannerError as exc:
             self.get_logger().error(f"~/goal rejected: {exc}")
             return
-        ok, message = await self._plan_async(cfg, True)
+        # latest wins: one goal request at most waits in the queue, and it plans to the latest goal at its turn
+        with self._waiting_lock:
+            self._latest_goal, queued = cfg, self._goal_queued
+            self._goal_queued = True
+        if queued:
+            return  # the goal request already waiting takes this goal instead of the one before
+        ok, message = await self._plan_async(None, True)
+        if message.startswith("busy:"):
+            with self._waiting_lock:
+                self._goal_queued = False
         self._log(ok, f"~/goal: {message}")
 
 

@@ -40,6 +40,7 @@ from .common import (declare_model_parameters, declare_table, log_environment, m
 from ..bag.keys import KEY_PLAN_ID, KEY_STARTED_AT, REJECTED_STATUS, RESIDUAL_STATUS
 from .messages import plan_id_of, trajectory_to_move
 from .planner_node import TRAJECTORY_QOS
+from .qos import SERVICE_QOS
 
 __all__ = ["PlantNode", "main"]
 
@@ -98,7 +99,7 @@ class PlantNode(Node):
         self.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", self._on_trajectory,
                                  TRAJECTORY_QOS)
         self._x0 = x0
-        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, "~/reset", self._on_reset, qos_profile=SERVICE_QOS)
         # the state they touch exists now: validate a set in on_set, apply it once accepted
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._apply)

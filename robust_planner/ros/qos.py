@@ -1,4 +1,4 @@
-"""rclpy QoS profiles <-> rosbag2's version-9 QoS dicts (the form stored in bags)."""
+"""QoS: rclpy profiles <-> rosbag2's version-9 QoS dicts (the form stored in bags), and the nodes' service QoS."""
 from __future__ import annotations
 
 from typing import Any
@@ -13,7 +13,18 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-__all__ = ["qos_to_dict", "qos_from_dict", "subscription_qos"]
+__all__ = ["qos_to_dict", "qos_from_dict", "subscription_qos", "SERVICE_QOS", "SERVICE_DEPTH"]
+
+SERVICE_DEPTH = 1000
+"""Requests a server's reader keeps before it takes them (and responses its writer keeps)."""
+
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""QoS of every service the nodes offer. rclpy's default for services keeps the last 10 requests: a burst of
+callers faster than the executor takes them (40 clients at once) overwrites all but about ten, and those
+callers never hear back. This is rclpy's ``qos_profile_parameters`` (the parameter services' own, depth 1000):
+every request of a burst reaches the node, which then answers it (planned, refused, or ``busy`` beyond its
+queue)."""
 
 _INF = {"sec": 2147483647, "nsec": 4294967295}
 

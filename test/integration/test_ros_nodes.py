@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import wait_for
+from conftest import children, wait_for
 from jtc import _t  # (s) a builtin_interfaces Duration
 from robust_planner.ros import participant_lease
 
@@ -146,19 +146,18 @@ def test_infeasible_request_publishes_nothing(graph):
     assert len(_received_through(graph, n, lambda m: _t(m.points[-1].time_from_start) == pytest.approx(2.5 + 1e-6))) == 1
 
 
-def test_parameters_answered_during_a_solve_and_a_plan_beyond_the_queue_rejected(graph):
-    assert graph.set_parameters({"robust_parameters": "", "duration": "auto", "queue_depth": 1})[0]
-    fut = graph._plan.call_async(Trigger.Request())  # shortest-duration search: several seconds
-    assert wait_for(lambda: "queued or solving" in graph.plan(timeout=5.0)[1] or fut.done(), 10.0)
+def test_parameters_answered_during_a_solve(graph):
+    """The parameter services are served while ``~/plan`` solves (the queue contract: test_load.py)."""
+    assert graph.set_parameters({"robust_parameters": "k^2", "duration": "auto", "effort_limit": 1.0})[0]
+    fut = graph._plan.call_async(Trigger.Request())  # shortest-duration search, second order: seconds
+    assert wait_for(lambda: _children_busy(graph.procs[0].pid) or fut.done(), 30.0)
     t0 = time.monotonic()
     ok, _ = graph.set_parameters({"sample_period": 0.004})
     latency = time.monotonic() - t0
-    assert ok and latency < 0.1 or fut.done(), f"parameter request took {latency * 1e3:.0f} ms during a solve"
-    busy_ok, busy_msg = graph.plan(timeout=5.0)
-    assert fut.done() or (not busy_ok and busy_msg.startswith("busy: 1 requests are queued or solving (queue_depth 1)"))
+    assert ok and (latency < 0.1 or fut.done()), f"parameter request took {latency * 1e3:.0f} ms during a solve"
     assert wait_for(fut.done, 120.0)
     assert fut.result().success, fut.result().message
-    assert graph.set_parameters({"duration": "2.0", "queue_depth": 16})[0]
+    assert graph.set_parameters({"robust_parameters": "", "duration": "2.0", "effort_limit": 2.5})[0]
 
 
 def test_a_solve_over_its_time_budget_fails_cleanly_and_the_next_one_works(graph):
@@ -473,23 +472,9 @@ def test_bad_node_parameters_at_start_are_one_line(tmp_path, node, args, match):
     assert "Traceback" not in res.stderr + res.stdout
 
 
-def _children(pid: int) -> list[int]:
-    """Processes whose parent is ``pid`` (from /proc)."""
-    out = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(d))
-    return out
-
-
 def _children_busy(pid: int) -> bool:
     """A child of ``pid`` is running (state R): the solve process has a request."""
-    for c in _children(pid):
+    for c in children(pid):
         try:
             if open(f"/proc/{c}/stat").read().rsplit(")", 1)[1].split()[0] == "R":
                 return True
@@ -543,8 +528,8 @@ def test_a_node_stopped_mid_solve_ends_at_once_and_the_call_notices(tmp_path, si
                 result["error"] = f"{type(exc).__name__}: {exc}"
 
         # the solve process has loaded the core and waits (so the kill below lands in a solve)
-        assert wait_for(lambda: _children(node.pid) and not _children_busy(node.pid), 30.0)
-        workers = _children(node.pid)
+        assert wait_for(lambda: children(node.pid) and not _children_busy(node.pid), 30.0)
+        workers = children(node.pid)
         th = threading.Thread(target=call)
         th.start()
         log = tmp_path / "planner.log"

@@ -1,0 +1,236 @@
+"""Concurrent callers of a service: many client nodes calling at the same moment, every answer counted.
+
+What a cell with several programs calling the planner at once looks like to the planner, and how a deployment
+checks that it answers all of them: ``nodes`` client nodes (each a ``rclpy`` node of its own, in one context
+of this process), each with ``calls`` requests in flight at once, all sent together once every node sees the
+service. Each request ends in one of four ways, counted by what the *client* received:
+
+* ``ok``: ``success`` true (for ``~/plan``: planned);
+* ``busy``: ``success`` false and the message starts ``busy:`` (beyond the server's queue);
+* ``refused``: ``success`` false for any other reason (an invalid request, no measured state, a failed plan);
+* ``unanswered``: no response within ``timeout`` s of the burst (the request was lost).
+
+Any service type can be sent from Python (:func:`burst` ``srv_type``, ``request``): ``success`` and ``message``
+are read from the response, or from its ``result`` (``successful``, ``reason``: the parameter services); a
+response with neither (``lifecycle_msgs/GetState``) counts as ``ok``.
+
+    python -m robust_planner.ros.load [--nodes 40] [--calls 1] [--timeout 120] [--service /planner_node/plan]
+                                      [--wait-go] [--json]
+
+``--wait-go`` prints ``ready`` once every node sees the service and sends the burst when a line arrives on
+stdin: a test starts several such processes and releases them together. ``--json`` prints the
+:class:`BurstResult` as one JSON object. Exit status 0 when every request was answered, 1 otherwise, 2 on a
+usage error. DDS is left as the environment sets it (the caller confines it).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+__all__ = ["Answer", "BurstResult", "KINDS", "burst", "classify", "main"]
+
+KINDS = ("ok", "busy", "refused", "unanswered")
+"""How a request of a burst ended (module doc)."""
+
+
+@dataclass(frozen=True)
+class Answer:
+    """One request of a burst: which node sent it, what came back, and after how long.
+
+    ``latency`` (s) is from the burst's start to the response; None when none came (``kind`` ``unanswered``).
+    """
+
+    node: int
+    kind: str  # ok | busy | refused | unanswered
+    message: str
+    latency: float | None
+
+
+@dataclass
+class BurstResult:
+    """The answers of one burst (see the module doc for the four kinds).
+
+    ``counts`` maps each kind to its number of requests; ``success`` is true when every request was answered;
+    ``message`` says so in one line.
+    """
+
+    answers: list[Answer] = field(default_factory=list)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        out = {k: 0 for k in KINDS}
+        for a in self.answers:
+            out[a.kind] += 1
+        return out
+
+    @property
+    def success(self) -> bool:
+        return self.counts["unanswered"] == 0
+
+    @property
+    def message(self) -> str:
+        c = self.counts
+        return (f"{len(self.answers)} requests: {c['ok']} ok, {c['busy']} busy, {c['refused']} refused, "
+                f"{c['unanswered']} never answered")
+
+    def to_dict(self) -> dict:
+        return {"success": self.success, "message": self.message, "counts": self.counts,
+                "answers": [asdict(a) for a in self.answers]}
+
+
+def classify(response: Any) -> tuple[str, str]:
+    """(kind, message) of a response: ``success``/``message``, else ``result.successful``/``result.reason``."""
+    if hasattr(response, "success"):
+        success, message = bool(response.success), str(getattr(response, "message", ""))
+    elif hasattr(response, "result") and hasattr(response.result, "successful"):
+        success, message = bool(response.result.successful), str(response.result.reason)
+    else:
+        return "ok", ""
+    if success:
+        return "ok", message
+    return ("busy" if message.startswith("busy:") else "refused"), message
+
+
+def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str = "/planner_node/plan",
+          discovery_timeout: float = 60.0, go: Callable[[], None] | None = None, qos: Any = None,
+          srv_type: Any = None, request: Callable[[int], Any] | None = None) -> BurstResult:
+    """Send ``nodes * calls`` requests to ``service`` at once and count the answers.
+
+    Parameters
+    ----------
+    nodes : int
+        Client nodes (>= 1), each its own rclpy node in a context of this call's own.
+    calls : int
+        Requests each node has in flight at once (>= 1).
+    timeout : float
+        (s) How long after the burst a response may come; a request without one by then is ``unanswered``.
+    service : str
+        The fully qualified service name.
+    discovery_timeout : float
+        (s) How long every node may take to see the service before the burst (else ``TimeoutError``).
+    go : callable, optional
+        Called once every node sees the service, right before the burst (``--wait-go`` blocks on stdin here).
+    qos : rclpy.qos.QoSProfile, optional
+        The clients' service QoS; rclpy's default (depth 10) when None. A client's response reader sees the
+        responses to every client of the service, so under a burst a shallow one can lose its own
+        (:data:`robust_planner.ros.qos.SERVICE_QOS` is deep enough).
+    srv_type : service type, optional
+        std_srvs/Trigger when None.
+    request : callable, optional
+        ``request(i)``: the request node ``i`` sends (``srv_type.Request()`` when None).
+
+    Raises ``ValueError`` for a bad count or timeout, ``TimeoutError`` when the service is not seen in time.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import qos_profile_services_default
+    from rclpy.signals import SignalHandlerOptions
+    from std_srvs.srv import Trigger
+
+    if not (isinstance(nodes, int) and nodes >= 1 and isinstance(calls, int) and calls >= 1):
+        raise ValueError(f"nodes and calls must be integers >= 1, got nodes={nodes!r}, calls={calls!r}")
+    if not (timeout > 0 and discovery_timeout > 0):
+        raise ValueError(f"timeouts must be > 0 s, got timeout={timeout!r}, discovery_timeout={discovery_timeout!r}")
+    qos = qos or qos_profile_services_default
+    srv_type = srv_type or Trigger
+    make = request or (lambda i: srv_type.Request())
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # the caller's handlers stay
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    made: list = []
+    try:
+        clients = []
+        for i in range(nodes):
+            node = Node(f"robust_planner_load_{i}", context=context)
+            made.append(node)
+            clients.append(node.create_client(srv_type, service, qos_profile=qos))
+            executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, name="load-spin", daemon=True)
+        spinner.start()
+        for c in clients:
+            if not c.wait_for_service(timeout_sec=discovery_timeout):
+                raise TimeoutError(f"{service} not seen by every client node within {discovery_timeout:g} s")
+        if go is not None:
+            go()
+        done = threading.Semaphore(0)
+        results: list[tuple[int, float, Any]] = []
+        lock = threading.Lock()
+        t0 = time.monotonic()
+
+        def finished(i: int, fut) -> None:
+            with lock:
+                results.append((i, time.monotonic() - t0, fut))
+            done.release()
+
+        pending = []
+        for _ in range(calls):
+            for i, c in enumerate(clients):
+                fut = c.call_async(make(i))
+                fut.add_done_callback(lambda f, i=i: finished(i, f))
+                pending.append((i, fut))
+        deadline = t0 + timeout
+        for _ in pending:
+            if not done.acquire(timeout=max(0.0, deadline - time.monotonic())):
+                break
+        out = BurstResult()
+        with lock:
+            answered = {id(f) for _, _, f in results}
+            for i, latency, fut in results:
+                try:
+                    kind, message = classify(fut.result())
+                    out.answers.append(Answer(i, kind, message, latency))
+                except Exception as exc:  # noqa: BLE001 - a failed call is an answer that says why
+                    out.answers.append(Answer(i, "refused", f"{type(exc).__name__}: {exc}", latency))
+        out.answers += [Answer(i, "unanswered", f"no response within {timeout:g} s", None)
+                        for i, fut in pending if id(fut) not in answered]
+        return out
+    finally:
+        for node in made:  # no callback runs on a node while it is destroyed
+            executor.remove_node(node)
+        executor.shutdown(timeout_sec=5.0)
+        for node in made:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m robust_planner.ros.load", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--nodes", type=int, default=40, help="client nodes (default 40)")
+    ap.add_argument("--calls", type=int, default=1, help="requests in flight per node (default 1)")
+    ap.add_argument("--timeout", type=float, default=120.0, help="(s) for the answers after the burst (120)")
+    ap.add_argument("--service", default="/planner_node/plan", help="Trigger service (/planner_node/plan)")
+    ap.add_argument("--client-qos", choices=("deep", "default"), default="deep",
+                    help="the clients' service QoS: deep (SERVICE_QOS, as PlannerClient) or rclpy's default (depth 10)")
+    ap.add_argument("--wait-go", action="store_true", help="print 'ready', send the burst on a line of stdin")
+    ap.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+
+    def go() -> None:
+        print("ready", flush=True)
+        sys.stdin.readline()
+
+    try:
+        from .qos import SERVICE_QOS
+
+        result = burst(args.nodes, args.calls, args.timeout, args.service, go=go if args.wait_go else None,
+                       qos=SERVICE_QOS if args.client_qos == "deep" else None)
+    except (ValueError, TimeoutError) as exc:
+        print(f"robust_planner.ros.load: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(result.to_dict()) if args.json else result.message, flush=True)
+    return 0 if result.success else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

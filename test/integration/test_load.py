@@ -1,0 +1,347 @@
+"""Load at the nodes: bursts of callers, goal bursts and faults, counted by what the clients receive.
+
+Real nodes over DDS (loopback, the session's own domain), started as ``ros2 run`` starts them and with their
+defaults; client nodes many in one process (:func:`robust_planner.ros.load.burst`) and one per process
+(``python -m robust_planner.ros.load --wait-go``); real signals. Every wait is on a condition.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from conftest import children, wait_for
+
+pytestmark = pytest.mark.integration
+
+rclpy = pytest.importorskip("rclpy")
+
+from rcl_interfaces.msg import ParameterValue  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from robust_planner.ros.client import PlannerClient, parameter_msg  # noqa: E402
+from robust_planner.ros.launcher import ros_env, start_node, stop_all  # noqa: E402
+from robust_planner.ros.load import burst  # noqa: E402
+from robust_planner.ros.qos import SERVICE_QOS  # noqa: E402
+
+DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SLOW = {"robust_parameters": "k^2", "duration": "auto", "effort_limit": 1.0}  # a duration search: ~3 s a solve
+"""A slow request: second-order robust, shortest duration under a tight effort limit."""
+
+
+def _solving(pid):
+    """The pid of a running (state R) child of ``pid``: the solve process at work; None when there is none."""
+    for c in children(pid):
+        try:
+            if open(f"/proc/{c}/stat").read().rsplit(")", 1)[1].split()[0] == "R":
+                return c
+        except OSError:
+            pass
+    return None
+
+
+def _busy_text(depth):
+    return f"busy: {depth} requests wait behind the one being solved (queue_depth {depth})"
+
+
+@pytest.fixture(scope="module")
+def cell(tmp_path_factory):
+    """planner_node and plant_node with their defaults (start from the measured state), and a client."""
+    logs = tmp_path_factory.mktemp("load")
+    procs = [start_node("planner_node", [], DOMAIN, logs / "planner.log"),
+             start_node("plant_node", [], DOMAIN, logs / "plant.log")]
+    client = PlannerClient()
+    client.logs, client.procs = logs, procs
+    assert client._params.wait_for_service(timeout_sec=60.0), (logs / "planner.log").read_text()
+    ok, message = client.plan(60.0)  # the plant's /joint_states is there, the planner plans from it
+    assert ok and "from the measured state" in message, message
+    yield client
+    client.close()
+    codes = stop_all(procs)
+    assert codes == [0, 0], f"nodes did not stop cleanly on SIGTERM: {codes}"
+    for name in ("planner.log", "plant.log"):
+        assert "Traceback" not in (logs / name).read_text(), name
+
+
+def _check_split(result, total, depth=16):
+    """Every request answered, planned or busy; the first ``depth`` + 1 always planned; busy the documented text."""
+    c = result.counts
+    assert result.success, result.message
+    assert c["ok"] + c["busy"] == total and c["refused"] == 0, result.message
+    assert c["ok"] >= depth + 1, result.message  # the queue cannot be full before depth + 1 were accepted
+    assert all(a.message.startswith(_busy_text(depth)) for a in result.answers if a.kind == "busy"), \
+        {a.message for a in result.answers if a.kind == "busy"}
+
+
+def test_forty_client_nodes_in_one_process_all_answered(cell):
+    result = burst(nodes=40, calls=1, timeout=120.0, qos=SERVICE_QOS)
+    _check_split(result, 40)
+    assert len({a.node for a in result.answers}) == 40
+
+
+def test_two_hundred_calls_from_fifty_nodes_all_answered(cell):
+    result = burst(nodes=50, calls=4, timeout=120.0, qos=SERVICE_QOS)
+    _check_split(result, 200)
+    busy = [a.latency for a in result.answers if a.kind == "busy"]
+    planned = sorted(a.latency for a in result.answers if a.kind == "ok")
+    assert busy and max(busy) < planned[-1], "a busy answer comes at once, before the last plan"
+
+
+@pytest.fixture
+def cpu_load():
+    """Both cores kept busy by two spinning processes while the test runs."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    yield
+    for h in hogs:
+        h.kill()
+        h.wait()
+
+
+def _release(procs, timeout=120.0):
+    """Wait until every ``load --wait-go`` process printed ``ready``, then release them all at once."""
+    ready = []
+
+    def read(p):
+        if p.stdout.readline().strip() == "ready":
+            ready.append(p)
+
+    threads = [threading.Thread(target=read, args=(p,), daemon=True) for p in procs]
+    for t in threads:
+        t.start()
+    assert wait_for(lambda: len(ready) == len(procs) or any(p.poll() is not None for p in procs), timeout)
+    assert len(ready) == len(procs), [p.stderr.read() for p in procs if p.poll() is not None][:1]
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+
+
+def test_forty_client_processes_under_cpu_load_all_answered(cell, cpu_load):
+    cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "1", "--wait-go", "--json",
+           "--timeout", "120"]
+    procs = [subprocess.Popen(cmd, env=ros_env(DOMAIN), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(40)]
+    try:
+        _release(procs, timeout=240.0)
+        outs = [p.communicate(timeout=180.0) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    results = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
+    counts = {k: sum(r["counts"][k] for r in results) for k in ("ok", "busy", "refused", "unanswered")}
+    assert counts["unanswered"] == 0 and counts["refused"] == 0, counts
+    assert counts["ok"] + counts["busy"] == 40 and counts["ok"] >= 17, counts
+    failed = [(p.returncode, err[-1500:]) for p, (_, err) in zip(procs, outs) if p.returncode != 0]
+    assert not failed, failed
+
+
+@pytest.fixture
+def slow_planner(tmp_path):
+    """A planner with ``queue_depth`` 2, planning from ``start_positions``, set to the slow request."""
+    log = tmp_path / "slow.log"
+    proc = start_node("planner_node", ["-r", "__node:=slow_planner", "-p", "queue_depth:=2",
+                                       "-p", "start_from:=parameter", "-p", "start_positions:=[0.5]"], DOMAIN, log)
+    client = PlannerClient("/slow_planner")
+    client.log, client.proc = log, proc
+    assert client._params.wait_for_service(timeout_sec=60.0), log.read_text()
+    ok, why = client.set_parameters(SLOW)
+    assert ok, why
+    yield client
+    client.close()
+    assert stop_all([proc]) == [0], log.read_text()
+    assert "Traceback" not in log.read_text()
+
+
+def test_queue_contract_depth_plus_one_planned_in_turn_the_next_busy_at_once(slow_planner):
+    depth = 2
+    result = burst(nodes=depth + 2, calls=1, timeout=120.0, service="/slow_planner/plan", qos=SERVICE_QOS)
+    assert result.success, result.message
+    c = result.counts
+    assert (c["ok"], c["busy"], c["refused"]) == (depth + 1, 1, 0), result.message
+    planned = sorted(a.latency for a in result.answers if a.kind == "ok")
+    (busy,) = [a for a in result.answers if a.kind == "busy"]
+    assert busy.message.startswith(_busy_text(depth)), busy.message
+    assert busy.latency < planned[0], f"busy after {busy.latency:.2f} s, the first plan after {planned[0]:.2f} s"
+    # in turn: one solve at a time, so the answers come a solve apart
+    gaps = [b - a for a, b in zip(planned, planned[1:])]
+    assert min(gaps) > 0.3 * planned[0], (planned, gaps)
+    ids = [a.message.split()[1] for a in result.answers if a.kind == "ok"]
+    assert len(set(ids)) == depth + 1
+
+
+def test_a_solve_process_killed_mid_solve_answers_that_request_and_serves_the_next(slow_planner):
+    fut = slow_planner._plan.call_async(Trigger.Request())
+    pid = slow_planner.proc.pid
+    assert wait_for(lambda: _solving(pid) or fut.done(), 60.0)
+    victim = _solving(pid)
+    assert not fut.done() and victim, fut.result().message if fut.done() else "the solve ended meanwhile"
+    os.kill(victim, signal.SIGKILL)
+    assert wait_for(fut.done, 30.0), "the request was not answered after its solve process died"
+    res = fut.result()
+    assert not res.success and "the solve process died (SIGKILL)" in res.message, res.message
+    assert slow_planner.set_parameters({"robust_parameters": "", "duration": "2.0"})[0]
+    ok, message = slow_planner.plan(60.0)
+    assert ok, message
+
+
+def test_a_client_that_disappears_mid_call_costs_nothing(slow_planner):
+    cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "3", "--service", "/slow_planner/plan"]
+    caller = subprocess.Popen(cmd, env=ros_env(DOMAIN), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    log = slow_planner.log
+    assert wait_for(lambda: _solving(slow_planner.proc.pid) or caller.poll() is not None, 60.0)
+    assert caller.poll() is None, caller.stdout.read()
+    caller.kill()  # SIGKILL mid-call: no goodbye to DDS
+    caller.wait()
+    ok, message = slow_planner.plan(120.0)  # served after the orphaned requests, which are solved and dropped
+    assert ok, message
+    served = log.read_text().count("~/plan: plan ")
+    assert served == 4, f"{served} plans logged, expected the 3 orphaned and this one"
+
+
+def test_a_burst_of_goals_the_latest_wins(cell):
+    got: list[JointTrajectory] = []
+    cell.node.create_subscription(JointTrajectory, "/planner_node/joint_trajectory", got.append, LATCHED)
+    assert cell.set_parameters({**SLOW, "goal_positions": [0.5]})[0]
+    goals = cell.node.create_publisher(JointState, "/planner_node/goal", 10)
+    assert wait_for(lambda: goals.get_subscription_count() >= 1, 30.0)
+    fut = cell._plan.call_async(Trigger.Request())  # slow; the goals are planned with the fast settings below
+    assert wait_for(lambda: _solving(cell.procs[0].pid) or fut.done(), 60.0)
+    assert cell.set_parameters({"robust_parameters": "", "duration": "2.0", "effort_limit": 0.0,
+                                "goal_positions": [0.0]})[0]
+    targets = [0.01 * (i + 1) for i in range(30)]
+    for q in targets:
+        goals.publish(JointState(name=["motor"], position=[q]))
+    assert not fut.done(), "the plan ended before the goals were all sent: the burst did not meet a busy planner"
+    assert wait_for(fut.done, 120.0)
+    assert fut.result().success, fut.result().message
+    log = cell.logs / "planner.log"
+    assert wait_for(lambda: "~/goal: " in log.read_text(), 60.0), log.read_text()[-2000:]
+    # the goal plan is published after the ~/plan one; nothing after it (a plan to 0 would follow if queued)
+    assert wait_for(lambda: got and got[-1].points[-1].positions[0] == pytest.approx(targets[-1], abs=1e-6), 30.0), \
+        [m.points[-1].positions[0] for m in got]
+    ok, message = cell.plan(60.0)  # a barrier: the topic delivers in order
+    assert ok, message
+    assert wait_for(lambda: got[-1].points[-1].positions[0] == pytest.approx(0.0, abs=1e-9), 30.0)
+    ends = [round(m.points[-1].positions[0], 6) for m in got]
+    assert ends.count(round(targets[-1], 6)) == 1 and not set(ends) & {round(q, 6) for q in targets[:-1]}, ends
+    assert log.read_text().count("~/goal: ") == 1
+    cell.node.destroy_publisher(goals)
+
+
+def test_parameter_sets_from_forty_nodes_all_answered(cell):
+    periods = [0.001 + 0.0001 * i for i in range(40)]
+
+    def request(i):
+        return SetParametersAtomically.Request(parameters=[parameter_msg("sample_period", periods[i])])
+
+    result = burst(nodes=40, service="/planner_node/set_parameters_atomically", srv_type=SetParametersAtomically,
+                   request=request, qos=SERVICE_QOS, timeout=60.0)
+    assert result.success and result.counts["ok"] == 40, result.message
+    value = _get(cell, "sample_period")
+    assert value.double_value in periods  # one of the sets was applied last
+    assert cell.set_parameters({"sample_period": 0.004})[0]
+    assert _get(cell, "sample_period").double_value == pytest.approx(0.004)
+
+
+def _get(client, name) -> ParameterValue:
+    c = client.node.create_client(GetParameters, "/planner_node/get_parameters", qos_profile=SERVICE_QOS)
+    try:
+        assert c.wait_for_service(timeout_sec=30.0)
+        fut = c.call_async(GetParameters.Request(names=[name]))
+        assert wait_for(fut.done, 30.0)
+        return fut.result().values[0]
+    finally:
+        client.node.destroy_client(c)
+
+
+def test_plant_resets_from_forty_nodes_all_answered(cell):
+    result = burst(nodes=40, service="/plant_node/reset", qos=SERVICE_QOS, timeout=60.0)
+    assert result.success, result.message
+    assert result.counts["ok"] + result.counts["refused"] == 40, result.message
+
+
+def test_lifecycle_services_under_a_burst_all_answered(tmp_path):
+    from lifecycle_msgs.msg import Transition, TransitionEvent
+    from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetState
+
+    log = tmp_path / "lifecycle.log"
+    proc = start_node("planner_lifecycle_node", ["-r", "__node:=managed_planner"], DOMAIN, log)
+    client = PlannerClient("/managed_planner")
+    events: list = []
+    client.node.create_subscription(TransitionEvent, "/managed_planner/transition_event", events.append, 10)
+    try:
+        result = burst(nodes=40, service="/managed_planner/get_state", srv_type=GetState, qos=SERVICE_QOS,
+                       timeout=60.0)
+        assert result.success and result.counts["ok"] == 40, result.message
+        result = burst(nodes=40, service="/managed_planner/get_available_states", srv_type=GetAvailableStates,
+                       qos=SERVICE_QOS, timeout=60.0)
+        assert result.success and result.counts["ok"] == 40, result.message
+        # forty configure requests at once: one succeeds, the rest are answered false (not from inactive)
+        result = burst(nodes=40, service="/managed_planner/change_state", srv_type=ChangeState, qos=SERVICE_QOS,
+                       request=lambda i: ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)),
+                       timeout=120.0)
+        assert result.success, result.message
+        assert (result.counts["ok"], result.counts["refused"]) == (1, 39), result.message
+        assert wait_for(lambda: any(e.goal_state.label == "inactive" for e in events), 30.0), events
+        first = next(e for e in events if e.goal_state.label == "inactive")
+        assert first.start_state.label == "unconfigured" and first.transition.id == Transition.TRANSITION_CONFIGURE
+    finally:
+        client.close()
+        codes = stop_all([proc])
+    assert codes == [0], log.read_text()
+    assert "Traceback" not in log.read_text()
+
+
+def test_the_plant_killed_mid_move_leaves_the_planner_serving_from_the_restarted_state(tmp_path):
+    logs = tmp_path
+    # a cell of its own beside the module's: its own names for the trajectory and the joint states
+    planner = start_node("planner_node", ["-r", "__node:=fault_planner", "-p", "joint_states_topic:=/fault/joint_states",
+                                          "-r", "/fault_planner/joint_trajectory:=/fault/joint_trajectory"],
+                         DOMAIN, logs / "planner.log")
+    plant_args = ["-r", "__node:=fault_plant", "-r", "/joint_states:=/fault/joint_states",
+                  "-r", "/planner_node/joint_trajectory:=/fault/joint_trajectory"]
+    plant = start_node("plant_node", plant_args, DOMAIN, logs / "plant.log")
+    client = PlannerClient("/fault_planner")
+    got: list[JointTrajectory] = []
+    client.node.create_subscription(JointTrajectory, "/fault/joint_trajectory", got.append, LATCHED)
+    states: list[JointState] = []
+    client.node.create_subscription(JointState, "/fault/joint_states", states.append, 10)
+    try:
+        assert client._params.wait_for_service(timeout_sec=60.0), (logs / "planner.log").read_text()
+        assert client.set_parameters({"duration": "3.0"})[0]
+        assert wait_for(lambda: states, 30.0)
+        ok, message = client.plan(60.0)
+        assert ok and "from the measured state" in message, message
+        # mid-move: the motor has left 0.1 and not reached 0
+        assert wait_for(lambda: states and 0.02 < states[-1].position[0] < 0.08, 30.0), states[-1].position
+        plant.kill()  # SIGKILL mid-move
+        plant.wait()
+        n = len(states)
+        # answered all along: planned from the last measurement while it is fresh, then refused as stale
+        assert wait_for(lambda: client.plan(30.0)[1].startswith("plan refused:"), 30.0)
+        plant = start_node("plant_node", [*plant_args, "-p", "start_positions:=[0.3]"], DOMAIN, logs / "plant2.log")
+        assert wait_for(lambda: len(states) > n and states[n].position[0] == pytest.approx(0.3), 60.0)
+        # the restarted plant may execute the latched last plan (as a controller that joins late would): wait
+        # until it rests, then plan from there
+        assert wait_for(lambda: len(states) > n + 50 and all(abs(v) < 1e-9 for m in states[-30:]
+                                                                for v in m.velocity), 60.0)
+        rest = states[-1].position[0]
+        assert client.set_parameters({"goal_positions": [rest - 0.05]})[0]
+        k = len(got)
+        ok, message = client.plan(60.0)
+        assert ok and "from the measured state" in message, message
+        assert wait_for(lambda: len(got) > k, 30.0)
+        assert got[-1].points[0].positions[0] == pytest.approx(rest, abs=1e-9)
+        assert got[-1].points[-1].positions[0] == pytest.approx(rest - 0.05, abs=1e-9)
+    finally:
+        client.close()
+        codes = stop_all([planner, plant])
+    assert codes == [0, 0], (logs / "planner.log").read_text()[-3000:]
