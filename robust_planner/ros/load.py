@@ -25,7 +25,9 @@ usage error. DDS is left as the environment sets it (the caller confines it).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import os
 import sys
 import threading
 import time
@@ -33,6 +35,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
 __all__ = ["Answer", "BurstResult", "KINDS", "burst", "classify", "main"]
+
+_BURSTS = itertools.count()  # distinct node names for every burst of a process
 
 KINDS = ("ok", "busy", "refused", "unanswered")
 """How a request of a burst ended (module doc)."""
@@ -148,7 +152,7 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str 
     try:
         clients = []
         for i in range(nodes):
-            node = Node(f"robust_planner_load_{i}", context=context)
+            node = Node(f"robust_planner_load_{os.getpid()}_{next(_BURSTS)}_{i}", context=context)
             made.append(node)
             clients.append(node.create_client(srv_type, service, qos_profile=qos))
             executor.add_node(node)
@@ -215,6 +219,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    import faulthandler
+    import signal
+
+    faulthandler.register(signal.SIGUSR1)  # a caller that waits on this process can see where it is
 
     def go() -> None:
         print("ready", flush=True)

@@ -2,10 +2,11 @@
 
 The same planner as ``planner_node`` (:mod:`robust_planner.ros.planner_node`), driven through the standard
 ``lifecycle_msgs`` services ``~/change_state``, ``~/get_state``, ``~/get_available_states``,
-``~/get_available_transitions`` and ``~/get_transition_graph``, with ``~/transition_event`` published after each
-change. rclpy's own lifecycle services keep 10 requests, and a burst of callers loses the rest; this node offers
+``~/get_available_transitions`` and ``~/get_transition_graph``, and ``~/transition_event`` published by rcl's
+state machine at each step. rclpy's own lifecycle services keep 10 requests, and a burst of callers loses the rest; this node offers
 the same services with the deep queue of every other server here (:data:`robust_planner.ros.qos.SERVICE_QOS`),
-so every call is answered:
+so every call is answered (and a transition not available from the current state is answered ``success:
+false``, where rclpy's handler raises and ends the node):
 
 * **configure**: declares the parameters, loads the model, starts the solve process and queues one plan of
   the configured problem there, so that the model is derived (and its caches warm) before activation;
@@ -20,10 +21,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from lifecycle_msgs.msg import State, TransitionEvent
 from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, GetState
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.node import Node
 
 from .common import run_node
 from .planner_node import _Planner
@@ -41,13 +41,11 @@ class PlannerLifecycleNode(_Planner, LifecycleNode):
         self._lifecycle_interface()
 
     def _lifecycle_interface(self) -> None:
-        """The lifecycle services (rclpy's handlers, deep request queues) and ``~/transition_event``."""
+        """The lifecycle services: rclpy's handlers, deep request queues (``~/transition_event`` stays rcl's)."""
         # rclpy's handlers are name-mangled privates of its mixin; the services are the standard ones
         handlers = {name: getattr(self, f"_LifecycleNodeMixin__on_{name}") for name in (
             "get_state", "get_available_states", "get_available_transitions", "get_transition_graph")}
         self._change_state_handler = getattr(self, "_LifecycleNodeMixin__on_change_state")
-        # not self.create_publisher: that makes a lifecycle publisher, silent until activation
-        self._transition_pub = Node.create_publisher(self, TransitionEvent, "~/transition_event", 10)
         self.create_service(ChangeState, "~/change_state", self._on_change_state, qos_profile=SERVICE_QOS)
         self.create_service(GetState, "~/get_state", handlers["get_state"], qos_profile=SERVICE_QOS)
         self.create_service(GetAvailableStates, "~/get_available_states", handlers["get_available_states"],
@@ -56,15 +54,19 @@ class PlannerLifecycleNode(_Planner, LifecycleNode):
             self.create_service(GetAvailableTransitions, f"~/{name}", handlers[name], qos_profile=SERVICE_QOS)
 
     def _on_change_state(self, req: ChangeState.Request, resp: ChangeState.Response) -> ChangeState.Response:
-        """rclpy's transition, then one ``TransitionEvent`` from the state before to the state after it."""
+        """rclpy's transition (its state machine publishes ``~/transition_event`` for each step).
+
+        A transition not available from the current state is answered ``success: false`` (rclpy's handler
+        raises there, and the exception would end the node's spin).
+        """
         before = self._state_machine.current_state
-        resp = self._change_state_handler(req, resp)
-        after = self._state_machine.current_state
-        event = TransitionEvent(timestamp=self.get_clock().now().nanoseconds)
-        event.transition.id, event.transition.label = req.transition.id, req.transition.label
-        event.start_state = State(id=before[0], label=before[1])
-        event.goal_state = State(id=after[0], label=after[1])
-        self._transition_pub.publish(event)
+        try:
+            resp = self._change_state_handler(req, resp)
+        except _rclpy.RCLError as exc:
+            self.get_logger().warning(f"~/change_state: transition {req.transition.id} {req.transition.label!r} "
+                                      f"refused in state {before[1]}: {' '.join(str(exc).split())}")
+            resp.success = False
+            return resp
         return resp
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:

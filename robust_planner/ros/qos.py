@@ -74,10 +74,14 @@ def subscription_qos(offered: list[QoSProfile], depth: int = 1000) -> QoSProfile
     """A subscription compatible with every offered profile that loses nothing it can keep.
 
     Reliable when every publisher is reliable, transient local when every one is
-    (so latched plans published before the recorder started are still recorded).
+    (so latched plans published before the recorder started are still recorded). A reliable one keeps all
+    (``KEEP_ALL``): under a burst faster than the callback drains it, a reader that keeps the last ``depth``
+    would overwrite samples it had acknowledged; one that keeps all holds them back instead, and the writer
+    resends (measured: 2000 messages back to back, 567 lost at depth 1000, none with KEEP_ALL). A best-effort
+    one keeps the last ``depth``.
     """
     reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
     latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)

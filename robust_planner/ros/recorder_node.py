@@ -65,6 +65,10 @@ class RecorderNode(Node):
         self.wanted = list(dict.fromkeys(gp("topics").value))
         self._sim_time = bool(gp("use_sim_time").value)
         self.received: dict[str, int] = {}
+        # messages lost in transit, from gaps in each publisher's publication sequence numbers: counted on a
+        # topic with one publisher; a number that goes back (a second or restarted publisher) ends the count
+        self.missed: dict[str, int] = {}
+        self._last_seq: dict[str, int] = {}
         self._subs: dict[str, Any] = {}
         self._timer = self.create_timer(v["discovery_period"], self._discover)
         self._flush_timer = self.create_timer(tick, lambda: self._guard(self.writer.flush_due)) if flush else None
@@ -88,6 +92,8 @@ class RecorderNode(Node):
                 self._subs[topic] = None
                 continue
             self.received[topic] = 0
+            if len(pubs) == 1:
+                self.missed[topic] = 0
 
             def callback(data: bytes, info: dict, topic: str = topic, typename: str = typename) -> None:
                 now = self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
@@ -98,11 +104,31 @@ class RecorderNode(Node):
                 seq = int(info.get("publication_sequence_number", 0) or 0) % 2**32 if isinstance(info, dict) else 0
                 self._guard(self.writer.write, topic, exact(data, typename), now, publish, seq)
                 self.received[topic] += 1  # counted once written: a signal mid-callback cannot skew the count
+                self._count_gap(topic, seq)
 
             self._subs[topic] = self.create_subscription(
                 # raw=True hands the callback (bytes, message info); rclpy's annotation knows only (msg)
                 cls, topic, callback, subscription_qos([p.qos_profile for p in pubs]), raw=True)  # type: ignore[arg-type]
             self.get_logger().info(f"subscribed {topic} [{typename}]")
+
+    def _count_gap(self, topic: str, seq: int) -> None:
+        """Add the numbers skipped before ``seq`` to ``missed[topic]`` (see ``__init__``)."""
+        last = self._last_seq.get(topic)
+        self._last_seq[topic] = seq
+        if topic not in self.missed or last is None or seq == 0:
+            return
+        if seq <= last:  # another writer: its numbers are its own
+            del self.missed[topic]
+        else:
+            self.missed[topic] += seq - last - 1
+
+    def transit_summary(self) -> str:
+        """``none missed in transit`` or ``missed in transit: TOPIC N, ...``, and the topics not checked."""
+        gaps = {t: n for t, n in self.missed.items() if n}
+        text = ("missed in transit: " + ", ".join(f"{t} {n}" for t, n in gaps.items()) if gaps
+                else "none missed in transit")
+        unchecked = [t for t in self.received if t not in self.missed]
+        return text + (f" (not checked, several publishers: {', '.join(unchecked)})" if unchecked else "")
 
     def _guard(self, write: Any, *args: Any) -> None:
         """Run a write; a failed one (disk full ...) has finished the bag: stop the node with one line."""
@@ -122,8 +148,8 @@ class RecorderNode(Node):
         lost = f" (of {total} received: {total - kept} lost to the failed write)" if kept != total else ""
         # the context may already be shut down (SIGTERM): print, rosout is gone
         print(f"[recorder_node] recorded {kept} messages in {self.writer.folder}{lost}: " + ", ".join(
-            f"{t} {self.writer.topics[t].count if t in self.writer.topics else n}" for t, n in self.received.items()),
-            flush=True)
+            f"{t} {self.writer.topics[t].count if t in self.writer.topics else n}" for t, n in self.received.items())
+            + f"; {self.transit_summary()}", flush=True)
         super().destroy_node()
 
 

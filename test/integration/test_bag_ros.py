@@ -121,6 +121,48 @@ def test_every_received_message_is_in_the_bag(node, tmp_path):
     node.destroy_publisher(pub)
 
 
+def _transit(log: Path) -> str:
+    line = next(x for x in log.read_text().splitlines() if "recorded" in x and "messages in" in x)
+    return line.rsplit("; ", 1)[1]
+
+
+@pytest.mark.parametrize("depth", [2000, 1])
+def test_a_burst_is_recorded_whole_and_what_the_publisher_dropped_is_counted(node, tmp_path, depth):
+    """2000 messages published back to back: a deep reliable writer delivers all, and the stop line says none
+    was missed; a depth-1 writer overwrites some before delivery, and received + missed = published (its
+    first and last messages always arrive: the first is waited for, the last is never overwritten)."""
+    topic = f"/bagtest/burst{depth}/joint_states"
+    proc, out, log = _recorder(tmp_path, topic)
+    pub = node.create_publisher(JointState, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE))
+    assert wait_for(lambda: pub.get_subscription_count() > 0), log.read_text()
+    pub.publish(_js(0))
+    assert wait_for(lambda: _on_disk(out, tmp_path) == 1, 30.0), log.read_text()
+    for i in range(1, 2001):
+        pub.publish(_js(i))
+    # the last message is in the flushed bag: everything before it has arrived (the topic delivers in order)
+    assert wait_for(lambda: any(m.header.stamp.sec == 2000 for _, _, m in _read_open(out, tmp_path)), 60.0), \
+        log.read_text()
+    assert stop_all([proc]) == [0], log.read_text()
+    n, text = _recorded(log), _transit(log)
+    if depth > 1:
+        assert n == 2001 and text == "none missed in transit", text
+    else:
+        missed = int(text.split(f"missed in transit: {topic} ")[1]) if "missed in transit:" in text else 0
+        assert n + missed == 2001, (n, text)
+    assert [m.header.stamp.sec for _, _, m in rosbags_read(out)][-1] == 2000
+    node.destroy_publisher(pub)
+
+
+def _read_open(bag: Path, scratch: Path):
+    """The messages a running recorder has in complete chunks of ``bag`` (a recovered copy, read by rosbags)."""
+    dest = Path(tempfile.mkdtemp(dir=scratch)) / "copy"
+    try:
+        recover(bag, dest)
+        return rosbags_read(dest)
+    finally:
+        shutil.rmtree(dest.parent, ignore_errors=True)
+
+
 def _flood(pub, stop, counter):
     """1000 messages a second on an absolute schedule (late ones are sent at once, catching up)."""
     t0, i = time.monotonic(), 0

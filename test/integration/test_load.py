@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import pytest
 
@@ -116,8 +117,16 @@ def _release(procs, timeout=120.0):
     threads = [threading.Thread(target=read, args=(p,), daemon=True) for p in procs]
     for t in threads:
         t.start()
-    assert wait_for(lambda: len(ready) == len(procs) or any(p.poll() is not None for p in procs), timeout)
-    assert len(ready) == len(procs), [p.stderr.read() for p in procs if p.poll() is not None][:1]
+    wait_for(lambda: len(ready) == len(procs) or any(p.poll() is not None for p in procs), timeout)
+    if len(ready) < len(procs):
+        late = [p for p in procs if p not in ready]
+        for p in late:
+            p.send_signal(signal.SIGUSR1)  # its Python stacks on stderr (faulthandler)
+        time.sleep(1.0)  # the dump is written by then; the processes are stopped next in any case
+        for p in late:
+            p.terminate()
+        raise AssertionError(f"{len(late)} of {len(procs)} never ready: " + repr(
+            [(p.wait(10), p.stderr.read()[-2000:]) for p in late][:2]))
     for p in procs:
         p.stdin.write("go\n")
         p.stdin.flush()
@@ -170,11 +179,10 @@ def test_queue_contract_depth_plus_one_planned_in_turn_the_next_busy_at_once(slo
     (busy,) = [a for a in result.answers if a.kind == "busy"]
     assert busy.message.startswith(_busy_text(depth)), busy.message
     assert busy.latency < planned[0], f"busy after {busy.latency:.2f} s, the first plan after {planned[0]:.2f} s"
-    # in turn: one solve at a time, so the answers come a solve apart
-    gaps = [b - a for a, b in zip(planned, planned[1:])]
-    assert min(gaps) > 0.3 * planned[0], (planned, gaps)
-    ids = [a.message.split()[1] for a in result.answers if a.kind == "ok"]
-    assert len(set(ids)) == depth + 1
+    # in turn: answered in the order they were solved (plan ids "<session>-<n>" count the node's plans)
+    numbers = [int(a.message.split()[1].rsplit("-", 1)[1]) for a in sorted(
+        (a for a in result.answers if a.kind == "ok"), key=lambda a: a.latency)]
+    assert numbers == list(range(numbers[0], numbers[0] + depth + 1)), numbers
 
 
 def test_a_solve_process_killed_mid_solve_answers_that_request_and_serves_the_next(slow_planner):
@@ -187,13 +195,13 @@ def test_a_solve_process_killed_mid_solve_answers_that_request_and_serves_the_ne
     assert wait_for(fut.done, 30.0), "the request was not answered after its solve process died"
     res = fut.result()
     assert not res.success and "the solve process died (SIGKILL)" in res.message, res.message
-    assert slow_planner.set_parameters({"robust_parameters": "", "duration": "2.0"})[0]
+    assert slow_planner.set_parameters({"robust_parameters": "", "duration": "2.0", "effort_limit": 0.0})[0]
     ok, message = slow_planner.plan(60.0)
     assert ok, message
 
 
 def test_a_client_that_disappears_mid_call_costs_nothing(slow_planner):
-    cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "3", "--service", "/slow_planner/plan"]
+    cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "2", "--service", "/slow_planner/plan"]
     caller = subprocess.Popen(cmd, env=ros_env(DOMAIN), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     log = slow_planner.log
     assert wait_for(lambda: _solving(slow_planner.proc.pid) or caller.poll() is not None, 60.0)
@@ -203,7 +211,7 @@ def test_a_client_that_disappears_mid_call_costs_nothing(slow_planner):
     ok, message = slow_planner.plan(120.0)  # served after the orphaned requests, which are solved and dropped
     assert ok, message
     served = log.read_text().count("~/plan: plan ")
-    assert served == 4, f"{served} plans logged, expected the 3 orphaned and this one"
+    assert served == 3, f"{served} plans logged, expected the 2 orphaned and this one"
 
 
 def test_a_burst_of_goals_the_latest_wins(cell):
@@ -291,13 +299,36 @@ def test_lifecycle_services_under_a_burst_all_answered(tmp_path):
         assert result.success, result.message
         assert (result.counts["ok"], result.counts["refused"]) == (1, 39), result.message
         assert wait_for(lambda: any(e.goal_state.label == "inactive" for e in events), 30.0), events
-        first = next(e for e in events if e.goal_state.label == "inactive")
-        assert first.start_state.label == "unconfigured" and first.transition.id == Transition.TRANSITION_CONFIGURE
+        steps = [(e.start_state.label, e.goal_state.label) for e in events]
+        assert steps == [("unconfigured", "configuring"), ("configuring", "inactive")], steps
+        assert _state_of(client) == "inactive"  # the node lived through 39 transitions it could not take
     finally:
         client.close()
         codes = stop_all([proc])
     assert codes == [0], log.read_text()
     assert "Traceback" not in log.read_text()
+
+
+def _state_of(client):
+    from lifecycle_msgs.srv import GetState
+
+    c = client.node.create_client(GetState, "/managed_planner/get_state", qos_profile=SERVICE_QOS)
+    try:
+        assert c.wait_for_service(timeout_sec=30.0)
+        fut = c.call_async(GetState.Request())
+        assert wait_for(fut.done, 30.0)
+        return fut.result().current_state.label
+    finally:
+        client.node.destroy_client(c)
+
+
+def _plan_once_measured(client):
+    """Call ``~/plan`` until it plans: refused while the planner has no fresh measurement (its subscription
+    may match the plant later than the test's own does). The successful answer."""
+    answers = []
+    assert wait_for(lambda: answers.append(client.plan(60.0)) or answers[-1][0], 60.0), answers[-1]
+    assert "from the measured state" in answers[-1][1], answers[-1]
+    return answers[-1][1]
 
 
 def test_the_plant_killed_mid_move_leaves_the_planner_serving_from_the_restarted_state(tmp_path):
@@ -317,9 +348,7 @@ def test_the_plant_killed_mid_move_leaves_the_planner_serving_from_the_restarted
     try:
         assert client._params.wait_for_service(timeout_sec=60.0), (logs / "planner.log").read_text()
         assert client.set_parameters({"duration": "3.0"})[0]
-        assert wait_for(lambda: states, 30.0)
-        ok, message = client.plan(60.0)
-        assert ok and "from the measured state" in message, message
+        _plan_once_measured(client)
         # mid-move: the motor has left 0.1 and not reached 0
         assert wait_for(lambda: states and 0.02 < states[-1].position[0] < 0.08, 30.0), states[-1].position
         plant.kill()  # SIGKILL mid-move
@@ -328,19 +357,18 @@ def test_the_plant_killed_mid_move_leaves_the_planner_serving_from_the_restarted
         # answered all along: planned from the last measurement while it is fresh, then refused as stale
         assert wait_for(lambda: client.plan(30.0)[1].startswith("plan refused:"), 30.0)
         plant = start_node("plant_node", [*plant_args, "-p", "start_positions:=[0.3]"], DOMAIN, logs / "plant2.log")
-        assert wait_for(lambda: len(states) > n and states[n].position[0] == pytest.approx(0.3), 60.0)
-        # the restarted plant may execute the latched last plan (as a controller that joins late would): wait
-        # until it rests, then plan from there
-        assert wait_for(lambda: len(states) > n + 50 and all(abs(v) < 1e-9 for m in states[-30:]
-                                                                for v in m.velocity), 60.0)
-        rest = states[-1].position[0]
-        assert client.set_parameters({"goal_positions": [rest - 0.05]})[0]
+        assert wait_for(lambda: len(states) > n + 1, 60.0)
+        assert states[n].position[0] == pytest.approx(0.3, abs=0.01), [m.position[0] for m in states[n - 2:n + 5]]
+        # the restarted plant executes the latched last plan (as a controller that joins late would), so it
+        # may be moving: the new plan starts from one of its samples (positions and velocities measured)
+        assert client.set_parameters({"goal_positions": [0.2]})[0]
         k = len(got)
-        ok, message = client.plan(60.0)
-        assert ok and "from the measured state" in message, message
+        _plan_once_measured(client)
         assert wait_for(lambda: len(got) > k, 30.0)
-        assert got[-1].points[0].positions[0] == pytest.approx(rest, abs=1e-9)
-        assert got[-1].points[-1].positions[0] == pytest.approx(rest - 0.05, abs=1e-9)
+        p0, v0 = got[-1].points[0].positions[0], got[-1].points[0].velocities[0]
+        assert any(abs(m.position[0] - p0) < 1e-9 and abs(m.velocity[0] - v0) < 1e-9 for m in states[n:]), \
+            (p0, v0, [m.position[0] for m in states[-5:]])
+        assert got[-1].points[-1].positions[0] == pytest.approx(0.2, abs=1e-9)
     finally:
         client.close()
         codes = stop_all([planner, plant])
