@@ -93,8 +93,10 @@ def main() -> None:
     ap.add_argument("--soak", type=int, default=10000, help="calls in a row (10000)")
     ap.add_argument("--every", type=int, default=1000, help="memory checkpoint period in calls (1000)")
     args = ap.parse_args()
-    logs = ROOT / "benchmarks" / "report"
-    logs.mkdir(exist_ok=True)
+    import tempfile
+
+    logs = Path(tempfile.mkdtemp(prefix="bench-load-"))  # the node logs (10 000 plans), kept out of the clone
+    print("node logs in", logs, flush=True)
     planner = start_node("planner_node", [], DOMAIN, logs / "load_planner.log")
     plant = start_node("plant_node", [], DOMAIN, logs / "load_plant.log")
     client = PlannerClient(handle_signals=False)

@@ -173,7 +173,7 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str 
                 results.append((i, time.monotonic() - t0, fut))
             done.release()
 
-        pending = []
+        pending: list[tuple[int, Any]] = []
         for _ in range(calls):
             for i, c in enumerate(clients):
                 fut = c.call_async(make(i))
@@ -194,12 +194,16 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str 
                     out.answers.append(Answer(i, "refused", f"{type(exc).__name__}: {exc}", latency))
         out.answers += [Answer(i, "unanswered", f"no response within {timeout:g} s", None)
                         for i, fut in pending if id(fut) not in answered]
+        for _, fut in pending:
+            fut.cancel()  # a response after the deadline is not waited for
         return out
     finally:
         for node in made:  # no callback runs on a node while it is destroyed
             executor.remove_node(node)
         executor.shutdown(timeout_sec=5.0)
         for node in made:
+            for client in list(node.clients):
+                node.destroy_client(client)
             node.destroy_node()
         rclpy.try_shutdown(context=context)
 
@@ -222,7 +226,10 @@ def main(argv: list[str] | None = None) -> int:
     import faulthandler
     import signal
 
-    faulthandler.register(signal.SIGUSR1)  # a caller that waits on this process can see where it is
+    try:
+        faulthandler.register(signal.SIGUSR1)  # a caller that waits on this process can see where it is
+    except (ValueError, OSError, AttributeError):  # stderr without a file descriptor (captured)
+        pass
 
     def go() -> None:
         print("ready", flush=True)

@@ -3,7 +3,7 @@ import pytest
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
-from robust_planner.ros.qos import qos_from_dict, qos_to_dict, subscription_qos
+from robust_planner.ros.qos import SERVICE_DEPTH, SERVICE_QOS, qos_from_dict, qos_to_dict, subscription_qos
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      liveliness=LivelinessPolicy.AUTOMATIC)
@@ -45,11 +45,19 @@ def test_a_damaged_or_missing_profile_gives_the_defaults(stored):
     assert q.depth >= 1 and q.deadline == Duration()
 
 
-@pytest.mark.parametrize("offered, reliability, durability", [
-    ([LATCHED], ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL),
-    ([LATCHED, SENSOR], ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE),
-    ([], ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE),
+@pytest.mark.parametrize("offered, reliability, durability, history", [
+    ([LATCHED], ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, HistoryPolicy.KEEP_ALL),
+    ([LATCHED, SENSOR], ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, HistoryPolicy.KEEP_LAST),
+    ([], ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, HistoryPolicy.KEEP_ALL),
 ])
-def test_the_recorder_matches_every_publisher(offered, reliability, durability):
+def test_the_recorder_matches_every_publisher(offered, reliability, durability, history):
+    """A reliable stream is kept whole (KEEP_ALL: flow control, no overwrite); a best-effort one keeps 1000."""
     q = subscription_qos(offered)
-    assert (q.reliability, q.durability, q.depth) == (reliability, durability, 1000)
+    assert (q.reliability, q.durability, q.history, q.depth) == (reliability, durability, history, 1000)
+
+
+def test_the_servers_keep_a_burst_of_requests():
+    """Deeper than rclpy's service default (10), reliable, volatile: a burst of callers is queued, not lost."""
+    assert SERVICE_DEPTH >= 200
+    assert (SERVICE_QOS.history, SERVICE_QOS.depth, SERVICE_QOS.reliability, SERVICE_QOS.durability) == (
+        HistoryPolicy.KEEP_LAST, SERVICE_DEPTH, ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)
