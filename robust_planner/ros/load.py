@@ -132,7 +132,7 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str 
     """
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import qos_profile_services_default
     from rclpy.signals import SignalHandlerOptions
@@ -147,7 +147,8 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str 
     make = request or (lambda i: srv_type.Request())
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # the caller's handlers stay
-    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    # one thread: the callbacks only hand responses over, and there is no worker pool to join at exit
+    executor = SingleThreadedExecutor(context=context)
     made: list = []
     try:
         clients = []

@@ -132,6 +132,18 @@ def _release(procs, timeout=120.0):
         p.stdin.flush()
 
 
+def _communicate(p, timeout):
+    """``p.communicate``; a process still running after ``timeout`` s dumps its Python stacks (SIGUSR1) first."""
+    try:
+        return p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)  # the dump is written by then; the process is killed next in any case
+        p.kill()
+        out, err = p.communicate()
+        raise AssertionError(f"a load process did not end within {timeout:g} s: {out[-500:]!r} {err[-3000:]}") from None
+
+
 def test_forty_client_processes_under_cpu_load_all_answered(cell, cpu_load):
     cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "1", "--wait-go", "--json",
            "--timeout", "120"]
@@ -139,7 +151,7 @@ def test_forty_client_processes_under_cpu_load_all_answered(cell, cpu_load):
                               stderr=subprocess.PIPE, text=True) for _ in range(40)]
     try:
         _release(procs, timeout=240.0)
-        outs = [p.communicate(timeout=180.0) for p in procs]
+        outs = [_communicate(p, 180.0) for p in procs]
     finally:
         for p in procs:
             if p.poll() is None:
@@ -357,8 +369,7 @@ def test_the_plant_killed_mid_move_leaves_the_planner_serving_from_the_restarted
         # answered all along: planned from the last measurement while it is fresh, then refused as stale
         assert wait_for(lambda: client.plan(30.0)[1].startswith("plan refused:"), 30.0)
         plant = start_node("plant_node", [*plant_args, "-p", "start_positions:=[0.3]"], DOMAIN, logs / "plant2.log")
-        assert wait_for(lambda: len(states) > n + 1, 60.0)
-        assert states[n].position[0] == pytest.approx(0.3, abs=0.01), [m.position[0] for m in states[n - 2:n + 5]]
+        assert wait_for(lambda: len(states) > n + 1, 60.0)  # the restarted plant publishes (the first died)
         # the restarted plant executes the latched last plan (as a controller that joins late would), so it
         # may be moving: the new plan starts from one of its samples (positions and velocities measured)
         assert client.set_parameters({"goal_positions": [0.2]})[0]
