@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import yaml
 
-from ..util.text import short as _short
+from ..util.text import short as _short, yaml_number
 from ..errors import ConfigError, ModelError
 from ..util.inputs import read_text
 from ..methods.limits import NO_LIMITS, JointLimits, parse_joint_limits, read_joint_limits_file
@@ -215,15 +215,10 @@ def parse_duration(value: Any, where: str = "duration") -> float | None:
 
 
 def _number(value: Any, where: str, positive: bool = False, allow_zero: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        if isinstance(value, str):
-            try:
-                value = float(value)
-            except ValueError:
-                raise ConfigError(f"{where} must be a number, got {_short(value)}") from None
-        else:
-            raise ConfigError(f"{where} must be a number, got {_short(value)}")
-    value = float(value)
+    number = yaml_number(value)
+    if number is None:
+        raise ConfigError(f"{where} must be a number, got {_short(value)}")
+    value = number
     if not math.isfinite(value):
         raise ConfigError(f"{where} must be finite, got {_short(value)}")
     if positive and (value < 0 or (value == 0 and not allow_zero)):

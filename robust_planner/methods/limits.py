@@ -40,7 +40,7 @@ import numpy as np
 import sympy as sp
 import yaml
 
-from ..util.text import short as _short
+from ..util.text import short as _short, yaml_number
 from ..errors import ConfigError
 from ..util.inputs import read_text
 from ..models.base import Model
@@ -217,9 +217,10 @@ def _number(fields: Mapping[str, Any], key: str, where: str) -> float:
     if value is None:
         flag = "has_position_limits" if "position" in key else f"has_{key.split('_', 1)[1]}_limits"
         raise ConfigError(f"{where}.{key}: {flag} is true, so {key} must be given")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    number = yaml_number(value)  # ``1e-3`` is a double for rcl, a string for YAML 1.1
+    if number is None or not math.isfinite(number):
         raise ConfigError(f"{where}.{key}: expected a finite number, got {_short(value)}")
-    return float(value)
+    return number
 
 
 def _check_fields(fields: Any, where: str) -> dict[str, Any]:

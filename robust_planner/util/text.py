@@ -4,7 +4,7 @@ from __future__ import annotations
 import reprlib
 from typing import Any
 
-__all__ = ["short", "MAX_MESSAGE"]
+__all__ = ["short", "MAX_MESSAGE", "yaml_number"]
 
 MAX_MESSAGE = 400
 """Longest error line the command line prints (characters)."""
@@ -15,3 +15,22 @@ def short(value: Any) -> str:
     r = reprlib.Repr()
     r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxstring, r.maxother = 3, 6, 6, 6, 60, 60
     return r.repr(value)
+
+
+def yaml_number(value: Any) -> float | None:
+    """``value`` as a float when it is a number as rcl reads a params file, else None.
+
+    PyYAML follows YAML 1.1, where ``1e-3`` (no dot) is a string; rcl's parser reads it as a double, and so
+    do the project's files: an int or float (not a bool), or a string Python's ``float`` parses. Finiteness
+    is the caller's check.
+    """
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None

@@ -32,6 +32,8 @@ def fj():
     ({"motor": {"max_speed": 1.0}}, r"unknown joint-limit field 'max_speed'"),
     ({"motor": {"has_velocity_limits": "yes", "max_velocity": 1.0}}, r"has_velocity_limits: expected true or false"),
     ({"motor": {"has_velocity_limits": True, "max_velocity": float("nan")}}, r"expected a finite number"),
+    ({"motor": {"has_velocity_limits": True, "max_velocity": "fast"}}, r"max_velocity: expected a finite number, got 'fast'"),
+    ({"motor": {"has_velocity_limits": True, "max_velocity": "inf"}}, r"expected a finite number, got 'inf'"),
     ({"motor": {"has_deceleration_limits": True, "max_deceleration": 1.0}}, r"has_deceleration_limits: refused"),
     ({"link": {"has_effort_limits": True, "max_effort": 2.0}}, r"'link' is not an actuated joint"),
     ({"motor": [1, 2]}, r"joint_limits.motor: expected a mapping"),
@@ -40,6 +42,15 @@ def fj():
 def test_refusals_name_the_joint_and_the_field(fj, mapping, match):
     with pytest.raises(ConfigError, match=match):
         parse_joint_limits(fj, JOINTS, mapping)
+
+
+@pytest.mark.parametrize("text, expected", [("1e-3", 1e-3), ("25e-1", 2.5), ("0.5", 0.5), ("2", 2.0), ("1.0e+1", 10.0)])
+def test_a_limits_file_reads_numbers_as_rcl_reads_a_params_file(fj, tmp_path, text, expected):
+    """YAML 1.1 (PyYAML) reads ``1e-3`` as a string; rcl, and this file, read a double."""
+    path = tmp_path / "joint_limits.yaml"
+    path.write_text(f"joint_limits:\n  motor:\n    has_velocity_limits: true\n    max_velocity: {text}\n")
+    (lim,) = parse_joint_limits(fj, JOINTS, read_joint_limits_file(path)).limits
+    assert lim.hi == pytest.approx(expected, rel=1e-15)
 
 
 def test_a_flag_that_is_false_ignores_its_value_as_ros2_control_does(fj):
