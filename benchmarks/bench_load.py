@@ -79,13 +79,17 @@ def pct(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
 
 
+def _median_max(latencies: list[float]) -> str:
+    """``median / max`` in ms, or ``-`` for none."""
+    return f"{statistics.median(latencies) * 1e3:.0f} / {max(latencies) * 1e3:.0f}" if latencies else "-"
+
+
 def _burst_row(label: str, result: BurstResult) -> str:
     c = result.counts
-    ok = [a.latency for a in result.answers if a.kind == "ok"]
-    busy = [a.latency for a in result.answers if a.kind == "busy"]
-    lat = (lambda xs: f"{statistics.median(xs) * 1e3:.0f} / {max(xs) * 1e3:.0f}" if xs else "-")
+    ok = [a.latency for a in result.answers if a.kind == "ok" and a.latency is not None]
+    busy = [a.latency for a in result.answers if a.kind == "busy" and a.latency is not None]
     return (f"| {label} | {len(result.answers)} | {c['ok']} | {c['busy']} | {c['refused']} | {c['unanswered']} | "
-            f"{lat(ok)} | {lat(busy)} |")
+            f"{_median_max(ok)} | {_median_max(busy)} |")
 
 
 def main() -> None:
