@@ -38,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_core import write_section  # noqa: E402
 from robust_planner.ros.client import PlannerClient  # noqa: E402
 from robust_planner.ros.launcher import start_node, stop_all  # noqa: E402
-from robust_planner.ros.load import BurstResult, burst  # noqa: E402
+from robust_planner.ros.load import BurstResult, Target, burst  # noqa: E402
 from robust_planner.ros.qos import SERVICE_QOS  # noqa: E402
 
 
@@ -111,9 +111,9 @@ def main() -> None:
         while not client.plan(60.0)[0]:  # refused until the plant's first /joint_states reaches the planner
             if time.monotonic() > deadline:
                 raise SystemExit("no plan from the measured state within 60 s")
-        bursts = [("40 nodes x 1 call, deep client QoS", burst(40, 1, 120.0, qos=SERVICE_QOS)),
+        bursts = [("40 nodes x 1 call, deep client QoS", burst(40, 1, 120.0, Target(qos=SERVICE_QOS))),
                   ("40 nodes x 1 call, rclpy's default client QoS (depth 10)", burst(40, 1, 120.0)),
-                  ("50 nodes x 4 calls, deep client QoS", burst(50, 4, 120.0, qos=SERVICE_QOS))]
+                  ("50 nodes x 4 calls, deep client QoS", burst(50, 4, 120.0, Target(qos=SERVICE_QOS)))]
         for label, r in bursts:
             print(label, r.message, flush=True)
         solve_pid = children(planner.pid)

@@ -10,7 +10,7 @@ service. Each request ends in one of four ways, counted by what the *client* rec
 * ``refused``: ``success`` false for any other reason (an invalid request, no measured state, a failed plan);
 * ``unanswered``: no response within ``timeout`` s of the burst (the request was lost).
 
-Any service type can be sent from Python (:func:`burst` ``srv_type``, ``request``): ``success`` and ``message``
+Any service type can be sent from Python (:func:`burst` with a :class:`Target`): ``success`` and ``message``
 are read from the response, or from its ``result`` (``successful``, ``reason``: the parameter services); a
 response with neither (``lifecycle_msgs/GetState``) counts as ``ok``.
 
@@ -34,7 +34,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
-__all__ = ["Answer", "BurstResult", "KINDS", "burst", "classify", "main"]
+__all__ = ["Answer", "BurstResult", "KINDS", "Target", "burst", "classify", "main"]
 
 _BURSTS = itertools.count()  # distinct node names for every burst of a process
 
@@ -100,10 +100,26 @@ def classify(response: Any) -> tuple[str, str]:
     return ("busy" if message.startswith("busy:") else "refused"), message
 
 
-def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str = "/planner_node/plan",
-          discovery_timeout: float = 60.0, go: Callable[[], None] | None = None, qos: Any = None,
-          srv_type: Any = None, request: Callable[[int], Any] | None = None) -> BurstResult:
-    """Send ``nodes * calls`` requests to ``service`` at once and count the answers.
+@dataclass(frozen=True)
+class Target:
+    """What a burst calls.
+
+    ``service``: the fully qualified service name; ``srv_type``: its type (std_srvs/Trigger when None);
+    ``request(i)``: the request node ``i`` sends (``srv_type.Request()`` when None); ``qos``: the clients'
+    service QoS, rclpy's default (depth 10) when None. A client's response reader sees the responses to every
+    client of the service, so under a burst a shallow one can lose its own
+    (:data:`robust_planner.ros.qos.SERVICE_QOS` is deep enough).
+    """
+
+    service: str = "/planner_node/plan"
+    srv_type: Any = None
+    request: Callable[[int], Any] | None = None
+    qos: Any = None
+
+
+def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, target: Target | None = None,
+          discovery_timeout: float = 60.0, go: Callable[[], None] | None = None) -> BurstResult:
+    """Send ``nodes * calls`` requests to ``target`` at once and count the answers.
 
     Parameters
     ----------
@@ -113,91 +129,39 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str 
         Requests each node has in flight at once (>= 1).
     timeout : float
         (s) How long after the burst a response may come; a request without one by then is ``unanswered``.
-    service : str
-        The fully qualified service name.
+    target : Target, optional
+        The service, its type, the requests and the clients' QoS (``Target()``: ``/planner_node/plan``).
     discovery_timeout : float
         (s) How long every node may take to see the service before the burst (else ``TimeoutError``).
     go : callable, optional
         Called once every node sees the service, right before the burst (``--wait-go`` blocks on stdin here).
-    qos : rclpy.qos.QoSProfile, optional
-        The clients' service QoS; rclpy's default (depth 10) when None. A client's response reader sees the
-        responses to every client of the service, so under a burst a shallow one can lose its own
-        (:data:`robust_planner.ros.qos.SERVICE_QOS` is deep enough).
-    srv_type : service type, optional
-        std_srvs/Trigger when None.
-    request : callable, optional
-        ``request(i)``: the request node ``i`` sends (``srv_type.Request()`` when None).
 
     Raises ``ValueError`` for a bad count or timeout, ``TimeoutError`` when the service is not seen in time.
     """
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.qos import qos_profile_services_default
     from rclpy.signals import SignalHandlerOptions
-    from std_srvs.srv import Trigger
 
     if not (isinstance(nodes, int) and nodes >= 1 and isinstance(calls, int) and calls >= 1):
         raise ValueError(f"nodes and calls must be integers >= 1, got nodes={nodes!r}, calls={calls!r}")
     if not (timeout > 0 and discovery_timeout > 0):
         raise ValueError(f"timeouts must be > 0 s, got timeout={timeout!r}, discovery_timeout={discovery_timeout!r}")
-    qos = qos or qos_profile_services_default
-    srv_type = srv_type or Trigger
-    make = request or (lambda i: srv_type.Request())
+    target = target or Target()
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # the caller's handlers stay
     # one thread: the callbacks only hand responses over, and there is no worker pool to join at exit
     executor = SingleThreadedExecutor(context=context)
     made: list = []
     try:
-        clients = []
-        for i in range(nodes):
-            node = Node(f"robust_planner_load_{os.getpid()}_{next(_BURSTS)}_{i}", context=context)
-            made.append(node)
-            clients.append(node.create_client(srv_type, service, qos_profile=qos))
-            executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, name="load-spin", daemon=True)
-        spinner.start()
+        clients = _clients(context, executor, nodes, target, made)
+        threading.Thread(target=executor.spin, name="load-spin", daemon=True).start()
         for c in clients:
             if not c.wait_for_service(timeout_sec=discovery_timeout):
-                raise TimeoutError(f"{service} not seen by every client node within {discovery_timeout:g} s")
+                raise TimeoutError(f"{target.service} not seen by every client node within {discovery_timeout:g} s")
         if go is not None:
             go()
-        done = threading.Semaphore(0)
-        results: list[tuple[int, float, Any]] = []
-        lock = threading.Lock()
-        t0 = time.monotonic()
-
-        def finished(i: int, fut) -> None:
-            with lock:
-                results.append((i, time.monotonic() - t0, fut))
-            done.release()
-
-        pending: list[tuple[int, Any]] = []
-        for _ in range(calls):
-            for i, c in enumerate(clients):
-                fut = c.call_async(make(i))
-                fut.add_done_callback(lambda f, i=i: finished(i, f))
-                pending.append((i, fut))
-        deadline = t0 + timeout
-        for _ in pending:
-            if not done.acquire(timeout=max(0.0, deadline - time.monotonic())):
-                break
-        out = BurstResult()
-        with lock:
-            answered = {id(f) for _, _, f in results}
-            for i, latency, fut in results:
-                try:
-                    kind, message = classify(fut.result())
-                    out.answers.append(Answer(i, kind, message, latency))
-                except Exception as exc:  # noqa: BLE001 - a failed call is an answer that says why
-                    out.answers.append(Answer(i, "refused", f"{type(exc).__name__}: {exc}", latency))
-        out.answers += [Answer(i, "unanswered", f"no response within {timeout:g} s", None)
-                        for i, fut in pending if id(fut) not in answered]
-        for _, fut in pending:
-            fut.cancel()  # a response after the deadline is not waited for
-        return out
+        return _send(clients, calls, timeout, target)
     finally:
         for node in made:  # no callback runs on a node while it is destroyed
             executor.remove_node(node)
@@ -207,6 +171,62 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, service: str 
                 node.destroy_client(client)
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _clients(context: Any, executor: Any, nodes: int, target: Target, made: list) -> list:
+    """One node with one client of ``target`` per ``nodes``, added to ``executor`` (and to ``made``)."""
+    from rclpy.node import Node
+    from rclpy.qos import qos_profile_services_default
+    from std_srvs.srv import Trigger
+
+    clients = []
+    for i in range(nodes):
+        node = Node(f"robust_planner_load_{os.getpid()}_{next(_BURSTS)}_{i}", context=context)
+        made.append(node)
+        clients.append(node.create_client(target.srv_type or Trigger, target.service,
+                                          qos_profile=target.qos or qos_profile_services_default))
+        executor.add_node(node)
+    return clients
+
+
+def _send(clients: list, calls: int, timeout: float, target: Target) -> BurstResult:
+    """``calls`` requests from every client at once; the answers that came within ``timeout`` s, the rest
+    ``unanswered``."""
+    make = target.request or (lambda i: clients[i].srv_type.Request())
+    done = threading.Semaphore(0)
+    results: list[tuple[int, float, Any]] = []
+    lock = threading.Lock()
+    t0 = time.monotonic()
+
+    def finished(i: int, fut: Any) -> None:
+        with lock:
+            results.append((i, time.monotonic() - t0, fut))
+        done.release()
+
+    pending: list[tuple[int, Any]] = []
+    for _ in range(calls):
+        for i, c in enumerate(clients):
+            fut = c.call_async(make(i))
+            fut.add_done_callback(lambda f, i=i: finished(i, f))
+            pending.append((i, fut))
+    deadline = t0 + timeout
+    for _ in pending:
+        if not done.acquire(timeout=max(0.0, deadline - time.monotonic())):
+            break
+    out = BurstResult()
+    with lock:
+        answered = {id(f) for _, _, f in results}
+        for i, latency, fut in results:
+            try:
+                kind, message = classify(fut.result())
+                out.answers.append(Answer(i, kind, message, latency))
+            except Exception as exc:  # noqa: BLE001 - a failed call is an answer that says why
+                out.answers.append(Answer(i, "refused", f"{type(exc).__name__}: {exc}", latency))
+    out.answers += [Answer(i, "unanswered", f"no response within {timeout:g} s", None)
+                    for i, fut in pending if id(fut) not in answered]
+    for _, fut in pending:
+        fut.cancel()  # a response after the deadline is not waited for
+    return out
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -239,8 +259,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from .qos import SERVICE_QOS
 
-        result = burst(args.nodes, args.calls, args.timeout, args.service, go=go if args.wait_go else None,
-                       qos=SERVICE_QOS if args.client_qos == "deep" else None)
+        target = Target(args.service, qos=SERVICE_QOS if args.client_qos == "deep" else None)
+        result = burst(args.nodes, args.calls, args.timeout, target, go=go if args.wait_go else None)
     except (ValueError, TimeoutError) as exc:
         print(f"robust_planner.ros.load: error: {exc}", file=sys.stderr)
         return 2

@@ -29,7 +29,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from robust_planner.ros.client import PlannerClient, parameter_msg  # noqa: E402
 from robust_planner.ros.launcher import ros_env, start_node, stop_all  # noqa: E402
-from robust_planner.ros.load import burst  # noqa: E402
+from robust_planner.ros.load import Target, burst  # noqa: E402
 from robust_planner.ros.qos import SERVICE_QOS  # noqa: E402
 
 DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
@@ -83,13 +83,13 @@ def _check_split(result, total, depth=16):
 
 
 def test_forty_client_nodes_in_one_process_all_answered(cell):
-    result = burst(nodes=40, calls=1, timeout=120.0, qos=SERVICE_QOS)
+    result = burst(nodes=40, calls=1, timeout=120.0, target=Target(qos=SERVICE_QOS))
     _check_split(result, 40)
     assert len({a.node for a in result.answers}) == 40
 
 
 def test_two_hundred_calls_from_fifty_nodes_all_answered(cell):
-    result = burst(nodes=50, calls=4, timeout=120.0, qos=SERVICE_QOS)
+    result = burst(nodes=50, calls=4, timeout=120.0, target=Target(qos=SERVICE_QOS))
     _check_split(result, 200)
     busy = [a.latency for a in result.answers if a.kind == "busy"]
     planned = sorted(a.latency for a in result.answers if a.kind == "ok")
@@ -111,8 +111,11 @@ def _release(procs, timeout=120.0):
     ready = []
 
     def read(p):
-        if p.stdout.readline().strip() == "ready":
-            ready.append(p)
+        # Fast DDS logs to stdout too (a stale shared-memory port, for instance): read up to the word
+        for line in iter(p.stdout.readline, ""):
+            if line.strip() == "ready":
+                ready.append(p)
+                return
 
     threads = [threading.Thread(target=read, args=(p,), daemon=True) for p in procs]
     for t in threads:
@@ -156,7 +159,7 @@ def test_forty_client_processes_under_cpu_load_all_answered(cell, cpu_load):
         for p in procs:
             if p.poll() is None:
                 p.kill()
-    results = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
+    results = [json.loads(next(x for x in reversed(out.splitlines()) if x.startswith("{"))) for out, _ in outs]
     counts = {k: sum(r["counts"][k] for r in results) for k in ("ok", "busy", "refused", "unanswered")}
     assert counts["unanswered"] == 0 and counts["refused"] == 0, counts
     assert counts["ok"] + counts["busy"] == 40 and counts["ok"] >= 17, counts
@@ -183,7 +186,7 @@ def slow_planner(tmp_path):
 
 def test_queue_contract_depth_plus_one_planned_in_turn_the_next_busy_at_once(slow_planner):
     depth = 2
-    result = burst(nodes=depth + 2, calls=1, timeout=120.0, service="/slow_planner/plan", qos=SERVICE_QOS)
+    result = burst(nodes=depth + 2, calls=1, timeout=120.0, target=Target("/slow_planner/plan", qos=SERVICE_QOS))
     assert result.success, result.message
     c = result.counts
     assert (c["ok"], c["busy"], c["refused"]) == (depth + 1, 1, 0), result.message
@@ -262,8 +265,8 @@ def test_parameter_sets_from_forty_nodes_all_answered(cell):
     def request(i):
         return SetParametersAtomically.Request(parameters=[parameter_msg("sample_period", periods[i])])
 
-    result = burst(nodes=40, service="/planner_node/set_parameters_atomically", srv_type=SetParametersAtomically,
-                   request=request, qos=SERVICE_QOS, timeout=60.0)
+    result = burst(nodes=40, timeout=60.0, target=Target("/planner_node/set_parameters_atomically",
+                                                         SetParametersAtomically, request, SERVICE_QOS))
     assert result.success and result.counts["ok"] == 40, result.message
     value = _get(cell, "sample_period")
     assert value.double_value in periods  # one of the sets was applied last
@@ -283,7 +286,7 @@ def _get(client, name) -> ParameterValue:
 
 
 def test_plant_resets_from_forty_nodes_all_answered(cell):
-    result = burst(nodes=40, service="/plant_node/reset", qos=SERVICE_QOS, timeout=60.0)
+    result = burst(nodes=40, timeout=60.0, target=Target("/plant_node/reset", qos=SERVICE_QOS))
     assert result.success, result.message
     assert result.counts["ok"] + result.counts["refused"] == 40, result.message
 
@@ -298,16 +301,15 @@ def test_lifecycle_services_under_a_burst_all_answered(tmp_path):
     events: list = []
     client.node.create_subscription(TransitionEvent, "/managed_planner/transition_event", events.append, 10)
     try:
-        result = burst(nodes=40, service="/managed_planner/get_state", srv_type=GetState, qos=SERVICE_QOS,
-                       timeout=60.0)
+        result = burst(nodes=40, timeout=60.0, target=Target("/managed_planner/get_state", GetState, qos=SERVICE_QOS))
         assert result.success and result.counts["ok"] == 40, result.message
-        result = burst(nodes=40, service="/managed_planner/get_available_states", srv_type=GetAvailableStates,
-                       qos=SERVICE_QOS, timeout=60.0)
+        result = burst(nodes=40, timeout=60.0, target=Target("/managed_planner/get_available_states", GetAvailableStates,
+                                                             qos=SERVICE_QOS))
         assert result.success and result.counts["ok"] == 40, result.message
         # forty configure requests at once: one succeeds, the rest are answered false (not from inactive)
-        result = burst(nodes=40, service="/managed_planner/change_state", srv_type=ChangeState, qos=SERVICE_QOS,
-                       request=lambda i: ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)),
-                       timeout=120.0)
+        result = burst(nodes=40, timeout=120.0, target=Target(
+            "/managed_planner/change_state", ChangeState, qos=SERVICE_QOS,
+            request=lambda i: ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE))))
         assert result.success, result.message
         assert (result.counts["ok"], result.counts["refused"]) == (1, 39), result.message
         assert wait_for(lambda: any(e.goal_state.label == "inactive" for e in events), 30.0), events
