@@ -38,6 +38,9 @@ __all__ = ["Answer", "BurstResult", "KINDS", "Target", "burst", "classify", "mai
 
 _BURSTS = itertools.count()  # distinct node names for every burst of a process
 
+TEARDOWN_TIMEOUT = 15.0
+"""(s) How long the command line waits for the client nodes' teardown once it has printed the answers."""
+
 KINDS = ("ok", "busy", "refused", "unanswered")
 """How a request of a burst ended (module doc)."""
 
@@ -118,7 +121,8 @@ class Target:
 
 
 def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, target: Target | None = None,
-          discovery_timeout: float = 60.0, go: Callable[[], None] | None = None) -> BurstResult:
+          discovery_timeout: float = 60.0, go: Callable[[], None] | None = None,
+          report: Callable[[BurstResult], None] | None = None) -> BurstResult:
     """Send ``nodes * calls`` requests to ``target`` at once and count the answers.
 
     Parameters
@@ -135,42 +139,57 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, target: Targe
         (s) How long every node may take to see the service before the burst (else ``TimeoutError``).
     go : callable, optional
         Called once every node sees the service, right before the burst (``--wait-go`` blocks on stdin here).
+    report : callable, optional
+        Called with the result before the nodes are torn down (the command line prints it there).
 
     Raises ``ValueError`` for a bad count or timeout, ``TimeoutError`` when the service is not seen in time.
     """
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import MultiThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    if not (isinstance(nodes, int) and nodes >= 1 and isinstance(calls, int) and calls >= 1):
-        raise ValueError(f"nodes and calls must be integers >= 1, got nodes={nodes!r}, calls={calls!r}")
-    if not (timeout > 0 and discovery_timeout > 0):
-        raise ValueError(f"timeouts must be > 0 s, got timeout={timeout!r}, discovery_timeout={discovery_timeout!r}")
+    _check(nodes, calls, timeout, discovery_timeout)
     target = target or Target()
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # the caller's handlers stay
-    # one thread: the callbacks only hand responses over, and there is no worker pool to join at exit
-    executor = SingleThreadedExecutor(context=context)
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
     made: list = []
+    spinner = threading.Thread(target=executor.spin, name="load-spin", daemon=True)
     try:
         clients = _clients(context, executor, nodes, target, made)
-        threading.Thread(target=executor.spin, name="load-spin", daemon=True).start()
+        spinner.start()
         for c in clients:
             if not c.wait_for_service(timeout_sec=discovery_timeout):
                 raise TimeoutError(f"{target.service} not seen by every client node within {discovery_timeout:g} s")
         if go is not None:
             go()
-        return _send(clients, calls, timeout, target)
+        result = _send(clients, calls, timeout, target)
+        if report is not None:
+            report(result)
+        return result
     finally:
         for node in made:  # no callback runs on a node while it is destroyed
             executor.remove_node(node)
-        executor.shutdown(timeout_sec=5.0)
-        for node in made:
-            for client in list(node.clients):
-                node.destroy_client(client)
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        _teardown(rclpy, executor, made, context)
+
+
+def _check(nodes: Any, calls: Any, timeout: float, discovery_timeout: float) -> None:
+    if not (isinstance(nodes, int) and nodes >= 1 and isinstance(calls, int) and calls >= 1):
+        raise ValueError(f"nodes and calls must be integers >= 1, got nodes={nodes!r}, calls={calls!r}")
+    if not (timeout > 0 and discovery_timeout > 0):
+        raise ValueError(f"timeouts must be > 0 s, got timeout={timeout!r}, discovery_timeout={discovery_timeout!r}")
+
+
+def _teardown(rclpy: Any, executor: Any, made: list, context: Any) -> None:
+    """Executor, clients, nodes, context: in that order."""
+    executor.shutdown(timeout_sec=5.0)
+    for node in made:
+        for client in list(node.clients):
+            node.destroy_client(client)
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    context.destroy()
 
 
 def _clients(context: Any, executor: Any, nodes: int, target: Target, made: list) -> list:
@@ -243,6 +262,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line (module doc). Once the answers are printed the process exits (``os._exit``)."""
     args = _parser().parse_args(argv)
     import faulthandler
     import signal
@@ -256,16 +276,43 @@ def main(argv: list[str] | None = None) -> int:
         print("ready", flush=True)
         sys.stdin.readline()
 
-    try:
-        from .qos import SERVICE_QOS
+    from .qos import SERVICE_QOS
 
-        target = Target(args.service, qos=SERVICE_QOS if args.client_qos == "deep" else None)
-        result = burst(args.nodes, args.calls, args.timeout, target, go=go if args.wait_go else None)
-    except (ValueError, TimeoutError) as exc:
-        print(f"robust_planner.ros.load: error: {exc}", file=sys.stderr)
+    target = Target(args.service, qos=SERVICE_QOS if args.client_qos == "deep" else None)
+    reported = threading.Event()
+    code = [0]
+
+    def report(result: BurstResult) -> None:
+        print(json.dumps(result.to_dict()) if args.json else result.message, flush=True)
+        code[0] = 0 if result.success else 1
+        reported.set()
+
+    failed: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            burst(args.nodes, args.calls, args.timeout, target, go=go if args.wait_go else None, report=report)
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            failed.append(exc)
+
+    worker = threading.Thread(target=run, name="load-burst", daemon=True)
+    worker.start()
+    while worker.is_alive() and not reported.wait(0.1):
+        pass
+    worker.join(TEARDOWN_TIMEOUT)
+    if failed and isinstance(failed[0], (ValueError, TimeoutError)):
+        print(f"robust_planner.ros.load: error: {failed[0]}", file=sys.stderr)
         return 2
-    print(json.dumps(result.to_dict()) if args.json else result.message, flush=True)
-    return 0 if result.success else 1
+    if failed:
+        raise failed[0]
+    if worker.is_alive():
+        print(f"robust_planner.ros.load: the DDS teardown took over {TEARDOWN_TIMEOUT:g} s; exiting without it",
+              file=sys.stderr, flush=True)
+    # the answers are out: the process ends here, not in the interpreter's exit, where rclpy's and Fast DDS's
+    # threads and destructors can hang or abort under load ("terminate called without an active exception")
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code[0])
 
 
 if __name__ == "__main__":

@@ -82,7 +82,17 @@ def _check_split(result, total, depth=16):
         {a.message for a in result.answers if a.kind == "busy"}
 
 
-def test_forty_client_nodes_in_one_process_all_answered(cell):
+@pytest.fixture
+def cpu_load():
+    """Both cores kept busy by two spinning processes while the test runs."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    yield
+    for h in hogs:
+        h.kill()
+        h.wait()
+
+
+def test_forty_client_nodes_in_one_process_under_cpu_load_all_answered(cell, cpu_load):
     result = burst(nodes=40, calls=1, timeout=120.0, target=Target(qos=SERVICE_QOS))
     _check_split(result, 40)
     assert len({a.node for a in result.answers}) == 40
@@ -94,16 +104,6 @@ def test_two_hundred_calls_from_fifty_nodes_all_answered(cell):
     busy = [a.latency for a in result.answers if a.kind == "busy"]
     planned = sorted(a.latency for a in result.answers if a.kind == "ok")
     assert busy and max(busy) < planned[-1], "a busy answer comes at once, before the last plan"
-
-
-@pytest.fixture
-def cpu_load():
-    """Both cores kept busy by two spinning processes while the test runs."""
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
-    yield
-    for h in hogs:
-        h.kill()
-        h.wait()
 
 
 def _release(procs, timeout=120.0):
@@ -147,7 +147,7 @@ def _communicate(p, timeout):
         raise AssertionError(f"a load process did not end within {timeout:g} s: {out[-500:]!r} {err[-3000:]}") from None
 
 
-def test_forty_client_processes_under_cpu_load_all_answered(cell, cpu_load):
+def test_forty_client_processes_all_answered(cell):
     cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "1", "--wait-go", "--json",
            "--timeout", "120"]
     procs = [subprocess.Popen(cmd, env=ros_env(DOMAIN), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
