@@ -155,7 +155,7 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, target: Targe
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # the caller's handlers stay
     executor = MultiThreadedExecutor(num_threads=2, context=context)
     made: list = []
-    spinner = threading.Thread(target=executor.spin, name="load-spin", daemon=True)
+    spinner = threading.Thread(target=_spin, args=(executor,), name="load-spin", daemon=True)
     try:
         clients = _clients(context, executor, nodes, target, made)
         spinner.start()
@@ -179,6 +179,15 @@ def _check(nodes: Any, calls: Any, timeout: float, discovery_timeout: float) -> 
         raise ValueError(f"nodes and calls must be integers >= 1, got nodes={nodes!r}, calls={calls!r}")
     if not (timeout > 0 and discovery_timeout > 0):
         raise ValueError(f"timeouts must be > 0 s, got timeout={timeout!r}, discovery_timeout={discovery_timeout!r}")
+
+
+def _spin(executor: Any) -> None:
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        executor.spin()
+    except ExternalShutdownException:  # the context was shut down under it: the teardown
+        pass
 
 
 def _teardown(rclpy: Any, executor: Any, made: list, context: Any) -> None:
