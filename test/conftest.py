@@ -87,6 +87,29 @@ def children(pid: int) -> list[int]:
     return out
 
 
+def running_child(pid: int) -> int | None:
+    """A child of ``pid`` that is running (state R), e.g. a node's solve process at work; None when none is."""
+    for c in children(pid):
+        try:
+            if open(f"/proc/{c}/stat").read().rsplit(")", 1)[1].split()[0] == "R":
+                return c
+        except OSError:
+            pass
+    return None
+
+
+def call_service(client, srv_type, name, request, timeout=30.0):
+    """One call of service ``name`` from ``client`` (a PlannerClient) with a client of its own, deep QoS
+    (every answer of a busy service reaches it), destroyed afterwards: the response."""
+    from robust_planner.ros.qos import SERVICE_QOS
+
+    c = client.node.create_client(srv_type, name, qos_profile=SERVICE_QOS)
+    try:
+        return client._call(c, request, timeout)
+    finally:
+        client.node.destroy_client(c)
+
+
 def listen_for_trajectories(client, log):
     """Subscribe ``client`` (a PlannerClient) to the planner's latched JointTrajectory and wait for the planner's
     services (``log``: its log file, shown when it never comes up): the list the messages arrive in."""

@@ -59,15 +59,14 @@ class PlannerLifecycleNode(_Planner, LifecycleNode):
         A transition not available from the current state is answered ``success: false`` (rclpy's handler
         raises there, and the exception would end the node's spin).
         """
-        before = self._state_machine.current_state
+        state = self._state_machine.current_state[1]
         try:
-            resp = self._change_state_handler(req, resp)
+            return self._change_state_handler(req, resp)
         except _rclpy.RCLError as exc:
             self.get_logger().warning(f"~/change_state: transition {req.transition.id} {req.transition.label!r} "
-                                      f"refused in state {before[1]}: {' '.join(str(exc).split())}")
+                                      f"refused in state {state}: {' '.join(str(exc).split())}")
             resp.success = False
             return resp
-        return resp
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:

@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from conftest import wait_for
+from conftest import call_service, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -37,17 +37,13 @@ def _has_node(client, name):
     return (name, "/") in client.node.get_node_names_and_namespaces()
 
 
-def _service(client, srv_type, name, request, timeout=30.0):
-    return client._call(client.node.create_client(srv_type, name), request, timeout)
-
-
 def _state(client, node="/planner_node"):
-    return _service(client, GetState, f"{node}/get_state", GetState.Request()).current_state.label
+    return call_service(client, GetState, f"{node}/get_state", GetState.Request()).current_state.label
 
 
 def _transition(client, transition_id, node="/planner_node"):
     req = ChangeState.Request(transition=Transition(id=transition_id))
-    return _service(client, ChangeState, f"{node}/change_state", req).success
+    return call_service(client, ChangeState, f"{node}/change_state", req).success
 
 
 def test_lifecycle_planner_transitions(tmp_path, client):

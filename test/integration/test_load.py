@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from conftest import children, wait_for
+from conftest import call_service, running_child, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -36,17 +36,6 @@ DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SLOW = {"robust_parameters": "k^2", "duration": "auto", "effort_limit": 1.0}  # a duration search: ~3 s a solve
 """A slow request: second-order robust, shortest duration under a tight effort limit."""
-
-
-def _solving(pid):
-    """The pid of a running (state R) child of ``pid``: the solve process at work; None when there is none."""
-    for c in children(pid):
-        try:
-            if open(f"/proc/{c}/stat").read().rsplit(")", 1)[1].split()[0] == "R":
-                return c
-        except OSError:
-            pass
-    return None
 
 
 def _busy_text(depth):
@@ -123,16 +112,22 @@ def _release(procs, timeout=120.0):
     wait_for(lambda: len(ready) == len(procs) or any(p.poll() is not None for p in procs), timeout)
     if len(ready) < len(procs):
         late = [p for p in procs if p not in ready]
-        for p in late:
-            p.send_signal(signal.SIGUSR1)  # its Python stacks on stderr (faulthandler)
-        time.sleep(1.0)  # the dump is written by then; the processes are stopped next in any case
-        for p in late:
-            p.terminate()
+        _dump_stacks_and_kill(late)
         raise AssertionError(f"{len(late)} of {len(procs)} never ready: " + repr(
-            [(p.wait(10), p.stderr.read()[-2000:]) for p in late][:2]))
+            [(p.returncode, p.stderr.read()[-2000:]) for p in late][:2]))
     for p in procs:
         p.stdin.write("go\n")
         p.stdin.flush()
+
+
+def _dump_stacks_and_kill(procs):
+    """SIGUSR1 (``load`` dumps its Python stacks on stderr, faulthandler), then SIGKILL, and wait."""
+    for p in procs:
+        p.send_signal(signal.SIGUSR1)
+    time.sleep(1.0)  # the handler writes the dump; nothing to wait on from outside, and the kill follows anyway
+    for p in procs:
+        p.kill()
+        p.wait()
 
 
 def _communicate(p, timeout):
@@ -140,9 +135,7 @@ def _communicate(p, timeout):
     try:
         return p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        p.send_signal(signal.SIGUSR1)
-        time.sleep(1.0)  # the dump is written by then; the process is killed next in any case
-        p.kill()
+        _dump_stacks_and_kill([p])
         out, err = p.communicate()
         raise AssertionError(f"a load process did not end within {timeout:g} s: {out[-500:]!r} {err[-3000:]}") from None
 
@@ -203,8 +196,8 @@ def test_queue_contract_depth_plus_one_planned_in_turn_the_next_busy_at_once(slo
 def test_a_solve_process_killed_mid_solve_answers_that_request_and_serves_the_next(slow_planner):
     fut = slow_planner._plan.call_async(Trigger.Request())
     pid = slow_planner.proc.pid
-    assert wait_for(lambda: _solving(pid) or fut.done(), 60.0)
-    victim = _solving(pid)
+    assert wait_for(lambda: running_child(pid) or fut.done(), 60.0)
+    victim = running_child(pid)
     assert not fut.done() and victim, fut.result().message if fut.done() else "the solve ended meanwhile"
     os.kill(victim, signal.SIGKILL)
     assert wait_for(fut.done, 30.0), "the request was not answered after its solve process died"
@@ -219,7 +212,7 @@ def test_a_client_that_disappears_mid_call_costs_nothing(slow_planner):
     cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "2", "--service", "/slow_planner/plan"]
     caller = subprocess.Popen(cmd, env=ros_env(DOMAIN), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     log = slow_planner.log
-    assert wait_for(lambda: _solving(slow_planner.proc.pid) or caller.poll() is not None, 60.0)
+    assert wait_for(lambda: running_child(slow_planner.proc.pid) or caller.poll() is not None, 60.0)
     assert caller.poll() is None, caller.stdout.read()
     caller.kill()  # SIGKILL mid-call: no goodbye to DDS
     caller.wait()
@@ -236,7 +229,7 @@ def test_a_burst_of_goals_the_latest_wins(cell):
     goals = cell.node.create_publisher(JointState, "/planner_node/goal", 10)
     assert wait_for(lambda: goals.get_subscription_count() >= 1, 30.0)
     fut = cell._plan.call_async(Trigger.Request())  # slow; the goals are planned with the fast settings below
-    assert wait_for(lambda: _solving(cell.procs[0].pid) or fut.done(), 60.0)
+    assert wait_for(lambda: running_child(cell.procs[0].pid) or fut.done(), 60.0)
     assert cell.set_parameters({"robust_parameters": "", "duration": "2.0", "effort_limit": 0.0,
                                 "goal_positions": [0.0]})[0]
     targets = [0.01 * (i + 1) for i in range(30)]
@@ -275,14 +268,8 @@ def test_parameter_sets_from_forty_nodes_all_answered(cell):
 
 
 def _get(client, name) -> ParameterValue:
-    c = client.node.create_client(GetParameters, "/planner_node/get_parameters", qos_profile=SERVICE_QOS)
-    try:
-        assert c.wait_for_service(timeout_sec=30.0)
-        fut = c.call_async(GetParameters.Request(names=[name]))
-        assert wait_for(fut.done, 30.0)
-        return fut.result().values[0]
-    finally:
-        client.node.destroy_client(c)
+    return call_service(client, GetParameters, "/planner_node/get_parameters", GetParameters.Request(names=[name])
+                        ).values[0]
 
 
 def test_plant_resets_from_forty_nodes_all_answered(cell):
@@ -326,14 +313,7 @@ def test_lifecycle_services_under_a_burst_all_answered(tmp_path):
 def _state_of(client):
     from lifecycle_msgs.srv import GetState
 
-    c = client.node.create_client(GetState, "/managed_planner/get_state", qos_profile=SERVICE_QOS)
-    try:
-        assert c.wait_for_service(timeout_sec=30.0)
-        fut = c.call_async(GetState.Request())
-        assert wait_for(fut.done, 30.0)
-        return fut.result().current_state.label
-    finally:
-        client.node.destroy_client(c)
+    return call_service(client, GetState, "/managed_planner/get_state", GetState.Request()).current_state.label
 
 
 def _plan_once_measured(client):

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import children, wait_for
+from conftest import children, running_child, wait_for
 from jtc import _t  # (s) a builtin_interfaces Duration
 from robust_planner.ros import participant_lease
 
@@ -150,7 +150,7 @@ def test_parameters_answered_during_a_solve(graph):
     """The parameter services are served while ``~/plan`` solves (the queue contract: test_load.py)."""
     assert graph.set_parameters({"robust_parameters": "k^2", "duration": "auto", "effort_limit": 1.0})[0]
     fut = graph._plan.call_async(Trigger.Request())  # shortest-duration search, second order: seconds
-    assert wait_for(lambda: _children_busy(graph.procs[0].pid) or fut.done(), 30.0)
+    assert wait_for(lambda: running_child(graph.procs[0].pid) or fut.done(), 30.0)
     t0 = time.monotonic()
     ok, _ = graph.set_parameters({"sample_period": 0.004})
     latency = time.monotonic() - t0
@@ -472,17 +472,6 @@ def test_bad_node_parameters_at_start_are_one_line(tmp_path, node, args, match):
     assert "Traceback" not in res.stderr + res.stdout
 
 
-def _children_busy(pid: int) -> bool:
-    """A child of ``pid`` is running (state R): the solve process has a request."""
-    for c in children(pid):
-        try:
-            if open(f"/proc/{c}/stat").read().rsplit(")", 1)[1].split()[0] == "R":
-                return True
-        except OSError:
-            pass
-    return False
-
-
 def test_a_stuck_teardown_still_ends_the_process_after_sigterm(tmp_path):
     import signal
     import subprocess
@@ -528,13 +517,13 @@ def test_a_node_stopped_mid_solve_ends_at_once_and_the_call_notices(tmp_path, si
                 result["error"] = f"{type(exc).__name__}: {exc}"
 
         # the solve process has loaded the core and waits (so the kill below lands in a solve)
-        assert wait_for(lambda: children(node.pid) and not _children_busy(node.pid), 30.0)
+        assert wait_for(lambda: children(node.pid) and running_child(node.pid) is None, 30.0)
         workers = children(node.pid)
         th = threading.Thread(target=call)
         th.start()
         log = tmp_path / "planner.log"
         # the request has reached the node (the solve process is busy with it); the search takes seconds
-        assert wait_for(lambda: _children_busy(node.pid), 30.0)
+        assert wait_for(lambda: running_child(node.pid), 30.0)
         stopped = time.monotonic()
         node.send_signal(getattr(signal, sig))
         code = node.wait(10)
