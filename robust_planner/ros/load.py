@@ -171,7 +171,7 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, target: Targe
     finally:
         for node in made:  # no callback runs on a node while it is destroyed
             executor.remove_node(node)
-        _teardown(rclpy, executor, made, context)
+        _teardown(rclpy, executor, made, context, spinner)
 
 
 def _check(nodes: Any, calls: Any, timeout: float, discovery_timeout: float) -> None:
@@ -190,9 +190,11 @@ def _spin(executor: Any) -> None:
         pass
 
 
-def _teardown(rclpy: Any, executor: Any, made: list, context: Any) -> None:
-    """Executor, clients, nodes, context: in that order."""
+def _teardown(rclpy: Any, executor: Any, made: list, context: Any, spinner: threading.Thread) -> None:
+    """Executor (and its spinning thread), clients, nodes, context: in that order."""
     executor.shutdown(timeout_sec=5.0)
+    if spinner.is_alive():  # the context is destroyed below: the thread must no longer ask it ok()
+        spinner.join(5.0)
     for node in made:
         for client in list(node.clients):
             node.destroy_client(client)
@@ -209,7 +211,10 @@ def _clients(context: Any, executor: Any, nodes: int, target: Target, made: list
 
     clients = []
     for i in range(nodes):
-        node = Node(f"robust_planner_load_{os.getpid()}_{next(_BURSTS)}_{i}", context=context)
+        # a load client needs no parameter services and no /rosout: fewer endpoints for DDS to create and
+        # match (Fast DDS has been seen to hang creating them when 40 processes start at once)
+        node = Node(f"robust_planner_load_{os.getpid()}_{next(_BURSTS)}_{i}", context=context,
+                    start_parameter_services=False, enable_rosout=False)
         made.append(node)
         clients.append(node.create_client(target.srv_type or Trigger, target.service,
                                           qos_profile=target.qos or qos_profile_services_default))

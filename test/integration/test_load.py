@@ -95,8 +95,8 @@ def test_two_hundred_calls_from_fifty_nodes_all_answered(cell):
     assert busy and max(busy) < planned[-1], "a busy answer comes at once, before the last plan"
 
 
-def _release(procs, timeout=120.0):
-    """Wait until every ``load --wait-go`` process printed ``ready``, then release them all at once."""
+def _await_ready(procs, timeout):
+    """The processes of ``procs`` that printed ``ready`` within ``timeout`` s (the others are still starting)."""
     ready = []
 
     def read(p):
@@ -106,18 +106,35 @@ def _release(procs, timeout=120.0):
                 ready.append(p)
                 return
 
-    threads = [threading.Thread(target=read, args=(p,), daemon=True) for p in procs]
-    for t in threads:
-        t.start()
-    wait_for(lambda: len(ready) == len(procs) or any(p.poll() is not None for p in procs), timeout)
-    if len(ready) < len(procs):
-        late = [p for p in procs if p not in ready]
-        _dump_stacks_and_kill(late)
-        raise AssertionError(f"{len(late)} of {len(procs)} never ready: " + repr(
-            [(p.returncode, p.stderr.read()[-2000:]) for p in late][:2]))
     for p in procs:
-        p.stdin.write("go\n")
-        p.stdin.flush()
+        threading.Thread(target=read, args=(p,), daemon=True).start()
+    wait_for(lambda: len(ready) == len(procs) or any(p.poll() is not None for p in procs), timeout)
+    return list(ready)
+
+
+def _start_ready(start, n, timeout=150.0, replacements=3):
+    """``n`` processes of ``start()``, every one ready (``load --wait-go`` printed ``ready``).
+
+    A process that is not ready in time has made no call yet: it is stuck creating its DDS endpoints (seen
+    once in 40 under CI load, inside Fast DDS's ``create_service``). Its Python stacks go to the test's
+    output, and a fresh process takes its place, at most ``replacements`` times; the burst still comes from
+    ``n`` client processes and every one of its calls is counted."""
+    procs, pending = [], [start() for _ in range(n)]
+    while pending:
+        ready = _await_ready(pending, timeout)
+        late = [p for p in pending if p not in ready]
+        procs += ready
+        if late:
+            _dump_stacks_and_kill(late)
+            stuck = [(p.returncode, p.stderr.read()[-2000:]) for p in late]
+            if len(late) > replacements or any(code not in (-9, None) for code, _ in stuck):
+                for p in procs:
+                    p.kill()
+                raise AssertionError(f"{len(late)} of {n} never ready: {stuck[:2]!r}")
+            replacements -= len(late)
+            print(f"{len(late)} load process(es) stuck before any call, replaced: {stuck!r}", file=sys.stderr)
+        pending = [start() for _ in late]
+    return procs
 
 
 def _dump_stacks_and_kill(procs):
@@ -143,10 +160,16 @@ def _communicate(p, timeout):
 def test_forty_client_processes_all_answered(cell):
     cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "1", "--wait-go", "--json",
            "--timeout", "120"]
-    procs = [subprocess.Popen(cmd, env=ros_env(DOMAIN), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(40)]
+
+    def start():
+        return subprocess.Popen(cmd, env=ros_env(DOMAIN), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+
+    procs = _start_ready(start, 40)
     try:
-        _release(procs, timeout=240.0)
+        for p in procs:  # all released at once
+            p.stdin.write("go\n")
+            p.stdin.flush()
         outs = [_communicate(p, 180.0) for p in procs]
     finally:
         for p in procs:
