@@ -13,3 +13,10 @@ if [ ! -f "$stamp" ]; then
   rm -f .venv/.installed-*
   touch "$stamp"
 fi
+# The typed interfaces (robust_planner_interfaces: PlanMotion, Move), compiled into the venv when their files
+# changed (about 20 to 50 s; the nodes run without them and say so)
+want=$(.venv/bin/python -c "from robust_planner.files.interfaces import fingerprint; print(fingerprint())")
+have=$(cat .venv/share/robust_planner_interfaces/robust_planner.stamp 2>/dev/null || true)
+if [ "$want" != "$have" ]; then
+  .venv/bin/robust-planner build-interfaces
+fi

@@ -1,0 +1,16 @@
+cmake_minimum_required(VERSION 3.8)
+project(robust_planner_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(sensor_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "srv/PlanMotion.srv"
+  "action/Move.action"
+  DEPENDENCIES sensor_msgs trajectory_msgs action_msgs)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
