@@ -5,6 +5,8 @@ Interfaces (see ``msg_docs/planner_node.md``):
 * service ``~/plan`` (std_srvs/Trigger): plan with the current parameters, from the measured state
   (``start_from: measured``, the default) or from ``start_positions``;
 * topic ``~/goal`` (sensor_msgs/JointState): plan from the latest ``/joint_states`` to this goal;
+* service ``~/plan_motion`` and action ``~/move`` (robust_planner_interfaces, :mod:`~robust_planner.ros.typed`):
+  typed requests of their own, with the plan's figures; the move followed to its measured residual vibration;
 * topic ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, transient_local);
 * topic ``~/planned_states`` (trajectory_msgs/JointTrajectory): all joints, for monitoring.
 
@@ -50,6 +52,7 @@ from .common import (declare_model_parameters, declare_table, log_environment, m
     run_node, table_values)
 from .messages import samples_to_trajectory
 from .qos import SERVICE_QOS
+from .typed import TypedInterfaces
 from ..bag.keys import KEY_PLAN_ID, PLAN_STATUS, PLAN_TIMING_STATUS
 from ..models import get_model, resolve_model_ref
 
@@ -57,6 +60,23 @@ __all__ = ["PlannerNode", "main", "TRAJECTORY_QOS"]
 
 TRAJECTORY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+STATUS_PLANNED, STATUS_FAILED, STATUS_REJECTED, STATUS_BUSY = 0, 1, 2, 3
+"""The classes of an answer (the command line's exit codes, and busy): PlanMotion's ``STATUS_*``."""
+
+
+@dataclass(frozen=True)
+class PlanAnswer:
+    """What one request gets: success, its class, the one-line answer, and the plan when there is one."""
+
+    success: bool
+    status: int
+    message: str
+    reply: "_Reply | None" = None
+    plan_id: str = ""
+    trajectory: JointTrajectory | None = None
+    """The actuated joints' trajectory of the plan (as published on ``~/joint_trajectory``)."""
 
 
 def _ours(name: str) -> bool:
@@ -77,6 +97,8 @@ class _Reply:
     """Stamp of the measurement the start was read from (0 without one)."""
     config: PlannerConfig | None = None
     """The configuration solved (for a goal request, the goal taken at its turn); None without an outcome."""
+    status: int = STATUS_FAILED
+    """Without an outcome: :data:`STATUS_REJECTED` (the request was refused) or :data:`STATUS_FAILED`."""
 
     @property
     def message(self) -> str:
@@ -136,6 +158,7 @@ class _Planner(Node):
         self._held: list[float] | None = None  # holding input of the last published plan's goal
         self._plans = 0
         self._entities: list[Any] = []
+        self._typed = TypedInterfaces(self)
 
     def _open(self) -> None:
         """Start serving: the publishers, ``~/plan`` and the subscriptions."""
@@ -152,6 +175,7 @@ class _Planner(Node):
             # rclpy annotates callbacks as returning None; a coroutine callback is awaited by the executor
             self.create_subscription(JointState, "~/goal", self._on_goal, 10,  # type: ignore[arg-type]
                                      callback_group=solving)]
+        self._typed.open(solving)
         cfg = self._config
         self.get_logger().info(f"ready: model {cfg.model.name}, {cfg.robust_terms or 'nominal'}, duration "
                                f"{cfg.duration or 'auto'}")
@@ -166,6 +190,7 @@ class _Planner(Node):
             else:
                 self.destroy_subscription(entity)
         self._entities = []
+        self._typed.close()
 
     def _warm_up_queued(self) -> None:
         """Queue one solve of the configured plan from ``start_positions``: the model is derived (and its
@@ -266,18 +291,18 @@ class _Planner(Node):
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         return x, stamp + int(round(cfg.start_delay * 1e9))
 
-    async def _plan_async(self, cfg: PlannerConfig | None, measured: bool) -> tuple[bool, str]:
-        """Queue a request (or refuse it as busy), await its turn and its solve, publish the plan.
+    async def _plan_async(self, cfg: PlannerConfig | None, measured: bool, publish: bool = True) -> PlanAnswer:
+        """Queue a request (or refuse it as busy), await its turn and its solve, publish the plan (``publish``).
 
         One request is solved at a time and up to ``queue_depth`` wait behind it: the one after those is
         refused at once (``busy: ...``). ``cfg`` None stands for the latest ``~/goal`` (:meth:`_on_goal`), taken
-        when the request's turn comes. Returns (success, the one-line answer).
+        when the request's turn comes.
         """
         depth = self.get_parameter("queue_depth").value
         with self._waiting_lock:
             if self._waiting > depth:  # one solving and ``depth`` waiting: the queue is full
-                return False, (f"busy: {self._waiting - 1} requests wait behind the one being solved (queue_depth "
-                               f"{depth}); this one was rejected, retry later")
+                return PlanAnswer(False, STATUS_BUSY, f"busy: {self._waiting - 1} requests wait behind the one being "
+                              f"solved (queue_depth {depth}); this one was rejected, retry later")
             self._waiting += 1
         done: Future = Future()
         turn_over = threading.Event()
@@ -286,21 +311,25 @@ class _Planner(Node):
             reply: _Reply = await done
             outcome = reply.outcome
             if outcome is None or not outcome.success:
-                return False, reply.message
+                return PlanAnswer(False, reply.status if outcome is None else STATUS_FAILED, reply.message, reply)
             assert reply.config is not None  # set with every outcome
             cfg = reply.config
             self._plans += 1
             plan_id = f"{self._session}-{self._plans}"
             t0 = time.perf_counter()
-            self._publish(cfg, outcome, reply.stamp_ns, plan_id)
+            trajectory = self._trajectory(cfg, outcome, reply.stamp_ns, plan_id)
+            if publish:
+                self._publish(cfg, outcome, reply.stamp_ns, plan_id, trajectory)
+                self._held = outcome.holding
             split = {**outcome.timings, "publication": time.perf_counter() - t0}
-            self._publish_timing(cfg, plan_id, split)
-            self._held = outcome.holding
+            if publish:
+                self._publish_timing(cfg, plan_id, split)
             origin = "measured state" if reply.from_measured else "start_positions"
             spent = ", ".join(f"{name} {seconds * 1e3:.1f}" for name, seconds in split.items())
-            return True, f"plan {plan_id} from the {origin}: {outcome.summary}; time split (ms): {spent}"
+            return PlanAnswer(True, STATUS_PLANNED, f"plan {plan_id} from the {origin}: {outcome.summary}; time split "
+                          f"(ms): {spent}" + ("" if publish else "; not published"), reply, plan_id, trajectory)
         except Exception as exc:  # never let one request take the node down
-            return False, f"plan failed: {type(exc).__name__}: {exc}"
+            return PlanAnswer(False, STATUS_FAILED, f"plan failed: {type(exc).__name__}: {exc}")
         finally:
             with self._waiting_lock:
                 self._waiting -= 1
@@ -324,7 +353,7 @@ class _Planner(Node):
                 outcome = self._worker.solve(cfg.as_parameters(), start, self.get_parameter("solve_timeout").value)
                 value = _Reply(outcome, from_measured=start is not None, stamp_ns=stamp_ns, config=cfg)
             except PlanInputError as exc:
-                value = _Reply(None, f"plan refused: {exc}")
+                value = _Reply(None, f"plan refused: {exc}", status=STATUS_REJECTED)
             except PlannerError as exc:
                 value = _Reply(None, f"plan failed: {exc}")
             except Exception as exc:  # noqa: BLE001 - reported to the caller, never raised here
@@ -339,10 +368,15 @@ class _Planner(Node):
             turn_over.wait(5.0)
 
 
-    def _publish(self, cfg: PlannerConfig, result: SolveOutcome, stamp_ns: int, plan_id: str) -> None:
+    def _trajectory(self, cfg: PlannerConfig, result: SolveOutcome, stamp_ns: int, plan_id: str) -> JointTrajectory:
+        """The actuated joints' JointTrajectory of a plan (what ``~/joint_trajectory`` carries)."""
+        actuated = [i for i, j in enumerate(cfg.model.joints) if j.actuated]
+        return samples_to_trajectory(result.samples, actuated, cfg.publish_effort, stamp_ns, plan_id)
+
+    def _publish(self, cfg: PlannerConfig, result: SolveOutcome, stamp_ns: int, plan_id: str,
+                 trajectory: JointTrajectory) -> None:
         samples = result.samples
         model = cfg.model
-        actuated = [i for i, j in enumerate(model.joints) if j.actuated]
         # the plan's description first, so that a recorder has it before the trajectory
         st = DiagnosticStatus(level=DiagnosticStatus.OK, name=PLAN_STATUS, message=result.summary,
                               hardware_id=model.name)
@@ -351,7 +385,7 @@ class _Planner(Node):
             ("duration", f"{result.duration:.6f}"), ("effort_limit", f"{result.effort_limit or 0.0:g}"),
             ("stamp_ns", str(stamp_ns)))]
         self._diag_pub.publish(DiagnosticArray(status=[st]))
-        self._traj_pub.publish(samples_to_trajectory(samples, actuated, cfg.publish_effort, stamp_ns, plan_id))
+        self._traj_pub.publish(trajectory)
         self._states_pub.publish(samples_to_trajectory(samples, list(range(len(model.joints))), True, stamp_ns,
                                                        plan_id))
 
@@ -366,9 +400,9 @@ class _Planner(Node):
 
     async def _on_plan(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         cfg = self._config
-        ok, message = await self._plan_async(cfg, cfg.start_from == "measured")
-        response.success, response.message = ok, message
-        self._log(ok, f"~/plan: {message}")
+        answer = await self._plan_async(cfg, cfg.start_from == "measured")
+        response.success, response.message = answer.success, answer.message
+        self._log(answer.success, f"~/plan: {answer.message}")
         return response
 
     def _log(self, ok: bool, text: str) -> None:
@@ -380,6 +414,7 @@ class _Planner(Node):
 
     def _on_joint_states(self, msg: JointState) -> None:
         self._measured = (msg, time.monotonic())
+        self._typed.on_joint_states(msg)
 
     async def _on_goal(self, msg: JointState) -> None:
         cfg = self._config
@@ -406,11 +441,11 @@ class _Planner(Node):
             self._goal_queued = True
         if queued:
             return  # the goal request already waiting takes this goal instead of the one before
-        ok, message = await self._plan_async(None, True)
-        if message.startswith("busy:"):
+        answer = await self._plan_async(None, True)
+        if answer.status == STATUS_BUSY:
             with self._waiting_lock:
                 self._goal_queued = False
-        self._log(ok, f"~/goal: {message}")
+        self._log(answer.success, f"~/goal: {answer.message}")
 
 
 class PlannerNode(_Planner):

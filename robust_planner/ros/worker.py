@@ -41,7 +41,7 @@ from ..dynamics.rest import holding_input
 from ..util.budget import set_model_timeout
 from ..methods import planning # noqa: F401
 
-__all__ = ["SolveOutcome", "SolveWorker", "BudgetError", "solve"]
+__all__ = ["SolveOutcome", "SolveWorker", "BudgetError", "solve", "FIGURES"]
 
 _LEN = struct.Struct("<Q")
 _MAX_MESSAGE = 1 << 31
@@ -76,6 +76,11 @@ class SolveOutcome:
         Goal state, shape (n,).
     timings : dict of str to float
         (s) The plan's time split (:attr:`Plan.timings`) and ``sampling``, the trajectory sampled.
+    figures : dict of str to float
+        The plan's ``cost``, ``peak_effort``, ``goal_error``, ``worst_energy`` and ``solve_time`` (s), as in
+        :class:`Plan` (NaN where the method has none; empty for a failed plan).
+    status : int
+        :class:`~robust_planner.methods.result.Status` of the plan (0 success).
     """
 
     success: bool
@@ -88,6 +93,12 @@ class SolveOutcome:
     holding: list[float] | None = None
     goal: list[float] | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    figures: dict[str, float] = field(default_factory=dict)
+    status: int = 0
+
+
+FIGURES = ("cost", "peak_effort", "goal_error", "worst_energy", "solve_time")
+"""The figures of a plan a typed answer carries (:attr:`SolveOutcome.figures`)."""
 
 
 def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome:
@@ -96,13 +107,15 @@ def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome
     cfg = from_parameters(parameters, "planner_node parameters")
     res = cfg.plan(start)
     if not res.success:
-        return SolveOutcome(False, res.message, res.summary(), timings=dict(res.timings))
+        return SolveOutcome(False, res.message, res.summary(), timings=dict(res.timings), status=int(res.status))
     t0 = time.perf_counter()
     samples = sample(res.profile(), cfg.sample_period, list(cfg.joint_names), exact_end=True)
     held = holding_input(cfg.model, res.goal, cfg.parameters)[0].tolist()
     timings = {**res.timings, "sampling": time.perf_counter() - t0}
+    figures = {"cost": float(res.cost), "peak_effort": float(res.peak_effort), "goal_error": float(res.goal_error),
+               "worst_energy": float(res.worst_energy), "solve_time": float(res.solve_time_s)}
     return SolveOutcome(True, "", res.summary(), tuple(res.robust_terms), float(res.duration),
-                        res.effort_limit, samples, held, [float(v) for v in res.goal], timings)
+                        res.effort_limit, samples, held, [float(v) for v in res.goal], timings, figures)
 
 
 def _send(fh: IO[bytes], obj: Any) -> None:
