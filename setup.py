@@ -17,6 +17,12 @@ setup(
         ("share/" + package_name + "/examples", glob("examples/*.py") + glob("examples/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         ("share/" + package_name + "/msg_docs", glob("msg_docs/*.md")),
+        # the typed interfaces' source, for `robust-planner build-interfaces` in an installed copy
+        ("share/" + package_name + "/robust_planner_interfaces",
+         ["robust_planner_interfaces/package.xml", "robust_planner_interfaces/CMakeLists.txt"]),
+        ("share/" + package_name + "/robust_planner_interfaces/srv", glob("robust_planner_interfaces/srv/*.srv")),
+        ("share/" + package_name + "/robust_planner_interfaces/action",
+         glob("robust_planner_interfaces/action/*.action")),
     ],
     python_requires=">=3.10",
     install_requires=["numpy", "scipy", "sympy", "symengine", "PyYAML", "matplotlib", "mcap", "zstandard", "casadi", "tqdm"],

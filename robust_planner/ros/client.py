@@ -69,6 +69,8 @@ class PlannerClient:
                                                qos_profile=SERVICE_QOS)
         self._list = self.node.create_client(ListParameters, f"{planner}/list_parameters", qos_profile=SERVICE_QOS)
         self._planner = planner
+        self._plan_motion: Any = None  # the typed clients, made on first use (they need the interfaces package)
+        self._move: Any = None
         self.reports: list[dict[str, str]] = []
         self._reports_cv = threading.Condition()
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
@@ -118,6 +120,45 @@ class PlannerClient:
         res = self._call(self._plan, Trigger.Request(), timeout)
         return bool(res.success), res.message
 
+    def plan_motion(self, request: Any, timeout: float = 120.0) -> Any:
+        """Call ``~/plan_motion`` (a ``PlanMotion.Request``); the response. ImportError without the interfaces."""
+        from robust_planner_interfaces.srv import PlanMotion
+
+        if self._plan_motion is None:
+            self._plan_motion = self.node.create_client(PlanMotion, f"{self._planner}/plan_motion",
+                                                        qos_profile=SERVICE_QOS)
+        return self._call(self._plan_motion, request, timeout)
+
+    def move(self, goal: Any, timeout: float = 300.0, feedback: Callable[[Any], None] | None = None,
+             cancel_after: float | None = None) -> tuple[int, Any]:
+        """Send a ``Move.Goal`` to ``~/move`` and wait for its result: (the goal's final status, the result).
+
+        ``feedback`` gets each feedback message; ``cancel_after`` (s) cancels the move that long after it was
+        accepted. A goal the node rejects gives (0, None). TimeoutError when nothing answers in ``timeout`` s.
+        """
+        from rclpy.action import ActionClient
+        from robust_planner_interfaces.action import Move
+
+        if self._move is None:
+            self._move = ActionClient(self.node, Move, f"{self._planner}/move", goal_service_qos_profile=SERVICE_QOS,
+                                      result_service_qos_profile=SERVICE_QOS, cancel_service_qos_profile=SERVICE_QOS)
+        if not self._move.wait_for_server(timeout_sec=timeout):
+            raise TimeoutError(f"action {self._planner}/move not available after {timeout:g} s")
+        deadline = time.monotonic() + timeout
+        handle = _wait(self._move.send_goal_async(goal, feedback_callback=(
+            (lambda m: feedback(m.feedback)) if feedback else None)), deadline, "the goal's acceptance")
+        if not handle.accepted:
+            return 0, None
+        result = handle.get_result_async()
+        if cancel_after is not None:
+            cancel_at = time.monotonic() + cancel_after
+            while not result.done() and time.monotonic() < min(cancel_at, deadline):
+                time.sleep(0.01)
+            if not result.done():
+                _wait(handle.cancel_goal_async(), deadline, "the cancel's answer")
+        done = _wait(result, deadline, "the move's result")
+        return int(done.status), done.result
+
     def wait_report(self, count: int, timeout: float) -> dict[str, str]:
         """Block until ``count`` residual reports arrived; return the last."""
         with self._reports_cv:
@@ -129,9 +170,20 @@ class PlannerClient:
         """Stop the spinning thread before the node and the context go away."""
         self._executor.shutdown(timeout_sec=2.0)
         self._thread.join(timeout=5.0)
+        if self._move is not None:
+            self._move.destroy()
         self.node.destroy_node()
         if self._own_context:
             rclpy.try_shutdown()
+
+
+def _wait(future: Any, deadline: float, what: str) -> Any:
+    """``future``'s result once done (the executor thread completes it); TimeoutError past ``deadline``."""
+    while not future.done():
+        if time.monotonic() >= deadline:
+            raise TimeoutError(f"no answer for {what} in time")
+        time.sleep(0.005)
+    return future.result()
 
 
 def call_plan(settings: dict[str, Any], timeout: float, out: Callable[[str], None] = print,

@@ -82,6 +82,7 @@ def _named(what: str, names: Sequence[str], values: Sequence[float], joints: Seq
         raise PlanInputError(f"{what}: position of {bad[0][0]} must be finite and within ±{MAX_POSITION:g}, "
                              f"got {bad[0][1]!r}")
     given = dict(zip(names, values))
+    base = list(base) * len(joints) if len(base) == 1 else list(base)  # one value in a config: every joint's
     return [given.get(n, b) for n, b in zip(joints, base)]
 
 
@@ -91,19 +92,23 @@ def request_config(cfg: PlannerConfig, goal: tuple[Sequence[str], Sequence[float
     """The configuration of one typed request, and whether it starts from the measured state.
 
     ``goal`` and ``start`` are (names, positions) of the joints they set (empty: the node's goal; the node's
-    start rule); ``duration`` (s) 0 is ``auto``; ``robust`` "" keeps the node's terms and "none" plans
+    start rule); ``duration`` (s) 0 is ``auto``, NaN the node's; ``robust`` "" keeps the node's terms and "none" plans
     nominal; ``effort_limit`` NaN keeps the node's, 0 is none. Raises :class:`PlanInputError` (one line).
     """
     joints = list(cfg.joint_names)
-    changes: dict[str, Any] = {"goal_positions": _named("goal", *goal, joints, cfg.goal_positions)}
+    changes: dict[str, Any] = {}
+    if len(goal[0]) or len(goal[1]):
+        changes["goal_positions"] = _named("goal", *goal, joints, cfg.goal_positions)
     measured = cfg.start_from == "measured"
     if len(start[0]) or len(start[1]):
         changes["start_positions"] = _named("start", *start, joints, cfg.start_positions)
         changes["start_from"], measured = "parameter", False
     duration = float(duration)
-    if not (math.isfinite(duration) and duration >= 0):
-        raise PlanInputError(f"duration must be >= 0 s (0: the shortest under the limits), got {duration!r}")
-    changes["duration"] = "auto" if duration == 0 else duration
+    if not math.isnan(duration):
+        if not (math.isfinite(duration) and duration >= 0):
+            raise PlanInputError(f"duration must be >= 0 s (0: the shortest under the limits) or NaN (the node's), "
+                                 f"got {duration!r}")
+        changes["duration"] = "auto" if duration == 0 else duration
     if len(robust) > MAX_ROBUST_TEXT:
         raise PlanInputError(f"robust_parameters must be at most {MAX_ROBUST_TEXT} characters, got {len(robust)}")
     if robust.strip():

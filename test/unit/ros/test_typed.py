@@ -1,0 +1,69 @@
+"""A typed request's own configuration (robust_planner.ros.typed.request_config): the table of what a request
+sets, what it keeps, and the one-line refusals; no DDS."""
+import math
+
+import pytest
+
+from robust_planner.errors import PlanInputError
+from robust_planner.files.config import load_config
+from robust_planner.files.resources import config_file
+from robust_planner.ros.typed import request_config
+
+NAN = math.nan
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config(config_file("flexible_joint.yaml"))  # joints motor, link; start 0.1, goal 0
+
+
+def _req(cfg, goal=((), ()), start=((), ()), duration=NAN, robust="", effort=NAN):
+    return request_config(cfg, goal, start, duration, robust, effort)
+
+
+def test_an_empty_request_is_the_node_configuration(cfg):
+    new, measured = _req(cfg)
+    assert new == cfg and measured == (cfg.start_from == "measured")
+
+
+@pytest.mark.parametrize("kwargs, field, expected", [
+    ({"goal": (["link", "motor"], [0.3, 0.3])}, "goal_positions", (0.3, 0.3)),
+    ({"goal": (["motor", "link"], [0.2, 0.2])}, "goal_positions", (0.2, 0.2)),
+    ({"duration": 0.0}, "duration", None),  # auto
+    ({"duration": 2.5}, "duration", 2.5),
+    ({"robust": "k"}, "robust_terms", ("k",)),
+    ({"robust": "none"}, "robust_terms", ()),
+    ({"effort": 2.5}, "effort_limit", 2.5),
+    ({"effort": 0.0}, "effort_limit", None),
+])
+def test_what_a_request_sets(cfg, kwargs, field, expected):
+    new, _ = _req(cfg, **kwargs)
+    assert getattr(new, field) == expected
+    assert cfg.robust_terms == () and cfg.duration == 2.0  # the node's configuration is untouched
+
+
+def test_a_start_plans_from_it_and_not_from_the_measurement(cfg):
+    new, measured = _req(cfg, start=(["motor", "link"], [0.05, 0.05]))
+    assert new.start_positions == (0.05, 0.05) and new.start_from == "parameter" and not measured
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"goal": (["elbow"], [0.1])}, r"goal: unknown joint\(s\) 'elbow' \(joints: motor, link\)"),
+    ({"goal": (["link"], [0.1, 0.2])}, "goal: 1 names and 2 positions"),
+    ({"goal": (["link", "link"], [0.1, 0.2])}, r"goal: joint\(s\) link named more than once"),
+    ({"goal": (["link"], [NAN])}, "goal: position of link must be finite"),
+    ({"goal": (["link"], [1e300])}, "goal: position of link must be finite and within"),
+    ({"start": (["motor"], [math.inf])}, "start: position of motor must be finite"),
+    ({"duration": -1.0}, r"duration must be >= 0 s"),
+    ({"duration": math.inf}, r"duration must be >= 0 s"),
+    ({"effort": -2.0}, r"effort_limit must be >= 0"),
+    ({"effort": math.inf}, r"effort_limit must be >= 0"),
+    ({"robust": "x" * 2000}, "robust_parameters must be at most 1000 characters"),
+    ({"robust": "stiffness"}, "stiffness"),  # not a parameter of the model: the config's own message
+    # the link alone moved, the motor kept at the node's goal 0: a deflected spring, not a rest state
+    ({"goal": (["link"], [0.3])}, "goal_positions motor = 0 rad, link = 0.3 rad is not a rest state"),
+])
+def test_bad_requests_are_refused_in_one_line(cfg, kwargs, match):
+    with pytest.raises(PlanInputError, match=match) as info:
+        _req(cfg, **kwargs)
+    assert "\n" not in str(info.value)
