@@ -92,7 +92,9 @@ class _Reply:
     error: str = ""
     """Why there is no outcome: a refused measured start, a solve that raised."""
     from_measured: bool = False
-    """The start was the measured state (else ``start_positions``)."""
+    """The start was the measured state (else ``start_positions``, or a given state)."""
+    from_state: bool = False
+    """The start was a given state (a stop's)."""
     stamp_ns: int = 0
     """Stamp of the measurement the start was read from (0 without one)."""
     config: PlannerConfig | None = None
@@ -291,8 +293,12 @@ class _Planner(Node):
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         return x, stamp + int(round(cfg.start_delay * 1e9))
 
-    async def _plan_async(self, cfg: PlannerConfig | None, measured: bool, publish: bool = True) -> PlanAnswer:
+    async def _plan_async(self, cfg: PlannerConfig | None, measured: "bool | tuple[list[float], int]",
+                          publish: bool = True) -> PlanAnswer:
         """Queue a request (or refuse it as busy), await its turn and its solve, publish the plan (``publish``).
+
+        ``measured``: start from the measured state (True), from ``start_positions`` (False), or from a given
+        state (shape (n,)) with the trajectory's stamp (ns), a tuple (a canceled move's stop).
 
         One request is solved at a time and up to ``queue_depth`` wait behind it: the one after those is
         refused at once (``busy: ...``). ``cfg`` None stands for the latest ``~/goal`` (:meth:`_on_goal`), taken
@@ -324,7 +330,8 @@ class _Planner(Node):
             split = {**outcome.timings, "publication": time.perf_counter() - t0}
             if publish:
                 self._publish_timing(cfg, plan_id, split)
-            origin = "measured state" if reply.from_measured else "start_positions"
+            origin = ("measured state" if reply.from_measured else "given state" if reply.from_state
+                      else "start_positions")
             spent = ", ".join(f"{name} {seconds * 1e3:.1f}" for name, seconds in split.items())
             return PlanAnswer(True, STATUS_PLANNED, f"plan {plan_id} from the {origin}: {outcome.summary}; time split "
                           f"(ms): {spent}" + ("" if publish else "; not published"), reply, plan_id, trajectory)
@@ -348,10 +355,13 @@ class _Planner(Node):
             value: _Reply
             try:
                 start, stamp_ns = None, 0
-                if measured:  # read now, right before the solve: the state may have moved while it waited
+                if isinstance(measured, tuple):
+                    start, stamp_ns = measured
+                elif measured:  # read now, right before the solve: the state may have moved while it waited
                     start, stamp_ns = self._measured_start(cfg)
                 outcome = self._worker.solve(cfg.as_parameters(), start, self.get_parameter("solve_timeout").value)
-                value = _Reply(outcome, from_measured=start is not None, stamp_ns=stamp_ns, config=cfg)
+                value = _Reply(outcome, from_measured=measured is True, stamp_ns=stamp_ns, config=cfg,
+                               from_state=isinstance(measured, tuple))
             except PlanInputError as exc:
                 value = _Reply(None, f"plan refused: {exc}", status=STATUS_REJECTED)
             except PlannerError as exc:

@@ -10,9 +10,9 @@ rule of ``~/plan``).
 monitor.MoveMonitor`): feedback with the time into the move and each joint's tracking error; a result with the
 plan's figures and the residual vibration over the settle window, the plant's own report of the plan
 (``plant_node: residual vibration`` on ``/diagnostics``) when it comes, else measured here. One move at a
-time: a goal sent while one runs is rejected. Cancel publishes a stopping plan: from the measured state to
-rest at the measured actuated positions in the shortest time under the effort limit (the config's, else the
-peak effort of the move being stopped), and the result says so.
+time: a goal sent while one runs is rejected. Cancel publishes a stopping plan that starts :data:`STOP_LEAD` s
+later, on the move's planned state of that instant, and ends at rest at its actuated positions in the shortest
+time under the effort limit (the config's, else the peak effort of the move being stopped); the result says so.
 
 Where the interface package is not installed the node runs without them and says so once (:func:`available`).
 """
@@ -54,6 +54,16 @@ REPORT_WAIT = 3.0
 """(s) How long after its settle window a move waits for the plant's own report."""
 FOLLOW_MARGIN = 10.0
 """(s) A move without the measurements to reach the end of its settle window by then gives up."""
+PUBLISH_SLACK = 0.002
+"""(s) Measurements stamped up to this long before the plan's publication (as the node's clock read it just
+after) still count as the move's: the reading comes a little after the publication."""
+MOVE_LEAD = 0.5
+"""(s) A move planned from the measured state starts this long after the measurement (its trajectory stamped
+for that instant, the state predicted to it: the node's ``start_delay`` when that is set): the move's time
+base is then exact, as a canceled move's stop needs."""
+STOP_LEAD = 1.0
+"""(s) A canceled move's stop starts this long after the cancel (its solve must fit in it), on the move's
+planned state of that instant."""
 FEEDBACK_PERIOD = 0.05
 """(s) Least time between two feedback messages of a move."""
 _told = False
@@ -119,9 +129,13 @@ def request_config(cfg: PlannerConfig, goal: tuple[Sequence[str], Sequence[float
             raise PlanInputError(f"effort_limit must be >= 0 (0: none) or NaN (the node's), got {effort_limit!r}")
         changes["effort_limit"] = effort_limit
     try:
-        return cfg.with_(**changes), measured
+        new = cfg.with_(**changes)
     except PlannerError as exc:
         raise PlanInputError(str(exc).removeprefix(f"{cfg.source}: ")) from None
+    if new.duration is None and new.limit is None:
+        raise PlanInputError("duration 0 (the shortest under the limits) needs an effort limit > 0 (effort_limit, "
+                             "the node's effort_limit, or max_effort in its joint limits)")
+    return new, measured
 
 
 def _figures(target: Any, answer: "PlanAnswer") -> None:
@@ -285,6 +299,8 @@ class TypedInterfaces:
             except PlanInputError as exc:
                 answer = PlanAnswer(False, STATUS_REJECTED, f"plan refused: {exc}")
             else:
+                if measured and cfg.start_delay == 0:  # stamped to start MOVE_LEAD s after the measurement
+                    cfg = cfg.with_(start_delay=MOVE_LEAD)
                 answer = await node._plan_async(cfg, measured)
             _figures(result, answer)
             if not answer.success:
@@ -303,7 +319,8 @@ class TypedInterfaces:
         """Follow the published plan to the end of its settle window (or stop it on cancel); fill ``result``."""
         done = await self._watch(goal_handle, cfg, answer, settle, result, cancellable=True)
         if done == "canceled":
-            stop = await self._stop(cfg, answer)
+            assert self._following is not None  # the move being canceled
+            stop = await self._stop(cfg, answer, self._following.monitor)
             result.stopped, result.stop_message = stop.success, stop.message[:4000]
             if stop.success:
                 await self._watch(goal_handle, cfg, stop, settle, result, cancellable=False)
@@ -323,8 +340,12 @@ class TypedInterfaces:
         """Feed the monitor of ``answer``'s plan until its settle window ends ("done"), a cancel ("canceled") or
         the measurements stop ("lost"); the residual goes into ``result``."""
         samples = answer.reply.outcome.samples  # type: ignore[union-attr]  # a successful answer has one
+        published = self.node.get_clock().now().nanoseconds * 1e-9 - PUBLISH_SLACK
+        stamp = answer.reply.stamp_ns * 1e-9 if answer.reply is not None and answer.reply.stamp_ns else None
+        if stamp is not None and stamp < published:  # published too late for its stamp: started on receipt
+            stamp = None
         monitor = MoveMonitor(cfg.model, cfg.parameters, list(cfg.joint_names), samples.t, samples.positions,
-                              float(samples.t[-1]), settle)
+                              float(samples.t[-1]), settle, published, stamp)
         self._following = f = _Following(monitor, answer.plan_id, goal_handle)
         deadline = time.monotonic() + monitor.tf + settle + FOLLOW_MARGIN
         while not monitor.done:
@@ -348,23 +369,28 @@ class TypedInterfaces:
             result.residual_source = cfg.joint_states_topic
         return "done"
 
-    async def _stop(self, cfg: PlannerConfig, answer: "PlanAnswer") -> "PlanAnswer":
-        """Plan and publish the stop of a canceled move: see the module."""
+    async def _stop(self, cfg: PlannerConfig, answer: "PlanAnswer", monitor: MoveMonitor) -> "PlanAnswer":
+        """Plan and publish the stop of a canceled move: it starts :data:`STOP_LEAD` s from now, at the move's
+        planned state then (the trajectory stamped for that instant, the plant waits for it), and ends at rest at
+        the planned actuated positions of that instant, in the shortest time under the effort limit (the
+        config's, else the move's own peak effort), nominal."""
         from .planner_node import STATUS_FAILED, PlanAnswer
 
-        msg = self._latest
-        model = cfg.model
+        model, samples = cfg.model, answer.reply.outcome.samples  # type: ignore[union-attr]
+        tau = monitor.elapsed + STOP_LEAD
+        if monitor.start_stamp is None or tau >= monitor.tf:
+            return PlanAnswer(False, STATUS_FAILED, "no stop: the move ends before a stop could start")
         try:
-            index = {n: i for i, n in enumerate(msg.name)}
-            q = [msg.position[index[n]] for n, j in zip(cfg.joint_names, model.joints) if j.actuated]
-            goal = rest_goal(model, q, cfg.parameters)
-            figures = answer.reply.outcome.figures  # type: ignore[union-attr]
-            limit = cfg.limit or float(figures["peak_effort"])
+            x = monitor.planned_state(tau, samples.velocities)
+            actuated = [model.state_index(j.position) for j in model.joints if j.actuated]
+            goal = rest_goal(model, [float(x[i]) for i in actuated], cfg.parameters)
+            limit = cfg.limit or float(answer.reply.outcome.figures["peak_effort"])  # type: ignore[union-attr]
             stop = cfg.with_(goal_positions=[float(goal[model.state_index(j.position)]) for j in model.joints],
                              duration="auto", robust_parameters="", effort_limit=limit)
-        except (AttributeError, KeyError, IndexError, PlannerError) as exc:
+        except (KeyError, PlannerError) as exc:
             return PlanAnswer(False, STATUS_FAILED, f"stop not planned: {type(exc).__name__}: {exc}")
-        return await self.node._plan_async(stop, True)
+        stamp_ns = int(round((monitor.start_stamp + tau) * 1e9))
+        return await self.node._plan_async(stop, (x.tolist(), stamp_ns))
 
 
 def _settle(value: float) -> float:

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from typing import IO, Any
 
 from ..util.process import die_with_parent
-from ..errors import PlannerError
+from ..errors import PlanInputError, PlannerError
 from ..files.config import from_parameters
 from ..dynamics.profile import sample
 from ..dynamics.rest import holding_input
@@ -203,6 +203,8 @@ class SolveWorker:
             with self._lock:
                 self._kill()  # its peak size says nothing about the next solve: a fresh process for it
             raise BudgetError(f"over the memory budget of {self.memory_mib} MiB (solve_memory_limit)")
+        if kind == "refused":  # the request itself is invalid (PlanInputError in the solve process)
+            raise PlanInputError(value)
         if kind == "error":
             raise PlannerError(value)
         assert isinstance(value, SolveOutcome), type(value)  # unpickled from our own child
@@ -294,6 +296,8 @@ def _serve(memory_mib: int) -> None:
                 else ("ok", outcome)
         except MemoryError:
             answer = ("memory", None)
+        except PlanInputError as exc:
+            answer = ("refused", str(exc))
         except PlannerError as exc:
             answer = ("memory", None) if _out_of_memory(limit) else ("error", str(exc))
         except Exception as exc:  # noqa: BLE001 - reported to the caller, the process carries on

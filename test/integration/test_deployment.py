@@ -46,6 +46,15 @@ def _transition(client, transition_id, node="/planner_node"):
     return call_service(client, ChangeState, f"{node}/change_state", req).success
 
 
+def _typed_plan(client):
+    """A ``~/plan_motion`` call (None without the interface package)."""
+    try:
+        from robust_planner_interfaces.srv import PlanMotion
+    except ImportError:
+        return None
+    return client.plan_motion(PlanMotion.Request(duration=2.5, effort_limit=float("nan")), 60.0)
+
+
 def test_lifecycle_planner_transitions(tmp_path, client):
     log = tmp_path / "lifecycle.log"
     proc = start_node("planner_lifecycle_node", ["--params-file", CONFIG, "-p", "start_from:=parameter"], DOMAIN, log)
@@ -62,9 +71,13 @@ def test_lifecycle_planner_transitions(tmp_path, client):
         assert _state(client) == "active"
         ok, message = client.plan(60.0)
         assert ok and "from the start_positions" in message, message
+        typed = _typed_plan(client)  # the typed service is served while active, and only then
+        assert typed is None or typed.success, typed.message
         assert _transition(client, Transition.TRANSITION_DEACTIVATE)
         assert _state(client) == "inactive"
         assert wait_for(lambda: not plan.service_is_ready(), 10)
+        if typed is not None:
+            assert wait_for(lambda: not client._plan_motion.service_is_ready(), 10)
         assert _transition(client, Transition.TRANSITION_CLEANUP)
         assert _state(client) == "unconfigured"
         # configured again, with a changed parameter, and active again

@@ -49,7 +49,7 @@ def test_residual_matches_the_plant_report(plan, k, mode):
         mon.feed(t, ["link", "motor"], [q[1], q[0]], [v[1], v[0]])  # any order on the wire
     assert mon.done
     r = mon.residual()
-    assert r.energy == pytest.approx(report.residual_energy, rel=1e-4, abs=1e-12)
+    assert r.energy == pytest.approx(report.residual_energy, rel=1e-4, abs=1e-10)  # abs: a plan at rest
     assert r.peak_to_peak == pytest.approx([report.peak_to_peak["motor"], report.peak_to_peak["link"]],
                                            rel=0.03, abs=1e-5)
     assert r.samples == pytest.approx(101, abs=2)

@@ -29,7 +29,7 @@ def test_an_empty_request_is_the_node_configuration(cfg):
 @pytest.mark.parametrize("kwargs, field, expected", [
     ({"goal": (["link", "motor"], [0.3, 0.3])}, "goal_positions", (0.3, 0.3)),
     ({"goal": (["motor", "link"], [0.2, 0.2])}, "goal_positions", (0.2, 0.2)),
-    ({"duration": 0.0}, "duration", None),  # auto
+    ({"duration": 0.0, "effort": 2.5}, "duration", None),  # auto
     ({"duration": 2.5}, "duration", 2.5),
     ({"robust": "k"}, "robust_terms", ("k",)),
     ({"robust": "none"}, "robust_terms", ()),
@@ -55,6 +55,7 @@ def test_a_start_plans_from_it_and_not_from_the_measurement(cfg):
     ({"goal": (["link"], [1e300])}, "goal: position of link must be finite and within"),
     ({"start": (["motor"], [math.inf])}, "start: position of motor must be finite"),
     ({"duration": -1.0}, r"duration must be >= 0 s"),
+    ({"duration": 0.0}, r"duration 0 \(the shortest under the limits\) needs an effort limit > 0"),
     ({"duration": math.inf}, r"duration must be >= 0 s"),
     ({"effort": -2.0}, r"effort_limit must be >= 0"),
     ({"effort": math.inf}, r"effort_limit must be >= 0"),
