@@ -69,8 +69,8 @@ class MoveMonitor:
     settle : float
         (s) The settle window after tf.
     start_after : float
-        (s, the measurements' clock) Measurements stamped before this are not of the move (the time the plan
-        was published: a measurement still queued from before it would start the clock early).
+        (s, the measurements' clock) Measurements stamped at or before this are not of the move (the stamp of
+        the last measurement before the plan was published: one still queued would start the clock early).
     start_at : float or None
         (s, the measurements' clock) When the move starts, if known (a trajectory stamped for that instant):
         the time base, instead of the first measurement.
@@ -111,7 +111,7 @@ class MoveMonitor:
         index = {n: i for i, n in enumerate(names)}
         if any(n not in index for n in self.joint_names) or len(position) != len(names) \
                 or len(velocity) != len(names) or stamp <= self._last or self.done \
-                or stamp < max(self.start_after, -np.inf if self.start_at is None else self.start_at):
+                or stamp <= self.start_after or (self.start_at is not None and stamp < self.start_at):
             return None
         q = np.array([position[index[n]] for n in self.joint_names], dtype=float)
         v = np.array([velocity[index[n]] for n in self.joint_names], dtype=float)

@@ -135,9 +135,9 @@ def _as_dict(answer: Any, names: tuple[str, ...]) -> dict[str, Any]:
     out = {}
     for n in names:
         v = getattr(answer, n)
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None  # JSON has no NaN
         out[n] = list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v
-        if isinstance(out[n], float) and not math.isfinite(out[n]):
-            out[n] = None  # JSON has no NaN
     return out
 
 

@@ -222,29 +222,61 @@ def _demo_nodes(mode: str, true_k: float, settle: float, sim: str, recording: bo
     ]
 
 
-def _run_moves(client: Any, report_timeout: float) -> list[tuple[str, dict[str, str]]]:
-    """Each of :data:`DEMO_MOVES`: reset (when from rest), set, plan, wait for the plant's report."""
+def _run_moves(client: Any, report_timeout: float, settle: float) -> list[tuple[str, dict[str, str]]]:
+    """Each of :data:`DEMO_MOVES`: reset (when from rest), then the move through the action ``~/move`` (the
+    planner's parameters unchanged), or, without the typed interfaces, parameters and ``~/plan``; the row is
+    the plant's report of it."""
     from std_srvs.srv import Trigger
+
+    from .typed import available
 
     reset = client.node.create_client(Trigger, "/plant_node/reset", qos_profile=SERVICE_QOS)
     at_rest = _RestWatch(client.node, 0.1, tol=REST_TOL, vtol=REST_VTOL)
     rows = []
-
     for i, (from_rest, params) in enumerate(DEMO_MOVES, start=1):
         label = move_label(str(params["robust_parameters"]), from_rest)
         if from_rest:
             at_rest.arm()
             client._call(reset, Trigger.Request(), 30.0)  # at rest at 0.1 rad
             at_rest.wait(30.0)  # the planner plans from a measurement taken after the reset
-        ok, reason = client.set_parameters(params, timeout=30.0)
-        if not ok:
-            raise RuntimeError(f"parameters rejected: {reason}")
-        ok, message = _plan_when_measured(client, 30.0)
-        if not ok:
-            raise RuntimeError(f"{label} plan failed: {message}")
+        if available():  # no interface package: the parameters and ~/plan
+            message = _plan_by_parameters(client, label, params)
+        else:
+            message = _move_by_action(client, label, params, settle, report_timeout)
         print(f"  {label}: {message}")
         rows.append((label, client.wait_report(i, timeout=report_timeout)))
     return rows
+
+
+def _plan_by_parameters(client: Any, label: str, params: dict[str, Any]) -> str:
+    ok, reason = client.set_parameters(params, timeout=30.0)
+    if not ok:
+        raise RuntimeError(f"parameters rejected: {reason}")
+    ok, message = _plan_when_measured(client, 30.0)
+    if not ok:
+        raise RuntimeError(f"{label} plan failed: {message}")
+    return str(message)
+
+
+def _move_by_action(client: Any, label: str, params: dict[str, Any], settle: float, timeout: float) -> str:
+    """One demo move through ``~/move``: planned, executed and followed to the plant's report."""
+    from robust_planner_interfaces.action import Move
+    from sensor_msgs.msg import JointState
+
+    goal = Move.Goal(goal=JointState(name=["motor", "link"], position=[float(params["goal_positions"][0])] * 2),
+                     duration=float(params["duration"]), robust_parameters=str(params["robust_parameters"]) or "none",
+                     effort_limit=math.nan, settle_time=settle)
+    deadline = time.monotonic() + 30.0
+    while True:  # the planner may not have heard the plant's /joint_states yet
+        _, result = client.move(goal, timeout + 60.0)
+        if result is None:
+            raise RuntimeError(f"{label}: the move was rejected")
+        if result.success or not result.message.startswith("plan refused:") or time.monotonic() > deadline:
+            break
+        time.sleep(0.1)
+    if not result.success:
+        raise RuntimeError(f"{label} move failed: {result.message}")
+    return f"{result.message} (through ~/move: residual from {result.residual_source})"
 
 
 def _print_rows(rows: list[tuple[str, dict[str, str]]], true_k: float, settle: float, codes: list) -> None:
@@ -337,7 +369,7 @@ def _demo(mode: str, true_k: float, settle: float, sim_time: bool, log_dir: Path
         print(f"demo on ROS_DOMAIN_ID={domain} ({os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} discovery): planner assumes k = 1.0, plant has k = {true_k}, "
               f"{mode} mode, |u| <= 2.5 N m; logs in {log_dir}")
         capture = Capture(client.node)
-        rows = _run_moves(client, 120.0 if sim_time else 60.0 + settle)
+        rows = _run_moves(client, 120.0 if sim_time else 60.0 + settle, settle)
         row = _identified_move(client, capture, 120.0 if sim_time else 60.0 + settle)
         rows += [row] if row is not None else []
     except (RuntimeError, TimeoutError) as exc:

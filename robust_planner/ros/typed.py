@@ -54,9 +54,6 @@ REPORT_WAIT = 3.0
 """(s) How long after its settle window a move waits for the plant's own report."""
 FOLLOW_MARGIN = 10.0
 """(s) A move without the measurements to reach the end of its settle window by then gives up."""
-PUBLISH_SLACK = 0.002
-"""(s) Measurements stamped up to this long before the plan's publication (as the node's clock read it just
-after) still count as the move's: the reading comes a little after the publication."""
 MOVE_LEAD = 0.5
 """(s) A move planned from the measured state starts this long after the measurement (its trajectory stamped
 for that instant, the state predicted to it: the node's ``start_delay`` when that is set): the move's time
@@ -142,7 +139,7 @@ def _figures(target: Any, answer: "PlanAnswer") -> None:
     """The plan's figures into a PlanMotion response or a Move result (NaN where there is no plan)."""
     outcome = answer.reply.outcome if answer.reply is not None else None
     figures = outcome.figures if outcome is not None and outcome.success else {}
-    target.duration = float(outcome.duration) if figures else math.nan
+    target.duration = float(outcome.duration) if outcome is not None and figures else math.nan
     for name in ("cost", "peak_effort", "goal_error", "worst_energy", "solve_time"):
         setattr(target, name, float(figures.get(name, math.nan)))
     target.success, target.status, target.message, target.plan_id = (
@@ -189,7 +186,7 @@ class TypedInterfaces:
         self.entities = [
             node.create_service(PlanMotion, "~/plan_motion", self._on_plan_motion, qos_profile=SERVICE_QOS,
                                 callback_group=group),
-            ActionServer(node, Move, "~/move", execute_callback=self._execute,  # type: ignore[arg-type]
+            ActionServer(node, Move, "~/move", execute_callback=self._execute,
                          goal_callback=self._on_goal, cancel_callback=self._on_cancel, callback_group=group,
                          goal_service_qos_profile=SERVICE_QOS, result_service_qos_profile=SERVICE_QOS,
                          cancel_service_qos_profile=SERVICE_QOS),
@@ -340,9 +337,11 @@ class TypedInterfaces:
         """Feed the monitor of ``answer``'s plan until its settle window ends ("done"), a cancel ("canceled") or
         the measurements stop ("lost"); the residual goes into ``result``."""
         samples = answer.reply.outcome.samples  # type: ignore[union-attr]  # a successful answer has one
-        published = self.node.get_clock().now().nanoseconds * 1e-9 - PUBLISH_SLACK
+        # on the measurements' clock (wall or simulated): the last measurement before the plan was published
+        latest = self._latest
+        published = -math.inf if latest is None else latest.header.stamp.sec + latest.header.stamp.nanosec * 1e-9
         stamp = answer.reply.stamp_ns * 1e-9 if answer.reply is not None and answer.reply.stamp_ns else None
-        if stamp is not None and stamp < published:  # published too late for its stamp: started on receipt
+        if stamp is not None and stamp <= published:  # published too late for its stamp: started on receipt
             stamp = None
         monitor = MoveMonitor(cfg.model, cfg.parameters, list(cfg.joint_names), samples.t, samples.positions,
                               float(samples.t[-1]), settle, published, stamp)
