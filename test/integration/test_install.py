@@ -43,9 +43,15 @@ def _env(**extra: str) -> dict:
 def test_colcon_build_installs_a_complete_ros2_package(tmp_path, symlink):
     ws = tmp_path / "ws"
     _clean_copy(ws / "src" / "robust_planner")
-    cmd = ["colcon", "build"] + (["--symlink-install"] if symlink else [])
-    out = subprocess.run(cmd, cwd=ws, env=_env(), capture_output=True, text=True, timeout=300)
+    # both packages: the node package and the interface package beside it in the repository (README)
+    cmd = ["colcon", "build", "--base-paths", "src/robust_planner", "src/robust_planner/robust_planner_interfaces"] + (
+        ["--symlink-install"] if symlink else [])
+    venv = str(VENV_BIN.parent)  # ament_cmake and rosidl from PyPI live in the venv
+    out = subprocess.run(cmd, cwd=ws, env=_env(AMENT_PREFIX_PATH=venv, CMAKE_PREFIX_PATH=venv), capture_output=True,
+                         text=True, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
+    assert (ws / "install" / "robust_planner_interfaces" / "share" / "robust_planner_interfaces" / "srv"
+            / "PlanMotion.srv").is_file()
     prefix = ws / "install" / "robust_planner"
     for exe in ("planner_node", "plant_node", "recorder_node", "robust-planner"):
         assert os.access(prefix / "lib" / "robust_planner" / exe, os.X_OK), exe
@@ -70,10 +76,25 @@ def test_colcon_build_installs_a_complete_ros2_package(tmp_path, symlink):
                                 cwd=run, env=_env(), stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         assert wait_for(lambda: "ready: model flexible_joint" in log.read_text(), 60), log.read_text()
+        assert "typed interfaces off" not in log.read_text()
+        _typed_call_answered(run, f". {ws}/install/setup.sh && exec robust-planner", _env())
     finally:
         node.send_signal(signal.SIGTERM)
         rc = node.wait(30)
     assert rc == 0, log.read_text()
+
+
+def _typed_call_answered(run: Path, shell_prefix: str, env: dict) -> None:
+    """``robust-planner call plan-motion`` from ``run`` (outside the clone), through ``shell_prefix``: the
+    installed node serves the typed service, and its answer is the plan asked for."""
+    import json
+
+    out = subprocess.run(["bash", "-c", f"{shell_prefix} call plan-motion --start motor=0 --start link=0 --goal "
+                          "motor=0.1 --goal link=0.1 --duration 2.5 --json"], cwd=run, env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    answer = json.loads(out.stdout.splitlines()[-1])
+    assert answer["success"] and answer["duration"] == 2.5, answer
 
 
 def test_pip_install_into_a_fresh_venv_runs_the_demo_outside_the_clone(tmp_path):
@@ -86,6 +107,10 @@ def test_pip_install_into_a_fresh_venv_runs_the_demo_outside_the_clone(tmp_path)
     for args in (["-r", str(tmp_path / "runtime.txt")], [str(src)]):
         out = subprocess.run(pip + args, env=_env(), capture_output=True, text=True, timeout=600)
         assert out.returncode == 0, out.stderr
+    # the typed interfaces, from the installed copy's share folder, into that venv (README)
+    built = subprocess.run([str(venv / "bin" / "robust-planner"), "build-interfaces"], cwd=tmp_path, env=_env(),
+                           capture_output=True, text=True, timeout=600)
+    assert built.returncode == 0, built.stdout + built.stderr
     run = tmp_path / "elsewhere"
     run.mkdir()
     exe = str(venv / "bin" / "robust-planner")
@@ -136,6 +161,8 @@ def _installed_nodes_find_each_other_on_domain_0(bin_dir: Path, run: Path) -> No
                 break
         assert out.returncode == 0, out.stdout + out.stderr
         assert wait_for(lambda: "move 1 done (position mode" in logs[1].read_text(), 60), logs[1].read_text()
+        assert "typed interfaces off" not in logs[0].read_text()
+        _typed_call_answered(run, " ".join(prefix + [str(bin_dir / "robust-planner")]), env)
     finally:
         for proc in procs:
             proc.terminate()
