@@ -69,19 +69,25 @@ def test_colcon_build_installs_a_complete_ros2_package(tmp_path, symlink):
     assert where.returncode == 0, where.stderr
     module_file, share_found = where.stdout.split()
     assert str(ws) in module_file and Path(share_found).resolve() == share.resolve()
-    log = run / "planner_node.log"
-    with open(log, "w") as fh:
-        node = subprocess.Popen(["bash", "-c", f". {ws}/install/setup.sh && exec "
-                                 f"{prefix}/lib/robust_planner/planner_node --ros-args -p model:=flexible_joint"],
-                                cwd=run, env=_env(), stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
+    log, plant_log = run / "planner_node.log", run / "plant_node.log"
+    nodes = []
+    for exe, args, out in (("planner_node", "-p model:=flexible_joint", log), ("plant_node", "-p settle_time:=1.0",
+                                                                            plant_log)):
+        with open(out, "w") as fh:
+            nodes.append(subprocess.Popen(["bash", "-c", f". {ws}/install/setup.sh && exec "
+                                           f"{prefix}/lib/robust_planner/{exe} --ros-args {args}"],
+                                          cwd=run, env=_env(), stdout=fh, stderr=subprocess.STDOUT,
+                                          start_new_session=True))
     try:
         assert wait_for(lambda: "ready: model flexible_joint" in log.read_text(), 60), log.read_text()
         assert "typed interfaces off" not in log.read_text()
         _typed_call_answered(run, f". {ws}/install/setup.sh && exec robust-planner", _env())
+        _move_answered(run, f". {ws}/install/setup.sh && exec robust-planner", _env())
     finally:
-        node.send_signal(signal.SIGTERM)
-        rc = node.wait(30)
-    assert rc == 0, log.read_text()
+        for node in nodes:
+            node.send_signal(signal.SIGTERM)
+        codes = [node.wait(30) for node in nodes]
+    assert codes == [0, 0], log.read_text() + plant_log.read_text()
 
 
 def _typed_call_answered(run: Path, shell_prefix: str, env: dict) -> None:
@@ -95,6 +101,18 @@ def _typed_call_answered(run: Path, shell_prefix: str, env: dict) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     answer = json.loads(out.stdout.splitlines()[-1])
     assert answer["success"] and answer["duration"] == 2.5, answer
+
+
+def _move_answered(run: Path, shell_prefix: str, env: dict) -> None:
+    """``robust-planner call move`` from ``run``: the installed node's action plans, the plant executes, and
+    the result carries the plant's own residual report."""
+    for _ in range(30):  # until the planner has heard the plant
+        out = subprocess.run(["bash", "-c", f"{shell_prefix} call move --goal motor=0.05 --goal link=0.05 --duration "
+                              "2 --settle 1"], cwd=run, env=env, capture_output=True, text=True, timeout=180)
+        if "no /joint_states received yet" not in out.stderr:
+            break
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "(from plant /diagnostics)" in out.stdout, out.stdout
 
 
 def test_pip_install_into_a_fresh_venv_runs_the_demo_outside_the_clone(tmp_path):
@@ -163,6 +181,7 @@ def _installed_nodes_find_each_other_on_domain_0(bin_dir: Path, run: Path) -> No
         assert wait_for(lambda: "move 1 done (position mode" in logs[1].read_text(), 60), logs[1].read_text()
         assert "typed interfaces off" not in logs[0].read_text()
         _typed_call_answered(run, " ".join(prefix + [str(bin_dir / "robust-planner")]), env)
+        _move_answered(run, " ".join(prefix + [str(bin_dir / "robust-planner")]), env)
     finally:
         for proc in procs:
             proc.terminate()
