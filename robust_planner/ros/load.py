@@ -300,6 +300,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result.to_dict()) if args.json else result.message, flush=True)
         code[0] = 0 if result.success else 1
         reported.set()
+        # the answers are out: end here, before the DDS teardown. rclpy's destroy_node can block in C++ with
+        # the interpreter lock held (seen under load: the main thread could not even time out its join), and
+        # the interpreter's exit can hang or abort ("terminate called without an active exception")
+        sys.stderr.flush()
+        os._exit(code[0])
 
     failed: list[BaseException] = []
 

@@ -157,24 +157,41 @@ def _communicate(p, timeout):
         raise AssertionError(f"a load process did not end within {timeout:g} s: {out[-500:]!r} {err[-3000:]}") from None
 
 
-def test_forty_client_processes_all_answered(cell):
-    cmd = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "1", "--wait-go", "--json",
-           "--timeout", "120"]
+ISOLATED = DOMAIN + 100 if DOMAIN < 132 else DOMAIN - 100
+"""A domain of the forty-process test's own: forty participants that start and vanish at once leave nothing
+behind for the other tests (and this test process takes no part in it)."""
 
-    def start():
-        return subprocess.Popen(cmd, env=ros_env(DOMAIN), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
 
-    procs = _start_ready(start, 40)
+def test_forty_client_processes_all_answered(tmp_path):
+    """Forty client processes, a planner and a plant of their own, on a domain of their own; the test process
+    only starts them and reads what each client received."""
+    nodes = [start_node("planner_node", [], ISOLATED, tmp_path / "planner.log"),
+             start_node("plant_node", [], ISOLATED, tmp_path / "plant.log")]
+    load = [sys.executable, "-m", "robust_planner.ros.load", "--nodes", "1", "--json"]
     try:
-        for p in procs:  # all released at once
-            p.stdin.write("go\n")
-            p.stdin.flush()
-        outs = [_communicate(p, 180.0) for p in procs]
+        def planned():  # the planner is up and has heard the plant: one call planned
+            out = subprocess.run(load + ["--timeout", "30"], env=ros_env(ISOLATED), capture_output=True, text=True,
+                                 timeout=120)
+            return '"ok": 1' in out.stdout
+
+        assert wait_for(planned, 180), (tmp_path / "planner.log").read_text()
+
+        def start():
+            return subprocess.Popen(load + ["--wait-go", "--timeout", "120"], env=ros_env(ISOLATED),
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+        procs = _start_ready(start, 40)
+        try:
+            for p in procs:  # all released at once
+                p.stdin.write("go\n")
+                p.stdin.flush()
+            outs = [_communicate(p, 180.0) for p in procs]
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
+        stop_all(nodes)
     results = [json.loads(next(x for x in reversed(out.splitlines()) if x.startswith("{"))) for out, _ in outs]
     counts = {k: sum(r["counts"][k] for r in results) for k in ("ok", "busy", "refused", "unanswered")}
     assert counts["unanswered"] == 0 and counts["refused"] == 0, counts

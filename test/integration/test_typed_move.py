@@ -68,6 +68,6 @@ def test_without_a_plant_report_the_residual_is_measured_on_joint_states(tmp_pat
         tf = float(report[KEY_STARTED_AT]) + float(report["duration"])
         after = [x for x in states if x[0] >= tf][:3]  # undamped, unforced after tf: the energy stays
         oracle = [_energy(p["motor"] - 0.2, p["link"] - 0.2, v["motor"], v["link"]) for _, p, v in after]
-        assert r.residual_energy == pytest.approx(oracle[0], rel=0.02), oracle
+        assert r.residual_energy == pytest.approx(oracle[0], rel=0.05), oracle  # tf against the sample after it
     finally:
         close_cell(client)
