@@ -25,6 +25,8 @@ from .qos import SERVICE_QOS
 
 __all__ = ["PlannerClient", "parameter_msg"]
 
+ACCEPT_WAIT = 5.0
+"""(s) How long a move's goal waits for its acceptance before the client asks for its result instead."""
 GONE_AFTER = 0.05
 """(s) How long a service may be missing from the graph during a call before the call gives up."""
 
@@ -145,19 +147,43 @@ class PlannerClient:
         if not self._move.wait_for_server(timeout_sec=timeout):
             raise TimeoutError(f"action {self._planner}/move not available after {timeout:g} s")
         deadline = time.monotonic() + timeout
-        handle = _wait(self._move.send_goal_async(goal, feedback_callback=(
-            (lambda m: feedback(m.feedback)) if feedback else None)), deadline, "the goal's acceptance")
-        if not handle.accepted:
-            return 0, None
-        result = handle.get_result_async()
-        if cancel_after is not None:
-            cancel_at = time.monotonic() + cancel_after
-            while not result.done() and time.monotonic() < min(cancel_at, deadline):
-                time.sleep(0.01)
-            if not result.done():
-                _wait(handle.cancel_goal_async(), deadline, "the cancel's answer")
-        done = _wait(result, deadline, "the move's result")
-        return int(done.status), done.result
+        fb = (lambda m: feedback(m.feedback)) if feedback else None
+        for _ in range(3):
+            handle = self._send_goal(goal, fb, deadline)
+            if handle is None or not handle.accepted:
+                return 0, None
+            result = handle.get_result_async()
+            if cancel_after is not None:
+                cancel_at = time.monotonic() + cancel_after
+                while not result.done() and time.monotonic() < min(cancel_at, deadline):
+                    time.sleep(0.01)
+                if not result.done():
+                    _wait(handle.cancel_goal_async(), deadline, "the cancel's answer")
+            done = _wait(result, deadline, "the move's result")
+            if int(done.status) != 0:  # 0, STATUS_UNKNOWN: the server never had the goal: send it again
+                return int(done.status), done.result
+        raise TimeoutError(f"{self._planner}/move never received the goal (sent 3 times)")
+
+    def _send_goal(self, goal: Any, feedback: Callable[[Any], None] | None, deadline: float) -> Any:
+        """Send ``goal`` under an id of our own; its goal handle once accepted (or rejected).
+
+        A goal response can be lost: a server that answers before it has matched this client's response
+        reader sends it to nobody. Past :data:`ACCEPT_WAIT` s without one, the goal is taken as accepted under
+        its id: the result request that follows answers STATUS_UNKNOWN at once if the server never had it."""
+        import uuid as uuidlib
+
+        from rclpy.action.client import ClientGoalHandle
+        from unique_identifier_msgs.msg import UUID
+
+        goal_id = UUID(uuid=list(uuidlib.uuid4().bytes))
+        future = self._move.send_goal_async(goal, feedback_callback=feedback, goal_uuid=goal_id)
+        answer_by = min(deadline, time.monotonic() + ACCEPT_WAIT)
+        while not future.done() and time.monotonic() < answer_by:
+            time.sleep(0.005)
+        if future.done():
+            return future.result()
+        response = self._move._action_type.Impl.SendGoalService.Response(accepted=True)
+        return ClientGoalHandle(self._move, goal_id, response)
 
     def wait_report(self, count: int, timeout: float) -> dict[str, str]:
         """Block until ``count`` residual reports arrived; return the last."""

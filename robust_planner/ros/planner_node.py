@@ -378,6 +378,14 @@ class _Planner(Node):
             turn_over.wait(5.0)
 
 
+    def publish_answer(self, answer: PlanAnswer) -> None:
+        """Publish a planned answer that was planned with ``publish`` false (a stop checked for time first)."""
+        reply = answer.reply
+        assert reply is not None and reply.outcome is not None and reply.config is not None
+        assert answer.trajectory is not None
+        self._publish(reply.config, reply.outcome, reply.stamp_ns, answer.plan_id, answer.trajectory)
+        self._held = reply.outcome.holding
+
     def _trajectory(self, cfg: PlannerConfig, result: SolveOutcome, stamp_ns: int, plan_id: str) -> JointTrajectory:
         """The actuated joints' JointTrajectory of a plan (what ``~/joint_trajectory`` carries)."""
         actuated = [i for i, j in enumerate(cfg.model.joints) if j.actuated]

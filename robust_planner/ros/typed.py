@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Sequence
 
 from ..analysis.monitor import MoveMonitor
@@ -60,7 +60,11 @@ for that instant, the state predicted to it: the node's ``start_delay`` when tha
 base is then exact, as a canceled move's stop needs."""
 STOP_LEAD = 1.0
 """(s) A canceled move's stop starts this long after the cancel (its solve must fit in it), on the move's
-planned state of that instant."""
+planned state of that instant; a solve that took longer is planned again from later on the move."""
+STOP_TRIES = 3
+"""Stop plans tried before a cancel gives up stopping (the move then goes on to its end)."""
+STOP_MARGIN = 0.05
+"""(s) A stop is published only when the latest measurement is at least this far ahead of its start."""
 FEEDBACK_PERIOD = 0.05
 """(s) Least time between two feedback messages of a move."""
 _told = False
@@ -376,20 +380,29 @@ class TypedInterfaces:
         from .planner_node import STATUS_FAILED, PlanAnswer
 
         model, samples = cfg.model, answer.reply.outcome.samples  # type: ignore[union-attr]
-        tau = monitor.elapsed + STOP_LEAD
-        if monitor.start_stamp is None or tau >= monitor.tf:
-            return PlanAnswer(False, STATUS_FAILED, "no stop: the move ends before a stop could start")
-        try:
-            x = monitor.planned_state(tau, samples.velocities)
-            actuated = [model.state_index(j.position) for j in model.joints if j.actuated]
-            goal = rest_goal(model, [float(x[i]) for i in actuated], cfg.parameters)
-            limit = cfg.limit or float(answer.reply.outcome.figures["peak_effort"])  # type: ignore[union-attr]
-            stop = cfg.with_(goal_positions=[float(goal[model.state_index(j.position)]) for j in model.joints],
-                             duration="auto", robust_parameters="", effort_limit=limit)
-        except (KeyError, PlannerError) as exc:
-            return PlanAnswer(False, STATUS_FAILED, f"stop not planned: {type(exc).__name__}: {exc}")
-        stamp_ns = int(round((monitor.start_stamp + tau) * 1e9))
-        return await self.node._plan_async(stop, (x.tolist(), stamp_ns))
+        stop: "PlanAnswer" = PlanAnswer(False, STATUS_FAILED, "no stop: the move ends before a stop could start")
+        for _ in range(STOP_TRIES):  # a solve that outlasts its lead is planned again, later on the move
+            tau = monitor.elapsed + STOP_LEAD
+            if monitor.start_stamp is None or tau >= monitor.tf:
+                return stop
+            try:
+                x = monitor.planned_state(tau, samples.velocities)
+                actuated = [model.state_index(j.position) for j in model.joints if j.actuated]
+                goal = rest_goal(model, [float(x[i]) for i in actuated], cfg.parameters)
+                limit = cfg.limit or float(answer.reply.outcome.figures["peak_effort"])  # type: ignore[union-attr]
+                stop_cfg = cfg.with_(goal_positions=[float(goal[model.state_index(j.position)]) for j in model.joints],
+                                     duration="auto", robust_parameters="", effort_limit=limit)
+            except (KeyError, PlannerError) as exc:
+                return PlanAnswer(False, STATUS_FAILED, f"stop not planned: {type(exc).__name__}: {exc}")
+            start = monitor.start_stamp + tau
+            stop = await self.node._plan_async(stop_cfg, (x.tolist(), int(round(start * 1e9))), publish=False)
+            if not stop.success:
+                return stop
+            if monitor.start_stamp + monitor.elapsed < start - STOP_MARGIN:  # still ahead of its start: in time
+                self.node.publish_answer(stop)
+                return replace(stop, message=stop.message.removesuffix("; not published"))
+        return PlanAnswer(False, STATUS_FAILED, f"no stop: {STOP_TRIES} stop plans each took longer than their "
+                          f"{STOP_LEAD:g} s lead")
 
 
 def _settle(value: float) -> float:
