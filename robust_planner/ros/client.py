@@ -71,8 +71,18 @@ class PlannerClient:
                                                qos_profile=SERVICE_QOS)
         self._list = self.node.create_client(ListParameters, f"{planner}/list_parameters", qos_profile=SERVICE_QOS)
         self._planner = planner
-        self._plan_motion: Any = None  # the typed clients, made on first use (they need the interfaces package)
+        # the typed service's client from the start (when the interface package is there): matched with the
+        # server long before the first call, as the other clients (a client made right before its first call
+        # can send it before the server has matched it); the action's client on first use
+        self._plan_motion: Any = None
         self._move: Any = None
+        try:
+            from robust_planner_interfaces.srv import PlanMotion
+
+            self._plan_motion = self.node.create_client(PlanMotion, f"{planner}/plan_motion",
+                                                        qos_profile=SERVICE_QOS)
+        except ImportError:
+            pass
         self.reports: list[dict[str, str]] = []
         self._reports_cv = threading.Condition()
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
