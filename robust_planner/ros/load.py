@@ -38,6 +38,8 @@ __all__ = ["Answer", "BurstResult", "KINDS", "Target", "burst", "classify", "mai
 
 _BURSTS = itertools.count()  # distinct node names for every burst of a process
 
+SERVER_MATCH_TIME = 1.0
+"""(s) Waited after every client saw the service, before the burst: the server's side of the matching."""
 TEARDOWN_TIMEOUT = 15.0
 """(s) How long the command line waits for the client nodes' teardown once it has printed the answers."""
 
@@ -162,6 +164,9 @@ def burst(nodes: int = 40, calls: int = 1, timeout: float = 120.0, target: Targe
         for c in clients:
             if not c.wait_for_service(timeout_sec=discovery_timeout):
                 raise TimeoutError(f"{target.service} not seen by every client node within {discovery_timeout:g} s")
+        # a client sees the server before the server has matched the client's response reader, and a response
+        # sent before that match reaches nobody: give the server's side of the discovery its time too
+        time.sleep(SERVER_MATCH_TIME)
         if go is not None:
             go()
         result = _send(clients, calls, timeout, target)
