@@ -188,6 +188,19 @@ def startup_wall(runs: int = 3) -> float:
     return statistics.median(walls)
 
 
+def private_ros_domain(lo: int, hi: int) -> int:
+    """A ROS_DOMAIN_ID drawn from [lo, hi], set in ``os.environ`` with loopback discovery and a short lease
+    (the benchmark keeps DDS on this machine); call it before rclpy is imported. Returns the domain."""
+    import os
+    import random
+
+    from robust_planner.ros import confined_env
+
+    domain = random.randint(lo, hi)
+    os.environ.update(confined_env(os.environ, domain, short_lease=True))
+    return domain
+
+
 def write_section(name: str, body: list[str]) -> None:
     path = ROOT / "BENCHMARKS.md"
     text = path.read_text() if path.exists() else "# Benchmarks\n"

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import random
 import statistics
 import sys
 import time
@@ -21,16 +20,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-
-import os  # noqa: E402
-
-from robust_planner.ros import confined_env  # noqa: E402
-
-DOMAIN = random.randint(231, 232)
-os.environ.update(confined_env(os.environ, DOMAIN, short_lease=True))  # the benchmark keeps DDS here
-
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_core import write_section  # noqa: E402
+
+from bench_core import private_ros_domain, write_section  # noqa: E402
+
+DOMAIN = private_ros_domain(231, 232)  # before rclpy loads
+
 from robust_planner.files.resources import config_file  # noqa: E402
 from robust_planner.ros.client import PlannerClient  # noqa: E402
 from robust_planner.ros.launcher import start_node, stop_all  # noqa: E402
