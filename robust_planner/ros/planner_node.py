@@ -34,7 +34,6 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.service import Service
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -43,6 +42,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from .delivery import ServingNode
 from ..files.config import PlannerConfig, from_parameters
 from ..files.parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME
 from ..errors import PlanInputError, PlannerError
@@ -110,7 +110,7 @@ class _Reply:
         return self.outcome.message or self.outcome.summary
 
 
-class _Planner(Node):
+class _Planner(ServingNode):
     """The planner's behaviour, shared by :class:`PlannerNode` and the lifecycle node
     (:class:`~robust_planner.ros.planner_lifecycle_node.PlannerLifecycleNode`); constructs nothing itself.
 

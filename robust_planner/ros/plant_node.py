@@ -24,12 +24,12 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from .delivery import ServingNode
 from ..errors import PlannerError
 from ..models import get_model
 from ..analysis.plant import MoveReport, PlantSimulator
@@ -47,7 +47,7 @@ __all__ = ["PlantNode", "main"]
 PLANT_BY_NAME = {p.name: p for p in PLANT}
 
 
-class PlantNode(Node):
+class PlantNode(ServingNode):
     """The simulated plant: parameters from :data:`~robust_planner.files.parameters.PLANT`, the model's true values."""
 
     def __init__(self, **kwargs: Any) -> None:

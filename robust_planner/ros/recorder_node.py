@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 
-from rclpy.node import Node
 
+from .delivery import ServingNode
 from ..bag.cdr import exact
 from ..bag.writer import BagOptions, BagWriter
 from ..errors import BagError, PlannerError
@@ -37,7 +37,7 @@ def message_class(typename: str) -> Any:
     return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
 
 
-class RecorderNode(Node):
+class RecorderNode(ServingNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder_node", **kwargs)
         log_environment(self, "recorder")

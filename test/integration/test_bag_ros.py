@@ -525,8 +525,9 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
     moves = data["moves"]
     # labelled as the demo's table labels them: the third started in motion (no reset before it); the fourth
     # is the worst case over the interval the demo identified
-    assert [m["plan"] for m in moves][:3] == ["nominal", "robust k", "robust k*"]
-    assert moves[3]["plan"].startswith("robust k=")
+    seen = [(m["plan"], m.get("plan_id"), m["params"].get("k")) for m in moves]  # what a failure shows
+    assert [m["plan"] for m in moves][:3] == ["nominal", "robust k", "robust k*"], (seen, stdout[-3000:])
+    assert moves[3]["plan"].startswith("robust k="), (seen, stdout[-3000:])
     assert [m["params"]["k"] for m in moves] == [1.3] * 4
     # the bag holds what the sensors measured (2 000 counts per revolution, 1e-4 rad of noise), the plant's
     # report the true state: they agree to two counts and six sigmas in p2p, and in energy to a few per cent

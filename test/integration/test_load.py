@@ -406,3 +406,44 @@ def test_the_plant_killed_mid_move_leaves_the_planner_serving_from_the_restarted
         client.close()
         codes = stop_all([planner, plant])
     assert codes == [0, 0], (logs / "planner.log").read_text()[-3000:]
+
+
+def test_a_serving_nodes_services_answer_and_resend(tmp_path):
+    """Every service of a ServingNode, rclpy's parameter services included, is one that resends a dropped
+    response, and answers over DDS as before."""
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from robust_planner.ros.delivery import ServingNode, _Patient
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        server = ServingNode("serving_test", context=context)
+        server.create_service(Trigger, "~/ping", lambda req, resp: setattr(resp, "success", True) or resp)
+        kinds = {s.srv_name.lstrip("/"): isinstance(s, _Patient) for s in server.services}
+        assert {"~/ping", "serving_test/get_parameters", "serving_test/get_type_description"} <= set(kinds)
+        assert all(kinds.values()), kinds
+        caller = rclpy.create_node("serving_caller", context=context)
+        ex = SingleThreadedExecutor(context=context)
+        ex.add_node(server)
+        ex.add_node(caller)
+        spinner = threading.Thread(target=ex.spin, daemon=True)
+        spinner.start()
+        try:
+            for srv_type, name, req in ((Trigger, "/serving_test/ping", Trigger.Request()),
+                                        (GetParameters, "/serving_test/get_parameters",
+                                         GetParameters.Request(names=["use_sim_time"]))):
+                c = caller.create_client(srv_type, name)
+                assert c.wait_for_service(timeout_sec=30.0), name
+                fut = c.call_async(req)
+                assert wait_for(fut.done, 30.0), name
+                assert fut.result() is not None, name
+            assert fut.result().values[0].bool_value is False
+        finally:
+            ex.shutdown(timeout_sec=2.0)
+            spinner.join(5.0)
+            caller.destroy_node()
+            server.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
