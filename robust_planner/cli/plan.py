@@ -187,9 +187,8 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
 def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
     """PLAN.json, and for a successful plan the CSV and the PNG, all or nothing."""
     from ..util.outputs import Outputs
-    from ..files.planio import csv_text
+    from ..files.planio import profile_csv
     from ..analysis.plotting import plot_plan
-    from ..dynamics.profile import sample
 
     out = Outputs()
     out.json(args.out, data)
@@ -199,8 +198,7 @@ def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
             raise PlanInputError(f"--csv: {res.duration:g} s at {cfg.sample_period:g} s is more than {MAX_SAMPLES} "
                                  "samples (MAX_SAMPLES); give a longer --sample-period")
         if args.csv:
-            out.text(args.csv, csv_text(sample(prof, cfg.sample_period, list(cfg.joint_names)),
-                                        actuated=[j.actuated for j in cfg.model.joints]))
+            out.text(args.csv, profile_csv(prof, cfg.sample_period, list(cfg.joint_names)))
         if args.plot:
             limit = f", |{cfg.model.effort_input}| <= {res.effort_limit:g}" if res.effort_limit else ""
             title = (f"{cfg.model.name}: {'robust ' + ','.join(res.robust_terms) if res.robust_terms else 'nominal'}"

@@ -131,9 +131,10 @@ class PlannerConfig:
     def goal_state(self) -> list[float]:
         return self.model.rest_state(self.goal_positions)
 
-    def request(self, start: list[float] | None = None) -> "PlanRequest":
+    def request(self, start: list[float] | None = None, warm_start: bool = True) -> "PlanRequest":
         """This problem as a :class:`~robust_planner.methods.request.PlanRequest`; ``start`` (shape (n,))
-        replaces the rest start state, e.g. a measured state.
+        replaces the rest start state, e.g. a measured state; ``warm_start`` false solves it cold (a result
+        that depends on nothing this process planned before: a motion library's entries).
 
         Raises :class:`ConfigError` when auto is asked without an effort limit.
         """
@@ -144,13 +145,13 @@ class PlannerConfig:
         return PlanRequest(self.model, start if start is not None else self.start_state, self.goal_state,
                            AUTO if self.duration is None else self.duration, self.robust_terms, self.limit,
                            self.parameters, self.joint_limits if self.joint_limits else None,
-                           PlanOptions(nu=self.nu))
+                           PlanOptions(nu=self.nu, warm_start=warm_start))
 
-    def plan(self, start: list[float] | None = None) -> "Plan":
+    def plan(self, start: list[float] | None = None, warm_start: bool = True) -> "Plan":
         """Solve this problem (:meth:`request`): a fixed duration, or the shortest one when ``duration`` is auto;
         a plan the joint limits make infeasible says which limits bind."""
 
-        request = self.request(start)
+        request = self.request(start, warm_start)
         x0 = start if start is not None else self.start_state
         res = plan(request)
         if not request.auto and not res.success and res.status is Status.INFEASIBLE:

@@ -19,11 +19,11 @@ from ..util.text import short
 from ..errors import ModelError, PlanFileError
 from ..models import model_for_record
 from ..util.outputs import clean_json
-from ..dynamics.profile import Profile, Samples, jumps, knot_input
+from ..dynamics.profile import Profile, Samples, jumps, knot_input, sample
 from ..methods.request import MAX_DURATION
 from ..methods.result import Plan
 
-__all__ = ["plan_to_dict", "read_plan", "csv_text", "profile_from_dict"]
+__all__ = ["plan_to_dict", "read_plan", "csv_text", "profile_csv", "profile_from_dict"]
 
 PLAN_FORMAT = "robust_planner.plan/1"
 MAX_PLAN_POINTS = 10_000_001
@@ -152,6 +152,20 @@ def _input_knots(raw: Any, where: str, duration: float, n_u: int) -> tuple[np.nd
         raise PlanFileError(f"{where}: input_knots times must rise from 0 to the duration {duration:g} s, got "
                             f"{t[0]:g} .. {t[-1]:g}" + (" (not non-decreasing)" if np.any(np.diff(t) < 0) else ""))
     return t, u
+
+
+def profile_csv(profile: Profile, period: float, joint_names: list[str]) -> str:
+    """The CSV table of a planned profile: the samples a JointTrajectory carries (one rule for both).
+
+    Rows every ``period`` s before ``tf``, a row at ``tf`` with the plan's end values (the effort ``u(tf-)``
+    just before the end) and the rest row :data:`~robust_planner.dynamics.profile.END_STEP` later (goal,
+    velocity 0, the holding effort): a drive that interpolates the effort linearly gives the whole input up
+    to ``tf`` and holds the goal after it, so the move ends at rest; one that holds each row holds ``u(tf-)``
+    for 1 us more (:func:`~robust_planner.dynamics.profile.sample` with ``exact_end``).
+    """
+    model = profile.model
+    return csv_text(sample(profile, period, list(joint_names), exact_end=True),
+                    actuated=[j.actuated for j in model.joints])
 
 
 def csv_text(samples: Samples, actuated_only: bool = True, actuated: list[bool] | None = None) -> str:

@@ -37,14 +37,49 @@ def test_plan_json_carries_where_the_time_went(robust_plan):
 
 
 def test_csv_profile_is_sampled_at_the_period(robust_plan):
+    """Rows every period before tf, one at tf with u(tf-), the rest row 1 us later (the JointTrajectory's rule)."""
     rows = list(csv.reader((robust_plan / "plan.csv").open()))
     assert rows[0] == ["t", "motor_position", "motor_velocity", "motor_acceleration", "motor_effort"]
     t = np.array([float(r[0]) for r in rows[1:]])
-    np.testing.assert_allclose(np.diff(t), 0.004, atol=1e-12)
-    assert t[-1] == pytest.approx(3.752)  # 3.75 s snapped up to 938 periods
+    np.testing.assert_allclose(np.diff(t[:-2]), 0.004, atol=1e-12)  # 3.75 s = 937.5 periods: the last is half
+    assert t[-2] == pytest.approx(3.75, abs=1e-12) and t[-1] - t[-2] == pytest.approx(1e-6, abs=1e-12)
     last = [float(v) for v in rows[-1][1:]]
-    assert last[:3] == [0.0, 0.0, 0.0]
+    assert last[:3] == [0.0, 0.0, 0.0] and last[3] == 0.0  # the goal at rest, no holding effort here
+    assert float(rows[-2][4]) == pytest.approx(2.5, abs=1e-3)  # the move ends saturated: u(tf-) = 2.5 N m
     assert float(rows[1][1]) == pytest.approx(0.1)
+
+
+def _torque_run(csv_path, start, J1, J2, k, t_end):
+    """The flexible joint driven by the CSV's effort column, interpolated linearly (the last row held after
+    the table): equations written here, J1 q1'' = s + u, J2 q2'' = -s, s = k (d + d^3), d = q2 - q1; DOP853."""
+    from scipy.integrate import solve_ivp
+
+    rows = list(csv.reader(open(csv_path)))
+    t = np.array([float(r[0]) for r in rows[1:]])
+    u = np.array([float(r[4]) for r in rows[1:]])
+
+    def f(tt, x):
+        d = x[1] - x[0]
+        s = k * (d + d ** 3)
+        return [x[2], x[3], (s + np.interp(tt, t, u)) / J1, -s / J2]
+
+    return solve_ivp(f, (0.0, t_end), start, method="DOP853", rtol=1e-11, atol=1e-13, max_step=1e-3,
+                     dense_output=True)
+
+
+@pytest.mark.parametrize("period, at_tf, at_end", [
+    (0.004, 1e-4, 2e-4),  # at tf the motor speed is the plan's to 4e-5 (a ramp over the last period: 1.2e-3)
+    (0.001, 2e-6, 3e-6),  # the rest is the table's interpolation error, which shrinks with the period
+])
+def test_a_csv_run_in_torque_mode_ends_at_rest(tmp_path, period, at_tf, at_end):
+    out, table = tmp_path / "p.json", tmp_path / "p.csv"
+    assert main(["plan", FJ, "--robust", "k", "--duration", "3.75", "--effort-limit", "2.5",
+                 "--sample-period", str(period), "--out", str(out), "--csv", str(table)]) == 0
+    plan = json.loads(out.read_text())
+    p = plan["parameters"]
+    sol = _torque_run(table, plan["start"], p["J1"], p["J2"], p["k"], 3.75 + 2.0)
+    assert np.max(np.abs(sol.sol(3.75) - np.array(plan["goal"]))) < at_tf  # the plan's end: the goal at rest
+    assert np.max(np.abs(sol.y[:, -1] - np.array(plan["goal"]))) < at_end  # and it stays there, held
 
 
 def test_plot_written(robust_plan):
