@@ -35,6 +35,8 @@
   <exec_depend>robust_planner_interfaces</exec_depend>
   <!-- CasADi + IPOPT (worst-case plans), from PyPI: pip install casadi (pinned in requirements.txt) -->
   <exec_depend>python3-casadi-pip</exec_depend>
+  <!-- Ray (motion libraries on a cluster, the address option of robust-planner library), from PyPI: pip install ray -->
+  <exec_depend>python3-ray-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

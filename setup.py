@@ -26,6 +26,7 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=["numpy", "scipy", "sympy", "symengine", "PyYAML", "matplotlib", "mcap", "zstandard", "casadi", "tqdm"],
+    extras_require={"ray": ["ray"]},  # robust-planner library --address (the local pool needs nothing)
     zip_safe=False,
     maintainer="robust_planner developers",
     maintainer_email="robust-planner@example.com",

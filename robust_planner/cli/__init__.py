@@ -1,7 +1,7 @@
 """``robust-planner``: machine-readable command line.
 
 Subcommands: ``plan``, ``evaluate``, ``compare``, ``report``, ``identify``, ``replay``, ``bag info``, ``bag recover``,
-``demo``, ``call``, ``dds-profile`` and ``build-interfaces`` (:data:`COMMANDS`). Their synopsis is in the README, checked against
+``demo``, ``call``, ``dds-profile``, ``build-interfaces`` and ``library`` (:data:`COMMANDS`). Their synopsis is in the README, checked against
 this parser by ``test/unit/cli/test_synopsis.py``; ``robust-planner COMMAND --help`` gives every option's default.
 
 Exit codes: 0 success; 1 the plan failed (infeasible, not converged or not validated), the result file
@@ -16,7 +16,7 @@ from typing import Sequence
 
 from ..util.text import MAX_MESSAGE
 from ..errors import InfeasibleError, PlannerError
-from . import bag, call, compare, dds, demo, evaluate, identify, interfaces, plan, replay, report
+from . import bag, call, compare, dds, demo, evaluate, identify, interfaces, library, plan, replay, report
 from .common import Parser
 
 __all__ = ["main"]
@@ -25,7 +25,7 @@ __all__ = ["main"]
 COMMANDS = {"plan": plan, "evaluate": evaluate, "compare": compare, "report": report, "identify": identify,
             "replay": replay,
             "bag": bag, "demo": demo, "call": call, "dds-profile": dds,
-            "build-interfaces": interfaces}
+            "build-interfaces": interfaces, "library": library}
 
 
 def _build_parser() -> argparse.ArgumentParser:

@@ -128,6 +128,12 @@ PLANNER: tuple[Param, ...] = (
     Param("solve_memory_limit", "integer", 4096, "memory budget of the solve process (address space): a solve "
           "that needs more fails; a change applies from the next solve", lo=512, hi=2**20, unit="MiB",
           node_only=True),
+    Param("library", "string", "", "a motion library folder (`robust-planner library`): a request that matches "
+          "one of its entries is answered from it, any other is planned online; \"\" = none", read_only=True,
+          node_only=True),
+    Param("library_tolerance", "double", 1e-3, "how far a request's start state and goal may be from a library "
+          "entry's, per joint (positions, and start velocities per s)", lo=0.0, hi=1.0, unit="joint units",
+          node_only=True),
 )
 
 #: Default bag folder pattern of the recorder (time.strftime).

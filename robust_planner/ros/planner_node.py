@@ -47,7 +47,7 @@ from ..files.config import PlannerConfig, from_parameters
 from ..files.parameters import CONFIG_KEYS, PLANNER, PLANNER_BY_NAME
 from ..errors import PlanInputError, PlannerError
 from ..analysis.measured import Measurement, StartRule, measured_start
-from .worker import SolveOutcome, SolveWorker
+from .worker import SolveOutcome, SolveWorker, library_outcome
 from .common import (declare_model_parameters, declare_table, log_environment, model_base_dir, refused,
     run_node, table_values)
 from .messages import samples_to_trajectory
@@ -141,6 +141,7 @@ class _Planner(ServingNode):
         except PlannerError as exc:
             raise SystemExit(f"planner_node: invalid parameters: {exc}") from None
         node_values = table_values(self, [p for p in PLANNER if p.node_only], "planner_node")
+        self._library = self._load_library(node_values["library"])
         self._worker = SolveWorker(node_values["solve_memory_limit"])
         self._worker.start()  # loads the numerical core now, not at the first request
         self._pending_config: PlannerConfig | None = None
@@ -161,6 +162,20 @@ class _Planner(ServingNode):
         self._plans = 0
         self._entities: list[Any] = []
         self._typed = TypedInterfaces(self)
+
+    def _load_library(self, folder: str) -> Any:
+        """The motion library the node answers from (None without one); SystemExit with one line if broken."""
+        if not folder:
+            return None
+        from ..library.lookup import Library
+
+        try:
+            lib = Library.load(Path(folder).expanduser(), self._model_ref if self._model_ref.endswith(".py") else None)
+        except PlannerError as exc:
+            raise SystemExit(f"planner_node: library: {exc}") from None
+        self.get_logger().info(f"library {folder}: {lib.count} planned entries; a request that matches one is "
+                               "answered from it")
+        return lib
 
     def _open(self) -> None:
         """Start serving: the publishers, ``~/plan`` and the subscriptions."""
@@ -359,7 +374,10 @@ class _Planner(ServingNode):
                     start, stamp_ns = measured
                 elif measured:  # read now, right before the solve: the state may have moved while it waited
                     start, stamp_ns = self._measured_start(cfg)
-                outcome = self._worker.solve(cfg.as_parameters(), start, self.get_parameter("solve_timeout").value)
+                hit = (self._library.match(cfg, start, self.get_parameter("library_tolerance").value)
+                       if self._library is not None else None)
+                outcome = (library_outcome(hit, cfg) if hit is not None else
+                           self._worker.solve(cfg.as_parameters(), start, self.get_parameter("solve_timeout").value))
                 value = _Reply(outcome, from_measured=measured is True, stamp_ns=stamp_ns, config=cfg,
                                from_state=isinstance(measured, tuple))
             except PlanInputError as exc:

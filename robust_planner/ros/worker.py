@@ -118,6 +118,21 @@ def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome
                         res.effort_limit, samples, held, [float(v) for v in res.goal], timings, figures)
 
 
+def library_outcome(hit: Any, cfg: Any) -> SolveOutcome:
+    """The answer of a library entry (:class:`~robust_planner.library.lookup.LibraryHit`) to ``cfg``'s
+    request: its plan sampled at ``cfg``'s period with the exact end, as :func:`solve` samples a plan."""
+    t0 = time.perf_counter()
+    prof, plan = hit.profile, hit.plan
+    samples = sample(prof, cfg.sample_period, list(cfg.joint_names), exact_end=True)
+    held = holding_input(cfg.model, prof.goal, cfg.parameters)[0].tolist()
+    figures = {name: float("nan") if plan.get(key) is None else float(plan[key]) for name, key in (
+        ("cost", "cost"), ("peak_effort", "peak_effort"), ("goal_error", "goal_error"),
+        ("worst_energy", "worst_energy"), ("solve_time", "solve_time_s"))}
+    return SolveOutcome(True, "", f"from library entry {hit.name} ({hit.key[:12]}): {hit.summary}",
+                        tuple(plan.get("robust_parameters") or ()), float(prof.duration), plan.get("effort_limit"),
+                        samples, held, [float(v) for v in prof.goal], {"library": time.perf_counter() - t0}, figures)
+
+
 def _send(fh: IO[bytes], obj: Any) -> None:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
     fh.write(_LEN.pack(len(data)) + data)

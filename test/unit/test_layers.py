@@ -21,11 +21,12 @@ LAYERS = (
     ("robust_planner.methods",),  # the solution methods, limits, evaluation, duration and spec search
     ("robust_planner.analysis",),  # plant simulator, identification, report, plots, compare
     ("robust_planner.files",),  # configs, plan files, parameter tables, resources
+    ("robust_planner.library",),  # motion libraries: spec, entries, folder, pool and Ray runs, lookup
     ("robust_planner.ros",),  # the nodes, their client, launcher and worker process
     ("robust_planner.cli",),  # the command line
 )
 """Layers, lowest first; each entry lists the packages (or modules) of one layer."""
-FIRST_ROS_LAYER = 8
+FIRST_ROS_LAYER = 9
 """The layers below this one (everything but ``ros`` and ``cli``) never import rclpy."""
 
 

@@ -10,7 +10,8 @@ ROOT = Path(__file__).resolve().parents[2]
 #: import name -> rosdep key, for the imports whose key is not their own name
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sympy": "python3-sympy", "yaml": "python3-yaml",
           "matplotlib": "python3-matplotlib", "mcap": "python3-mcap", "zstandard": "python3-zstandard",
-          "casadi": "python3-casadi-pip", "tqdm": "python3-tqdm", "symengine": "python3-symengine"}
+          "casadi": "python3-casadi-pip", "tqdm": "python3-tqdm", "symengine": "python3-symengine",
+          "ray": "python3-ray-pip"}
 
 
 def _third_party_imports() -> dict[str, str]:
