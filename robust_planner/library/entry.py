@@ -18,6 +18,7 @@ import hashlib
 import importlib
 import json
 import os
+import re
 import tempfile
 import time
 from pathlib import Path
@@ -124,8 +125,8 @@ def plan_entry(task: dict[str, Any]) -> dict[str, Any]:
                    peak_effort=clean_json(float(res.peak_effort)), worst_energy=clean_json(float(res.worst_energy)),
                    goal_error=clean_json(float(res.goal_error)))
         out["plan"] = plan_to_dict(res)
-        if res.success:
-            out["message"] = res.summary()
+        if res.success:  # the summary without its solve time: a row is the same wherever it was planned
+            out["message"] = re.sub(r", solve [0-9.]+ ms", "", res.summary())
             out["csv"] = profile_csv(res.profile(), cfg.sample_period, list(cfg.joint_names))
     except PlannerError as exc:
         out.update(status=1 if isinstance(exc, InfeasibleError) else 2, message=str(exc))

@@ -227,6 +227,7 @@ def _entries(base: PlannerConfig, stations: dict[str, list[float]], moves: list[
             cfg = base.with_(start_positions=stations[a], goal_positions=stations[b], start_from="parameter",
                              model_parameters={**base.parameters, **values}, joint_limits=merged,
                              joint_limits_file="", **request)
+            cfg.request()  # what a plan checks first (auto needs a limit)
         except PlannerError as exc:
             raise ConfigError(f"entry {name}: {exc}") from None
         entries.append(LibraryEntry(name, a, b, vname, lname, cfg))
