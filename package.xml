@@ -29,6 +29,7 @@
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>unique_identifier_msgs</exec_depend>
   <!-- the typed service and action (robust_planner_interfaces/ beside this package); the nodes run without it -->

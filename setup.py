@@ -25,7 +25,7 @@ setup(
          glob("robust_planner_interfaces/action/*.action")),
     ],
     python_requires=">=3.10",
-    install_requires=["numpy", "scipy", "sympy", "symengine", "PyYAML", "matplotlib", "mcap", "zstandard", "casadi", "tqdm"],
+    install_requires=["numpy", "scipy", "sympy", "symengine", "PyYAML", "matplotlib", "mcap", "zstandard", "casadi", "tqdm", "threadpoolctl"],
     extras_require={"ray": ["ray"]},  # robust-planner library --address (the local pool needs nothing)
     zip_safe=False,
     maintainer="robust_planner developers",

@@ -54,6 +54,37 @@ def _rows(out: Path) -> list[dict]:
     return json.loads((out / "index.json").read_text())["entries"]
 
 
+def one_cli_call_per_entry(lib: Path, tmp: Path) -> float:
+    """The wall of planning every entry as today without a library: one `robust-planner plan` call each."""
+    t0 = time.perf_counter()
+    for i, r in enumerate(_rows(lib)):
+        q = r["request"]
+        res = subprocess.run([sys.executable, "-m", "robust_planner.cli", "plan", str(ROOT / "config" / "flexible_joint.yaml"),
+                              "--start", ",".join(map(str, q["start_positions"])),
+                              "--goal", ",".join(map(str, q["goal_positions"])),
+                              "--set", f"J2={q['model_parameters']['J2']}", "--robust", q["robust_parameters"],
+                              "--effort-limit", str(q["effort_limit"]), "--duration", str(q["duration"]),
+                              "--out", str(tmp / f"plan{i}.json")], capture_output=True, text=True, timeout=600)
+        if res.returncode != 0:
+            raise SystemExit(f"plan {r['name']}: {res.stderr[-1000:]}")
+    return time.perf_counter() - t0
+
+
+def contention(tmp: Path) -> tuple[float, float]:
+    """(seconds of planning in one serial run alone, the mean of two serial runs at once): what two processes
+    on this machine's two cores cost each other, whatever schedules them."""
+    def planning(out: Path) -> float:
+        return sum(json.loads(f.read_text())["run"]["seconds"] for f in (out / "entries").glob("*.json")
+                   if not f.name.endswith(".plan.json"))
+
+    _library(tmp / "alone", "--workers", "1")
+    both = [subprocess.Popen([*CLI, "--out", str(tmp / f"both{i}"), "--workers", "1"], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL) for i in range(2)]
+    for p in both:
+        p.wait(timeout=3600)
+    return planning(tmp / "alone"), (planning(tmp / "both0") + planning(tmp / "both1")) / 2
+
+
 def on_ray(out: Path) -> float:
     """The wall of the library on a Ray cluster started (and stopped) here, in its own network namespace."""
     ns, temp = f"rpbench{secrets.token_hex(3)}", f"/tmp/rp_ray_{secrets.token_hex(4)}"
@@ -116,6 +147,8 @@ def main() -> None:
         pool = _library(d / "pool", "--workers", "2")
         ray = on_ray(d / "ray")
         same = _rows(d / "serial") == _rows(d / "pool") == _rows(d / "ray")
+        calls = one_cli_call_per_entry(d / "pool", d)
+        alone, together = contention(d)
         n = len(_rows(d / "pool"))
         trips, inside, online = node_answers(d / "pool")
     ms = lambda v: f"{statistics.median(v) * 1e3:.2f} (max {max(v) * 1e3:.2f})"  # noqa: E731
@@ -125,8 +158,14 @@ def main() -> None:
             "", "| where | wall (s) | vs serial |", "|---|---|---|",
             f"| `--workers 1` (serial) | {serial:.1f} | 1.00 |",
             f"| `--workers 2` (local process pool, the default here) | {pool:.1f} | {pool / serial:.2f} |",
-            f"| `--address` of a local Ray cluster (2 CPUs) | {ray:.1f} | {ray / serial:.2f} |", "",
-            f"Index rows identical across the three: {same}.", "",
+            f"| `--address` of a local Ray cluster (2 CPUs) | {ray:.1f} | {ray / serial:.2f} |",
+            f"| one `robust-planner plan` call per entry (without a library) | {calls:.1f} | {calls / serial:.2f} |",
+            "", f"Index rows identical across the three: {same}. Against one CLI call per entry the pool takes "
+            f"{pool / calls:.2f} of the wall. Against `--workers 1` the gain is bounded by the machine: one serial "
+            f"run alone plans its entries in {alone:.1f} s, two serial runs at the same time take {together:.1f} s "
+            f"each ({together / alone:.2f}x: the two cores slow each other down on this workload, whatever schedules "
+            "it), so two workers can reach at best about "
+            f"{together / alone / 2:.2f} of the serial planning time.", "",
             f"A planner_node with `library` set, {CALLS} `~/plan_motion` calls of a library move (pick>home, light "
             f"payload): round trip {ms(trips)} ms; the node's own answer (lookup, sampling at 4 ms) "
             f"{ms(inside)} ms. A goal off the library is planned online: {online * 1e3:.0f} ms."]

@@ -103,6 +103,19 @@ def _materialise(model_file: dict[str, str]) -> str:
     return str(path)
 
 
+_LIMITS: list[Any] = []
+
+
+def _single_threaded() -> None:
+    """One BLAS/OpenMP thread in this worker (once per process, the process's own limit): workers are the
+    parallelism, two threads each would only contend for the cores (2x slower per entry here), and the
+    results must not depend on a thread count (Ray's workers have one: OMP_NUM_THREADS=1)."""
+    if not _LIMITS:
+        from threadpoolctl import threadpool_limits
+
+        _LIMITS.append(threadpool_limits(limits=1))
+
+
 def plan_entry(task: dict[str, Any]) -> dict[str, Any]:
     """Plan one task (on a worker): ``{"key", "success", "status", "message", figures..., "plan", "csv",
     "seconds"}``; a failure (of the model file, the configuration or the solve) is a result with its message,
@@ -111,6 +124,7 @@ def plan_entry(task: dict[str, Any]) -> dict[str, Any]:
     from ..files.planio import plan_to_dict, profile_csv
     from ..util.outputs import clean_json
 
+    _single_threaded()
     t0 = time.perf_counter()
     out: dict[str, Any] = {"key": task["key"], "success": False, "status": 2, "message": "",
                            **{f: None for f in FIGURES}, "plan": None, "csv": None}

@@ -3,7 +3,7 @@
 :func:`run_library` plans what is not done yet (content-addressed: :func:`~.entry.entry_key`), commits each
 result as it arrives (:class:`~.store.LibraryStore`) and keeps the index consistent after every entry. The
 local default needs nothing started: ``concurrent.futures.ProcessPoolExecutor`` with ``workers`` processes
-(spawned, each a fresh interpreter). With ``address`` (``HOST:PORT`` as ``ray start --head`` prints it, or
+(forked from the command, so they start with its imports and derivations). With ``address`` (``HOST:PORT`` as ``ray start --head`` prints it, or
 ``auto``) the same task function runs as Ray remote tasks (``ray.remote``, ``ray.wait``), one CPU each: no
 scheduler of our own. Either way a task is plain data, its model file included, and is planned cold, so the
 rows are the same, bit for bit, wherever they ran.
@@ -67,8 +67,9 @@ def index_row(entry: LibraryEntry, result: dict[str, Any]) -> dict[str, Any]:
 
 
 def _pool(tasks: list[dict[str, Any]], workers: int) -> Iterator[dict[str, Any]]:
-    """Results of ``tasks`` as they finish, from ``workers`` spawned processes."""
-    ctx = multiprocessing.get_context("spawn")
+    """Results of ``tasks`` as they finish, from ``workers`` forked processes (each starts with what this
+    process has loaded and derived: the model, its compiled code; no thread runs here at the fork)."""
+    ctx = multiprocessing.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         pending = {pool.submit(plan_entry, t): t for t in tasks}
         while pending:

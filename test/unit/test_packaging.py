@@ -11,7 +11,8 @@ ROOT = Path(__file__).resolve().parents[2]
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sympy": "python3-sympy", "yaml": "python3-yaml",
           "matplotlib": "python3-matplotlib", "mcap": "python3-mcap", "zstandard": "python3-zstandard",
           "casadi": "python3-casadi-pip", "tqdm": "python3-tqdm", "symengine": "python3-symengine",
-          "ray": "python3-ray-pip"}
+          "ray": "python3-ray-pip",
+          "threadpoolctl": "python3-threadpoolctl"}
 
 
 def _third_party_imports() -> dict[str, str]:
