@@ -1,0 +1,144 @@
+"""The two-link elastic-joint arm (test/models/two_link_elastic.py), the textbook flexible robot whose inertia
+depends on the configuration: its equations against a Lagrangian derived here from positions and energies,
+plans judged by a simulator of those equations (scipy, nothing of the project's integrators), the rest state
+under gravity, and the first-order robust plans that do not converge yet (issue 33: strict xfails, so that
+the day they plan, the suite says so)."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+from robust_planner.files.config import from_parameters
+from robust_planner.models import get_model
+
+FILE = Path(__file__).resolve().parents[2] / "models" / "two_link_elastic.py"
+NAMES = ["motor1", "motor2", "link1", "link2"]
+
+
+@pytest.fixture(scope="module")
+def model():
+    return get_model(str(FILE))
+
+
+@pytest.fixture(scope="module")
+def lagrange():
+    """``(qdd(x, tau, p), gravity's torques G(th, p))`` from L = T - V: the links' centres and the tip in
+    Cartesian coordinates, each link's rotational inertia m l^2 / 12 about its centre, the rotors, the springs,
+    gravity along -y (the arm hanging at zero angles); Euler-Lagrange for the four angles, solved for the accelerations."""
+    t = sp.symbols("t")
+    q1, q2, a1, a2 = (sp.Function(n)(t) for n in ("q1", "q2", "a1", "a2"))
+    B1, B2, k1, k2, m1, m2, l1, l2, mp, g, u1, u2 = sp.symbols("B1 B2 k1 k2 m1 m2 l1 l2 mp g u1 u2")
+    c1 = sp.Matrix([l1 / 2 * sp.sin(a1), -l1 / 2 * sp.cos(a1)])  # x right, y up; hanging down at a = 0
+    e1 = sp.Matrix([l1 * sp.sin(a1), -l1 * sp.cos(a1)])
+    c2 = e1 + sp.Matrix([l2 / 2 * sp.sin(a1 + a2), -l2 / 2 * sp.cos(a1 + a2)])
+    tip = e1 + sp.Matrix([l2 * sp.sin(a1 + a2), -l2 * sp.cos(a1 + a2)])
+
+    def kin(m, r):
+        v = r.diff(t)
+        return m * (v.T * v)[0] / 2
+
+    T = (kin(m1, c1) + m1 * l1**2 / 24 * a1.diff(t) ** 2 + kin(m2, c2) + m2 * l2**2 / 24 * (a1 + a2).diff(t) ** 2
+         + kin(mp, tip) + B1 * q1.diff(t) ** 2 / 2 + B2 * q2.diff(t) ** 2 / 2)
+    Vg = g * (m1 * c1[1] + m2 * c2[1] + mp * tip[1])
+    V = k1 * (q1 - a1) ** 2 / 2 + k2 * (q2 - a2) ** 2 / 2 + Vg
+    L = T - V
+    coords = [q1, q2, a1, a2]
+    forces = [u1, u2, 0, 0]
+    eqs = [sp.diff(L.diff(c.diff(t)), t) - L.diff(c) - f for c, f in zip(coords, forces)]
+    acc = [c.diff(t, 2) for c in coords]
+    A, b = sp.linear_eq_to_matrix(eqs, acc)  # the equations are linear in the accelerations: A qdd = b
+    X = sp.symbols("x0:8")
+    subs = {**{c.diff(t): X[4 + i] for i, c in enumerate(coords)}, **{c: X[i] for i, c in enumerate(coords)}}
+    params = (B1, B2, k1, k2, m1, m2, l1, l2, mp, g)
+    A_of, b_of = (sp.lambdify((X, (u1, u2), params), m.subs(subs), "numpy") for m in (A, b))
+
+    def qdd(x, u, p):
+        return np.linalg.solve(np.array(A_of(x, u, p), dtype=float), np.array(b_of(x, u, p), dtype=float).ravel())
+
+    ang = sp.symbols("th1 th2")
+    grad = [Vg.diff(a).subs({a1: ang[0], a2: ang[1]}) for a in (a1, a2)]
+    G = sp.lambdify((ang, params), grad, "numpy")
+    return qdd, G
+
+
+def _p(model, **over):
+    return {**dict(zip(model.param_names, model.nominal)), **over}
+
+
+def test_the_equations_are_the_lagrangians(model, lagrange):
+    qdd, _ = lagrange
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x, u = rng.normal(size=8), rng.normal(size=2)
+        p = _p(model, g=float(rng.uniform(0, 9.81)), mp=float(rng.uniform(0, 1)))
+        mine = np.array(model.f_numeric(x, u, p) if hasattr(model, "f_numeric") else
+                        sp.lambdify((model.states, model.inputs, model.params), list(model.f))(x, u, list(p.values())),
+                        dtype=float)
+        theirs = np.array(qdd(x, u, tuple(p[n] for n in model.param_names)), dtype=float)
+        np.testing.assert_allclose(mine[:4], x[4:], rtol=0, atol=0)
+        np.testing.assert_allclose(mine[4:], theirs, rtol=1e-10, atol=1e-10)
+
+
+def _config(model, goal, start=(0.0, 0.0, 0.0, 0.0), **extra):
+    return from_parameters({"model": str(FILE), "joint_names": NAMES, "start_positions": list(start),
+                            "goal_positions": list(goal), "duration": 2.5, **extra}, "test")
+
+
+def _simulate(lagrange, plan, p):
+    """The plan's input through the test's own equations (DOP853): the state at tf."""
+    qdd, _ = lagrange
+    prof = plan.profile()
+    pv = tuple(p[n] for n in plan.model.param_names)
+    out = solve_ivp(lambda t, x: np.concatenate([x[4:], qdd(x, prof.u(t), pv)]), (0.0, plan.duration),
+                    plan.start, method="DOP853", rtol=1e-11, atol=1e-13)
+    return out.y[:, -1]
+
+
+def test_a_nominal_plan_ends_at_rest_in_an_independent_simulation(model, lagrange):
+    plan = _config(model, (0.5, 0.3, 0.5, 0.3)).plan(warm_start=False)
+    assert plan.success, plan.message
+    end = _simulate(lagrange, plan, _p(model))
+    np.testing.assert_allclose(end, [0.5, 0.3, 0.5, 0.3, 0, 0, 0, 0], atol=1e-4)
+
+
+def test_under_gravity_the_rest_state_has_a_deflected_spring_and_a_holding_torque(model, lagrange):
+    """Vertical plane: at rest the springs carry gravity, k (q - th) = G(th), and the motors hold tau = G(th)."""
+    _, G = lagrange
+    p = _p(model, g=9.81)
+    pv = tuple(p[n] for n in model.param_names)
+
+    def rest(th):
+        hold = np.array(G(th, pv), dtype=float)
+        return [th[0] + hold[0] / p["k1"], th[1] + hold[1] / p["k2"], th[0], th[1]], hold
+
+    start, _ = rest((0.0, 0.0))
+    goal, hold = rest((0.5, 0.3))
+    assert abs(goal[0] - 0.5) > 1e-3  # the spring is deflected at the goal, not assumed straight
+    cfg = _config(model, goal, start, model_parameters={"g": 9.81})
+    plan = cfg.plan(warm_start=False)
+    assert plan.success, plan.message
+    end = _simulate(lagrange, plan, p)
+    np.testing.assert_allclose(end, goal + [0.0] * 4, atol=1e-4)
+    from robust_planner.dynamics.profile import sample
+
+    s = sample(plan.profile(), 0.004, NAMES, exact_end=True)
+    np.testing.assert_allclose(s.joint_efforts[-1, :2], hold, rtol=1e-8)  # the last point holds it there
+
+
+@pytest.mark.xfail(strict=True, reason="issue 33: first-order robust plans of configuration-dependent inertia "
+                   "do not converge yet (collocation from the linearised guess)")
+@pytest.mark.parametrize("robust", ["k2", "mp"])
+def test_first_order_robust_plans_of_the_arm(model, lagrange, robust):
+    plan = _config(model, (0.5, 0.3, 0.5, 0.3), robust_parameters=robust).plan(warm_start=False)
+    assert plan.success, plan.message
+    p = _p(model)
+    h = 1e-4 * p[robust]
+    ends = [_simulate(lagrange, plan, {**p, robust: p[robust] + s * h}) for s in (-1, 1)]
+    sens = np.abs((ends[1] - ends[0]) / (2 * h)).max()
+    nominal = _config(model, (0.5, 0.3, 0.5, 0.3)).plan(warm_start=False)
+    ends0 = [_simulate(lagrange, nominal, {**p, robust: p[robust] + s * h}) for s in (-1, 1)]
+    assert sens < np.abs((ends0[1] - ends0[0]) / (2 * h)).max() / 100
+    assert math.isfinite(sens)
