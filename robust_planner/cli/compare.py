@@ -5,7 +5,6 @@ import argparse
 import functools
 from typing import Any
 
-from ..files.config import load_config
 from ..errors import PlanInputError
 from .common import add_budget_options, check_settle, check_values, optional_number, overrides
 
@@ -42,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
     from ..methods.evaluation import parse_range
     from ..util.outputs import Outputs
     from ..analysis.plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
+
+    from ..files.config import load_config
 
     cfg = load_config(args.config)
     if args.set:

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..files.config import MAX_DURATION, MAX_SAMPLES, load_config, overlay, parse_duration
 from ..errors import InfeasibleError, PlanInputError
 from .common import add_budget_options, check_values, floats, optional_number, overrides, MAX_SPEC_GRID
 
@@ -57,6 +56,7 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..files.config import load_config, overlay, parse_duration
     from ..util.outputs import Outputs
     from ..files.planio import plan_to_dict
 
@@ -133,6 +133,7 @@ def _method_dict(r) -> dict:
 def _plan_spec(args: argparse.Namespace, cfg) -> int:
     """``plan --spec-...``: the shortest plan whose worst case over the range meets the spec."""
     from ..files.planio import plan_to_dict
+    from ..files.config import MAX_DURATION
     from ..methods.spec import Spec, SpecTask, search
 
     if args.spec_param is None or args.spec_range is None or args.spec_max_energy is None:
@@ -187,6 +188,7 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
 def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
     """PLAN.json, and for a successful plan the CSV and the PNG, all or nothing."""
     from ..util.outputs import Outputs
+    from ..files.config import MAX_SAMPLES
     from ..files.planio import profile_csv
     from ..analysis.plotting import plot_plan
 
