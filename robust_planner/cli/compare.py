@@ -36,12 +36,10 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
-
     from ..analysis.compare import CompareRequest, run_comparison, statements, to_markdown, effort_trace
     from ..methods.evaluation import parse_range
     from ..util.outputs import Outputs
     from ..analysis.plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
-
     from ..files.config import load_config
 
     cfg = load_config(args.config)

@@ -40,7 +40,7 @@ from ..models.base import Model
 from ..util import timing
 from .request import CheckedRequest
 from .result import CollocationDetails, DirectDetails, Plan, Reason, Status, outcome
-from .direct import copies_plan
+from .direct import augmented_plan, copies_plan
 from . import bvp, warm
 
 __all__ = ["solve", "setup", "at_rest", "validate", "Problem", "COARSE_TOL", "FEASIBILITY_MARGIN",
@@ -464,18 +464,22 @@ def _point_evaluator(sol: Callable[[np.ndarray], np.ndarray]) -> Callable[[float
 
 
 def _direct_fallback(failed: Plan, goal_tol: float, t_start: float) -> Plan:
-    """Plant copies without an effort limit whose boundary value problem failed: the direct method.
+    """Robust terms without an effort limit whose boundary value problem failed: the direct method.
 
-    (:mod:`robust_planner.methods.direct`); ``failed`` is returned when the request is not of that kind or the
-    direct method fails too.
+    (:mod:`robust_planner.methods.direct`): plant copies as copies (:func:`copies_plan`), sensitivity terms
+    (first, second order) as the augmented system's end conditions (:func:`augmented_plan`). ``failed`` is
+    returned when the request is not of that kind or the direct method fails too.
     """
     terms = parse_terms(failed.model, failed.robust_terms)
-    if failed.effort_limit is not None or not terms or any(t.kind != "copy" for t in terms):
+    if failed.effort_limit is not None or not terms or any(t.kind not in ("copy", "first", "second") for t in terms):
         return failed
-
-    copies = [{**failed.parameters, t.param: float(t.value or 0.0)} for t in terms]
-    out = copies_plan(failed.model, failed.start, failed.goal, failed.duration, failed.parameters, copies,
-                      goal_tol)
+    if all(t.kind == "copy" for t in terms):
+        copies = [{**failed.parameters, t.param: float(t.value or 0.0)} for t in terms]
+        out = copies_plan(failed.model, failed.start, failed.goal, failed.duration, failed.parameters, copies,
+                          goal_tol)
+    else:
+        out = augmented_plan(failed.model, failed.robust_terms, failed.start, failed.goal, failed.duration,
+                             failed.parameters, goal_tol)
     if not out.success or out.trajectory is None:
         return replace(failed, message=f"{failed.message}; {out.message}",
                        solve_time_s=time.perf_counter() - t_start)

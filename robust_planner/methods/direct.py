@@ -20,7 +20,7 @@ interval) like every other plan.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -31,9 +31,12 @@ from .minimax import (FINE_SUBSTEPS, Trajectory, _discretisation_for, _kernel, _
 from ..models.base import Model
 from ..dynamics.rest import holding_input
 
-__all__ = ["DirectOutcome", "copies_plan", "MAX_ITERATIONS"]
+__all__ = ["DirectOutcome", "copies_plan", "augmented_plan", "MAX_ITERATIONS", "AUGMENTED_ITERATIONS"]
 
 MAX_ITERATIONS = 40
+AUGMENTED_ITERATIONS = 150
+"""Gauss-Newton steps allowed to the sensitivity conditions (:func:`augmented_plan`): from the nominal input
+they need more than copies do (the two-link elastic arm robust to its payload: about 150)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,26 @@ def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, p
     input) subject to every plant's RK4 end state at ``xf``, then a defect correction by the fine
     re-simulation; validated by re-simulation of every plant.
     """
+    return _plants_plan(_Plants(model, x0, xf, tf, params, copies, goal_tol))
+
+
+@dataclass(frozen=True)
+class _Plants:
+    """What :func:`copies_plan` is asked: the plants (the nominal one and the copies) and the goal."""
+
+    model: Model
+    x0: npt.ArrayLike
+    xf: npt.ArrayLike
+    tf: float
+    params: Mapping[str, float]
+    copies: Sequence[Mapping[str, float]]
+    goal_tol: float
+
+
+def _plants_plan(problem: _Plants, w0: np.ndarray | None = None, most: int = MAX_ITERATIONS) -> DirectOutcome:
+    """:func:`copies_plan`, Gauss-Newton from the knots ``w0`` (default: rest) for at most ``most`` steps."""
+    model, x0, xf, tf, params, copies, goal_tol = (problem.model, problem.x0, problem.xf, problem.tf,
+                                                   problem.params, problem.copies, problem.goal_tol)
     t0 = time.perf_counter()
     x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
     plants = [dict(params)] + [dict(c) for c in copies]
@@ -82,7 +105,9 @@ def copies_plan(model: Model, x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float, p
     N, substeps = _discretisation_for(model, xfa, u_h, plants, tf, per_period=40)
     grid = _Grid(model, x0a, xfa, N, tf / N, np.array([[pl[nm] for nm in model.param_names] for pl in plants]).T)
     Q = np.kron(_gram(N, grid.h), np.eye(len(model.inputs)))
-    w, A, iterations = _gauss_newton(grid, mapped(_kernel(model, N, substeps).lin, grid.M), Q, goal_tol)
+    if w0 is not None and np.size(w0) != grid.nw:
+        w0 = None  # another grid: start from rest
+    w, A, iterations = _gauss_newton(grid, mapped(_kernel(model, N, substeps).lin, grid.M), Q, goal_tol, w0, most)
     w = _defect_corrected(grid, w, np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]]), goal_tol)
     knots = np.linspace(0.0, tf, N + 1)
     u = w.reshape(N + 1, len(model.inputs))
@@ -129,9 +154,10 @@ def _gram(N: int, h: float) -> np.ndarray:
     return q
 
 
-def _gauss_newton(g: _Grid, lin: Any, Q: np.ndarray, goal_tol: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """Damped Gauss-Newton steps on the KKT system from ``w = 0``; returns ``w``, the end states' Jacobian
-    there (M n, nw) and the steps taken."""
+def _gauss_newton(g: _Grid, lin: Any, Q: np.ndarray, goal_tol: float, w0: np.ndarray | None = None,
+                  most: int = MAX_ITERATIONS) -> tuple[np.ndarray, np.ndarray, int]:
+    """Damped Gauss-Newton steps on the KKT system from ``w0`` (default 0), at most ``most``; returns ``w``,
+    the end states' Jacobian there (M n, nw) and the steps taken."""
     n, nw = g.model.n, g.nw
 
     def residual(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -140,11 +166,11 @@ def _gauss_newton(g: _Grid, lin: Any, Q: np.ndarray, goal_tol: float) -> tuple[n
         A = np.asarray(J).reshape(n, g.M, nw).transpose(1, 0, 2).reshape(g.M * n, nw)
         return r, A
 
-    w = np.zeros(nw)
+    w = np.zeros(nw) if w0 is None else np.asarray(w0, dtype=float).copy()
     r, A = residual(w)
     scale = max(float(np.abs(g.x0 - g.xf).max()), 1e-12)
     iterations = 0
-    for iterations in range(1, MAX_ITERATIONS + 1):
+    for iterations in range(1, most + 1):
         # KKT of min 1/2 (w + d)^T Q (w + d) s.t. A d = -r; lstsq absorbs redundant (dependent) rows
         K = np.block([[Q, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
         d = np.linalg.lstsq(K, np.concatenate([-Q @ w, -r]), rcond=1e-12)[0][:nw]
@@ -173,3 +199,46 @@ def _defect_corrected(g: _Grid, w: np.ndarray, K: np.ndarray, goal_tol: float) -
 
 
 
+
+
+_augmented: dict[tuple[int, tuple[str, ...]], tuple[Any, Model]] = {}
+
+
+def _augmented_model(model: Model, robust: tuple[str, ...]) -> tuple[Any, Model]:
+    """The augmented system of ``robust`` (:func:`robust_planner.dynamics.sensitivity.augment`) and the same
+    as a plant of its own: states ``z = [x; S ...]``, the model's inputs and parameters (cached per model)."""
+    from ..dynamics.sensitivity import augment
+
+    key = (id(model), robust)
+    hit = _augmented.get(key)
+    if hit is not None and hit[1].name == f"{model.name}_augmented":
+        return hit
+    aug = augment(model, robust)
+    zm = Model(name=f"{model.name}_augmented", states=aug.z, state_units=("1",) * aug.N, inputs=model.inputs,
+               input_units=model.input_units, params=model.params, nominal=model.nominal,
+               param_units=model.param_units, f=aug.F, joints=model.joints, effort_input=model.effort_input,
+               energy=model.energy, input_weights=model.input_weights)
+    _augmented[key] = (aug, zm)
+    return aug, zm
+
+
+def augmented_plan(model: Model, robust: Sequence[str], x0: npt.ArrayLike, xf: npt.ArrayLike, tf: float,
+                   params: Mapping[str, float], goal_tol: float = 1e-6) -> DirectOutcome:
+    """The robustness end conditions of sensitivity terms (first, second order; copies) in the direct
+    transcription: the augmented system ``z' = F(z, u)`` as one plant, ``z(0) = [x0; 0]`` and
+    ``z(tf) = [xf; 0]`` (:func:`copies_plan` on it, from the nominal plan's input, at most
+    :data:`AUGMENTED_ITERATIONS` steps). The outcome's trajectory carries the model's states only."""
+    aug, zm = _augmented_model(model, tuple(robust))
+    x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
+    start = copies_plan(model, x0a, xfa, tf, params, [], goal_tol)
+    w0 = start.trajectory.u.reshape(-1) if start.success and start.trajectory is not None else None
+    problem = _Plants(zm, aug.initial(x0a), aug.target(xfa), tf, params, [], goal_tol)
+    out = _plants_plan(problem, w0, AUGMENTED_ITERATIONS)
+    if not out.success and w0 is not None:  # the nominal input can lead Gauss-Newton astray: from rest
+        out = _plants_plan(problem, None, AUGMENTED_ITERATIONS)
+    if out.trajectory is None:
+        return out
+    n = model.n
+    tr = out.trajectory
+    return replace(out, trajectory=replace(tr, x=tr.x[:, :n], dx=tr.dx[:, :n]),
+                   message=out.message.replace("every plant", "the states and their sensitivities"))

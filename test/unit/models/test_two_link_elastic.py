@@ -1,8 +1,8 @@
 """The two-link elastic-joint arm (test/models/two_link_elastic.py), the textbook flexible robot whose inertia
 depends on the configuration: its equations against a Lagrangian derived here from positions and energies,
 plans judged by a simulator of those equations (scipy, nothing of the project's integrators), the rest state
-under gravity, and the first-order robust plans that do not converge yet (issue 33: strict xfails, so that
-the day they plan, the suite says so)."""
+under gravity, and first-order robust plans to a stiffness and to the payload: end state and, by finite
+differences, end-state sensitivity."""
 import math
 from pathlib import Path
 
@@ -128,12 +128,14 @@ def test_under_gravity_the_rest_state_has_a_deflected_spring_and_a_holding_torqu
     np.testing.assert_allclose(s.joint_efforts[-1, :2], hold, rtol=1e-8)  # the last point holds it there
 
 
-@pytest.mark.xfail(strict=True, reason="issue 33: first-order robust plans of configuration-dependent inertia "
-                   "do not converge yet (collocation from the linearised guess)")
+@pytest.mark.slow
 @pytest.mark.parametrize("robust", ["k2", "mp"])
 def test_first_order_robust_plans_of_the_arm(model, lagrange, robust):
+    """Robust to the second joint's stiffness and to the payload (which enters through M(th)^-1): collocation
+    from the linearised guess does not converge here; the direct method on the augmented system plans it."""
     plan = _config(model, (0.5, 0.3, 0.5, 0.3), robust_parameters=robust).plan(warm_start=False)
     assert plan.success, plan.message
+    assert "solved by the direct method" in plan.message  # the plan says which method produced it
     p = _p(model)
     h = 1e-4 * p[robust]
     ends = [_simulate(lagrange, plan, {**p, robust: p[robust] + s * h}) for s in (-1, 1)]
