@@ -201,6 +201,9 @@ def _defect_corrected(g: _Grid, w: np.ndarray, K: np.ndarray, goal_tol: float) -
 
 
 
+COSTLY = 30.0
+"""A sensitivity plan whose effort exceeds this many times the nominal plan's says so in its message."""
+
 _augmented: dict[tuple[int, tuple[str, ...]], tuple[Any, Model]] = {}
 
 
@@ -226,8 +229,9 @@ def augmented_plan(model: Model, robust: Sequence[str], x0: npt.ArrayLike, xf: n
                    params: Mapping[str, float], goal_tol: float = 1e-6) -> DirectOutcome:
     """The robustness end conditions of sensitivity terms (first, second order; copies) in the direct
     transcription: the augmented system ``z' = F(z, u)`` as one plant, ``z(0) = [x0; 0]`` and
-    ``z(tf) = [xf; 0]`` (:func:`copies_plan` on it, from the nominal plan's input, at most
-    :data:`AUGMENTED_ITERATIONS` steps). The outcome's trajectory carries the model's states only."""
+    ``z(tf) = [xf; 0]`` (:func:`copies_plan` on it, from the nominal plan's input, then from rest, at most
+    :data:`AUGMENTED_ITERATIONS` steps). The outcome's trajectory carries the model's states only; its message
+    says when the plan costs more than :data:`COSTLY` times the nominal one."""
     aug, zm = _augmented_model(model, tuple(robust))
     x0a, xfa = np.asarray(x0, dtype=float), np.asarray(xf, dtype=float)
     start = copies_plan(model, x0a, xfa, tf, params, [], goal_tol)
@@ -240,5 +244,10 @@ def augmented_plan(model: Model, robust: Sequence[str], x0: npt.ArrayLike, xf: n
         return out
     n = model.n
     tr = out.trajectory
-    return replace(out, trajectory=replace(tr, x=tr.x[:, :n], dx=tr.dx[:, :n]),
-                   message=out.message.replace("every plant", "the states and their sensitivities"))
+    message = out.message.replace("every plant", "the states and their sensitivities")
+    if start.success and out.cost > COSTLY * start.cost:
+        message += (f"; it needs {out.cost / start.cost:.0f} times the nominal plan's effort (peak "
+                    f"{out.peak_effort:.3g} against {start.peak_effort:.3g}): a solution of the first-order "
+                    "conditions far from the nominal plan, which can vibrate more than it away from the nominal "
+                    "parameters; check it over the range (evaluate), or plan the worst case over a range (P=LO:HI)")
+    return replace(out, trajectory=replace(tr, x=tr.x[:, :n], dx=tr.dx[:, :n]), message=message)
