@@ -21,6 +21,7 @@ import os
 import re
 import tempfile
 import time
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -38,13 +39,19 @@ RUNTIME_KEYS = ("start_from", "joint_states_topic", "max_state_age", "start_dela
 """Configuration values that do not change the plan (how a node starts it and what it publishes)."""
 
 
+@lru_cache(maxsize=None)
+def _builtin_digest(name: str) -> str:
+    """SHA-256 of a shipped model's module file (read once per process: a node's lookup asks per request)."""
+    module = importlib.import_module(f"robust_planner.models.{name}")
+    return hashlib.sha256(Path(str(module.__file__)).read_bytes()).hexdigest()
+
+
 def _model_identity(cfg: PlannerConfig) -> dict[str, str]:
     src = cfg.model.source
     kind = src.kind if src is not None else "builtin"
     digest = src.sha256 if src is not None else ""
     if not digest and kind == "builtin":  # the shipped module's file (the planner's version covers the rest)
-        module = importlib.import_module(f"robust_planner.models.{src.ref if src is not None else cfg.model.name}")
-        digest = hashlib.sha256(Path(str(module.__file__)).read_bytes()).hexdigest()
+        digest = _builtin_digest(src.ref if src is not None else cfg.model.name)
     return {"name": cfg.model.name, "kind": kind, "sha256": digest}
 
 

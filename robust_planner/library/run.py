@@ -56,14 +56,20 @@ class LibraryRun:
     messages: list[str] = field(default_factory=list)
 
 
-def index_row(entry: LibraryEntry, result: dict[str, Any]) -> dict[str, Any]:
-    """An index row: the entry's names and request, then its result (:meth:`LibraryStore.commit`)."""
+def index_row(entry: LibraryEntry, result: dict[str, Any], sig: str | None = None) -> dict[str, Any]:
+    """An index row: the entry's names and request, its signature (``sig``, else computed), then its result
+    (:meth:`LibraryStore.commit`)."""
     cfg = entry.config
     request = {"start_positions": list(cfg.start_positions), "goal_positions": list(cfg.goal_positions),
                "model_parameters": dict(cfg.parameters), "duration": "auto" if cfg.duration is None else cfg.duration,
                "robust_parameters": ",".join(cfg.robust_terms), "effort_limit": cfg.effort_limit or 0.0}
     return {"name": entry.name, "start": entry.start, "goal": entry.goal, "variant": entry.variant,
-            "limits": entry.limits, "request": request, "signature": signature(cfg), **result}
+            "limits": entry.limits, "request": request, "signature": sig or signature(cfg), **result}
+
+
+def _failed(task: dict[str, Any], message: str) -> dict[str, Any]:
+    """The result of a task whose worker died (the pool's process, Ray's task)."""
+    return {"key": task["key"], "success": False, "status": 1, "seconds": 0.0, "message": message}
 
 
 def _pool(tasks: list[dict[str, Any]], workers: int) -> Iterator[dict[str, Any]]:
@@ -79,8 +85,7 @@ def _pool(tasks: list[dict[str, Any]], workers: int) -> Iterator[dict[str, Any]]
                 try:
                     yield fut.result()
                 except Exception as exc:  # noqa: BLE001 - a worker process died (OOM killer, a signal)
-                    yield {"key": task["key"], "success": False, "status": 1, "seconds": 0.0,
-                           "message": f"worker failed: {type(exc).__name__}: {exc}"}
+                    yield _failed(task, f"worker failed: {type(exc).__name__}: {exc}")
 
 
 def _ray(tasks: list[dict[str, Any]], address: str) -> Iterator[dict[str, Any]]:
@@ -103,8 +108,7 @@ def _ray(tasks: list[dict[str, Any]], address: str) -> Iterator[dict[str, Any]]:
                 try:
                     yield ray.get(ref)
                 except Exception as exc:  # noqa: BLE001 - the task's worker died
-                    yield {"key": task["key"], "success": False, "status": 1, "seconds": 0.0,
-                           "message": f"Ray task failed: {' '.join(str(exc).split())[:300]}"}
+                    yield _failed(task, f"Ray task failed: {' '.join(str(exc).split())[:300]}")
     finally:
         ray.shutdown()
 
@@ -116,21 +120,25 @@ def run_library(spec: LibrarySpec, out: str | Path, workers: int | None = None, 
     store = LibraryStore(out)
     store.check()
     keys = [entry_key(e.config) for e in spec.entries]
-    done = {k: r for k, r in store.results().items() if k in set(keys)}
+    sigs = [signature(e.config) for e in spec.entries]
+    distinct = set(keys)
+    done = {k: r for k, r in store.results().items() if k in distinct}
     todo: dict[str, dict[str, Any]] = {}
     for e, k in zip(spec.entries, keys):
         if k not in done and k not in todo:
             todo[k] = task_of(e.config, k, e.name)
     reused = len(done)
-    where = f"Ray cluster {address}" if address else f"process pool of {workers or os.cpu_count() or 1}"
+    workers = workers or os.cpu_count() or 1
+    where = f"Ray cluster {address}" if address else f"process pool of {workers}"
     run = {"id": uuid.uuid4().hex[:12], "where": "ray" if address else "pool"}
 
     def publish() -> None:
-        rows = [index_row(e, done[k]) for e, k in zip(spec.entries, keys) if k in done]
+        rows = [index_row(e, done[k], sig) for e, k, sig in zip(spec.entries, keys, sigs) if k in done]
         store.write_index(rows, str(spec.path), sum(1 for k in keys if k not in done))
 
     publish()  # consistent from the start (a killed run's finished entries listed again)
-    results = (_ray(list(todo.values()), address) if address else _pool(list(todo.values()), workers or os.cpu_count() or 1)) if todo else iter(())
+    tasks = list(todo.values())
+    results = (_ray(tasks, address) if address else _pool(tasks, workers)) if tasks else iter(())
     planned = 0
     for result in results:
         done[result["key"]] = store.commit(result, run)
@@ -138,11 +146,9 @@ def run_library(spec: LibrarySpec, out: str | Path, workers: int | None = None, 
         publish()
         if progress is not None:
             elapsed = time.monotonic() - t0
-            left = len(todo) - planned
-            progress(Progress(len({k for k in keys if k in done}), len(set(keys)),
-                              sum(not r["success"] for k, r in done.items()), planned,
-                              elapsed / planned * left if planned else None))
-    failed = sum(not done[k]["success"] for k in set(keys) if k in done)
+            progress(Progress(len(done), len(distinct), sum(not r["success"] for r in done.values()), planned,
+                              elapsed / planned * (len(tasks) - planned)))
+    failed = sum(not r["success"] for r in done.values())
     messages = [f"{e.name}: {done[k]['message']}" for e, k in zip(spec.entries, keys) if k in done and not done[k]["success"]]
     return LibraryRun(failed == 0 and all(k in done for k in keys), planned, reused, failed, len(spec.entries),
                       time.monotonic() - t0, where, messages)
