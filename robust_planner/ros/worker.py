@@ -109,8 +109,7 @@ def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome
     if not res.success:
         return SolveOutcome(False, res.message, res.summary(), timings=dict(res.timings), status=int(res.status))
     t0 = time.perf_counter()
-    samples = sample(res.profile(), cfg.sample_period, list(cfg.joint_names), exact_end=True)
-    held = holding_input(cfg.model, res.goal, cfg.parameters)[0].tolist()
+    samples, held = _sampled(res.profile(), cfg)
     timings = {**res.timings, "sampling": time.perf_counter() - t0}
     figures = {"cost": float(res.cost), "peak_effort": float(res.peak_effort), "goal_error": float(res.goal_error),
                "worst_energy": float(res.worst_energy), "solve_time": float(res.solve_time_s)}
@@ -118,13 +117,19 @@ def solve(parameters: dict[str, Any], start: list[float] | None) -> SolveOutcome
                         res.effort_limit, samples, held, [float(v) for v in res.goal], timings, figures)
 
 
+def _sampled(profile: Any, cfg: Any) -> tuple[Any, list[float]]:
+    """``(samples, holding input)``: ``profile`` at ``cfg``'s period with the exact end, and the input that
+    holds its goal (one per input)."""
+    samples = sample(profile, cfg.sample_period, list(cfg.joint_names), exact_end=True)
+    return samples, holding_input(cfg.model, profile.goal, cfg.parameters)[0].tolist()
+
+
 def library_outcome(hit: Any, cfg: Any) -> SolveOutcome:
     """The answer of a library entry (:class:`~robust_planner.library.lookup.LibraryHit`) to ``cfg``'s
     request: its plan sampled at ``cfg``'s period with the exact end, as :func:`solve` samples a plan."""
     t0 = time.perf_counter()
     prof, plan = hit.profile, hit.plan
-    samples = sample(prof, cfg.sample_period, list(cfg.joint_names), exact_end=True)
-    held = holding_input(cfg.model, prof.goal, cfg.parameters)[0].tolist()
+    samples, held = _sampled(prof, cfg)
     figures = {name: float("nan") if plan.get(key) is None else float(plan[key]) for name, key in (
         ("cost", "cost"), ("peak_effort", "peak_effort"), ("goal_error", "goal_error"),
         ("worst_energy", "worst_energy"), ("solve_time", "solve_time_s"))}
