@@ -198,9 +198,6 @@ def _defect_corrected(g: _Grid, w: np.ndarray, K: np.ndarray, goal_tol: float) -
     return w
 
 
-
-
-
 COSTLY = 30.0
 """A sensitivity plan whose effort exceeds this many times the nominal plan's says so in its message."""
 
@@ -214,7 +211,7 @@ def _augmented_model(model: Model, robust: tuple[str, ...]) -> tuple[Any, Model]
 
     key = (id(model), robust)
     hit = _augmented.get(key)
-    if hit is not None and hit[1].name == f"{model.name}_augmented":
+    if hit is not None and hit[0].model is model:  # an id is reused once its model is gone: check the model
         return hit
     aug = augment(model, robust)
     zm = Model(name=f"{model.name}_augmented", states=aug.z, state_units=("1",) * aug.N, inputs=model.inputs,
