@@ -38,7 +38,7 @@ from ..errors import ConfigError, PlannerError
 from ..files.config import PlannerConfig, load_config
 from ..files.resources import config_file
 from ..util.inputs import read_text
-from ..util.text import yaml_number
+from ..util.text import yaml_fault, yaml_number
 
 __all__ = ["LibraryEntry", "LibrarySpec", "load_spec", "MAX_ENTRIES"]
 
@@ -95,10 +95,8 @@ def load_spec(path: str | Path) -> LibrarySpec:
         doc = yaml.load(text, Loader=_UniqueLoader)  # noqa: S506 - a SafeLoader subclass
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}: malformed YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of thousands of digits
+        raise ConfigError(f"{path}: {yaml_fault(exc)}") from None
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected a mapping with {', '.join(KEYS)}")
     unknown = sorted(str(k) for k in doc if k not in KEYS)

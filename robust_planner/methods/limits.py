@@ -40,7 +40,7 @@ import numpy as np
 import sympy as sp
 import yaml
 
-from ..util.text import short as _short, yaml_number
+from ..util.text import short as _short, yaml_fault, yaml_number
 from ..errors import ConfigError
 from ..util.inputs import read_text
 from ..models.base import Model
@@ -322,9 +322,7 @@ def read_joint_limits_file(path: str | Path) -> dict[str, Any]:
     try:
         doc = yaml.safe_load(text)
     except (yaml.YAMLError, ValueError) as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}: malformed YAML{at}: {getattr(exc, 'problem', None) or exc}") from None
+        raise ConfigError(f"{path}: {yaml_fault(exc)}") from None
     found = _find_limits(doc)
     if found is None:
         raise ConfigError(f"{path}: no joint_limits mapping (expected joint_limits: {{JOINT: {{has_velocity_limits: "

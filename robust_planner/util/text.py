@@ -4,7 +4,7 @@ from __future__ import annotations
 import reprlib
 from typing import Any
 
-__all__ = ["short", "MAX_MESSAGE", "yaml_number"]
+__all__ = ["short", "MAX_MESSAGE", "yaml_number", "yaml_fault"]
 
 MAX_MESSAGE = 400
 """Longest error line the command line prints (characters)."""
@@ -34,3 +34,11 @@ def yaml_number(value: Any) -> float | None:
         except ValueError:
             return None
     return None
+
+
+def yaml_fault(exc: BaseException) -> str:
+    """``malformed YAML at line L: problem`` for an error of ``yaml.safe_load`` (or the ValueError Python
+    raises for an integer of thousands of digits, which has no line)."""
+    mark = getattr(exc, "problem_mark", None)
+    at = f" at line {mark.line + 1}" if mark else ""
+    return f"malformed YAML{at}: {getattr(exc, 'problem', None) or exc}"

@@ -60,6 +60,8 @@ def test_a_move_list_and_limit_variants(tmp_path):
     (("moves: all", "moves: all\nextra: 1"), "unknown key\\(s\\) extra"),
     (("b: [0.2, 0.2]", "b: [0.2, 0.0]"), "entry home>b/light: .*goal_positions .* is not a rest state"),
     (("effort_limit: 2.5", "effort_limit: 0"), "auto"),
+    (("effort_limit: 2.5", "effort_limit: " + "9" * 5000), "malformed YAML: .*digits"),  # Python refuses the int
+    (("moves: all", "moves: [all"), "malformed YAML at line"),
 ])
 def test_a_fault_is_one_line_naming_the_file(tmp_path, change, match):
     path = _spec(tmp_path, BASE.replace(*change))
