@@ -42,8 +42,13 @@ HERE = Path(__file__).resolve().parent
 def cell(tmp_path_factory):
     """planner_node with its defaults and plant_node (settle 1 s); the test hears the plant's reports."""
     client = cell_nodes(tmp_path_factory.mktemp("typed"))
-    client.plant_reports = Reports(client)
-    plan_and_settle(client)  # the plant's /joint_states is there; the plant at rest
+    try:
+        client.plant_reports = Reports(client)
+        plan_and_settle(client)  # the plant's /joint_states is there; the plant at rest
+    except BaseException:  # no nodes left behind on the session's domain (their latched plans reach later tests)
+        client.close()
+        stop_all(client.procs)
+        raise
     yield client
     close_cell(client)
 

@@ -34,7 +34,10 @@ def cell_nodes(logs, planner_args=(), plant_args=()):
              start_node("plant_node", ["-p", "settle_time:=1.0", *plant_args], DOMAIN, logs / "plant.log")]
     client = PlannerClient()
     client.logs, client.procs = logs, procs
-    assert client._params.wait_for_service(timeout_sec=60.0), (logs / "planner.log").read_text()
+    if not client._params.wait_for_service(timeout_sec=60.0):
+        client.close()
+        stop_all(procs)  # none left running on the session's domain
+        raise AssertionError((logs / "planner.log").read_text())
     return client
 
 
@@ -61,6 +64,12 @@ def plan_and_settle(client, timeout=60.0):
 
     log = client.logs / "plant.log"
     done = log.read_text().count(" done (")
-    ok, message = client.plan(timeout)
-    assert ok, message
+    answer: list = []
+
+    def planned():  # refused until the planner has heard the plant's first /joint_states: ask again then
+        answer[:] = client.plan(timeout)
+        return answer[0] or "no /joint_states received yet" not in answer[1]
+
+    assert wait_for(planned, timeout), answer
+    assert answer[0], answer[1]
     assert wait_for(lambda: log.read_text().count(" done (") > done, timeout), log.read_text()
