@@ -132,6 +132,17 @@ class PlannerClient:
         res = self._call(self._plan, Trigger.Request(), timeout)
         return bool(res.success), res.message
 
+    def plan_when_measured(self, timeout: float) -> tuple[bool, str]:
+        """``~/plan``, asked again for up to ``timeout`` s while it is refused (a planner that starts from the
+        measured state has no fresh /joint_states until it has discovered the plant's publisher, on its own
+        schedule); any other answer is final."""
+        deadline = time.monotonic() + timeout
+        while True:
+            ok, message = self.plan(timeout=120.0)
+            if ok or not message.startswith("plan refused:") or time.monotonic() > deadline:
+                return ok, message
+            time.sleep(0.1)
+
     def plan_motion(self, request: Any, timeout: float = 120.0) -> Any:
         """Call ``~/plan_motion`` (a ``PlanMotion.Request``); the response. ImportError without the interfaces."""
         from robust_planner_interfaces.srv import PlanMotion

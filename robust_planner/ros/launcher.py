@@ -120,17 +120,6 @@ class _RestWatch:
                 raise TimeoutError(f"the plant did not report rest at {self._q:g} within {timeout:g} s of its reset")
 
 
-def _plan_when_measured(client, timeout: float) -> tuple[bool, str]:
-    """``~/plan``, asked again while the planner has no fresh /joint_states yet (it discovers the plant's
-    publisher on its own schedule); any other answer is final."""
-    deadline = time.monotonic() + timeout
-    while True:
-        ok, message = client.plan(timeout=120.0)
-        if ok or not message.startswith("plan refused:") or time.monotonic() > deadline:
-            return ok, message
-        time.sleep(0.1)
-
-
 DEMO_MOVES = [(True, {"robust_parameters": "", "duration": "2.0", "goal_positions": [0.0]}),
               (True, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.0]}),
               (False, {"robust_parameters": "k", "duration": "3.75", "goal_positions": [0.1]})]
@@ -175,7 +164,7 @@ def _identified_move(client: Any, capture: Any, report_timeout: float) -> tuple[
                                         "model_parameters.k": float(k.value)}, timeout=30.0)
     if not ok:
         raise RuntimeError(f"parameters rejected: {reason}")
-    ok, message = _plan_when_measured(client, 30.0)
+    ok, message = client.plan_when_measured(30.0)
     if not ok:
         raise RuntimeError(f"worst-case plan over the identified interval failed: {message}")
     print(f"  worst case {terms}: {message}")
@@ -252,7 +241,7 @@ def _plan_by_parameters(client: Any, label: str, params: dict[str, Any]) -> str:
     ok, reason = client.set_parameters(params, timeout=30.0)
     if not ok:
         raise RuntimeError(f"parameters rejected: {reason}")
-    ok, message = _plan_when_measured(client, 30.0)
+    ok, message = client.plan_when_measured(30.0)
     if not ok:
         raise RuntimeError(f"{label} plan failed: {message}")
     return str(message)

@@ -64,12 +64,6 @@ def plan_and_settle(client, timeout=60.0):
 
     log = client.logs / "plant.log"
     done = log.read_text().count(" done (")
-    answer: list = []
-
-    def planned():  # refused until the planner has heard the plant's first /joint_states: ask again then
-        answer[:] = client.plan(timeout)
-        return answer[0] or "no /joint_states received yet" not in answer[1]
-
-    assert wait_for(planned, timeout), answer
-    assert answer[0], answer[1]
+    ok, message = client.plan_when_measured(timeout)  # refused until the planner has heard the plant
+    assert ok, message
     assert wait_for(lambda: log.read_text().count(" done (") > done, timeout), log.read_text()
