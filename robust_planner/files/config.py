@@ -20,7 +20,7 @@ A config file is standard ROS 2 parameter YAML::
         publish_effort: false
         start_from: measured       # planner node: start at the measured /joint_states, or "parameter"
         joint_states_topic: /joint_states
-        max_state_age: 0.5         # s: an older measurement is refused
+        max_state_age: 0.5         # s: an older measurement waits as long for a fresh one, then is refused
         start_delay: 0.0           # s: plan for a start this long after the measurement (stamped)
 """
 from __future__ import annotations

@@ -115,7 +115,8 @@ PLANNER: tuple[Param, ...] = (
           "(positions and velocities), or `start_positions` at rest", choices=("measured", "parameter")),
     Param("joint_states_topic", "string", "/joint_states", "the measured joint states (sensor_msgs/JointState)",
           read_only=True, range_text="absolute topic name"),
-    Param("max_state_age", "double", 0.5, "oldest measurement a plan may start from (receive time)",
+    Param("max_state_age", "double", 0.5, "oldest measurement a plan may start from (receive time); with an "
+          "older one a plan waits as long again for a fresh one, then is refused",
           lo=0.001, hi=60.0, unit="s"),
     Param("start_delay", "double", 0.0, "plan for a start this long after the measurement: the state is "
           "predicted forward on the model and `header.stamp` = measurement stamp + delay; 0 = start on receipt",

@@ -26,7 +26,7 @@ import threading
 import time
 import uuid
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -81,6 +81,35 @@ class PlanAnswer:
 
 def _ours(name: str) -> bool:
     return name in CONFIG_KEYS or name.startswith("model_parameters.")
+
+
+class Latest:
+    """The latest message of a topic and its receive time (``clock``, s), shared between threads."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self._cond = threading.Condition()
+        self._value: tuple[Any, float] | None = None
+        self._clock = clock
+
+    def put(self, msg: Any) -> None:
+        """Keep ``msg`` as the latest, received now, and wake whoever waits for a fresh one."""
+        with self._cond:
+            self._value = (msg, self._clock())
+            self._cond.notify_all()
+
+    def get(self, max_age: float) -> tuple[Any, float] | None:
+        """(message, age in s) of the latest message; None if none ever came.
+
+        One older than ``max_age`` waits up to ``max_age`` more for a fresh one (a source or an executor that
+        stalled a moment under load) and is returned, stale, if none comes. With none ever received there is no
+        wait: nothing suggests one is on its way.
+        """
+        with self._cond:
+            self._cond.wait_for(lambda: self._value is None or self._clock() - self._value[1] <= max_age, max_age)
+            if self._value is None:
+                return None
+            msg, at = self._value
+            return msg, self._clock() - at
 
 
 @dataclass(frozen=True)
@@ -156,7 +185,7 @@ class _Planner(ServingNode):
         self._latest_goal: PlannerConfig | None = None  # the newest ~/goal not yet taken by a solve
         self._goal_queued = False  # a goal request waits in the queue (it takes _latest_goal at its turn)
         threading.Thread(target=self._serve, name="solve", daemon=True).start()
-        self._measured: tuple[JointState, float] | None = None
+        self._measured = Latest()  # the latest /joint_states
         self._session = uuid.uuid4().hex[:8]
         self._held: list[float] | None = None  # holding input of the last published plan's goal
         self._plans = 0
@@ -293,15 +322,19 @@ class _Planner(ServingNode):
     def _measured_start(self, cfg: PlannerConfig) -> tuple[list[float], int]:
         """Start state from the latest measurement (shape (n,)) and the trajectory stamp (ns; 0 = on receipt).
 
+        A measurement older than ``max_state_age`` waits up to ``max_state_age`` more for a fresh one (a plant
+        or an executor that stalled under load a moment); a source that stays silent is refused.
+
         Raises :class:`PlanInputError` with the reason when the measurement is missing, stale or incomplete.
         """
         topic = cfg.joint_states_topic
-        if self._measured is None:
+        latest = self._measured.get(cfg.max_state_age)
+        if latest is None:
             raise PlanInputError(f"no {topic} received yet to start from (start_from is 'measured'; "
                                  "set start_from:=parameter to plan from start_positions)")
-        msg, at = self._measured
-        x = measured_start(cfg.model, cfg.joint_names,
-                           Measurement(msg.name, msg.position, msg.velocity, time.monotonic() - at), cfg.parameters,
+        msg, age = latest
+        x = measured_start(cfg.model, cfg.joint_names, Measurement(msg.name, msg.position, msg.velocity, age),
+                           cfg.parameters,
                            StartRule(cfg.max_state_age, cfg.start_delay, topic, self._held))
         if cfg.start_delay <= 0:
             return x, 0
@@ -449,7 +482,7 @@ class _Planner(ServingNode):
             self.get_logger().warning(text)
 
     def _on_joint_states(self, msg: JointState) -> None:
-        self._measured = (msg, time.monotonic())
+        self._measured.put(msg)
         self._typed.on_joint_states(msg)
 
     async def _on_goal(self, msg: JointState) -> None:

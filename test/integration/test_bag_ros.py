@@ -531,18 +531,25 @@ def test_offline_report_recomputes_the_plants_numbers(demo_bag, tmp_path):
     assert [m["params"]["k"] for m in moves] == [1.3] * 4
     # the bag holds what the sensors measured (2 000 counts per revolution, 1e-4 rad of noise), the plant's
     # report the true state: they agree to two counts and six sigmas in p2p, and in energy to a few per cent
-    # plus the sensor's noise floor, the energy that its errors alone carry: (1/2) sum_j J_j sigma_v^2 in the
-    # velocities and (1/2) k var(q2 - q1) in the spring, var(q) = sigma_q^2 + quantum^2 / 12 (J = 1, k = 1.3)
+    # plus the sensor's floor, the energy that its errors alone carry. The noise (1e-4 rad) is far below a count
+    # (3.1e-3 rad), so it hardly dithers: a plant that has settled reads as a fixed count, and the deflection
+    # q2 - q1 can read one count (plus six sigmas) off for the whole window, (1/2) k (quantum + 6 sigma_q)^2 in
+    # the spring; the velocities' noise adds (1/2) sum_j J_j sigma_v^2 (J = 1, k = 1.3). A CI run measured
+    # 6.7e-6 J for a plant that reported 3.7e-7 J: one count of deflection, 6.4e-6 J.
     quantum = 2 * math.pi / DEMO_COUNTS
-    floor = 0.5 * 2 * DEMO_VELOCITY_NOISE**2 + 0.5 * 1.3 * 2 * (DEMO_NOISE**2 + quantum**2 / 12)
+    floor = 0.5 * 2 * DEMO_VELOCITY_NOISE**2 + 0.5 * 1.3 * (quantum + 6 * DEMO_NOISE)**2
     for m in moves:
         reported = m["plant_reported"]
         assert m["peak_to_peak"]["link"] == pytest.approx(float(reported["peak_to_peak.link"]),
                                                           abs=2 * quantum + 6 * DEMO_NOISE)
-        want = float(reported["residual_energy"])  # a few per cent *plus* the noise floor (approx takes the larger)
-        assert abs(m["residual_energy"] - want) <= 5e-2 * want + 1.5 * floor, (m["plan"], m["residual_energy"], want)
+        want = float(reported["residual_energy"])
+        assert abs(m["residual_energy"] - want) <= 5e-2 * want + floor, (m["plan"], m["residual_energy"], want)
         assert m["peak_effort"] <= 2.5 + 1e-3
-    assert moves[1]["peak_to_peak"]["link"] < moves[0]["peak_to_peak"]["link"] / 3
+    # the robust plan vibrates far less than the nominal one on the k = 1.3 plant: the true p2p is a quarter
+    # (1.45e-2 against 5.35e-2 rad), the energy a twentieth; the measured p2p carries up to two counts more
+    nominal, robust = moves[0], moves[1]
+    assert robust["residual_energy"] < nominal["residual_energy"] / 5, (robust, nominal)
+    assert robust["peak_to_peak"]["link"] < nominal["peak_to_peak"]["link"] / 3 + 2 * quantum, (robust, nominal)
     for i in (1, 2, 3, 4):
         assert (out / f"move_{i}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -157,6 +157,11 @@ def _communicate(p, timeout):
         raise AssertionError(f"a load process did not end within {timeout:g} s: {out[-500:]!r} {err[-3000:]}") from None
 
 
+def _tail(path, chars=3000):
+    """The end of a node's log, for a failure's message."""
+    return path.read_text(errors="replace")[-chars:] if path.exists() else f"(no {path})"
+
+
 ISOLATED = DOMAIN + 100 if DOMAIN < 132 else DOMAIN - 100
 """A domain of the forty-process test's own: forty participants that start and vanish at once leave nothing
 behind for the other tests (and this test process takes no part in it)."""
@@ -194,7 +199,8 @@ def test_forty_client_processes_all_answered(tmp_path):
         stop_all(nodes)
     results = [json.loads(next(x for x in reversed(out.splitlines()) if x.startswith("{"))) for out, _ in outs]
     counts = {k: sum(r["counts"][k] for r in results) for k in ("ok", "busy", "refused", "unanswered")}
-    assert counts["unanswered"] == 0 and counts["refused"] == 0, counts
+    odd = [a["message"] for r in results for a in r["answers"] if a["kind"] in ("refused", "unanswered")]
+    assert counts["unanswered"] == 0 and counts["refused"] == 0, (counts, odd[:5], _tail(tmp_path / "planner.log"))
     assert counts["ok"] + counts["busy"] == 40 and counts["ok"] >= 17, counts
     failed = [(p.returncode, err[-1500:]) for p, (_, err) in zip(procs, outs) if p.returncode != 0]
     assert not failed, failed
