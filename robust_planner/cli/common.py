@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 from typing import Any, NoReturn
 
 from ..errors import PlanInputError
@@ -101,3 +102,37 @@ def optional_number(text: str | None, default: float | None, what: str) -> float
     if val <= 0:
         raise PlanInputError(f"{what} must be > 0 or 'none', got {text!r}")
     return val
+
+
+def add_limit_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--joint-limits FILE`` and the single-limit options (``--max-velocity JOINT=VALUE``, ...), on top of the
+    config's ``joint_limits``; ``what`` says who meets them ("the plan meets")."""
+    parser.add_argument("--joint-limits", metavar="FILE", help=f"ros2_control joint_limits.yaml: limits {what} "
+                        "as constraints (the config's joint_limits on top)")
+    for opt, quantity in (("max-velocity", "velocity"), ("max-acceleration", "acceleration"), ("max-jerk", "jerk"),
+                          ("max-effort", "effort")):
+        parser.add_argument(f"--{opt}", action="append", default=[], metavar="JOINT=VALUE",
+                            help=f"joint limit: |{quantity}| of JOINT (a joint or a model's limit expression), "
+                                 "repeatable")
+    parser.add_argument("--position-limits", action="append", default=[], metavar="JOINT=LO:HI",
+                        help="joint limit: the position of JOINT (or expression, e.g. deflection=-0.12:0.12) in "
+                             "[LO, HI]")
+
+
+def limit_changes(args: argparse.Namespace, cfg) -> dict | None:
+    """``--joint-limits`` and the limit options as config changes (None when none is given)."""
+    from ..methods.limits import limit_overrides
+
+    opts = (("max_velocity", args.max_velocity, "--max-velocity"), ("max_acceleration", args.max_acceleration,
+            "--max-acceleration"), ("max_jerk", args.max_jerk, "--max-jerk"), ("max_effort", args.max_effort,
+            "--max-effort"), ("position", args.position_limits, "--position-limits"))
+    if args.joint_limits is None and not any(texts for _, texts, _ in opts):
+        return None
+    mapping = dict(cfg.limits_mapping)
+    changes: dict = {}
+    if args.joint_limits is not None:
+        changes["joint_limits_file"] = str(Path(args.joint_limits).resolve())
+    for field_name, texts, option in opts:
+        mapping = limit_overrides(mapping, field_name, texts, option)
+    changes["joint_limits"] = mapping
+    return changes

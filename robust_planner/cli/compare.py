@@ -6,7 +6,8 @@ import functools
 from typing import Any
 
 from ..errors import PlanInputError
-from .common import add_budget_options, check_settle, check_values, optional_number, overrides
+from .common import (add_budget_options, add_limit_options, check_settle, check_values, limit_changes,
+                     optional_number, overrides)
 
 __all__ = ["add_parser", "run"]
 
@@ -30,8 +31,20 @@ def add_parser(sub: Any) -> None:
                                            "(default: the config's; 'none' skips it)")
     cp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a model parameter (repeatable)")
+    add_limit_options(cp, "the plans meet and every command is checked against")
     cp.add_argument("--settle", type=float, default=10.0, help="settle window after tf in s")
     cp.add_argument("--out", required=True, help="folder for compare.md, compare.json and the PNGs")
+
+
+def _config(args: argparse.Namespace) -> Any:
+    """The config with ``--set`` and the limit options applied."""
+    from ..files.config import load_config
+
+    cfg = load_config(args.config)
+    if args.set:
+        cfg = cfg.with_(model_parameters=overrides(cfg, args.set))
+    changes = limit_changes(args, cfg)
+    return cfg.with_(**changes) if changes is not None else cfg
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,11 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from ..methods.evaluation import parse_range
     from ..util.outputs import Outputs
     from ..analysis.plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
-    from ..files.config import load_config
 
-    cfg = load_config(args.config)
-    if args.set:
-        cfg = cfg.with_(model_parameters=overrides(cfg, args.set))
+    cfg = _config(args)
     model = cfg.model
     model.param(args.param)
     values = parse_range(args.range)
@@ -55,19 +65,20 @@ def run(args: argparse.Namespace) -> int:
     if any(not r for r in robust):
         raise PlanInputError("--robust needs at least one term, e.g. --robust k")
     duration = optional_number(args.duration, cfg.duration, "--duration")
-    limit = optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit")
+    limit = cfg.joint_limits.effort_limit(optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit"))
     modes = ("torque", "position") if args.mode == "both" else (args.mode,)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise PlanInputError(f"--out {out} exists and is not a folder")
     Outputs.precheck(out / "compare.json", folder=out)
     comps = run_comparison(CompareRequest(model, cfg.start_state, cfg.goal_state, cfg.parameters, args.param, values,
-                                          modes, robust, duration, limit, args.settle))
+                                          modes, robust, duration, limit, args.settle, cfg.joint_limits))
     findings = statements(comps)
     files = Outputs(out)
     title = (f"{model.name}: robust {' / '.join(','.join(r) for r in robust)} against nominal and input shapers "
              f"over {args.param}")
     files.json(out / "compare.json", {"config": args.config, "model": model.name, "param": args.param,
+                                      "joint_limits": cfg.joint_limits.to_dict(),
                                       "robust_parameters": [list(r) for r in robust], "settle_s": args.settle,
                                       "values": values.tolist(), "findings": findings,
                                       "comparisons": [c.to_dict() for c in comps]})

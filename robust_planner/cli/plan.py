@@ -4,11 +4,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
 from typing import Any
 
 from ..errors import InfeasibleError, PlanInputError
-from .common import add_budget_options, check_values, floats, optional_number, overrides, MAX_SPEC_GRID
+from .common import (add_budget_options, add_limit_options, check_values, floats, limit_changes, optional_number,
+                     overrides, MAX_SPEC_GRID)
 
 __all__ = ["add_parser", "run"]
 
@@ -40,14 +40,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--effort-limit", help="limit on |effort| (model units), or 'none'")
     p.add_argument("--duration", help="tf in s, or 'auto' for the shortest feasible (spec mode: the shortest "
                                       "meeting the spec; a fixed tf: the most robust plan there, if it meets it)")
-    p.add_argument("--joint-limits", metavar="FILE", help="ros2_control joint_limits.yaml: limits the plan meets "
-                   "as constraints (the config's joint_limits on top)")
-    for opt, what in (("max-velocity", "velocity"), ("max-acceleration", "acceleration"), ("max-jerk", "jerk"),
-                      ("max-effort", "effort")):
-        p.add_argument(f"--{opt}", action="append", default=[], metavar="JOINT=VALUE",
-                       help=f"joint limit: |{what}| of JOINT (a joint or a model's limit expression), repeatable")
-    p.add_argument("--position-limits", action="append", default=[], metavar="JOINT=LO:HI",
-                   help="joint limit: the position of JOINT (or expression, e.g. deflection=-0.12:0.12) in [LO, HI]")
+    add_limit_options(p, "the plan meets")
     p.add_argument("--nu", type=float, help="saturation smoothing (default 1e-9)")
     p.add_argument("--out", required=True, help="PLAN.json to write")
     p.add_argument("--csv", help="CSV position profile to write")
@@ -78,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         changes["effort_limit"] = 0.0 if lim is None else lim
     if args.duration is not None:
         changes["duration"] = "auto" if parse_duration(args.duration, "--duration") is None else float(args.duration)
-    limits = _limit_changes(args, cfg)
+    limits = limit_changes(args, cfg)
     if limits is not None:
         changes.update(limits)
     if args.nu is not None:
@@ -105,25 +98,6 @@ def run(args: argparse.Namespace) -> int:
     for d in res.conditions.dropped if res.conditions else []:
         print(f"  {d.kind}: {d.reason}")
     return 0
-
-def _limit_changes(args: argparse.Namespace, cfg) -> dict | None:
-    """``--joint-limits`` and the limit options as config changes (None when none is given)."""
-    from ..methods.limits import limit_overrides
-
-    opts = (("max_velocity", args.max_velocity, "--max-velocity"), ("max_acceleration", args.max_acceleration,
-            "--max-acceleration"), ("max_jerk", args.max_jerk, "--max-jerk"), ("max_effort", args.max_effort,
-            "--max-effort"), ("position", args.position_limits, "--position-limits"))
-    if args.joint_limits is None and not any(texts for _, texts, _ in opts):
-        return None
-    mapping = dict(cfg.limits_mapping)
-    changes: dict = {}
-    if args.joint_limits is not None:
-        changes["joint_limits_file"] = str(Path(args.joint_limits).resolve())
-    for field_name, texts, option in opts:
-        mapping = limit_overrides(mapping, field_name, texts, option)
-    changes["joint_limits"] = mapping
-    return changes
-
 
 def _method_dict(r) -> dict:
     return {"method": r.name, "robust_parameters": list(r.terms), "met": r.met, "duration": r.duration,

@@ -105,3 +105,26 @@ def test_the_planner_node_reads_joint_limits_file(tmp_path, monkeypatch):
         client.close()
         codes = stop_all([node])
     assert codes == [0], (tmp_path / "planner.log").read_text()
+
+
+def test_compare_honours_the_configs_joint_limits(tmp_path):
+    """The belt drive's limits (|motor velocity| <= 0.2, stretch in +-0.015, |F| <= 2) through `compare`: the plans
+    meet them (equal peak at max_effort 2), and every shaped command that breaks one is a row that says which."""
+    out = tmp_path / "cmp"
+    r = _run("compare", BELT, "--param", "k", "--range", "0.8:1.2:3", "--effort-limit", "none", "--settle", "2",
+             "--out", out, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    data = json.loads((out / "compare.json").read_text())
+    assert data["joint_limits"]["motor"]["max_velocity"] == 0.2 and data["joint_limits"]["motor"]["max_effort"] == 2.0
+    bases = {c["basis"]: c for c in data["comparisons"]}
+    assert set(bases) == {"equal duration", "equal peak"} and bases["equal peak"]["target"] == 2.0
+    for c in bases.values():
+        rows = {m["name"]: m for m in c["commands"]}
+        for name in ("nominal", "robust k"):
+            assert rows[name]["worst_energy"] is not None and rows[name]["peak_effort"] <= 2.0 * 1.001, rows[name]
+        flagged = [m for m in rows.values() if m["note"].startswith("breaks a joint limit: ")]
+        assert flagged, [m["note"] for m in rows.values()]
+        assert all(m["worst_energy"] is None for m in flagged)  # NaN: no numbers
+    assert "could not be built (breaks a joint limit: " in r.stdout
+    md = (out / "compare.md").read_text()
+    assert "breaks a joint limit: |motor velocity| <= 0.2 m/s (peak " in md

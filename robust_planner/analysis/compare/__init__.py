@@ -12,6 +12,7 @@ import numpy as np
 
 from ...errors import PlanInputError
 from ...methods.evaluation import MODES
+from ...methods.limits import NO_LIMITS, JointLimits
 from ...models.base import Model
 from ...dynamics.sensitivity import parse_terms
 from .commands import BASES, Command, _Plans, _sets, build_commands, effort_trace
@@ -51,6 +52,9 @@ class CompareRequest:
         comparison; None skips that comparison.
     settle : float
         (s) Settle window after each command's end.
+    limits : JointLimits
+        The drive's joint limits (a config's ``joint_limits``): the plans meet them, a command that breaks one
+        is reported as such (:func:`.commands.broken_limits`).
     """
 
     model: Model
@@ -64,6 +68,7 @@ class CompareRequest:
     duration: float | None
     effort_limit: float | None
     settle: float = 10.0
+    limits: JointLimits = NO_LIMITS
 
 
 def run_comparison(request: CompareRequest) -> list[Comparison]:
@@ -72,7 +77,7 @@ def run_comparison(request: CompareRequest) -> list[Comparison]:
     duration, effort_limit = request.duration, request.effort_limit
     values = _checked(request)
     start_a, goal_a = np.asarray(request.start, dtype=float), np.asarray(request.goal, dtype=float)
-    plans = _Plans(model, start_a, goal_a, params)
+    plans = _Plans(model, start_a, goal_a, params, request.limits)
     out = []
     for basis, dur in (("equal duration", duration), ("equal peak", None)):
         if (basis == "equal duration" and duration is None) or (basis == "equal peak" and effort_limit is None):

@@ -15,6 +15,7 @@ from ...models.base import Model
 from ...methods.search import Bracket, shortest
 from ...dynamics.profile import Profile
 from ...methods.planning import AUTO, PlanRequest, plan
+from ...methods.limits import NO_LIMITS, JointLimits, LimitUse, limit_use
 
 from ...dynamics.modal import Mode, mode_samples, modes
 from ...methods.shapers import SHAPERS, SI_VTOL, convolve, retarget, rigid_profile, shaped_profile, shaper
@@ -92,11 +93,37 @@ def _stretch(make: Callable[[float], Profile], mode: str, limit: float, t_lo: fl
     return found.value
 
 
-class _Plans:
-    """Plans shared between the execution modes (a robust search costs seconds)."""
+LIMIT_SLACK = 1e-3
+"""A command breaks a limit when its peak use on the nominal plant exceeds the limit by more than this fraction
+(the plans meet theirs on their own 1 ms grid; this check re-simulates on another)."""
 
-    def __init__(self, model: Model, start, goal, params: dict[str, float]) -> None:
-        self.model, self.start, self.goal, self.params = model, start, goal, params
+
+def broken_limits(profile: Profile, mode: str, limits: JointLimits) -> list[LimitUse]:
+    """The joint limits (``max_effort`` included) that executing ``profile`` in ``mode`` on the nominal plant
+    breaks, each with its peak: the states of a re-simulation over the move and 1 s after it, the efforts
+    the plant receives (in position mode the ideal drive's), their rates by finite differences."""
+    if not limits:
+        return []
+    model = profile.model
+    r = simulate(profile, None, mode, settle=1.0, n_samples=2001)
+    u = r.inputs
+    du = np.gradient(u, r.t, axis=0) if len(r.t) > 1 else np.zeros_like(u)
+    p = np.array([float(profile.parameters[n]) for n in model.param_names])
+    return [use for use in limit_use(model, limits, r.states, u, du, p, limits.max_effort)
+            if use.use > 1 + LIMIT_SLACK]
+
+
+def limits_note(broken: Sequence[LimitUse]) -> str:
+    """One line naming each broken limit and its peak, for the command's row."""
+    return "breaks a joint limit: " + "; ".join(f"{b.bound} (peak {b.peak:.4g}, {100 * b.use:.0f} %)"
+                                                for b in broken)
+
+
+class _Plans:
+    """Plans shared between the execution modes (a robust search costs seconds); every plan meets ``limits``."""
+
+    def __init__(self, model: Model, start, goal, params: dict[str, float], limits: JointLimits = NO_LIMITS) -> None:
+        self.model, self.start, self.goal, self.params, self.limits = model, start, goal, params, limits
         self.memo: dict[tuple, Profile] = {}
 
     def torque_plan(self, robust: tuple[str, ...], duration: float | None, limit: float | None) -> Profile:
@@ -104,7 +131,7 @@ class _Plans:
         if key not in self.memo:
             assert duration is not None or limit is not None
             res = plan(PlanRequest(self.model, self.start, self.goal, AUTO if duration is None else duration, robust,
-                                   limit, self.params))
+                                   self.limits.effort_limit(limit), self.params, self.limits or None))
             if not res.success:
                 raise InfeasibleError(f"{'robust' if robust else 'nominal'} plan failed: {res.message}")
             self.memo[key] = res.profile()
@@ -147,7 +174,27 @@ def build_commands(plans: _Plans, robust: Sequence[str] | Sequence[tuple[str, ..
     At equal peak effort each command is the shortest whose peak effort in
     ``mode`` meets ``effort_limit``: the plans by the constrained shortest
     duration search, the shapers by stretching their base command.
+
+    The plans meet ``plans.limits`` (the config's joint limits) as constraints; every command is then
+    re-simulated on the nominal plant in ``mode`` and one that breaks a limit (:func:`broken_limits`) is a
+    row without numbers whose note names the limit and its peak, as a shaper that does not fit is.
     """
+    return [_within_limits(c, plans.limits) for c in _commands(plans, robust, mode, duration, effort_limit,
+                                                                design_range)]
+
+
+def _within_limits(cmd: Command, limits: JointLimits) -> Command:
+    """``cmd``, or a row without numbers saying which limit it breaks."""
+    if cmd.profile is None:
+        return cmd
+    broken = broken_limits(cmd.profile, cmd.mode, limits)
+    return Command(cmd.name, cmd.mode, None, f"{limits_note(broken)}; {cmd.note}") if broken else cmd
+
+
+def _commands(plans: _Plans, robust: Sequence[str] | Sequence[tuple[str, ...]], mode: str,
+              duration: float | None, effort_limit: float | None,
+              design_range: tuple[str, float, float] | None) -> list[Command]:
+    """The commands of :func:`build_commands`, before the limits are checked."""
     model, start, goal, params = plans.model, plans.start, plans.goal, plans.params
     cmds = [Command("nominal", mode, plans.torque_plan((), duration, effort_limit), "minimum effort")]
     def add(name: str, make, note: str) -> None:

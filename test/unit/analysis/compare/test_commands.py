@@ -124,3 +124,63 @@ def test_a_range_that_damps_the_mode_out_keeps_the_nominal_design():
     designs = CC.shaper_designs(m, np.array([0.2, 0.2, 0.0, 0.0]), p, "torque", ("c", 40.0, 60.0))
     A, ts, note = designs["SI"]
     assert "10.3280-10.3280 rad/s, zeta 0.0258-0.0258" in note and A.sum() == pytest.approx(1.0)
+
+
+# --- joint limits: a command that breaks one is reported, the check judged by an ODE of this test's own --------
+def _motor_velocity_peak(prof, J1=1.0, J2=1.0, k=1.0):
+    """max |w1| of the flexible joint under prof's torque, integrated here (scipy, the model's equations written
+    out: J1 w1' = k (dq + dq^3) + u, J2 w2' = -k (dq + dq^3), dq = q2 - q1), over the move and 1 s after it
+    (u = 0 after tf: the spring holds no torque at rest)."""
+    from scipy.integrate import solve_ivp
+
+    tf = prof.duration
+
+    def rhs(t, x):
+        q1, q2, w1, w2 = x
+        s = k * ((q2 - q1) + (q2 - q1) ** 3)
+        u = prof.u_many(np.array([t]))[0, 0] if t <= tf else 0.0  # at rest after tf: no holding torque
+        return [w1, w2, (s + u) / J1, -s / J2]
+
+    t = np.linspace(0.0, tf + 1.0, 4001)
+    sol = solve_ivp(rhs, (0.0, tf + 1.0), prof.start, t_eval=t, rtol=1e-10,
+                    atol=1e-12, max_step=1e-3)
+    return float(np.max(np.abs(sol.y[2])))
+
+
+@pytest.mark.parametrize("factor, broken", [(0.97, True), (1.03, False)])
+def test_a_shaped_command_that_breaks_a_velocity_limit_is_reported(fj, factor, broken):
+    from robust_planner.methods.limits import parse_joint_limits
+
+    A, ts = C.shaper("ZV", math.sqrt(2.0))
+    prof = C.shaped_profile(C.rigid_profile(fj, START, GOAL, P, 1.5), A, ts)
+    peak = _motor_velocity_peak(prof)
+    limits = parse_joint_limits(fj, ["motor", "link"], {"motor": {"has_velocity_limits": True,
+                                                                  "max_velocity": factor * peak}})
+    found = CC.broken_limits(prof, "torque", limits)
+    assert bool(found) is broken, (peak, found)
+    if broken:
+        assert found[0].label == "motor velocity" and abs(found[0].peak) == pytest.approx(peak, rel=2e-3)
+        assert CC.limits_note(found).startswith("breaks a joint limit: |motor velocity| <= ")
+
+
+def test_no_limits_nothing_broken(fj):
+    from robust_planner.methods.limits import NO_LIMITS
+
+    prof = C.rigid_profile(fj, START, GOAL, P, 3.0)
+    assert CC.broken_limits(prof, "torque", NO_LIMITS) == []
+
+
+@pytest.mark.slow
+def test_compare_with_limits_plans_within_them_and_flags_the_shapers(fj):
+    """|w1| <= 0.08 at 3.75 s: the nominal plan meets it (checked by this test's ODE); ZV's command breaks it and
+    is a row without numbers that says so."""
+    from robust_planner.methods.limits import parse_joint_limits
+
+    limits = parse_joint_limits(fj, ["motor", "link"], {"motor": {"has_velocity_limits": True, "max_velocity": 0.08}})
+    (c,) = C.run_comparison(C.CompareRequest(fj, FJ_START, FJ_GOAL, P, "k", np.array([0.8, 1.2]), ("torque",),
+                                              ("k",), 3.75, None, settle=2.0, limits=limits))
+    cmd = {m.name: m for m in c.commands}
+    assert cmd["nominal"].profile is not None
+    assert _motor_velocity_peak(cmd["nominal"].profile) <= 0.08 * (1 + 1e-3)
+    assert cmd["ZV"].profile is None and "breaks a joint limit: |motor velocity| <= 0.08" in cmd["ZV"].note
+    assert "breaks a joint limit" in c.metric("ZV").note and math.isnan(c.metric("ZV").worst_energy)
