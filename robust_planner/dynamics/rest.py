@@ -20,7 +20,7 @@ from ..models.base import Model
 from .drive import affine_parts, hold
 from .pmp import nominal
 
-__all__ = ["holding_input", "rest_violation", "coast", "rest_goal"]
+__all__ = ["holding_input", "rest_violation", "coast", "rest_goal", "equilibrium", "rest_from_positions"]
 
 REST_TOL = 1e-9
 """Relative tolerance on ``|f(x, u_h)|`` (scaled by ``1 + |a(x)|``)."""
@@ -85,7 +85,83 @@ def rest_goal(model: Model, q_end: Sequence[float], parameters: Mapping[str, flo
         goal[:] = 0.0
     for j, q in zip(model.actuated_joints, q_end):
         goal[model.state_index(j.position)] = float(q)
-    return goal
+    if rest_violation(model, goal.tolist(), parameters) is None:
+        return goal
+    solved = equilibrium(model, goal, parameters)
+    return solved if solved is not None else goal
+
+
+def equilibrium(model: Model, guess: npt.ArrayLike, parameters: Mapping[str, float]) -> np.ndarray | None:
+    """The rest state nearest ``guess`` (shape (n,)) with the actuated joints where ``guess`` has them: the
+    positions of the other joints solved numerically so that some input holds the state still (a spring
+    deflected by gravity, ``k (q - th) = G(th)``), velocities 0. None when no rest state is found from
+    ``guess`` (Levenberg-Marquardt on ``f(x, u_h)``, the residual no input cancels, to :data:`REST_TOL`).
+
+    No symbolic work: each step evaluates the model's compiled ``a(x)`` and ``G(x)``.
+    """
+    from scipy.optimize import least_squares
+
+    x = np.asarray(guess, dtype=float).copy()
+    for j in model.joints:
+        x[model.state_index(j.velocity)] = 0.0
+    free = [model.state_index(j.position) for j in model.joints if not j.actuated]
+    if not free:
+        return None
+
+    def residual(v: np.ndarray) -> np.ndarray:
+        y = x.copy()
+        y[free] = v
+        _, r = holding_input(model, y, parameters)
+        out: np.ndarray = np.nan_to_num(r, nan=1e6)
+        return out
+
+    try:
+        sol = least_squares(residual, x[free], method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    x[free] = sol.x
+    return x if rest_violation(model, x.tolist(), parameters) is None else None
+
+
+def rest_from_positions(model: Model, positions: Sequence[float], parameters: Mapping[str, float]) -> list[float]:
+    """The rest state a config's ``start_positions``/``goal_positions`` name (shape (n,)).
+
+    One position per joint (or one for all): :meth:`Model.rest_state`, as given. One per *actuated* joint, in a
+    model with joints that are not: those joints where the model rests with the actuated ones there
+    (:func:`equilibrium`), e.g. an elastic arm under gravity, whose links hang below the motors by the springs'
+    deflection. With a single actuated joint one position is both: every joint there when that is a rest
+    state (a relaxed spring), else the rest with the actuated joint there. Raises :class:`~robust_planner.errors.ModelError` for another count, or when no rest state
+    has the actuated joints there.
+    """
+    from ..errors import ModelError
+
+    pos = list(positions)
+    actuated = model.actuated_joints
+    if len(pos) == 1 and len(actuated) == 1 < len(model.joints):  # one for all, else the one actuated joint's
+        every = model.rest_state(pos)
+        if rest_violation(model, every, parameters) is None:
+            return every
+        solved = equilibrium(model, every, parameters)
+        return every if solved is None else [float(v) for v in solved]
+    if len(pos) == len(model.joints) or len(pos) == 1 or len(actuated) == len(model.joints):
+        return model.rest_state(pos)
+    if len(pos) != len(actuated):
+        raise ModelError(f"model {model.name!r} has {len(model.joints)} joints "
+                         f"({', '.join(j.name for j in model.joints)}) of which {len(actuated)} actuated "
+                         f"({', '.join(j.name for j in actuated)}); got {len(pos)} positions")
+    guess = np.zeros(model.n)
+    for j, q in zip(actuated, pos):
+        guess[model.state_index(j.position)] = float(q)
+    for j in model.joints:  # an unactuated joint that shares the units of the first actuated one starts there
+        if not j.actuated:
+            guess[model.state_index(j.position)] = float(pos[0]) if len(actuated) == 1 else 0.0
+    if rest_violation(model, guess.tolist(), parameters) is None:
+        return [float(v) for v in guess]
+    solved = equilibrium(model, guess, parameters)
+    if solved is None:
+        raise ModelError(f"model {model.name!r} has no rest state found with "
+                         + ", ".join(f"{j.name} = {q:g}" for j, q in zip(actuated, pos)))
+    return [float(v) for v in solved]
 
 
 def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], duration: float,

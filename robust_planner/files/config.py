@@ -39,7 +39,7 @@ from ..util.inputs import read_text
 from ..methods.limits import NO_LIMITS, JointLimits, parse_joint_limits, read_joint_limits_file
 from ..dynamics.metrics import energy_violation
 from ..models import get_model
-from ..dynamics.rest import rest_violation
+from ..dynamics.rest import rest_from_positions, rest_violation
 from ..dynamics.sensitivity import parse_terms
 from ..models.base import Model
 from .parameters import CONFIG_KEYS, PLANNER_BY_NAME, check
@@ -125,11 +125,13 @@ class PlannerConfig:
 
     @property
     def start_state(self) -> list[float]:
-        return self.model.rest_state(self.start_positions)
+        """The start at rest (shape (n,)): :func:`~robust_planner.dynamics.rest.rest_from_positions`."""
+        return rest_from_positions(self.model, self.start_positions, self.parameters)
 
     @property
     def goal_state(self) -> list[float]:
-        return self.model.rest_state(self.goal_positions)
+        """The goal at rest (shape (n,)); with one position per actuated joint, the others where it rests."""
+        return rest_from_positions(self.model, self.goal_positions, self.parameters)
 
     def request(self, start: list[float] | None = None, warm_start: bool = True) -> "PlanRequest":
         """This problem as a :class:`~robust_planner.methods.request.PlanRequest`; ``start`` (shape (n,))
@@ -266,8 +268,10 @@ KNOWN_KEYS = CONFIG_KEYS  # the parameter table's (robust_planner.files.paramete
 def _joint_text(model: Model, names: tuple[str, ...], positions: tuple[float, ...]) -> str:
     """``cart = 1 m, rope = 1 rad`` for error messages."""
     pos = positions * len(names) if len(positions) == 1 else positions
-    return ", ".join(f"{n} = {q:g} {model.state_units[model.state_index(j.position)]}"
-                     for n, j, q in zip(names, model.joints, pos))
+    pairs = list(zip(names, model.joints))
+    if len(pos) != len(pairs):  # one per actuated joint
+        pairs = [(n, j) for n, j in pairs if j.actuated]
+    return ", ".join(f"{n} = {q:g} {model.state_units[model.state_index(j.position)]}" for (n, j), q in zip(pairs, pos))
 
 
 def model_ref(model: Model) -> str:
@@ -314,11 +318,14 @@ def from_parameters(params: Mapping[str, Any], source: str = "<parameters>",
             raise ConfigError(f"joint_names must be {len(model.joints)} distinct names, got {list(joint_names)}")
         start = _positions(_default(params, "start_positions"), "start_positions")
         goal = _positions(_default(params, "goal_positions"), "goal_positions")
+        counts = sorted({1, len(model.actuated_joints), len(model.joints)})
         for label, pos in (("start_positions", start), ("goal_positions", goal)):
-            if len(pos) not in (1, len(model.joints)):
-                raise ConfigError(f"{label} must have 1 or {len(model.joints)} entries, got {len(pos)}")
-        goal_state = model.rest_state(goal)
-        model.rest_state(start)
+            if len(pos) not in counts:
+                raise ConfigError(f"{label} must have {' or '.join(map(str, counts))} entries (one for all, "
+                                  f"one per actuated joint: the others where the model rests, one per joint), "
+                                  f"got {len(pos)}")
+        goal_state = rest_from_positions(model, goal, parameters)
+        rest_from_positions(model, start, parameters)
         duration = parse_duration(_default(params, "duration"))
         robust = _names(_default(params, "robust_parameters"), "robust_parameters")
         parse_terms(model, robust)  # NAME (first order), NAME^2 (second order), NAME@VALUE (plant copy)

@@ -90,7 +90,8 @@ PLANNER: tuple[Param, ...] = (
     Param("joint_names", "string[]", [], "joint names, in the model's joint order (default: the model's)",
           read_only=True, range_text="one per model joint, distinct"),
     Param("start_positions", "double[]", [0.0], "start of `~/plan` with `start_from: parameter` (at rest)",
-          unit="rad (m)", range_text="finite; 1 entry (all joints) or one per joint"),
+          unit="rad (m)", range_text="finite; 1 entry (all joints), one per actuated joint (the others where the "
+          "model rests: a spring deflected by gravity) or one per joint"),
     Param("goal_positions", "double[]", [0.0], "goal of `~/plan` (at rest); one entry for all joints only when "
           "they share a unit", unit="rad (m)",
           range_text="as above, and a rest state of the model held within `effort_limit`"),

@@ -32,6 +32,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .delivery import ServingNode
 from ..errors import PlannerError
 from ..models import get_model
+from ..dynamics.rest import rest_from_positions
 from ..analysis.plant import MoveReport, PlantSimulator
 from ..analysis.sensing import Sensor
 from ..files.parameters import PLANT, check_value
@@ -65,7 +66,7 @@ class PlantNode(ServingNode):
         gp = self.get_parameter
         try:
             params = model.parameter_values({n: gp(f"model_parameters.{n}").value for n in model.param_names})
-            x0 = model.rest_state(v["start_positions"])
+            x0 = rest_from_positions(model, v["start_positions"], params)
         except PlannerError as exc:
             raise SystemExit(f"plant_node: invalid parameters: {exc}") from None
         self._names = v["joint_names"] or [j.name for j in model.joints]

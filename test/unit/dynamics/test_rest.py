@@ -52,3 +52,43 @@ def test_coasting_matches_an_independent_integration(fj):
     ref = solve_ivp(f, (0.0, 0.8), x0, rtol=1e-11, atol=1e-13).y[:, -1]
     np.testing.assert_allclose(coast(fj, x0, P, 0.8), ref, atol=1e-9)
     assert coast(fj, x0, P, 0.0).tolist() == x0
+
+
+def _gravity_joint():
+    """A user's model: a motor (B, torque u) driving a pendulum link (inertia I, mass m at distance l, hanging at
+    th = 0) through a torsion spring k: B q'' = u - k (q - th), I th'' = k (q - th) - m g l sin th."""
+    import sympy as sp
+    from robust_planner.models.base import Joint, Model
+
+    q, th, w, v, u = sp.symbols("q th w v u", real=True)
+    B, Il, k, m, g, lc = sp.symbols("B I k m g l", positive=True)
+    return Model(name="gravity_joint", states=(q, th, w, v), state_units=("rad", "rad", "rad/s", "rad/s"),
+                 inputs=(u,), input_units=("N m",), params=(B, Il, k, m, g, lc), nominal=(0.5, 1.0, 20.0, 2.0, 9.81, 0.5),
+                 param_units=("kg m^2", "kg m^2", "N m/rad", "kg", "m/s^2", "m"),
+                 f=sp.Matrix([w, v, (u - k * (q - th)) / B, (k * (q - th) - m * g * lc * sp.sin(th)) / Il]),
+                 joints=(Joint("motor", "q", "w", actuated=True), Joint("link", "th", "v")), effort_input="u",
+                 energy=(B * w**2 + Il * v**2) / 2 + k * (q - th) ** 2 / 2 - m * g * lc * sp.cos(th) - u * q)
+
+
+@pytest.mark.parametrize("q", [0.0, 0.3, -0.8, 1.2])
+def test_under_gravity_the_goal_has_the_spring_deflected_as_the_closed_form_says(q):
+    """k (q - th) = m g l sin th at rest, and the motor holds u = k (q - th): checked on the equation, not our code."""
+    from robust_planner.dynamics.rest import rest_from_positions
+
+    model = _gravity_joint()
+    p = model.parameter_values()
+    for x in (rest_goal(model, [q], p), np.array(rest_from_positions(model, [q], p))):
+        th = x[1]
+        assert x[0] == q and x[2] == x[3] == 0.0
+        assert p["k"] * (q - th) == pytest.approx(p["m"] * p["g"] * p["l"] * np.sin(th), abs=1e-10)
+        assert holding_input(model, x, p)[0][0] == pytest.approx(p["k"] * (q - th), abs=1e-9)
+        assert (q == 0.0) == (th == 0.0) and abs(th) < abs(q) + 1e-15  # gravity pulls the link back towards 0
+
+
+def test_motor_positions_of_the_wrong_count_are_refused():
+    from robust_planner.dynamics.rest import rest_from_positions
+    from robust_planner.errors import ModelError
+
+    model = _gravity_joint()
+    with pytest.raises(ModelError, match=r"has 2 joints"):
+        rest_from_positions(model, [0.1, 0.2, 0.3], model.parameter_values())

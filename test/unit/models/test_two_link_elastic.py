@@ -128,6 +128,63 @@ def test_under_gravity_the_rest_state_has_a_deflected_spring_and_a_holding_torqu
     np.testing.assert_allclose(s.joint_efforts[-1, :2], hold, rtol=1e-8)  # the last point holds it there
 
 
+def _oracle_rest(lagrange, p, q):
+    """The links' rest angles under gravity with the motors at ``q``: k (q - th) = G(th), solved here (fsolve on
+    the test's own Lagrangian gravity torques), and the motors' holding torques tau = k (q - th)."""
+    from scipy.optimize import fsolve
+
+    _, G = lagrange
+    pv = tuple(p[n] for n in NAMES_P)
+    k = np.array([p["k1"], p["k2"]])
+    th = fsolve(lambda a: k * (np.asarray(q) - a) - np.array(G(a, pv), dtype=float), np.asarray(q, float), xtol=1e-12)
+    return np.concatenate([q, th, np.zeros(4)]), k * (np.asarray(q) - th)
+
+
+NAMES_P = ("B1", "B2", "k1", "k2", "m1", "m2", "l1", "l2", "mp", "g")
+
+
+@pytest.mark.parametrize("q, g, mp", [((0.5, 0.3), 9.81, 0.5), ((-1.0, 2.0), 9.81, 1.0), ((0.2, -0.4), 0.0, 0.5)])
+def test_a_goal_given_for_the_motors_rests_where_the_model_does(model, lagrange, q, g, mp):
+    """goal_positions with one entry per motor: the links where the arm rests, the springs deflected by gravity
+    (the test's own Lagrangian decides), and the holding torque that of the springs."""
+    from robust_planner.dynamics.rest import holding_input, rest_goal
+
+    cfg = _config(model, q, start=(0.0, 0.0), model_parameters={"g": g, "mp": mp})
+    p = _p(model, g=g, mp=mp)
+    want, hold = _oracle_rest(lagrange, p, q)
+    np.testing.assert_allclose(cfg.goal_state, want, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(holding_input(model, cfg.goal_state, cfg.parameters)[0], hold, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(rest_goal(model, list(q), cfg.parameters), want, rtol=0, atol=1e-10)  # a recording's
+    if g:
+        assert abs(cfg.goal_state[2] - q[0]) > 1e-3  # deflected, not assumed straight
+
+
+@pytest.mark.parametrize("goal, match", [
+    ((0.5, 0.3, 0.5), r"goal_positions must have 1 or 2 or 4 entries \(one for all, one per actuated joint"),
+    ((0.5,), "not a rest state"),  # one for all: every joint at 0.5, which gravity does not hold
+])
+def test_goal_counts_that_name_no_rest_state_are_refused(model, goal, match):
+    from robust_planner.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        _config(model, goal, start=(0.0, 0.0), model_parameters={"g": 9.81})
+
+
+def test_a_vertical_plan_from_motor_positions_ends_at_rest_on_its_holding_torque(model, lagrange):
+    """start and goal given for the motors only, under gravity: the plan ends where the test's own simulator and
+    rest solve say, and the last sampled point carries the holding torque."""
+    from robust_planner.dynamics.profile import sample
+
+    cfg = _config(model, (0.5, 0.3), start=(0.0, 0.0), model_parameters={"g": 9.81})
+    plan = cfg.plan(warm_start=False)
+    assert plan.success, plan.message
+    p = _p(model, g=9.81)
+    want, hold = _oracle_rest(lagrange, p, (0.5, 0.3))
+    np.testing.assert_allclose(_simulate(lagrange, plan, p), want, atol=1e-4)
+    s = sample(plan.profile(), 0.004, NAMES, exact_end=True)
+    np.testing.assert_allclose(s.joint_efforts[-1, :2], hold, rtol=1e-6)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("robust", ["k2", "mp"])
 def test_first_order_robust_plans_of_the_arm(model, lagrange, robust):
