@@ -12,8 +12,10 @@ of two modes:
   as feedforward ``u_ff`` (zero when the trajectory carries none).
 
 After the last sample the reference holds (torque: the last effort; position:
-the last position with zero velocity) for a settle window, after which the
-residual vibration of the move is reported.
+the last position with zero velocity, and the last effort as feedforward) for a settle window, after which
+the residual vibration of the move is reported; the last effort stays applied until the next move, as a
+drive keeps its last command (a planned move ends on the holding effort: zero for a plant that needs none,
+gravity's torques for an arm in a vertical plane). A reset puts the plant at rest on the effort that holds it.
 """
 from __future__ import annotations
 
@@ -26,12 +28,9 @@ from ..errors import PlanInputError
 from ..models.base import Model
 from ..dynamics.metrics import peak_to_peak, residual_energy
 from ..dynamics.pmp import nominal
-from ..dynamics.rest import rest_goal
+from ..dynamics.rest import holding_input, rest_goal
 
-__all__ = ["Move", "MoveReport", "PlantSimulator", "END_SLACK"]
-
-END_SLACK = 1e-9
-"""(s) A time this close after a move's end is still in the move (the plant clock is a sum of steps)."""
+__all__ = ["Move", "MoveReport", "PlantSimulator"]
 
 
 @dataclass
@@ -117,12 +116,20 @@ class PlantSimulator:
         self._window: list[np.ndarray] = []
         self._peak_effort = 0.0
         self._x_end: np.ndarray | None = None  # the state at tf (its residual energy is reported)
+        self._hold = self._holding(self.x)  # the actuated joints' effort while no move runs, shape (n_act,)
+
+    def _holding(self, x: np.ndarray) -> np.ndarray:
+        """The effort that holds ``x`` still (shape (n_act,); 0 where none is finite): under gravity the drive
+        holds the arm where it was put, as a real one does before its first command."""
+        u = np.nan_to_num(holding_input(self.model, x, self._params)[0])
+        return np.asarray(u[self._ui], dtype=float)
 
     def reset(self, x: list[float] | np.ndarray) -> None:
         """Put the plant at rest in state ``x`` and abandon any move."""
         self.x = np.asarray(x, dtype=float).copy()
         self.u = np.zeros(len(self.model.inputs))
         self._move = None
+        self._hold = self._holding(self.x)
 
     @property
     def busy(self) -> bool:
@@ -161,19 +168,19 @@ class PlantSimulator:
     def _control(self, t: float, x: np.ndarray) -> np.ndarray:
         """Input at time ``t`` in state ``x`` (continuous-time controller model)."""
         u = np.zeros(len(self.model.inputs))
-        if self._move is None:
-            if self.mode == "position":  # hold the motors where they are
-                u[self._ui] = -self.kd * x[self._vi]
+        if self._move is None:  # the last command held: its effort (the holding effort of a planned move)
+            u[self._ui] = self._hold
+            if self.mode == "position":  # and the motors damped where they are
+                u[self._ui] -= self.kd * x[self._vi]
             return u
         tm = t - self._t0
+        # after tf the effort reference is the move's last sample: the holding effort of a planned move (0 for a
+        # plant that needs none), as a drive keeps its last command
         q_ref, v_ref, ff = self._reference(tm)
-        # a stage at the end of the move, up to rounding of the plant clock, still belongs to the move
-        during = tm <= self._move.t[-1] + END_SLACK
         if self.mode == "torque":
-            u[self._ui] = ff if during else 0.0
+            u[self._ui] = ff
         else:
-            fb = self.kp * (q_ref - x[self._qi]) + self.kd * (v_ref - x[self._vi])
-            u[self._ui] = (ff if during else 0.0) + fb
+            u[self._ui] = ff + self.kp * (q_ref - x[self._qi]) + self.kd * (v_ref - x[self._vi])
         return u
 
     def _f(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -197,7 +204,7 @@ class PlantSimulator:
         """The move's sample times (and its end) strictly inside ``(t, t + h)``, on the plant clock.
 
         The input has a corner at every sample (linear interpolation) and jumps at the end of the move
-        (torque mode: the effort drops to zero): an RK4 step across one is split there, so that the
+        (from u(tf) to the holding effort): an RK4 step across one is split there, so that the
         plant integrates as accurately as an offline reference (its report agrees to well under 0.5 %).
         """
         m = self._move
@@ -244,6 +251,7 @@ class PlantSimulator:
             assert self._x_end is not None  # set at tf, before the settle window ends
             e_res = float(residual_energy(self.model, self._x_end, goal, self._params))
             report = MoveReport(self._move.label, end, self._peak_effort, p2p, e_res, self.mode)
+            self._hold = self._reference(tm)[2]
             self._move = None
             return report
         return None

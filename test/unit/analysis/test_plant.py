@@ -131,3 +131,33 @@ def test_a_move_with_the_wrong_number_of_joints_is_refused():
     t = np.linspace(0, 1, 5)
     with pytest.raises(PlanInputError, match=r"position must have one column per actuated joint \(2\)"):
         sim.check(Move(t, t, t, t))
+
+
+@pytest.mark.parametrize("mode", ["torque", "position"])
+def test_an_arm_under_gravity_is_held_at_rest_and_after_a_move(mode):
+    """The vertical two-link arm (a user's model file): put at its deflected rest the plant holds it there (the
+    drive's holding effort), and a planned move's last effort, the holding effort at the goal, keeps it there
+    after the settle window; judged by the state alone (no drift over seconds)."""
+    from pathlib import Path
+
+    import numpy as np
+
+    cfg = load_config(Path(__file__).resolve().parents[2] / "models" / "two_link_vertical.yaml")
+    start = np.array(cfg.start_state)
+    sim = PlantSimulator(cfg.model, cfg.parameters, mode, dt=1e-3, settle=0.5, x=start)
+    for _ in range(1000):
+        sim.step()
+    np.testing.assert_allclose(sim.x, start, atol=1e-9)
+    plan = cfg.plan(warm_start=False)
+    assert plan.success, plan.message
+    s = sample(plan.profile(), 0.004, cfg.joint_names, exact_end=True)
+    act = [0, 1]  # motor1, motor2
+    sim.start(Move(s.t, s.positions[:, act], s.velocities[:, act], s.joint_efforts[:, act], "up"))
+    report = None
+    while report is None:
+        report = sim.step()
+    for _ in range(2000):  # two seconds after the report: no move, the last effort held
+        sim.step()
+    goal = np.array(cfg.goal_state)
+    np.testing.assert_allclose(sim.x, goal, atol=2e-4)
+    assert abs(goal[2] - 0.5) > 1e-2  # at the deflected goal, not at straight links
