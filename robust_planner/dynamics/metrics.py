@@ -106,10 +106,13 @@ def _energy_derivatives(model: Model) -> tuple[Callable[..., Any], Callable[...,
     hit = _derivatives.get(id(model))
     if hit is not None and hit[0]() is model:
         return hit[1]
+    import symengine as se
+
     args = (model.states, model.inputs, model.params)
-    grad = sp.Matrix([model.energy]).jacobian(sp.Matrix(model.states))
-    fns = (vectorize(args, grad.T, "energy_gradient"),
-           vectorize(args, sp.hessian(model.energy, list(model.states)), "energy_hessian", matrix=True))
+    energy, xs = se.sympify(model.energy), [se.Symbol(s.name) for s in model.states]  # symengine: sympy's
+    grad = [energy.diff(v) for v in xs]                                                 # took 0.3 s of an arm
+    fns = (vectorize(args, se.DenseMatrix([[g] for g in grad]), "energy_gradient"),
+           vectorize(args, se.DenseMatrix([[g.diff(v) for v in xs] for g in grad]), "energy_hessian", matrix=True))
     _derivatives[id(model)] = (weakref.ref(model), fns)
     return fns
 

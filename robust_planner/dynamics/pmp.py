@@ -185,9 +185,13 @@ def nominal(model: Model) -> ModelFunctions:
             aug = augment(model, ())
             groups = (aug.z, model.inputs, model.params)
             f = sp.Matrix(aug.F)
+            fs = [se.sympify(e) for e in aug.F]  # the Jacobians in symengine: sympy's took 0.6 s of an arm's plan
+            zs, us = [se.Symbol(s.name) for s in aug.z], [se.Symbol(s.name) for s in model.inputs]
             fns = ModelFunctions(aug, vectorize(groups, f, "F"),
-                                 vectorize(groups, f.jacobian(sp.Matrix(aug.z)), "F_z", matrix=True),
-                                 vectorize(groups, f.jacobian(sp.Matrix(model.inputs)), "F_u", matrix=True))
+                                 vectorize(groups, se.DenseMatrix([[e.diff(v) for v in zs] for e in fs]), "F_z",
+                                           matrix=True),
+                                 vectorize(groups, se.DenseMatrix([[e.diff(v) for v in us] for e in fs]), "F_u",
+                                           matrix=True))
         _nominal_cache[id(model)] = (model, fns)
         return fns
 

@@ -201,6 +201,8 @@ class AugmentedSystem:
         model = self.model
         x = sp.Matrix(model.states)
         n = model.n
+        if not self.blocks:  # the model alone: no Jacobian (0.4 s of sympy for an arm on the request path)
+            return sp.Matrix(model.f)
         A = model.f.jacobian(x)
         rhs = [model.f]
         S_of: dict[str, sp.Matrix] = {}

@@ -43,9 +43,13 @@ def _rest(q):
     return th, k * (np.asarray(q) - th)
 
 
-def test_the_vertical_arm_moves_and_is_held_at_its_deflected_rest(tmp_path):
+@pytest.mark.parametrize("mode", ["torque", "position"])
+def test_the_vertical_arm_moves_and_is_held_at_its_deflected_rest(tmp_path, mode):
+    """Torque mode: the planned efforts open loop. Position mode: the motor loop tracks the planned motor angles
+    with the efforts as feedforward (publish_effort), and the holding effort keeps it at the goal without a
+    steady-state error of the loop."""
     args = ["--params-file", str(VERTICAL)]
-    client = cell_nodes(tmp_path, args, args + ["-p", "settle_time:=1.0"])
+    client = cell_nodes(tmp_path, args, args + ["-p", "settle_time:=1.0", "-p", f"mode:={mode}"])
     reports = Reports(client)
     states = []
     client.node.create_subscription(JointState, "/joint_states", lambda m: states.append(
