@@ -2,8 +2,8 @@
 
 For the moves of a bag (:func:`robust_planner.analysis.report.find_moves`: the commanded trajectory of each plan
 paired with the measured ``/joint_states``), the user's model is simulated with the recorded command,
-executed as the plant executed it (torque: the effort samples open loop, linearly interpolated and zero
-after the move; position: the loop ``u = u_ff + kp (q_ref - q) + kd (v_ref - v)``), and the parameters
+executed as the plant executed it (torque: the effort samples open loop, linearly interpolated and the
+last one held after the move; position: the loop ``u = u_ff + kp (q_ref - q) + kd (v_ref - v)``), and the parameters
 ``theta`` (a subset of the model's) the measurement delay ``tau`` and each move's start state (a measured start
 carries the sensor's quantisation and noise) are fitted by weighted nonlinear least squares:
 
@@ -74,8 +74,9 @@ class MoveData:
     knots : ndarray, shape (K,)
         Command sample times from the move's start (s), held to the end of the data (a knot given twice is
         the jump at the move's end).
-    q_ref, v_ref, effort : ndarray, shape (K,)
-        The actuated joint's commanded position, velocity and effort at the knots.
+    q_ref, v_ref, effort : ndarray, shape (K, n_act)
+        The actuated joints' commanded positions, velocities and efforts at the knots (one column each, in the
+        model's order of the actuated joints).
     x0 : ndarray, shape (n,)
         The measured state at the start (joint positions and velocities; other states 0).
     t : ndarray, shape (M,)
@@ -182,9 +183,6 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
     its end; :class:`IdentifyError` (one line) when it has too few samples or lacks a joint."""
     meas = mv.measured
     label = f"move {mv.index} ({mv.plan_type})"
-    if len(model.effort_inputs) > 1:
-        raise IdentifyError(f"identification fits models with one effort input; {model.name!r} has "
-                            f"{len(model.effort_inputs)} ({model.effort_label})")
     if not meas or len(meas["t"]) < MIN_SAMPLES:
         got = len(meas["t"]) if meas else 0
         raise IdentifyError(f"{label}: {got} /joint_states samples recorded, at least {MIN_SAMPLES} needed")
@@ -205,11 +203,17 @@ def move_data(model: Model, mv: Any, window: float, joint_names: Sequence[str] |
         x0[model.state_index(j.position)] = meas["positions"][before, c]
         x0[model.state_index(j.velocity)] = meas["velocities"][before, c]
     mode = str(settings.get("mode", "position"))
-    vel = mv.velocities[:, 0] if mv.velocities.size else np.gradient(mv.positions[:, 0], mv.t)
-    eff = mv.effort if mv.effort.size else np.zeros(mv.t.size)
+    n_act = len(model.actuated_joints)
+    pos = np.asarray(mv.positions, dtype=float).reshape(mv.t.size, -1)
+    if pos.shape[1] != n_act:
+        raise IdentifyError(f"{label}: its trajectory commands {pos.shape[1]} joint(s), model {model.name!r} "
+                            f"actuates {n_act}")
+    vel = (np.asarray(mv.velocities, dtype=float).reshape(mv.t.size, n_act) if mv.velocities.size
+           else np.gradient(pos, mv.t, axis=0))
+    eff = np.asarray(mv.effort, dtype=float).reshape(mv.t.size, n_act) if mv.effort.size else np.zeros_like(pos)
     if mode == "torque" and not mv.effort.size:
         raise IdentifyError(f"{label}: recorded in torque mode without effort in its trajectory")
-    knots, qr, vr, ff = _held(mv.t, mv.positions[:, 0], vel, eff, float(t[keep][-1]))
+    knots, qr, vr, ff = _held(mv.t, pos, vel, eff, float(t[keep][-1]))
     return MoveData(label, mode, float(settings.get("kp", 400.0)), float(settings.get("kd", 40.0)), knots, qr, vr,
                     ff, x0, t[keep], meas["positions"][keep][:, cols], meas["velocities"][keep][:, cols],
                     tuple(joints))
@@ -242,13 +246,15 @@ def _jump_after(t: np.ndarray, meas: dict[str, Any], end: float) -> float:
 
 def _held(t: np.ndarray, q: np.ndarray, v: np.ndarray, e: np.ndarray, until: float
           ) -> tuple[np.ndarray, ...]:
-    """The command extended past its end as the plant holds it: the last position, zero velocity and effort."""
+    """The command extended past its end as the plant holds it: the last position, zero velocity and the last
+    effort (a planned move's holding effort), each of shape (K', n_act) for ``q``, ``v``, ``e`` of (K, n_act)."""
     period = float(np.median(np.diff(t))) if t.size > 1 else 0.004
     extra = np.arange(t[-1] + period, until + period, period)
     knots = np.concatenate([t, [t[-1]], extra])
-    qr = np.concatenate([q, [q[-1]], np.full(extra.size, q[-1])])
-    vr = np.concatenate([v, [0.0], np.zeros(extra.size)])
-    ff = np.concatenate([e, [0.0], np.zeros(extra.size)])
+    tail = extra.size + 1
+    qr = np.vstack([q, np.repeat(q[-1:], tail, axis=0)])
+    vr = np.vstack([v, np.zeros((tail, v.shape[1]))])
+    ff = np.vstack([e, np.repeat(e[-1:], tail, axis=0)])
     return knots, qr, vr, ff
 
 
@@ -272,16 +278,18 @@ def _simulator(model: Model, intervals: int, substeps: int) -> Any:
     f = ca.Function("f", [X, U, P], [ca.vertcat(*[ca.SX(v) if not isinstance(v, ca.SX) else v
                                                   for v in fl([X[i] for i in range(n)], [U[i] for i in range(nu)],
                                                               [P[i] for i in range(npar)])])])
-    act = model.actuated_joints[0]
-    qi, vi, e = model.state_index(act.position), model.state_index(act.velocity), model.effort_index
+    acts = model.actuated_joints
+    na = len(acts)
+    drives = [(model.state_index(j.position), model.state_index(j.velocity), model.effort_of(j)) for j in acts]
     kp, kd, pos = ca.SX.sym("kp"), ca.SX.sym("kd"), ca.SX.sym("pos")
-    ref = ca.SX.sym("ref", 3, 2)  # (q_ref, v_ref, ff) at the interval's two ends
+    ref = ca.SX.sym("ref", 3 * na, 2)  # (q_ref, v_ref, ff) of every actuated joint at the interval's two ends
     h = ca.SX.sym("h")
 
     def control(x: Any, frac: Any) -> Any:
         r = ref[:, 0] + (ref[:, 1] - ref[:, 0]) * frac
         u = ca.SX.zeros(nu)
-        u[e] = r[2] + pos * (kp * (r[0] - x[qi]) + kd * (r[1] - x[vi]))
+        for a, (qi, vi, e) in enumerate(drives):
+            u[e] = r[2 * na + a] + pos * (kp * (r[a] - x[qi]) + kd * (r[na + a] - x[vi]))
         return u
 
     xa, outs = X, []
@@ -296,7 +304,7 @@ def _simulator(model: Model, intervals: int, substeps: int) -> Any:
     step = ca.Function("interval", [X, ca.vec(ref), h, P, kp, kd, pos], [xa, ca.horzcat(*outs)])
     chain = step.mapaccum("chain", intervals)
     x0 = ca.MX.sym("x0", n)
-    refs, hs = ca.MX.sym("refs", 6, intervals), ca.MX.sym("hs", 1, intervals)
+    refs, hs = ca.MX.sym("refs", 6 * na, intervals), ca.MX.sym("hs", 1, intervals)
     pm, kpm, kdm, posm = ca.MX.sym("p", npar), ca.MX.sym("kp"), ca.MX.sym("kd"), ca.MX.sym("pos")
     _, inner = chain(x0, refs, hs, pm, kpm, kdm, posm)
     states = ca.horzcat(x0, inner)
@@ -316,7 +324,8 @@ def simulate(model: Model, mv: MoveData, p: np.ndarray, dx0: np.ndarray | None =
     dX/dp (G, n, n_p) and dX/dx0 (G, n, n)."""
     S, N = _substeps(mv.knots), mv.knots.size - 1
     fn = _simulator(model, N, S)
-    refs = np.vstack([mv.q_ref[:-1], mv.v_ref[:-1], mv.effort[:-1], mv.q_ref[1:], mv.v_ref[1:], mv.effort[1:]])
+    # ca.vec(ref) stacks ref's columns: the interval's start (q, v, ff of every joint), then its end
+    refs = np.hstack([mv.q_ref[:-1], mv.v_ref[:-1], mv.effort[:-1], mv.q_ref[1:], mv.v_ref[1:], mv.effort[1:]]).T
     hs = np.diff(mv.knots)[None, :]
     start = mv.x0 if dx0 is None else mv.x0 + dx0
     X, dX, dX0 = fn(start, refs, hs, p, mv.kp, mv.kd, 1.0 if mv.mode == "position" else 0.0)

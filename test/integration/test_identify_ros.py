@@ -146,3 +146,48 @@ def test_the_rope_length_of_a_user_crane(tmp_path):
     line = next(x for x in res.stdout.splitlines() if x.startswith("L = "))
     lo, hi = (float(v) for v in line.split("interval [")[1].split("]")[0].split(", "))
     assert lo <= TRUE_L <= hi, line
+
+
+TRUE_MP = round(float(RNG.uniform(0.3, 0.8)), 6)  # a payload class the planner does not know (it plans 0.5)
+
+
+def test_the_payload_of_a_vertical_two_link_arm(tmp_path):
+    """A user model whose inertia depends on the configuration (the two-link elastic arm, its own file), in a
+    vertical plane: the plant carries a drawn payload, executes a planned move in torque mode (its sensor model
+    on), the recorder records it, and identify finds the payload, which enters through M(th)^-1. The sensor's
+    noise is about one count (20 000 counts per revolution, 3e-4 rad): far below a count the quantisation error
+    of a slow signal is not white, and the fit's interval, which assumes it is, came out 3 sigma short."""
+    from robust_planner.ros.client import PlannerClient
+    from robust_planner.ros.launcher import _wait_for_recorder
+
+    arm_yaml, arm_py = ROOT / "test" / "models" / "two_link_vertical.yaml", ROOT / "test" / "models" / "two_link_elastic.py"
+    out = tmp_path / "arm_bag"
+    recorder = [start_node("recorder_node", ["-p", f"output:={out}", "-p", "use_sim_time:=true"], DOMAIN,
+                           tmp_path / "recorder.log")]
+    procs = []
+    client = PlannerClient()
+    try:
+        _wait_for_recorder(client.node, ["/parameter_events"], proc=recorder[0], log=tmp_path / "recorder.log")
+        procs = [start_node("planner_node", ["--params-file", str(arm_yaml), "-p", "start_from:=parameter"], DOMAIN,
+                            tmp_path / "planner.log"),
+                 start_node("plant_node", ["--params-file", str(arm_yaml), "-p", f"model_parameters.mp:={TRUE_MP}",
+                                           "-p", "settle_time:=6.0", "-p", "use_sim_time:=true",
+                                           "-p", "encoder_counts:=20000", "-p", "position_noise:=3e-4",
+                                           "-p", "velocity_noise:=1e-3", "-p", "seed:=7",
+                                           "-p", "max_real_time_factor:=3.0"], DOMAIN, tmp_path / "plant.log")]
+        assert client._params.wait_for_service(timeout_sec=60.0)
+        _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory"],
+                           proc=recorder[0], log=tmp_path / "recorder.log")
+        assert wait_for(lambda: client.node.count_publishers("/diagnostics") >= 2, 60.0)
+        ok, message = client.plan(timeout=120.0)
+        assert ok, message
+        client.wait_report(1, timeout=120.0)
+    finally:
+        client.close()
+        stop_all(procs)
+        stop_all(recorder)
+    res = _cli("identify", out, "--model", arm_py, "--param", "mp", "--set", "g=9.81")
+    assert res.returncode == 0, res.stderr
+    line = next(x for x in res.stdout.splitlines() if x.startswith("mp = "))
+    lo, hi = (float(v) for v in line.split("interval [")[1].split("]")[0].split(", "))
+    assert lo <= TRUE_MP <= hi and hi - lo < 0.1, (line, TRUE_MP)

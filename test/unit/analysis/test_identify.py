@@ -60,7 +60,7 @@ def record(res, params, mode, seed, bench=Bench()):
             break
     t = np.array(t)
     eff = s.effort if mode == "torque" else np.zeros(s.t.size)
-    knots, qr, vr, ff = _held(s.t, s.positions[:, 0], s.velocities[:, 0], eff, float(t[-1]))
+    knots, qr, vr, ff = _held(s.t, s.positions[:, :1], s.velocities[:, :1], eff[:, None], float(t[-1]))
     return MoveData("m", mode, 400.0, 40.0, knots, qr, vr, ff, np.array(res.start, float), t, np.array(q),
                     np.array(v))
 
