@@ -19,7 +19,11 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 from robust_planner.models import get_model  # noqa: E402
-from robust_planner.methods.planning import plan, PlanRequest  # noqa: E402
+from robust_planner.methods.planning import plan, PlanOptions, PlanRequest  # noqa: E402
+
+COLD = PlanOptions(warm_start=False)
+"""The session's shared plans are planned cold: the same plans whatever ran before them in the process (a warm
+start from an earlier plan moves a plan by rounding, and tests compare such plans to 1e-12)."""
 
 FJ_START = [0.1, 0.1, 0.0, 0.0]
 FJ_GOAL = [0.0, 0.0, 0.0, 0.0]
@@ -39,18 +43,18 @@ def ms():
 def paper_iv(fj):
     """The four plans of paper section IV."""
     return {
-        "nominal": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0)),
-        "nominal_constrained": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=2.5)),
-        "robust": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",))),
-        "robust_constrained": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",), 2.5)),
+        "nominal": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0, options=COLD)),
+        "nominal_constrained": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 2.0, effort_limit=2.5, options=COLD)),
+        "robust": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",), options=COLD)),
+        "robust_constrained": plan(PlanRequest(fj, FJ_START, FJ_GOAL, 3.75, ("k",), 2.5, options=COLD)),
     }
 
 
 @pytest.fixture(scope="session")
 def paper_iii(ms):
     return {
-        "nominal": plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0)),
-        "robust": plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k",))),
+        "nominal": plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0, options=COLD)),
+        "robust": plan(PlanRequest(ms, [1.0, 0.0], [0.0, 0.0], 2.0, ("k",), options=COLD)),
     }
 
 

@@ -38,8 +38,11 @@ __all__ = ["Answer", "BurstResult", "KINDS", "Target", "burst", "classify", "mai
 
 _BURSTS = itertools.count()  # distinct node names for every burst of a process
 
-SERVER_MATCH_TIME = 1.0
-"""(s) Waited after every client saw the service, before the burst: the server's side of the matching."""
+SERVER_MATCH_TIME = 3.0
+"""(s) Waited after every client saw the service, before the burst: the server's side of the matching. A client
+sees the server before the server has matched the client's request writer, and a request written before that
+match can be lost to the server (a volatile reader); 1 s lost one request of forty once, on a machine loaded
+far beyond its two cores."""
 TEARDOWN_TIMEOUT = 15.0
 """(s) How long the command line waits for the client nodes' teardown once it has printed the answers."""
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from conftest import FJ_GOAL, FJ_START, two_masses
+from conftest import COLD, FJ_GOAL, FJ_START, two_masses
 from robust_planner.dynamics import kernel
 from robust_planner.dynamics.pmp import FUNCTIONS, _derive, derive
 from robust_planner.methods import bvp, collocation
@@ -95,7 +95,8 @@ def test_the_free_motion_is_scipys_dop853():
     (2.5, 5e-8),
 ])
 def test_the_compiled_validation_is_the_python_one(limit, atol):
-    res = plan(PlanRequest(get_model("flexible_joint"), FJ_START, FJ_GOAL, 3.75, ("k",), limit))
+    # cold: the same plan whatever this process planned before (a warm start moved it, and CI saw 1.4e-10)
+    res = plan(PlanRequest(get_model("flexible_joint"), FJ_START, FJ_GOAL, 3.75, ("k",), limit, options=COLD))
     assert res.system.kernel is not None
     compiled, python = collocation.validate(res), collocation.validate(res, compiled=False)
     assert compiled == pytest.approx(python, abs=atol)
