@@ -76,8 +76,11 @@ def available() -> str:
 
 
 def _named(what: str, names: Sequence[str], values: Sequence[float], joints: Sequence[str],
-           base: Sequence[float]) -> list[float]:
-    """``base`` (one value per joint of ``joints``) with the named joints' values; PlanInputError names the fault."""
+           base: Sequence[float], motors: tuple[Sequence[str], Sequence[float]] | None = None) -> list[float]:
+    """``base`` (one value per joint of ``joints``, or one for all) with the named joints' values; PlanInputError
+    names the fault. ``motors``: (the actuated joints' names, their values) when the config gives positions for
+    the actuated joints only (the others where the model rests): a request that names only actuated joints keeps
+    that form, so the others rest where the model puts them at the new positions (an arm under gravity)."""
     names, values = list(names), [float(v) for v in values]
     if len(names) != len(values):
         raise PlanInputError(f"{what}: {len(names)} names and {len(values)} positions; expected one position per name")
@@ -93,8 +96,22 @@ def _named(what: str, names: Sequence[str], values: Sequence[float], joints: Seq
         raise PlanInputError(f"{what}: position of {bad[0][0]} must be finite and within ±{MAX_POSITION:g}, "
                              f"got {bad[0][1]!r}")
     given = dict(zip(names, values))
+    if motors is not None and set(given) <= set(motors[0]):
+        return [given.get(n, b) for n, b in zip(*motors)]
     base = list(base) * len(joints) if len(base) == 1 else list(base)  # one value in a config: every joint's
     return [given.get(n, b) for n, b in zip(joints, base)]
+
+
+def _bases(cfg: PlannerConfig, positions: Sequence[float], state: Sequence[float]
+           ) -> tuple[list[float], tuple[list[str], list[float]] | None]:
+    """What :func:`_named` starts from: the config's positions of every joint (``state``, the rest they name, when
+    the config gives the actuated joints only), and those actuated positions (None for another form)."""
+    model, joints = cfg.model, list(cfg.joint_names)
+    actuated = [n for n, j in zip(joints, model.joints) if j.actuated]
+    if len(positions) == len(actuated) < len(joints) and len(positions) > 1:
+        return ([float(state[model.state_index(j.position)]) for j in model.joints],
+                (actuated, [float(v) for v in positions]))
+    return list(positions), None
 
 
 def request_config(cfg: PlannerConfig, goal: tuple[Sequence[str], Sequence[float]],
@@ -109,10 +126,11 @@ def request_config(cfg: PlannerConfig, goal: tuple[Sequence[str], Sequence[float
     joints = list(cfg.joint_names)
     changes: dict[str, Any] = {}
     if len(goal[0]) or len(goal[1]):
-        changes["goal_positions"] = _named("goal", *goal, joints, cfg.goal_positions)
+        changes["goal_positions"] = _named("goal", *goal, joints, *_bases(cfg, cfg.goal_positions, cfg.goal_state))
     measured = cfg.start_from == "measured"
     if len(start[0]) or len(start[1]):
-        changes["start_positions"] = _named("start", *start, joints, cfg.start_positions)
+        changes["start_positions"] = _named("start", *start, joints,
+                                            *_bases(cfg, cfg.start_positions, cfg.start_state))
         changes["start_from"], measured = "parameter", False
     duration = float(duration)
     if not math.isnan(duration):

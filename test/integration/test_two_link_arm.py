@@ -74,5 +74,14 @@ def test_the_vertical_arm_moves_and_is_held_at_its_deflected_rest(tmp_path, mode
         np.testing.assert_allclose([pos["motor1"], pos["motor2"]], [0.5, 0.3], atol=1e-3)
         np.testing.assert_allclose([pos["link1"], pos["link2"]], th, atol=1e-3)
         assert max(abs(v) for v in vel.values()) < 1e-2
+        # a typed goal that names the motors only: the links rest where gravity puts them at the new angles
+        status, r, _ = move(client, {"motor1": 0.2, "motor2": -0.1}, settle=1.0)
+        assert r is not None and r.success, (status, r and r.message)
+        th, _ = _rest((0.2, -0.1))
+        n = len(states)
+        assert wait_for(lambda: len(states) > n + 100, 30)
+        pos, _ = states[-1]
+        np.testing.assert_allclose([pos["motor1"], pos["motor2"], pos["link1"], pos["link2"]], [0.2, -0.1, *th],
+                                   atol=1e-3)
     finally:
         close_cell(client)

@@ -68,3 +68,30 @@ def test_bad_requests_are_refused_in_one_line(cfg, kwargs, match):
     with pytest.raises(PlanInputError, match=match) as info:
         _req(cfg, **kwargs)
     assert "\n" not in str(info.value)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    """The vertical two-link arm: its config gives the motors' positions only (the links rest under gravity)."""
+    from pathlib import Path
+
+    return load_config(Path(__file__).resolve().parents[2] / "models" / "two_link_vertical.yaml")
+
+
+@pytest.mark.parametrize("goal, positions", [
+    ((["motor2"], [0.1]), (0.5, 0.1)),  # the motors' form kept: the links rest where gravity puts them
+    ((["motor1", "motor2"], [0.2, -0.2]), (0.2, -0.2)),
+])
+def test_a_request_for_the_motors_of_an_arm_under_gravity_puts_the_links_at_rest(arm, goal, positions):
+    new, _ = _req(arm, goal=goal)
+    assert new.goal_positions == positions
+    state = new.goal_state
+    assert abs(state[2] - positions[0]) > 1e-3  # link1 deflected below motor1, derived, not the configured link
+    from robust_planner.dynamics.rest import rest_violation
+
+    assert rest_violation(new.model, state, new.parameters) is None
+
+
+def test_a_request_that_names_a_link_of_an_arm_under_gravity_is_refused_unless_it_rests(arm):
+    with pytest.raises(PlanInputError, match="is not a rest state"):
+        _req(arm, goal=(["link1"], [0.2]))  # every joint given: the configured motors, a link that gravity moves
