@@ -44,8 +44,7 @@ from ..dynamics.sensitivity import parse_terms
 from ..models.base import Model
 from .parameters import CONFIG_KEYS, PLANNER_BY_NAME, check
 from ..methods.planning import AUTO, PlanOptions, PlanRequest
-from ..methods.planning import Status, plan
-from ..methods.limited import diagnose
+from ..methods.planning import Status, diagnose, plan
 
 if TYPE_CHECKING:
     from ..methods.planning import Plan, PlanRequest

@@ -8,8 +8,10 @@ limits as constraints (:mod:`robust_planner.methods.constrained`) and returns a 
 
 :func:`shortest_limited` is ``--duration auto`` under limits: the one duration search
 (:func:`robust_planner.methods.search.shortest`) on limited plans, from the effort limit's linear minimum time
-(a lower bound: limits only lengthen a move). :func:`diagnose` says why a fixed duration failed: which
-limit binds (without it alone, a plan exists) and the shortest feasible duration.
+(a lower bound: limits only lengthen a move). ``diagnose`` says why a fixed duration failed: which
+limit binds (without it alone, a plan exists) and the shortest feasible duration; it sits in the facade
+(:func:`robust_planner.methods.planning.diagnose`), which plans without each limit: this module calls nothing
+above it.
 """
 from __future__ import annotations
 
@@ -25,11 +27,10 @@ from .limits import JointLimits, Limit, limit_use
 from ..models.base import Model
 from .search import Bracket, shortest
 from .collocation import at_rest, setup
-from .planning import plan
 from .request import DEFAULT_TOL, CheckedRequest, PlanOptions, check
 from .result import DirectDetails, Plan, Status, WorstCaseDetails, outcome
 
-__all__ = ["plan_limited", "with_use", "shortest_limited", "diagnose"]
+__all__ = ["plan_limited", "with_use", "shortest_limited", "too_slow", "listed"]
 
 
 def _worst_case(res: Plan | CheckedRequest) -> minimax.WorstCase | None:
@@ -59,7 +60,7 @@ def too_short(req: CheckedRequest) -> Plan | None:
     change of its joint's position over its largest speed, :meth:`~robust_planner.methods.limits.Limit.shortest_move`);
     None otherwise."""
     assert req.limits is not None
-    short = _too_slow(req.limits, req.model, req.x0, req.xf, req.params, req.duration)
+    short = too_slow(req.limits, req.model, req.x0, req.xf, req.params, req.duration)
     if not short:
         return None
     bound, lim = max(short, key=lambda b: b[0])
@@ -68,7 +69,7 @@ def too_short(req: CheckedRequest) -> Plan | None:
                    solve_time_s=time.perf_counter() - req.t_start)
 
 
-def _too_slow(limits: JointLimits, model: Model, x0: np.ndarray, xf: np.ndarray, params: dict[str, float],
+def too_slow(limits: JointLimits, model: Model, x0: np.ndarray, xf: np.ndarray, params: dict[str, float],
               duration: float) -> list[tuple[float, Limit]]:
     """``(bound, limit)`` of every speed limit whose lower bound on the move's duration rules ``duration`` out."""
     bounds = ((lim.shortest_move(model, x0, xf, params), lim) for lim in limits.limits)
@@ -91,7 +92,7 @@ def plan_limited(req: CheckedRequest) -> Plan:
     if out.trajectory is None:
         if out.infeasible:
             return replace(base, status=Status.INFEASIBLE,
-                           message=f"no plan of {req.duration:g} s meets the limits ({_listed(req.limits)}) and the "
+                           message=f"no plan of {req.duration:g} s meets the limits ({listed(req.limits)}) and the "
                                    f"end conditions ({out.message})")
         return base
     v = out.validation
@@ -102,7 +103,7 @@ def plan_limited(req: CheckedRequest) -> Plan:
                                             v.unseen_goal_error) if v else DirectDetails(out.trajectory))
 
 
-def _listed(limits: JointLimits) -> str:
+def listed(limits: JointLimits) -> str:
     return ", ".join(lim.describe() for lim in limits.limits)
 
 
@@ -160,32 +161,8 @@ def shortest_limited(template: Plan, lower: float, resolution: float, t_max: flo
     lo = max(resolution, round(0.95 * lower, 6))
     found = shortest(probe, max(lo * 1.05, lo + resolution), Bracket(resolution, t_max, grow=1.05, snap=lambda t: round(t, 6)), lo=lo)
     if found.value is None:
-        raise InfeasibleError(f"no plan up to {t_max:g} s meets the limits ({_listed(template.limits or JointLimits())})")
+        raise InfeasibleError(f"no plan up to {t_max:g} s meets the limits ({listed(template.limits or JointLimits())})")
     best = found.value
     return replace(best, solve_time_s=time.perf_counter() - t0,
                    message=f"{best.message} (shortest feasible duration under the limits, to {resolution:g} s, "
                            f"{found.probes} plans)")
-
-
-def diagnose(res: Plan, t_max: float = 60.0) -> str:
-    """Why the limited plan ``res`` failed: the binding limits and the shortest feasible duration (one line)."""
-    limits = res.limits
-    if limits is None or not limits.limits:
-        return res.message
-    short = _too_slow(limits, res.model, res.start, res.goal, res.parameters, res.duration)
-    if short:  # a speed limit alone rules the duration out: no plan needed to say so
-        return f"{res.message}; binding: {'; '.join(lim.describe() for _, lim in short)}"
-    binding = []
-    for lim in limits.limits:
-        rest = limits.without(lim.label)
-        trial = plan(res.as_request(limits=rest if rest.limits else None))
-        if trial.success:
-            binding.append(lim.describe())
-    which = ("binding: " + "; ".join(binding)) if binding else f"binding together: {_listed(limits)}"
-    if res.effort_limit is None:
-        return f"{res.message}; {which}"
-    try:
-        best = shortest_limited(res, res.duration, 1e-3, t_max)
-    except InfeasibleError as exc:
-        return f"{res.message}; {which}; {exc}"
-    return f"{res.message}; {which}; shortest feasible duration {best.duration:.4f} s"

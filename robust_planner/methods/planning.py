@@ -25,12 +25,13 @@ from dataclasses import replace
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from . import collocation
 from .duration import shortest_duration
+from ..errors import InfeasibleError
 from ..util import timing
 from .request import (AUTO, DEFAULT_GOAL_TOL, DEFAULT_NU, DEFAULT_TOL, CheckedRequest, PlanOptions, PlanRequest,
                       check)
 from .result import Plan, Reason, Status
 
-__all__ = ["plan", "solve_checked", "PlanRequest", "PlanOptions", "Plan", "Status", "Reason", "AUTO",
+__all__ = ["plan", "solve_checked", "diagnose", "PlanRequest", "PlanOptions", "Plan", "Status", "Reason", "AUTO",
            "DEFAULT_TOL", "DEFAULT_NU", "DEFAULT_GOAL_TOL"]
 
 
@@ -89,3 +90,32 @@ def _without_limits(req: CheckedRequest) -> Plan:
 
         return minimax.solve_request(req)
     return collocation.solve(req)
+
+
+def diagnose(res: Plan, t_max: float = 60.0) -> str:
+    """Why the limited plan ``res`` failed: the binding limits and the shortest feasible duration (one line).
+
+    Plans the request again without each limit in turn (:func:`plan`): a limit without which a plan exists binds.
+    """
+    from .limited import listed, shortest_limited, too_slow
+
+    limits = res.limits
+    if limits is None or not limits.limits:
+        return res.message
+    short = too_slow(limits, res.model, res.start, res.goal, res.parameters, res.duration)
+    if short:  # a speed limit alone rules the duration out: no plan needed to say so
+        return f"{res.message}; binding: {'; '.join(lim.describe() for _, lim in short)}"
+    binding = []
+    for lim in limits.limits:
+        rest = limits.without(lim.label)
+        trial = plan(res.as_request(limits=rest if rest.limits else None))
+        if trial.success:
+            binding.append(lim.describe())
+    which = ("binding: " + "; ".join(binding)) if binding else f"binding together: {listed(limits)}"
+    if res.effort_limit is None:
+        return f"{res.message}; {which}"
+    try:
+        best = shortest_limited(res, res.duration, 1e-3, t_max)
+    except InfeasibleError as exc:
+        return f"{res.message}; {which}; {exc}"
+    return f"{res.message}; {which}; shortest feasible duration {best.duration:.4f} s"

@@ -106,3 +106,37 @@ def test_the_walk_finds_an_upward_import(source, want):
     """The check can fail: an upward import in a (not written) module of the methods layer is reported."""
     out = _violations(PKG / "methods" / "_layer_probe.py", source)
     assert any(want in v for v in out), out
+
+
+FACADE = "robust_planner.methods.planning"
+"""The one planning entry point: the methods it calls (at module level or in a function) sit below it."""
+
+
+def _below_facade_cycles(texts: dict[str, str] | None = None) -> list[str]:
+    """Modules the facade reaches (its imports, theirs, ...) that import the facade back: a circle."""
+    graph = {}
+    for p in SOURCES:
+        name = _module_name(p)
+        text = (texts or {}).get(name, p.read_text())
+        graph[name] = {m for _, m in _imports(p, text) if m.startswith("robust_planner.") and m != name}
+    for name, text in (texts or {}).items():
+        if name not in graph:
+            graph[name] = {m for _, m in _imports(PKG / "methods" / (name.rsplit(".", 1)[1] + ".py"), text)}
+    reached, todo = set(), [m for m in graph.get(FACADE, ()) if m in graph]
+    while todo:
+        m = todo.pop()
+        if m in reached:
+            continue
+        reached.add(m)
+        todo += [n for n in graph.get(m, ()) if n in graph and n != FACADE]
+    return sorted(m for m in reached if FACADE in graph.get(m, ()))
+
+
+def test_the_methods_the_facade_calls_do_not_call_it_back():
+    """planning -> duration -> limited -> planning was a circle (issue: the limited path sat above the facade)."""
+    assert _below_facade_cycles() == []
+
+
+def test_the_circle_check_can_fail():
+    limited = (PKG / "methods" / "limited.py").read_text() + "\nfrom .planning import plan\n"
+    assert _below_facade_cycles({"robust_planner.methods.limited": limited}) == ["robust_planner.methods.limited"]

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from robust_planner.files.config import load_config
 from robust_planner.methods.constrained import LIMIT_RTOL
-from robust_planner.methods.limited import diagnose
+from robust_planner.methods.planning import diagnose
 from robust_planner.methods.result import STATUS_INFEASIBLE
 from robust_planner.methods.planning import AUTO, plan, PlanRequest
 
