@@ -161,7 +161,11 @@ def test_parameters_answered_during_a_solve(graph):
 
 
 def test_a_solve_over_its_time_budget_fails_cleanly_and_the_next_one_works(graph):
-    assert graph.set_parameters({"robust_parameters": "k", "duration": "auto", "effort_limit": 2.5,
+    # a request this session's solve process has not planned (nothing to start warm from): the shortest move with
+    # six plant copies, 2 s in a fresh process (0.34 s again); robust to k alone it took 0.15 s on an idle machine,
+    # inside the 0.2 s budget, once the session had planned its class
+    copies = ",".join(f"k@{0.5 + 0.1 * i:.1f}" for i in range(6))
+    assert graph.set_parameters({"robust_parameters": copies, "duration": "auto", "effort_limit": 2.5,
                                  "solve_timeout": 0.2})[0]
     ok, msg = graph.plan(timeout=30.0)
     assert not ok and "over the time budget: no plan after 0.2 s (solve_timeout)" in msg, msg
