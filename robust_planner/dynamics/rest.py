@@ -74,7 +74,9 @@ def rest_goal(model: Model, q_end: Sequence[float], parameters: Mapping[str, flo
 
     With one actuated joint every joint at its position when that is a rest state (a spring relaxed, as the
     flexible joint and the belt rest); otherwise (a crane's rope angle, several carts) the actuated joints at
-    theirs and the other joints at 0 (a load hanging still), as configs give the goals of cranes.
+    theirs and the other joints at 0 (a load hanging still), as configs give the goals of cranes; when that is
+    no rest state either, the other joints where the model rests (:func:`equilibrium`: an arm under gravity),
+    and the guess as it is if none is found.
     """
     goal = np.zeros(model.n)
     if len(q_end) == 1:
@@ -85,8 +87,6 @@ def rest_goal(model: Model, q_end: Sequence[float], parameters: Mapping[str, flo
         goal[:] = 0.0
     for j, q in zip(model.actuated_joints, q_end):
         goal[model.state_index(j.position)] = float(q)
-    if rest_violation(model, goal.tolist(), parameters) is None:
-        return goal
     solved = equilibrium(model, goal, parameters)
     return solved if solved is not None else goal
 
@@ -94,8 +94,8 @@ def rest_goal(model: Model, q_end: Sequence[float], parameters: Mapping[str, flo
 def equilibrium(model: Model, guess: npt.ArrayLike, parameters: Mapping[str, float]) -> np.ndarray | None:
     """The rest state nearest ``guess`` (shape (n,)) with the actuated joints where ``guess`` has them: the
     positions of the other joints solved numerically so that some input holds the state still (a spring
-    deflected by gravity, ``k (q - th) = G(th)``), velocities 0. None when no rest state is found from
-    ``guess`` (Levenberg-Marquardt on ``f(x, u_h)``, the residual no input cancels, to :data:`REST_TOL`).
+    deflected by gravity, ``k (q - th) = G(th)``), velocities 0; ``guess`` itself when it rests. None when no
+    rest state is found from ``guess`` (Levenberg-Marquardt on ``f(x, u_h)``, the residual no input cancels, to :data:`REST_TOL`).
 
     No symbolic work: each step evaluates the model's compiled ``a(x)`` and ``G(x)``.
     """
@@ -104,6 +104,8 @@ def equilibrium(model: Model, guess: npt.ArrayLike, parameters: Mapping[str, flo
     x = np.asarray(guess, dtype=float).copy()
     for j in model.joints:
         x[model.state_index(j.velocity)] = 0.0
+    if rest_violation(model, x.tolist(), parameters) is None:  # a guess that rests is the answer
+        return x
     free = [model.state_index(j.position) for j in model.joints if not j.actuated]
     if not free:
         return None
@@ -137,31 +139,20 @@ def rest_from_positions(model: Model, positions: Sequence[float], parameters: Ma
 
     pos = list(positions)
     actuated = model.actuated_joints
-    if len(pos) == 1 and len(actuated) == 1 < len(model.joints):  # one for all, else the one actuated joint's
-        every = model.rest_state(pos)
-        if rest_violation(model, every, parameters) is None:
-            return every
-        solved = equilibrium(model, every, parameters)
-        return every if solved is None else [float(v) for v in solved]
-    if len(pos) == len(model.joints) or len(pos) == 1 or len(actuated) == len(model.joints):
+    motors_only = len(pos) == len(actuated) < len(model.joints)
+    if not motors_only:
+        if len(pos) not in (1, len(model.joints)) and len(actuated) < len(model.joints):
+            raise ModelError(f"model {model.name!r} has {len(model.joints)} joints "
+                             f"({', '.join(j.name for j in model.joints)}) of which {len(actuated)} actuated "
+                             f"({', '.join(j.name for j in actuated)}); got {len(pos)} positions")
         return model.rest_state(pos)
-    if len(pos) != len(actuated):
-        raise ModelError(f"model {model.name!r} has {len(model.joints)} joints "
-                         f"({', '.join(j.name for j in model.joints)}) of which {len(actuated)} actuated "
-                         f"({', '.join(j.name for j in actuated)}); got {len(pos)} positions")
-    guess = np.zeros(model.n)
-    for j, q in zip(actuated, pos):
-        guess[model.state_index(j.position)] = float(q)
-    for j in model.joints:  # an unactuated joint that shares the units of the first actuated one starts there
-        if not j.actuated:
-            guess[model.state_index(j.position)] = float(pos[0]) if len(actuated) == 1 else 0.0
-    if rest_violation(model, guess.tolist(), parameters) is None:
-        return [float(v) for v in guess]
-    solved = equilibrium(model, guess, parameters)
-    if solved is None:
-        raise ModelError(f"model {model.name!r} has no rest state found with "
-                         + ", ".join(f"{j.name} = {q:g}" for j, q in zip(actuated, pos)))
-    return [float(v) for v in solved]
+    x = rest_goal(model, pos, parameters)  # the rest a recording of a move to these positions is measured about
+    if rest_violation(model, x.tolist(), parameters) is None:
+        return [float(v) for v in x]
+    if len(pos) == 1:  # one for all, as given: the config's goal check says why it is no rest state
+        return model.rest_state(pos)
+    raise ModelError(f"model {model.name!r} has no rest state found with "
+                     + ", ".join(f"{j.name} = {q:g}" for j, q in zip(actuated, pos)))
 
 
 def coast(model: Model, x0: Sequence[float], parameters: Mapping[str, float], duration: float,
