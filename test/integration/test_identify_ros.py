@@ -109,27 +109,21 @@ def test_the_frequency_of_the_demos_residual_vibration_maps_to_k(demo):
     assert k == pytest.approx(TRUE_K, rel=0.03), link
 
 
-def test_the_rope_length_of_a_user_crane(tmp_path):
-    """A user model (the gantry crane in its own file), position mode, a move recorded by the recorder."""
+def _record_one_move(tmp_path, planner_args, plant_args):
+    """A recorder, then a planner and a plant (``*_args``: their command lines), one planned move executed and
+    reported, every node stopped; the bag's folder."""
     from robust_planner.ros.client import PlannerClient
     from robust_planner.ros.launcher import _wait_for_recorder
 
-    crane_yaml, crane_py = ROOT / "test" / "models" / "gantry_crane.yaml", ROOT / "test" / "models" / "gantry_crane.py"
-    out = tmp_path / "crane_bag"
+    out = tmp_path / "bag"
     recorder = [start_node("recorder_node", ["-p", f"output:={out}", "-p", "use_sim_time:=true"], DOMAIN,
                            tmp_path / "recorder.log")]
     procs = []
     client = PlannerClient()
     try:
         _wait_for_recorder(client.node, ["/parameter_events"], proc=recorder[0], log=tmp_path / "recorder.log")
-        procs = [start_node("planner_node", ["--params-file", str(crane_yaml), "-p", "start_from:=parameter",
-                                             "-p", "effort_limit:=1.0"], DOMAIN, tmp_path / "planner.log"),
-                 start_node("plant_node", ["-p", f"model:={crane_py}", "-p", f"model_parameters.L:={TRUE_L}",
-                                           "-p", "start_positions:=[0.0, 0.0]", "-p", "settle_time:=6.0",
-                                           "-p", "use_sim_time:=true", "-p", "encoder_counts:=2000",
-                                           "-p", "position_noise:=1e-4", "-p", "seed:=7", "-p", "kp:=200.0",
-                                           "-p", "kd:=40.0", "-p", "max_real_time_factor:=3.0"],
-                            DOMAIN, tmp_path / "plant.log")]
+        procs = [start_node("planner_node", planner_args, DOMAIN, tmp_path / "planner.log"),
+                 start_node("plant_node", plant_args, DOMAIN, tmp_path / "plant.log")]
         assert client._params.wait_for_service(timeout_sec=60.0)
         _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory"],
                            proc=recorder[0], log=tmp_path / "recorder.log")
@@ -141,10 +135,28 @@ def test_the_rope_length_of_a_user_crane(tmp_path):
         client.close()
         stop_all(procs)
         stop_all(recorder)
-    res = _cli("identify", out, "--model", crane_py, "--param", "L")
+    return out
+
+
+def _interval(res, name):
+    """(lo, hi) of ``name``'s interval in identify's output."""
     assert res.returncode == 0, res.stderr
-    line = next(x for x in res.stdout.splitlines() if x.startswith("L = "))
+    line = next(x for x in res.stdout.splitlines() if x.startswith(f"{name} = "))
     lo, hi = (float(v) for v in line.split("interval [")[1].split("]")[0].split(", "))
+    return lo, hi, line
+
+
+def test_the_rope_length_of_a_user_crane(tmp_path):
+    """A user model (the gantry crane in its own file), position mode, a move recorded by the recorder."""
+    crane_yaml, crane_py = ROOT / "test" / "models" / "gantry_crane.yaml", ROOT / "test" / "models" / "gantry_crane.py"
+    out = _record_one_move(tmp_path, ["--params-file", str(crane_yaml), "-p", "start_from:=parameter",
+                                      "-p", "effort_limit:=1.0"],
+                           ["-p", f"model:={crane_py}", "-p", f"model_parameters.L:={TRUE_L}",
+                            "-p", "start_positions:=[0.0, 0.0]", "-p", "settle_time:=6.0",
+                            "-p", "use_sim_time:=true", "-p", "encoder_counts:=2000",
+                            "-p", "position_noise:=1e-4", "-p", "seed:=7", "-p", "kp:=200.0",
+                            "-p", "kd:=40.0", "-p", "max_real_time_factor:=3.0"])
+    lo, hi, line = _interval(_cli("identify", out, "--model", crane_py, "--param", "L"), "L")
     assert lo <= TRUE_L <= hi, line
 
 
@@ -157,37 +169,11 @@ def test_the_payload_of_a_vertical_two_link_arm(tmp_path):
     on), the recorder records it, and identify finds the payload, which enters through M(th)^-1. The sensor's
     noise is about one count (20 000 counts per revolution, 3e-4 rad): far below a count the quantisation error
     of a slow signal is not white, and the fit's interval, which assumes it is, came out 3 sigma short."""
-    from robust_planner.ros.client import PlannerClient
-    from robust_planner.ros.launcher import _wait_for_recorder
-
     arm_yaml, arm_py = ROOT / "test" / "models" / "two_link_vertical.yaml", ROOT / "test" / "models" / "two_link_elastic.py"
-    out = tmp_path / "arm_bag"
-    recorder = [start_node("recorder_node", ["-p", f"output:={out}", "-p", "use_sim_time:=true"], DOMAIN,
-                           tmp_path / "recorder.log")]
-    procs = []
-    client = PlannerClient()
-    try:
-        _wait_for_recorder(client.node, ["/parameter_events"], proc=recorder[0], log=tmp_path / "recorder.log")
-        procs = [start_node("planner_node", ["--params-file", str(arm_yaml), "-p", "start_from:=parameter"], DOMAIN,
-                            tmp_path / "planner.log"),
-                 start_node("plant_node", ["--params-file", str(arm_yaml), "-p", f"model_parameters.mp:={TRUE_MP}",
-                                           "-p", "settle_time:=6.0", "-p", "use_sim_time:=true",
-                                           "-p", "encoder_counts:=20000", "-p", "position_noise:=3e-4",
-                                           "-p", "velocity_noise:=1e-3", "-p", "seed:=7",
-                                           "-p", "max_real_time_factor:=3.0"], DOMAIN, tmp_path / "plant.log")]
-        assert client._params.wait_for_service(timeout_sec=60.0)
-        _wait_for_recorder(client.node, ["/joint_states", "/diagnostics", "/planner_node/joint_trajectory"],
-                           proc=recorder[0], log=tmp_path / "recorder.log")
-        assert wait_for(lambda: client.node.count_publishers("/diagnostics") >= 2, 60.0)
-        ok, message = client.plan(timeout=120.0)
-        assert ok, message
-        client.wait_report(1, timeout=120.0)
-    finally:
-        client.close()
-        stop_all(procs)
-        stop_all(recorder)
-    res = _cli("identify", out, "--model", arm_py, "--param", "mp", "--set", "g=9.81")
-    assert res.returncode == 0, res.stderr
-    line = next(x for x in res.stdout.splitlines() if x.startswith("mp = "))
-    lo, hi = (float(v) for v in line.split("interval [")[1].split("]")[0].split(", "))
+    out = _record_one_move(tmp_path, ["--params-file", str(arm_yaml), "-p", "start_from:=parameter"],
+                           ["--params-file", str(arm_yaml), "-p", f"model_parameters.mp:={TRUE_MP}",
+                            "-p", "settle_time:=6.0", "-p", "use_sim_time:=true",
+                            "-p", "encoder_counts:=20000", "-p", "position_noise:=3e-4",
+                            "-p", "velocity_noise:=1e-3", "-p", "seed:=7", "-p", "max_real_time_factor:=3.0"])
+    lo, hi, line = _interval(_cli("identify", out, "--model", arm_py, "--param", "mp", "--set", "g=9.81"), "mp")
     assert lo <= TRUE_MP <= hi and hi - lo < 0.1, (line, TRUE_MP)
