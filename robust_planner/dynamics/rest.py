@@ -146,6 +146,8 @@ def rest_from_positions(model: Model, positions: Sequence[float], parameters: Ma
                              f"({', '.join(j.name for j in model.joints)}) of which {len(actuated)} actuated "
                              f"({', '.join(j.name for j in actuated)}); got {len(pos)} positions")
         return model.rest_state(pos)
+    if len(pos) == 1:
+        model.rest_state(pos)  # one for all joints: their units must agree (ModelError names them otherwise)
     x = rest_goal(model, pos, parameters)  # the rest a recording of a move to these positions is measured about
     if rest_violation(model, x.tolist(), parameters) is None:
         return [float(v) for v in x]
