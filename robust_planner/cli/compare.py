@@ -50,6 +50,7 @@ def _config(args: argparse.Namespace) -> Any:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
     from ..analysis.compare import CompareRequest, run_comparison, statements, to_markdown, effort_trace
+    from ..methods.effort import tightest
     from ..methods.evaluation import parse_range
     from ..util.outputs import Outputs
     from ..analysis.plotting import effort_label, param_label, plot_efforts, plot_residuals, position_unit
@@ -65,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
     if any(not r for r in robust):
         raise PlanInputError("--robust needs at least one term, e.g. --robust k")
     duration = optional_number(args.duration, cfg.duration, "--duration")
-    limit = cfg.joint_limits.effort_limit(optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit"))
+    # the equal-peak basis takes one bound: the tightest (the plans meet each input's own, CompareRequest.limits)
+    per_input = cfg.joint_limits.effort_limit(optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit"))
+    limit = None if per_input is None else tightest(per_input)
     modes = ("torque", "position") if args.mode == "both" else (args.mode,)
     out = Path(args.out)
     if out.exists() and not out.is_dir():

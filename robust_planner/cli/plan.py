@@ -108,6 +108,7 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
     """``plan --spec-...``: the shortest plan whose worst case over the range meets the spec."""
     from ..files.planio import plan_to_dict
     from ..files.config import MAX_DURATION
+    from ..methods.effort import text as effort_text
     from ..methods.spec import Spec, SpecTask, search
 
     if args.spec_param is None or args.spec_range is None or args.spec_max_energy is None:
@@ -155,7 +156,7 @@ def _plan_spec(args: argparse.Namespace, cfg) -> int:
     data["spec"] = report
     _plan_files(args, cfg, data, res)
     print(f"chosen: {result.message} (spec: residual energy <= {spec.max_energy:g} for {spec.param} in "
-          f"[{spec.lo:g}, {spec.hi:g}], |u| <= {spec.effort_limit:g}; searched in {result.solve_time_s:.1f} s)")
+          f"[{spec.lo:g}, {spec.hi:g}], effort limit {effort_text(cfg.model, spec.effort_limit)}; searched in {result.solve_time_s:.1f} s)")
     print(res.summary())
     return 0
 
@@ -164,6 +165,7 @@ def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
     from ..util.outputs import Outputs
     from ..files.config import MAX_SAMPLES
     from ..files.planio import profile_csv
+    from ..methods.effort import text as effort_text
     from ..analysis.plotting import plot_plan
 
     out = Outputs()
@@ -176,7 +178,7 @@ def _plan_files(args: argparse.Namespace, cfg, data: dict, res) -> None:
         if args.csv:
             out.text(args.csv, profile_csv(prof, cfg.sample_period, list(cfg.joint_names)))
         if args.plot:
-            limit = f", |{cfg.model.effort_input}| <= {res.effort_limit:g}" if res.effort_limit else ""
+            limit = f", effort limit {effort_text(cfg.model, res.effort_limit)}" if res.effort_limit else ""
             title = (f"{cfg.model.name}: {'robust ' + ','.join(res.robust_terms) if res.robust_terms else 'nominal'}"
                      f"{limit}, tf = {res.duration:g} s")
             out.add(args.plot, lambda tmp: plot_plan(prof, tmp, title))

@@ -69,8 +69,11 @@ def key(model: Model, robust: Sequence[str], constrained: bool) -> str:
 
 
 def _efforts(model: Model) -> str:
-    """The effort inputs and weights in the key (one name and unit weights: the name, as before)."""
+    """The effort inputs and weights in the key (one name and unit weights: the name, as before; several effort
+    inputs: their saturation takes one bound each, ``c = [gamma_0 .. gamma_ne, nu]``)."""
     text = ",".join(model.effort_inputs)
+    if len(model.effort_inputs) > 1:
+        text += "|gamma per input"
     if any(r != 1.0 for r in model.weights):
         text += "|" + repr(model.weights)
     return text

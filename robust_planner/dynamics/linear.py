@@ -118,20 +118,25 @@ def lq_solution(
 
 
 def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
-                    effort_index: int | Sequence[int], intervals: int = 200) -> float:
-    """Smallest ``max |u_e|`` of the linear problem in ``tf``: :func:`min_peak_input`'s ``gamma_min``."""
-    return min_peak_input(lin, z0, z_target, keep, tf, effort_index, intervals)[0]
+                    effort_index: int | Sequence[int], intervals: int = 200, shares: "Sequence[float] | np.ndarray | None" = None
+                    ) -> float:
+    """Smallest ``max |u_e| / share_e`` of the linear problem in ``tf``: :func:`min_peak_input`'s ``gamma_min``."""
+    return min_peak_input(lin, z0, z_target, keep, tf, effort_index, intervals, shares)[0]
 
 
 def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
-                   effort_index: int | Sequence[int], intervals: int = 200) -> tuple[float, np.ndarray | None]:
-    """Smallest ``max_e max |u_e|`` (over the effort inputs ``effort_index``: one index or several) with which the *linear* problem meets its kept end conditions in ``tf``.
+                   effort_index: int | Sequence[int], intervals: int = 200, shares: "Sequence[float] | np.ndarray | None" = None
+                   ) -> tuple[float, np.ndarray | None]:
+    """Smallest ``max_e max |u_e| / share_e`` (over the effort inputs ``effort_index``: one index or several;
+    ``shares`` in (0, 1], one per index, all 1 by default) with which the *linear* problem meets its kept end
+    conditions in ``tf``: with bounds ``gamma_e = reference * share_e`` they can be met when ``gamma_min <=
+    reference`` (:mod:`robust_planner.methods.effort`).
 
     The input is piecewise linear on ``intervals`` equal intervals (first-order hold, exact
     discretisation by the block exponential of ``[[M, G, 0, d], [0, 0, I, 0], 0, 0]``), so that the
     end state is affine in the knots, ``z(tf)[keep] = A U + b``, and
 
-    .. math:: \\gamma_{min} = \\min_U \\max_k |U_{k, e}| \\quad\\text{s.t.}\\quad A U = z_f[keep] - b
+    .. math:: \\gamma_{min} = \\min_U \\max_{k, e} |U_{k, e}| / s_e \\quad\\text{s.t.}\\quad A U = z_f[keep] - b
 
     is a linear program (HiGHS). The other inputs are free. Near rest the nonlinear plant is close
     to this one, so a limit well below ``gamma_min`` cannot be met: a fast infeasibility answer and
@@ -159,11 +164,14 @@ def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, kee
     nU = A.shape[1]
     c = np.zeros(nU + 1)
     c[-1] = 1.0
-    e_cols = np.concatenate([np.arange(e, nU, nu) for e in np.atleast_1d(effort_index)])
+    idx = np.atleast_1d(effort_index)
+    share = np.ones(idx.size) if shares is None else np.asarray(shares, dtype=float)
+    e_cols = np.concatenate([np.arange(e, nU, nu) for e in idx])
+    e_share = np.repeat(share, e_cols.size // idx.size)  # |U_ke| <= s * share_e
     ub_rows = np.zeros((2 * e_cols.size, nU + 1))
     ub_rows[np.arange(e_cols.size), e_cols] = 1.0
     ub_rows[e_cols.size + np.arange(e_cols.size), e_cols] = -1.0
-    ub_rows[:, -1] = -1.0
+    ub_rows[:, -1] = -np.concatenate([e_share, e_share])
     res = linprog(c, A_ub=ub_rows, b_ub=np.zeros(2 * e_cols.size), A_eq=np.hstack([Aeq, np.zeros((rows.size, 1))]),
                   b_eq=beq, bounds=[(None, None)] * nU + [(0, None)], method="highs")
     if res.status != 0:

@@ -6,10 +6,10 @@ Problem (paper eq. 16, on the augmented state ``z = [x; S]`` of
 .. math::
     \\min_u J = \\int_0^{t_f} \\tfrac12 u^T R u \\, dt
     \\quad\\text{s.t.}\\quad \\dot z = F(z, u, p),\\ z(0) = z_0,\\ z(t_f) = z_f,
-    \\ |u_e| \\le \\gamma,
+    \\ |u_e| \\le \\gamma_e,
 
-where ``u_e`` runs over the model's effort inputs and ``R = diag(r_i)`` holds its input weights
-(the identity unless the model declares ``input_weights``). With costates ``lambda`` (same
+where ``u_e`` runs over the model's effort inputs, each with its own bound ``gamma_e``, and
+``R = diag(r_i)`` holds its input weights (the identity unless the model declares ``input_weights``). With costates ``lambda`` (same
 size as ``z``) the Hamiltonian is ``H = u^T R u / 2 + lambda^T F``. Because
 ``F`` is affine in ``u``, ``dH/du = 0`` has the unique solution
 ``u_free = -R^{-1} (dF/du)^T lambda``; the effort limit replaces each effort component
@@ -18,8 +18,8 @@ by the smooth saturation of eq. 29 (``H`` is separable in the inputs),
 .. math:: \\mathrm{SAT}(s, \\gamma, \\nu) = \\frac{\\gamma}{2}\\left(
           \\sqrt{\\nu + (s/\\gamma + 1)^2} - \\sqrt{\\nu + (s/\\gamma - 1)^2}\\right),
 
-which tends to the exact minimiser of ``H`` over ``|u_e| <= gamma``
-(``sat(s)``) as ``nu -> 0``. The canonical system is
+with ``gamma = gamma_e``, which tends to the exact minimiser of ``H`` over ``|u_e| <= gamma_e``
+(``sat(s)``; a box, because ``H`` is separable) as ``nu -> 0``. The canonical system is
 
 .. math:: \\dot z = F(z, u^*, p), \\qquad
           \\dot\\lambda = -\\left.\\frac{\\partial H}{\\partial z}\\right|_{u = u^*}
@@ -47,9 +47,19 @@ from ..util import timing
 from ..util.budget import model_budget
 from .sensitivity import AugmentedSystem, augment
 
-__all__ = ["PMPSystem", "ModelFunctions", "derive", "nominal", "generate", "FUNCTIONS", "sat_smooth", "GAMMA", "NU"]
+__all__ = ["PMPSystem", "ModelFunctions", "derive", "nominal", "generate", "FUNCTIONS", "sat_smooth", "GAMMA", "NU",
+           "gamma_symbols"]
 
 GAMMA, NU = sp.symbols("gamma nu", positive=True)
+
+
+def gamma_symbols(model: Model) -> tuple[sp.Symbol, ...]:
+    """The effort bounds of the saturation, one per effort input: ``(gamma,)`` for a model with one effort input,
+    ``(gamma_0, gamma_1, ...)`` otherwise. The runtime constants are ``c = [*gammas, nu]``
+    (:func:`robust_planner.methods.effort.controls`)."""
+    if len(model.effort_inputs) == 1:
+        return (GAMMA,)
+    return tuple(sp.Symbol(f"gamma_{i}", positive=True) for i in range(len(model.effort_inputs)))
 
 ArrayFun = Callable[..., np.ndarray]
 
@@ -65,7 +75,7 @@ class PMPSystem:
     """Compiled canonical system of one (model, robust set, constrained) triple.
 
     All functions are vectorised over a mesh of ``M`` points. ``p`` is the
-    full parameter vector of the model (shape (n_p,)), ``c = [gamma, nu]``.
+    full parameter vector of the model (shape (n_p,)), ``c = [gamma_1 .. gamma_ne, nu]`` (:func:`gamma_symbols`).
 
     Attributes
     ----------
@@ -240,9 +250,9 @@ def _symbolic(aug: AugmentedSystem, constrained: bool) -> tuple[sp.Expr, sp.Matr
             raise ModelError(f"model {model.name!r}: dH/du = 0 has no unique solution for the inputs")
         u_free = sp.Matrix([sols[0][ui] for ui in model.inputs])
     u_star = u_free.copy()
-    if constrained:  # every effort input saturated at the one limit gamma
-        for e in model.effort_indices:
-            u_star[e] = sat_smooth(u_free[e], GAMMA, NU)
+    if constrained:  # every effort input saturated at its own bound gamma_e
+        for e, g in zip(model.effort_indices, gamma_symbols(model)):
+            u_star[e] = sat_smooth(u_free[e], g, NU)
     return H, u_free, u_star
 
 
@@ -263,9 +273,9 @@ def _controls(aug: AugmentedSystem, constrained: bool) -> tuple[list[Any], list[
         e = -sum((G[i][j] * lam[i] for i in range(len(F)) if G[i][j] != 0), se.Integer(0))
         u_free.append(e if r[j] == 1.0 else e / se.RealDouble(r[j]))
     u_star = list(u_free)
-    if constrained:  # every effort input saturated at the one limit gamma
-        for e in model.effort_indices:
-            u_star[e] = sat_smooth(u_free[e], se.Symbol(GAMMA.name), se.Symbol(NU.name))
+    if constrained:  # every effort input saturated at its own bound gamma_e
+        for e, g in zip(model.effort_indices, gamma_symbols(model)):
+            u_star[e] = sat_smooth(u_free[e], se.Symbol(g.name), se.Symbol(NU.name))
     return u_free, u_star
 
 
@@ -305,7 +315,7 @@ def _shared(aug: AugmentedSystem) -> _Shared:
     F = se.DenseMatrix([[se.sympify(e)] for e in aug.F])
     H_z = F_z.T * se.DenseMatrix([[se.Symbol(s.name)] for s in lam])
     y = list(aug.z) + list(lam)
-    groups_y, groups_f = (y, model.params, (GAMMA, NU)), (aug.z, model.inputs, model.params)
+    groups_y, groups_f = (y, model.params, (*gamma_symbols(model), NU)), (aug.z, model.inputs, model.params)
     shared = _Shared(
         y=y, ydot=F.col_join(-H_z),
         f_y=F_z.row_join(se.zeros(N, N)).col_join((-H_zz).row_join(-F_z.T)),
@@ -344,7 +354,7 @@ def generate(aug: AugmentedSystem, constrained: bool) -> PMPSystem:
     ys = [se.Symbol(s.name) for s in shared.y]
     J = shared.f_y + shared.f_u * se.DenseMatrix([[e.diff(s) for s in ys] for e in u_se])
     defs = list(zip(model.inputs, u_se))
-    groups_y = (shared.y, model.params, (GAMMA, NU))
+    groups_y = (shared.y, model.params, (*gamma_symbols(model), NU))
     return PMPSystem(
         aug=aug,
         constrained=constrained,

@@ -45,8 +45,9 @@ def holding_input(model: Model, x: npt.ArrayLike, parameters: Mapping[str, float
 
 
 def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, float],
-                   effort_limit: float | None = None) -> str | None:
-    """None when ``x`` is a rest state held within ``effort_limit``; otherwise the reason, naming joints."""
+                   effort_limit: float | Sequence[float] | None = None) -> str | None:
+    """None when ``x`` is a rest state held within ``effort_limit`` (one bound, or one per effort input);
+    otherwise the reason, naming joints."""
     xx = np.asarray(x, dtype=float)
     moving = [j.name for j in model.joints if xx[model.state_index(j.velocity)] != 0.0]
     if moving:
@@ -61,10 +62,13 @@ def rest_violation(model: Model, x: Sequence[float], parameters: Mapping[str, fl
         parts = [f"{names.get(int(i), model.state_names[int(i)])} would accelerate "
                  f"(d{model.state_names[int(i)]}/dt = {r[i]:.3g} {_rate(model.state_units[int(i)])})" for i in bad]
         return f"no {model.effort_label} holds it still: {', '.join(parts)}"
-    for name, i in zip(model.effort_inputs, model.effort_indices):
+    if effort_limit is None:
+        return None
+    limits = np.broadcast_to(np.asarray(effort_limit, dtype=float), (len(model.effort_inputs),))
+    for name, i, lim in zip(model.effort_inputs, model.effort_indices, limits):
         e = float(u[i])
-        if effort_limit is not None and abs(e) > effort_limit:
-            return f"holding it needs {name} = {e:.4g}, beyond the effort limit {effort_limit:g}"
+        if abs(e) > lim:
+            return f"holding it needs {name} = {e:.4g}, beyond the effort limit {lim:g}"
     return None
 
 

@@ -36,6 +36,7 @@ import yaml
 from ..util.text import short as _short, yaml_number
 from ..errors import ConfigError, ModelError
 from ..util.inputs import read_text
+from ..methods.effort import EffortLimit
 from ..methods.limits import NO_LIMITS, JointLimits, parse_joint_limits, read_joint_limits_file
 from ..dynamics.metrics import energy_violation
 from ..models import get_model
@@ -110,8 +111,9 @@ class PlannerConfig:
     source: str = field(default="<parameters>", compare=False)
 
     @property
-    def limit(self) -> float | None:
-        """The effort limit every plan meets: ``effort_limit`` tightened by a joint's ``max_effort``."""
+    def limit(self) -> EffortLimit:
+        """The effort limit every plan meets: ``effort_limit`` tightened by each joint's ``max_effort`` (one bound
+        per effort input when they differ, :mod:`robust_planner.methods.effort`)."""
         return self.joint_limits.effort_limit(self.effort_limit)
 
     @property
@@ -278,7 +280,7 @@ def model_ref(model: Model) -> str:
     return model.source.ref if model.source is not None else model.name
 
 
-def _check_goal(model: Model, goal_state: list[float], parameters: Mapping[str, float], limit: float | None,
+def _check_goal(model: Model, goal_state: list[float], parameters: Mapping[str, float], limit: EffortLimit,
                 text: str) -> None:
     """The goal (``text``: its joint positions, for the message) is a rest state held within ``limit``, and the
     model's energy measures a residual around it; :class:`ConfigError` otherwise."""

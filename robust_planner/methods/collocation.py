@@ -38,6 +38,7 @@ from ..dynamics.sensitivity import parse_terms
 from ..dynamics.simulation import ATOL, RTOL, simulate_input
 from ..models.base import Model
 from ..util import timing
+from .effort import EffortLimit, controls, reference, shares, text as effort_text
 from .request import CheckedRequest
 from .result import CollocationDetails, DirectDetails, Plan, Reason, Status, outcome
 from .direct import augmented_plan, copies_plan
@@ -100,7 +101,7 @@ class Problem:
     xf: np.ndarray
     tf: float
     robust: tuple[str, ...]
-    effort_limit: float | None
+    effort_limit: EffortLimit
     params: dict[str, float]
     p: np.ndarray
     nu: float
@@ -172,13 +173,17 @@ def _out_of_reach(prob: Problem, t_start: float) -> Plan | None:
     """A failed plan, at once, when the limit is far below what the linearised problem needs; else None."""
     if prob.effort_limit is None:
         return None
-    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, prob.model.effort_indices,
-                           intervals=FEASIBILITY_INTERVALS)
-    if need <= prob.effort_limit * (1 + FEASIBILITY_MARGIN):
+    model, limit = prob.model, prob.effort_limit
+    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, model.effort_indices,
+                           intervals=FEASIBILITY_INTERVALS, shares=shares(model, limit))
+    if need <= reference(limit) * (1 + FEASIBILITY_MARGIN):
         return None
+    if isinstance(limit, tuple):  # one bound per input: the need as a multiple of them
+        what = f"{need / reference(limit):.4g} times the effort limits ({effort_text(model, limit)})"
+    else:
+        what = f"|{model.effort_label}| up to {need:.4g}, far above the effort limit {limit:g}"
     return prob.result(Status.NOT_CONVERGED,
-                       f"infeasible: in {prob.tf:g} s the end conditions need |{prob.model.effort_label}| up to "
-                       f"{need:.4g} on the linearised plant, far above the effort limit {prob.effort_limit:g}; "
+                       f"infeasible: in {prob.tf:g} s the end conditions need {what} on the linearised plant; "
                        "give a longer duration or a larger limit", solve_time_s=time.perf_counter() - t_start,
                        conditions=prob.report)
 
@@ -208,7 +213,7 @@ def _warm(prob: Problem, t_start: float) -> Plan | None:
         return None
     tau, y = _initial_guess(prob, guess)
     system = derive(prob.model, prob.robust, constrained=True) if limited else prob.free
-    c = np.array([prob.effort_limit if limited else 1.0, prob.nu])
+    c = controls(prob.model, prob.effort_limit, prob.nu)
     sol = _attempt(prob, system, c, tau, y, prob.tol, max_nodes=min(prob.max_nodes, int(WARM_NODES * tau.size)))
     if not sol.success:
         return None
@@ -272,19 +277,19 @@ def _continue(prob: Problem, tau: np.ndarray, y_guess: np.ndarray) -> tuple[PMPS
     """Solve; with an effort limit, directly or else by continuation from the unconstrained solution,
     ``nu`` from 1e-1 down to the target. Returns the system solved, solve_bvp's result, the ``nu`` ladder."""
     if prob.effort_limit is None:
-        return prob.free, _staged(prob, prob.free, np.array([1.0, prob.nu]), tau, y_guess), ()
+        return prob.free, _staged(prob, prob.free, controls(prob.model, None, prob.nu), tau, y_guess), ()
     system = derive(prob.model, prob.robust, constrained=True)
-    c = np.array([prob.effort_limit, prob.nu])
+    c = controls(prob.model, prob.effort_limit, prob.nu)
     sol = _staged(prob, system, c, tau, y_guess)
     if sol.success:
         return system, sol, (prob.nu,)
     loose = max(prob.tol, COARSE_TOL)
-    step = _attempt(prob, prob.free, np.array([1.0, prob.nu]), tau, y_guess, loose)
+    step = _attempt(prob, prob.free, controls(prob.model, None, prob.nu), tau, y_guess, loose)
     ladder: list[float] = []
     for nu_k in (v for v in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8) if v > prob.nu):
         if not step.success:
             break
-        step = _attempt(prob, system, np.array([prob.effort_limit, nu_k]), step.x, step.y, loose)
+        step = _attempt(prob, system, controls(prob.model, prob.effort_limit, nu_k), step.x, step.y, loose)
         ladder.append(nu_k)
     if not step.success:
         return system, step, tuple(ladder)
@@ -303,7 +308,7 @@ def _checked_result(prob: Problem, system: PMPSystem, sol: Any, continuation: tu
                     t_start: float) -> Plan:
     if not sol.success:
         return prob.result(Status.NOT_CONVERGED, f"boundary value problem did not converge "
-                           f"({sol.message.rstrip('.')})" + _hint(prob.effort_limit), conditions=prob.report,
+                           f"({sol.message.rstrip('.')})" + _hint(prob.model, prob.effort_limit), conditions=prob.report,
                            details=CollocationDetails(continuation=continuation),
                            solve_time_s=time.perf_counter() - t_start,
                            reason=Reason.BVP_DIVERGED)
@@ -320,7 +325,7 @@ def _checked_result(prob: Problem, system: PMPSystem, sol: Any, continuation: tu
         message = "converged and validated on the nominal model" + (f"; {report.summary()}" if report.dropped else "")
     else:
         message = (f"the plan misses the goal on the nominal model by {goal_error:.3g} (tolerance {prob.goal_tol:g})"
-                   + _hint(prob.effort_limit))
+                   + _hint(prob.model, prob.effort_limit))
     return replace(
         provisional, success=ok, status=Status.SUCCESS if ok else Status.VALIDATION_FAILED, message=message,
         not_imposed=not_imposed, warnings=not_added(not_imposed),
@@ -393,9 +398,9 @@ class _Failure:
         self.message = message
 
 
-def _hint(effort_limit: float | None) -> str:
+def _hint(model: Model, effort_limit: EffortLimit) -> str:
     if effort_limit is not None:
-        return f"; the effort limit {effort_limit:g} may be too small for this duration"
+        return f"; the effort limit {effort_text(model, effort_limit)} may be too small for this duration"
     return ""
 
 

@@ -39,6 +39,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from .effort import EffortLimit, bounds
 from .limits import JointLimits, LimitUse, limit_use, rate_symbols
 from .minimax import (FINE_SUBSTEPS, MinimaxProblem, Trajectory, Validation, WorstCase, _casadi_modules, _copies,
     _discretisation_for, _guess, _null_directions, _rk4, _trajectory, effort_of, validate)
@@ -77,7 +78,7 @@ class LimitedProblem:
         (s)
     params : dict of str to float
     limits : JointLimits
-    effort_limit : float or None
+    effort_limit : float, tuple of float (one bound per effort input), or None
     augmented : tuple
         ``(z_symbols, F, z0, zf, keep)`` of the plant augmented for robustness: symbols and right-hand side
         (sympy), start, target and the imposed end conditions, shape (N_z,); None for a worst-case plan.
@@ -91,7 +92,7 @@ class LimitedProblem:
     tf: float
     params: dict[str, float]
     limits: JointLimits
-    effort_limit: float | None
+    effort_limit: EffortLimit
     augmented: tuple[Any, ...] | None = None
     worst_case: WorstCase | None = None
     goal_tol: float = 1e-6
@@ -305,7 +306,8 @@ def _start(prob: LimitedProblem, nlp: _Nlp, knots: np.ndarray, u_h: np.ndarray,
         u = _guess(prob.model, prob.x0, prob.xf, u_h, prob.params, knots)
     if prob.effort_limit is not None:
         e = list(prob.model.effort_indices)
-        u[:, e] = np.clip(u[:, e], -prob.effort_limit, prob.effort_limit)
+        gam = bounds(prob.model, prob.effort_limit)
+        u[:, e] = np.clip(u[:, e], -gam, gam)
     return np.asarray(u, dtype=float)
 
 
@@ -321,7 +323,8 @@ def _bounds(prob: LimitedProblem, nlp: _Nlp, starts: Sequence[np.ndarray], C: np
     lbw, ubw = np.full((N + 1, nu), -np.inf), np.full((N + 1, nu), np.inf)
     if prob.effort_limit is not None:
         e = list(model.effort_indices)
-        lbw[:, e], ubw[:, e] = -prob.effort_limit, prob.effort_limit
+        gam = bounds(model, prob.effort_limit)
+        lbw[:, e], ubw[:, e] = -gam, gam
     lbx, ubx = [lbw.ravel()], [ubw.ravel()]
     for z0 in starts:
         lo, hi = np.full((nz, N + 1), -np.inf), np.full((nz, N + 1), np.inf)
@@ -467,7 +470,7 @@ def grid_samples(traj: Trajectory, period: float = 1e-3) -> tuple[np.ndarray, np
 
 
 def _use_on_grid(model: Model, limits: JointLimits, traj: Trajectory, params: Mapping[str, float],
-                 effort_limit: float | None) -> tuple[LimitUse, ...]:
+                 effort_limit: EffortLimit) -> tuple[LimitUse, ...]:
     _, x, u, du = grid_samples(traj)
     p = np.array([params[nm] for nm in model.param_names])
     return limit_use(model, limits, x, u, du, p, effort_limit)
@@ -481,7 +484,7 @@ def _range_use(prob: LimitedProblem, knots: np.ndarray, w: np.ndarray
 
 
 def range_use(model: Model, x0: np.ndarray, params: Mapping[str, float], wc: WorstCase, limits: JointLimits,
-              effort_limit: float | None, knots_u: tuple[np.ndarray, np.ndarray]
+              effort_limit: EffortLimit, knots_u: tuple[np.ndarray, np.ndarray]
               ) -> list[tuple[dict[str, float], tuple[LimitUse, ...]]]:
     """Peak use of ``limits`` by the input ``knots_u`` (knots (K,), values (K, n_u)) from ``x0`` on a grid of the
     range's plants (:data:`RANGE_CHECK_POINTS` per range), each re-simulated finely: ``[(plant, uses)]``."""

@@ -32,6 +32,7 @@ from ..dynamics.sensitivity import parse_terms, worst_case_terms
 from ..errors import InfeasibleError, PlanInputError
 from . import mintime
 from .collocation import FEASIBILITY_MARGIN, Problem, _block_scale, _not_imposed, at_rest, not_added, setup
+from .effort import reference, shares, text as effort_text
 from .request import CheckedRequest, PlanOptions, check
 from .result import DirectDetails, Plan, Status, outcome
 from .search import Bracket, log_crossing, shortest, step_up
@@ -56,7 +57,8 @@ def least_peak_input(req: CheckedRequest, tf: float) -> LeastPeak:
     free = check(req.request.with_(duration=tf, effort_limit=None, options=PlanOptions(max_nodes=1000)),
                  req.t_start)
     prob = setup(free)
-    need, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, req.model.effort_indices)
+    need, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, req.model.effort_indices,
+                             shares=shares(req.model, req.effort_limit))
     return LeastPeak(tf, need, U, prob)
 
 
@@ -106,17 +108,19 @@ def shortest_duration(req: CheckedRequest, plan: Callable[[CheckedRequest], Plan
     InfeasibleError
         When no feasible plan exists below ``t_max``.
     """
-    limit, opts = req.effort_limit, req.options
-    if limit is None or not (math.isfinite(limit) and limit > 0):
+    opts = req.options
+    if req.effort_limit is None:
         raise PlanInputError("duration auto needs a finite effort limit > 0")
+    limit = reference(req.effort_limit)  # one bound, or the largest of several (their shares in the programs)
     if worst_case_terms(parse_terms(req.model, req.robust)):
         raise PlanInputError("duration auto is not defined for worst-case terms (NAME=LO:HI): the worst case "
                              "falls as the move lengthens; ask spec mode for the shortest move meeting a bound "
                              "(--spec-param, --spec-range, --spec-max-energy with --duration auto)")
     at_max = least_peak_input(req, opts.t_max)
     if at_max.need > limit * (1 + FEASIBILITY_MARGIN):
-        raise InfeasibleError(f"no plan meets effort limit {limit:g} within {opts.t_max:g} s: the linearised "
-                              f"plant needs |u| up to {at_max.need:.4g} even in {opts.t_max:g} s")
+        raise InfeasibleError(f"no plan meets effort limit {effort_text(req.model, req.effort_limit)} within "
+                              f"{opts.t_max:g} s: the linearised plant needs "
+                              f"{_need_text(req, at_max.need)} even in {opts.t_max:g} s")
     lp = linear_minimum_time(req, limit, at_max, opts.resolution)
     hi = max(opts.resolution, round(lp.duration, 6))
     if req.limits is not None and req.limits.limits:
@@ -130,6 +134,13 @@ def shortest_duration(req: CheckedRequest, plan: Callable[[CheckedRequest], Plan
     if fast is not None:
         return _timed(_with_use(fast, req), req)
     return _collocation_search(req, hi, why, plan)
+
+
+def _need_text(req: CheckedRequest, need: float) -> str:
+    """The linear program's least peak ``need`` in words: in effort units, or as a multiple of several bounds."""
+    if isinstance(req.effort_limit, tuple):
+        return f"{need / reference(req.effort_limit):.4g} times those bounds"
+    return f"|{req.model.effort_label}| up to {need:.4g}"
 
 
 def _timed(res: Plan, req: CheckedRequest) -> Plan:
@@ -161,7 +172,8 @@ def _collocation_search(req: CheckedRequest, hi: float, why: str, plan: Callable
     # below 0.95 of the linear estimate a probe is taken to fail (the nonlinear plants here need within 2 %)
     found = shortest(probe, hi, Bracket(opts.resolution, opts.t_max, grow=1.02), lo=round(0.95 * hi, 6))
     if found.value is None:
-        raise InfeasibleError(f"no plan meets effort limit {req.effort_limit:g} within {opts.t_max:g} s")
+        raise InfeasibleError(f"no plan meets effort limit {effort_text(req.model, req.effort_limit)} within "
+                              f"{opts.t_max:g} s")
     best = found.value
 
     def accurate(tf: float) -> tuple[bool, Plan]:
@@ -177,11 +189,11 @@ def _switching_plan(req: CheckedRequest, lp: LeastPeak, at_max: LeastPeak) -> tu
     least-peak input ``lp.U`` at ``lp.duration`` (``at_max``: the least peak in ``t_max``, for the brackets at
     other limits); ``(None, why)`` when that method does not deliver."""
     model, limit = req.model, req.effort_limit
-    assert limit is not None
     if lp.U is None:
         return None, "the linearised problem has no least-peak input"
     if len(model.effort_inputs) > 1:
         return None, f"the switching-time method handles one effort input, {model.name!r} has {len(model.effort_inputs)}"
+    assert isinstance(limit, float)  # one effort input: one bound
     prob = lp.problem
     try:
         out = mintime.continued(_attempt_at(req, lp, at_max), limit)

@@ -25,14 +25,15 @@ constraint ``lo <= c(x, u, du/dt, p) <= hi`` with, for a joint or expression of 
 
 (derived symbolically from the model: an acceleration depends on the input, a jerk on its rate ``du/dt``,
 which is the slope of a piecewise-linear input). ``max_effort`` of an actuated joint bounds the model's
-effort input (the effort limit ``gamma`` of every method). ``has_deceleration_limits`` and
+effort input, each input its own (the bounds ``gamma_e`` of every method,
+:mod:`robust_planner.methods.effort`). ``has_deceleration_limits`` and
 ``angle_wraparound`` are refused: no method here honours them. The soft-limit fields (``k_position``,
 ``k_velocity``, ``soft_lower_limit``, ``soft_upper_limit``) are read and left to the controller.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -44,6 +45,7 @@ from ..util.text import short as _short, yaml_fault, yaml_number
 from ..errors import ConfigError
 from ..util.inputs import read_text
 from ..models.base import Model
+from .effort import EffortLimit, bounds, collapse
 
 __all__ = ["Limit", "JointLimits", "KINDS", "FIELDS", "parse_joint_limits", "read_joint_limits_file",
            "limit_overrides", "rate_symbols", "LimitUse", "limit_use", "NO_LIMITS"]
@@ -140,28 +142,48 @@ class JointLimits:
     ----------
     limits : tuple of Limit
         The state (path) limits.
-    max_effort : float or None
-        The effort input's bound from ``max_effort`` of the actuated joint (None when not given).
-    effort_name : str
-        The joint it came from.
+    efforts : tuple of (str, float)
+        ``max_effort`` by actuated joint (its config name), as given.
+    input_bounds : tuple of float
+        The bound those give each effort input (:attr:`Model.effort_inputs` order; the tightest joint an
+        input drives, inf for an input no joint bounds); empty without any ``max_effort``.
+    input_names : tuple of str
+        The effort inputs' names (for messages).
     """
 
     limits: tuple[Limit, ...] = ()
-    max_effort: float | None = None
-    effort_name: str = ""
+    efforts: tuple[tuple[str, float], ...] = ()
+    input_bounds: tuple[float, ...] = ()
+    input_names: tuple[str, ...] = ()
 
     def __bool__(self) -> bool:
-        return bool(self.limits) or self.max_effort is not None
+        return bool(self.limits) or bool(self.efforts)
 
-    def effort_limit(self, other: float | None) -> float | None:
-        """The tighter of ``max_effort`` and another effort limit (None: neither)."""
-        if self.max_effort is None:
+    @property
+    def max_effort(self) -> float | None:
+        """The tightest ``max_effort`` (None when none is given)."""
+        return min(v for _, v in self.efforts) if self.efforts else None
+
+    def effort_limit(self, other: EffortLimit) -> EffortLimit:
+        """Each effort input's tighter bound of its joints' ``max_effort`` and ``other`` (a request-wide limit:
+        one number, or one per input), as an effort limit (:mod:`robust_planner.methods.effort`); None: neither.
+
+        Raises :class:`ConfigError` when some inputs are bounded by a joint and the others by nothing.
+        """
+        if not self.efforts:
             return other
-        return self.max_effort if other is None else min(other, self.max_effort)
+        b = np.asarray(self.input_bounds, dtype=float)
+        if other is not None:
+            b = np.minimum(b, np.asarray(other, dtype=float))
+        if not np.all(np.isfinite(b)):
+            loose = ", ".join(nm for nm, v in zip(self.input_names, b) if not math.isfinite(v))
+            given = ", ".join(nm for nm, _ in self.efforts)
+            raise ConfigError(f"joint_limits: max_effort bounds {given} but no limit bounds the effort input(s) "
+                              f"{loose}: give every actuated joint a max_effort, or an effort limit for the others")
+        return collapse(b)
 
     def without(self, label: str) -> "JointLimits":
-        return JointLimits(tuple(lim for lim in self.limits if lim.label != label), self.max_effort,
-                           self.effort_name)
+        return replace(self, limits=tuple(lim for lim in self.limits if lim.label != label))
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Back to the ros2_control mapping (joint -> fields)."""
@@ -172,8 +194,8 @@ class JointLimits:
                 entry.update(has_position_limits=True, min_position=lim.lo, max_position=lim.hi)
             else:
                 entry.update({f"has_{lim.kind}_limits": True, _MAGNITUDES[lim.kind]: lim.hi})
-        if self.max_effort is not None:
-            out.setdefault(self.effort_name, {}).update(has_effort_limits=True, max_effort=self.max_effort)
+        for name, value in self.efforts:
+            out.setdefault(name, {}).update(has_effort_limits=True, max_effort=value)
         return out
 
 
@@ -288,15 +310,20 @@ def parse_joint_limits(model: Model, joint_names: Sequence[str], mapping: Any,
     if not isinstance(mapping, dict):
         raise ConfigError(f"{where}: expected a mapping of joint names to limits, got {_short(mapping)}")
     limits: list[Limit] = []
-    effort, effort_name = None, ""
+    efforts: list[tuple[str, float]] = []
+    bound = np.full(len(model.effort_inputs), math.inf)
     for name, raw in mapping.items():
         at = f"{where}.{name}"
         fields = _check_fields(raw, at)
         limits.extend(_joint_limits(model, joint_names, str(name), fields, at))
         value = _effort(model, joint_names, str(name), fields, at)
-        if value is not None and (effort is None or value < effort):  # several carts: the tightest bounds all
-            effort, effort_name = value, str(name)
-    return JointLimits(tuple(limits), effort, effort_name)
+        if value is not None:  # the joint's input: one input driving several joints takes the tightest
+            efforts.append((str(name), value))
+            e = model.effort_indices.index(model.effort_of(model.joints[list(joint_names).index(str(name))]))
+            bound[e] = min(bound[e], value)
+    if not efforts:
+        return JointLimits(tuple(limits))
+    return JointLimits(tuple(limits), tuple(efforts), tuple(float(b) for b in bound), model.effort_inputs)
 
 
 def _unflatten(params: Mapping[str, Any]) -> dict[str, Any]:
@@ -432,7 +459,7 @@ def values(model: Model, lim: Limit, x: np.ndarray, u: np.ndarray, du: np.ndarra
 
 
 def limit_use(model: Model, limits: JointLimits, x: np.ndarray, u: np.ndarray, du: np.ndarray,
-              p: np.ndarray, effort_limit: float | None = None) -> tuple[LimitUse, ...]:
+              p: np.ndarray, effort_limit: EffortLimit = None) -> tuple[LimitUse, ...]:
     """Peak use of every limit (and of the effort limit) on the samples ``x`` (K, n), ``u``, ``du`` (K, n_u)."""
     out = []
     for lim in limits.limits:
@@ -440,8 +467,10 @@ def limit_use(model: Model, limits: JointLimits, x: np.ndarray, u: np.ndarray, d
         i = int(np.argmax(np.abs(v))) if v.size else 0
         out.append(LimitUse(lim.label, lim.describe(), float(v[i]) if v.size else 0.0, lim.use(v)))
     if effort_limit is not None:
-        for name, idx in zip(model.effort_inputs, model.effort_indices):
+        for name, idx, b in zip(model.effort_inputs, model.effort_indices, bounds(model, effort_limit)):
+            if not math.isfinite(b):  # an input no limit bounds
+                continue
             e = u[:, idx]
             peak = float(np.abs(e).max()) if e.size else 0.0
-            out.append(LimitUse(f"{name} effort", f"|{name}| <= {effort_limit:g}", peak, peak / effort_limit))
+            out.append(LimitUse(f"{name} effort", f"|{name}| <= {b:g}", peak, peak / b))
     return tuple(out)

@@ -51,6 +51,7 @@ from ..dynamics.metrics import residual_energy
 from ..models.base import Model
 from ..dynamics.rest import holding_input
 from ..dynamics.sensitivity import parse_terms, worst_case_terms
+from .effort import EffortLimit, bounds, reference
 from .request import CheckedRequest
 from .result import Plan, Status, WorstCaseDetails, outcome
 from ..dynamics.pmp import nominal
@@ -588,7 +589,7 @@ def _local_maxima(values: np.ndarray, grid: np.ndarray, dims: int) -> list[int]:
 
 # --- the solve -----------------------------------------------------------------------------------------
 
-def check(model: Model, wc: WorstCase, effort_limit: float | None, params: Mapping[str, float]) -> None:
+def check(model: Model, wc: WorstCase, effort_limit: EffortLimit, params: Mapping[str, float]) -> None:
     """Input checks before any solving (:class:`PlanInputError` with what was expected and what came)."""
     if effort_limit is None:
         raise PlanInputError("worst-case terms (NAME=LO:HI) need an effort limit: without one the worst case "
@@ -612,8 +613,9 @@ class MinimaxProblem:
         Start and goal (rest) states.
     tf : float
         Duration (s).
-    effort_limit : float
-        ``gamma``, ``|u_e| <= gamma`` on every effort input (effort units).
+    effort_limit : float or tuple of float
+        ``gamma``, ``|u_e| <= gamma`` on every effort input, or one bound per effort input (effort units,
+        :mod:`robust_planner.methods.effort`).
     params : mapping of str to float
         The nominal (planned) parameters, all of them.
     wc : WorstCase
@@ -623,7 +625,7 @@ class MinimaxProblem:
     x0: np.ndarray
     xf: np.ndarray
     tf: float
-    effort_limit: float
+    effort_limit: float | tuple[float, ...]
     params: Mapping[str, float]
     wc: WorstCase
 
@@ -697,7 +699,7 @@ def solve(prob: MinimaxProblem, warm: Trajectory | None = None, max_seconds: flo
     """
     t0 = time.perf_counter()
     d = _discrete(prob)
-    state = _Scp(w=_start(prob, d, warm), delta=0.5 * prob.effort_limit)
+    state = _Scp(w=_start(prob, d, warm), delta=0.5 * reference(prob.effort_limit))
     copies = _copies(prob.wc, prob.params)
     exchanges = 0
     while True:
@@ -710,7 +712,7 @@ def solve(prob: MinimaxProblem, warm: Trajectory | None = None, max_seconds: flo
             break
         exchanges += 1
         copies += _exchanged(prob, validation, cur)
-        state.delta = max(state.delta, 0.05 * prob.effort_limit)
+        state.delta = max(state.delta, 0.05 * reference(prob.effort_limit))
     return _outcome(prob, d, state, validation, (tuple(copies), exchanges, cur), t0)
 
 
@@ -723,7 +725,8 @@ def _discrete(prob: MinimaxProblem) -> _Discrete:
     N, substeps = _discretisation(model, xfa, u_h, params, prob.wc, prob.tf)
     lo_b, hi_b = np.full((N + 1, nu), -np.inf), np.full((N + 1, nu), np.inf)
     e_idx = list(model.effort_indices)
-    lo_b[:, e_idx], hi_b[:, e_idx] = -prob.effort_limit, prob.effort_limit  # every effort input
+    b = bounds(model, prob.effort_limit)
+    lo_b[:, e_idx], hi_b[:, e_idx] = -b, b  # every effort input, its own bound
     return _Discrete(N, substeps, _kernel(model, N, substeps), np.linspace(0.0, prob.tf, N + 1), lo_b, hi_b, u_h,
                      null, C)
 
@@ -767,7 +770,7 @@ def _linearise(prob: MinimaxProblem, d: _Discrete, b: _Batch, wk: np.ndarray
 def _convex_steps(prob: MinimaxProblem, d: _Discrete, b: _Batch, state: _Scp, deadline: float) -> float | None:
     """Trust-region steps on the copies of ``b`` until the predicted decrease is negligible, the region
     collapses or the worst case stalls; the copies' worst energy at ``state.w`` (None past ``deadline``)."""
-    limit = prob.effort_limit
+    limit = reference(prob.effort_limit)
     Y, A, cur = _linearise(prob, d, b, state.w)
     history = [cur]
     for _ in range(MAX_SCP_ITERATIONS):
@@ -804,7 +807,7 @@ def _convex_step(prob: MinimaxProblem, d: _Discrete, b: _Batch, state: _Scp,
     Y, A, cur = lin
     n, slots, nw = prob.model.n, b.slots, d.nw
     scale = max(cur, 1e-300)
-    reg = 1e-9 / (d.N * prob.effort_limit ** 2)
+    reg = 1e-9 / (d.N * reference(prob.effort_limit) ** 2)
     pv = np.concatenate([Y.reshape(-1, order="F")] + [A[:, j, :].reshape(-1, order="F") for j in range(slots)] +
                         [b.Pv.reshape(-1, order="F"), d.u_h, d.C.reshape(-1, order="F"), [scale],
                          d.flat(state.w), [reg], b.on])

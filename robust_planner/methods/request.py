@@ -25,6 +25,7 @@ import numpy.typing as npt
 from ..dynamics.sensitivity import parse_terms
 from ..errors import ModelError, PlanInputError
 from ..models.base import Model
+from .effort import EffortLimit, normalised
 
 if TYPE_CHECKING:
     from .limits import JointLimits
@@ -103,8 +104,9 @@ class PlanRequest:
         ``tf`` (s, > 0), or :data:`AUTO` for the shortest move meeting ``effort_limit`` (and ``limits``).
     robust : sequence of str
         Robustness terms (``k``, ``k^2``, ``k@0.7``, ``k=0.7:1.3``, ...); empty for the nominal plan.
-    effort_limit : float or None
-        ``gamma`` (effort units) on every effort input; None for none.
+    effort_limit : float, tuple of float, or None
+        ``gamma`` (effort units) on every effort input, or one bound per effort input
+        (:mod:`robust_planner.methods.effort`); None for none.
     parameters : mapping, optional
         Overrides (by name) of the model's nominal parameter values.
     limits : JointLimits or None
@@ -117,7 +119,7 @@ class PlanRequest:
     goal: npt.ArrayLike
     duration: Union[float, str]
     robust: Sequence[str] = ()
-    effort_limit: float | None = None
+    effort_limit: EffortLimit = None
     parameters: Mapping[str, float] | None = None
     limits: "JointLimits | None" = None
     options: PlanOptions = field(default_factory=PlanOptions)
@@ -157,7 +159,7 @@ class CheckedRequest:
         return tuple(self.request.robust)
 
     @property
-    def effort_limit(self) -> float | None:
+    def effort_limit(self) -> EffortLimit:
         return self.request.effort_limit
 
     @property
@@ -214,9 +216,9 @@ def check(request: PlanRequest, t_start: float | None = None) -> CheckedRequest:
     x0 = _as_vector("start state", request.start, model.n)
     xf = _as_vector("goal state", request.goal, model.n)
     duration = _check_duration(request.duration)
-    limit = request.effort_limit
-    if limit is not None and not (math.isfinite(limit) and limit > 0):
-        raise PlanInputError(f"effort limit must be a finite number > 0 or none, got {limit!r}")
+    limit = normalised(model, request.effort_limit)
+    if not isinstance(request.effort_limit, (float, type(None))) or limit != request.effort_limit:
+        request = request.with_(effort_limit=limit)
     if not (math.isfinite(opts.nu) and 0 < opts.nu <= 1):
         raise PlanInputError(f"nu must be in (0, 1], got {opts.nu!r}")
     parse_terms(model, tuple(request.robust))

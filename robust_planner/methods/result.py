@@ -19,6 +19,7 @@ from ..dynamics.boundary import ConditionReport
 from ..dynamics.pmp import PMPSystem, derive
 from ..dynamics.profile import Profile, jumps
 from ..models.base import Model
+from .effort import EffortLimit, controls, text as effort_text
 from .request import PlanOptions, PlanRequest
 
 if TYPE_CHECKING:
@@ -123,8 +124,9 @@ class Plan:
     robust_terms : tuple of str
     duration : float
         ``tf`` (s).
-    effort_limit : float or None
-        ``gamma`` (effort units) or None when unconstrained.
+    effort_limit : float, tuple of float, or None
+        ``gamma`` (effort units), one bound per effort input (:mod:`robust_planner.methods.effort`), or None
+        when unconstrained.
     nu : float
         Smoothing of the saturation.
     cost : float
@@ -169,7 +171,7 @@ class Plan:
     start: np.ndarray
     goal: np.ndarray
     duration: float
-    effort_limit: float | None
+    effort_limit: EffortLimit
     nu: float
     cost: float = math.nan
     peak_effort: float = math.nan
@@ -245,7 +247,7 @@ class Plan:
         return np.array([self.parameters[n] for n in self.model.param_names])
 
     def _c(self) -> np.ndarray:
-        return np.array([self.effort_limit or 1.0, self.nu])
+        return controls(self.model, self.effort_limit, self.nu)
 
     def y(self, t: np.ndarray) -> np.ndarray:
         """Augmented state and costates at times ``t`` (s), shape (2N, len(t)) (not for worst-case plans)."""
@@ -308,7 +310,7 @@ class Plan:
         """One line: duration, peak effort, cost, solve time (or the failure)."""
         if not self.success:
             return f"plan failed: {self.message}"
-        lim = "none" if self.effort_limit is None else f"{self.effort_limit:g}"
+        lim = effort_text(self.model, self.effort_limit)
         rob = ",".join(self.robust_terms) or "none"
         worst = ""
         if self.worst_at:

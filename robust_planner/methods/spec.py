@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
+from .effort import normalised, text as effort_text
 from .search import Bracket, log_crossing, shortest, step_up
 from ..errors import InfeasibleError, ModelError, PlanInputError, PlannerError
 from .evaluation import MODES, end_energies, residuals
@@ -63,8 +64,8 @@ class Spec:
         Its range on the plant (model units), ``0 < lo <= hi``.
     max_energy : float
         Residual energy allowed on every plant of the range (model energy unit), > 0.
-    effort_limit : float
-        ``|u_e| <= effort_limit``, > 0.
+    effort_limit : float or tuple of float
+        ``|u_e| <= effort_limit``, > 0: one bound, or one per effort input (:mod:`robust_planner.methods.effort`).
     mode : {"torque", "position"}
         How the plan is executed when it is evaluated.
     grid : int
@@ -85,7 +86,7 @@ class Spec:
     lo: float
     hi: float
     max_energy: float
-    effort_limit: float
+    effort_limit: float | tuple[float, ...]
     mode: str = "torque"
     grid: int = 31
     t_max: float = 20.0
@@ -101,8 +102,13 @@ class Spec:
             model.check_parameter(self.param, v, f"spec range value of {self.param}")
         if not (math.isfinite(self.max_energy) and self.max_energy > 0):
             raise PlanInputError(f"spec max energy must be > 0, got {self.max_energy!r}")
-        if not (math.isfinite(self.effort_limit) and self.effort_limit > 0):
-            raise PlanInputError(f"the spec needs an effort limit > 0, got {self.effort_limit!r}")
+        try:
+            limit = normalised(model, self.effort_limit)
+        except PlanInputError:
+            limit = None
+        if limit is None:
+            raise PlanInputError(f"the spec needs an effort limit > 0 (one, or one per effort input), "
+                                 f"got {self.effort_limit!r}")
         if self.mode not in MODES:
             raise PlanInputError(f"spec mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.grid < 3:
@@ -554,7 +560,7 @@ def _chosen(task: SpecTask, results: list[MethodResult], t0: float) -> SpecResul
     if chosen is None:
         return SpecResult(False, 1, f"no method keeps the residual energy <= {spec.max_energy:g} for "
                                     f"{spec.param} in [{spec.lo:g}, {spec.hi:g}] within {spec.t_max:g} s at "
-                                    f"|u| <= {spec.effort_limit:g}", spec, None, results, dt)
+                                    f"effort limit {effort_text(task.model, spec.effort_limit)}", spec, None, results, dt)
     others = [r for r in results if r is not chosen]
     others.sort(key=lambda r: (not r.met, r.duration if r.met else math.inf))
     return SpecResult(True, 0, f"{chosen.name}: {chosen.duration:.3f} s, worst residual energy "

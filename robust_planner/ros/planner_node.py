@@ -79,6 +79,15 @@ class PlanAnswer:
     """The actuated joints' trajectory of the plan (as published on ``~/joint_trajectory``)."""
 
 
+def _limit_value(limit: Any) -> str:
+    """A plan's effort limit as the diagnostics carry it: ``2.5``, ``3,2`` (one bound per effort input), 0: none."""
+    if limit is None:
+        return "0"
+    if isinstance(limit, (tuple, list)):
+        return ",".join(f"{float(v):g}" for v in limit)
+    return f"{float(limit):g}"
+
+
 def _ours(name: str) -> bool:
     return name in CONFIG_KEYS or name.startswith("model_parameters.")
 
@@ -451,7 +460,7 @@ class _Planner(ServingNode):
                               hardware_id=model.name)
         st.values = [KeyValue(key=k, value=v) for k, v in (
             (KEY_PLAN_ID, plan_id), ("model", model.name), ("robust_parameters", ",".join(result.robust_terms)),
-            ("duration", f"{result.duration:.6f}"), ("effort_limit", f"{result.effort_limit or 0.0:g}"),
+            ("duration", f"{result.duration:.6f}"), ("effort_limit", _limit_value(result.effort_limit)),
             ("stamp_ns", str(stamp_ns)))]
         self._diag_pub.publish(DiagnosticArray(status=[st]))
         self._traj_pub.publish(trajectory)

@@ -407,7 +407,9 @@ class TypedInterfaces:
                 x = monitor.planned_state(tau, samples.velocities)
                 actuated = [model.state_index(j.position) for j in model.joints if j.actuated]
                 goal = rest_goal(model, [float(x[i]) for i in actuated], cfg.parameters)
-                limit = cfg.limit or float(answer.reply.outcome.figures["peak_effort"])  # type: ignore[union-attr]
+                # the config's limit (its joints' max_effort stay in cfg), else the move's own peak
+                limit = ((cfg.effort_limit or 0.0) if cfg.limit is not None
+                         else float(answer.reply.outcome.figures["peak_effort"]))  # type: ignore[union-attr]
                 stop_cfg = cfg.with_(goal_positions=[float(goal[model.state_index(j.position)]) for j in model.joints],
                                      duration="auto", robust_parameters="", effort_limit=limit)
             except (KeyError, PlannerError) as exc:

@@ -67,7 +67,7 @@ class SolveOutcome:
     robust_terms : tuple of str
     duration : float
         (s) tf.
-    effort_limit : float or None
+    effort_limit : float, tuple of float (one bound per effort input) or None
     samples : Samples or None
         The plan sampled at the configuration's period, with the exact end (see :func:`profile.sample`).
     holding : list of float or None
@@ -88,7 +88,7 @@ class SolveOutcome:
     summary: str = ""
     robust_terms: tuple[str, ...] = ()
     duration: float = 0.0
-    effort_limit: float | None = None
+    effort_limit: float | tuple[float, ...] | None = None
     samples: Any = None
     holding: list[float] | None = None
     goal: list[float] | None = None

@@ -109,7 +109,7 @@ def broken_limits(profile: Profile, mode: str, limits: JointLimits) -> list[Limi
     u = r.inputs
     du = np.gradient(u, r.t, axis=0) if len(r.t) > 1 else np.zeros_like(u)
     p = np.array([float(profile.parameters[n]) for n in model.param_names])
-    return [use for use in limit_use(model, limits, r.states, u, du, p, limits.max_effort)
+    return [use for use in limit_use(model, limits, r.states, u, du, p, limits.input_bounds or None)
             if use.use > 1 + LIMIT_SLACK]
 
 

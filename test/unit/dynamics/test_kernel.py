@@ -28,13 +28,18 @@ def pair(request):
     return compiled, _derive(model, robust, constrained)
 
 
+def _bounds_and_nu(system):
+    """``c = [gamma_1 .. gamma_ne, nu]``: unequal bounds where the model has several effort inputs."""
+    return np.concatenate([np.linspace(0.7, 0.9, len(system.aug.model.effort_inputs)), [1e-3]])
+
+
 def test_every_compiled_function_gives_the_numpy_values(pair):
     compiled, python = pair
     rng = np.random.default_rng(3)
     n, nu, m = compiled.N, len(compiled.aug.model.inputs), 37
     y, z, u = rng.normal(size=(2 * n, m)), rng.normal(size=(n, m)), rng.normal(size=(nu, m))
     p = np.array(compiled.aug.model.nominal, dtype=float) * (1 + 0.1 * rng.random(len(compiled.aug.model.nominal)))
-    c = np.array([0.7, 1e-3])
+    c = _bounds_and_nu(compiled)
     for name in FUNCTIONS:
         args = (y, p, c) if name in ("rhs", "jac", "control", "control_free") else (z, u, p)
         ours, ref = getattr(compiled, name)(*args), getattr(python, name)(*args)
@@ -53,7 +58,7 @@ def test_the_compiled_newton_blocks_are_the_numpy_ones(pair):
     y, y_mid = rng.normal(size=(n, m)), rng.normal(size=(n, m - 1))
     h = np.diff(np.sort(np.concatenate([[0.0, 1.0], rng.random(m - 2)])))
     p = np.array(compiled.aug.model.nominal, dtype=float)
-    c = np.array([0.7, 1e-3])
+    c = _bounds_and_nu(compiled)
     ours = compiled.kernel.blocks(y, y_mid, p, c, tf, h)
     ref = bvp.newton_blocks(tf * python.jac(y, p, c), tf * python.jac(y_mid, p, c), h)
     for a, b in zip(ours, ref):

@@ -177,11 +177,34 @@ def test_a_speed_limit_bounds_the_duration_from_below(joint, limit, move, expect
     assert lim.shortest_move(model, np.array(x0), np.array(xf), model.parameter_values()) == pytest.approx(expected)
 
 
-def test_the_tightest_max_effort_of_several_carts_bounds_them_all():
+def _xy_crane():
     from robust_planner.models import get_model
 
-    model = get_model(str(Path(__file__).resolve().parents[3] / "examples" / "xy_crane.py"))
+    return get_model(str(Path(__file__).resolve().parents[3] / "examples" / "xy_crane.py"))
+
+
+@pytest.mark.parametrize("given, other, expected", [
+    ({"cart_x": 4.0, "cart_y": 2.5}, None, (4.0, 2.5)),   # each cart's input its own bound (Fx, Fy)
+    ({"cart_y": 2.5, "cart_x": 4.0}, None, (4.0, 2.5)),   # in the model's input order, not the file's
+    ({"cart_x": 4.0, "cart_y": 2.5}, 3.0, (3.0, 2.5)),    # a request-wide limit tightens each
+    ({"cart_x": 4.0, "cart_y": 2.5}, 2.0, 2.0),           # equal bounds: one number
+    ({"cart_x": 2.5, "cart_y": 2.5}, None, 2.5),
+    ({"cart_x": 4.0}, 3.0, 3.0),                          # cart_y from the request-wide limit: equal again
+    ({"cart_x": 4.0}, 5.0, (4.0, 5.0)),
+])
+def test_each_carts_max_effort_bounds_its_own_input(given, other, expected):
+    model = _xy_crane()
     names = [j.name for j in model.joints]
-    lims = parse_joint_limits(model, names, {"cart_x": {"has_effort_limits": True, "max_effort": 4.0},
-                                             "cart_y": {"has_effort_limits": True, "max_effort": 2.5}}, "x")
-    assert lims.max_effort == 2.5 and lims.effort_limit(3.0) == 2.5
+    lims = parse_joint_limits(model, names, {j: {"has_effort_limits": True, "max_effort": v}
+                                             for j, v in given.items()}, "x")
+    assert lims.max_effort == min(given.values())
+    assert lims.effort_limit(other) == expected
+    assert lims.to_dict() == {j: {"has_effort_limits": True, "max_effort": v} for j, v in given.items()}
+
+
+def test_a_max_effort_on_some_carts_only_is_refused_without_a_limit_for_the_others():
+    model = _xy_crane()
+    lims = parse_joint_limits(model, [j.name for j in model.joints],
+                              {"cart_x": {"has_effort_limits": True, "max_effort": 4.0}}, "x")
+    with pytest.raises(ConfigError, match=r"max_effort bounds cart_x but no limit bounds the effort input\(s\) Fy"):
+        lims.effort_limit(None)
