@@ -100,6 +100,53 @@ def test_duration_auto_binds_the_velocity_limits(tmp_path, capsys):
     np.testing.assert_allclose(x[:2], [GOAL["cart_x"], GOAL["cart_y"]], atol=1e-4)
 
 
+def _without_velocity_limits(folder):
+    """The example's config without its joint_limits (the carts' velocity limits), beside its model file."""
+    text = XY.read_text()
+    cut = text.index("    joint_limits:")
+    path = folder / "xy_free.yaml"
+    path.write_text(text[:cut].replace("model: xy_crane.py", f"model: {XY_PY}"))
+    return path
+
+
+@pytest.mark.parametrize("robust, velocity_limits", [("L", True), ("L=0.8:1.2", False)])
+def test_each_carts_max_effort_bounds_its_own_force(tmp_path, capsys, robust, velocity_limits):
+    """max_effort 0.6 N for cart_x and 0.4 N for cart_y, robust to L: first order with the config's velocity limits
+    (the direct method), and the worst case over a range without them (minimax; with them it is issue 34's
+    open item 3). Each force meets its own bound and presses it (the x cart's is above the y cart's, so it is not
+    the tightest bounding both), and the carts arrive (scipy's integrator)."""
+    config = XY if velocity_limits else _without_velocity_limits(tmp_path)
+    rc, out, err = _run(capsys, "plan", config, "--robust", robust, "--effort-limit", "none", "--max-effort", "cart_x=0.6",
+                        "--max-effort", "cart_y=0.4", "--sample-period", "0.001", "--out", tmp_path / "p.json",
+                        "--csv", tmp_path / "p.csv")
+    assert rc == 0, err
+    plan = json.loads((tmp_path / "p.json").read_text())
+    assert plan["effort_limit"] == [0.6, 0.4]
+    use = {u["limit"]: u for u in plan["limit_use"]}
+    assert (use["Fx effort"]["bound"], use["Fy effort"]["bound"]) == ("|Fx| <= 0.6", "|Fy| <= 0.4")
+    rows = list(csv.DictReader(open(tmp_path / "p.csv")))
+    peaks = [max(abs(float(r[f"{j}_effort"])) for r in rows) for j in ("cart_x", "cart_y")]
+    assert peaks[0] <= 0.6 * (1 + 1e-6) and peaks[1] <= 0.4 * (1 + 1e-6)
+    assert peaks[0] > 0.59 and peaks[1] > 0.39, peaks  # both bounds active at 4 s
+    x, energy = _resimulate(tmp_path / "p.csv", 1.0, 4.0)
+    np.testing.assert_allclose(x[:2], [GOAL["cart_x"], GOAL["cart_y"]], atol=1e-4)
+    if velocity_limits:
+        assert energy < 1e-6
+    else:  # the reported worst case bounds the residual over the range, re-simulated here
+        worst = plan["worst_energy"]
+        assert worst < 1e-5
+        for L in (0.8, 1.0, 1.2):
+            assert _resimulate(tmp_path / "p.csv", L, 4.0)[1] <= worst * 1.05 + 1e-9, L
+
+
+def test_a_max_effort_for_one_cart_only_is_refused_naming_the_other(tmp_path, capsys):
+    rc, out, err = _run(capsys, "plan", XY, "--effort-limit", "none", "--max-effort", "cart_x=0.6",
+                        "--out", tmp_path / "p.json")
+    assert rc == 2
+    assert "max_effort bounds cart_x but no limit bounds the effort input(s) Fy" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "p.json").exists()
+
+
 @pytest.mark.parametrize("mode", ["torque", "position"])
 def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, capsys, mode):
     pytest.importorskip("rclpy")

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from robust_planner.ros.planner_node import Latest, _ours, _Reply
+from robust_planner.ros.planner_node import Latest, _limit_value, _ours, _Reply
 from robust_planner.ros.worker import SolveOutcome
 
 
@@ -71,3 +71,8 @@ def test_latest_stale_without_a_fresh_one_is_returned_stale_after_the_wait():
     t0 = time.monotonic()
     assert latest.get(0.2) == ("old", 10.0)
     assert time.monotonic() - t0 >= 0.2 - 1e-3  # it waited max_age for a fresh one
+
+
+@pytest.mark.parametrize("limit, text", [(None, "0"), (2.5, "2.5"), ((0.6, 0.4), "0.6,0.4"), ([3.0, 2.0], "3,2")])
+def test_the_diagnostics_carry_the_effort_limit_as_one_value_or_one_per_input(limit, text):
+    assert _limit_value(limit) == text
