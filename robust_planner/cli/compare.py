@@ -66,9 +66,8 @@ def run(args: argparse.Namespace) -> int:
     if any(not r for r in robust):
         raise PlanInputError("--robust needs at least one term, e.g. --robust k")
     duration = optional_number(args.duration, cfg.duration, "--duration")
-    # the equal-peak basis takes one bound: the tightest (the plans meet each input's own, CompareRequest.limits)
     per_input = cfg.joint_limits.effort_limit(optional_number(args.effort_limit, cfg.effort_limit, "--effort-limit"))
-    limit = None if per_input is None else tightest(per_input)
+    limit = None if per_input is None else tightest(per_input)  # compare takes one bound for all inputs
     modes = ("torque", "position") if args.mode == "both" else (args.mode,)
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence, Union
 
 import numpy as np
 import scipy.linalg as sla
@@ -117,20 +117,22 @@ def lq_solution(
     return out
 
 
+Efforts = Union[int, Sequence[int], Mapping[int, float]]
+"""The effort inputs of :func:`min_peak_input`: one index, several, or a mapping of each index to its share."""
+
+
 def min_peak_effort(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
-                    effort_index: int | Sequence[int], intervals: int = 200, shares: "Sequence[float] | np.ndarray | None" = None
-                    ) -> float:
+                    effort_index: Efforts, intervals: int = 200) -> float:
     """Smallest ``max |u_e| / share_e`` of the linear problem in ``tf``: :func:`min_peak_input`'s ``gamma_min``."""
-    return min_peak_input(lin, z0, z_target, keep, tf, effort_index, intervals, shares)[0]
+    return min_peak_input(lin, z0, z_target, keep, tf, effort_index, intervals)[0]
 
 
 def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, keep: np.ndarray, tf: float,
-                   effort_index: int | Sequence[int], intervals: int = 200, shares: "Sequence[float] | np.ndarray | None" = None
-                   ) -> tuple[float, np.ndarray | None]:
-    """Smallest ``max_e max |u_e| / share_e`` (over the effort inputs ``effort_index``: one index or several;
-    ``shares`` in (0, 1], one per index, all 1 by default) with which the *linear* problem meets its kept end
-    conditions in ``tf``: with bounds ``gamma_e = reference * share_e`` they can be met when ``gamma_min <=
-    reference`` (:mod:`robust_planner.methods.effort`).
+                   effort_index: Efforts, intervals: int = 200) -> tuple[float, np.ndarray | None]:
+    """Smallest ``max_e max |u_e| / share_e`` (over the effort inputs ``effort_index``: one index or several, each
+    with share 1, or a mapping of each index to its share in (0, 1]) with which the *linear* problem meets its
+    kept end conditions in ``tf``: with bounds ``gamma_e = reference * share_e`` they can be met when
+    ``gamma_min <= reference`` (:mod:`robust_planner.methods.effort`).
 
     The input is piecewise linear on ``intervals`` equal intervals (first-order hold, exact
     discretisation by the block exponential of ``[[M, G, 0, d], [0, 0, I, 0], 0, 0]``), so that the
@@ -164,8 +166,8 @@ def min_peak_input(lin: Linearization, z0: np.ndarray, z_target: np.ndarray, kee
     nU = A.shape[1]
     c = np.zeros(nU + 1)
     c[-1] = 1.0
-    idx = np.atleast_1d(effort_index)
-    share = np.ones(idx.size) if shares is None else np.asarray(shares, dtype=float)
+    shares = effort_index if isinstance(effort_index, Mapping) else dict.fromkeys(np.atleast_1d(effort_index), 1.0)
+    idx, share = np.array(list(shares), dtype=int), np.array(list(shares.values()), dtype=float)
     e_cols = np.concatenate([np.arange(e, nU, nu) for e in idx])
     e_share = np.repeat(share, e_cols.size // idx.size)  # |U_ke| <= s * share_e
     ub_rows = np.zeros((2 * e_cols.size, nU + 1))

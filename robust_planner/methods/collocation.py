@@ -174,8 +174,8 @@ def _out_of_reach(prob: Problem, t_start: float) -> Plan | None:
     if prob.effort_limit is None:
         return None
     model, limit = prob.model, prob.effort_limit
-    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf, model.effort_indices,
-                           intervals=FEASIBILITY_INTERVALS, shares=shares(model, limit))
+    need = min_peak_effort(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, prob.tf,
+                           dict(zip(model.effort_indices, shares(model, limit))), intervals=FEASIBILITY_INTERVALS)
     if need <= reference(limit) * (1 + FEASIBILITY_MARGIN):
         return None
     if isinstance(limit, tuple):  # one bound per input: the need as a multiple of them

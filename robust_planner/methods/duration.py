@@ -57,8 +57,8 @@ def least_peak_input(req: CheckedRequest, tf: float) -> LeastPeak:
     free = check(req.request.with_(duration=tf, effort_limit=None, options=PlanOptions(max_nodes=1000)),
                  req.t_start)
     prob = setup(free)
-    need, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf, req.model.effort_indices,
-                             shares=shares(req.model, req.effort_limit))
+    need, U = min_peak_input(prob.lin_goal, prob.z0, prob.zf, prob.report.keep, tf,
+                             dict(zip(req.model.effort_indices, shares(req.model, req.effort_limit))))
     return LeastPeak(tf, need, U, prob)
 
 
