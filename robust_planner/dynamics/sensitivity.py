@@ -198,28 +198,40 @@ class AugmentedSystem:
 
     @cached_property
     def F(self) -> sp.Matrix:
+        """The augmented dynamics ``dz/dt`` (sympy, shape (N, 1)): differentiated in symengine, then brought back
+        with the model's own symbols (sympy's Jacobians took 0.2-0.4 s of a crane's first plan)."""
+        import symengine as se
+
         model = self.model
-        x = sp.Matrix(model.states)
-        n = model.n
         if not self.blocks:  # the model alone: no Jacobian (0.4 s of sympy for an arm on the request path)
             return sp.Matrix(model.f)
-        A = model.f.jacobian(x)
-        rhs = [model.f]
-        S_of: dict[str, sp.Matrix] = {}
+        n = model.n
+        xs = [se.Symbol(s.name) for s in model.states]
+        f = [se.sympify(e) for e in model.f]
+        A = [[e.diff(x) for x in xs] for e in f]
+
+        def times(M: list[list], v: list) -> list:  # M v, skipping zeros
+            return [sum((M[i][j] * v[j] for j in range(len(v)) if M[i][j] != 0), se.Integer(0))
+                    for i in range(len(M))]
+
+        rows: list = list(f)
+        S_of: dict[str, list] = {}
         for b in self.blocks:
-            term, zb = b.term, sp.Matrix(self.z[b.start:b.start + n])
-            p = model.param(term.param)
+            term, zb = b.term, [se.Symbol(s.name) for s in self.z[b.start:b.start + n]]
+            p = se.Symbol(model.param(term.param).name)
             if term.kind == "first":
                 S_of[term.param] = zb
-                rhs.append(A * zb + model.f.diff(p))
+                rows += [a + e.diff(p) for a, e in zip(times(A, zb), f)]
             elif term.kind == "second":
                 S = S_of[term.param]
-                G = A * S + model.f.diff(p)
-                rhs.append(G.jacobian(x) * S + A * zb + G.diff(p))
+                G = [a + e.diff(p) for a, e in zip(times(A, S), f)]
+                G_x = [[g.diff(x) for x in xs] for g in G]
+                rows += [a + c + g.diff(p) for a, c, g in zip(times(G_x, S), times(A, zb), G)]
             else:
-                rhs.append(model.f.subs({p: sp.Float(term.value)}).subs(dict(zip(model.states, zb)),
-                                                                         simultaneous=True))
-        return sp.Matrix.vstack(*rhs)
+                copy = {**{x: z for x, z in zip(xs, zb)}, p: se.RealDouble(term.value)}
+                rows += [e.xreplace(copy) if hasattr(e, "xreplace") else e.subs(copy) for e in f]
+        own = {sp.Symbol(s.name): s for s in (*self.z, *model.inputs, *model.params)}
+        return sp.Matrix([sp.sympify(r).xreplace(own) for r in rows])
 
     def initial(self, x0: np.ndarray) -> np.ndarray:
         """``z(0)``: ``x0``, zero sensitivities, copies at ``x0``; shape (N,)."""

@@ -17,7 +17,7 @@ from typing import Any, Callable
 from ..errors import PlanFileError
 from .inputs import kind_of
 
-__all__ = ["Outputs", "clean_json", "current_umask"]
+__all__ = ["Outputs", "clean_json", "json_text", "current_umask"]
 
 
 def clean_json(v: Any) -> Any:
@@ -29,8 +29,37 @@ def clean_json(v: Any) -> Any:
     if isinstance(v, dict):
         return {k: clean_json(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
+        try:  # a row of finite numbers, as is: the long arrays of a plan, without a call per number
+            if all(map(math.isfinite, v)):
+                return list(v)
+        except TypeError:  # not all numbers
+            pass
         return [clean_json(x) for x in v]
     return v
+
+
+def json_text(data: Any) -> str:
+    """``data`` as JSON, one member per line (indented by one space a level), each array of numbers (or of rows
+    of numbers) on one line: readable, and written by the json module's C encoder (an indented dump of a
+    plan's arrays is its pure-Python encoder, a number per line: a fifth of a second for a crane's PLAN.json)."""
+    return _json_text(clean_json(data), 0)
+
+
+def _json_text(v: Any, level: int) -> str:
+    pad, inner = " " * level, " " * (level + 1)
+    if isinstance(v, dict) and v and all(isinstance(k, str) for k in v):
+        items = [f"{inner}{json.dumps(k)}: {_json_text(x, level + 1)}" for k, x in v.items()]
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(v, list) and v and not all(_numbers(x) for x in v):
+        return "[\n" + ",\n".join(inner + _json_text(x, level + 1) for x in v) + "\n" + pad + "]"
+    return json.dumps(v, allow_nan=False)
+
+
+def _numbers(v: Any) -> bool:
+    """A number, null, or a list of them (a row)."""
+    if v is None or isinstance(v, (int, float)):
+        return True
+    return isinstance(v, list) and all(x is None or isinstance(x, (int, float)) for x in v)
 
 
 def current_umask() -> int:
@@ -80,7 +109,7 @@ class Outputs:
         self.add(path, write)
 
     def json(self, path: str | Path, data: Any) -> None:
-        self.text(path, json.dumps(clean_json(data), indent=1, allow_nan=False))
+        self.text(path, json_text(data))
 
     # --- checking and writing -------------------------------------------------
     def check(self) -> None:

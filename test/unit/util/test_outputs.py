@@ -4,7 +4,7 @@ import os
 import pytest
 
 from robust_planner.errors import PlanFileError
-from robust_planner.util.outputs import Outputs, clean_json
+from robust_planner.util.outputs import Outputs, clean_json, json_text
 
 
 def test_outputs_appear_together_at_commit(tmp_path):
@@ -48,3 +48,23 @@ def test_one_path_for_two_outputs_is_refused(tmp_path):
 
 def test_clean_json_turns_what_json_cannot_hold_into_null():
     assert clean_json({"a": float("inf"), "b": (1, float("nan"))}) == {"a": None, "b": [1, None]}
+
+
+@pytest.mark.parametrize("data", [
+    {"t": [0.0, 0.5, 1.0], "states": [[0.0, 1.0], [2.0, float("nan")]], "ok": True, "name": "x", "none": None},
+    {"limit_use": [{"limit": "u effort", "peak": 2.5}], "empty": [], "nothing": {}, "mixed": [1, "a", [2]]},
+    {"nested": {"deep": {"row": [1, 2, float("inf")]}}, "keys": {1: "one"}, "tuple": (1.0, 2.0)},
+    [[1.0, 2.0], {"a": -float("inf")}],
+    3.5,
+])
+def test_json_text_is_the_indented_dump_with_rows_of_numbers_on_one_line(data):
+    import json
+
+    text = json_text(data)
+    assert json.loads(text) == json.loads(json.dumps(clean_json(data), indent=1, allow_nan=False))
+
+
+def test_json_text_puts_a_plans_arrays_on_their_own_lines():
+    text = json_text({"t": [0.0, 0.001], "states": [[0.0, 1.0], [2.0, 3.0]], "success": True})
+    assert text.splitlines() == ["{", ' "t": [0.0, 0.001],', ' "states": [[0.0, 1.0], [2.0, 3.0]],',
+                                 ' "success": true', "}"]
