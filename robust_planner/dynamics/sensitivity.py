@@ -33,7 +33,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import sympy as sp
@@ -210,12 +210,12 @@ class AugmentedSystem:
         f = [se.sympify(e) for e in model.f]
         A = [[e.diff(x) for x in xs] for e in f]
 
-        def times(M: list[list], v: list) -> list:  # M v, skipping zeros
+        def times(M: list[list[Any]], v: list[Any]) -> list[Any]:  # M v, skipping zeros
             return [sum((M[i][j] * v[j] for j in range(len(v)) if M[i][j] != 0), se.Integer(0))
                     for i in range(len(M))]
 
-        rows: list = list(f)
-        S_of: dict[str, list] = {}
+        rows: list[Any] = list(f)
+        S_of: dict[str, list[Any]] = {}
         for b in self.blocks:
             term, zb = b.term, [se.Symbol(s.name) for s in self.z[b.start:b.start + n]]
             p = se.Symbol(model.param(term.param).name)
