@@ -147,6 +147,46 @@ def test_a_max_effort_for_one_cart_only_is_refused_naming_the_other(tmp_path, ca
     assert not (tmp_path / "p.json").exists()
 
 
+def test_the_planner_node_bounds_each_carts_force_by_its_joint_limits_file(tmp_path, monkeypatch):
+    """planner_node started as `ros2 run` starts it, with the example's params file, effort_limit 0 and a
+    ros2_control joint_limits.yaml giving each cart its own max_effort: the published efforts keep each bound
+    (and press both), and the plan's diagnostics carry both bounds."""
+    pytest.importorskip("rclpy")
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from conftest import listen_for_trajectories, wait_for
+    from robust_planner.bag.keys import PLAN_STATUS
+    from robust_planner.ros.client import PlannerClient
+    from robust_planner.ros.launcher import start_node, stop_all
+
+    monkeypatch.chdir(tmp_path)
+    limits = tmp_path / "joint_limits.yaml"
+    limits.write_text("joint_limits:\n  cart_x:\n    has_effort_limits: true\n    max_effort: 0.6\n"
+                      "  cart_y:\n    has_effort_limits: true\n    max_effort: 0.4\n")
+    node = start_node("planner_node", ["--params-file", str(XY), "-p", "start_from:=parameter", "-p",
+                                       "publish_effort:=true", "-p", "effort_limit:=0.0", "-p",
+                                       f"joint_limits_file:={limits}"], int(os.environ["ROS_DOMAIN_ID"]),
+                      tmp_path / "planner.log")
+    client = PlannerClient()
+    plans: list[dict[str, str]] = []
+    try:
+        client.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: plans.extend(
+            {kv.key: kv.value for kv in st.values} for st in m.status if st.name == PLAN_STATUS), 10)
+        got = listen_for_trajectories(client, tmp_path / "planner.log")
+        ok, message = client.plan(timeout=300.0)
+        assert ok, message
+        assert "limit Fx 0.6, Fy 0.4" in message
+        assert wait_for(lambda: bool(got) and bool(plans), 30.0)
+        efforts = np.array([p.effort for p in got[-1].points])
+    finally:
+        client.close()
+        codes = stop_all([node])
+    assert codes == [0], (tmp_path / "planner.log").read_text()
+    assert plans[-1]["effort_limit"] == "0.6,0.4"
+    peaks = np.abs(efforts).max(axis=0)
+    assert peaks[0] <= 0.6 * (1 + 1e-6) and peaks[1] <= 0.4 * (1 + 1e-6) and peaks[0] > 0.59 and peaks[1] > 0.39
+
+
 @pytest.mark.parametrize("mode", ["torque", "position"])
 def test_the_nodes_publish_and_execute_both_carts(tmp_path, monkeypatch, capsys, mode):
     pytest.importorskip("rclpy")
