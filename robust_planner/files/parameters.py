@@ -102,7 +102,8 @@ PLANNER: tuple[Param, ...] = (
           "`NAME^2` (second order too), `NAME@VALUE` (a plant copy with NAME = VALUE brought to rest), "
           "`NAME=LO:HI` (the worst case over the range, minimax; two make a box; add `exact` for an exact "
           "nominal plant; needs `effort_limit`); empty = nominal plan", range_text="terms of the model's parameters"),
-    Param("effort_limit", "double", 0.0, "limit on the effort magnitude; 0 = none", lo=0.0, hi=1e9,
+    Param("effort_limit", "double", 0.0, "limit on the magnitude of every effort input; 0 = none (an actuated "
+          "joint's `max_effort` in the joint limits bounds its own input, and this tightens it)", lo=0.0, hi=1e9,
           unit="effort (N m)"),
     Param("joint_limits_file", "string", "", "ros2_control `joint_limits.yaml` (`joint_limits: {JOINT: "
           "{has_velocity_limits: true, max_velocity: ...}}`): limits every plan meets, as constraints (a relative "
