@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -199,8 +199,11 @@ def _interval(F: Any, nz: int, nu: int, npar: int, substeps: int) -> Any:
     return ca.Function("interval", [za, ua, ub, p, h], [zz, ca.horzcat(*points)])
 
 
-def _build(model: Model, prob: LimitedProblem, N: int, substeps: int, plants: int, n_eq: int) -> _Nlp:
-    """The NLP of ``prob``'s structure (see the module doc); bounds and values come at solve time."""
+def _build(model: Model, prob: LimitedProblem, N: int, substeps: int, plants: int, n_eq: int,
+           free_time: bool = False) -> _Nlp:
+    """The NLP of ``prob``'s structure (see the module doc); bounds and values come at solve time. With
+    ``free_time`` the interval ``h`` is a variable (the last) and the objective the duration ``N h`` plus
+    ``reg`` (a parameter, the last) times the effort: the minimum time in one solve (:func:`solve_free_time`)."""
     import casadi as ca
 
     F, nz = _dynamics(model, prob)
@@ -233,7 +236,10 @@ def _build(model: Model, prob: LimitedProblem, N: int, substeps: int, plants: in
     x_vec = ca.vertcat(ca.vec(W), *[ca.vec(Z) for Z in Zs])
     par = ca.vertcat(h, ca.vec(Ps))
     g = ca.vertcat(*g_dyn, *g_lim)
-    if prob.worst_case is None:
+    if free_time:
+        reg = Sym.sym("reg")
+        x_vec, par, obj = ca.vertcat(x_vec, h), ca.vertcat(ca.vec(Ps), reg), N * h + reg * effort * h
+    elif prob.worst_case is None:
         obj = effort * h
     else:
         s, scale, uh, reg = Sym.sym("s"), Sym.sym("scale"), Sym.sym("uh", nu), Sym.sym("reg")
@@ -275,14 +281,14 @@ def _energy_function(model: Model) -> Any:
                                                    [P[i] for i in range(npar)]))])
 
 
-def _nlp(prob: LimitedProblem, N: int, substeps: int, plants: int, n_eq: int = 0) -> _Nlp:
+def _nlp(prob: LimitedProblem, N: int, substeps: int, plants: int, n_eq: int = 0, free_time: bool = False) -> _Nlp:
     model = prob.model
     terms = None if prob.augmented is None else sp.srepr(tuple(prob.augmented[0]))
     key = (id(model), terms, tuple((lim.label, sp.srepr(lim.expr)) for lim in prob.limits.limits),
-           prob.worst_case is not None, N, substeps, plants, n_eq)
+           prob.worst_case is not None, N, substeps, plants, n_eq, free_time)
     hit = _nlps.get(key)
     if hit is None or hit[0] is not model:
-        hit = (model, _build(model, prob, N, substeps, plants, n_eq))
+        hit = (model, _build(model, prob, N, substeps, plants, n_eq, free_time))
         _nlps[key] = hit
     return hit[1]
 
@@ -415,6 +421,43 @@ def _solve_once(prob: LimitedProblem, plants: list[dict[str, float]], warm: Traj
         return LimitedOutcome(False, infeasible, f"IPOPT: {status}", intervals=N,
                               seconds=time.perf_counter() - t0, extra={"u": w})
     return _validated(prob, nlp, knots, w, P, t0)
+
+
+FREE_TIME_REG = 1e-6
+"""The effort's weight in the free-time objective ``N h + reg J``, as a fraction of the duration per unit of the
+effort at the start (it makes the input unique on singular arcs and leaves the minimum time within 1e-6 of it)."""
+
+
+def solve_free_time(prob: LimitedProblem, lower: float, upper: float, warm: Trajectory | None = None
+                    ) -> LimitedOutcome:
+    """The shortest plan of ``prob`` (not a worst case; ``prob.tf`` the duration to start from) as one NLP:
+    the interval ``h`` free in ``[lower, upper] / N``, the objective the duration (and ``FREE_TIME_REG`` of
+    the effort), every limit and end condition as in :func:`solve`; validated the same way, at the duration
+    found (the trajectory's last knot)."""
+    assert prob.worst_case is None, "a worst case has no shortest plan (its residual falls as the move lengthens)"
+    t0 = time.perf_counter()
+    model = prob.model
+    u_h = np.nan_to_num(holding_input(model, prob.xf, prob.params)[0])
+    N, substeps = _discretisation(prob, u_h, [dict(prob.params)])
+    nlp = _nlp(prob, N, substeps, 1, 0, free_time=True)
+    knots = np.linspace(0.0, prob.tf, N + 1)
+    P = np.array([[prob.params[nm] for nm in model.param_names]]).T
+    z0 = prob.augmented[2] if prob.augmented is not None else prob.x0
+    u = _start(prob, nlp, knots, u_h, warm)
+    h0 = prob.tf / N
+    effort0 = max(effort_of(u, h0, model.weights), 1e-12)
+    x_init = np.concatenate([u.ravel(), _states_along(nlp, u, P[:, 0], h0, z0).T.ravel(), [h0]])
+    box = _bounds(prob, nlp, [z0], np.zeros((0, model.n)))
+    box["lbx"], box["ubx"] = np.append(box["lbx"], lower / N), np.append(box["ubx"], upper / N)
+    sol = nlp.solver(x0=x_init, p=np.concatenate([P.T.ravel(), [FREE_TIME_REG * prob.tf / effort0]]), **box)
+    status = str(nlp.solver.stats().get("return_status", "unknown"))
+    x = np.asarray(sol["x"]).ravel()
+    w, tf = x[:u.size].reshape(N + 1, len(model.inputs)), float(x[-1]) * N
+    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+        infeasible = status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility")
+        return LimitedOutcome(False, infeasible, f"IPOPT: {status}", intervals=N, seconds=time.perf_counter() - t0,
+                              extra={"u": w})
+    return _validated(replace(prob, tf=tf), nlp, np.linspace(0.0, tf, N + 1), w, P, t0)
 
 
 def _energy_scale(prob: LimitedProblem, u_h: np.ndarray) -> float:

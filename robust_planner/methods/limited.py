@@ -86,7 +86,12 @@ def plan_limited(req: CheckedRequest) -> Plan:
     if isinstance(prob, Plan):
         return with_use(prob, req.limits)
     warm = req.guess.trajectory if req.guess is not None else None
-    out = constrained.solve(prob, warm)
+    return _plan_of(req, constrained.solve(prob, warm))
+
+
+def _plan_of(req: CheckedRequest, out: constrained.LimitedOutcome) -> Plan:
+    """The plan of ``req`` the limited direct method's outcome ``out`` gives (a failure says why)."""
+    assert req.limits is not None
     base = outcome(req, Status.NOT_CONVERGED, out.message, mesh_size=out.intervals, limits=req.limits,
                    solve_time_s=time.perf_counter() - req.t_start)
     if out.trajectory is None:
@@ -101,6 +106,34 @@ def plan_limited(req: CheckedRequest) -> Plan:
                    max_bc_residual=out.end_error, limit_use=out.use,
                    details=WorstCaseDetails(out.trajectory, v.worst_energy, tuple(v.worst_at.items()),
                                             v.unseen_goal_error) if v else DirectDetails(out.trajectory))
+
+
+FREE_TIME_START = 1.1
+"""The free-time solve starts from this many times the largest lower bound of the duration."""
+
+
+def _free_time(template: Plan, lower: float, t_max: float) -> Plan | None:
+    """The shortest plan under the limits as one NLP with a free duration
+    (:func:`~robust_planner.methods.constrained.solve_free_time`), between the larger of ``0.95 lower`` and
+    the speed limits' bounds and ``t_max``: validated, or a plan that failed its validation (a limit broken
+    between the NLP's points: the search by plans of fixed durations starts above its duration, from it);
+    None (that search as it is) for a worst case, a move that is no move, or a solve that fails."""
+    limits = template.limits
+    if limits is None or _worst_case(template) is not None:
+        return None
+    req = _request(template, t_max)
+    speed = max((lim.shortest_move(req.model, req.x0, req.xf, req.params) for lim in limits.limits), default=0.0)
+    bound = max(0.95 * lower, speed)
+    if not 0.0 < bound < t_max:
+        return None
+    req = _request(template, min(t_max, FREE_TIME_START * max(lower, speed)))
+    prob = _problem(req, limits)
+    if isinstance(prob, Plan):
+        return None
+    out = constrained.solve_free_time(prob, bound, t_max)
+    if out.trajectory is None:
+        return None
+    return _plan_of(_request(template, float(out.trajectory.knots[-1])), out)
 
 
 def listed(limits: JointLimits) -> str:
@@ -150,7 +183,11 @@ def shortest_limited(template: Plan, lower: float, resolution: float, t_max: flo
     Raises :class:`InfeasibleError` when no plan up to ``t_max`` meets the limits.
     """
     t0 = time.perf_counter()
-    warm: list[Plan | None] = [None]
+    fast = _free_time(template, lower, t_max)
+    if fast is not None and fast.success:
+        return replace(fast, solve_time_s=time.perf_counter() - t0,
+                       message=f"{fast.message} (the shortest duration under the limits: one free-time solve)")
+    warm: list[Plan | None] = [fast]  # a free-time plan that broke a limit between its points: a guess, and a floor
 
     def probe(tf: float) -> tuple[bool, Plan]:
         res = plan_limited(_request(template, tf, warm[0]))
@@ -158,8 +195,9 @@ def shortest_limited(template: Plan, lower: float, resolution: float, t_max: flo
             warm[0] = res
         return res.success, res
 
-    lo = max(resolution, round(0.95 * lower, 6))
-    found = shortest(probe, max(lo * 1.05, lo + resolution), Bracket(resolution, t_max, grow=1.05, snap=lambda t: round(t, 6)), lo=lo)
+    lo = max(resolution, round(0.95 * lower, 6), round(fast.duration, 6) if fast is not None else 0.0)
+    first = 1.01 if fast is not None else 1.05  # above a free-time floor, the limit was broken by little
+    found = shortest(probe, max(lo * first, lo + resolution), Bracket(resolution, t_max, grow=1.05, snap=lambda t: round(t, 6)), lo=lo)
     if found.value is None:
         raise InfeasibleError(f"no plan up to {t_max:g} s meets the limits ({listed(template.limits or JointLimits())})")
     best = found.value

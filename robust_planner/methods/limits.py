@@ -467,7 +467,7 @@ def limit_use(model: Model, limits: JointLimits, x: np.ndarray, u: np.ndarray, d
         i = int(np.argmax(np.abs(v))) if v.size else 0
         out.append(LimitUse(lim.label, lim.describe(), float(v[i]) if v.size else 0.0, lim.use(v)))
     if effort_limit is not None:
-        for name, idx, b in zip(model.effort_inputs, model.effort_indices, bounds(model, effort_limit)):
+        for name, idx, b in zip(model.effort_inputs, model.effort_indices, map(float, bounds(model, effort_limit))):
             if not math.isfinite(b):  # an input no limit bounds
                 continue
             e = u[:, idx]

@@ -65,3 +65,55 @@ def test_a_free_plan_that_keeps_the_limits_is_the_plan(fj, monkeypatch):
     assert "the joint limits are not active" in res.message
     (use,) = [u for u in res.limit_use if u.label.startswith("motor velocity")]
     assert 0.0 < use.use < 1.0
+
+
+@pytest.mark.parametrize("vmax, amax, expected", [
+    # per axis: d / v + v / a when the speed limit is reached (d >= v^2 / a), else 2 sqrt(d / a); the move's
+    # minimum time is the slower axis's (x: 1 m, y: 0.5 m)
+    ((0.6, 0.4), (2.0, 0.5), max(1.0 / 0.6 + 0.6 / 2.0, 0.5 / 0.4 + 0.4 / 0.5)),  # y at its speed limit
+    ((0.4, 10.0), (2.0, 2.0), max(1.0 / 0.4 + 0.4 / 2.0, 2 * (0.5 / 2.0) ** 0.5)),  # x at its speed limit
+])
+def test_the_shortest_move_under_speed_limits_is_one_free_time_solve(vmax, amax, expected):
+    """Two unit masses (x'' = u1, y'' = u2), |u_i| <= a_i, |v_i| <= v_i: the closed-form minimum time, found by
+    one NLP with the duration free (a piecewise-linear input ramps over an interval where the bang-bang input
+    jumps: a little above the closed form)."""
+    import numpy as np
+
+    from conftest import two_masses
+    from robust_planner.methods.limits import parse_joint_limits
+    from robust_planner.methods.planning import AUTO
+
+    masses = two_masses()
+    limits = parse_joint_limits(masses, ["a", "b"], {
+        j: {"has_velocity_limits": True, "max_velocity": v, "has_effort_limits": True, "max_effort": a}
+        for j, v, a in zip(("a", "b"), vmax, amax)})
+    res = plan(PlanRequest(masses, np.zeros(4), [1.0, 0.5, 0.0, 0.0], AUTO, (), limits.effort_limit(None), None,
+                           limits))
+    assert res.success, res.message
+    assert "one free-time solve" in res.message
+    assert expected <= res.duration <= expected * 1.002  # measured: 2e-4 and 1e-3 above
+    assert all(u.use <= 1 + constrained.LIMIT_RTOL for u in res.limit_use)
+
+
+def test_a_free_time_plan_that_breaks_a_limit_between_its_points_is_the_floor_of_the_search(fj, monkeypatch):
+    """The search by fixed durations takes over above the free-time plan's duration, starting from it."""
+    import numpy as np
+
+    from robust_planner.methods.limits import parse_joint_limits
+    from robust_planner.methods.planning import AUTO
+
+    real = constrained.solve_free_time
+    seen = []
+
+    def breaks_a_limit(prob, lower, upper, warm=None):
+        out = real(prob, lower, upper, warm)
+        seen.append(out.trajectory.knots[-1])
+        return constrained.LimitedOutcome(False, False, "the re-simulated plan exceeds a limit", out.trajectory,
+                                          out.goal_error, out.end_error, out.cost, out.peak_effort, out.use)
+
+    monkeypatch.setattr(constrained, "solve_free_time", breaks_a_limit)
+    limits = parse_joint_limits(fj, ["motor", "link"], {"motor": {"has_velocity_limits": True, "max_velocity": 0.5}})
+    res = plan(PlanRequest(fj, np.array(FJ_START), np.array(FJ_GOAL), AUTO, ("k",), 2.5, None, limits))
+    assert res.success and "shortest feasible duration under the limits, to 0.001 s" in res.message
+    assert seen and seen[0] <= res.duration <= seen[0] + 0.01
+    assert res.duration == pytest.approx(3.6671, abs=1e-3)
