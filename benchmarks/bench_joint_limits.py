@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT / "test"))
 from bench_core import write_section  # noqa: E402
 
 import jtc  # noqa: E402
-from robust_planner.methods.limited import diagnose  # noqa: E402
+from robust_planner.methods.planning import diagnose  # noqa: E402
 from robust_planner.methods.limits import parse_joint_limits  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
 from robust_planner.dynamics.profile import sample  # noqa: E402
