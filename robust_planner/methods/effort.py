@@ -40,7 +40,7 @@ def normalised(model: Model, value: Any, what: str = "effort limit") -> EffortLi
     if value is None:
         return None
     names = model.effort_inputs
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) and not isinstance(value, np.ndarray):
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or np.ndim(value) == 0:
         return _one(value, what)
     seq = list(np.asarray(value, dtype=object).ravel()) if isinstance(value, np.ndarray) else list(value)
     if len(seq) != len(names):

@@ -31,6 +31,8 @@ def masses():
     ((2.0, 0.5), (2.0, 0.5)),
     ([2.0, 0.5], (2.0, 0.5)),
     (np.array([2.0, 0.5]), (2.0, 0.5)),
+    (np.array(2.5), 2.5),  # a 0-d array is one number
+    (np.float64(2.5), 2.5),
     ((0.5, 0.5), 0.5),  # equal bounds: one number, planned and written as one
 ])
 def test_a_value_becomes_one_bound_or_one_per_input(masses, value, expected):
