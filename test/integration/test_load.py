@@ -112,29 +112,39 @@ def _await_ready(procs, timeout):
     return list(ready)
 
 
-def _start_ready(start, n, timeout=150.0, replacements=3):
-    """``n`` processes of ``start()``, every one ready (``load --wait-go`` printed ``ready``).
+def _start_ready(start, n, timeout=150.0, replacements=8, batch=10):
+    """``n`` processes of ``start()``, every one ready (``load --wait-go`` printed ``ready``), started ``batch``
+    at a time (the next batch once this one is ready: forty DDS participants discovering each other at once
+    on two cores took over a minute on a slow day).
 
     A process that is not ready in time has made no call yet: it is stuck creating its DDS endpoints (seen
-    once in 40 under CI load, inside Fast DDS's ``create_service``). Its Python stacks go to the test's
-    output, and a fresh process takes its place, at most ``replacements`` times; the burst still comes from
-    ``n`` client processes and every one of its calls is counted."""
-    procs, pending = [], [start() for _ in range(n)]
-    while pending:
-        ready = _await_ready(pending, timeout)
-        late = [p for p in pending if p not in ready]
-        procs += ready
-        if late:
-            _dump_stacks_and_kill(late)
-            stuck = [(p.returncode, p.stderr.read()[-2000:]) for p in late]
-            if len(late) > replacements or any(code not in (-9, None) for code, _ in stuck):
-                for p in procs:
-                    p.kill()
-                raise AssertionError(f"{len(late)} of {n} never ready: {stuck[:2]!r}")
-            replacements -= len(late)
-            print(f"{len(late)} load process(es) stuck before any call, replaced: {stuck!r}", file=sys.stderr)
-        pending = [start() for _ in late]
+    once in 40 under CI load, inside Fast DDS's ``create_service``), or it gave up waiting to discover the
+    service (exit 2, before any call). Its Python stacks go to the test's output, and a fresh process takes its
+    place, at most ``replacements`` times; the burst still comes from ``n`` client processes and every one of
+    its calls is counted."""
+    procs = []
+    for first in range(0, n, batch):
+        pending = [start() for _ in range(min(batch, n - first))]
+        while pending:
+            ready = _await_ready(pending, timeout)
+            late = [p for p in pending if p not in ready]
+            procs += ready
+            if late:
+                _dump_stacks_and_kill(late)
+                stuck = [(p.returncode, p.stderr.read()[-2000:]) for p in late]
+                if len(late) > replacements or not all(_before_any_call(code, err) for code, err in stuck):
+                    for p in procs:
+                        p.kill()
+                    raise AssertionError(f"{len(late)} of {n} never ready: {stuck[:2]!r}")
+                replacements -= len(late)
+                print(f"{len(late)} load process(es) stuck before any call, replaced: {stuck!r}", file=sys.stderr)
+            pending = [start() for _ in late]
     return procs
+
+
+def _before_any_call(code, err):
+    """A load process that ended before calling: killed while stuck, or given up discovering the service."""
+    return code in (-9, None) or (code == 2 and "not seen by every client node" in err)
 
 
 def _dump_stacks_and_kill(procs):
