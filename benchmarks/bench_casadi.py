@@ -48,9 +48,8 @@ TF, GAMMA, N, DEGREE = 3.75, 2.5, 120, 3
 START = [0.1, 0.1, 0.0, 0.0]
 
 
-def casadi_solver(expand: bool = True):  # type: ignore[no-untyped-def]
-    """A solve function of the CasADi + IPOPT problem; ``expand``: the NLP's functions expanded to SX (CasADi's
-    advice for speed: 20-25 % faster here than the MX graph of ``Opti``)."""
+def augmented_function():  # type: ignore[no-untyped-def]
+    """``(f, nz)``: the flexible joint augmented for k as a CasADi SX ``f(z, u, p)``, and its state size."""
     import casadi as ca
 
     model = get_model("flexible_joint")
@@ -58,7 +57,15 @@ def casadi_solver(expand: bool = True):  # type: ignore[no-untyped-def]
     nz = aug.N
     Z, U, P = ca.SX.sym("z", nz), ca.SX.sym("u"), ca.SX.sym("p", 3)
     fl = sp.lambdify((aug.z, model.inputs, model.params), list(aug.F))
-    f = ca.Function("f", [Z, U, P], [ca.vertcat(*fl([Z[i] for i in range(nz)], [U], [P[i] for i in range(3)]))])
+    return ca.Function("f", [Z, U, P], [ca.vertcat(*fl([Z[i] for i in range(nz)], [U], [P[i] for i in range(3)]))]), nz
+
+
+def casadi_solver(expand: bool = True):  # type: ignore[no-untyped-def]
+    """A solve function of the CasADi + IPOPT problem; ``expand``: the NLP's functions expanded to SX (CasADi's
+    advice for speed: 20-25 % faster here than the MX graph of ``Opti``)."""
+    import casadi as ca
+
+    f, nz = augmented_function()
     tau = ca.collocation_points(DEGREE, "radau")
     C, D, B = ca.collocation_coeff(tau)
     h = TF / N

@@ -31,14 +31,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from bench_casadi import augmented_function  # noqa: E402
 from bench_core import write_section  # noqa: E402
-from robust_planner.dynamics.sensitivity import augment  # noqa: E402
 from robust_planner.methods.limits import parse_joint_limits  # noqa: E402
 from robust_planner.methods.planning import AUTO, PlanRequest, plan  # noqa: E402
 from robust_planner.models import get_model  # noqa: E402
@@ -54,11 +53,7 @@ def casadi_problem():  # type: ignore[no-untyped-def]
     linear guess and returns T (s)."""
     import casadi as ca
 
-    aug = augment(M, ("k",))
-    nz = aug.N
-    Z, U, P = ca.SX.sym("z", nz), ca.SX.sym("u"), ca.SX.sym("p", 3)
-    fl = sp.lambdify((aug.z, M.inputs, M.params), list(aug.F))
-    f = ca.Function("f", [Z, U, P], [ca.vertcat(*fl([Z[i] for i in range(nz)], [U], [P[i] for i in range(3)]))])
+    f, nz = augmented_function()
     tau = ca.collocation_points(DEGREE, "radau")
     C, D, _ = ca.collocation_coeff(tau)
     p = np.array([1.0, 1.0, 1.0])

@@ -416,11 +416,20 @@ def _solve_once(prob: LimitedProblem, plants: list[dict[str, float]], warm: Traj
                      **_bounds(prob, nlp, [z0] * len(plants), C))
     status = str(nlp.solver.stats().get("return_status", "unknown"))
     w = np.asarray(sol["x"]).ravel()[:u.size].reshape(N + 1, len(model.inputs))
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        infeasible = status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility")
-        return LimitedOutcome(False, infeasible, f"IPOPT: {status}", intervals=N,
-                              seconds=time.perf_counter() - t0, extra={"u": w})
+    if status not in SOLVED:
+        return _not_solved(status, N, w, t0)
     return _validated(prob, nlp, knots, w, P, t0)
+
+
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+"""IPOPT's return statuses of a solution."""
+
+
+def _not_solved(status: str, N: int, w: np.ndarray, t0: float) -> LimitedOutcome:
+    """The outcome of an NLP IPOPT did not solve (``w``: its last input knots)."""
+    infeasible = status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility")
+    return LimitedOutcome(False, infeasible, f"IPOPT: {status}", intervals=N, seconds=time.perf_counter() - t0,
+                          extra={"u": w})
 
 
 FREE_TIME_REG = 1e-6
@@ -453,10 +462,8 @@ def solve_free_time(prob: LimitedProblem, lower: float, upper: float, warm: Traj
     status = str(nlp.solver.stats().get("return_status", "unknown"))
     x = np.asarray(sol["x"]).ravel()
     w, tf = x[:u.size].reshape(N + 1, len(model.inputs)), float(x[-1]) * N
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        infeasible = status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility")
-        return LimitedOutcome(False, infeasible, f"IPOPT: {status}", intervals=N, seconds=time.perf_counter() - t0,
-                              extra={"u": w})
+    if status not in SOLVED:
+        return _not_solved(status, N, w, t0)
     return _validated(replace(prob, tf=tf), nlp, np.linspace(0.0, tf, N + 1), w, P, t0)
 
 
