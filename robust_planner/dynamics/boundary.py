@@ -11,8 +11,14 @@ the collocation Jacobian is singular.
 
 The test uses the *sensitivity map* ``delta u -> delta z(tf)`` of the
 linearised augmented system, whose range is that of the controllability
-Gramian ``W`` (:func:`robust_planner.dynamics.linear.gramian`), summed over the
-linearisations at the start and at the goal. Conditions are visited in
+Gramian ``W`` (:func:`robust_planner.dynamics.linear.gramian`) of the
+linearisation at the goal, where the conditions are imposed. (Where the
+inertia depends on the configuration, ``M(q)``, a conserved momentum's
+combination ``M(q_f) S_v + B S_w`` is the goal's: the two-link elastic arm
+in a horizontal plane keeps its base's angular momentum ``d/dt (p_1 + B_1 w_1)
+= tau_1`` whatever the stiffness. A Gramian summed with the start's, ``M(q_0)``,
+would see every condition as independent and leave the Jacobian singular.)
+Conditions are visited in
 priority order (states first, then sensitivities): a condition is kept when
 its row of an orthonormal basis of ``range(W)`` adds to the rank of the
 rows already kept. A dropped condition ``i`` satisfies, for some kept
@@ -119,7 +125,7 @@ def analyse_conditions(
     Parameters
     ----------
     gramians : sequence of ndarray, shape (N, N)
-        Controllability Gramians of the linearisations (start and goal).
+        Controllability Gramians (summed after normalisation): the linearisation at the goal's.
     z_free_end : ndarray, shape (N,)
         ``z(tf)`` of the free motion (zero input) from the start state.
     z_target : ndarray, shape (N,)

@@ -152,8 +152,8 @@ def setup(req: CheckedRequest) -> Problem:
     p = np.array([req.params[nm] for nm in model.param_names])
     base = derive(model, req.robust, constrained=req.effort_limit is not None)
     z0, zf = base.aug.initial(x0), base.aug.target(xf)
-    lin_goal, lin_start = linearize(base, zf, p), linearize(base, z0, p)
-    report = analyse_conditions([gramian(lin_goal, duration), gramian(lin_start, duration)],
+    lin_goal = linearize(base, zf, p)
+    report = analyse_conditions([gramian(lin_goal, duration)],
                                 _free_motion(base, z0, p, float(duration)), zf, base.aug.z_names)
     return Problem(model, x0, xf, float(duration), req.robust, req.effort_limit, req.params, p, req.nu,
                    req.options.tol, req.goal_tol, req.options.max_nodes, base, z0, zf, lin_goal, report)

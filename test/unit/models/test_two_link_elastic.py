@@ -185,19 +185,72 @@ def test_a_vertical_plan_from_motor_positions_ends_at_rest_on_its_holding_torque
     np.testing.assert_allclose(s.joint_efforts[-1, :2], hold, rtol=1e-6)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("robust", ["k2", "mp"])
-def test_first_order_robust_plans_of_the_arm(model, lagrange, robust):
-    """Robust to the second joint's stiffness and to the payload (which enters through M(th)^-1): collocation
-    from the linearised guess does not converge here; the direct method on the augmented system plans it."""
-    plan = _config(model, (0.5, 0.3, 0.5, 0.3), robust_parameters=robust).plan(warm_start=False)
+def _inertia(th2, p):
+    """The links' inertia matrix M(th) at the elbow angle ``th2``, from the test's own kinetic energy: the
+    links' centres and the tip, each link's rotational inertia m l^2 / 12 (as in :func:`lagrange`)."""
+    m1, m2, l1, l2, mp = (p[n] for n in ("m1", "m2", "l1", "l2", "mp"))
+    a = m1 * l1**2 / 3 + m2 * (l1**2 + l2**2 / 3) + mp * (l1**2 + l2**2)
+    b, d = m2 * l1 * l2 / 2 + mp * l1 * l2, m2 * l2**2 / 3 + mp * l2**2
+    c = math.cos(th2)
+    return np.array([[a + 2 * b * c, d + b * c], [d + b * c, d]])
+
+
+@pytest.mark.parametrize("g, goal, dropped", [(0.0, (0.5, 0.3, 0.5, 0.3), 4), (9.81, (0.5, 0.3), 0)])
+def test_the_end_condition_test_sees_the_momentum_at_the_goal(model, g, goal, dropped):
+    """In a horizontal plane (g = 0) each motor's torque alone changes ``(M(th) v)_i + B_i w_i`` on the
+    linearised plant, whatever ``k2``: the sensitivities ``(M(th_f) S_v)_i + B_i S_w_i`` at the goal (and their
+    integrals) cannot be changed by the input. The rank test must find exactly those, with M from the test's own
+    kinetic energy at the goal (not the start's: M(th) differs there). Under gravity nothing is dropped."""
+    from robust_planner.methods.collocation import setup
+    from robust_planner.methods.request import check
+
+    cfg = _config(model, goal, start=(0.0,) * len(goal), robust_parameters="k2", model_parameters={"g": g})
+    report = setup(check(cfg.request())).report
+    assert len(report.dropped) == dropped
+    if not dropped:
+        return
+    names = [f"d({s})/d(k2)" for s in ("q1", "q2", "th1", "th2", "w1", "w2", "v1", "v2")]
+    velocity = [d for d in report.dropped if d.name.startswith("d(v")]
+    span = np.array([[d.combination.get(nm, 0.0) for nm in names[4:]] for d in velocity])  # (2, [w1 w2 v1 v2])
+    p = _p(model, g=g)
+    M = _inertia(0.3, p)
+    for i, B in enumerate((p["B1"], p["B2"])):
+        m = np.concatenate([B * np.eye(2)[i], M[i]])
+        coef = np.linalg.lstsq(span.T, m, rcond=None)[0]
+        np.testing.assert_allclose(span.T @ coef, m, atol=1e-8 * np.abs(m).max())
+
+
+# (robust, duration, goal, method): the stiffnesses by collocation; the payload, whose position-level
+# sensitivity the linearised plant cannot change, by the direct method on the augmented system
+ROBUST_TABLE = [
+    ("k2", 2.5, (0.5, 0.3, 0.5, 0.3), "converged and validated"),
+    ("k2", 2.0, (0.3, 0.3, 0.3, 0.3), "converged and validated"),
+    ("k2", 6.0, (0.5, 0.3, 0.5, 0.3), "converged and validated"),
+    ("k1", 4.0, (0.3, 0.3, 0.3, 0.3), "converged and validated"),
+    pytest.param("mp", 2.5, (0.5, 0.3, 0.5, 0.3), "solved by the direct method", marks=pytest.mark.slow),
+]
+
+
+@pytest.mark.parametrize("robust, tf, goal, method", ROBUST_TABLE)
+def test_first_order_robust_plans_of_the_arm(model, lagrange, robust, tf, goal, method):
+    """Robust to a joint's stiffness and to the payload (which enters through M(th)^-1): the end state within
+    1e-4 and the end-state sensitivity (central differences of the test's own simulator) below 1/100 of the
+    nominal plan's; the plan says which method produced it."""
+    def config(**extra):
+        return from_parameters({"model": str(FILE), "joint_names": NAMES, "start_positions": [0.0] * 4,
+                                "goal_positions": list(goal), "duration": tf, **extra}, "test")
+
+    plan = config(robust_parameters=robust).plan(warm_start=False)
     assert plan.success, plan.message
-    assert "solved by the direct method" in plan.message  # the plan says which method produced it
+    assert method in plan.message
     p = _p(model)
+    np.testing.assert_allclose(_simulate(lagrange, plan, p), plan.goal, atol=1e-4)
     h = 1e-4 * p[robust]
-    ends = [_simulate(lagrange, plan, {**p, robust: p[robust] + s * h}) for s in (-1, 1)]
-    sens = np.abs((ends[1] - ends[0]) / (2 * h)).max()
-    nominal = _config(model, (0.5, 0.3, 0.5, 0.3)).plan(warm_start=False)
-    ends0 = [_simulate(lagrange, nominal, {**p, robust: p[robust] + s * h}) for s in (-1, 1)]
-    assert sens < np.abs((ends0[1] - ends0[0]) / (2 * h)).max() / 100
+
+    def sensitivity(pl):
+        ends = [_simulate(lagrange, pl, {**p, robust: p[robust] + s * h}) for s in (-1, 1)]
+        return float(np.abs((ends[1] - ends[0]) / (2 * h)).max())
+
+    sens = sensitivity(plan)
     assert math.isfinite(sens)
+    assert sens < sensitivity(config().plan(warm_start=False)) / 100
