@@ -79,10 +79,10 @@ def solve(req: CheckedRequest) -> Plan:
             if res is not None:  # not remembered: the class keeps a plan on a mesh of its own cold path
                 return res
         if res is None:
-            tau, y_guess = _initial_guess(prob, req.guess)
-            system, sol, continuation = _continue(prob, tau, y_guess)
-            res = _validated(prob, system, sol, continuation, req.t_start)
+            res = _cold(prob, req)
             warm.STORE.remember(res)
+        if res.reason is Reason.BVP_DIVERGED and req.guess is None:
+            res = _along_the_move(req, res)
         if res.reason is Reason.BVP_DIVERGED:
             return _direct_fallback(res, req.goal_tol, req.t_start)
         return res
@@ -90,6 +90,45 @@ def solve(req: CheckedRequest) -> Plan:
         # the request passed its checks, yet the numbers broke down (extreme parameters): a failed plan
         return outcome(req, Status.NOT_CONVERGED, f"numerical failure: {type(exc).__name__}: {exc}",
                        solve_time_s=time.perf_counter() - req.t_start)
+
+
+def _cold(prob: Problem, req: CheckedRequest) -> Plan:
+    """Guess (the request's guess, else the linearised problem's solution), solve, validate."""
+    tau, y_guess = _initial_guess(prob, req.guess)
+    system, sol, continuation = _continue(prob, tau, y_guess)
+    return _validated(prob, system, sol, continuation, req.t_start)
+
+
+MOVE_STEP = 0.25
+"""First step of the continuation in the move (:func:`_along_the_move`), as a fraction of it."""
+MOVE_HALVINGS = 3
+"""Times a failed step of that continuation may be halved before it gives up."""
+
+
+def _along_the_move(req: CheckedRequest, failed: Plan) -> Plan:
+    """Continuation in the move: where the linearised guess is too far from the plan (a long move of a model
+    whose inertia depends on the configuration: the flexible-forearm arm's 0.5 rad), the goals
+    ``x0 + s (xf - x0)`` for ``s`` = 1/4, 1/2, ... 1, each solved from the plan of the last (its costates and
+    mesh). A step that fails is halved, at most :data:`MOVE_HALVINGS` times. The intermediate goals need not be
+    rest states: each is a boundary value problem of its own. Returns the plan at ``s = 1`` (its message says
+    it was continued), else ``failed``."""
+    s, step, halvings, last = 0.0, MOVE_STEP, 0, None
+    while s < 1.0:
+        target = min(1.0, s + step)
+        goal = req.xf if target == 1.0 else req.x0 + target * (req.xf - req.x0)
+        sub = replace(req, xf=goal, request=req.request.with_options(guess=last))
+        prob = setup(sub)
+        res = at_rest(prob, sub.t_start) or _cold(prob, sub)
+        if res.success:
+            s, last = target, res
+            continue
+        halvings += 1
+        if res.reason is not Reason.BVP_DIVERGED or halvings > MOVE_HALVINGS:
+            return failed
+        step /= 2
+    assert last is not None
+    return replace(last, message=f"{last.message} (continued along the move: the linearised guess had failed)",
+                   solve_time_s=time.perf_counter() - req.t_start)
 
 
 @dataclass(frozen=True)
