@@ -81,7 +81,7 @@ def solve(req: CheckedRequest) -> Plan:
         if res is None:
             res = _cold(prob, req)
             warm.STORE.remember(res)
-        if res.reason is Reason.BVP_DIVERGED and req.guess is None:
+        if res.reason is Reason.BVP_DIVERGED and req.guess is None and not _copies(res):
             res = _along_the_move(req, res)
         if res.reason is Reason.BVP_DIVERGED:
             return _direct_fallback(res, req.goal_tol, req.t_start)
@@ -105,11 +105,17 @@ MOVE_HALVINGS = 3
 """Times a failed step of that continuation may be halved before it gives up."""
 
 
+def _copies(res: Plan) -> bool:
+    """The request has plant copies (``p@v``): the direct method meets every copy's end state, where collocation
+    from a continued guess would drop the conditions the linearised copies cannot tell apart."""
+    return any(t.kind == "copy" for t in parse_terms(res.model, res.robust_terms))
+
+
 def _along_the_move(req: CheckedRequest, failed: Plan) -> Plan:
     """Continuation in the move: where the linearised guess is too far from the plan (a long move of a model
     whose inertia depends on the configuration: the flexible-forearm arm's 0.5 rad), the goals
     ``x0 + s (xf - x0)`` for ``s`` = 1/4, 1/2, ... 1, each solved from the plan of the last (its costates and
-    mesh). A step that fails is halved, at most :data:`MOVE_HALVINGS` times. The intermediate goals need not be
+    mesh). Not for plant copies (:func:`_copies`: the direct method plans them). A step that fails is halved, at most :data:`MOVE_HALVINGS` times. The intermediate goals need not be
     rest states: each is a boundary value problem of its own. Returns the plan at ``s = 1`` (its message says
     it was continued), else ``failed``."""
     s, step, halvings, last = 0.0, MOVE_STEP, 0, None
