@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import threading
 import time
@@ -141,6 +142,12 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
     """
 
     die_with_launcher()  # started by our launcher: stop with it
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        # SIGINT ends the spin as SIGTERM does, by rclpy's handler shutting the context down. Python's default
+        # handler, which rclpy's calls after its own, would also raise KeyboardInterrupt wherever the main thread
+        # is: inside a callback's write (the recorder's file then held one message more than metadata.yaml
+        # said). An inherited SIG_IGN (a background job) stays as it is.
+        signal.signal(signal.SIGINT, _no_interrupt)
     rclpy.init(args=argv if argv is not None else sys.argv)
     # rclpy's signal handling shuts the context down from a thread of its own; this one then gives the
     # teardown CLEANUP_TIMEOUT s, whatever the main thread is doing, and ends the process
@@ -170,6 +177,10 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None) -> None
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(0)
+
+
+def _no_interrupt(signum: int, frame: Any) -> None:
+    """SIGINT's Python handler in a node: nothing (rclpy's handler, which runs first, shuts the context down)."""
 
 
 CLEANUP_TIMEOUT = 5.0

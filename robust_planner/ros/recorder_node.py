@@ -11,7 +11,6 @@ SIGINT or SIGTERM finalise the bag (summary, indexes, metadata.yaml).
 from __future__ import annotations
 
 import importlib
-import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -154,15 +153,7 @@ class RecorderNode(ServingNode):
         super().destroy_node()
 
 
-def _no_interrupt(signum: int, frame: Any) -> None:
-    """SIGINT's Python handler: nothing (rclpy's own handler, which runs first, shuts the context down)."""
-
-
 def main(argv: list[str] | None = None) -> None:
-    # SIGINT ends the spin as SIGTERM does, by rclpy shutting the context down. Python's default handler would
-    # also raise KeyboardInterrupt wherever the main thread is, possibly inside a write between a record's
-    # bytes and its count: the file then held one message more than metadata.yaml said.
-    signal.signal(signal.SIGINT, _no_interrupt)
     run_node(RecorderNode, argv)
 
 
