@@ -6,8 +6,8 @@ The arm of test/models/two_link_elastic.py in a horizontal plane (g = 0), from r
 (0.5, 0.3) rad, every plan cold (``warm_start=False``, one per row, in one process): wall time, effort ``J``
 and peak torque, and the worst residual energy over +-20 % of the robust parameter. That residual is judged
 by scipy's DOP853 on the model file's equations (sympy, lambdified; the unit tests check those equations
-against a Lagrangian of their own), at 9 values of the parameter, with the energy
-``1/2 v^T M v + 1/2 B w^2 + 1/2 k (q - th)^2`` about the goal.
+against a Lagrangian of their own), at 9 values of the parameter, with the model file's energy
+``1/2 v^T M v + 1/2 B w^2 + 1/2 k (q - th)^2`` (the holding torque is 0 in a horizontal plane).
 """
 from __future__ import annotations
 
@@ -48,25 +48,21 @@ def _config(robust: str, duration: float | str, limit: float):
 
 
 def _worst_energy(plan, name: str) -> float:
-    """The largest residual energy over 0.8..1.2 times ``name``'s nominal value, DOP853 on the model file."""
+    """The largest residual energy over 0.8..1.2 times ``name``'s nominal value: DOP853 on the model file's
+    equations, the energy the model file declares (in a horizontal plane the holding torque is 0, so it is the
+    kinetic energy and the springs')."""
     model = plan.model
-    f = sp.lambdify((model.states, model.inputs, model.params), list(model.f), "numpy")
+    groups = (model.states, model.inputs, model.params)
+    f = sp.lambdify(groups, list(model.f), "numpy")
+    energy = sp.lambdify(groups, model.energy, "numpy")
     prof = plan.profile()
     p0 = dict(zip(model.param_names, model.nominal))
     worst = 0.0
     for s in np.linspace(0.8, 1.2, 9):
-        p = {**p0, name: p0[name] * s}
-        pv = [p[n] for n in model.param_names]
+        pv = [p0[n] * (s if n == name else 1.0) for n in model.param_names]
         x = solve_ivp(lambda t, x: np.asarray(f(x, prof.u(t), pv), dtype=float), (0.0, plan.duration), plan.start,
                       method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
-        a = p["m1"] * p["l1"] ** 2 / 3 + p["m2"] * (p["l1"] ** 2 + p["l2"] ** 2 / 3) + p["mp"] * (p["l1"] ** 2
-                                                                                                  + p["l2"] ** 2)
-        b, d = p["m2"] * p["l1"] * p["l2"] / 2 + p["mp"] * p["l1"] * p["l2"], p["m2"] * p["l2"] ** 2 / 3 + p["mp"] \
-            * p["l2"] ** 2
-        M = np.array([[a + 2 * b * np.cos(x[3]), d + b * np.cos(x[3])], [d + b * np.cos(x[3]), d]])
-        e = (x[6:] @ M @ x[6:] + p["B1"] * x[4] ** 2 + p["B2"] * x[5] ** 2 + p["k1"] * (x[0] - x[2]) ** 2
-             + p["k2"] * (x[1] - x[3]) ** 2) / 2
-        worst = max(worst, float(e))
+        worst = max(worst, float(energy(x, np.zeros(len(model.inputs)), pv)))
     return worst
 
 

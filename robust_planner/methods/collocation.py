@@ -115,9 +115,10 @@ def _along_the_move(req: CheckedRequest, failed: Plan) -> Plan:
     """Continuation in the move: where the linearised guess is too far from the plan (a long move of a model
     whose inertia depends on the configuration: the flexible-forearm arm's 0.5 rad), the goals
     ``x0 + s (xf - x0)`` for ``s`` = 1/4, 1/2, ... 1, each solved from the plan of the last (its costates and
-    mesh). Not for plant copies (:func:`_copies`: the direct method plans them). A step that fails is halved, at most :data:`MOVE_HALVINGS` times. The intermediate goals need not be
-    rest states: each is a boundary value problem of its own. Returns the plan at ``s = 1`` (its message says
-    it was continued), else ``failed``."""
+    mesh). Not for plant copies (:func:`_copies`: the direct method plans them). A step that fails is halved,
+    at most :data:`MOVE_HALVINGS` times in all. The intermediate goals need not be rest states: each is a
+    boundary value problem of its own. Returns the plan at ``s = 1`` (its message says it was continued), else
+    ``failed``."""
     s, step, halvings, last = 0.0, MOVE_STEP, 0, None
     while s < 1.0:
         target = min(1.0, s + step)
